@@ -1,0 +1,3 @@
+from bqlmj.train import main
+
+raise SystemExit(main())

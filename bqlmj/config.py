@@ -1,0 +1,160 @@
+"""Configuration of one experiment: task, method, physics, every hyperparameter.
+
+Defaults are the paper's where it gives them (alpha, gamma, alpha_b, gamma_b of
+Tables 1-6; protocol sizes of Section 4) and bqlmj's named choices where it is
+silent (marked CHOICE below and listed in the README). ``default_config(task,
+method)`` resolves them; ``dataclasses.replace`` overrides; ``validate`` rejects
+values out of range with a ValueError naming the field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+from bqlmj.learners import BASE_METHODS, METHODS, Hyper
+from bqlmj.physics import PHYSICS
+
+TASKS = ("cliffwalk", "mountaincar", "cartpole")
+
+
+@dataclass(frozen=True)
+class Config:
+    task: str
+    method: str
+    physics: str = "equations"
+    # Learning rates and discounts (Eqs. 1, 3, 11).
+    alpha: float = 0.5
+    gamma: float = 0.95
+    alpha_b: float = 0.5
+    gamma_b: float = 0.95
+    # CHOICE: the "temperature-dropping criterion", T_k = max(t_min, t0 * t_decay**k)
+    # for episode (trial) k = 0, 1, ...; used by q, sarsa, sa-q and their bq- forms.
+    t0: float = 1.0
+    t_decay: float = 0.98
+    t_min: float = 0.01
+    q_init: float = 0.0  # CHOICE: initial value of every Q(s, a)
+    # Eq. (4), eql/esl. CHOICE: c, alpha_max.
+    c: float = 1.0
+    alpha_max: float = 0.9
+    # Algorithm 3, adaptive-q. CHOICE: all five.
+    th_p: float = 1.0
+    th_n: float = -1.0
+    adaptive_c: float = 1.0  # T(t) = C / t
+    beta: float = 1.0
+    k: float = 1.0
+    # Fuzzy balancer, Eqs. (5)-(8), eql/esl. CHOICE: memberships and consequents.
+    nu: float = 0.9
+    t_low: float = 0.5  # T of the consequent "Low"
+    t_vlow: float = 0.05  # T of the consequent "VLow"
+    qtilde_high: float = 10.0
+    dv_width: float = 1.0
+    # CHOICE: replay also after a cut-off episode (the paper: not in the mountain car).
+    replay_cutoff: bool = False
+    # Protocol (Section 4).
+    episodes: int = 300  # cliff: goal arrivals; mountain car: learning episodes; cart-pole: max trials
+    max_steps: int = 100_000  # step limit of a learning episode (cart-pole: the success length)
+    test_max_steps: int = 40  # step limit of a test episode
+    test_episodes: int = 40  # mountain car's test starts
+    protocol_seed: int = 2013  # mountain car's shared learning and test starts
+
+    @property
+    def base_method(self) -> str:
+        return self.method.removeprefix("bq-")
+
+    @property
+    def backward(self) -> bool:
+        return self.method.startswith("bq-")
+
+    def hyper(self) -> Hyper:
+        return Hyper(
+            method=BASE_METHODS[self.base_method], backward=self.backward,
+            alpha=self.alpha, gamma=self.gamma, alpha_b=self.alpha_b, gamma_b=self.gamma_b,
+            replay_cutoff=self.replay_cutoff, c=self.c, alpha_max=self.alpha_max,
+            th_p=self.th_p, th_n=self.th_n, beta=self.beta, k=self.k, nu=self.nu,
+            log_t_low=math.log(self.t_low), log_t_vlow=math.log(self.t_vlow),
+            qtilde_high=self.qtilde_high, dv_width=self.dv_width,
+            t0=self.t0, t_decay=self.t_decay, t_min=self.t_min, adaptive_c=self.adaptive_c,
+        )
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+# The paper's alpha, gamma per task and method (Tables 1, 3, 5) and alpha_b, gamma_b
+# (Tables 2, 4, 6). Cart-pole rows the paper does not run (adaptive-q, eql, esl)
+# take the cart-pole's common alpha = 0.1, gamma = 0.99.
+PAPER = {
+    "cliffwalk": dict(gamma=0.95, alpha_b=0.5, gamma_b=0.95,
+                      alpha={"q": 0.9, "sarsa": 0.5, "adaptive-q": 0.9, "sa-q": 0.5, "eql": 0.9, "esl": 0.9}),
+    "mountaincar": dict(gamma=0.99, alpha_b=0.05, gamma_b=0.99,
+                        alpha={"q": 0.5, "sarsa": 0.5, "adaptive-q": 0.5, "sa-q": 0.7, "eql": 0.5, "esl": 0.5}),
+    "cartpole": dict(gamma=0.99, alpha_b=0.01, gamma_b=0.99,
+                     alpha={"q": 0.1, "sarsa": 0.1, "adaptive-q": 0.1, "sa-q": 0.1, "eql": 0.1, "esl": 0.1}),
+}
+
+# CHOICES per task: temperature schedule, fuzzy levels (scaled to each task's Q range),
+# alpha_max (the task's alpha for eql/esl, which the paper lists as "ada."), protocol sizes.
+TASK_DEFAULTS = {
+    "cliffwalk": dict(t0=1.0, t_decay=0.98, t_min=0.01, t_low=0.5, t_vlow=0.05, qtilde_high=10.0,
+                      dv_width=1.0, alpha_max=0.9, episodes=300, max_steps=100_000, test_max_steps=40),
+    "mountaincar": dict(t0=1.0, t_decay=0.98, t_min=0.01, t_low=0.5, t_vlow=0.05, qtilde_high=10.0,
+                        dv_width=1.0, alpha_max=0.5, episodes=300, max_steps=2500, test_max_steps=2500,
+                        test_episodes=40),
+    "cartpole": dict(t0=0.001, t_decay=1.0, t_min=0.001, t_low=0.01, t_vlow=0.001, qtilde_high=1.0,
+                     dv_width=0.1, alpha_max=0.1, episodes=5000, max_steps=120_000, test_max_steps=0),
+}
+
+
+def default_config(task: str, method: str, **overrides) -> Config:
+    """The paper's configuration of ``method`` on ``task``, with ``overrides`` applied."""
+    if task not in TASKS:
+        raise ValueError(f"unknown task {task!r}; choose from {', '.join(TASKS)}")
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)} or all")
+    paper = PAPER[task]
+    base = method.removeprefix("bq-")
+    cfg = Config(task=task, method=method, alpha=paper["alpha"][base], gamma=paper["gamma"],
+                 alpha_b=paper["alpha_b"], gamma_b=paper["gamma_b"], **TASK_DEFAULTS[task])
+    unknown = set(overrides) - {f.name for f in dataclasses.fields(Config)}
+    if unknown:
+        raise ValueError(f"unknown configuration field(s): {', '.join(sorted(unknown))}")
+    cfg = dataclasses.replace(cfg, **overrides)
+    validate(cfg)
+    return cfg
+
+
+def _check(ok: bool, message: str):
+    if not ok:
+        raise ValueError(message)
+
+
+def validate(cfg: Config) -> None:
+    """Raise ValueError naming the first field that is out of range."""
+    _check(cfg.task in TASKS, f"unknown task {cfg.task!r}; choose from {', '.join(TASKS)}")
+    _check(cfg.method in METHODS, f"unknown method {cfg.method!r}; choose from {', '.join(METHODS)}")
+    _check(cfg.physics in PHYSICS, f"unknown physics {cfg.physics!r}; choose from {', '.join(PHYSICS)}")
+    _check(cfg.task != "cliffwalk" or cfg.physics == "equations",
+           "the cliff walk has no physics: use --physics equations")
+    for name in ("alpha", "alpha_b", "alpha_max"):
+        v = getattr(cfg, name)
+        _check(isinstance(v, (int, float)) and 0.0 < v <= 1.0, f"{name} must be in (0, 1], got {v!r}")
+    for name in ("gamma", "gamma_b"):
+        v = getattr(cfg, name)
+        _check(isinstance(v, (int, float)) and 0.0 <= v <= 1.0, f"{name} must be in [0, 1], got {v!r}")
+    for name in ("t0", "t_min", "t_low", "t_vlow", "adaptive_c", "c", "qtilde_high", "dv_width"):
+        v = getattr(cfg, name)
+        _check(isinstance(v, (int, float)) and math.isfinite(v) and v > 0, f"{name} must be > 0 and finite, got {v!r}")
+    _check(0.0 < cfg.t_decay <= 1.0, f"t_decay must be in (0, 1], got {cfg.t_decay!r}")
+    _check(cfg.t_vlow < cfg.t_low, f"t_vlow must be below t_low, got {cfg.t_vlow!r} >= {cfg.t_low!r}")
+    _check(0.0 < cfg.nu < 1.0, f"nu must be in (0, 1), got {cfg.nu!r}")
+    _check(cfg.beta >= 1.0 and cfg.k >= 1.0, f"beta and k must be >= 1 (Algorithm 3), got {cfg.beta!r}, {cfg.k!r}")
+    _check(math.isfinite(cfg.q_init) and math.isfinite(cfg.th_p) and math.isfinite(cfg.th_n),
+           "q_init, th_p and th_n must be finite")
+    _check(cfg.th_n < cfg.th_p, f"th_n must be below th_p, got {cfg.th_n!r} >= {cfg.th_p!r}")
+    for name in ("episodes", "max_steps"):
+        v = getattr(cfg, name)
+        _check(isinstance(v, int) and v >= 1, f"{name} must be an integer >= 1, got {v!r}")
+    _check(isinstance(cfg.test_max_steps, int) and cfg.test_max_steps >= 0, "test_max_steps must be >= 0")
+    _check(isinstance(cfg.test_episodes, int) and cfg.test_episodes >= 0, "test_episodes must be >= 0")

@@ -1,0 +1,52 @@
+"""Physics backends: who computes a task's dynamics.
+
+- ``equations``: the closed-form equations of the paper (Eq. 12; Eqs. 13-16).
+- ``mujoco``: MuJoCo computes the accelerations from ``models/*.xml``; the state then
+  advances in the paper's own integration order, so results equal ``equations`` to
+  rounding.
+- ``mujoco-native``: MuJoCo's own ``mj_step`` with the model's integrator.
+
+A backend is a compiled step function ``step_fn(state, action, p) -> (reward,
+terminated)`` and the argument ``p`` it takes; the compiled learning loop and the
+Gymnasium environments both call it. The task's non-physical rules (failure bounds,
+the mountain car's clips, wall and goal) are part of every step function.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+PHYSICS = ("equations", "mujoco", "mujoco-native")
+
+
+@dataclass
+class Backend:
+    task: str
+    physics: str
+    step_fn: Callable  # numba dispatcher: (state, action, p) -> (reward, terminated)
+    p: Any  # what step_fn takes as its third argument
+    params: np.ndarray  # the task's constants, as the task module's as_array()
+    keepalive: Any = None  # MuJoCo model and data that p points into
+
+    def step(self, state: np.ndarray, action: int):
+        return self.step_fn(state, action, self.p)
+
+
+def backend(task: str, physics: str, params) -> Backend:
+    if physics not in PHYSICS:
+        raise ValueError(f"unknown physics {physics!r}; choose from {', '.join(PHYSICS)}")
+    if task == "cartpole":
+        from bqlmj.tasks import cartpole as mod
+    elif task == "mountaincar":
+        from bqlmj.tasks import mountaincar as mod
+    else:
+        raise ValueError(f"task {task!r} has no physics backends")
+    arr = params.as_array()
+    if physics == "equations":
+        return Backend(task, physics, mod.step, arr, arr)
+    from bqlmj import mujoco_backend
+
+    return mujoco_backend.make(task, physics, params)

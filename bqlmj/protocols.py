@@ -1,0 +1,185 @@
+"""The paper's experiments (Section 4): one learning run and its metrics per task.
+
+- Cliff walking (Example 1): learn until 300 arrivals at the goal, each episode from a
+  random start cell; then one greedy episode from each of the 49 cells, cut at 40 steps.
+  Metrics: LE (mean steps per learning episode), cumulative (mean return per learning
+  episode), TS (total test steps; failed test episodes count 40), success (share of
+  test episodes reaching the goal).
+- Mountain car (Example 2): 300 learning and 40 test starts drawn once from
+  ``protocol_seed`` and shared by every method and run; episodes cut at 2500 steps.
+  Metrics: LE, cumulative, TLE (mean length of the greedy test episodes that reach the
+  goal: CHOICE, the paper's values are only consistent with excluding failures),
+  success (share of test episodes reaching the goal).
+- Cart-pole (Example 3): up to 5000 trials, each from a random start; the run succeeds
+  on the first trial that balances 120,000 steps. Metrics: trials (number of trials up
+  to and including the successful one; 5000 for a failed run), failed, steps (all
+  steps of the run).
+
+Every run takes its random stream from ``SeedSequence(seed, spawn_key=(run,))``, so
+any run can be recomputed alone. ``time_s`` is the run's wall time and is the only
+value that differs between repetitions.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from bqlmj import discretize
+from bqlmj.config import Config
+from bqlmj.learners import (ALL_EPISODES, TRACE_EXTRA, UNTIL_SURVIVAL, UNTIL_TERMINATIONS, memory, new_mem,
+                            run_phase)
+from bqlmj.tasks import cartpole, cliffwalk, mountaincar
+
+METRICS = {
+    "cliffwalk": ("LE", "cumulative", "TS", "success", "time_s"),
+    "mountaincar": ("LE", "cumulative", "TLE", "success", "time_s"),
+    "cartpole": ("trials", "failed", "steps", "time_s"),
+}
+
+
+@dataclass
+class Task:
+    """What the compiled loop needs of a task under one physics."""
+
+    name: str
+    step: Callable  # (state, action, p) -> (reward, terminated)
+    p: Any
+    observe: Callable  # state -> tabular index
+    reset: Callable  # (rng, state) -> None, a random start in place
+    n_states: int
+    n_actions: int
+    state_dim: int
+    keepalive: Any = None  # the physics backend that p points into
+
+
+def make_task(name: str, physics: str = "equations") -> Task:
+    if name == "cliffwalk":
+        return Task(name, cliffwalk.step, cliffwalk.PARAMS, cliffwalk.observe, cliffwalk.reset,
+                    cliffwalk.N_CELLS, cliffwalk.N_ACTIONS, 2)
+    from bqlmj.physics import backend
+
+    if name == "mountaincar":
+        b = backend(name, physics, mountaincar.MountainCarParams())
+        return Task(name, b.step_fn, b.p, discretize.grid11, mountaincar.reset, discretize.N_GRID,
+                    mountaincar.N_ACTIONS, 2, b)
+    if name == "cartpole":
+        b = backend(name, physics, cartpole.CartPoleParams())
+        return Task(name, b.step_fn, b.p, discretize.box162, cartpole.reset, discretize.N_BOXES,
+                    cartpole.N_ACTIONS, 4, b)
+    raise ValueError(f"unknown task {name!r}")
+
+
+def run_rng(seed: int, run: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(run,)))
+
+
+def mountaincar_starts(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
+    """The shared learning and test starts, drawn once from ``protocol_seed``."""
+    rng = np.random.default_rng(cfg.protocol_seed)
+    starts = np.zeros((cfg.episodes + cfg.test_episodes, 2))
+    for row in starts:
+        mountaincar.reset(rng, row)
+    return starts[: cfg.episodes], starts[cfg.episodes:]
+
+
+@dataclass
+class Phase:
+    """Per-episode results of a learning or test phase."""
+
+    steps: np.ndarray
+    returns: np.ndarray
+    terminated: np.ndarray
+
+
+class Learner:
+    """A method's tables and scratch memory for one run; runs its phases."""
+
+    def __init__(self, cfg: Config, task: Task, rng: np.random.Generator, recorder=None):
+        self.cfg, self.task, self.rng, self.recorder = cfg, task, rng, recorder
+        self.hp = cfg.hyper()
+        self.Q = np.full((task.n_states, task.n_actions), cfg.q_init)
+        self.VN = np.zeros(task.n_states)
+        self.mem = new_mem(self.hp)
+        self.M = memory(cfg.max_steps if cfg.backward else 0)
+        self.state = np.zeros(task.state_dim)
+        self.no_trace = np.zeros((0, task.state_dim + TRACE_EXTRA))
+
+    def phase(self, kind: str, n: int, starts=None, learn=True, max_steps=None, rule=ALL_EPISODES,
+              target=0) -> Phase:
+        """Up to n episodes (see ``run_phase``); recorded episodes are traced one at a time."""
+        t, max_steps = self.task, max_steps or self.cfg.max_steps
+        starts = self.no_trace[:, :t.state_dim] if starts is None else starts
+        out = Phase(np.zeros(n, np.int64), np.zeros(n), np.zeros(n, np.bool_))
+        wanted = sorted(set(self.recorder.wants(kind, n))) if self.recorder else []
+        k, count = 0, 0
+
+        def chunk(k, end, trace):
+            return run_phase(t.step, t.observe, t.reset, starts, self.state, t.p, self.Q, self.hp, self.mem,
+                             self.VN, self.M, self.rng, learn, max_steps, k, end, rule, target, count,
+                             out.steps, out.returns, out.terminated, trace)
+
+        for stop in [e for e in wanted if e < n] + [n]:
+            if k < stop:
+                k, count = chunk(k, stop, self.no_trace)
+            if k < stop or stop == n:
+                break  # the stopping rule ended the phase
+            trace = np.zeros((self.recorder.rows(max_steps), t.state_dim + TRACE_EXTRA))
+            k, count = chunk(stop, stop + 1, trace)
+            self.recorder.episode(kind, stop, trace[: min(out.steps[stop], trace.shape[0])], self)
+            if rule != ALL_EPISODES and _done(rule, out, k, count, target):
+                break
+        return Phase(out.steps[:k], out.returns[:k], out.terminated[:k])
+
+
+def _done(rule, out: Phase, k: int, count: int, target: int) -> bool:
+    return (rule == UNTIL_TERMINATIONS and count >= target) or (rule == UNTIL_SURVIVAL and not out.terminated[k - 1])
+
+
+def run(cfg: Config, run_index: int, seed: int, task: Task | None = None, recorder=None) -> dict:
+    """One run of ``cfg`` under its task's protocol; returns the task's METRICS.
+
+    ``recorder``, if given, names the episodes to trace (``recorder.wants(kind, n)``,
+    kind "learn" or "test"), sizes their traces (``recorder.rows(max_steps)``) and
+    receives them (``recorder.episode(kind, episode, trace, learner)``).
+    """
+    task = task or make_task(cfg.task, cfg.physics)
+    learner = Learner(cfg, task, run_rng(seed, run_index), recorder)
+    t0 = time.perf_counter()
+    result = PROTOCOLS[cfg.task](cfg, learner)
+    result["time_s"] = time.perf_counter() - t0
+    return {k: result[k] for k in METRICS[cfg.task]}
+
+
+def cliffwalk_protocol(cfg: Config, learner: Learner) -> dict:
+    # The learning phase ends at the 300th goal arrival; an episode cut off by max_steps
+    # is not an arrival; at most 10x as many episodes as arrivals are run.
+    learn = learner.phase("learn", 10 * cfg.episodes, rule=UNTIL_TERMINATIONS, target=cfg.episodes)
+    starts = np.repeat(cliffwalk.START_ARRAY[:, None], 2, axis=1)
+    test = learner.phase("test", len(starts), starts=starts, learn=False, max_steps=cfg.test_max_steps)
+    return {"LE": float(learn.steps.mean()), "cumulative": float(learn.returns.mean()),
+            "TS": int(test.steps.sum()), "success": float(test.terminated.mean())}
+
+
+def mountaincar_protocol(cfg: Config, learner: Learner) -> dict:
+    learn_starts, test_starts = mountaincar_starts(cfg)
+    learn = learner.phase("learn", cfg.episodes, starts=learn_starts)
+    test = learner.phase("test", cfg.test_episodes, starts=test_starts, learn=False,
+                         max_steps=cfg.test_max_steps)
+    reached = test.steps[test.terminated]
+    return {"LE": float(learn.steps.mean()), "cumulative": float(learn.returns.mean()),
+            "TLE": float(reached.mean()) if reached.size else float("nan"),
+            "success": float(test.terminated.mean()) if test.steps.size else float("nan")}
+
+
+def cartpole_protocol(cfg: Config, learner: Learner) -> dict:
+    trials = learner.phase("learn", cfg.episodes, rule=UNTIL_SURVIVAL)
+    failed = bool(trials.terminated[-1])
+    return {"trials": int(trials.steps.size), "failed": int(failed), "steps": int(trials.steps.sum())}
+
+
+PROTOCOLS = {"cliffwalk": cliffwalk_protocol, "mountaincar": mountaincar_protocol,
+             "cartpole": cartpole_protocol}

@@ -1,0 +1,1 @@
+"""The paper's three tasks: dynamics as compiled functions and Gymnasium environments."""

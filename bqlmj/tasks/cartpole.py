@@ -1,0 +1,198 @@
+"""Cart-pole balancing, Example 3 of Wang, Li & Lin (2013), Eqs. (13)-(16).
+
+The paper takes the model of Juang (2005): explicit Euler at 0.02 s of
+
+    theta_acc = (m g sin(theta) - cos(theta) [F + m_p l theta_dot^2 sin(theta)])
+                / ((4/3) m l - m_p l cos^2(theta))                        Eq. (14)
+    x_acc     = (F + m_p l [theta_dot^2 sin(theta) - theta_acc cos(theta)]) / m   Eq. (16)
+
+with m = m_c + m_p the total mass and l the distance from the pivot to the pole's
+centre of mass. Positions move with the old velocities (Eqs. 13 and 15). Without
+friction these are the equations of Barto, Sutton & Anderson (1983), Sutton's
+``pole.c`` and Gymnasium's ``CartPole-v1`` (``kinematics_integrator="euler"``).
+
+The paper states the angle "in degree"; sin/cos take it in radians here (the
+thresholds 12 deg, 6 deg, ... are converted once). The state is (x, x_dot, theta,
+theta_dot) in m, m/s, rad, rad/s -- Gymnasium's order, not the paper's.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+from bqlmj._jit import hot
+
+FORCES = (-10.0, -5.0, 0.0, 5.0, 10.0)  # N, action i applies FORCES[i] to the cart
+
+
+@dataclass(frozen=True)
+class CartPoleParams:
+    """Physical constants of Example 3; derived quantities are properties."""
+
+    gravity: float = 9.8  # m/s^2
+    mass_cart: float = 1.0  # kg
+    mass_pole: float = 0.1  # kg (the paper's m_p)
+    half_length: float = 0.5  # m, pivot to the pole's centre of mass (the paper's l)
+    dt: float = 0.02  # s, the paper's sampling interval Delta
+    x_limit: float = 2.4  # m, failure when |x| > x_limit
+    theta_limit_deg: float = 12.0  # deg, failure when |theta| > theta_limit_deg
+    reward_failure: float = -10.0
+    reward_step: float = 0.0
+
+    @property
+    def total_mass(self) -> float:  # kg, the paper's m
+        return self.mass_cart + self.mass_pole
+
+    @property
+    def theta_limit(self) -> float:  # rad
+        return math.radians(self.theta_limit_deg)
+
+    def as_array(self) -> np.ndarray:
+        """The float64 vector the compiled functions read (indices below)."""
+        return np.array(
+            [self.gravity, self.mass_cart, self.mass_pole, self.half_length, self.dt,
+             self.x_limit, self.theta_limit, self.reward_failure, self.reward_step, *FORCES],
+            dtype=np.float64,
+        )
+
+
+# Indices into CartPoleParams.as_array().
+G, MC, MP, L, DT, XLIM, THLIM, R_FAIL, R_STEP, F0 = range(10)
+N_ACTIONS = len(FORCES)
+
+
+@hot
+def accelerations(theta, theta_dot, force, p):
+    """(x_acc, theta_acc) in m/s^2 and rad/s^2 from Eqs. (16) and (14)."""
+    g, m_p, l = p[G], p[MP], p[L]
+    m = p[MC] + m_p
+    sin, cos = math.sin(theta), math.cos(theta)
+    theta_acc = (m * g * sin - cos * (force + m_p * l * theta_dot * theta_dot * sin)) / (
+        (4.0 / 3.0) * m * l - m_p * l * cos * cos
+    )
+    x_acc = (force + m_p * l * (theta_dot * theta_dot * sin - theta_acc * cos)) / m
+    return x_acc, theta_acc
+
+
+@hot
+def explicit_euler(state, x_acc, theta_acc, dt):
+    """Eqs. (13) and (15): positions advance with the old velocities, in place."""
+    state[0] += dt * state[1]
+    state[1] += dt * x_acc
+    state[2] += dt * state[3]
+    state[3] += dt * theta_acc
+
+
+@hot
+def failure_code(state, p):
+    """0 while balancing; bit 1 set when |x| > 2.4 m, bit 2 when |theta| > 12 deg."""
+    code = 0
+    if state[0] < -p[XLIM] or state[0] > p[XLIM]:
+        code |= 1
+    if state[2] < -p[THLIM] or state[2] > p[THLIM]:
+        code |= 2
+    return code
+
+
+@hot
+def reward_of(code, p):
+    """(reward, terminated) after a step whose failure code is ``code``."""
+    if code != 0:
+        return p[R_FAIL], True
+    return p[R_STEP], False
+
+
+@hot
+def step(state, action, p):
+    """One step of Eqs. (13)-(16) in place; returns (reward, terminated)."""
+    x_acc, theta_acc = accelerations(state[2], state[3], p[F0 + action], p)
+    explicit_euler(state, x_acc, theta_acc, p[DT])
+    return reward_of(failure_code(state, p), p)
+
+
+@hot
+def reset(rng, state):
+    """A trial's start, in place: x ~ U(-0.5, 0.5) m, theta ~ U(-4, 4) deg, velocities 0."""
+    state[0] = -0.5 + rng.random()
+    state[1] = 0.0
+    state[2] = math.radians(4.0) * (2.0 * rng.random() - 1.0)
+    state[3] = 0.0
+
+
+def failure_name(code: int) -> str | None:
+    return {0: None, 1: "x", 2: "theta", 3: "x,theta"}[int(code)]
+
+
+def check_state(state, params: CartPoleParams) -> np.ndarray:
+    s = np.asarray(state, dtype=np.float64)
+    if s.shape != (4,) or not np.all(np.isfinite(s)):
+        raise ValueError(f"cart-pole state must be 4 finite numbers (x, x_dot, theta, theta_dot), got {state!r}")
+    if failure_code(s, params.as_array()):
+        raise ValueError(f"cart-pole state {s.tolist()} is outside the failure bounds (|x| <= 2.4 m, |theta| <= 12 deg)")
+    return s.copy()
+
+
+class CartPoleEnv(gym.Env):
+    """Cart-pole of Wang, Li & Lin (2013), Example 3.
+
+    ## Description
+    A pole hinged to a cart that moves on a frictionless track; the agent pushes the
+    cart to keep the pole upright. Dynamics: Eqs. (13)-(16) (see the module docstring),
+    or MuJoCo's from ``models/cartpole.xml`` (``physics=``).
+
+    ## Action Space
+    ``Discrete(5)``: the force (-10, -5, 0, 5, 10) N on the cart, in that order.
+
+    ## Observation Space
+    ``Box(4, float64)``: (x [m], x_dot [m/s], theta [rad], theta_dot [rad/s]); theta is
+    measured from upright, positive clockwise as in pole.c.
+
+    ## Rewards
+    -10 on the step that fails, 0 on every other step.
+
+    ## Starting State
+    x ~ U(-0.5, 0.5) m, theta ~ U(-4, 4) deg, both velocities 0; or exactly
+    ``options={"state": (x, x_dot, theta, theta_dot)}``.
+
+    ## Episode End
+    Terminated when |theta| > 12 deg or |x| > 2.4 m (``info["failure"]`` names the
+    bound). Truncated after 120,000 steps by the registered time limit: a trial that
+    gets there balanced the pole.
+
+    ## Arguments
+    ``physics``: ``"equations"`` (default), ``"mujoco"`` or ``"mujoco-native"``;
+    ``params``: a :class:`CartPoleParams`.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, physics: str = "equations", params: CartPoleParams = CartPoleParams()):
+        from bqlmj.physics import backend
+
+        self.params = params
+        self.backend = backend("cartpole", physics, params)
+        self.action_space = gym.spaces.Discrete(N_ACTIONS)
+        big = np.finfo(np.float64).max  # as Gymnasium: twice the failure bounds, velocities unbounded
+        high = np.array([2 * params.x_limit, big, 2 * params.theta_limit, big])
+        self.observation_space = gym.spaces.Box(-high, high, dtype=np.float64)
+        self.state = np.zeros(4)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.state = np.zeros(4)
+        if options and "state" in options:
+            self.state = check_state(options["state"], self.params)
+        else:
+            reset(self.np_random, self.state)
+        return self.state.copy(), {}
+
+    def step(self, action):
+        if not self.action_space.contains(action):
+            raise ValueError(f"action must be an integer in [0, {N_ACTIONS}), got {action!r}")
+        reward, terminated = self.backend.step(self.state, int(action))
+        code = failure_code(self.state, self.backend.params)
+        info = {"failed": bool(terminated), "failure": failure_name(code), "force": FORCES[int(action)]}
+        return self.state.copy(), float(reward), bool(terminated), False, info

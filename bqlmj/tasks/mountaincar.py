@@ -1,0 +1,157 @@
+"""Mountain car, Example 2 of Wang, Li & Lin (2013), Eq. (12).
+
+    v_{t+1} = min(0.07, max(-0.07, v_t + 0.001 F_t - 0.0025 cos(3 x_t)))
+    x_{t+1} = min(0.5, max(-1.2, x_t + v_{t+1}))                       Eq. (12)
+
+with F in {-1, 0, 1}; the velocity is set to 0 when the car is at the left wall
+x = -1.2, and the goal is x = 0.5. This is Sutton & Barto's mountain car and
+Gymnasium's ``MountainCar-v0``, which differs only in clipping x at 0.6 instead of
+0.5 (the step that reaches the goal), and has no other disagreement.
+
+The velocity clip, the left wall and the goal are rules of the task, not physics:
+``advance`` and ``finish`` apply them whichever physics computes the hill term.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+from bqlmj._jit import hot
+
+
+@dataclass(frozen=True)
+class MountainCarParams:
+    """Constants of Eq. (12), in the paper's units (one step is one time unit)."""
+
+    engine: float = 0.001  # velocity change per step per unit of F
+    gravity: float = 0.0025  # hill term: -gravity * cos(3 x)
+    hill_frequency: float = 3.0  # the 3 in cos(3 x)
+    x_min: float = -1.2
+    x_goal: float = 0.5  # also the right end of the track
+    v_max: float = 0.07
+    reward_goal: float = 200.0
+    reward_step: float = -1.0
+
+    def as_array(self) -> np.ndarray:
+        return np.array([self.engine, self.gravity, self.hill_frequency, self.x_min,
+                         self.x_goal, self.v_max, self.reward_goal, self.reward_step])
+
+
+ENGINE, GRAV, FREQ, XMIN, XGOAL, VMAX, R_GOAL, R_STEP = range(8)
+N_ACTIONS = 3  # action i applies F = i - 1
+
+
+@hot
+def hill_acceleration(x, action, p):
+    """Velocity change per step of Eq. (12) before the clip: 0.001 F - 0.0025 cos(3x)."""
+    return p[ENGINE] * (action - 1) - p[GRAV] * math.cos(p[FREQ] * x)
+
+
+@hot
+def clip_velocity(v, p):
+    return min(p[VMAX], max(-p[VMAX], v))
+
+
+@hot
+def finish(state, p):
+    """Eq. (12)'s position clip, the left wall (v = 0 at x = -1.2) and the goal, in place.
+
+    Returns (reward, terminated). Every physics backend ends its step here.
+    """
+    x = min(p[XGOAL], max(p[XMIN], state[0]))
+    state[0] = x
+    if x == p[XMIN]:
+        state[1] = 0.0
+    if x >= p[XGOAL]:
+        return p[R_GOAL], True
+    return p[R_STEP], False
+
+
+@hot
+def advance(state, dv, p):
+    """Eq. (12) given the velocity change ``dv``: clip v_{t+1}, then x_{t+1} = x_t + v_{t+1}."""
+    state[1] = clip_velocity(state[1] + dv, p)
+    state[0] += state[1]
+    return finish(state, p)
+
+
+@hot
+def step(state, action, p):
+    """One step of Eq. (12) in place; returns (reward, terminated)."""
+    return advance(state, hill_acceleration(state[0], action, p), p)
+
+
+@hot
+def reset(rng, state):
+    """A random start, in place: x ~ U(-1.2, 0.5), v ~ U(-0.07, 0.07) (CHOICE: the paper
+    draws "random values" without a range; this is the whole state space)."""
+    state[0] = -1.2 + 1.7 * rng.random()
+    state[1] = 0.07 * (2.0 * rng.random() - 1.0)
+
+
+def check_state(state, params: MountainCarParams) -> np.ndarray:
+    s = np.asarray(state, dtype=np.float64)
+    if s.shape != (2,) or not np.all(np.isfinite(s)):
+        raise ValueError(f"mountain-car state must be 2 finite numbers (x, v), got {state!r}")
+    if not (params.x_min <= s[0] < params.x_goal and -params.v_max <= s[1] <= params.v_max):
+        raise ValueError(f"mountain-car state {s.tolist()} is outside x in [-1.2, 0.5), v in [-0.07, 0.07]")
+    return s.copy()
+
+
+class MountainCarEnv(gym.Env):
+    """Mountain car of Wang, Li & Lin (2013), Example 2.
+
+    ## Description
+    An underpowered car in a valley must rock back and forth to reach the hilltop at
+    x = 0.5. Dynamics: Eq. (12), or MuJoCo's pendulum track ``models/mountain_car.xml``
+    (``physics=``), followed by the paper's clip, wall and goal rules.
+
+    ## Action Space
+    ``Discrete(3)``: F = -1, 0, +1 (action - 1).
+
+    ## Observation Space
+    ``Box(2, float64)``: position x in [-1.2, 0.5], velocity v in [-0.07, 0.07].
+
+    ## Rewards
+    +200 on the step that reaches x = 0.5, -1 on every other step.
+
+    ## Starting State
+    x ~ U(-1.2, 0.5), v ~ U(-0.07, 0.07); or exactly ``options={"state": (x, v)}``.
+
+    ## Episode End
+    Terminated at x = 0.5; truncated after 2500 steps by the registered time limit.
+
+    ## Arguments
+    ``physics``: ``"equations"`` (default), ``"mujoco"`` or ``"mujoco-native"``;
+    ``params``: a :class:`MountainCarParams`.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, physics: str = "equations", params: MountainCarParams = MountainCarParams()):
+        from bqlmj.physics import backend
+
+        self.params = params
+        self.backend = backend("mountaincar", physics, params)
+        self.action_space = gym.spaces.Discrete(N_ACTIONS)
+        self.observation_space = gym.spaces.Box(
+            np.array([params.x_min, -params.v_max]), np.array([params.x_goal, params.v_max]), dtype=np.float64)
+        self.state = np.zeros(2)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.state = np.zeros(2)
+        if options and "state" in options:
+            self.state = check_state(options["state"], self.params)
+        else:
+            reset(self.np_random, self.state)
+        return self.state.copy(), {}
+
+    def step(self, action):
+        if not self.action_space.contains(action):
+            raise ValueError(f"action must be an integer in [0, {N_ACTIONS}), got {action!r}")
+        reward, terminated = self.backend.step(self.state, int(action))
+        return self.state.copy(), float(reward), bool(terminated), False, {"force": int(action) - 1}

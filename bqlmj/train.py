@@ -1,0 +1,262 @@
+"""``python -m bqlmj.train {cartpole,mountaincar,cliffwalk}``: learn under the paper's protocol.
+
+Runs the chosen methods for ``--runs`` independent runs each (run k of a method uses
+``SeedSequence(seed, spawn_key=(k,))``), in ``--workers`` processes, shows progress,
+prints the paper's metrics (mean and std over runs) and writes ``runs.csv`` and
+``summary.json`` in the output folder. Every hyperparameter of ``bqlmj.config.Config``
+is an option (``--alpha``, ``--t-decay``, ...), applied to every chosen method.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import io
+import json
+import math
+import os
+import platform
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+
+from bqlmj.config import TASKS, Config, default_config
+from bqlmj.learners import METHODS
+from bqlmj.physics import PHYSICS
+
+DEFAULTS = {  # what a bare `python -m bqlmj.train TASK` runs: about a minute here
+    "cliffwalk": dict(methods=list(METHODS), runs=100),
+    "mountaincar": dict(methods=list(METHODS), runs=100),
+    "cartpole": dict(methods=["sarsa", "bq-sarsa"], runs=10),
+}
+FIXED = {"task", "method", "physics"}
+
+
+class UsageError(Exception):
+    """Bad input from the command line: reported as one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise UsageError(message)
+
+
+def _parse_bool(text: str) -> bool:
+    if text.lower() in ("1", "true", "yes", "on"):
+        return True
+    if text.lower() in ("0", "false", "no", "off"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
+
+
+def _typed(kind):
+    def parse(text):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {kind.__name__}, got {text!r}") from None
+        if kind is float and not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+        return value
+    parse.__name__ = kind.__name__
+    return parse
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="python -m bqlmj.train", description=__doc__.split("\n\n")[0],
+                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    ap.add_argument("task", choices=TASKS)
+    ap.add_argument("--method", nargs="+", metavar="M",
+                    help=f"methods to run, or all: {', '.join(METHODS)} "
+                         "(default: cartpole sarsa bq-sarsa; the others all)")
+    ap.add_argument("--runs", type=_typed(int), help="runs per method (default: cartpole 10, others 100)")
+    ap.add_argument("--seed", type=_typed(int), default=0, help="base seed of every run")
+    ap.add_argument("--out", type=Path, help="output folder (default: runs/{task}__{method}__{seed}__{time})")
+    ap.add_argument("--workers", type=_typed(int), default=os.cpu_count() or 1, help="parallel processes")
+    ap.add_argument("--physics", choices=PHYSICS, default="equations",
+                    help="who computes the dynamics (the cliff walk has none)")
+    ap.add_argument("--force", action="store_true", help="overwrite results already in --out")
+    hyper = ap.add_argument_group("hyperparameters (defaults: the paper's per task and method; see README)")
+    for f in dataclasses.fields(Config):
+        if f.name in FIXED:
+            continue
+        kind = _parse_bool if f.type in ("bool", bool) else _typed(int if f.type in ("int", int) else float)
+        hyper.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=kind, default=None,
+                           metavar=f.name.upper())
+    return ap
+
+
+def resolve(args) -> list[Config]:
+    """The configurations of the chosen methods, with overrides; ValueError if invalid."""
+    methods = args.method or DEFAULTS[args.task]["methods"]
+    if "all" in methods:
+        methods = list(METHODS)
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise ValueError(f"unknown method {unknown[0]!r}; choose from {', '.join(METHODS)} or all")
+    if len(set(methods)) != len(methods):
+        raise ValueError("a method is named twice in --method")
+    overrides = {f.name: getattr(args, f.name) for f in dataclasses.fields(Config)
+                 if f.name not in FIXED and getattr(args, f.name) is not None}
+    return [default_config(args.task, m, physics=args.physics, **overrides) for m in methods]
+
+
+_TASK_CACHE: dict = {}
+
+
+def _run_one(cfg: Config, run: int, seed: int) -> dict:
+    """One run in a worker; the task (and its MuJoCo model) is built once per process."""
+    from bqlmj.protocols import make_task, run as run_protocol
+
+    key = (cfg.task, cfg.physics)
+    if key not in _TASK_CACHE:
+        _TASK_CACHE[key] = make_task(*key)
+        # Compile (or load from numba's cache) before any run is timed.
+        run_protocol(dataclasses.replace(cfg, episodes=1, max_steps=2, test_episodes=1), 0, 0, _TASK_CACHE[key])
+    return {"method": cfg.method, "run": run, "seed": seed, **run_protocol(cfg, run, seed, _TASK_CACHE[key])}
+
+
+def atomic_write(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename: never half a file."""
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with open(tmp, "w") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def csv_text(rows: list[dict], columns: list[str]) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, columns, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: repr(v) if isinstance(v, float) else v for k, v in r.items()})
+    return buf.getvalue()
+
+
+def summarize(rows: list[dict], metrics: tuple[str, ...]) -> dict:
+    out = {}
+    for method in dict.fromkeys(r["method"] for r in rows):
+        sel = [r for r in rows if r["method"] == method]
+        out[method] = {"runs": len(sel)}
+        for m in metrics:
+            v = np.array([r[m] for r in sel], dtype=float)
+            v = v[np.isfinite(v)]
+            out[method][m] = {"mean": float(v.mean()) if v.size else None,
+                              "std": float(v.std(ddof=1)) if v.size > 1 else None}
+    return out
+
+
+def versions() -> dict:
+    from importlib.metadata import version
+
+    names = ("bqlmj", "numpy", "numba", "gymnasium", "mujoco", "rerun-sdk")
+    out = {"python": platform.python_version()}
+    for n in names:
+        try:
+            out[n] = version(n)
+        except Exception:  # noqa: BLE001 -- a source checkout has no bqlmj metadata
+            out[n] = None
+    return out
+
+
+def format_table(summary: dict, metrics: tuple[str, ...]) -> str:
+    head = f"{'method':<15}" + "".join(f"{m:>22}" for m in metrics)
+    lines = [head, "-" * len(head)]
+    for method, s in summary.items():
+        cells = []
+        for m in metrics:
+            mean, std = s[m]["mean"], s[m]["std"]
+            cells.append(f"{'n/a' if mean is None else f'{mean:.4g}'} ± {'n/a' if std is None else f'{std:.3g}'}")
+        lines.append(f"{method:<15}" + "".join(f"{c:>22}" for c in cells))
+    return "\n".join(lines)
+
+
+def prepare_out(out: Path, force: bool) -> Path:
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} is a file, not a folder")
+    if out.is_dir() and (out / "runs.csv").exists() and not force:
+        raise ValueError(f"--out {out} already holds results (runs.csv); pass --force to overwrite")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".write-test{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        raise ValueError(f"--out {out} cannot be written: {e.strerror or e}") from None
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        args = build_parser().parse_args(argv)
+        configs = resolve(args)
+        runs = args.runs if args.runs is not None else DEFAULTS[args.task]["runs"]
+        if runs < 1:
+            raise ValueError(f"--runs must be >= 1, got {runs}")
+        if args.workers < 1:
+            raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        label = configs[0].method if len(configs) == 1 else f"{len(configs)}methods"
+        out = prepare_out(args.out or Path("runs") / f"{args.task}__{label}__{args.seed}__{stamp}", args.force)
+    except (UsageError, ValueError) as e:
+        print(f"bqlmj.train: error: {e}", file=sys.stderr)
+        return 2
+    return train(args, configs, runs, out, argv)
+
+
+def train(args, configs: list[Config], runs: int, out: Path, argv: list[str]) -> int:
+    from tqdm import tqdm
+
+    from bqlmj.protocols import METRICS
+
+    metrics = METRICS[args.task]
+    columns = ["method", "run", "seed", *metrics]
+    jobs = [(cfg, k, args.seed) for cfg in configs for k in range(runs)]
+    order = {c.method: i for i, c in enumerate(configs)}
+    rows: list[dict] = []
+    t0 = time.perf_counter()
+    bar = tqdm(total=len(jobs), desc=f"{args.task} runs", unit="run", file=sys.stderr)
+    workers = min(args.workers, len(jobs))
+    if workers == 1:
+        results = (_run_one(*job) for job in jobs)
+        pool = None
+    else:
+        pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn"))
+        results = pool.map(_run_one, *zip(*jobs))
+    try:
+        for row in results:
+            rows.append(row)
+            rows.sort(key=lambda r: (order[r["method"]], r["run"]))
+            atomic_write(out / "runs.csv", csv_text(rows, columns))
+            bar.update()
+            bar.set_postfix_str(f"{row['method']} run {row['run']}")
+    finally:
+        bar.close()
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+    summary = summarize(rows, metrics)
+    doc = {
+        "task": args.task, "runs": runs, "seed": args.seed, "physics": configs[0].physics,
+        "command": ["python", "-m", "bqlmj.train", *argv],
+        "seeds": "run k of every method: numpy SeedSequence(seed, spawn_key=(k,))",
+        "methods": summary,
+        "config": {c.method: c.to_dict() for c in configs},
+        "versions": versions(),
+        "wall_time_s": time.perf_counter() - t0,
+    }
+    atomic_write(out / "summary.json", json.dumps(doc, indent=2) + "\n")
+    print(format_table(summary, metrics))
+    print(f"results: {out / 'runs.csv'}, {out / 'summary.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
