@@ -5,8 +5,13 @@ updates). They never allocate, so they are compiled without numba's reference-co
 runtime (``_nrt=False``): numba otherwise increfs and decrefs every array argument on
 each call, and on this machine kind that costs ~40 ns per call against ~5 ns for the
 same function without it (measured: a two-comparison function of two arrays called
-1e7 times). ``loop`` is for the functions that allocate or are called from Python.
-Both cache their machine code on disk (``cache=True``).
+1e7 times). They cache their machine code on disk (``cache=True``).
+
+``loop`` is for the loops that take the task's step, observe and reset functions as
+arguments. They are compiled once per process and not cached: numba's cache index
+keys on the argument types, which include those functions, and an index holding a
+function of another process (a test's toy MDP, a MuJoCo step bound to a model) fails
+to save ("underlying object has vanished").
 """
 
 from numba import njit
@@ -17,4 +22,4 @@ def hot(fn):
 
 
 def loop(fn):
-    return njit(cache=True)(fn)
+    return njit(fn)

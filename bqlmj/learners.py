@@ -267,7 +267,7 @@ TR_ACTION, TR_REWARD, TR_TEMP, TR_DELTA, TR_INDEX = range(5)
 TRACE_EXTRA = 5
 
 
-@hot
+@loop
 def run_episode(step, observe, state, p, Q, hp, T, t, mem, VN, M, rng, learn, max_steps, trace, w):
     """Run one episode from ``state`` (changed in place); returns (steps, return, terminated).
 

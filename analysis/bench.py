@@ -1,0 +1,100 @@
+"""Speed of bqlmj's learning loop against baselines measured in the same process.
+
+Cart-pole, 162 boxes, 5 forces, Boltzmann selection at the cart-pole's default
+temperature (printed). Reports steps/s of:
+
+1. a plain Python Q-learner over Gymnasium's CartPole-v1 (the baseline);
+2. bqlmj's compiled Q-learning loop, and its ratio to (1) (target >= 100x);
+3. bqlmj's backward and enhanced methods, as a ratio to (2) (target: no more than 2x slower).
+
+Run: ``python analysis/bench.py [--seconds S]``. Timings move 15-35% between runs on a
+shared 2-core machine: compare ratios, not absolute figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import gymnasium as gym
+import numpy as np
+
+from bqlmj.config import default_config
+from bqlmj.protocols import make_task, run
+from bqlmj.tasks.cartpole import FORCES
+
+
+def python_box(x, x_dot, theta, theta_dot):
+    """pole.c's get_box, in plain Python."""
+    one, six, fifty = math.radians(1), math.radians(6), math.radians(50)
+    box = 0 if x < -0.8 else 1 if x < 0.8 else 2
+    box += 0 if x_dot < -0.5 else 3 if x_dot < 0.5 else 6
+    box += (0 if theta < -six else 9 if theta < -one else 18 if theta < 0 else 27 if theta < one
+            else 36 if theta < six else 45)
+    box += 0 if theta_dot < -fifty else 54 if theta_dot < fifty else 108
+    return box
+
+
+def python_baseline(seconds: float, T: float, alpha=0.1, gamma=0.99, seed=0) -> float:
+    """steps/s of a plain Python Boltzmann Q-learner stepping Gymnasium's CartPole-v1."""
+    env = gym.make("CartPole-v1").unwrapped
+    env.kinematics_integrator = "euler"
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    Q = np.zeros((162, 5))
+    steps, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        env.state = np.array([rng.uniform(-0.5, 0.5), 0.0, rng.uniform(-1, 1) * math.radians(4), 0.0])
+        env.steps_beyond_terminated = None
+        s = python_box(*env.state)
+        for _ in range(120_000):
+            q = Q[s]
+            w = [math.exp((v - q.max()) / T) for v in q]
+            u, acc, a = rng.random() * sum(w), 0.0, 4
+            for i, wi in enumerate(w):
+                acc += wi
+                if u < acc:
+                    a = i
+                    break
+            env.force_mag = abs(FORCES[a])
+            _, _, failed, _, _ = env.step(1 if FORCES[a] > 0 else 0)
+            s2 = python_box(*env.state)
+            target = -10.0 if failed else gamma * Q[s2].max()
+            Q[s, a] += alpha * (target - Q[s, a])
+            steps += 1
+            if failed:
+                break
+            s = s2
+    return steps / (time.perf_counter() - t0)
+
+
+def bqlmj_rate(method: str, seconds: float, physics="equations", **kw) -> float:
+    """steps/s of bqlmj's cart-pole runs of ``method`` (compile excluded)."""
+    task = make_task("cartpole", physics)
+    cfg = default_config("cartpole", method, physics=physics, **kw)
+    run(default_config("cartpole", method, physics=physics, episodes=1, max_steps=2), 0, 0, task)  # compile
+    steps, spent, k = 0, 0.0, 0
+    while spent < seconds:
+        r = run(cfg, k, 0, task)
+        steps, spent, k = steps + r["steps"], spent + r["time_s"], k + 1
+    return steps / spent
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seconds", type=float, default=5.0, help="time per measurement")
+    args = ap.parse_args(argv)
+    T = default_config("cartpole", "q").t0
+    print(f"cart-pole, 162 boxes, 5 forces, Boltzmann T = {T:g} (constant), one core")
+    base = python_baseline(args.seconds, T)
+    print(f"{'plain Python Q-learner over Gymnasium CartPole-v1':<58}{base / 1e3:>10.1f} k steps/s   1x")
+    q = bqlmj_rate("q", args.seconds)
+    print(f"{'bqlmj q (numba, equations)':<58}{q / 1e6:>10.2f} M steps/s   {q / base:.0f}x baseline")
+    for m in ("bq-q", "sarsa", "bq-sarsa", "sa-q", "bq-sa-q", "eql", "bq-esl", "adaptive-q"):
+        r = bqlmj_rate(m, args.seconds / 2)
+        print(f"{'bqlmj ' + m:<58}{r / 1e6:>10.2f} M steps/s   {q / r:.2f}x the time per step of q")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,96 @@
+"""The train command: help, bad input, tiny runs, and determinism across --workers."""
+
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+from bqlmj.train import main
+
+
+def train(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "bqlmj.train", *args], capture_output=True, text=True,
+                          timeout=600, cwd=cwd)
+
+
+def test_help_documents_options():
+    p = train("--help")
+    assert p.returncode == 0
+    for opt in ("--method", "--runs", "--seed", "--out", "--workers", "--physics", "--alpha", "--gamma-b",
+                "--t-decay", "--q-init"):
+        assert opt in p.stdout
+
+
+@pytest.mark.parametrize("args,fragment", [
+    (["cartpol"], "invalid choice"),
+    (["cartpole", "--method", "foo"], "unknown method 'foo'"),
+    (["cartpole", "--alpha", "0"], "alpha must be in (0, 1]"),
+    (["cartpole", "--alpha", "1.5"], "alpha must be in (0, 1]"),
+    (["cartpole", "--gamma", "-0.1"], "gamma must be in [0, 1]"),
+    (["cartpole", "--gamma-b", "2"], "gamma_b must be in [0, 1]"),
+    (["cartpole", "--t0", "0"], "t0 must be > 0"),
+    (["cartpole", "--t-min", "-1"], "t_min must be > 0"),
+    (["cartpole", "--runs", "0"], "--runs must be >= 1"),
+    (["cartpole", "--alpha", "abc"], "expected float"),
+    (["cartpole", "--alpha", "nan"], "finite"),
+    (["cliffwalk", "--physics", "mujoco"], "no physics"),
+    (["cartpole", "--out", "/proc/forbidden"], "cannot be written"),
+])
+def test_bad_input_one_line_exit_2(args, fragment, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert fragment in err and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert not (tmp_path / "runs").exists()
+
+
+def test_out_is_a_file_or_holds_results(tmp_path, capsys):
+    f = tmp_path / "file"
+    f.write_text("x")
+    assert main(["cliffwalk", "--out", str(f)]) == 2
+    assert "is a file" in capsys.readouterr().err
+
+
+TINY = {
+    "cliffwalk": ["--episodes", "30", "--method", "q", "bq-esl"],
+    "mountaincar": ["--episodes", "10", "--test-episodes", "3", "--method", "sarsa", "bq-q"],
+    "cartpole": ["--episodes", "30", "--max-steps", "300", "--method", "q", "bq-sa-q"],
+}
+COLUMNS = {
+    "cliffwalk": ["method", "run", "seed", "LE", "cumulative", "TS", "success", "time_s"],
+    "mountaincar": ["method", "run", "seed", "LE", "cumulative", "TLE", "success", "time_s"],
+    "cartpole": ["method", "run", "seed", "trials", "failed", "steps", "time_s"],
+}
+
+
+def rows_without_time(path):
+    with open(path) as fh:
+        return [{k: v for k, v in r.items() if k != "time_s"} for r in csv.DictReader(fh)]
+
+
+@pytest.mark.parametrize("task", list(TINY))
+def test_tiny_run_writes_both_files_same_for_any_workers(task, tmp_path):
+    outs = []
+    for workers in ("1", "2"):
+        out = tmp_path / f"w{workers}"
+        p = train(task, *TINY[task], "--runs", "3", "--seed", "4", "--workers", workers, "--out", str(out))
+        assert p.returncode == 0, p.stderr
+        with open(out / "runs.csv") as fh:
+            assert next(csv.reader(fh)) == COLUMNS[task]
+        summary = json.loads((out / "summary.json").read_text())
+        assert set(summary["methods"]) == set(TINY[task][TINY[task].index("--method") + 1:])
+        assert all(c["task"] == task for c in summary["config"].values())
+        assert all(summary["methods"][m]["runs"] == 3 for m in summary["methods"])
+        assert "mean" in p.stdout or "±" in p.stdout
+        outs.append(rows_without_time(out / "runs.csv"))
+    assert outs[0] == outs[1] and len(outs[0]) == 6
+
+
+def test_existing_results_are_refused_without_force(tmp_path):
+    args = ["cliffwalk", *TINY["cliffwalk"], "--runs", "1", "--workers", "1", "--out", str(tmp_path)]
+    assert train(*args).returncode == 0
+    p = train(*args)
+    assert p.returncode == 2 and "already holds results" in p.stderr
+    assert train(*args, "--force").returncode == 0
