@@ -32,7 +32,12 @@ class Backend:
     keepalive: Any = None  # MuJoCo model and data that p points into
 
     def step(self, state: np.ndarray, action: int):
-        return self.step_fn(state, action, self.p)
+        out = self.step_fn(state, action, self.p)
+        self.check()
+        return out
+
+    def check(self) -> None:
+        """Raise if the physics reported a fault since the last check (MuJoCo's warnings)."""
 
 
 def backend(task: str, physics: str, params) -> Backend:

@@ -32,7 +32,7 @@ from bqlmj.physics import PHYSICS
 DEFAULTS = {  # what a bare `python -m bqlmj.train TASK` runs: about a minute here
     "cliffwalk": dict(methods=list(METHODS), runs=100),
     "mountaincar": dict(methods=list(METHODS), runs=100),
-    "cartpole": dict(methods=["sarsa", "bq-sarsa"], runs=10),
+    "cartpole": dict(methods=["sarsa", "bq-sarsa"], runs=8),
 }
 FIXED = {"task", "method", "physics"}
 
@@ -78,8 +78,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--seed", type=_typed(int), default=0, help="base seed of every run")
     ap.add_argument("--out", type=Path, help="output folder (default: runs/{task}__{method}__{seed}__{time})")
     ap.add_argument("--workers", type=_typed(int), default=os.cpu_count() or 1, help="parallel processes")
-    ap.add_argument("--physics", choices=PHYSICS, default="equations",
-                    help="who computes the dynamics (the cliff walk has none)")
+    ap.add_argument("--physics", choices=PHYSICS,
+                    help="who computes the dynamics: equations (the paper's closed forms), mujoco "
+                         "(MuJoCo's accelerations, the paper's integration) or mujoco-native (mj_step) "
+                         "(default: mujoco; the cliff walk has none and uses equations)")
     ap.add_argument("--force", action="store_true", help="overwrite results already in --out")
     hyper = ap.add_argument_group("hyperparameters (defaults: the paper's per task and method; see README)")
     for f in dataclasses.fields(Config):
@@ -103,7 +105,8 @@ def resolve(args) -> list[Config]:
         raise ValueError("a method is named twice in --method")
     overrides = {f.name: getattr(args, f.name) for f in dataclasses.fields(Config)
                  if f.name not in FIXED and getattr(args, f.name) is not None}
-    return [default_config(args.task, m, physics=args.physics, **overrides) for m in methods]
+    physics = args.physics or ("equations" if args.task == "cliffwalk" else "mujoco")
+    return [default_config(args.task, m, physics=physics, **overrides) for m in methods]
 
 
 _TASK_CACHE: dict = {}

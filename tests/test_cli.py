@@ -36,6 +36,7 @@ def test_help_documents_options():
     (["cartpole", "--alpha", "abc"], "expected float"),
     (["cartpole", "--alpha", "nan"], "finite"),
     (["cliffwalk", "--physics", "mujoco"], "no physics"),
+    (["cartpole", "--physics", "bullet"], "invalid choice"),
     (["cartpole", "--out", "/proc/forbidden"], "cannot be written"),
 ])
 def test_bad_input_one_line_exit_2(args, fragment, capsys, tmp_path, monkeypatch):

@@ -1,0 +1,167 @@
+"""MuJoCo physics for the cart-pole and the mountain car (``physics="mujoco"`` and ``"mujoco-native"``).
+
+The compiled step functions call libmujoco's ``mj_forward`` / ``mj_step`` through ctypes
+on the model's and data's addresses, and read and write ``qpos``, ``qvel``, ``qacc`` and
+``ctrl`` through numpy views of the ``MjData`` memory. The state vector of the task
+stays the source of truth: each step writes it into MuJoCo and reads it back.
+
+- ``mujoco``: MuJoCo computes the accelerations (``mj_forward``); the state advances in
+  the paper's order. Cart-pole: explicit Euler, Eqs. (13) and (15), the same
+  ``explicit_euler`` as the equations backend. Mountain car: ``advance`` of Eq. (12)
+  with MuJoCo's acceleration; hinge angle phi = 3x + pi/2, so x'' = phi'' / 3.
+- ``mujoco-native``: ``mj_step`` with the model's integrator (Euler, which in MuJoCo is
+  semi-implicit: positions move with the new velocities). Cart-pole: a different
+  discrete system than Eqs. (13)-(16). Mountain car: Eq. (12)'s order, except that the
+  position moves with the velocity before the paper's clip.
+
+The paper's non-physical rules (failure bounds; the mountain car's velocity clip, left
+wall and goal) are applied after MuJoCo by the same functions as for ``equations``.
+
+These functions hold ctypes pointers into libmujoco, so they are compiled per process
+and never cached. MuJoCo's warnings (and its silent reset of a bad state) are raised
+as ``MuJoCoWarning`` by ``check``; nothing is written to ``MUJOCO_LOG.TXT``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import glob
+import math
+import os
+from importlib import resources
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from numba import njit
+
+from bqlmj.physics import Backend
+from bqlmj.tasks import cartpole, mountaincar
+
+_LIB = ctypes.CDLL(sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")))[0])
+_mj_forward = _LIB.mj_forward
+_mj_step = _LIB.mj_step
+for _f in (_mj_forward, _mj_step):
+    _f.argtypes = (ctypes.c_size_t, ctypes.c_size_t)
+    _f.restype = None
+
+_WARNINGS: list[str] = []
+mujoco.set_mju_user_warning(_WARNINGS.append)  # instead of stderr and MUJOCO_LOG.TXT
+
+
+class MuJoCoWarning(RuntimeError):
+    """MuJoCo reported a warning (bad qpos/qvel/qacc, after which it resets the state)."""
+
+
+def model_path(name: str) -> Path:
+    """Path of ``models/<name>``: installed with the package, or in a source checkout."""
+    try:
+        p = resources.files("bqlmj.models") / name
+        if p.is_file():
+            return Path(str(p))
+    except ModuleNotFoundError:
+        pass
+    return Path(__file__).resolve().parents[1] / "models" / name
+
+
+MODEL_FILES = {"cartpole": "cartpole.xml", "mountaincar": "mountain_car.xml"}
+REQUIRED = {  # what each task reads from its model, by name
+    "cartpole": {"joint": ("slider", "hinge"), "actuator": ("force",), "body": ("cart", "pole")},
+    "mountaincar": {"joint": ("hinge",), "actuator": ("engine",), "body": ("arm",)},
+}
+
+
+def load_model(task: str, path: str | os.PathLike | None = None) -> mujoco.MjModel:
+    """The task's MJCF model; ValueError naming the problem if it is missing or unfit."""
+    path = Path(path) if path is not None else model_path(MODEL_FILES[task])
+    if not path.is_file():
+        raise ValueError(f"MJCF model {path} does not exist")
+    try:
+        model = mujoco.MjModel.from_xml_path(str(path))
+    except ValueError as e:
+        raise ValueError(f"MJCF model {path} does not load: {str(e).splitlines()[0]}") from None
+    for kind, names in REQUIRED[task].items():
+        objtype = getattr(mujoco.mjtObj, f"mjOBJ_{kind.upper()}")
+        for n in names:
+            if mujoco.mj_name2id(model, objtype, n) < 0:
+                raise ValueError(f"MJCF model {path} has no {kind} named {n!r}, which the {task} needs")
+    if model.nq != len(REQUIRED[task]["joint"]) or model.nu != 1:
+        raise ValueError(f"MJCF model {path} must have exactly the joints {REQUIRED[task]['joint']} and one actuator")
+    return model
+
+
+@njit
+def _set(qpos, qvel, ctrl, pos0, pos1, vel0, vel1, u):
+    qpos[0], qvel[0], ctrl[0] = pos0, vel0, u
+    if qpos.shape[0] > 1:
+        qpos[1], qvel[1] = pos1, vel1
+
+
+@njit
+def cartpole_mujoco(state, action, p):
+    params, qpos, qvel, qacc, ctrl, ptr = p
+    _set(qpos, qvel, ctrl, state[0], state[2], state[1], state[3], params[cartpole.F0 + action])
+    _mj_forward(ptr[0], ptr[1])
+    cartpole.explicit_euler(state, qacc[0], qacc[1], params[cartpole.DT])
+    return cartpole.reward_of(cartpole.failure_code(state, params), params)
+
+
+@njit
+def cartpole_native(state, action, p):
+    params, qpos, qvel, qacc, ctrl, ptr = p
+    _set(qpos, qvel, ctrl, state[0], state[2], state[1], state[3], params[cartpole.F0 + action])
+    _mj_step(ptr[0], ptr[1])
+    state[0], state[1], state[2], state[3] = qpos[0], qvel[0], qpos[1], qvel[1]
+    return cartpole.reward_of(cartpole.failure_code(state, params), params)
+
+
+@njit
+def mountaincar_mujoco(state, action, p):
+    params, qpos, qvel, qacc, ctrl, ptr = p
+    k = params[mountaincar.FREQ]  # phi = k x + pi/2, k = 1/R
+    _set(qpos, qvel, ctrl, k * state[0] + 0.5 * math.pi, 0.0, k * state[1], 0.0, action - 1.0)
+    _mj_forward(ptr[0], ptr[1])
+    return mountaincar.advance(state, qacc[0] / k, params)  # timestep 1: dv = x''
+
+
+@njit
+def mountaincar_native(state, action, p):
+    params, qpos, qvel, qacc, ctrl, ptr = p
+    k = params[mountaincar.FREQ]
+    _set(qpos, qvel, ctrl, k * state[0] + 0.5 * math.pi, 0.0, k * state[1], 0.0, action - 1.0)
+    _mj_step(ptr[0], ptr[1])
+    state[0] = (qpos[0] - 0.5 * math.pi) / k
+    state[1] = mountaincar.clip_velocity(qvel[0] / k, params)
+    return mountaincar.finish(state, params)
+
+
+STEPS = {("cartpole", "mujoco"): cartpole_mujoco, ("cartpole", "mujoco-native"): cartpole_native,
+         ("mountaincar", "mujoco"): mountaincar_mujoco, ("mountaincar", "mujoco-native"): mountaincar_native}
+
+
+class MuJoCoBackend(Backend):
+    def check(self) -> None:
+        """Raise MuJoCoWarning if MuJoCo warned since the last check."""
+        data = self.keepalive[1]
+        counts = {mujoco.mjtWarning(i).name: data.warning[i].number for i in range(len(data.warning))
+                  if data.warning[i].number}
+        if counts or _WARNINGS:
+            messages = "; ".join(dict.fromkeys(_WARNINGS)) or "no message"
+            _WARNINGS.clear()
+            for i in range(len(data.warning)):
+                data.warning[i].number = 0
+            raise MuJoCoWarning(f"MuJoCo warned ({', '.join(counts) or 'callback'}): {messages}")
+
+
+def make(task: str, physics: str, params, model_file=None) -> MuJoCoBackend:
+    model = load_model(task, model_file)
+    data = mujoco.MjData(model)
+    arr = params.as_array()
+    dt = cartpole.DT if task == "cartpole" else None
+    if dt is not None and model.opt.timestep != arr[dt]:
+        raise ValueError(f"the cart-pole model's timestep {model.opt.timestep} differs from the task's {arr[dt]}")
+    if task == "mountaincar" and model.opt.timestep != 1.0:
+        raise ValueError(f"the mountain-car model's timestep must be 1 (one paper step), got {model.opt.timestep}")
+    ptr = np.array([model._address, data._address], dtype=np.uint64)
+    p = (arr, data.qpos, data.qvel, data.qacc, data.ctrl, ptr)
+    return MuJoCoBackend(task, physics, STEPS[task, physics], p, arr, keepalive=(model, data))
