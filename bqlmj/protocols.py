@@ -132,7 +132,11 @@ class Learner:
             self.recorder.episode(kind, stop, trace[: min(out.steps[stop], trace.shape[0])], self)
             if rule != ALL_EPISODES and _done(rule, out, k, count, target):
                 break
-        return Phase(out.steps[:k], out.returns[:k], out.terminated[:k])
+        self.task.keepalive is not None and self.task.keepalive.check()
+        result = Phase(out.steps[:k], out.returns[:k], out.terminated[:k])
+        if self.recorder is not None:
+            self.recorder.phase(kind, result, self)
+        return result
 
 
 def _done(rule, out: Phase, k: int, count: int, target: int) -> bool:

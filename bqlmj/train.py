@@ -83,6 +83,11 @@ def build_parser() -> argparse.ArgumentParser:
                          "(MuJoCo's accelerations, the paper's integration) or mujoco-native (mj_step) "
                          "(default: mujoco; the cliff walk has none and uses equations)")
     ap.add_argument("--force", action="store_true", help="overwrite results already in --out")
+    ap.add_argument("--no-record", action="store_true", help="do not write the Rerun recording episodes.rrd")
+    ap.add_argument("--record-runs", type=_typed(int), default=1, help="record runs 0..K-1 of each method")
+    ap.add_argument("--record-every", type=_typed(int), default=None,
+                    help="record every N-th learning episode, besides the first and the last "
+                         "(default: cart-pole 100, others 50)")
     hyper = ap.add_argument_group("hyperparameters (defaults: the paper's per task and method; see README)")
     for f in dataclasses.fields(Config):
         if f.name in FIXED:
@@ -245,6 +250,8 @@ def train(args, configs: list[Config], runs: int, out: Path, argv: list[str]) ->
         bar.close()
         if pool is not None:
             pool.shutdown(cancel_futures=True)
+    if not args.no_record:
+        record(args, configs, rows, out)
     summary = summarize(rows, metrics)
     doc = {
         "task": args.task, "runs": runs, "seed": args.seed, "physics": configs[0].physics,
@@ -259,6 +266,44 @@ def train(args, configs: list[Config], runs: int, out: Path, argv: list[str]) ->
     print(format_table(summary, metrics))
     print(f"results: {out / 'runs.csv'}, {out / 'summary.json'}")
     return 0
+
+
+def same_metrics(a: dict, b: dict) -> bool:
+    """Equal metrics apart from time_s, NaN equal to NaN (a TLE with no successful test)."""
+    keys = [k for k in a if k != "time_s"]
+    return all(a[k] == b[k] or (isinstance(a[k], float) and math.isnan(a[k]) and math.isnan(b[k])) for k in keys)
+
+
+def record(args, configs: list[Config], rows: list[dict], out: Path) -> None:
+    """Re-run the first --record-runs runs of each method with a recorder into episodes.rrd.
+
+    Runs are deterministic, so the recorded run is the run of runs.csv; its metrics are
+    checked against the row. Knowing the row first lets the recorder pick the last
+    learning episode (the cart-pole's successful trial) in advance.
+    """
+    from bqlmj.protocols import make_task, run as run_protocol
+    from bqlmj.record import Recorder, blueprint, open_recording
+
+    path = out / "episodes.rrd"
+    rec = open_recording(path)
+    every = args.record_every or (100 if args.task == "cartpole" else 50)
+    paths, prefixes = [], []
+    for cfg in configs:
+        task = make_task(cfg.task, cfg.physics)
+        for row in [r for r in rows if r["method"] == cfg.method][: max(0, args.record_runs)]:
+            last = row["trials"] - 1 if cfg.task == "cartpole" else cfg.episodes - 1
+            prefix = f"{cfg.method}/run_{row['run']}"
+            rc = Recorder(rec, cfg.task, prefix, every=every, last=last)
+            again = run_protocol(cfg, row["run"], row["seed"], task, recorder=rc)
+            if not same_metrics(again, row):
+                raise RuntimeError(f"recorded run {prefix} differs from its unrecorded run: not deterministic")
+            paths += rc.logged
+            prefixes.append(prefix)
+    if paths:
+        rec.send_blueprint(blueprint(args.task, paths, prefixes))
+    rec.flush()
+    rec.disconnect()
+    print(f"recording: {path}  (open with: rerun {path})")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,203 @@
+"""Rerun recordings of learning runs, for headless review: ``rerun episodes.rrd``.
+
+Entity paths (``P = {method}/run_{k}``, ``E = P/{learn|test}/ep_{e:05d}``):
+
+- ``E/scene/...``: the 3D scene from the MJCF geometry, posed per step by MuJoCo's own
+  kinematics (cart-pole: rail, cart, pole; mountain car: track arc, wall, flag, car);
+  the cliff walk: the grid (cliff red, goal green), ``E/scene/agent`` and ``E/scene/path``.
+- ``E/state/<variable>``, ``E/action``, ``E/reward``, ``E/temperature``, ``E/td_error``,
+  ``E/index`` (box or cell), ``E/q/a<i>`` (Q-values of the visited state, from the table
+  at the episode's end): scalar series, one row per recorded step.
+- ``P/metrics/{learn,test}/{length,return}``: every episode of the run, on ``episode``.
+- ``P/q_table``: the Q-table (states x actions) at each recorded learning episode.
+- ``P/policy``: the greedy policy at the end (cliff: arrows; mountain car: 11 x 11 map).
+
+Timelines: ``step`` (within the episode), ``sim_time`` (seconds for the cart-pole,
+paper steps otherwise) and ``episode``. Per-step data goes through ``send_columns``;
+a blueprint is stored in the file. Nothing here spawns a viewer.
+
+Which episodes: the first learning episode, every ``every``-th, the last (for the
+cart-pole the successful trial), and the first ``tests`` test episodes; each up to
+``max_rows`` steps (the cart-pole's 120,000-step success trial: its first 3,000 steps,
+one simulated minute).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from bqlmj.learners import TR_ACTION, TR_DELTA, TR_INDEX, TR_REWARD, TR_TEMP
+
+STATE_NAMES = {"cartpole": ("x", "x_dot", "theta", "theta_dot"), "mountaincar": ("x", "v"),
+               "cliffwalk": ("cell", "start")}
+DT = {"cartpole": 0.02, "mountaincar": 1.0, "cliffwalk": 1.0}
+ARROWS = np.array([[0, -1], [1, 0], [0, 1], [-1, 0]], dtype=np.float32)  # N E S W, image y down
+
+
+class Recorder:
+    """Collects traces of chosen episodes of one run and logs them to a RecordingStream."""
+
+    def __init__(self, rec, task: str, prefix: str, every: int = 50, last: int | None = None,
+                 tests: int = 3, max_rows: int = 3000):
+        self.rec, self.task, self.prefix = rec, task, prefix
+        self.every, self.last, self.tests, self.max_rows = every, last, tests, max_rows
+        self.logged: list[str] = []
+        self._kin = None
+
+    # --- the protocol's hooks --------------------------------------------------------
+    def wants(self, kind: str, n: int) -> list[int]:
+        if kind == "test":
+            return list(range(min(self.tests, n)))
+        eps = set(range(0, n, self.every))
+        if self.last is not None and self.last < n:
+            eps.add(self.last)
+        return sorted(eps)
+
+    def rows(self, max_steps: int) -> int:
+        return min(self.max_rows, max_steps)
+
+    def episode(self, kind: str, episode: int, trace: np.ndarray, learner) -> None:
+        import rerun as rr
+
+        path = f"{self.prefix}/{kind}/ep_{episode:05d}"
+        n, dim = trace.shape[0], len(STATE_NAMES[self.task])
+        indexes = [rr.TimeColumn("step", sequence=np.arange(n)),
+                   rr.TimeColumn("sim_time", duration=np.arange(n) * DT[self.task]),
+                   rr.TimeColumn("episode", sequence=np.full(n, episode))]
+        for i, name in enumerate(STATE_NAMES[self.task]):
+            self.rec.send_columns(f"{path}/state/{name}", indexes, rr.Scalars.columns(scalars=trace[:, i]))
+        for name, col in (("action", TR_ACTION), ("reward", TR_REWARD), ("temperature", TR_TEMP),
+                          ("td_error", TR_DELTA), ("index", TR_INDEX)):
+            self.rec.send_columns(f"{path}/{name}", indexes, rr.Scalars.columns(scalars=trace[:, dim + col]))
+        q = learner.Q[trace[:, dim + TR_INDEX].astype(np.int64)]
+        for a in range(q.shape[1]):
+            self.rec.send_columns(f"{path}/q/a{a}", indexes, rr.Scalars.columns(scalars=q[:, a]))
+        self.log_scene(f"{path}/scene", indexes, trace[:, :dim])
+        if kind == "learn":
+            self.rec.set_time("episode", sequence=episode)
+            self.rec.log(f"{self.prefix}/q_table", rr.Tensor(learner.Q, dim_names=("state", "action")))
+        self.logged.append(path)
+
+    def phase(self, kind: str, phase, learner) -> None:
+        import rerun as rr
+
+        idx = [rr.TimeColumn("episode", sequence=np.arange(phase.steps.size))]
+        for name, values in (("length", phase.steps), ("return", phase.returns)):
+            self.rec.send_columns(f"{self.prefix}/metrics/{kind}/{name}", idx,
+                                  rr.Scalars.columns(scalars=values.astype(np.float64)))
+        if kind == "test" or self.task == "cartpole":
+            self.log_policy(learner.Q)
+
+    # --- one log_<thing> per kind of data ------------------------------------------------
+    def log_scene(self, path, indexes, states):
+        import rerun as rr
+
+        if self.task == "cliffwalk":
+            from bqlmj.tasks import cliffwalk as cw
+
+            cells = np.arange(cw.N_CELLS)
+            colors = [(200, 40, 40) if c in cw.CLIFF else (40, 160, 60) if c == cw.GOAL else (225, 225, 225)
+                      for c in cells]
+            self.rec.log(f"{path}/grid", rr.Boxes2D(centers=np.c_[cells % 12, cells // 12], sizes=[0.95, 0.95],
+                                                    colors=colors), static=True)
+            xy = np.c_[states[:, 0] % 12, states[:, 0] // 12].astype(np.float32)
+            self.rec.send_columns(f"{path}/agent", indexes, rr.Points2D.columns(positions=xy, radii=[0.3] * len(xy)))
+            self.rec.log(f"{path}/path", rr.LineStrips2D([xy], colors=[(30, 80, 200)]), static=True)
+            return
+        import mujoco
+
+        model, data, bodies = self.kinematics()
+        for b in range(model.nbody):
+            for g in range(model.ngeom):
+                if model.geom_bodyid[g] == b and model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE:
+                    self.log_geom(f"{path}/{'world' if b == 0 else model.body(b).name}/{model.geom(g).name}",
+                                  model, g)
+        poses = {b: ([], []) for b in bodies}
+        for s in states:
+            if self.task == "cartpole":
+                data.qpos[:] = s[0], s[2]
+            else:
+                data.qpos[0] = 3.0 * s[0] + 0.5 * math.pi
+            mujoco.mj_kinematics(model, data)
+            for b in bodies:
+                poses[b][0].append(data.xpos[b].copy())
+                w, x, y, z = data.xquat[b]
+                poses[b][1].append((x, y, z, w))
+        for b, (pos, quat) in poses.items():
+            self.rec.send_columns(f"{path}/{model.body(b).name}", indexes,
+                                  rr.Transform3D.columns(translation=np.array(pos), quaternion=np.array(quat)))
+
+    def log_geom(self, path, model, g):
+        import mujoco
+        import rerun as rr
+
+        rgba = (np.asarray(model.geom_rgba[g]) * 255).astype(np.uint8)
+        size, kind = model.geom_size[g], model.geom_type[g]
+        w, x, y, z = model.geom_quat[g]
+        self.rec.log(path, rr.Transform3D(translation=model.geom_pos[g], quaternion=(x, y, z, w)), static=True)
+        if kind == mujoco.mjtGeom.mjGEOM_BOX:
+            self.rec.log(path, rr.Boxes3D(half_sizes=[size], colors=[rgba], fill_mode="solid"), static=True)
+        elif kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+            # MuJoCo's capsule runs along its local z from -size[1] to +size[1].
+            self.rec.log(path, rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], colors=[rgba],
+                                             translations=[[0, 0, -size[1]]]), static=True)
+
+    def kinematics(self):
+        if self._kin is None:
+            import mujoco
+
+            from bqlmj.mujoco_backend import load_model
+
+            model = load_model(self.task)
+            data = mujoco.MjData(model)
+            self._kin = (model, data, [b for b in range(1, model.nbody)])
+        return self._kin
+
+    def log_policy(self, Q):
+        import rerun as rr
+
+        greedy = Q.argmax(axis=1)
+        if self.task == "cliffwalk":
+            from bqlmj.tasks import cliffwalk as cw
+
+            cells = np.array(cw.START_CELLS)
+            self.rec.log(f"{self.prefix}/policy", rr.Arrows2D(origins=np.c_[cells % 12, cells // 12] - 0.3 *
+                                                              ARROWS[greedy[cells]], vectors=0.6 * ARROWS[greedy[cells]]))
+        elif self.task == "mountaincar":
+            # rows: velocity bins from -0.07 (top) to 0.07; columns: position bins from -1.2 to 0.5.
+            self.rec.log(f"{self.prefix}/policy", rr.Tensor(greedy.reshape(11, 11).T, dim_names=("v", "x")))
+        else:
+            self.rec.log(f"{self.prefix}/policy", rr.Tensor(greedy.reshape(1, -1), dim_names=("_", "box")))
+
+
+def open_recording(path: Path):
+    """A RecordingStream that streams to ``path`` (app id ``bqlmj``)."""
+    import rerun as rr
+
+    rec = rr.RecordingStream("bqlmj")
+    rec.save(str(path))
+    return rec
+
+
+def blueprint(task: str, paths: list[str], prefixes: list[str]):
+    """Scene, state series and Q-table of the first and last recorded learning episodes."""
+    import rerun.blueprint as rrb
+
+    learn = [p for p in paths if "/learn/" in p]
+    shown = list(dict.fromkeys([learn[0], learn[-1]])) if learn else paths[:1]
+    view = rrb.Spatial2DView if task == "cliffwalk" else rrb.Spatial3DView
+    tabs = [rrb.Horizontal(view(origin=f"{p}/scene", name=f"{p} scene"),
+                           rrb.Vertical(rrb.TimeSeriesView(origin=f"{p}/state", name="state"),
+                                        rrb.TimeSeriesView(origin=p, contents=[f"{p}/action", f"{p}/reward",
+                                                                              f"{p}/td_error"], name="action, reward, TD")),
+                           name=p.split("/", 2)[-1]) for p in shown]
+    run = prefixes[0]
+    tabs.append(rrb.Horizontal(rrb.TimeSeriesView(origin=f"{run}/metrics", name="per-episode metrics"),
+                               rrb.TensorView(origin=f"{run}/q_table", name="Q-table"),
+                               rrb.TensorView(origin=f"{run}/policy", name="greedy policy")
+                               if task != "cliffwalk" else rrb.Spatial2DView(origin=f"{run}/policy", name="policy"),
+                               name="run"))
+    return rrb.Blueprint(rrb.Tabs(*tabs), collapse_panels=True)

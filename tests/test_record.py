@@ -1,0 +1,126 @@
+"""Rerun recordings read back with Rerun's own reader."""
+
+import collections
+import csv
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pyarrow as pa
+import pytest
+from rerun.chunk import RrdReader
+
+import bqlmj  # noqa: F401
+
+
+def train(out, *args):
+    p = subprocess.run([sys.executable, "-m", "bqlmj.train", *args, "--runs", "2", "--workers", "1",
+                        "--out", str(out)], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    return p
+
+
+def read(path):
+    """entity path -> {column: values ordered by step}."""
+    reader = RrdReader(str(path))
+    data = collections.defaultdict(lambda: collections.defaultdict(list))
+    for ch in reader.stream(store=reader.recordings()[0]):
+        rb = ch.to_record_batch()
+        for field in rb.schema:
+            if not pa.types.is_timestamp(field.type):  # log_time: not needed here
+                data[ch.entity_path][field.name] += rb.column(field.name).to_pylist()
+    out = {}
+    for entity, cols in data.items():
+        if "step" in cols:
+            order = np.argsort(cols["step"], kind="stable")
+            cols = {k: [v[i] for i in order] if len(v) == len(order) else v for k, v in cols.items()}
+        out[entity] = cols
+    return reader, out
+
+
+def scalars(data, entity):
+    return np.array([v[0] for v in data[entity]["Scalars:scalars"]])
+
+
+@pytest.fixture(scope="module")
+def cartpole_rrd(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cp")
+    train(out, "cartpole", "--method", "bq-q", "--episodes", "30", "--max-steps", "400",
+          "--record-every", "10", "--physics", "mujoco")
+    return out
+
+
+def test_documented_entities_and_row_counts(cartpole_rrd):
+    reader, data = read(cartpole_rrd / "episodes.rrd")
+    rows = list(csv.DictReader(open(cartpole_rrd / "runs.csv")))
+    trials = int(rows[0]["trials"])
+    eps = sorted({e.split("/")[4] for e in data if e.startswith("/bq-q/run_0/learn/ep_")})
+    expected = sorted({f"ep_{k:05d}" for k in range(0, trials, 10)} | {f"ep_{trials - 1:05d}"})
+    assert eps == expected  # first, every 10th, and the last (successful or 30th) trial
+    for ep in eps:
+        p = f"/bq-q/run_0/learn/{ep}"
+        n = len(data[f"{p}/state/x"]["step"])
+        assert n >= 1 and data[f"{p}/state/x"]["step"] == list(range(n))
+        for leaf in ("state/x_dot", "state/theta", "state/theta_dot", "action", "reward", "temperature",
+                     "td_error", "index", "q/a0", "q/a4", "scene/cart", "scene/pole"):
+            assert len(data[f"{p}/{leaf}"]["step"]) == n, leaf
+        assert f"{p}/scene/world/rail" in data and f"{p}/scene/pole/pole" in data
+    assert len(scalars(data, "/bq-q/run_0/metrics/learn/length")) == trials
+    assert "/bq-q/run_0/q_table" in data and "/bq-q/run_0/policy" in data
+    assert "/bq-q/run_1/learn/ep_00000/state/x" not in data  # only run 0 is recorded by default
+    assert reader.blueprints()
+
+
+def test_logged_states_are_the_environment_trajectory(cartpole_rrd):
+    _, data = read(cartpole_rrd / "episodes.rrd")
+    p = "/bq-q/run_0/learn/ep_00010"
+    states = np.stack([scalars(data, f"{p}/state/{v}") for v in ("x", "x_dot", "theta", "theta_dot")], axis=1)
+    actions = scalars(data, f"{p}/action").astype(int)
+    rewards = scalars(data, f"{p}/reward")
+    env = gym.make("bqlmj/CartPole-v0")
+    obs, _ = env.reset(options={"state": states[0]})
+    for i, a in enumerate(actions):
+        np.testing.assert_allclose(obs, states[i], rtol=1e-9, atol=1e-12)
+        obs, r, term, _, _ = env.step(int(a))
+        assert r == rewards[i]
+    assert term  # a recorded failed trial ends in failure
+    # The scene's cart follows x, and the pole's hinge angle is theta (MuJoCo's kinematics).
+    cart = np.array(data[f"{p}/scene/cart"]["Transform3D:translation"]).reshape(-1, 3)[:, 0]
+    np.testing.assert_allclose(cart, states[:, 0], atol=1e-12)
+    quat = np.array(data[f"{p}/scene/pole"]["Transform3D:quaternion"]).reshape(-1, 4)  # x y z w
+    np.testing.assert_allclose(2 * np.arctan2(quat[:, 1], quat[:, 3]), states[:, 2], atol=1e-9)
+
+
+def test_rerun_verify_accepts_the_file(cartpole_rrd):
+    exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+    p = subprocess.run([exe, "rrd", "verify", str(cartpole_rrd / "episodes.rrd")], capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 0, p.stderr
+
+
+def test_cliff_and_mountaincar_recordings(tmp_path):
+    train(tmp_path / "c", "cliffwalk", "--method", "sarsa", "--episodes", "20")
+    _, data = read(tmp_path / "c" / "episodes.rrd")
+    p = "/sarsa/run_0/learn/ep_00000"
+    cells = scalars(data, f"{p}/state/cell")
+    xy = np.array(data[f"{p}/scene/agent"]["Points2D:positions"]).reshape(-1, 2)
+    np.testing.assert_array_equal(xy[:, 0] + 12 * xy[:, 1], cells)
+    assert f"{p}/scene/grid" in data and "/sarsa/run_0/policy" in data
+    assert "/sarsa/run_0/test/ep_00000/state/cell" in data
+    train(tmp_path / "m", "mountaincar", "--method", "bq-q", "--episodes", "5", "--test-episodes", "2",
+          "--physics", "equations")
+    _, data = read(tmp_path / "m" / "episodes.rrd")
+    p = "/bq-q/run_0/learn/ep_00004"
+    x = scalars(data, f"{p}/state/x")
+    car = np.array(data[f"{p}/scene/arm"]["Transform3D:quaternion"]).reshape(-1, 4)
+    phi = 2 * np.arctan2(-car[:, 1], car[:, 3])  # hinge about -y
+    np.testing.assert_allclose(np.unwrap(phi), 3 * x + math.pi / 2, atol=1e-9)
+
+
+def test_no_record(tmp_path):
+    train(tmp_path, "cliffwalk", "--method", "q", "--episodes", "10", "--no-record")
+    assert not (tmp_path / "episodes.rrd").exists()
