@@ -5,7 +5,11 @@ temperature (printed). Reports steps/s of:
 
 1. a plain Python Q-learner over Gymnasium's CartPole-v1 (the baseline);
 2. bqlmj's compiled Q-learning loop, and its ratio to (1) (target >= 100x);
-3. bqlmj's backward and enhanced methods, as a ratio to (2) (target: no more than 2x slower).
+3. bqlmj's backward and enhanced methods, as a ratio to (2) (target: no more than 2x slower);
+4. raw ``mj_step`` on ``models/cartpole.xml`` (C, ``mujoco.rollout``, random forces) and
+   bqlmj's Q-learning on ``physics=mujoco`` and ``mujoco-native``, as a ratio to it
+   (target >= 0.9x);
+5. a recorded run against the same run unrecorded (the recording's cost).
 
 Run: ``python analysis/bench.py [--seconds S]``. Timings move 15-35% between runs on a
 shared 2-core machine: compare ratios, not absolute figures.
@@ -81,6 +85,48 @@ def bqlmj_rate(method: str, seconds: float, physics="equations", **kw) -> float:
     return steps / spent
 
 
+def raw_mj_step_rate(seconds: float) -> float:
+    """steps/s of mujoco.rollout on the cart-pole model (C loop, fixed random controls)."""
+    import mujoco
+    from mujoco import rollout
+
+    from bqlmj.mujoco_backend import load_model
+
+    m = load_model("cartpole")
+    d = mujoco.MjData(m)
+    state0 = np.zeros((1, mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS)))
+    n = 100_000
+    ctrl = np.random.default_rng(0).choice(FORCES, size=(1, n, 1))
+    rollout.rollout(m, d, state0, ctrl[:, :100])
+    steps, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        rollout.rollout(m, d, state0, ctrl)
+        steps += n
+    return steps / (time.perf_counter() - t0)
+
+
+def recording_cost(task="cliffwalk", method="bq-q"):
+    """(unrecorded s, recorded s, recorded steps) of run 0 of ``method`` on ``task``."""
+    import tempfile
+    from pathlib import Path
+
+    from bqlmj.record import Recorder, open_recording
+
+    t = make_task(task, "equations")
+    cfg = default_config(task, method)
+    run(cfg, 0, 0, t)
+    plain = min(run(cfg, 0, 0, t)["time_s"] for _ in range(3))
+    with tempfile.TemporaryDirectory() as tmp:
+        rec = open_recording(Path(tmp) / "bench.rrd")
+        rc = Recorder(rec, task, f"{method}/run_0", every=50, last=cfg.episodes - 1)
+        t0 = time.perf_counter()
+        run(cfg, 0, 0, t, recorder=rc)
+        rec.flush()
+        recorded = time.perf_counter() - t0
+        rec.disconnect()
+    return plain, recorded, len(rc.logged)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=5.0, help="time per measurement")
@@ -94,6 +140,14 @@ def main(argv=None):
     for m in ("bq-q", "sarsa", "bq-sarsa", "sa-q", "bq-sa-q", "eql", "bq-esl", "adaptive-q"):
         r = bqlmj_rate(m, args.seconds / 2)
         print(f"{'bqlmj ' + m:<58}{r / 1e6:>10.2f} M steps/s   {q / r:.2f}x the time per step of q")
+    raw = raw_mj_step_rate(args.seconds)
+    print(f"{'raw mj_step, mujoco.rollout on models/cartpole.xml':<58}{raw / 1e6:>10.3f} M steps/s   1x")
+    for physics in ("mujoco", "mujoco-native"):
+        r = bqlmj_rate("q", args.seconds, physics=physics)
+        print(f"{'bqlmj q, physics=' + physics:<58}{r / 1e6:>10.3f} M steps/s   {r / raw:.2f}x raw mj_step")
+    plain, recorded, episodes = recording_cost()
+    print(f"recording (cliffwalk bq-q run 0, {episodes} episodes recorded): unrecorded {plain * 1e3:.1f} ms, "
+          f"recorded {recorded * 1e3:.0f} ms")
 
 
 if __name__ == "__main__":
