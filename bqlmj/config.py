@@ -24,6 +24,7 @@ class Config:
     task: str
     method: str
     physics: str = "equations"
+    model_file: str = ""  # MJCF for the mujoco physics; "" is the packaged models/<task>.xml
     # Learning rates and discounts (Eqs. 1, 3, 11).
     alpha: float = 0.5
     gamma: float = 0.95
@@ -122,7 +123,8 @@ def default_config(task: str, method: str, **overrides) -> Config:
         raise ValueError(f"unknown configuration field(s): {', '.join(sorted(unknown))}")
     cfg = dataclasses.replace(cfg, **overrides)
     validate(cfg)
-    return cfg
+    floats = {f.name: float(getattr(cfg, f.name)) for f in dataclasses.fields(Config) if f.type == "float"}
+    return dataclasses.replace(cfg, **floats)
 
 
 def _check(ok: bool, message: str):
@@ -130,13 +132,24 @@ def _check(ok: bool, message: str):
         raise ValueError(message)
 
 
+def _check_types(cfg: Config) -> None:
+    kinds = {"float": (int, float), "int": (int,), "bool": (bool,), "str": (str,)}
+    for f in dataclasses.fields(Config):
+        v = getattr(cfg, f.name)
+        ok = isinstance(v, kinds[f.type]) and (f.type == "bool" or not isinstance(v, bool))
+        _check(ok, f"{f.name} must be {'a number' if f.type == 'float' else f'of type {f.type}'}, got {v!r}")
+
+
 def validate(cfg: Config) -> None:
-    """Raise ValueError naming the first field that is out of range."""
+    """Raise ValueError naming the first field that is out of range or of the wrong type."""
+    _check_types(cfg)
     _check(cfg.task in TASKS, f"unknown task {cfg.task!r}; choose from {', '.join(TASKS)}")
     _check(cfg.method in METHODS, f"unknown method {cfg.method!r}; choose from {', '.join(METHODS)}")
     _check(cfg.physics in PHYSICS, f"unknown physics {cfg.physics!r}; choose from {', '.join(PHYSICS)}")
     _check(cfg.task != "cliffwalk" or cfg.physics == "equations",
            "the cliff walk has no physics: use --physics equations")
+    _check(not cfg.model_file or cfg.physics != "equations",
+           "--model-file needs --physics mujoco or mujoco-native")
     for name in ("alpha", "alpha_b", "alpha_max"):
         v = getattr(cfg, name)
         _check(isinstance(v, (int, float)) and 0.0 < v <= 1.0, f"{name} must be in (0, 1], got {v!r}")

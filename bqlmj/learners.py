@@ -40,8 +40,11 @@ BASE_METHODS = {"q": Q_LEARNING, "sarsa": SARSA, "adaptive-q": ADAPTIVE_Q, "sa-q
                 "eql": EQL, "esl": ESL}
 METHODS = tuple(BASE_METHODS) + tuple(f"bq-{m}" for m in BASE_METHODS)
 
-# Slots of the learner's mutable scalar state ``mem``.
-MEM_E, MEM_LOGT, MEM_GAMMA = range(3)
+# Slots of the learner's mutable scalar state ``mem``: the fuzzy balancer's E and log T,
+# adaptive-q's gamma_{t-1}, and a numerical fault (code, step) found by run_episode.
+MEM_E, MEM_LOGT, MEM_GAMMA, MEM_FAULT, MEM_FAULT_STEP = range(5)
+FAULT_STATE, FAULT_Q, FAULT_TEMPERATURE = 1, 2, 3
+FAULTS = {FAULT_STATE: "state or reward", FAULT_Q: "Q-value", FAULT_TEMPERATURE: "temperature"}
 UNDERFLOW = -40.0  # exp(z) for z below this counts as 0 in Eq. (2) (< 5e-18 relative)
 
 
@@ -89,7 +92,7 @@ def memory(capacity: int) -> Memory:
 
 def new_mem(hp: Hyper) -> np.ndarray:
     """Initial learner scalars: E_0 and log T_{-1} at the fuzzy "Low" level, gamma_0."""
-    return np.array([hp.log_t_low, hp.log_t_low, hp.gamma])
+    return np.array([hp.log_t_low, hp.log_t_low, hp.gamma, 0.0, 0.0])
 
 
 @hot
@@ -267,6 +270,21 @@ TR_ACTION, TR_REWARD, TR_TEMP, TR_DELTA, TR_INDEX = range(5)
 TRACE_EXTRA = 5
 
 
+@hot
+def finite_state(state, r):
+    ok = math.isfinite(r)
+    for i in range(state.shape[0]):
+        ok = ok and math.isfinite(state[i])
+    return ok
+
+
+@hot
+def fault(mem, code, n):
+    """Record a numerical fault at step n; the episode and its phase stop."""
+    mem[MEM_FAULT] = code
+    mem[MEM_FAULT_STEP] = n
+
+
 @loop
 def run_episode(step, observe, state, p, Q, hp, T, t, mem, VN, M, rng, learn, max_steps, trace, w):
     """Run one episode from ``state`` (changed in place); returns (steps, return, terminated).
@@ -277,7 +295,8 @@ def run_episode(step, observe, state, p, Q, hp, T, t, mem, VN, M, rng, learn, ma
     ``replay_cutoff``); without it the greedy policy acts and nothing changes.
     Row i of ``trace`` (when it has that many rows) receives the state before step i,
     the action, reward, temperature, TD error and tabular index of that step. ``w`` is
-    scratch space of one float per action.
+    scratch space of one float per action. A non-finite state, reward, Q-value or
+    temperature stops the episode and is recorded in ``mem`` (MEM_FAULT, MEM_FAULT_STEP).
     """
     dim = state.shape[0]
     s = observe(state)
@@ -289,10 +308,16 @@ def run_episode(step, observe, state, p, Q, hp, T, t, mem, VN, M, rng, learn, ma
     ret = 0.0
     terminal = False
     while n < max_steps:
+        if learn and not (T_used > 0.0 and math.isfinite(1.0 / T_used)):
+            fault(mem, FAULT_TEMPERATURE, n)
+            return n, ret, terminal
         if n < trace.shape[0]:
             for i in range(dim):
                 trace[n, i] = state[i]
         r, terminal = step(state, a, p)
+        if not finite_state(state, r):
+            fault(mem, FAULT_STATE, n)
+            return n + 1, ret, terminal
         s2 = observe(state)
         ret += r
         delta = 0.0
@@ -306,6 +331,9 @@ def run_episode(step, observe, state, p, Q, hp, T, t, mem, VN, M, rng, learn, ma
                 delta = td_update(hp, Q, s, a, r, s2, a2, terminal, t, mem, VN)
                 if not terminal:
                     a2, T_next = select(hp, Q, s2, s, T, mem, w, rng)
+            if not math.isfinite(Q[s, a]):
+                fault(mem, FAULT_Q, n)
+                return n + 1, ret, terminal
             if hp.backward:
                 M.s[n], M.a[n], M.r[n], M.s2[n], M.terminal[n] = s, a, r, s2, terminal
         else:
@@ -352,6 +380,8 @@ def run_phase(step, observe, reset, starts, state, p, Q, hp, mem, VN, M, rng, le
         n, ret, term = run_episode(step, observe, state, p, Q, hp, temperature(hp, k), k + 1, mem, VN, M,
                                    rng, learn, max_steps, trace if k == ep0 else no_trace, w)
         steps[k], returns[k], terminated[k] = n, ret, term
+        if mem[MEM_FAULT] != 0.0:
+            return k + 1, count
         if term:
             count += 1
         if rule == UNTIL_TERMINATIONS and count >= target:

@@ -40,7 +40,7 @@ class Backend:
         """Raise if the physics reported a fault since the last check (MuJoCo's warnings)."""
 
 
-def backend(task: str, physics: str, params) -> Backend:
+def backend(task: str, physics: str, params, model_file: str | None = None) -> Backend:
     if physics not in PHYSICS:
         raise ValueError(f"unknown physics {physics!r}; choose from {', '.join(PHYSICS)}")
     if task == "cartpole":
@@ -54,4 +54,4 @@ def backend(task: str, physics: str, params) -> Backend:
         return Backend(task, physics, mod.step, arr, arr)
     from bqlmj import mujoco_backend
 
-    return mujoco_backend.make(task, physics, params)
+    return mujoco_backend.make(task, physics, params, model_file or None)

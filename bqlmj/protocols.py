@@ -30,8 +30,10 @@ import numpy as np
 
 from bqlmj import discretize
 from bqlmj.config import Config
-from bqlmj.learners import (ALL_EPISODES, TRACE_EXTRA, UNTIL_SURVIVAL, UNTIL_TERMINATIONS, memory, new_mem,
-                            run_phase)
+from bqlmj.learners import (ALL_EPISODES, FAULTS, MEM_FAULT, MEM_FAULT_STEP, TRACE_EXTRA, UNTIL_SURVIVAL,
+                            UNTIL_TERMINATIONS, memory, new_mem, run_phase)
+
+CHUNK = 64  # episodes per compiled call: ~0.2 s of MuJoCo cart-pole at most between checks
 from bqlmj.tasks import cartpole, cliffwalk, mountaincar
 
 METRICS = {
@@ -56,18 +58,18 @@ class Task:
     keepalive: Any = None  # the physics backend that p points into
 
 
-def make_task(name: str, physics: str = "equations") -> Task:
+def make_task(name: str, physics: str = "equations", model_file: str = "") -> Task:
     if name == "cliffwalk":
         return Task(name, cliffwalk.step, cliffwalk.PARAMS, cliffwalk.observe, cliffwalk.reset,
                     cliffwalk.N_CELLS, cliffwalk.N_ACTIONS, 2)
     from bqlmj.physics import backend
 
     if name == "mountaincar":
-        b = backend(name, physics, mountaincar.MountainCarParams())
+        b = backend(name, physics, mountaincar.MountainCarParams(), model_file)
         return Task(name, b.step_fn, b.p, discretize.grid11, mountaincar.reset, discretize.N_GRID,
                     mountaincar.N_ACTIONS, 2, b)
     if name == "cartpole":
-        b = backend(name, physics, cartpole.CartPoleParams())
+        b = backend(name, physics, cartpole.CartPoleParams(), model_file)
         return Task(name, b.step_fn, b.p, discretize.box162, cartpole.reset, discretize.N_BOXES,
                     cartpole.N_ACTIONS, 4, b)
     raise ValueError(f"unknown task {name!r}")
@@ -110,29 +112,32 @@ class Learner:
 
     def phase(self, kind: str, n: int, starts=None, learn=True, max_steps=None, rule=ALL_EPISODES,
               target=0) -> Phase:
-        """Up to n episodes (see ``run_phase``); recorded episodes are traced one at a time."""
+        """Up to n episodes (see ``run_phase``), compiled in chunks of at most CHUNK episodes
+        so that Python (Ctrl-C, SIGTERM) gets control back often; recorded episodes are
+        traced one at a time. Raises NumericalFault or the physics' fault."""
         t, max_steps = self.task, max_steps or self.cfg.max_steps
         starts = self.no_trace[:, :t.state_dim] if starts is None else starts
         out = Phase(np.zeros(n, np.int64), np.zeros(n), np.zeros(n, np.bool_))
-        wanted = sorted(set(self.recorder.wants(kind, n))) if self.recorder else []
+        wanted = sorted(e for e in set(self.recorder.wants(kind, n)) if e < n) if self.recorder else []
         k, count = 0, 0
-
-        def chunk(k, end, trace):
-            return run_phase(t.step, t.observe, t.reset, starts, self.state, t.p, self.Q, self.hp, self.mem,
-                             self.VN, self.M, self.rng, learn, max_steps, k, end, rule, target, count,
-                             out.steps, out.returns, out.terminated, trace)
-
-        for stop in [e for e in wanted if e < n] + [n]:
-            if k < stop:
-                k, count = chunk(k, stop, self.no_trace)
-            if k < stop or stop == n:
-                break  # the stopping rule ended the phase
-            trace = np.zeros((self.recorder.rows(max_steps), t.state_dim + TRACE_EXTRA))
-            k, count = chunk(stop, stop + 1, trace)
-            self.recorder.episode(kind, stop, trace[: min(out.steps[stop], trace.shape[0])], self)
-            if rule != ALL_EPISODES and _done(rule, out, k, count, target):
+        while k < n:
+            traced = bool(wanted) and wanted[0] == k
+            end = k + 1 if traced else min(n, k + CHUNK, wanted[0] if wanted else n)
+            trace = np.zeros((self.recorder.rows(max_steps), t.state_dim + TRACE_EXTRA)) if traced else self.no_trace
+            start = k
+            k, count = run_phase(t.step, t.observe, t.reset, starts, self.state, t.p, self.Q, self.hp, self.mem,
+                                 self.VN, self.M, self.rng, learn, max_steps, k, end, rule, target, count,
+                                 out.steps, out.returns, out.terminated, trace)
+            if self.mem[MEM_FAULT]:
+                raise NumericalFault(f"non-finite {FAULTS[int(self.mem[MEM_FAULT])]} in {kind} episode {k - 1}, "
+                                     f"step {int(self.mem[MEM_FAULT_STEP])}")
+            if t.keepalive is not None:
+                t.keepalive.check()
+            if traced:
+                wanted.pop(0)
+                self.recorder.episode(kind, start, trace[: min(out.steps[start], trace.shape[0])], self)
+            if _done(rule, out, k, count, target):
                 break
-        self.task.keepalive is not None and self.task.keepalive.check()
         result = Phase(out.steps[:k], out.returns[:k], out.terminated[:k])
         if self.recorder is not None:
             self.recorder.phase(kind, result, self)
@@ -140,7 +145,12 @@ class Learner:
 
 
 def _done(rule, out: Phase, k: int, count: int, target: int) -> bool:
+    """Whether the phase's stopping rule has ended it after episode k - 1."""
     return (rule == UNTIL_TERMINATIONS and count >= target) or (rule == UNTIL_SURVIVAL and not out.terminated[k - 1])
+
+
+class NumericalFault(ArithmeticError):
+    """A state, reward, Q-value or temperature became NaN or infinite."""
 
 
 def run(cfg: Config, run_index: int, seed: int, task: Task | None = None, recorder=None) -> dict:
@@ -150,10 +160,13 @@ def run(cfg: Config, run_index: int, seed: int, task: Task | None = None, record
     kind "learn" or "test"), sizes their traces (``recorder.rows(max_steps)``) and
     receives them (``recorder.episode(kind, episode, trace, learner)``).
     """
-    task = task or make_task(cfg.task, cfg.physics)
+    task = task or make_task(cfg.task, cfg.physics, cfg.model_file)
     learner = Learner(cfg, task, run_rng(seed, run_index), recorder)
     t0 = time.perf_counter()
-    result = PROTOCOLS[cfg.task](cfg, learner)
+    try:
+        result = PROTOCOLS[cfg.task](cfg, learner)
+    except (NumericalFault, RuntimeError) as e:  # MuJoCoWarning is a RuntimeError
+        raise type(e)(f"{cfg.method} run {run_index} (seed {seed}): {e}") from None
     result["time_s"] = time.perf_counter() - t0
     return {k: result[k] for k in METRICS[cfg.task]}
 

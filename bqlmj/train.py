@@ -16,10 +16,11 @@ import io
 import json
 import math
 import os
+import hashlib
 import platform
+import signal
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
 
@@ -35,6 +36,7 @@ DEFAULTS = {  # what a bare `python -m bqlmj.train TASK` runs: about a minute he
     "cartpole": dict(methods=["sarsa", "bq-sarsa"], runs=8),
 }
 FIXED = {"task", "method", "physics"}
+EXIT_FAULT, EXIT_SIGINT, EXIT_SIGTERM = 1, 130, 143
 
 
 class UsageError(Exception):
@@ -83,6 +85,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "(MuJoCo's accelerations, the paper's integration) or mujoco-native (mj_step) "
                          "(default: mujoco; the cliff walk has none and uses equations)")
     ap.add_argument("--force", action="store_true", help="overwrite results already in --out")
+    ap.add_argument("--resume", type=Path, metavar="DIR",
+                    help="continue an interrupted run in DIR: same command, finished runs are kept")
     ap.add_argument("--no-record", action="store_true", help="do not write the Rerun recording episodes.rrd")
     ap.add_argument("--record-runs", type=_typed(int), default=1, help="record runs 0..K-1 of each method")
     ap.add_argument("--record-every", type=_typed(int), default=None,
@@ -92,7 +96,10 @@ def build_parser() -> argparse.ArgumentParser:
     for f in dataclasses.fields(Config):
         if f.name in FIXED:
             continue
-        kind = _parse_bool if f.type in ("bool", bool) else _typed(int if f.type in ("int", int) else float)
+        if f.type in ("str", str):
+            kind = str
+        else:
+            kind = _parse_bool if f.type in ("bool", bool) else _typed(int if f.type in ("int", int) else float)
         hyper.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=kind, default=None,
                            metavar=f.name.upper())
     return ap
@@ -117,11 +124,19 @@ def resolve(args) -> list[Config]:
 _TASK_CACHE: dict = {}
 
 
+def _worker_init():
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process decides when to stop
+
+
+def _run_job(job) -> dict:
+    return _run_one(*job)
+
+
 def _run_one(cfg: Config, run: int, seed: int) -> dict:
     """One run in a worker; the task (and its MuJoCo model) is built once per process."""
     from bqlmj.protocols import make_task, run as run_protocol
 
-    key = (cfg.task, cfg.physics)
+    key = (cfg.task, cfg.physics, cfg.model_file)
     if key not in _TASK_CACHE:
         _TASK_CACHE[key] = make_task(*key)
         # Compile (or load from numba's cache) before any run is timed.
@@ -174,6 +189,49 @@ def versions() -> dict:
     return out
 
 
+def model_hashes(configs: list[Config]) -> dict:
+    """sha256 of every MJCF file the runs use (none for the equations)."""
+    from bqlmj.mujoco_backend import MODEL_FILES, model_path
+
+    out = {}
+    for c in configs:
+        if c.physics != "equations":
+            path = Path(c.model_file) if c.model_file else model_path(MODEL_FILES[c.task])
+            out[str(path.name if not c.model_file else path)] = hashlib.sha256(path.read_bytes()).hexdigest()
+    return out
+
+
+def parse_rows(path: Path) -> list[dict]:
+    """Rows of a runs.csv, with the numbers it was written with."""
+    def value(v):
+        try:
+            return int(v)
+        except ValueError:
+            return float(v)
+
+    with open(path) as fh:
+        return [{k: (v if k == "method" else value(v)) for k, v in r.items()} for r in csv.DictReader(fh)]
+
+
+COMPARED = ("task", "runs", "seed", "physics", "config", "models")
+
+
+def check_resume(out: Path, doc: dict) -> list[dict]:
+    """The finished rows of an interrupted run in ``out``; ValueError unless its configuration is ``doc``'s."""
+    if not (out / "summary.json").is_file():
+        raise ValueError(f"--resume {out}: no summary.json there to resume from")
+    try:
+        old = json.loads((out / "summary.json").read_text())
+    except json.JSONDecodeError as e:
+        raise ValueError(f"--resume {out}: summary.json is not valid JSON ({e.msg})") from None
+    for key in COMPARED:
+        if old.get(key) != doc[key]:
+            raise ValueError(f"--resume {out}: the configuration differs from the one there ({key})")
+    doc["resume_commands"] = old.get("resume_commands", []) + [doc["command"]]
+    doc["command"] = old["command"]  # the command whose results these are
+    return parse_rows(out / "runs.csv") if (out / "runs.csv").is_file() else []
+
+
 def format_table(summary: dict, metrics: tuple[str, ...]) -> str:
     head = f"{'method':<15}" + "".join(f"{m:>22}" for m in metrics)
     lines = [head, "-" * len(head)]
@@ -211,61 +269,112 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--runs must be >= 1, got {runs}")
         if args.workers < 1:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
-        stamp = time.strftime("%Y%m%d-%H%M%S")
-        label = configs[0].method if len(configs) == 1 else f"{len(configs)}methods"
-        out = prepare_out(args.out or Path("runs") / f"{args.task}__{label}__{args.seed}__{stamp}", args.force)
+        if args.resume and (args.force or args.out):
+            raise ValueError("--resume DIR names the folder: it goes with neither --out nor --force")
+        if configs[0].physics != "equations":
+            from bqlmj.mujoco_backend import load_model
+
+            load_model(args.task, configs[0].model_file or None)
+        doc = base_document(args, configs, runs, argv)
+        if args.resume:
+            out, done = args.resume, check_resume(args.resume, doc)
+        else:
+            stamp = time.strftime("%Y%m%d-%H%M%S")
+            label = configs[0].method if len(configs) == 1 else f"{len(configs)}methods"
+            out = prepare_out(args.out or Path("runs") / f"{args.task}__{label}__{args.seed}__{stamp}", args.force)
+            done = []
     except (UsageError, ValueError) as e:
         print(f"bqlmj.train: error: {e}", file=sys.stderr)
         return 2
-    return train(args, configs, runs, out, argv)
+    return train(args, configs, out, doc, done)
 
 
-def train(args, configs: list[Config], runs: int, out: Path, argv: list[str]) -> int:
+def base_document(args, configs: list[Config], runs: int, argv: list[str]) -> dict:
+    return {
+        "task": args.task, "runs": runs, "seed": args.seed, "physics": configs[0].physics,
+        "command": ["python", "-m", "bqlmj.train", *argv],
+        "seeds": "run k of every method: numpy SeedSequence(seed, spawn_key=(k,))",
+        "config": {c.method: c.to_dict() for c in configs},
+        "models": model_hashes(configs),
+        "versions": versions(),
+    }
+
+
+class _Terminated(Exception):
+    pass
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated
+
+
+def train(args, configs: list[Config], out: Path, doc: dict, done: list[dict]) -> int:
+    """Run every (method, run) not in ``done``; returns the exit status.
+
+    runs.csv is rewritten atomically after each finished run, summary.json at the start
+    (``"partial": true``) and at the end. Ctrl-C (exit 130) or SIGTERM (143) stop the
+    workers at once and leave the finished runs and a partial summary for --resume; a
+    fault in a run (a NaN, a MuJoCo warning) is reported with its run (exit 1).
+    """
     from tqdm import tqdm
 
     from bqlmj.protocols import METRICS
 
     metrics = METRICS[args.task]
     columns = ["method", "run", "seed", *metrics]
-    jobs = [(cfg, k, args.seed) for cfg in configs for k in range(runs)]
+    runs = doc["runs"]
+    finished = {(r["method"], r["run"]) for r in done}
+    jobs = [(cfg, k, args.seed) for cfg in configs for k in range(runs) if (cfg.method, k) not in finished]
     order = {c.method: i for i, c in enumerate(configs)}
-    rows: list[dict] = []
+    rows: list[dict] = list(done)
     t0 = time.perf_counter()
-    bar = tqdm(total=len(jobs), desc=f"{args.task} runs", unit="run", file=sys.stderr)
-    workers = min(args.workers, len(jobs))
-    if workers == 1:
-        results = (_run_one(*job) for job in jobs)
-        pool = None
-    else:
-        pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn"))
-        results = pool.map(_run_one, *zip(*jobs))
+    write_summary(out, doc, rows, metrics, partial=True, wall=0.0)
+    bar = tqdm(total=len(configs) * runs, initial=len(done), desc=f"{args.task} runs", unit="run", file=sys.stderr)
+    workers = min(args.workers, max(1, len(jobs)))
+    pool = get_context("spawn").Pool(workers, initializer=_worker_init) if workers > 1 else None
+    previous = signal.signal(signal.SIGTERM, _on_sigterm), signal.signal(signal.SIGINT, signal.default_int_handler)
+    status, message = 0, None
     try:
+        results = pool.imap_unordered(_run_job, jobs) if pool else map(_run_job, jobs)
         for row in results:
             rows.append(row)
             rows.sort(key=lambda r: (order[r["method"]], r["run"]))
             atomic_write(out / "runs.csv", csv_text(rows, columns))
             bar.update()
             bar.set_postfix_str(f"{row['method']} run {row['run']}")
+        if not args.no_record:
+            record(args, configs, rows, out)
+    except KeyboardInterrupt:
+        status, message = EXIT_SIGINT, "interrupted (Ctrl-C)"
+    except _Terminated:
+        status, message = EXIT_SIGTERM, "terminated (SIGTERM)"
+    except (ArithmeticError, RuntimeError) as e:
+        status, message = EXIT_FAULT, f"error: {e}"
     finally:
-        bar.close()
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not break the clean-up
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         if pool is not None:
-            pool.shutdown(cancel_futures=True)
-    if not args.no_record:
-        record(args, configs, rows, out)
-    summary = summarize(rows, metrics)
-    doc = {
-        "task": args.task, "runs": runs, "seed": args.seed, "physics": configs[0].physics,
-        "command": ["python", "-m", "bqlmj.train", *argv],
-        "seeds": "run k of every method: numpy SeedSequence(seed, spawn_key=(k,))",
-        "methods": summary,
-        "config": {c.method: c.to_dict() for c in configs},
-        "versions": versions(),
-        "wall_time_s": time.perf_counter() - t0,
-    }
-    atomic_write(out / "summary.json", json.dumps(doc, indent=2) + "\n")
-    print(format_table(summary, metrics))
+            pool.terminate()
+            pool.join()
+        bar.close()
+        signal.signal(signal.SIGTERM, previous[0])
+        signal.signal(signal.SIGINT, previous[1])
+    if not rows:
+        atomic_write(out / "runs.csv", csv_text(rows, columns))
+    write_summary(out, doc, rows, metrics, partial=status != 0, wall=time.perf_counter() - t0)
+    if status:
+        print(f"bqlmj.train: {message}; {len(rows)} of {len(configs) * runs} runs finished in {out}; "
+              f"continue with the same options and --resume {out} in place of --out", file=sys.stderr)
+        return status
+    print(format_table(summarize(rows, metrics), metrics))
     print(f"results: {out / 'runs.csv'}, {out / 'summary.json'}")
     return 0
+
+
+def write_summary(out: Path, doc: dict, rows: list[dict], metrics, partial: bool, wall: float) -> None:
+    full = {**doc, "partial": partial, "finished_runs": len(rows), "methods": summarize(rows, metrics),
+            "wall_time_s": wall}
+    atomic_write(out / "summary.json", json.dumps(full, indent=2) + "\n")
 
 
 def same_metrics(a: dict, b: dict) -> bool:
@@ -281,15 +390,26 @@ def record(args, configs: list[Config], rows: list[dict], out: Path) -> None:
     checked against the row. Knowing the row first lets the recorder pick the last
     learning episode (the cart-pole's successful trial) in advance.
     """
-    from bqlmj.protocols import make_task, run as run_protocol
-    from bqlmj.record import Recorder, blueprint, open_recording
+    from bqlmj.record import open_recording
 
     path = out / "episodes.rrd"
     rec = open_recording(path)
+    try:
+        _record_runs(args, configs, rows, rec)
+    finally:
+        rec.flush()
+        rec.disconnect()  # writes the footer: the file is valid even after Ctrl-C
+    print(f"recording: {path}  (open with: rerun {path})")
+
+
+def _record_runs(args, configs: list[Config], rows: list[dict], rec) -> None:
+    from bqlmj.protocols import make_task, run as run_protocol
+    from bqlmj.record import Recorder, blueprint
+
     every = args.record_every or (100 if args.task == "cartpole" else 50)
     paths, prefixes = [], []
     for cfg in configs:
-        task = make_task(cfg.task, cfg.physics)
+        task = make_task(cfg.task, cfg.physics, cfg.model_file)
         for row in [r for r in rows if r["method"] == cfg.method][: max(0, args.record_runs)]:
             last = row["trials"] - 1 if cfg.task == "cartpole" else cfg.episodes - 1
             prefix = f"{cfg.method}/run_{row['run']}"
@@ -299,11 +419,8 @@ def record(args, configs: list[Config], rows: list[dict], out: Path) -> None:
                 raise RuntimeError(f"recorded run {prefix} differs from its unrecorded run: not deterministic")
             paths += rc.logged
             prefixes.append(prefix)
-    if paths:
-        rec.send_blueprint(blueprint(args.task, paths, prefixes))
-    rec.flush()
-    rec.disconnect()
-    print(f"recording: {path}  (open with: rerun {path})")
+        if paths:  # after each method: an interrupted recording has its layout too
+            rec.send_blueprint(blueprint(args.task, paths, prefixes))
 
 
 if __name__ == "__main__":

@@ -1,0 +1,224 @@
+"""Reproducible, interruptible, resumable, clear about bad input and numerical faults."""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+from numba import njit
+
+import bqlmj  # noqa: F401
+from bqlmj.config import Config, default_config
+from bqlmj.learners import METHODS
+from bqlmj.protocols import Learner, NumericalFault, Task, make_task, run, run_rng
+from bqlmj.train import main, parse_rows
+
+TIMING = {"time_s", "wall_time_s"}
+
+
+def train(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "bqlmj.train", *args], capture_output=True, text=True,
+                          timeout=600, **kw)
+
+
+def strip_timings(obj):
+    if isinstance(obj, dict):
+        return {k: strip_timings(v) for k, v in obj.items() if k not in TIMING}
+    return obj
+
+
+def rows_without_time(path):
+    return [{k: v for k, v in r.items() if k != "time_s"} for r in parse_rows(path)]
+
+
+# --- reproducibility ---------------------------------------------------------------------
+
+@pytest.mark.parametrize("physics", ["equations", "mujoco", "mujoco-native"])
+def test_summary_and_runs_identical_whatever_workers(tmp_path, physics):
+    args = ["mountaincar", "--method", "q", "bq-sarsa", "--runs", "3", "--episodes", "8", "--test-episodes", "2",
+            "--physics", physics, "--no-record"]
+    for w in ("1", "2"):
+        assert train(*args, "--workers", w, "--out", str(tmp_path / w)).returncode == 0
+    a, b = (json.loads((tmp_path / w / "summary.json").read_text()) for w in ("1", "2"))
+    a["command"] = b["command"] = None
+    assert strip_timings(a) == strip_timings(b)
+    assert rows_without_time(tmp_path / "1" / "runs.csv") == rows_without_time(tmp_path / "2" / "runs.csv")
+    assert a["partial"] is False and a["finished_runs"] == 6
+    if physics != "equations":
+        assert len(a["models"]["mountain_car.xml"]) == 64  # sha256 of the MJCF
+    # A run recomputed alone equals its row.
+    row = parse_rows(tmp_path / "1" / "runs.csv")[4]
+    cfg = default_config("mountaincar", row["method"], physics=physics, episodes=8, test_episodes=2)
+    alone = run(cfg, row["run"], row["seed"])
+    assert all(alone[k] == row[k] or (math.isnan(alone[k]) and math.isnan(row[k])) for k in alone if k != "time_s")
+
+
+# --- interruption and resume ----------------------------------------------------------
+
+SLOW = ["cartpole", "--method", "q", "bq-q", "--runs", "40", "--physics", "mujoco", "--seed", "3", "--episodes", "200",
+        "--max-steps", "5000"]
+
+
+def wait_for_rows(out, n, proc, limit=240):
+    t0 = time.time()
+    while time.time() - t0 < limit:
+        if (out / "runs.csv").exists() and len((out / "runs.csv").read_text().splitlines()) > n:
+            return
+        assert proc.poll() is None, proc.stderr.read()
+        time.sleep(0.1)
+    raise AssertionError("no finished run in time")
+
+
+@pytest.mark.parametrize("sig,code,workers", [(signal.SIGINT, 130, "2"), (signal.SIGTERM, 143, "1")])
+def test_interrupt_keeps_finished_runs_and_resume_completes_them(tmp_path, sig, code, workers):
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "bqlmj.train", *SLOW, "--workers", workers, "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wait_for_rows(out, 2, proc)
+    t0 = time.time()
+    proc.send_signal(sig)
+    proc.wait(timeout=30)
+    stopped_in = time.time() - t0
+    assert proc.returncode == code and stopped_in < 3.0, (proc.returncode, stopped_in)
+    err = proc.stderr.read()
+    assert "--resume" in err and "Traceback" not in err
+    summary = json.loads((out / "summary.json").read_text())
+    kept = parse_rows(out / "runs.csv")
+    assert summary["partial"] is True and summary["finished_runs"] == len(kept) >= 2
+    assert len(kept) < 80 and not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary files
+    # Resume: finished runs are not redone and the final runs.csv equals an uninterrupted run's.
+    p = train(*SLOW, "--workers", "2", "--resume", str(out), "--no-record")
+    assert p.returncode == 0, p.stderr
+    whole = tmp_path / "whole"
+    assert train(*SLOW, "--workers", "2", "--out", str(whole), "--no-record").returncode == 0
+    assert rows_without_time(out / "runs.csv") == rows_without_time(whole / "runs.csv")
+    resumed = parse_rows(out / "runs.csv")
+    assert [r for r in resumed if (r["method"], r["run"]) in {(k["method"], k["run"]) for k in kept}] == kept
+    a, b = (json.loads((d / "summary.json").read_text()) for d in (out, whole))
+    assert a["resume_commands"] and strip_timings({**a, "resume_commands": None, "command": None}) == \
+        strip_timings({**b, "resume_commands": None, "command": None})
+
+
+def test_resume_refuses_another_configuration(tmp_path, capsys):
+    args = ["cliffwalk", "--method", "q", "--runs", "2", "--episodes", "10", "--workers", "1", "--no-record"]
+    assert main([*args, "--out", str(tmp_path)]) == 0
+    capsys.readouterr()
+    assert main([*args, "--alpha", "0.5", "--resume", str(tmp_path)]) == 2
+    assert "configuration differs" in capsys.readouterr().err
+    assert main([*args, "--resume", str(tmp_path / "nowhere")]) == 2
+    assert "no summary.json" in capsys.readouterr().err
+    assert main([*args, "--resume", str(tmp_path), "--force"]) == 2
+    assert "neither --out nor --force" in capsys.readouterr().err
+
+
+# --- bad input ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize("content,fragment", [
+    (None, "does not exist"),
+    ("<mujoco><worldbody>", "does not load"),
+    ("<mujoco><worldbody><body name='arm'><joint name='slide' type='slide'/>"
+     "<inertial pos='0 0 0' mass='1' diaginertia='1 1 1'/></body></worldbody></mujoco>", "no joint named 'hinge'"),
+])
+def test_bad_model_file(tmp_path, capsys, content, fragment):
+    f = tmp_path / "m.xml"
+    if content is not None:
+        f.write_text(content)
+    out = tmp_path / "out"
+    assert main(["mountaincar", "--physics", "mujoco", "--model-file", str(f), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert fragment in err and len(err.splitlines()) == 1
+    assert not out.exists()
+
+
+def test_model_file_needs_mujoco(capsys, tmp_path):
+    assert main(["cartpole", "--physics", "equations", "--model-file", "x.xml", "--out", str(tmp_path / "o")]) == 2
+    assert "needs --physics mujoco" in capsys.readouterr().err
+
+
+FIELDS = {f: t for f, t in Config.__annotations__.items() if f not in ("task", "method", "physics", "model_file")}
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(task=st.sampled_from(["cliffwalk", "mountaincar", "cartpole"]), method=st.sampled_from(METHODS),
+       field=st.sampled_from(sorted(FIELDS)), value=st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                                                            st.integers(-10, 10**6), st.booleans()))
+def test_configurations_are_rejected_or_run(task, method, field, value):
+    small = dict(episodes=3, max_steps=60, test_max_steps=20, test_episodes=2)
+    small.pop(field, None)
+    try:
+        cfg = default_config(task, method, **{field: value}, **small)
+    except (ValueError, TypeError) as e:
+        assert str(e)  # a message naming the problem
+        return
+    try:
+        r = run(cfg, 0, 0)
+    except NumericalFault as e:  # e.g. q_init = 1e308 overflows: reported, not silent
+        assert "episode" in str(e) and "step" in str(e)
+        return
+    assert set(r) >= {"time_s"}
+
+
+@settings(max_examples=100, deadline=None)
+@given(state=st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), min_size=1, max_size=5))
+def test_env_states_are_accepted_or_rejected(state):
+    for env_id in ("bqlmj/CartPole-v0", "bqlmj/MountainCar-v0"):
+        env = gym.make(env_id)
+        try:
+            obs, _ = env.reset(options={"state": state})
+        except ValueError as e:
+            assert "state" in str(e)
+            continue
+        np.testing.assert_array_equal(obs, np.asarray(state))
+        obs, r, *_ = env.step(0)
+        assert np.all(np.isfinite(obs)) and math.isfinite(r)
+
+
+# --- numerical faults ------------------------------------------------------------------
+
+@njit
+def nan_step(state, action, p):
+    state[0] += 1.0
+    if state[0] >= 7.0:
+        state[1] = np.nan
+    return -1.0, False
+
+
+@njit
+def observe0(state):
+    return 0
+
+
+@njit
+def reset0(rng, state):
+    state[1] = 0.0  # state[0] counts steps across episodes: the NaN comes at the 7th step overall
+
+
+def test_nan_state_is_reported_with_episode_and_step():
+    cfg = default_config("cartpole", "q", max_steps=5)
+    learner = Learner(cfg, Task("toy", nan_step, np.zeros(1), observe0, reset0, 1, 5, 2), run_rng(0, 0))
+    with pytest.raises(NumericalFault, match=r"non-finite state or reward in learn episode 1, step 1"):
+        learner.phase("learn", 10)
+
+
+def test_nan_q_value_is_reported():
+    cfg = default_config("cliffwalk", "q")
+    learner = Learner(cfg, make_task("cliffwalk"), run_rng(0, 0))
+    learner.Q[:] = np.nan
+    with pytest.raises(NumericalFault, match=r"non-finite Q-value in learn episode 0, step 0"):
+        learner.phase("learn", 3)
+
+
+def test_temperature_fault_from_the_command_line(tmp_path, capsys):
+    # 1e-320 is a positive temperature, but 1/T overflows: detected where it arises.
+    assert main(["cliffwalk", "--method", "sarsa", "--runs", "1", "--workers", "1", "--t0", "1e-320",
+                 "--t-min", "1e-320", "--out", str(tmp_path), "--no-record"]) == 1
+    err = capsys.readouterr().err
+    assert "sarsa run 0 (seed 0): non-finite temperature in learn episode 0, step 0" in err
+    assert json.loads((tmp_path / "summary.json").read_text())["partial"] is True
