@@ -25,6 +25,7 @@ class Config:
     method: str
     physics: str = "equations"
     model_file: str = ""  # MJCF for the mujoco physics; "" is the packaged models/<task>.xml
+    angle_unit: str = "rad"  # cart-pole: "deg" is the reading with degrees inside Eqs. (13)-(16)
     # Learning rates and discounts (Eqs. 1, 3, 11).
     alpha: float = 0.5
     gamma: float = 0.95
@@ -148,6 +149,9 @@ def validate(cfg: Config) -> None:
     _check(cfg.physics in PHYSICS, f"unknown physics {cfg.physics!r}; choose from {', '.join(PHYSICS)}")
     _check(cfg.task != "cliffwalk" or cfg.physics == "equations",
            "the cliff walk has no physics: use --physics equations")
+    _check(cfg.angle_unit in ("rad", "deg"), f"angle_unit must be rad or deg, got {cfg.angle_unit!r}")
+    _check(cfg.angle_unit == "rad" or (cfg.task == "cartpole" and cfg.physics == "equations"),
+           "angle_unit deg is a reading of Eqs. (13)-(16): cart-pole with --physics equations only")
     _check(not cfg.model_file or cfg.physics != "equations",
            "--model-file needs --physics mujoco or mujoco-native")
     for name in ("alpha", "alpha_b", "alpha_max"):

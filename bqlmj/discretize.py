@@ -28,7 +28,18 @@ N_BOXES = 162
 @hot
 def box162(state):
     """Barto's box of the cart-pole state (x, x_dot, theta, theta_dot) in SI units."""
-    x, x_dot, theta, theta_dot = state[0], state[1], state[2], state[3]
+    return box_index(state[0], state[1], state[2], state[3])
+
+
+@hot
+def box162_degrees(state):
+    """The box of a state whose theta, theta_dot are in degrees (the "degrees" reading)."""
+    return box_index(state[0], state[1], math.radians(state[2]), math.radians(state[3]))
+
+
+@hot
+def box_index(x, x_dot, theta, theta_dot):
+    """pole.c's get_box: ix + 3 ixdot + 9 itheta + 54 ithetadot, angles in radians."""
     if x < -0.8:
         box = 0
     elif x < 0.8:

@@ -58,7 +58,7 @@ class Task:
     keepalive: Any = None  # the physics backend that p points into
 
 
-def make_task(name: str, physics: str = "equations", model_file: str = "") -> Task:
+def make_task(name: str, physics: str = "equations", model_file: str = "", angle_unit: str = "rad") -> Task:
     if name == "cliffwalk":
         return Task(name, cliffwalk.step, cliffwalk.PARAMS, cliffwalk.observe, cliffwalk.reset,
                     cliffwalk.N_CELLS, cliffwalk.N_ACTIONS, 2)
@@ -68,6 +68,10 @@ def make_task(name: str, physics: str = "equations", model_file: str = "") -> Ta
         b = backend(name, physics, mountaincar.MountainCarParams(), model_file)
         return Task(name, b.step_fn, b.p, discretize.grid11, mountaincar.reset, discretize.N_GRID,
                     mountaincar.N_ACTIONS, 2, b)
+    if name == "cartpole" and angle_unit == "deg":
+        p = cartpole.CartPoleParams().as_array("deg")
+        return Task(name, cartpole.step_degrees, p, discretize.box162_degrees, cartpole.reset_degrees,
+                    discretize.N_BOXES, cartpole.N_ACTIONS, 4)
     if name == "cartpole":
         b = backend(name, physics, cartpole.CartPoleParams(), model_file)
         return Task(name, b.step_fn, b.p, discretize.box162, cartpole.reset, discretize.N_BOXES,
@@ -153,22 +157,28 @@ class NumericalFault(ArithmeticError):
     """A state, reward, Q-value or temperature became NaN or infinite."""
 
 
-def run(cfg: Config, run_index: int, seed: int, task: Task | None = None, recorder=None) -> dict:
+def run(cfg: Config, run_index: int, seed: int, task: Task | None = None, recorder=None, curve=False) -> dict:
     """One run of ``cfg`` under its task's protocol; returns the task's METRICS.
+
+    With ``curve`` the result also holds ``curve``: the length of every learning episode
+    (cart-pole: every trial).
 
     ``recorder``, if given, names the episodes to trace (``recorder.wants(kind, n)``,
     kind "learn" or "test"), sizes their traces (``recorder.rows(max_steps)``) and
     receives them (``recorder.episode(kind, episode, trace, learner)``).
     """
-    task = task or make_task(cfg.task, cfg.physics, cfg.model_file)
+    task = task or make_task(cfg.task, cfg.physics, cfg.model_file, cfg.angle_unit)
     learner = Learner(cfg, task, run_rng(seed, run_index), recorder)
     t0 = time.perf_counter()
     try:
-        result = PROTOCOLS[cfg.task](cfg, learner)
+        result, learn = PROTOCOLS[cfg.task](cfg, learner)
     except (NumericalFault, RuntimeError) as e:  # MuJoCoWarning is a RuntimeError
         raise type(e)(f"{cfg.method} run {run_index} (seed {seed}): {e}") from None
     result["time_s"] = time.perf_counter() - t0
-    return {k: result[k] for k in METRICS[cfg.task]}
+    out = {k: result[k] for k in METRICS[cfg.task]}
+    if curve:
+        out["curve"] = learn.steps.tolist()
+    return out
 
 
 def cliffwalk_protocol(cfg: Config, learner: Learner) -> dict:
@@ -178,7 +188,7 @@ def cliffwalk_protocol(cfg: Config, learner: Learner) -> dict:
     starts = np.repeat(cliffwalk.START_ARRAY[:, None], 2, axis=1)
     test = learner.phase("test", len(starts), starts=starts, learn=False, max_steps=cfg.test_max_steps)
     return {"LE": float(learn.steps.mean()), "cumulative": float(learn.returns.mean()),
-            "TS": int(test.steps.sum()), "success": float(test.terminated.mean())}
+            "TS": int(test.steps.sum()), "success": float(test.terminated.mean())}, learn
 
 
 def mountaincar_protocol(cfg: Config, learner: Learner) -> dict:
@@ -189,13 +199,13 @@ def mountaincar_protocol(cfg: Config, learner: Learner) -> dict:
     reached = test.steps[test.terminated]
     return {"LE": float(learn.steps.mean()), "cumulative": float(learn.returns.mean()),
             "TLE": float(reached.mean()) if reached.size else float("nan"),
-            "success": float(test.terminated.mean()) if test.steps.size else float("nan")}
+            "success": float(test.terminated.mean()) if test.steps.size else float("nan")}, learn
 
 
 def cartpole_protocol(cfg: Config, learner: Learner) -> dict:
     trials = learner.phase("learn", cfg.episodes, rule=UNTIL_SURVIVAL)
     failed = bool(trials.terminated[-1])
-    return {"trials": int(trials.steps.size), "failed": int(failed), "steps": int(trials.steps.sum())}
+    return {"trials": int(trials.steps.size), "failed": int(failed), "steps": int(trials.steps.sum())}, trials
 
 
 PROTOCOLS = {"cliffwalk": cliffwalk_protocol, "mountaincar": mountaincar_protocol,

@@ -21,12 +21,12 @@ import platform
 import signal
 import sys
 import time
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 
 from bqlmj.config import TASKS, Config, default_config
+from bqlmj.executor import EXECUTORS, Executor
 from bqlmj.learners import METHODS
 from bqlmj.physics import PHYSICS
 
@@ -85,6 +85,10 @@ def build_parser() -> argparse.ArgumentParser:
                          "(MuJoCo's accelerations, the paper's integration) or mujoco-native (mj_step) "
                          "(default: mujoco; the cliff walk has none and uses equations)")
     ap.add_argument("--force", action="store_true", help="overwrite results already in --out")
+    ap.add_argument("--executor", choices=EXECUTORS, default="local",
+                    help="where runs execute: local processes, or Ray (pip install 'bqlmj[ray]')")
+    ap.add_argument("--ray-address", metavar="ADDR",
+                    help="join this Ray cluster (e.g. ray://head:10001 or auto); default: start a local Ray")
     ap.add_argument("--resume", type=Path, metavar="DIR",
                     help="continue an interrupted run in DIR: same command, finished runs are kept")
     ap.add_argument("--no-record", action="store_true", help="do not write the Rerun recording episodes.rrd")
@@ -119,29 +123,6 @@ def resolve(args) -> list[Config]:
                  if f.name not in FIXED and getattr(args, f.name) is not None}
     physics = args.physics or ("equations" if args.task == "cliffwalk" else "mujoco")
     return [default_config(args.task, m, physics=physics, **overrides) for m in methods]
-
-
-_TASK_CACHE: dict = {}
-
-
-def _worker_init():
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process decides when to stop
-
-
-def _run_job(job) -> dict:
-    return _run_one(*job)
-
-
-def _run_one(cfg: Config, run: int, seed: int) -> dict:
-    """One run in a worker; the task (and its MuJoCo model) is built once per process."""
-    from bqlmj.protocols import make_task, run as run_protocol
-
-    key = (cfg.task, cfg.physics, cfg.model_file)
-    if key not in _TASK_CACHE:
-        _TASK_CACHE[key] = make_task(*key)
-        # Compile (or load from numba's cache) before any run is timed.
-        run_protocol(dataclasses.replace(cfg, episodes=1, max_steps=2, test_episodes=1), 0, 0, _TASK_CACHE[key])
-    return {"method": cfg.method, "run": run, "seed": seed, **run_protocol(cfg, run, seed, _TASK_CACHE[key])}
 
 
 def atomic_write(path: Path, text: str) -> None:
@@ -331,17 +312,16 @@ def train(args, configs: list[Config], out: Path, doc: dict, done: list[dict]) -
     write_summary(out, doc, rows, metrics, partial=True, wall=0.0)
     bar = tqdm(total=len(configs) * runs, initial=len(done), desc=f"{args.task} runs", unit="run", file=sys.stderr)
     workers = min(args.workers, max(1, len(jobs)))
-    pool = get_context("spawn").Pool(workers, initializer=_worker_init) if workers > 1 else None
     previous = signal.signal(signal.SIGTERM, _on_sigterm), signal.signal(signal.SIGINT, signal.default_int_handler)
     status, message = 0, None
     try:
-        results = pool.imap_unordered(_run_job, jobs) if pool else map(_run_job, jobs)
-        for row in results:
-            rows.append(row)
-            rows.sort(key=lambda r: (order[r["method"]], r["run"]))
-            atomic_write(out / "runs.csv", csv_text(rows, columns))
-            bar.update()
-            bar.set_postfix_str(f"{row['method']} run {row['run']}")
+        with Executor(workers, args.executor, args.ray_address) as ex:
+            for row in ex.imap(jobs):
+                rows.append(row)
+                rows.sort(key=lambda r: (order[r["method"]], r["run"]))
+                atomic_write(out / "runs.csv", csv_text(rows, columns))
+                bar.update()
+                bar.set_postfix_str(f"{row['method']} run {row['run']}")
         if not args.no_record:
             record(args, configs, rows, out)
     except KeyboardInterrupt:
@@ -351,11 +331,6 @@ def train(args, configs: list[Config], out: Path, doc: dict, done: list[dict]) -
     except (ArithmeticError, RuntimeError) as e:
         status, message = EXIT_FAULT, f"error: {e}"
     finally:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not break the clean-up
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        if pool is not None:
-            pool.terminate()
-            pool.join()
         bar.close()
         signal.signal(signal.SIGTERM, previous[0])
         signal.signal(signal.SIGINT, previous[1])
@@ -409,7 +384,7 @@ def _record_runs(args, configs: list[Config], rows: list[dict], rec) -> None:
     every = args.record_every or (100 if args.task == "cartpole" else 50)
     paths, prefixes = [], []
     for cfg in configs:
-        task = make_task(cfg.task, cfg.physics, cfg.model_file)
+        task = make_task(cfg.task, cfg.physics, cfg.model_file, cfg.angle_unit)
         for row in [r for r in rows if r["method"] == cfg.method][: max(0, args.record_runs)]:
             last = row["trials"] - 1 if cfg.task == "cartpole" else cfg.episodes - 1
             prefix = f"{cfg.method}/run_{row['run']}"

@@ -50,11 +50,13 @@ class CartPoleParams:
     def theta_limit(self) -> float:  # rad
         return math.radians(self.theta_limit_deg)
 
-    def as_array(self) -> np.ndarray:
-        """The float64 vector the compiled functions read (indices below)."""
+    def as_array(self, angle_unit: str = "rad") -> np.ndarray:
+        """The float64 vector the compiled functions read (indices below); with
+        ``angle_unit="deg"`` the failure bound is in degrees (the "degrees" reading)."""
         return np.array(
-            [self.gravity, self.mass_cart, self.mass_pole, self.half_length, self.dt,
-             self.x_limit, self.theta_limit, self.reward_failure, self.reward_step, *FORCES],
+            [self.gravity, self.mass_cart, self.mass_pole, self.half_length, self.dt, self.x_limit,
+             self.theta_limit if angle_unit == "rad" else self.theta_limit_deg, self.reward_failure,
+             self.reward_step, *FORCES],
             dtype=np.float64,
         )
 
@@ -120,6 +122,24 @@ def reset(rng, state):
     state[1] = 0.0
     state[2] = math.radians(4.0) * (2.0 * rng.random() - 1.0)
     state[3] = 0.0
+
+
+# The "degrees" reading of the paper (analysis/cartpole_gap.py): the state holds theta
+# and theta_dot in degrees and deg/s, as the paper writes; only sin/cos convert, so
+# Eq. (14)'s theta_dot^2 terms and its result are taken in degrees as they stand.
+@hot
+def step_degrees(state, action, p):
+    """Eqs. (13)-(16) with the angle in degrees except inside sin/cos; p from as_array("deg")."""
+    x_acc, theta_acc = accelerations(math.radians(state[2]), state[3], p[F0 + action], p)
+    explicit_euler(state, x_acc, theta_acc, p[DT])
+    return reward_of(failure_code(state, p), p)
+
+
+@hot
+def reset_degrees(rng, state):
+    """``reset`` with theta in degrees."""
+    reset(rng, state)
+    state[2] = math.degrees(state[2])
 
 
 def failure_name(code: int) -> str | None:

@@ -1,0 +1,118 @@
+"""Shared machinery of the analysis scripts: the cells they need, run once, in parallel.
+
+A *cell* is (task, method, overrides): one configuration of the paper's experiments.
+Scripts name the cells they need (``cells(ctx)``); ``Store.ensure`` runs every missing
+(cell, run) on the session's executor (local processes or Ray), keeps the rows with their
+learning curves, and ``Store.rows(cell)`` hands them out. Runs use the seed and run
+index alone, so a cell asked for by several scripts is run once, and the same seeds
+pair runs across methods (the mountain car's starts are shared by all of them).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from bqlmj.config import default_config
+from bqlmj.executor import Executor
+from bqlmj.protocols import METRICS
+
+PAPER_RUNS = {"cliffwalk": 100, "mountaincar": 100, "cartpole": 50}
+QUICK_RUNS = {"cliffwalk": 4, "mountaincar": 3, "cartpole": 3}
+QUICK_BUDGET = {"cliffwalk": {}, "mountaincar": {"episodes": 40, "test_episodes": 10},
+                "cartpole": {"episodes": 60, "max_steps": 3000}}
+
+
+@dataclass
+class Context:
+    physics: str = "equations"
+    quick: bool = False
+    workers: int = os.cpu_count() or 1
+    out: Path = Path("reproduction")
+    seed: int = 0
+    executor: str = "local"
+    ray_address: str | None = None
+
+    def runs(self, task: str, scale: float = 1.0) -> int:
+        n = (QUICK_RUNS if self.quick else PAPER_RUNS)[task]
+        return max(2, int(round(n * scale))) if not self.quick else n
+
+    def cell(self, task: str, method: str, runs: int | None = None, **overrides) -> tuple:
+        budget = QUICK_BUDGET[task] if self.quick else {}
+        physics = "equations" if task == "cliffwalk" else self.physics
+        return (task, method, physics, tuple(sorted({**budget, **overrides}.items())),
+                runs if runs is not None else self.runs(task))
+
+
+@dataclass
+class Store:
+    ctx: Context
+    results: dict = field(default_factory=dict)  # (cell, run) -> row
+    wall: float = 0.0  # seconds spent running
+    executor: Executor | None = None  # the session's, set by its owner: workers compile once
+
+    def ensure(self, cells, label="runs"):
+        """Run every (cell, run) not yet in the store, in parallel; rows come back tagged."""
+        from tqdm import tqdm
+
+        jobs, keys = [], []
+        for cell in dict.fromkeys(cells):
+            task, method, physics, overrides, runs = cell
+            cfg = default_config(task, method, physics=physics, **dict(overrides))
+            for k in range(runs):
+                if (cell, k) not in self.results:
+                    jobs.append((cfg, k, self.ctx.seed, True, len(keys)))
+                    keys.append((cell, k))
+        if not jobs:
+            return
+        t0 = time.perf_counter()
+        with tqdm(total=len(jobs), desc=label, unit="run", file=sys.stderr) as bar:
+            for row in self.executor.imap(jobs):
+                self.results[keys[row.pop("tag")]] = row
+                bar.update()
+        self.wall += time.perf_counter() - t0
+
+    def rows(self, cell) -> list[dict]:
+        return [self.results[(cell, k)] for k in range(cell[4])]
+
+    def metric(self, cell, name) -> np.ndarray:
+        return np.array([r[name] for r in self.rows(cell)], dtype=float)
+
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    if not rows:
+        return
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, list(rows[0]), lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows)
+    atomic(path, buf.getvalue())
+
+
+def atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def fmt(x, digits=4) -> str:
+    if x is None or (isinstance(x, float) and not np.isfinite(x)):
+        return "n/a"
+    return f"{x:.{digits}g}"
+
+
+def metrics_of(task: str) -> tuple[str, ...]:
+    return tuple(m for m in METRICS[task] if m != "time_s")
+
+
+def dump_json(path: Path, obj) -> None:
+    atomic(path, json.dumps(obj, indent=2, default=float) + "\n")

@@ -1,0 +1,49 @@
+"""Learning curves: episode length (cart-pole: trial length) per episode, mean and 25-75% band across
+runs, each method with and without backward Q-learning, per task (the runs of Tables 1-6)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from analysis.table1 import TABLE as T1
+from analysis.table3 import TABLE as T3
+from analysis.table5 import TABLE as T5
+
+
+def cells(ctx):
+    return [ctx.cell(t.task, m) for t in (T1, T3, T5) for base in t.paper for m in (base, f"bq-{base}")]
+
+
+def report(ctx, store) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = ["### Learning curves\n"]
+    for table in (T1, T3, T5):
+        bases = list(table.paper)
+        fig, axes = plt.subplots(1, len(bases), figsize=(3.2 * len(bases), 3), sharey=True, squeeze=False)
+        for ax, base in zip(axes[0], bases):
+            for m, color in ((base, "tab:blue"), (f"bq-{base}", "tab:red")):
+                curves = [r["curve"] for r in store.rows(ctx.cell(table.task, m))]
+                n = max(len(c) for c in curves)
+                a = np.full((len(curves), n), np.nan)
+                for i, c in enumerate(curves):
+                    a[i, : len(c)] = c
+                x = np.arange(1, n + 1)
+                ax.plot(x, np.nanmean(a, axis=0), color=color, lw=1, label=m)
+                lo, hi = np.nanpercentile(a, [25, 75], axis=0)
+                ax.fill_between(x, lo, hi, color=color, alpha=0.2, lw=0)
+            ax.set_yscale("log")
+            ax.set_title(base, fontsize=9)
+            ax.set_xlabel("trial" if table.task == "cartpole" else "episode")
+            ax.legend(fontsize=7)
+        axes[0][0].set_ylabel("steps (log)")
+        fig.suptitle(f"{table.task}: steps per learning episode (mean, 25-75% band)", fontsize=10)
+        fig.tight_layout()
+        path = ctx.out / f"curves_{table.task}.png"
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        out.append(f"![{table.task}](curves_{table.task}.png)\n")
+    return "\n".join(out)

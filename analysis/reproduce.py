@@ -1,0 +1,122 @@
+"""Re-run the paper's experiments and write the report: ``python -m analysis.reproduce``.
+
+Runs Tables 1-6 (table1.py .. table6.py), Figs. 5 and 13 (fig5.py, fig13.py), the
+learning curves (curves.py), the claims with verdicts (claims.py), the sensitivity to the
+paper's open choices (sensitivity.py) and the cart-pole gap readings (cartpole_gap.py),
+and writes ``REPRODUCTION.md`` with the CSVs and PNGs into ``--out``. Every
+configuration is run once and shared by the scripts that need it. ``--quick`` uses a
+few runs and small budgets (for tests); the default uses the paper's run counts (100
+for Examples 1 and 2, 50 for Example 3).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import signal
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from analysis import cartpole_gap, claims, curves, sensitivity
+from analysis.common import Context, Store, atomic, dump_json
+from analysis.fig5 import FIGURE as FIG5
+from analysis.fig13 import FIGURE as FIG13
+from analysis.table1 import TABLE as T1
+from analysis.table2 import TABLE as T2
+from analysis.table3 import TABLE as T3
+from analysis.table4 import TABLE as T4
+from analysis.table5 import TABLE as T5
+from analysis.table6 import TABLE as T6
+from bqlmj.executor import EXECUTORS, Executor
+from bqlmj.physics import PHYSICS
+
+TABLES = (T1, T2, T3, T4, T5, T6)
+FIGURES = (FIG5, FIG13)
+
+
+def per_physics_cells(ctx):
+    out = [c for t in TABLES for c in t.cells(ctx)] + claims.cells(ctx) + curves.cells(ctx)
+    return out + [c for f in FIGURES for c in f.cells(ctx)]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m analysis.reproduce", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--physics", choices=(*PHYSICS, "all"), default="equations")
+    ap.add_argument("--quick", action="store_true", help="a few runs and small budgets (for tests)")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--out", type=Path, default=Path("reproduction"))
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--executor", choices=EXECUTORS, default="local")
+    ap.add_argument("--ray-address")
+    ap.add_argument("--skip", nargs="*", default=[], choices=("sensitivity", "gap", "figures"),
+                    help="leave parts out")
+    args = ap.parse_args(argv)
+    if args.workers < 1:
+        print("analysis.reproduce: error: --workers must be >= 1", file=sys.stderr)
+        return 2
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        print(f"analysis.reproduce: error: --out {args.out} cannot be written: {e.strerror}", file=sys.stderr)
+        return 2
+    signal.signal(signal.SIGTERM, lambda *a: (_ for _ in ()).throw(KeyboardInterrupt()))
+    physics = PHYSICS if args.physics == "all" else (args.physics,)
+    base = Context(quick=args.quick, workers=args.workers, out=args.out, seed=args.seed, executor=args.executor,
+                   ray_address=args.ray_address)
+    store = Store(base)
+    t0 = time.perf_counter()
+    try:
+        return _run(args, argv, base, store, physics, t0)
+    except KeyboardInterrupt:
+        print("analysis.reproduce: interrupted; nothing of this run's report was written", file=sys.stderr)
+        return 130
+
+
+def _run(args, argv, base, store, physics, t0) -> int:
+    with Executor(args.workers, args.executor, args.ray_address) as store.executor:
+        sections = []
+        for ph in physics:
+            ctx = replace(base, physics=ph, out=args.out / ph)
+            needed = per_physics_cells(ctx)
+            if "figures" in args.skip:
+                needed = [c for c in needed if c not in {x for f in FIGURES for x in f.cells(ctx)}]
+            store.ensure(needed, label=f"{ph} runs")
+            sections.append(physics_section(ctx, store, args.skip))
+        extra = []
+        if "sensitivity" not in args.skip:
+            store.ensure(sensitivity.cells(base), label="sensitivity runs")
+            extra.append(sensitivity.report(replace(base, out=args.out / "equations"), store))
+        if "gap" not in args.skip:
+            store.ensure(cartpole_gap.cells(base), label="cart-pole gap runs")
+            extra.append(cartpole_gap.report(replace(base, out=args.out / "equations"), store))
+    wall = time.perf_counter() - t0
+    head = [f"# Reproduction of Wang, Li & Lin (2013), Tables 1-6 and Figs. 5, 13\n",
+            f"Command: `python -m analysis.reproduce {' '.join(argv if argv is not None else sys.argv[1:])}`  ",
+            f"Date: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; machine: {platform.machine()}, "
+            f"{os.cpu_count()} cores, Python {platform.python_version()}; workers {args.workers}; "
+            f"wall time {wall:.0f} s ({store.wall:.0f} s running {len(store.results)} runs).  ",
+            f"Runs per cell: {'quick mode' if args.quick else 'the paper’s (100 cliff, 100 mountain car, 50 cart-pole)'}; "
+            f"seed {args.seed}; run k of every cell uses SeedSequence(seed, spawn_key=(k,)).\n"]
+    atomic(args.out / "REPRODUCTION.md", "\n".join(head + sections + extra))
+    dump_json(args.out / "timing.json", {"wall_s": wall, "running_s": store.wall, "runs": len(store.results)})
+    print(f"report: {args.out / 'REPRODUCTION.md'} ({wall:.0f} s)")
+    return 0
+
+
+def physics_section(ctx, store, skip) -> str:
+    parts = [f"## Physics: {ctx.physics}\n"]
+    claim_text, _ = claims.report(ctx, store)
+    parts.append(claim_text)
+    for t in TABLES:
+        parts.append(t.report(ctx, store)[0])
+    if "figures" not in skip:
+        parts += [f.report(ctx, store) for f in FIGURES]
+    parts.append(curves.report(ctx, store))
+    return "\n".join(parts)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

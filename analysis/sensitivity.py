@@ -1,0 +1,70 @@
+"""Sensitivity of the claims to the choices the paper leaves open.
+
+Each alternative changes one choice for the methods it concerns (the others keep their
+runs); claims 2-5 are re-evaluated and every verdict that changes is listed. Run on the
+``equations`` physics (the choices are not physics) with the paper's run counts; the
+cart-pole is re-run for the temperature and initial-Q alternatives only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from analysis import claims as C
+
+ALL = ("q", "sarsa", "adaptive-q", "sa-q", "eql", "esl")
+SCHEDULED = ("q", "sarsa", "sa-q")
+ALTERNATIVES = [  # (name, overrides per task, the base methods it concerns)
+    ("temperature decays faster (t_decay 0.95; cart-pole constant T 1e-2)",
+     {"cliffwalk": {"t_decay": 0.95}, "mountaincar": {"t_decay": 0.95}, "cartpole": {"t0": 0.01, "t_min": 0.01}},
+     SCHEDULED),
+    ("temperature decays slower (t_decay 0.995; cart-pole constant T 1e-4)",
+     {"cliffwalk": {"t_decay": 0.995}, "mountaincar": {"t_decay": 0.995}, "cartpole": {"t0": 1e-4, "t_min": 1e-4}},
+     SCHEDULED),
+    ("initial Q = 1 (optimistic) instead of 0",
+     {"cliffwalk": {"q_init": 1.0}, "mountaincar": {"q_init": 1.0}, "cartpole": {"q_init": 1.0}}, ALL),
+    ("fuzzy balancer: narrower memberships (qtilde_high / 2, dv_width / 2)",
+     {"cliffwalk": {"qtilde_high": 5.0, "dv_width": 0.5}, "mountaincar": {"qtilde_high": 5.0, "dv_width": 0.5}},
+     ("eql", "esl")),
+    ("fuzzy balancer: consequents T 0.2 / 0.02 instead of 0.5 / 0.05",
+     {"cliffwalk": {"t_low": 0.2, "t_vlow": 0.02}, "mountaincar": {"t_low": 0.2, "t_vlow": 0.02}}, ("eql", "esl")),
+    ("adaptive-q: TH_P 10, TH_N -10, C 10, beta 2, k 2",
+     {"cliffwalk": dict(th_p=10.0, th_n=-10.0, adaptive_c=10.0, beta=2.0, k=2.0),
+      "mountaincar": dict(th_p=10.0, th_n=-10.0, adaptive_c=10.0, beta=2.0, k=2.0)}, ("adaptive-q",)),
+]
+
+
+def _cell_for(ctx, overrides, concerned):
+    def cell_for(task, method):
+        o = overrides.get(task, {})
+        if o and method.removeprefix("bq-") in concerned:
+            return ctx.cell(task, method, **o)
+        return ctx.cell(task, method)
+    return cell_for
+
+
+def _ctx(ctx):
+    return replace(ctx, physics="equations")
+
+
+def cells(ctx):
+    ctx = _ctx(ctx)
+    out = C.cells(ctx)
+    for _, overrides, concerned in ALTERNATIVES:
+        out += C.cells(ctx, _cell_for(ctx, overrides, concerned))
+    return out
+
+
+def report(ctx, store) -> str:
+    ctx = _ctx(ctx)
+    base = {r["claim"].split(" than ")[0]: r for r in C.evaluate(ctx, store)}
+    lines = ["### Sensitivity to the paper's open choices (equations physics)\n",
+             "| alternative | verdicts changed (claim: default -> alternative) |", "|---|---|"]
+    for name, overrides, concerned in ALTERNATIVES:
+        changed = []
+        for r in C.evaluate(ctx, store, _cell_for(ctx, overrides, concerned)):
+            key = r["claim"].split(" than ")[0]
+            if key in base and base[key]["verdict"] != r["verdict"]:
+                changed.append(f"{r['claim']}: {base[key]['verdict']} -> {r['verdict']}")
+        lines.append(f"| {name} | {'; '.join(changed) if changed else 'none'} |")
+    return "\n".join(lines) + "\n"
