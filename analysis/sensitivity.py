@@ -1,9 +1,10 @@
 """Sensitivity of the claims to the choices the paper leaves open.
 
 Each alternative changes one choice for the methods it concerns (the others keep their
-runs); claims 2-5 are re-evaluated and every verdict that changes is listed. Run on the
-``equations`` physics (the choices are not physics) with the paper's run counts; the
-cart-pole is re-run for the temperature and initial-Q alternatives only.
+runs); the claims are re-evaluated and every verdict that changes is listed. Run on the
+``equations`` physics (the choices are not physics) with the paper's run counts, on the
+cliff walk and the mountain car; the cart-pole's temperature and initial Q are the
+subject of ``cartpole_gap.py``, which runs those alternatives for Q-learning and Sarsa.
 """
 
 from __future__ import annotations
@@ -15,14 +16,14 @@ from analysis import claims as C
 ALL = ("q", "sarsa", "adaptive-q", "sa-q", "eql", "esl")
 SCHEDULED = ("q", "sarsa", "sa-q")
 ALTERNATIVES = [  # (name, overrides per task, the base methods it concerns)
-    ("temperature decays faster (t_decay 0.95; cart-pole constant T 1e-2)",
-     {"cliffwalk": {"t_decay": 0.95}, "mountaincar": {"t_decay": 0.95}, "cartpole": {"t0": 0.01, "t_min": 0.01}},
+    ("temperature decays faster (t_decay 0.95)",
+     {"cliffwalk": {"t_decay": 0.95}, "mountaincar": {"t_decay": 0.95}},
      SCHEDULED),
-    ("temperature decays slower (t_decay 0.995; cart-pole constant T 1e-4)",
-     {"cliffwalk": {"t_decay": 0.995}, "mountaincar": {"t_decay": 0.995}, "cartpole": {"t0": 1e-4, "t_min": 1e-4}},
+    ("temperature decays slower (t_decay 0.995)",
+     {"cliffwalk": {"t_decay": 0.995}, "mountaincar": {"t_decay": 0.995}},
      SCHEDULED),
     ("initial Q = 1 (optimistic) instead of 0",
-     {"cliffwalk": {"q_init": 1.0}, "mountaincar": {"q_init": 1.0}, "cartpole": {"q_init": 1.0}}, ALL),
+     {"cliffwalk": {"q_init": 1.0}, "mountaincar": {"q_init": 1.0}}, ALL),
     ("fuzzy balancer: narrower memberships (qtilde_high / 2, dv_width / 2)",
      {"cliffwalk": {"qtilde_high": 5.0, "dv_width": 0.5}, "mountaincar": {"qtilde_high": 5.0, "dv_width": 0.5}},
      ("eql", "esl")),

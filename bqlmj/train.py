@@ -250,6 +250,12 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--runs must be >= 1, got {runs}")
         if args.workers < 1:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        if args.executor == "ray":
+            from bqlmj.ray_executor import require
+
+            require()
+        elif args.ray_address:
+            raise ValueError("--ray-address goes with --executor ray")
         if args.resume and (args.force or args.out):
             raise ValueError("--resume DIR names the folder: it goes with neither --out nor --force")
         if configs[0].physics != "equations":

@@ -1,0 +1,74 @@
+"""Runs on Ray: ``--executor ray`` (and ``--ray-address`` to join a cluster).
+
+Each run is one Ray task (``run_one`` of ``bqlmj.executor``) that returns its row;
+rows stream back in the order runs finish (``ray.wait``), so progress, per-run writes,
+interruption and ``--resume`` behave as with local processes, and the rows are the
+local executor's bit for bit (the same function, seeds and configuration).
+
+Compiled code: Ray reuses its worker processes across tasks, and a worker keeps
+``bqlmj.executor``'s module-level task cache and numba's compiled functions, so each
+worker compiles the loop once (and loads the leaf functions from numba's disk cache).
+A task that fails (an exception, or its worker dying) is retried once; a second
+failure is raised with the run's method, index and seed.
+"""
+
+from __future__ import annotations
+
+from typing import Iterator
+
+
+def require():
+    """Import Ray or raise ValueError saying how to install it."""
+    try:
+        import ray
+    except ImportError:
+        raise ValueError("--executor ray needs Ray: pip install 'bqlmj[ray]'") from None
+    return ray
+
+
+_remote = None
+
+
+def _remote_run():
+    global _remote
+    if _remote is None:
+        ray = require()
+        from bqlmj.executor import run_one
+
+        _remote = ray.remote(num_cpus=1, max_retries=1, retry_exceptions=True)(run_one)
+    return _remote
+
+
+class RayRunner:
+    def __init__(self, workers: int, address: str | None = None):
+        self.ray = require()
+        self.started = not self.ray.is_initialized()
+        if self.started:
+            if address:
+                self.ray.init(address=address, log_to_driver=False)
+            else:  # a local instance with `workers` CPUs, shut down when the sweep ends
+                self.ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        self.pending: list = []
+
+    def imap(self, jobs) -> Iterator[dict]:
+        remote = _remote_run()
+        refs = {remote.remote(*job): job for job in jobs}
+        self.pending = list(refs)
+        while self.pending:
+            done, self.pending = self.ray.wait(self.pending, num_returns=1)
+            for ref in done:
+                try:
+                    yield self.ray.get(ref)
+                except self.ray.exceptions.RayError as e:
+                    cfg, run, seed = refs[ref][:3]
+                    cause = e.cause if isinstance(e, self.ray.exceptions.RayTaskError) and e.cause else e
+                    raise RuntimeError(f"{cfg.method} run {run} (seed {seed}) failed twice on Ray: "
+                                       f"{str(cause).splitlines()[-1] if str(cause) else type(cause).__name__}") \
+                        from None
+
+    def close(self):
+        for ref in self.pending:
+            self.ray.cancel(ref, force=True)
+        self.pending = []
+        if self.started:
+            self.ray.shutdown()

@@ -1,0 +1,74 @@
+"""analysis/: the statistics on known answers, and --quick end to end."""
+
+import csv
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from analysis.stats import bootstrap_ci, compare
+
+
+def test_verdicts_on_synthetic_samples():
+    rng = np.random.default_rng(0)
+    low, high = rng.normal(10, 1, 100), rng.normal(12, 1, 100)
+    assert compare(low, high, "lower", paper_effect=-2.0)["verdict"] == "replicated"
+    assert compare(high, low, "lower", paper_effect=-2.0)["verdict"] == "not replicated"  # the other way
+    same_a, same_b = rng.normal(10, 1, 100), rng.normal(10, 1, 100)
+    # No difference, and the paper's large effect is ruled out by the CI.
+    assert compare(same_a, same_b, "lower", paper_effect=-2.0)["verdict"] == "not replicated"
+    # No difference, but too few runs to rule out the paper's effect.
+    assert compare(same_a[:3], same_b[:3], "lower", paper_effect=-0.5)["verdict"] == "inconclusive"
+    r = compare(low, high, "lower")
+    assert r["effect"] == pytest.approx(low.mean() - high.mean()) and r["ci"][0] < r["effect"] < r["ci"][1]
+    assert r["p"] < 1e-10
+    assert compare(high, low, "higher")["verdict"] == "replicated"
+
+
+def test_bootstrap_ci_covers_the_true_mean_at_its_level():
+    rng = np.random.default_rng(1)
+    covered = sum(lo <= 5.0 <= hi for lo, hi in (bootstrap_ci(rng.exponential(5.0, 60), seed=i) for i in range(200)))
+    assert 0.88 <= covered / 200 <= 0.99  # nominal 0.95; percentile bootstrap on a skewed law undercovers a bit
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("repro")
+    p = subprocess.run([sys.executable, "-m", "analysis.reproduce", "--quick", "--out", str(out), "--workers", "2"],
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-2000:]
+    return out
+
+
+def test_quick_reproduction_has_every_table_row(quick):
+    rows = {n: list(csv.DictReader(open(quick / "equations" / f"table{n}.csv"))) for n in range(1, 7)}
+    six = ["q", "sarsa", "adaptive-q", "eql", "esl", "sa-q"]
+    assert [r["method"] for r in rows[1]] == six and [r["method"] for r in rows[2]] == [f"bq-{m}" for m in six]
+    assert [r["method"] for r in rows[3]] == six and [r["method"] for r in rows[4]] == [f"bq-{m}" for m in six]
+    assert [r["method"] for r in rows[5]] == ["q", "sarsa", "sa-q"]
+    assert [r["method"] for r in rows[6]] == ["bq-q", "bq-sarsa", "bq-sa-q"]
+    assert float(rows[1][0]["LE_paper"]) == 35.767 and float(rows[6][1]["trials_paper"]) == 461.74
+    for n, table in rows.items():
+        for r in table:
+            metric = "trials" if n >= 5 else "LE"
+            assert float(r[f"{metric}_ci_low"]) <= float(r[f"{metric}_mean"]) <= float(r[f"{metric}_ci_high"])
+    report = (quick / "REPRODUCTION.md").read_text()
+    for n in range(1, 7):
+        assert f"### Table {n}:" in report
+    for part in ("### Fig. 5", "### Fig. 13", "### The paper's claims", "### Sensitivity", "### The cart-pole gap",
+                 "wall time"):
+        assert part in report
+
+
+def test_quick_reproduction_figures_and_claims(quick):
+    for name in ("fig5.png", "fig13.png", "curves_cliffwalk.png", "curves_mountaincar.png", "curves_cartpole.png"):
+        data = (quick / "equations" / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+    grid = list(csv.DictReader(open(quick / "equations" / "fig5.csv")))
+    assert len(grid) == 25 and {float(r["alpha_b"]) for r in grid} == {0.1, 0.3, 0.5, 0.7, 0.9}
+    claims = list(csv.DictReader(open(quick / "equations" / "claims.csv")))
+    assert len(claims) == 42
+    assert {c["verdict"] for c in claims} <= {"replicated", "not replicated", "inconclusive"}
+    gap = list(csv.DictReader(open(quick / "equations" / "cartpole_gap.csv")))
+    assert {r["reading"] for r in gap} >= {"angle in degrees inside the equations", "constant T 1e-2"}
