@@ -68,7 +68,7 @@ def test_quick_reproduction_figures_and_claims(quick):
     grid = list(csv.DictReader(open(quick / "equations" / "fig5.csv")))
     assert len(grid) == 25 and {float(r["alpha_b"]) for r in grid} == {0.1, 0.3, 0.5, 0.7, 0.9}
     claims = list(csv.DictReader(open(quick / "equations" / "claims.csv")))
-    assert len(claims) == 42
+    assert len(claims) == 2 + 2 * 6 + 3 * 6 + 3 + 5 + 1  # groups 1-5 and BQQ's optimal TS
     assert {c["verdict"] for c in claims} <= {"replicated", "not replicated", "inconclusive"}
     gap = list(csv.DictReader(open(quick / "equations" / "cartpole_gap.csv")))
     assert {r["reading"] for r in gap} >= {"angle in degrees inside the equations", "constant T 1e-2"}

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
+from bqlmj.tasks import PhysicsEnv
 
 FORCES = (-10.0, -5.0, 0.0, 5.0, 10.0)  # N, action i applies FORCES[i] to the cart
 
@@ -155,7 +156,7 @@ def check_state(state, params: CartPoleParams) -> np.ndarray:
     return s.copy()
 
 
-class CartPoleEnv(gym.Env):
+class CartPoleEnv(PhysicsEnv):
     """Cart-pole of Wang, Li & Lin (2013), Example 3.
 
     ## Description
@@ -187,32 +188,15 @@ class CartPoleEnv(gym.Env):
     ``params``: a :class:`CartPoleParams`.
     """
 
-    metadata = {"render_modes": []}
+    task, n_actions = "cartpole", N_ACTIONS
+    check_state = staticmethod(check_state)
+    reset_state = staticmethod(reset)
 
     def __init__(self, physics: str = "equations", params: CartPoleParams = CartPoleParams()):
-        from bqlmj.physics import backend
-
-        self.params = params
-        self.backend = backend("cartpole", physics, params)
-        self.action_space = gym.spaces.Discrete(N_ACTIONS)
         big = np.finfo(np.float64).max  # as Gymnasium: twice the failure bounds, velocities unbounded
         high = np.array([2 * params.x_limit, big, 2 * params.theta_limit, big])
-        self.observation_space = gym.spaces.Box(-high, high, dtype=np.float64)
-        self.state = np.zeros(4)
+        super().__init__(physics, params, gym.spaces.Box(-high, high, dtype=np.float64))
 
-    def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
-        self.state = np.zeros(4)
-        if options and "state" in options:
-            self.state = check_state(options["state"], self.params)
-        else:
-            reset(self.np_random, self.state)
-        return self.state.copy(), {}
-
-    def step(self, action):
-        if not self.action_space.contains(action):
-            raise ValueError(f"action must be an integer in [0, {N_ACTIONS}), got {action!r}")
-        reward, terminated = self.backend.step(self.state, int(action))
+    def info(self, action: int) -> dict:
         code = failure_code(self.state, self.backend.params)
-        info = {"failed": bool(terminated), "failure": failure_name(code), "force": FORCES[int(action)]}
-        return self.state.copy(), float(reward), bool(terminated), False, info
+        return {"failed": code != 0, "failure": failure_name(code), "force": FORCES[action]}

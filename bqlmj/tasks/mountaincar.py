@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
+from bqlmj.tasks import PhysicsEnv
 
 
 @dataclass(frozen=True)
@@ -101,7 +102,7 @@ def check_state(state, params: MountainCarParams) -> np.ndarray:
     return s.copy()
 
 
-class MountainCarEnv(gym.Env):
+class MountainCarEnv(PhysicsEnv):
     """Mountain car of Wang, Li & Lin (2013), Example 2.
 
     ## Description
@@ -129,29 +130,13 @@ class MountainCarEnv(gym.Env):
     ``params``: a :class:`MountainCarParams`.
     """
 
-    metadata = {"render_modes": []}
+    task, n_actions = "mountaincar", N_ACTIONS
+    check_state = staticmethod(check_state)
+    reset_state = staticmethod(reset)
 
     def __init__(self, physics: str = "equations", params: MountainCarParams = MountainCarParams()):
-        from bqlmj.physics import backend
+        super().__init__(physics, params, gym.spaces.Box(np.array([params.x_min, -params.v_max]),
+                                                         np.array([params.x_goal, params.v_max]), dtype=np.float64))
 
-        self.params = params
-        self.backend = backend("mountaincar", physics, params)
-        self.action_space = gym.spaces.Discrete(N_ACTIONS)
-        self.observation_space = gym.spaces.Box(
-            np.array([params.x_min, -params.v_max]), np.array([params.x_goal, params.v_max]), dtype=np.float64)
-        self.state = np.zeros(2)
-
-    def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
-        self.state = np.zeros(2)
-        if options and "state" in options:
-            self.state = check_state(options["state"], self.params)
-        else:
-            reset(self.np_random, self.state)
-        return self.state.copy(), {}
-
-    def step(self, action):
-        if not self.action_space.contains(action):
-            raise ValueError(f"action must be an integer in [0, {N_ACTIONS}), got {action!r}")
-        reward, terminated = self.backend.step(self.state, int(action))
-        return self.state.copy(), float(reward), bool(terminated), False, {"force": int(action) - 1}
+    def info(self, action: int) -> dict:
+        return {"force": action - 1}
