@@ -119,3 +119,22 @@ def report(ctx, store) -> tuple[str, list[dict]]:
             "inconclusive. "
             f"Totals: {counts}. `claims.csv`.\n\n")
     return head + table(results) + "\n", results
+
+
+def across_physics(contexts, store) -> str:
+    """Each claim's verdict under every physics, side by side (the cliff walk has none)."""
+    results = {ctx.physics: evaluate(ctx, store) for ctx in contexts}
+    names = list(results)
+    lines = ["## The claims across physics\n", "Same seeds and run counts under each physics; `mujoco` is "
+             "`equations` to rounding (identical runs until rounding separates them, see the README), "
+             "`mujoco-native` integrates differently.\n",
+             "| claim | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for i, r in enumerate(results[names[0]]):
+        cells = []
+        for n in names:
+            x = results[n][i]
+            other = x["claim"].split(" than ")[-1]
+            vs = f", vs {other}" if x["claim"] != r["claim"] else ""  # the "best other" may differ by physics
+            cells.append(f"{x['verdict']} ({fmt(x['effect'])}{vs})")
+        lines.append(f"| {r['claim']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

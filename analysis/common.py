@@ -40,10 +40,12 @@ class Context:
     seed: int = 0
     executor: str = "local"
     ray_address: str | None = None
+    runs_fraction: float = 1.0  # of the paper's run counts
 
-    def runs(self, task: str, scale: float = 1.0) -> int:
-        n = (QUICK_RUNS if self.quick else PAPER_RUNS)[task]
-        return max(2, int(round(n * scale))) if not self.quick else n
+    def runs(self, task: str) -> int:
+        if self.quick:
+            return QUICK_RUNS[task]
+        return max(2, int(round(PAPER_RUNS[task] * self.runs_fraction)))
 
     def cell(self, task: str, method: str, runs: int | None = None, **overrides) -> tuple:
         budget = QUICK_BUDGET[task] if self.quick else {}
@@ -58,6 +60,19 @@ class Store:
     results: dict = field(default_factory=dict)  # (cell, run) -> row
     wall: float = 0.0  # seconds spent running
     executor: Executor | None = None  # the session's, set by its owner: workers compile once
+    journal: Path | None = None  # every finished run is appended here (one JSON line)
+
+    def load(self) -> int:
+        """Take the finished runs of an interrupted session from the journal; returns how many."""
+        if self.journal is None or not self.journal.exists():
+            return 0
+        for line in self.journal.read_text().splitlines():
+            try:
+                entry = json.loads(line)
+            except json.JSONDecodeError:  # a line cut by the interruption
+                continue
+            self.results[(_cell(entry["cell"]), entry["run"])] = entry["row"]
+        return len(self.results)
 
     def ensure(self, cells, label="runs"):
         """Run every (cell, run) not yet in the store, in parallel; rows come back tagged."""
@@ -74,10 +89,17 @@ class Store:
         if not jobs:
             return
         t0 = time.perf_counter()
+        journal = open(self.journal, "a") if self.journal else None
         with tqdm(total=len(jobs), desc=label, unit="run", file=sys.stderr) as bar:
             for row in self.executor.imap(jobs):
-                self.results[keys[row.pop("tag")]] = row
+                cell, k = keys[row.pop("tag")]
+                self.results[(cell, k)] = row
+                if journal:  # one write per line: an interruption cuts at most the last line
+                    journal.write(json.dumps({"cell": cell, "run": k, "row": row}) + "\n")
+                    journal.flush()
                 bar.update()
+        if journal:
+            journal.close()
         self.wall += time.perf_counter() - t0
 
     def rows(self, cell) -> list[dict]:
@@ -85,6 +107,12 @@ class Store:
 
     def metric(self, cell, name) -> np.ndarray:
         return np.array([r[name] for r in self.rows(cell)], dtype=float)
+
+
+def _cell(obj) -> tuple:
+    """A cell read back from JSON: lists become the tuples it was made of."""
+    task, method, physics, overrides, runs = obj
+    return task, method, physics, tuple(tuple(kv) for kv in overrides), runs
 
 
 def write_csv(path: Path, rows: list[dict]) -> None:

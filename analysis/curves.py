@@ -31,7 +31,10 @@ def report(ctx, store) -> str:
                 a = np.full((len(curves), n), np.nan)
                 for i, c in enumerate(curves):
                     a[i, : len(c)] = c
-                x = np.arange(1, n + 1)
+                going = np.isfinite(a).sum(axis=0)  # runs still learning at each episode
+                keep = going >= max(3, 0.1 * len(curves))
+                a = a[:, keep]
+                x = np.arange(1, n + 1)[keep]
                 ax.plot(x, np.nanmean(a, axis=0), color=color, lw=1, label=m)
                 lo, hi = np.nanpercentile(a, [25, 75], axis=0)
                 ax.fill_between(x, lo, hi, color=color, alpha=0.2, lw=0)
@@ -40,10 +43,11 @@ def report(ctx, store) -> str:
             ax.set_xlabel("trial" if table.task == "cartpole" else "episode")
             ax.legend(fontsize=7)
         axes[0][0].set_ylabel("steps (log)")
-        fig.suptitle(f"{table.task}: steps per learning episode (mean, 25-75% band)", fontsize=10)
+        fig.suptitle(f"{table.task}: steps per learning episode (mean, 25-75% band; shown while >= 10% of "
+                     "the runs are still learning)", fontsize=10)
         fig.tight_layout()
         path = ctx.out / f"curves_{table.task}.png"
         fig.savefig(path, dpi=100)
         plt.close(fig)
-        out.append(f"![{table.task}](curves_{table.task}.png)\n")
+        out.append(f"![{table.task}]({ctx.out.name}/curves_{table.task}.png)\n")  # relative to REPRODUCTION.md
     return "\n".join(out)

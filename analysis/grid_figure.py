@@ -59,7 +59,7 @@ class Grid:
             best[m] = (self.alpha_b[i], self.gamma_b[j], means[m][i, j])
         runs = self.cells(ctx)[0][4]
         lines = [f"### Fig. {self.figure}: {self.method} on the {self.task}, alpha_b x gamma_b\n",
-                 f"![fig{self.figure}](fig{self.figure}.png)\n",
+                 f"![fig{self.figure}]({ctx.out.name}/fig{self.figure}.png)\n",
                  f"{runs} runs per cell (`fig{self.figure}.csv`). The paper picks alpha_b = {self.paper_choice[0]}, "
                  f"gamma_b = {self.paper_choice[1]} (\"better when alpha_b is smaller and gamma_b is bigger\")."]
         for m, (a, g, v) in best.items():

@@ -4,7 +4,9 @@ Runs Tables 1-6 (table1.py .. table6.py), Figs. 5 and 13 (fig5.py, fig13.py), th
 learning curves (curves.py), the claims with verdicts (claims.py), the sensitivity to the
 paper's open choices (sensitivity.py) and the cart-pole gap readings (cartpole_gap.py),
 and writes ``REPRODUCTION.md`` with the CSVs and PNGs into ``--out``. Every
-configuration is run once and shared by the scripts that need it. ``--quick`` uses a
+configuration is run once and shared by the scripts that need it; every finished run
+is appended to ``--out/runs.jsonl``, and ``--resume`` after Ctrl-C or SIGTERM keeps
+them. ``--quick`` uses a
 few runs and small budgets (for tests); the default uses the paper's run counts (100
 for Examples 1 and 2, 50 for Example 3).
 """
@@ -51,11 +53,15 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--executor", choices=EXECUTORS, default="local")
     ap.add_argument("--ray-address")
+    ap.add_argument("--runs-fraction", type=float, default=1.0,
+                    help="run this fraction of the paper's run counts (at least 2 per cell)")
+    ap.add_argument("--resume", action="store_true",
+                    help="keep the runs journaled in --out/runs.jsonl by an interrupted session")
     ap.add_argument("--skip", nargs="*", default=[], choices=("sensitivity", "gap", "figures"),
                     help="leave parts out")
     args = ap.parse_args(argv)
-    if args.workers < 1:
-        print("analysis.reproduce: error: --workers must be >= 1", file=sys.stderr)
+    if args.workers < 1 or not 0 < args.runs_fraction <= 1:
+        print("analysis.reproduce: error: --workers must be >= 1 and --runs-fraction in (0, 1]", file=sys.stderr)
         return 2
     try:
         args.out.mkdir(parents=True, exist_ok=True)
@@ -65,13 +71,18 @@ def main(argv=None) -> int:
     signal.signal(signal.SIGTERM, lambda *a: (_ for _ in ()).throw(KeyboardInterrupt()))
     physics = PHYSICS if args.physics == "all" else (args.physics,)
     base = Context(quick=args.quick, workers=args.workers, out=args.out, seed=args.seed, executor=args.executor,
-                   ray_address=args.ray_address)
-    store = Store(base)
+                   ray_address=args.ray_address, runs_fraction=args.runs_fraction)
+    store = Store(base, journal=args.out / "runs.jsonl")
+    if args.resume:
+        print(f"resuming: {store.load()} finished runs from {store.journal}", file=sys.stderr)
+    elif store.journal.exists():
+        store.journal.unlink()
     t0 = time.perf_counter()
     try:
         return _run(args, argv, base, store, physics, t0)
     except KeyboardInterrupt:
-        print("analysis.reproduce: interrupted; nothing of this run's report was written", file=sys.stderr)
+        print(f"analysis.reproduce: interrupted; {len(store.results)} finished runs are in {store.journal}; "
+              "continue with the same options and --resume", file=sys.stderr)
         return 130
 
 
@@ -85,7 +96,7 @@ def _run(args, argv, base, store, physics, t0) -> int:
                 needed = [c for c in needed if c not in {x for f in FIGURES for x in f.cells(ctx)}]
             store.ensure(needed, label=f"{ph} runs")
             sections.append(physics_section(ctx, store, args.skip))
-        extra = []
+        extra = [claims.across_physics([replace(base, physics=ph) for ph in physics], store)] if len(physics) > 1 else []
         if "sensitivity" not in args.skip:
             store.ensure(sensitivity.cells(base), label="sensitivity runs")
             extra.append(sensitivity.report(replace(base, out=args.out / "equations"), store))
@@ -98,7 +109,8 @@ def _run(args, argv, base, store, physics, t0) -> int:
             f"Date: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; machine: {platform.machine()}, "
             f"{os.cpu_count()} cores, Python {platform.python_version()}; workers {args.workers}; "
             f"wall time {wall:.0f} s ({store.wall:.0f} s running {len(store.results)} runs).  ",
-            f"Runs per cell: {'quick mode' if args.quick else 'the paper’s (100 cliff, 100 mountain car, 50 cart-pole)'}; "
+            f"Runs per cell: {'quick mode' if args.quick else 'the paper’s (100 cliff, 100 mountain car, 50 cart-pole)'}"
+            f"{f' x {args.runs_fraction}' if args.runs_fraction != 1 and not args.quick else ''}; "
             f"seed {args.seed}; run k of every cell uses SeedSequence(seed, spawn_key=(k,)).\n"]
     atomic(args.out / "REPRODUCTION.md", "\n".join(head + sections + extra))
     dump_json(args.out / "timing.json", {"wall_s": wall, "running_s": store.wall, "runs": len(store.results)})

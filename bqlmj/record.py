@@ -200,4 +200,6 @@ def blueprint(task: str, paths: list[str], prefixes: list[str]):
                                rrb.TensorView(origin=f"{run}/policy", name="greedy policy")
                                if task != "cliffwalk" else rrb.Spatial2DView(origin=f"{run}/policy", name="policy"),
                                name="run"))
-    return rrb.Blueprint(rrb.Tabs(*tabs), collapse_panels=True)
+    # Open on the `step` timeline, paused at its end, so the series show whole episodes.
+    return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline="step", play_state="paused"),
+                         collapse_panels=True)

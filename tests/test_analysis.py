@@ -72,3 +72,26 @@ def test_quick_reproduction_figures_and_claims(quick):
     assert {c["verdict"] for c in claims} <= {"replicated", "not replicated", "inconclusive"}
     gap = list(csv.DictReader(open(quick / "equations" / "cartpole_gap.csv")))
     assert {r["reading"] for r in gap} >= {"angle in degrees inside the equations", "constant T 1e-2"}
+
+
+def test_reproduce_interrupt_and_resume(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "r"
+    args = [sys.executable, "-m", "analysis.reproduce", "--quick", "--out", str(out), "--workers", "2",
+            "--skip", "sensitivity", "gap"]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    journal = out / "runs.jsonl"
+    t0 = time.time()
+    while not (journal.exists() and len(journal.read_text().splitlines()) >= 20):
+        assert proc.poll() is None and time.time() - t0 < 300
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=30) == 130
+    kept = len(journal.read_text().splitlines())
+    assert not (out / "REPRODUCTION.md").exists()
+    p = subprocess.run([*args, "--resume"], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert f"resuming: {kept} finished runs" in p.stderr or f"resuming: {kept - 1} finished runs" in p.stderr
+    assert (out / "REPRODUCTION.md").exists()
