@@ -24,6 +24,7 @@ import numpy as np
 from bqlmj.config import default_config
 from bqlmj.executor import Executor
 from bqlmj.protocols import METRICS
+from bqlmj.train import atomic_write
 
 PAPER_RUNS = {"cliffwalk": 100, "mountaincar": 100, "cartpole": 50}
 QUICK_RUNS = {"cliffwalk": 4, "mountaincar": 3, "cartpole": 3}
@@ -127,9 +128,7 @@ def write_csv(path: Path, rows: list[dict]) -> None:
 
 def atomic(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    atomic_write(path, text)
 
 
 def fmt(x, digits=4) -> str:
