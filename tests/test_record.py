@@ -124,3 +124,25 @@ def test_cliff_and_mountaincar_recordings(tmp_path):
 def test_no_record(tmp_path):
     train(tmp_path, "cliffwalk", "--method", "q", "--episodes", "10", "--no-record")
     assert not (tmp_path / "episodes.rrd").exists()
+
+
+def test_recording_interrupted_by_ctrl_c_is_a_valid_file(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "r"
+    proc = subprocess.Popen([sys.executable, "-m", "bqlmj.train", "cliffwalk", "--method", "q", "sarsa", "--runs", "60",
+                             "--record-runs", "60", "--record-every", "5", "--workers", "1", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    rrd = out / "episodes.rrd"
+    t0 = time.time()
+    while not (rrd.exists() and rrd.stat().st_size > 200_000):  # the recording pass has logged a while
+        assert proc.poll() is None and time.time() - t0 < 300, proc.stderr.read() if proc.poll() is not None else "slow"
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=30) == 130
+    assert len(list(csv.DictReader(open(out / "runs.csv")))) == 120  # every run had finished before recording
+    exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+    assert subprocess.run([exe, "rrd", "verify", str(rrd)], capture_output=True, timeout=120).returncode == 0
+    _, data = read(rrd)
+    assert any(e.startswith("/q/run_0/learn/ep_") for e in data)  # what was logged is readable
