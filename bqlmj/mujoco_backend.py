@@ -98,6 +98,12 @@ def _set(qpos, qvel, ctrl, pos0, pos1, vel0, vel1, u):
 
 
 @njit
+def hinge_angle(x, k):
+    """The mountain car's hinge angle from the bottom, phi = k x + pi/2 (k = 3 = 1/R)."""
+    return k * x + 0.5 * math.pi
+
+
+@njit
 def cartpole_mujoco(state, action, p):
     params, qpos, qvel, qacc, ctrl, ptr = p
     _set(qpos, qvel, ctrl, state[0], state[2], state[1], state[3], params[cartpole.F0 + action])
@@ -119,7 +125,7 @@ def cartpole_native(state, action, p):
 def mountaincar_mujoco(state, action, p):
     params, qpos, qvel, qacc, ctrl, ptr = p
     k = params[mountaincar.FREQ]  # phi = k x + pi/2, k = 1/R
-    _set(qpos, qvel, ctrl, k * state[0] + 0.5 * math.pi, 0.0, k * state[1], 0.0, action - 1.0)
+    _set(qpos, qvel, ctrl, hinge_angle(state[0], k), 0.0, k * state[1], 0.0, action - 1.0)
     _mj_forward(ptr[0], ptr[1])
     return mountaincar.advance(state, qacc[0] / k, params)  # timestep 1: dv = x''
 
@@ -128,7 +134,7 @@ def mountaincar_mujoco(state, action, p):
 def mountaincar_native(state, action, p):
     params, qpos, qvel, qacc, ctrl, ptr = p
     k = params[mountaincar.FREQ]
-    _set(qpos, qvel, ctrl, k * state[0] + 0.5 * math.pi, 0.0, k * state[1], 0.0, action - 1.0)
+    _set(qpos, qvel, ctrl, hinge_angle(state[0], k), 0.0, k * state[1], 0.0, action - 1.0)
     _mj_step(ptr[0], ptr[1])
     state[0] = (qpos[0] - 0.5 * math.pi) / k
     state[1] = mountaincar.clip_velocity(qvel[0] / k, params)
@@ -157,9 +163,9 @@ def make(task: str, physics: str, params, model_file=None) -> MuJoCoBackend:
     model = load_model(task, model_file)
     data = mujoco.MjData(model)
     arr = params.as_array()
-    dt = cartpole.DT if task == "cartpole" else None
-    if dt is not None and model.opt.timestep != arr[dt]:
-        raise ValueError(f"the cart-pole model's timestep {model.opt.timestep} differs from the task's {arr[dt]}")
+    if task == "cartpole" and model.opt.timestep != arr[cartpole.DT]:
+        raise ValueError(f"the cart-pole model's timestep {model.opt.timestep} differs from the task's "
+                         f"{arr[cartpole.DT]}")
     if task == "mountaincar" and model.opt.timestep != 1.0:
         raise ValueError(f"the mountain-car model's timestep must be 1 (one paper step), got {model.opt.timestep}")
     ptr = np.array([model._address, data._address], dtype=np.uint64)

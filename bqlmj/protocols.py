@@ -32,9 +32,9 @@ from bqlmj import discretize
 from bqlmj.config import Config
 from bqlmj.learners import (ALL_EPISODES, FAULTS, MEM_FAULT, MEM_FAULT_STEP, TRACE_EXTRA, UNTIL_SURVIVAL,
                             UNTIL_TERMINATIONS, memory, new_mem, run_phase)
+from bqlmj.tasks import cartpole, cliffwalk, mountaincar
 
 CHUNK = 64  # episodes per compiled call: ~0.2 s of MuJoCo cart-pole at most between checks
-from bqlmj.tasks import cartpole, cliffwalk, mountaincar
 
 METRICS = {
     "cliffwalk": ("LE", "cumulative", "TS", "success", "time_s"),

@@ -24,16 +24,17 @@ one simulated minute).
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 
 from bqlmj.learners import TR_ACTION, TR_DELTA, TR_INDEX, TR_REWARD, TR_TEMP
+from bqlmj.tasks.cartpole import CartPoleParams
+from bqlmj.tasks.mountaincar import MountainCarParams
 
 STATE_NAMES = {"cartpole": ("x", "x_dot", "theta", "theta_dot"), "mountaincar": ("x", "v"),
                "cliffwalk": ("cell", "start")}
-DT = {"cartpole": 0.02, "mountaincar": 1.0, "cliffwalk": 1.0}
+DT = {"cartpole": CartPoleParams().dt, "mountaincar": 1.0, "cliffwalk": 1.0}  # sim_time per step
 ARROWS = np.array([[0, -1], [1, 0], [0, 1], [-1, 0]], dtype=np.float32)  # N E S W, image y down
 
 
@@ -109,7 +110,10 @@ class Recorder:
             return
         import mujoco
 
+        from bqlmj.mujoco_backend import hinge_angle
+
         model, data, bodies = self.kinematics()
+        k = MountainCarParams().hill_frequency
         for b in range(model.nbody):
             for g in range(model.ngeom):
                 if model.geom_bodyid[g] == b and model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE:
@@ -120,7 +124,7 @@ class Recorder:
             if self.task == "cartpole":
                 data.qpos[:] = s[0], s[2]
             else:
-                data.qpos[0] = 3.0 * s[0] + 0.5 * math.pi
+                data.qpos[0] = hinge_angle(s[0], k)
             mujoco.mj_kinematics(model, data)
             for b in bodies:
                 poses[b][0].append(data.xpos[b].copy())
