@@ -298,8 +298,7 @@ def _on_sigterm(signum, frame):
 def train(args, configs: list[Config], out: Path, doc: dict, done: list[dict]) -> int:
     """Run every (method, run) not in ``done``; returns the exit status.
 
-    runs.csv is rewritten atomically as runs finish (at most once a second) and once more
-    at the end, whatever ends the loop; summary.json at the start
+    runs.csv is rewritten atomically after each finished run, summary.json at the start
     (``"partial": true``) and at the end. Ctrl-C (exit 130) or SIGTERM (143) stop the
     workers at once and leave the finished runs and a partial summary for --resume; a
     fault in a run (a NaN, a MuJoCo warning) is reported with its run (exit 1).
@@ -316,11 +315,6 @@ def train(args, configs: list[Config], out: Path, doc: dict, done: list[dict]) -
     order = {c.method: i for i, c in enumerate(configs)}
     rows: list[dict] = list(done)
     t0 = time.perf_counter()
-
-    def save_rows():
-        rows.sort(key=lambda r: (order[r["method"]], r["run"]))
-        atomic_write(out / "runs.csv", csv_text(rows, columns))
-
     write_summary(out, doc, rows, metrics, partial=True, wall=0.0)
     bar = tqdm(total=len(configs) * runs, initial=len(done), desc=f"{args.task} runs", unit="run", file=sys.stderr)
     workers = min(args.workers, max(1, len(jobs)))
@@ -328,15 +322,12 @@ def train(args, configs: list[Config], out: Path, doc: dict, done: list[dict]) -
     status, message = 0, None
     try:
         with Executor(workers, args.executor, args.ray_address) as ex:
-            last_write = 0.0
             for row in ex.imap(jobs):
                 rows.append(row)
-                if time.perf_counter() - last_write > 1.0:  # at most once a second: big sweeps stay linear
-                    save_rows()
-                    last_write = time.perf_counter()
+                rows.sort(key=lambda r: (order[r["method"]], r["run"]))
+                atomic_write(out / "runs.csv", csv_text(rows, columns))
                 bar.update()
                 bar.set_postfix_str(f"{row['method']} run {row['run']}")
-        save_rows()  # sorted and on disk before the recording pass reads them
         if not args.no_record:
             record(args, configs, rows, out)
     except KeyboardInterrupt:
@@ -349,7 +340,8 @@ def train(args, configs: list[Config], out: Path, doc: dict, done: list[dict]) -
         bar.close()
         signal.signal(signal.SIGTERM, previous[0])
         signal.signal(signal.SIGINT, previous[1])
-    save_rows()  # every finished run, also after Ctrl-C, SIGTERM or a fault
+    if not rows:
+        atomic_write(out / "runs.csv", csv_text(rows, columns))
     write_summary(out, doc, rows, metrics, partial=status != 0, wall=time.perf_counter() - t0)
     if status:
         print(f"bqlmj.train: {message}; {len(rows)} of {len(configs) * runs} runs finished in {out}; "
