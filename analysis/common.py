@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bqlmj.config import default_config
+from bqlmj.config import DEFAULT_PRESET, default_config
 from bqlmj.executor import Executor
 from bqlmj.protocols import METRICS
 from bqlmj.train import atomic_write
@@ -42,6 +42,7 @@ class Context:
     executor: str = "local"
     ray_address: str | None = None
     runs_fraction: float = 1.0  # of the paper's run counts
+    preset: str = DEFAULT_PRESET  # the open choices' values (bqlmj/presets/), unless a cell overrides it
 
     def runs(self, task: str) -> int:
         if self.quick:
@@ -51,7 +52,7 @@ class Context:
     def cell(self, task: str, method: str, runs: int | None = None, **overrides) -> tuple:
         budget = QUICK_BUDGET[task] if self.quick else {}
         physics = "equations" if task == "cliffwalk" else self.physics
-        return (task, method, physics, tuple(sorted({**budget, **overrides}.items())),
+        return (task, method, physics, tuple(sorted({**budget, "preset": self.preset, **overrides}.items())),
                 runs if runs is not None else self.runs(task))
 
 

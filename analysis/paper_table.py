@@ -13,7 +13,7 @@ from bqlmj.config import default_config
 NAMES = {"q": "Q-learning", "sarsa": "Sarsa algorithm", "adaptive-q": "Adaptive Q-learning", "eql": "EQL",
          "esl": "ESL", "sa-q": "SA-Q-learning"}
 COLUMNS = {  # our metric -> the paper's column
-    "cliffwalk": {"LE": "LE", "cumulative": "Cumulative", "TS": "TS", "success": "Success"},
+    "cliffwalk": {"LE": "LE", "cumulative": "Cumulative", "TS": "TS", "success": "Success", "P_steps": "P"},
     "mountaincar": {"LE": "LE", "cumulative": "Cumulative", "TLE": "TLE", "success": "Success"},
     "cartpole": {"trials": "Trial", "failed": None},
 }
@@ -44,7 +44,7 @@ class Table:
         lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for base, m in zip(self.paper, self.methods):
             cell = ctx.cell(self.task, m)
-            cfg = default_config(self.task, m)
+            cfg = default_config(self.task, m, preset=ctx.preset)
             alpha = "ada." if base in ("eql", "esl") else fmt(cfg.alpha)
             row = {"table": self.number, "method": m, "alpha": alpha, "gamma": cfg.gamma, "runs": cell[4]}
             cells = [NAMES[base], alpha, fmt(cfg.gamma)]

@@ -32,6 +32,7 @@ from analysis.table3 import TABLE as T3
 from analysis.table4 import TABLE as T4
 from analysis.table5 import TABLE as T5
 from analysis.table6 import TABLE as T6
+from bqlmj.config import DEFAULT_PRESET, PRESETS
 from bqlmj.executor import EXECUTORS, Executor
 from bqlmj.physics import PHYSICS
 
@@ -57,7 +58,12 @@ def main(argv=None) -> int:
                     help="run this fraction of the paper's run counts (at least 2 per cell)")
     ap.add_argument("--resume", action="store_true",
                     help="keep the runs journaled in --out/runs.jsonl by an interrupted session")
-    ap.add_argument("--skip", nargs="*", default=[], choices=("sensitivity", "gap", "figures"),
+    ap.add_argument("--preset", default=DEFAULT_PRESET, choices=PRESETS,
+                    help="the open choices' values (bqlmj/presets/) of the tables, figures and claims")
+    ap.add_argument("--compare-presets", nargs="*", choices=PRESETS, default=None, metavar="PRESET",
+                    help="also run the claims under these presets (default: the other two) and show every "
+                         "verdict side by side")
+    ap.add_argument("--skip", nargs="*", default=[], choices=("sensitivity", "gap", "figures", "presets"),
                     help="leave parts out")
     args = ap.parse_args(argv)
     if args.workers < 1 or not 0 < args.runs_fraction <= 1:
@@ -71,7 +77,7 @@ def main(argv=None) -> int:
     signal.signal(signal.SIGTERM, lambda *a: (_ for _ in ()).throw(KeyboardInterrupt()))
     physics = PHYSICS if args.physics == "all" else (args.physics,)
     base = Context(quick=args.quick, workers=args.workers, out=args.out, seed=args.seed, executor=args.executor,
-                   ray_address=args.ray_address, runs_fraction=args.runs_fraction)
+                   ray_address=args.ray_address, runs_fraction=args.runs_fraction, preset=args.preset)
     store = Store(base, journal=args.out / "runs.jsonl")
     if args.resume:
         print(f"resuming: {store.load()} finished runs from {store.journal}", file=sys.stderr)
@@ -97,6 +103,17 @@ def _run(args, argv, base, store, physics, t0) -> int:
             store.ensure(needed, label=f"{ph} runs")
             sections.append(physics_section(ctx, store, args.skip))
         extra = [claims.across_physics([replace(base, physics=ph) for ph in physics], store)] if len(physics) > 1 else []
+        if "presets" not in args.skip:
+            others = args.compare_presets if args.compare_presets is not None else [
+                p for p in PRESETS if p != args.preset]
+            named = {p: replace(base, physics="equations", preset=p) for p in (args.preset, *others)}
+            store.ensure([c for ctx in named.values() for c in claims.cells(ctx)], label="preset runs")
+            extra.append(claims.across(
+                named, store, "The claims under each preset (equations physics)",
+                "The same claims, seeds and run counts under each preset of the open choices. `fitted`: the claim "
+                "compares rows the preset was fitted on. \"depends\" says whether the verdict, read as if held "
+                "out, changes with the preset: a claim that holds under all of them does not rest on the open "
+                "choices."))
         if "sensitivity" not in args.skip:
             store.ensure(sensitivity.cells(base), label="sensitivity runs")
             extra.append(sensitivity.report(replace(base, out=args.out / "equations"), store))
@@ -111,7 +128,8 @@ def _run(args, argv, base, store, physics, t0) -> int:
             f"wall time {wall:.0f} s ({store.wall:.0f} s running {len(store.results)} runs).  ",
             f"Runs per cell: {'quick mode' if args.quick else 'the paper’s (100 cliff, 100 mountain car, 50 cart-pole)'}"
             f"{f' x {args.runs_fraction}' if args.runs_fraction != 1 and not args.quick else ''}; "
-            f"seed {args.seed}; run k of every cell uses SeedSequence(seed, spawn_key=(k,)).\n"]
+            f"seed {args.seed}; run k of every cell uses SeedSequence(seed, spawn_key=(k,)); preset "
+            f"`{args.preset}` (bqlmj/presets/{args.preset}.json).\n"]
     atomic(args.out / "REPRODUCTION.md", "\n".join(head + sections + extra))
     dump_json(args.out / "timing.json", {"wall_s": wall, "running_s": store.wall, "runs": len(store.results)})
     print(f"report: {args.out / 'REPRODUCTION.md'} ({wall:.0f} s)")

@@ -36,11 +36,11 @@ ALTERNATIVES = [  # (name, overrides per task, the base methods it concerns)
 
 
 def _cell_for(ctx, overrides, concerned):
-    def cell_for(task, method):
+    def cell_for(task, method, **over):
         o = overrides.get(task, {})
         if o and method.removeprefix("bq-") in concerned:
-            return ctx.cell(task, method, **o)
-        return ctx.cell(task, method)
+            return ctx.cell(task, method, **{**o, **over})
+        return ctx.cell(task, method, **over)
     return cell_for
 
 
@@ -60,12 +60,14 @@ def report(ctx, store) -> str:
     ctx = _ctx(ctx)
     base = {r["claim"].split(" than ")[0]: r for r in C.evaluate(ctx, store)}
     lines = ["### Sensitivity to the paper's open choices (equations physics)\n",
+             f"Each alternative changes one choice of the preset `{ctx.preset}` for the methods it concerns; "
+             "verdicts compared as if every claim were held out.\n",
              "| alternative | verdicts changed (claim: default -> alternative) |", "|---|---|"]
     for name, overrides, concerned in ALTERNATIVES:
         changed = []
         for r in C.evaluate(ctx, store, _cell_for(ctx, overrides, concerned)):
             key = r["claim"].split(" than ")[0]
-            if key in base and base[key]["verdict"] != r["verdict"]:
-                changed.append(f"{r['claim']}: {base[key]['verdict']} -> {r['verdict']}")
+            if key in base and base[key]["held_out_verdict"] != r["held_out_verdict"]:
+                changed.append(f"{r['claim']}: {base[key]['held_out_verdict']} -> {r['held_out_verdict']}")
         lines.append(f"| {name} | {'; '.join(changed) if changed else 'none'} |")
     return "\n".join(lines) + "\n"

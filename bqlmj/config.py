@@ -10,13 +10,17 @@ values out of range with a ValueError naming the field.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 from bqlmj.learners import BASE_METHODS, METHODS, Hyper
 from bqlmj.physics import PHYSICS
+from bqlmj.tasks.cartpole import INTEGRATORS
 
 TASKS = ("cliffwalk", "mountaincar", "cartpole")
+TEST_POLICIES = ("greedy", "boltzmann")
 
 
 @dataclass(frozen=True)
@@ -26,6 +30,10 @@ class Config:
     physics: str = "equations"
     model_file: str = ""  # MJCF for the mujoco physics; "" is the packaged models/<task>.xml
     angle_unit: str = "rad"  # cart-pole: "deg" is the reading with degrees inside Eqs. (13)-(16)
+    # CHOICE (cart-pole): "explicit" as Eqs. (13), (15) are written, or "semi-implicit"
+    # (velocities first, as MuJoCo's Euler; mujoco-native always is).
+    integrator: str = "explicit"
+    preset: str = "uncalibrated"  # the named set of open choices these defaults came from (bqlmj/presets/)
     # Learning rates and discounts (Eqs. 1, 3, 11).
     alpha: float = 0.5
     gamma: float = 0.95
@@ -59,6 +67,9 @@ class Config:
     max_steps: int = 100_000  # step limit of a learning episode (cart-pole: the success length)
     test_max_steps: int = 40  # step limit of a test episode
     test_episodes: int = 40  # mountain car's test starts
+    # CHOICE: how test episodes act: "greedy", or "boltzmann" (the method's own selection at
+    # the last learning episode's temperature, without updates).
+    test_policy: str = "greedy"
     protocol_seed: int = 2013  # mountain car's shared learning and test starts
 
     @property
@@ -78,6 +89,7 @@ class Config:
             log_t_low=math.log(self.t_low), log_t_vlow=math.log(self.t_vlow),
             qtilde_high=self.qtilde_high, dv_width=self.dv_width,
             t0=self.t0, t_decay=self.t_decay, t_min=self.t_min, adaptive_c=self.adaptive_c,
+            test_boltzmann=self.test_policy == "boltzmann",
         )
 
     def to_dict(self) -> dict:
@@ -109,8 +121,56 @@ TASK_DEFAULTS = {
 }
 
 
-def default_config(task: str, method: str, **overrides) -> Config:
-    """The paper's configuration of ``method`` on ``task``, with ``overrides`` applied."""
+# Presets: named sets of the open choices, as data (bqlmj/presets/NAME.json). A preset holds,
+# per task, fields for every method ("all") and per base method ("methods"; a bq- method
+# takes its base method's), layered over TASK_DEFAULTS. "uncalibrated" is TASK_DEFAULTS
+# itself (no file); "paper-calibrated" is fitted by analysis/calibrate.py on the baseline rows
+# (Tables 1, 3, 5) only; "literal" is that, but with what the paper writes where it
+# writes it (explicit Euler, Eqs. 13 and 15).
+PRESET_DIR = Path(__file__).parent / "presets"
+PRESETS = ("paper-calibrated", "uncalibrated", "literal")
+DEFAULT_PRESET = "paper-calibrated"
+
+
+def preset_path(name: str) -> Path:
+    """The file of a named preset, or ``name`` itself if it is a path to a .json file."""
+    if name.endswith(".json"):
+        return Path(name)
+    return PRESET_DIR / f"{name}.json"
+
+
+def load_preset(name: str) -> dict:
+    """The preset's document; ValueError naming the problem if it is missing or malformed."""
+    if name == "uncalibrated":
+        return {"name": name, "tasks": {}}  # TASK_DEFAULTS as they stand
+    path = preset_path(name)
+    if not name.endswith(".json") and name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; choose from {', '.join(PRESETS)} or a .json file")
+    try:
+        doc = json.loads(path.read_text())
+    except OSError as e:
+        raise ValueError(f"preset {name!r}: {path} cannot be read ({e.strerror or e})") from None
+    except json.JSONDecodeError as e:
+        raise ValueError(f"preset {name!r}: {path} is not valid JSON ({e.msg}, line {e.lineno})") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("tasks", {}), dict):
+        raise ValueError(f"preset {name!r}: {path} must be a JSON object with a \"tasks\" object")
+    return doc
+
+
+def preset_overrides(name: str, task: str, method: str) -> dict:
+    """The fields preset ``name`` sets for ``method`` on ``task``."""
+    entry = load_preset(name).get("tasks", {}).get(task, {})
+    base = method.removeprefix("bq-")
+    out = {**entry.get("all", {}), **entry.get("methods", {}).get(base, {})}
+    unknown = set(out) - {f.name for f in dataclasses.fields(Config)} | (set(out) & {"task", "method", "preset"})
+    if unknown:
+        raise ValueError(f"preset {name!r}: unknown or fixed field(s) {', '.join(sorted(unknown))} for {task}")
+    return out
+
+
+def default_config(task: str, method: str, preset: str = DEFAULT_PRESET, **overrides) -> Config:
+    """The paper's configuration of ``method`` on ``task`` under the named ``preset`` of the
+    open choices, with ``overrides`` applied last."""
     if task not in TASKS:
         raise ValueError(f"unknown task {task!r}; choose from {', '.join(TASKS)}")
     if method not in METHODS:
@@ -118,11 +178,14 @@ def default_config(task: str, method: str, **overrides) -> Config:
     paper = PAPER[task]
     base = method.removeprefix("bq-")
     cfg = Config(task=task, method=method, alpha=paper["alpha"][base], gamma=paper["gamma"],
-                 alpha_b=paper["alpha_b"], gamma_b=paper["gamma_b"], **TASK_DEFAULTS[task])
+                 alpha_b=paper["alpha_b"], gamma_b=paper["gamma_b"], preset=preset, **TASK_DEFAULTS[task])
     unknown = set(overrides) - {f.name for f in dataclasses.fields(Config)}
     if unknown:
         raise ValueError(f"unknown configuration field(s): {', '.join(sorted(unknown))}")
-    cfg = dataclasses.replace(cfg, **overrides)
+    fields = preset_overrides(preset, task, method)
+    if overrides.get("physics") == "mujoco-native" and "integrator" not in overrides:
+        fields["integrator"] = "semi-implicit"  # mj_step integrates; the preset's reading cannot apply
+    cfg = dataclasses.replace(cfg, **{**fields, **overrides})
     validate(cfg)
     floats = {f.name: float(getattr(cfg, f.name)) for f in dataclasses.fields(Config) if f.type == "float"}
     return dataclasses.replace(cfg, **floats)
@@ -152,6 +215,14 @@ def validate(cfg: Config) -> None:
     _check(cfg.angle_unit in ("rad", "deg"), f"angle_unit must be rad or deg, got {cfg.angle_unit!r}")
     _check(cfg.angle_unit == "rad" or (cfg.task == "cartpole" and cfg.physics == "equations"),
            "angle_unit deg is a reading of Eqs. (13)-(16): cart-pole with --physics equations only")
+    _check(cfg.integrator in INTEGRATORS, f"integrator must be one of {', '.join(INTEGRATORS)}, got {cfg.integrator!r}")
+    _check(cfg.integrator == "explicit" or cfg.task == "cartpole",
+           "integrator is a reading of the cart-pole's Eqs. (13), (15); Eq. (12) fixes the mountain car's")
+    _check(cfg.physics != "mujoco-native" or cfg.integrator == "semi-implicit",
+           "mujoco-native integrates with mj_step (semi-implicit): use --physics mujoco for --integrator explicit")
+    _check(cfg.angle_unit == "rad" or cfg.integrator == "explicit", "angle_unit deg goes with integrator explicit")
+    _check(cfg.test_policy in TEST_POLICIES,
+           f"test_policy must be one of {', '.join(TEST_POLICIES)}, got {cfg.test_policy!r}")
     _check(not cfg.model_file or cfg.physics != "equations",
            "--model-file needs --physics mujoco or mujoco-native")
     for name in ("alpha", "alpha_b", "alpha_max"):

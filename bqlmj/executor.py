@@ -21,9 +21,9 @@ _TASKS: dict = {}
 def run_one(cfg: Config, run: int, seed: int, curve: bool = False, tag=None) -> dict:
     """One run with the process's cached task; the row of runs.csv (with the learning
     curve if asked, and ``tag`` if given: the caller's name for the job)."""
-    from bqlmj.protocols import make_task, run as run_protocol
+    from bqlmj.protocols import make_task, run as run_protocol, task_key
 
-    key = (cfg.task, cfg.physics, cfg.model_file, cfg.angle_unit)
+    key = task_key(cfg)
     if key not in _TASKS:
         _TASKS[key] = make_task(*key)
         # Compile (or load from numba's cache) before any run is timed.

@@ -73,6 +73,7 @@ class Hyper(NamedTuple):
     t_decay: float
     t_min: float
     adaptive_c: float  # Algorithm 3: T(t) = C / t
+    test_boltzmann: bool  # test episodes act with the method's own selection at the final T, not greedily
 
 
 class Memory(NamedTuple):
@@ -292,7 +293,8 @@ def run_episode(step, observe, state, p, Q, hp, T, t, mem, VN, M, rng, learn, ma
     ``step(state, action, p) -> (reward, terminated)`` and ``observe(state) -> index``
     are the task's compiled functions. With ``learn`` the method acts and updates
     (and replays, for bq- methods, if the episode terminated -- or was cut off, with
-    ``replay_cutoff``); without it the greedy policy acts and nothing changes.
+    ``replay_cutoff``); without it nothing changes and the greedy policy acts (or, with
+    ``hp.test_boltzmann``, the method's own selection at temperature ``T``).
     Row i of ``trace`` (when it has that many rows) receives the state before step i,
     the action, reward, temperature, TD error and tabular index of that step. ``w`` is
     scratch space of one float per action. A non-finite state, reward, Q-value or
@@ -300,7 +302,8 @@ def run_episode(step, observe, state, p, Q, hp, T, t, mem, VN, M, rng, learn, ma
     """
     dim = state.shape[0]
     s = observe(state)
-    if learn:
+    explore = learn or hp.test_boltzmann
+    if explore:
         a, T_used = select(hp, Q, s, s, T, mem, w, rng)
     else:
         a, T_used = greedy(Q[s]), 0.0
@@ -308,7 +311,7 @@ def run_episode(step, observe, state, p, Q, hp, T, t, mem, VN, M, rng, learn, ma
     ret = 0.0
     terminal = False
     while n < max_steps:
-        if learn and not (T_used > 0.0 and math.isfinite(1.0 / T_used)):
+        if explore and not (T_used > 0.0 and math.isfinite(1.0 / T_used)):
             fault(mem, FAULT_TEMPERATURE, n)
             return n, ret, terminal
         if n < trace.shape[0]:
@@ -336,6 +339,9 @@ def run_episode(step, observe, state, p, Q, hp, T, t, mem, VN, M, rng, learn, ma
                 return n + 1, ret, terminal
             if hp.backward:
                 M.s[n], M.a[n], M.r[n], M.s2[n], M.terminal[n] = s, a, r, s2, terminal
+        elif explore:
+            if not terminal:
+                a2, T_next = select(hp, Q, s2, s, T, mem, w, rng)
         else:
             a2 = greedy(Q[s2])
         if n < trace.shape[0]:
@@ -359,11 +365,11 @@ ALL_EPISODES, UNTIL_TERMINATIONS, UNTIL_SURVIVAL = range(3)
 
 @loop
 def run_phase(step, observe, reset, starts, state, p, Q, hp, mem, VN, M, rng, learn, max_steps,
-              ep0, ep1, rule, target, count, steps, returns, terminated, trace):
+              ep0, ep1, rule, target, count, steps, returns, terminated, trace, test_t):
     """Episodes ep0 .. ep1-1 of a learning or test phase, compiled end to end.
 
     Episode k starts from ``starts[k]`` if ``starts`` has rows, else from ``reset(rng,
-    state)``; it runs at ``temperature(hp, k)`` and writes steps[k], returns[k],
+    state)``; it runs at ``temperature(hp, k)`` (a test phase at ``test_t``) and writes steps[k], returns[k],
     terminated[k]. ``rule`` stops the phase early: UNTIL_TERMINATIONS once ``count``
     (carried in and out) reaches ``target`` terminated episodes (the cliff's 300 goal
     arrivals), UNTIL_SURVIVAL at the first episode that was not terminated (the
@@ -377,7 +383,8 @@ def run_phase(step, observe, reset, starts, state, p, Q, hp, mem, VN, M, rng, le
             state[:] = starts[k]
         else:
             reset(rng, state)
-        n, ret, term = run_episode(step, observe, state, p, Q, hp, temperature(hp, k), k + 1, mem, VN, M,
+        T = temperature(hp, k) if learn else test_t
+        n, ret, term = run_episode(step, observe, state, p, Q, hp, T, k + 1, mem, VN, M,
                                    rng, learn, max_steps, trace if k == ep0 else no_trace, w)
         steps[k], returns[k], terminated[k] = n, ret, term
         if mem[MEM_FAULT] != 0.0:

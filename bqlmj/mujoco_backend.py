@@ -8,7 +8,8 @@ stays the source of truth: each step writes it into MuJoCo and reads it back.
 - ``mujoco``: MuJoCo computes the accelerations (``mj_forward``); the state advances in
   the paper's order. Cart-pole: explicit Euler, Eqs. (13) and (15), the same
   ``explicit_euler`` as the equations backend. Mountain car: ``advance`` of Eq. (12)
-  with MuJoCo's acceleration; hinge angle phi = 3x + pi/2, so x'' = phi'' / 3.
+  with MuJoCo's acceleration; hinge angle phi = 3x + pi/2, so x'' = phi'' / 3. With
+  ``integrator="semi-implicit"`` the cart-pole advances with ``semi_implicit_euler``.
 - ``mujoco-native``: ``mj_step`` with the model's integrator (Euler, which in MuJoCo is
   semi-implicit: positions move with the new velocities). Cart-pole: a different
   discrete system than Eqs. (13)-(16). Mountain car: Eq. (12)'s order, except that the
@@ -103,13 +104,21 @@ def hinge_angle(x, k):
     return k * x + 0.5 * math.pi
 
 
-@njit
-def cartpole_mujoco(state, action, p):
-    params, qpos, qvel, qacc, ctrl, ptr = p
-    _set(qpos, qvel, ctrl, state[0], state[2], state[1], state[3], params[cartpole.F0 + action])
-    _mj_forward(ptr[0], ptr[1])
-    cartpole.explicit_euler(state, qacc[0], qacc[1], params[cartpole.DT])
-    return cartpole.reward_of(cartpole.failure_code(state, params), params)
+def _cartpole_mujoco(integrate):
+    """The ``mujoco`` cart-pole step: MuJoCo's accelerations, advanced by ``integrate``
+    (the task's ``explicit_euler`` or ``semi_implicit_euler``)."""
+    @njit
+    def step(state, action, p):
+        params, qpos, qvel, qacc, ctrl, ptr = p
+        _set(qpos, qvel, ctrl, state[0], state[2], state[1], state[3], params[cartpole.F0 + action])
+        _mj_forward(ptr[0], ptr[1])
+        integrate(state, qacc[0], qacc[1], params[cartpole.DT])
+        return cartpole.reward_of(cartpole.failure_code(state, params), params)
+    return step
+
+
+cartpole_mujoco = _cartpole_mujoco(cartpole.explicit_euler)
+cartpole_mujoco_semi_implicit = _cartpole_mujoco(cartpole.semi_implicit_euler)
 
 
 @njit
@@ -142,6 +151,7 @@ def mountaincar_native(state, action, p):
 
 
 STEPS = {("cartpole", "mujoco"): cartpole_mujoco, ("cartpole", "mujoco-native"): cartpole_native,
+         ("cartpole", "mujoco", "semi-implicit"): cartpole_mujoco_semi_implicit,
          ("mountaincar", "mujoco"): mountaincar_mujoco, ("mountaincar", "mujoco-native"): mountaincar_native}
 
 
@@ -159,7 +169,7 @@ class MuJoCoBackend(Backend):
             raise MuJoCoWarning(f"MuJoCo warned ({', '.join(counts) or 'callback'}): {messages}")
 
 
-def make(task: str, physics: str, params, model_file=None) -> MuJoCoBackend:
+def make(task: str, physics: str, params, model_file=None, integrator: str = "explicit") -> MuJoCoBackend:
     model = load_model(task, model_file)
     data = mujoco.MjData(model)
     arr = params.as_array()
@@ -170,4 +180,5 @@ def make(task: str, physics: str, params, model_file=None) -> MuJoCoBackend:
         raise ValueError(f"the mountain-car model's timestep must be 1 (one paper step), got {model.opt.timestep}")
     ptr = np.array([model._address, data._address], dtype=np.uint64)
     p = (arr, data.qpos, data.qvel, data.qacc, data.ctrl, ptr)
-    return MuJoCoBackend(task, physics, STEPS[task, physics], p, arr, keepalive=(model, data))
+    key = (task, physics, integrator) if (task, physics, integrator) in STEPS else (task, physics)
+    return MuJoCoBackend(task, physics, STEPS[key], p, arr, keepalive=(model, data))

@@ -40,7 +40,7 @@ class Backend:
         """Raise if the physics reported a fault since the last check (MuJoCo's warnings)."""
 
 
-def backend(task: str, physics: str, params, model_file: str | None = None) -> Backend:
+def backend(task: str, physics: str, params, model_file: str | None = None, integrator: str = "explicit") -> Backend:
     if physics not in PHYSICS:
         raise ValueError(f"unknown physics {physics!r}; choose from {', '.join(PHYSICS)}")
     if task == "cartpole":
@@ -51,7 +51,8 @@ def backend(task: str, physics: str, params, model_file: str | None = None) -> B
         raise ValueError(f"task {task!r} has no physics backends")
     arr = params.as_array()
     if physics == "equations":
-        return Backend(task, physics, mod.step, arr, arr)
+        step = mod.step_semi_implicit if integrator == "semi-implicit" and task == "cartpole" else mod.step
+        return Backend(task, physics, step, arr, arr)
     from bqlmj import mujoco_backend
 
-    return mujoco_backend.make(task, physics, params, model_file or None)
+    return mujoco_backend.make(task, physics, params, model_file or None, integrator)

@@ -4,7 +4,8 @@
   random start cell; then one greedy episode from each of the 49 cells, cut at 40 steps.
   Metrics: LE (mean steps per learning episode), cumulative (mean return per learning
   episode), TS (total test steps; failed test episodes count 40), success (share of
-  test episodes reaching the goal).
+  test episodes reaching the goal), P_steps (steps of the test episode from the paper's
+  start P, the bottom-left cell: 13 on the optimal path, 40 when it does not arrive).
 - Mountain car (Example 2): 300 learning and 40 test starts drawn once from
   ``protocol_seed`` and shared by every method and run; episodes cut at 2500 steps.
   Metrics: LE, cumulative, TLE (mean length of the greedy test episodes that reach the
@@ -31,13 +32,13 @@ import numpy as np
 from bqlmj import discretize
 from bqlmj.config import Config
 from bqlmj.learners import (ALL_EPISODES, FAULTS, MEM_FAULT, MEM_FAULT_STEP, TRACE_EXTRA, UNTIL_SURVIVAL,
-                            UNTIL_TERMINATIONS, memory, new_mem, run_phase)
+                            UNTIL_TERMINATIONS, memory, new_mem, run_phase, temperature)
 from bqlmj.tasks import cartpole, cliffwalk, mountaincar
 
 CHUNK = 64  # episodes per compiled call: ~0.2 s of MuJoCo cart-pole at most between checks
 
 METRICS = {
-    "cliffwalk": ("LE", "cumulative", "TS", "success", "time_s"),
+    "cliffwalk": ("LE", "cumulative", "TS", "success", "P_steps", "time_s"),
     "mountaincar": ("LE", "cumulative", "TLE", "success", "time_s"),
     "cartpole": ("trials", "failed", "steps", "time_s"),
 }
@@ -58,7 +59,8 @@ class Task:
     keepalive: Any = None  # the physics backend that p points into
 
 
-def make_task(name: str, physics: str = "equations", model_file: str = "", angle_unit: str = "rad") -> Task:
+def make_task(name: str, physics: str = "equations", model_file: str = "", angle_unit: str = "rad",
+              integrator: str = "explicit") -> Task:
     if name == "cliffwalk":
         return Task(name, cliffwalk.step, cliffwalk.PARAMS, cliffwalk.observe, cliffwalk.reset,
                     cliffwalk.N_CELLS, cliffwalk.N_ACTIONS, 2)
@@ -73,10 +75,15 @@ def make_task(name: str, physics: str = "equations", model_file: str = "", angle
         return Task(name, cartpole.step_degrees, p, discretize.box162_degrees, cartpole.reset_degrees,
                     discretize.N_BOXES, cartpole.N_ACTIONS, 4)
     if name == "cartpole":
-        b = backend(name, physics, cartpole.CartPoleParams(), model_file)
+        b = backend(name, physics, cartpole.CartPoleParams(), model_file, integrator)
         return Task(name, b.step_fn, b.p, discretize.box162, cartpole.reset, discretize.N_BOXES,
                     cartpole.N_ACTIONS, 4, b)
     raise ValueError(f"unknown task {name!r}")
+
+
+def task_key(cfg: Config) -> tuple:
+    """What ``make_task`` needs of a configuration (runs sharing it share a task)."""
+    return cfg.task, cfg.physics, cfg.model_file, cfg.angle_unit, cfg.integrator
 
 
 def run_rng(seed: int, run: int) -> np.random.Generator:
@@ -113,6 +120,7 @@ class Learner:
         self.M = memory(cfg.max_steps if cfg.backward else 0)
         self.state = np.zeros(task.state_dim)
         self.no_trace = np.zeros((0, task.state_dim + TRACE_EXTRA))
+        self.learned = 0  # learning episodes run so far: the test phase acts at the last one's T
 
     def phase(self, kind: str, n: int, starts=None, learn=True, max_steps=None, rule=ALL_EPISODES,
               target=0) -> Phase:
@@ -124,6 +132,7 @@ class Learner:
         out = Phase(np.zeros(n, np.int64), np.zeros(n), np.zeros(n, np.bool_))
         wanted = sorted(e for e in set(self.recorder.wants(kind, n)) if e < n) if self.recorder else []
         k, count = 0, 0
+        test_t = temperature(self.hp, max(self.learned - 1, 0))
         while k < n:
             traced = bool(wanted) and wanted[0] == k
             end = k + 1 if traced else min(n, k + CHUNK, wanted[0] if wanted else n)
@@ -131,7 +140,7 @@ class Learner:
             start = k
             k, count = run_phase(t.step, t.observe, t.reset, starts, self.state, t.p, self.Q, self.hp, self.mem,
                                  self.VN, self.M, self.rng, learn, max_steps, k, end, rule, target, count,
-                                 out.steps, out.returns, out.terminated, trace)
+                                 out.steps, out.returns, out.terminated, trace, test_t)
             if self.mem[MEM_FAULT]:
                 raise NumericalFault(f"non-finite {FAULTS[int(self.mem[MEM_FAULT])]} in {kind} episode {k - 1}, "
                                      f"step {int(self.mem[MEM_FAULT_STEP])}")
@@ -143,6 +152,8 @@ class Learner:
             if _done(rule, out, k, count, target):
                 break
         result = Phase(out.steps[:k], out.returns[:k], out.terminated[:k])
+        if learn:
+            self.learned += k
         if self.recorder is not None:
             self.recorder.phase(kind, result, self)
         return result
@@ -167,7 +178,7 @@ def run(cfg: Config, run_index: int, seed: int, task: Task | None = None, record
     kind "learn" or "test"), sizes their traces (``recorder.rows(max_steps)``) and
     receives them (``recorder.episode(kind, episode, trace, learner)``).
     """
-    task = task or make_task(cfg.task, cfg.physics, cfg.model_file, cfg.angle_unit)
+    task = task or make_task(*task_key(cfg))
     learner = Learner(cfg, task, run_rng(seed, run_index), recorder)
     t0 = time.perf_counter()
     try:
@@ -185,10 +196,16 @@ def cliffwalk_protocol(cfg: Config, learner: Learner) -> dict:
     # The learning phase ends at the 300th goal arrival; an episode cut off by max_steps
     # is not an arrival; at most 10x as many episodes as arrivals are run.
     learn = learner.phase("learn", 10 * cfg.episodes, rule=UNTIL_TERMINATIONS, target=cfg.episodes)
+    return {"LE": float(learn.steps.mean()), "cumulative": float(learn.returns.mean()),
+            **cliffwalk_test(cfg, learner)}, learn
+
+
+def cliffwalk_test(cfg: Config, learner: Learner) -> dict:
+    """The test phase of Example 1 on the learner's current Q: TS, success and P_steps."""
     starts = np.repeat(cliffwalk.START_ARRAY[:, None], 2, axis=1)
     test = learner.phase("test", len(starts), starts=starts, learn=False, max_steps=cfg.test_max_steps)
-    return {"LE": float(learn.steps.mean()), "cumulative": float(learn.returns.mean()),
-            "TS": int(test.steps.sum()), "success": float(test.terminated.mean())}, learn
+    p_steps = int(test.steps[cliffwalk.START_CELLS.index(cliffwalk.BOTTOM_LEFT)])
+    return {"TS": int(test.steps.sum()), "success": float(test.terminated.mean()), "P_steps": p_steps}
 
 
 def mountaincar_protocol(cfg: Config, learner: Learner) -> dict:

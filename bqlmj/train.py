@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bqlmj.config import TASKS, Config, default_config
+from bqlmj.config import DEFAULT_PRESET, PRESETS, TASKS, Config, default_config
 from bqlmj.executor import EXECUTORS, Executor
 from bqlmj.learners import METHODS
 from bqlmj.physics import PHYSICS
@@ -35,7 +35,7 @@ DEFAULTS = {  # what a bare `python -m bqlmj.train TASK` runs: about a minute he
     "mountaincar": dict(methods=list(METHODS), runs=100),
     "cartpole": dict(methods=["sarsa", "bq-sarsa"], runs=8),
 }
-FIXED = {"task", "method", "physics"}
+FIXED = {"task", "method", "physics", "preset"}
 EXIT_FAULT, EXIT_SIGINT, EXIT_SIGTERM = 1, 130, 143
 
 
@@ -84,6 +84,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="who computes the dynamics: equations (the paper's closed forms), mujoco "
                          "(MuJoCo's accelerations, the paper's integration) or mujoco-native (mj_step) "
                          "(default: mujoco; the cliff walk has none and uses equations)")
+    ap.add_argument("--preset", default=DEFAULT_PRESET, metavar="NAME",
+                    help=f"the open choices' values: {', '.join(PRESETS)} (bqlmj/presets/; see README), "
+                         "or a preset .json file; every field below still overrides it")
     ap.add_argument("--force", action="store_true", help="overwrite results already in --out")
     ap.add_argument("--executor", choices=EXECUTORS, default="local",
                     help="where runs execute: local processes, or Ray (pip install 'bqlmj[ray]')")
@@ -122,7 +125,7 @@ def resolve(args) -> list[Config]:
     overrides = {f.name: getattr(args, f.name) for f in dataclasses.fields(Config)
                  if f.name not in FIXED and getattr(args, f.name) is not None}
     physics = args.physics or ("equations" if args.task == "cliffwalk" else "mujoco")
-    return [default_config(args.task, m, physics=physics, **overrides) for m in methods]
+    return [default_config(args.task, m, preset=args.preset, physics=physics, **overrides) for m in methods]
 
 
 def atomic_write(path: Path, text: str) -> None:
@@ -194,7 +197,7 @@ def parse_rows(path: Path) -> list[dict]:
         return [{k: (v if k == "method" else value(v)) for k, v in r.items()} for r in csv.DictReader(fh)]
 
 
-COMPARED = ("task", "runs", "seed", "physics", "config", "models")
+COMPARED = ("task", "runs", "seed", "physics", "preset", "config", "models")
 
 
 def check_resume(out: Path, doc: dict) -> list[dict]:
@@ -279,6 +282,7 @@ def main(argv: list[str] | None = None) -> int:
 def base_document(args, configs: list[Config], runs: int, argv: list[str]) -> dict:
     return {
         "task": args.task, "runs": runs, "seed": args.seed, "physics": configs[0].physics,
+        "preset": args.preset,
         "command": ["python", "-m", "bqlmj.train", *argv],
         "seeds": "run k of every method: numpy SeedSequence(seed, spawn_key=(k,))",
         "config": {c.method: c.to_dict() for c in configs},
@@ -384,13 +388,13 @@ def record(args, configs: list[Config], rows: list[dict], out: Path) -> None:
 
 
 def _record_runs(args, configs: list[Config], rows: list[dict], rec) -> None:
-    from bqlmj.protocols import make_task, run as run_protocol
+    from bqlmj.protocols import make_task, run as run_protocol, task_key
     from bqlmj.record import Recorder, blueprint
 
     every = args.record_every or (100 if args.task == "cartpole" else 50)
     paths, prefixes = [], []
     for cfg in configs:
-        task = make_task(cfg.task, cfg.physics, cfg.model_file, cfg.angle_unit)
+        task = make_task(*task_key(cfg))
         for row in [r for r in rows if r["method"] == cfg.method][: max(0, args.record_runs)]:
             last = row["trials"] - 1 if cfg.task == "cartpole" else cfg.episodes - 1
             prefix = f"{cfg.method}/run_{row['run']}"

@@ -68,8 +68,13 @@ def test_quick_reproduction_figures_and_claims(quick):
     grid = list(csv.DictReader(open(quick / "equations" / "fig5.csv")))
     assert len(grid) == 25 and {float(r["alpha_b"]) for r in grid} == {0.1, 0.3, 0.5, 0.7, 0.9}
     claims = list(csv.DictReader(open(quick / "equations" / "claims.csv")))
-    assert len(claims) == 2 + 2 * 6 + 3 * 6 + 3 + 5 + 1  # groups 1-5 and BQQ's optimal TS
-    assert {c["verdict"] for c in claims} <= {"replicated", "not replicated", "inconclusive"}
+    # groups 1 (3), 2 (2 x 6 + 3 steps from P), 3 (3 x 6), 4 (3), 5 (5) and BQQ's optimum path
+    assert len(claims) == 3 + 2 * 6 + 3 + 3 * 6 + 3 + 5 + 1
+    assert {c["verdict"] for c in claims} <= {"replicated", "not replicated", "inconclusive", "not testable here",
+                                              "fitted"}
+    # Under the fitted default preset, the claims between baseline rows only are marked, never "replicated".
+    for c in claims:
+        assert (c["verdict"] == "fitted") == (c["baseline_only"] == "True")
     gap = list(csv.DictReader(open(quick / "equations" / "cartpole_gap.csv")))
     assert {r["reading"] for r in gap} >= {"angle in degrees inside the equations", "constant T 1e-2"}
 

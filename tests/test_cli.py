@@ -60,7 +60,7 @@ TINY = {
     "cartpole": ["--episodes", "30", "--max-steps", "300", "--method", "q", "bq-sa-q"],
 }
 COLUMNS = {
-    "cliffwalk": ["method", "run", "seed", "LE", "cumulative", "TS", "success", "time_s"],
+    "cliffwalk": ["method", "run", "seed", "LE", "cumulative", "TS", "success", "P_steps", "time_s"],
     "mountaincar": ["method", "run", "seed", "LE", "cumulative", "TLE", "success", "time_s"],
     "cartpole": ["method", "run", "seed", "trials", "failed", "steps", "time_s"],
 }

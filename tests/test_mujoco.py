@@ -163,6 +163,28 @@ def test_native_cartpole_distance_is_measured_and_bounded():
     assert 0 < abs(s1[2] - s2[2]) < 0.01
 
 
+def test_semi_implicit_reading_equals_mujoco_native():
+    """The semi-implicit reading of Eqs. (13)-(16) (equations, and mujoco's accelerations with
+    that order) is MuJoCo's own mj_step to rounding, and differs from the explicit one."""
+    eq = backend("cartpole", "equations", CPP, integrator="semi-implicit")
+    mj = backend("cartpole", "mujoco", CPP, integrator="semi-implicit")
+    nat = backend("cartpole", "mujoco-native", CPP)
+    explicit = backend("cartpole", "equations", CPP)
+    rng = np.random.default_rng(6)
+    for s in random_cartpole_states(rng, 500):
+        a = int(rng.integers(5))
+        s1, s2, s3, s4 = s.copy(), s.copy(), s.copy(), s.copy()
+        assert eq.step(s1, a) == mj.step(s2, a) == nat.step(s3, a)
+        explicit.step(s4, a)
+        np.testing.assert_allclose(s2, s1, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(s3, s1, rtol=1e-9, atol=1e-12)
+        # By hand: velocities as Eqs. (14), (16); positions from the new velocities.
+        x_acc, th_acc = cartpole.accelerations(s[2], s[3], cartpole.FORCES[a], CPP.as_array())
+        v, w = s[1] + 0.02 * x_acc, s[3] + 0.02 * th_acc
+        np.testing.assert_allclose(s1, [s[0] + 0.02 * v, v, s[2] + 0.02 * w, w], rtol=1e-12, atol=1e-15)
+        assert s1[0] != s4[0] or s[1] == v
+
+
 def test_learning_on_mujoco_equals_equations_until_rounding_diverges():
     # Same seed: identical per-run results on the small budget below. Over millions of
     # steps rounding-level differences (1e-16) eventually flip one Boltzmann draw or box,

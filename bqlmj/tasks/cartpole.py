@@ -90,6 +90,19 @@ def explicit_euler(state, x_acc, theta_acc, dt):
 
 
 @hot
+def semi_implicit_euler(state, x_acc, theta_acc, dt):
+    """MuJoCo's ``Euler`` order (a reading of Eqs. 13-16, not what they write): velocities
+    first, then positions with the new velocities, in place."""
+    state[1] += dt * x_acc
+    state[0] += dt * state[1]
+    state[3] += dt * theta_acc
+    state[2] += dt * state[3]
+
+
+INTEGRATORS = ("explicit", "semi-implicit")  # explicit: Eqs. (13), (15) as written
+
+
+@hot
 def failure_code(state, p):
     """0 while balancing; bit 1 set when |x| > 2.4 m, bit 2 when |theta| > 12 deg."""
     code = 0
@@ -113,6 +126,14 @@ def step(state, action, p):
     """One step of Eqs. (13)-(16) in place; returns (reward, terminated)."""
     x_acc, theta_acc = accelerations(state[2], state[3], p[F0 + action], p)
     explicit_euler(state, x_acc, theta_acc, p[DT])
+    return reward_of(failure_code(state, p), p)
+
+
+@hot
+def step_semi_implicit(state, action, p):
+    """One step of Eqs. (14), (16) integrated semi-implicitly (``semi_implicit_euler``)."""
+    x_acc, theta_acc = accelerations(state[2], state[3], p[F0 + action], p)
+    semi_implicit_euler(state, x_acc, theta_acc, p[DT])
     return reward_of(failure_code(state, p), p)
 
 
