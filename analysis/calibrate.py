@@ -6,19 +6,21 @@ only targets here. Nothing here reads Tables 2, 4, 6, Figs. 5 or 13, or any back
 method: those are the claims under test (``analysis.reproduce``).
 
 The search is a declared grid per fit (``FITS``): every point is run ``--runs`` times
-(with the seeds of the reproduction, so a fitted row's runs are the runs it is judged
-on), and scored by the objective
+(with the seeds of the reproduction), and each row is scored by the objective
 
-    loss = sum over the fit's rows and columns of ((ours - paper) / scale)^2
+    loss(row) = sum over the row's columns of ((ours - paper) / scale)^2
 
 with ``ours`` the mean over runs (for the cart-pole also the std of the trials, the
 paper's "Std." column) and ``scale`` per column (``SCALES``): the paper's own value for
 LE, TLE, trials and their std; the paper's LE for the cumulative reward (which moves
 one for one with LE); 10 steps for TS (its floor is 397, so a relative error hides
-everything); 0.05 for the success share. The lowest loss wins; ties go to the first
-point in grid order. Fits run in two stages: the readings that every method shares
-(the mountain car's test phase, the cart-pole's integration) are fitted first, on
-Q-learning and Sarsa, and the method-specific fits are run under them.
+everything); 0.05 for the success share. The paper tuned "the best parameters possibly
+for different RL algorithms" (Example 1), so each method gets the grid point that is
+best on its own row (ties: the first in grid order). A *reading* that every method of a
+task shares (the mountain car's test policy and starts, the cart-pole's integration) is
+the one whose rows' best losses sum lowest. Fits run in two stages: the fits that hold
+the shared readings (with the scheduled methods Q, Sarsa and SA-Q) first, then the
+other methods' fits (EQL, ESL, Adaptive Q) under the readings chosen.
 
 Writes ``bqlmj/presets/paper-calibrated.json`` (the fitted values), ``literal.json``
 (the same, but the cart-pole integrated as Eqs. 13 and 15 are written, with its
@@ -77,60 +79,73 @@ def grid(**axes) -> list[dict]:
 
 @dataclass
 class Fit:
-    """One fit: a grid of values for some open choices, scored on some baseline rows."""
+    """One fit: readings shared by its rows (``shared``) and, per row, a grid of values for
+    that method's own open choices (``points``), scored on the paper's baseline rows.
+
+    The paper tuned "the best parameters possibly for different RL algorithms" (Example 1),
+    so every row gets its own values; a shared reading is the one whose summed loss, each
+    row at its best own values, is lowest."""
 
     name: str
     task: str
-    rows: tuple[str, ...]  # the baseline methods whose rows it is fitted on
+    rows: tuple[str, ...]  # the baseline methods, each fitted on its own row
     metrics: tuple[str, ...]
     points: list[dict]
-    scope: tuple[str, ...] | None = None  # the methods the values go to (None: every method of the task)
-    stage: int = 2  # stage 1: readings every method shares; stage 2 runs under them
-    quick_points: int = 3  # --quick keeps the first few points
+    shared: list[dict] = field(default_factory=lambda: [{}])
+    stage: int = 2  # stage 1 holds the shared readings; stage 2 runs under them
+    quick_points: int = 3  # --quick keeps the first few points and shared readings
 
     def candidates(self, quick: bool) -> list[dict]:
         return self.points[: self.quick_points] if quick else self.points
 
+    def readings(self, quick: bool) -> list[dict]:
+        return self.shared[:2] if quick else self.shared
 
-SCHEDULES = grid(t0=[0.5, 1.0, 2.0, 5.0], t_decay=[0.95, 0.98, 0.99, 0.995, 0.998], t_min=[0.01, 0.05, 0.2])
-CONSTANT_T = [(t, t) for t in (1e-4, 3e-4, 1e-3, 3e-3, 1e-2)]
-EQ4 = grid(c=[1.0, 3.0, 10.0, 30.0, 100.0], **{"t_low,t_vlow": [(0.5, 0.05), (0.2, 0.02), (0.1, 0.01)]})
+
+SCHEDULES = grid(t0=[1.0, 2.0, 5.0, 10.0, 20.0], t_decay=[0.98, 0.99, 0.995, 0.998], t_min=[0.01, 0.2])
+CONSTANT_T = grid(**{"t0,t_min,t_decay": [(t, t, 1.0) for t in (1e-4, 3e-4, 1e-3, 3e-3, 1e-2)]})
+EQ4 = grid(c=[10.0, 30.0, 100.0, 300.0, 1000.0],
+           **{"t_low,t_vlow": [(0.5, 0.05), (0.2, 0.02), (0.1, 0.01), (0.05, 0.005)]})
 ADAPTIVE = grid(**{"th_p,th_n": [(1.0, -1.0), (10.0, -10.0), (100.0, -100.0)]}, adaptive_c=[1.0, 5.0, 20.0, 100.0],
                 beta=[1.0, 3.0])
+SCHEDULED = ("q", "sarsa", "sa-q")
+CLIFF, MC = ("LE", "cumulative", "TS"), ("LE", "cumulative", "TLE", "success")
 
 FITS = [
-    Fit("cliff walk: temperature schedule", "cliffwalk", ("q", "sarsa"), ("LE", "cumulative", "TS"), SCHEDULES,
-        stage=1),
-    Fit("cliff walk: SA-Q's schedule", "cliffwalk", ("sa-q",), ("LE", "cumulative", "TS"), SCHEDULES, ("sa-q",)),
-    Fit("cliff walk: Eq. (4)'s c and the fuzzy consequents", "cliffwalk", ("eql", "esl"), ("LE", "cumulative", "TS"),
-        EQ4, ("eql", "esl")),
-    Fit("cliff walk: Adaptive Q's constants", "cliffwalk", ("adaptive-q",), ("LE", "cumulative", "TS", "success"),
-        ADAPTIVE, ("adaptive-q",)),
-    Fit("mountain car: temperature schedule and test phase", "mountaincar", ("q", "sarsa"),
-        ("LE", "cumulative", "TLE", "success"), [{**s, "test_policy": tp} for tp in ("greedy", "boltzmann") for s in SCHEDULES], stage=1),
-    Fit("mountain car: SA-Q's schedule", "mountaincar", ("sa-q",), ("LE", "cumulative", "TLE", "success"), SCHEDULES,
-        ("sa-q",)),
-    Fit("mountain car: Eq. (4)'s c and the fuzzy consequents", "mountaincar", ("eql", "esl"),
-        ("LE", "cumulative", "TLE", "success"), EQ4, ("eql", "esl")),
-    Fit("mountain car: Adaptive Q's constants", "mountaincar", ("adaptive-q",), ("LE", "cumulative", "TLE", "success"),
-        ADAPTIVE, ("adaptive-q",)),
-    Fit("cart-pole: integration and temperature", "cartpole", ("q", "sarsa"), ("trials", "trials_std"),
-        grid(integrator=["explicit", "semi-implicit"], **{"t0,t_min": CONSTANT_T}), stage=1, quick_points=2),
-    Fit("cart-pole: SA-Q's temperature", "cartpole", ("sa-q",), ("trials", "trials_std"),
-        grid(integrator=["explicit", "semi-implicit"], **{"t0,t_min": CONSTANT_T}), ("sa-q",), quick_points=2),
+    Fit("cliff walk: temperature schedules", "cliffwalk", SCHEDULED, CLIFF, SCHEDULES, stage=1),
+    Fit("mountain car: temperature schedules, test phase and starts", "mountaincar", SCHEDULED, MC, SCHEDULES,
+        grid(test_policy=["greedy", "boltzmann"], starts=["full", "valley"]), stage=1),
+    Fit("cart-pole: integration and temperatures", "cartpole", SCHEDULED, ("trials", "trials_std"), CONSTANT_T,
+        grid(integrator=["explicit", "semi-implicit"]), stage=1, quick_points=2),
+    Fit("cliff walk: Eq. (4)'s c and the fuzzy consequents", "cliffwalk", ("eql", "esl"), CLIFF, EQ4),
+    Fit("cliff walk: Adaptive Q's constants", "cliffwalk", ("adaptive-q",), (*CLIFF, "success"), ADAPTIVE),
+    Fit("mountain car: Eq. (4)'s c and the fuzzy consequents", "mountaincar", ("eql", "esl"), MC, EQ4),
+    Fit("mountain car: Adaptive Q's constants", "mountaincar", ("adaptive-q",), MC, ADAPTIVE),
 ]
-SHARED = ("integrator",)  # the readings whose fitted value a stage-2 fit must keep (it is in its grid too)
 
 
 @dataclass
 class Result:
-    fit: Fit
-    scored: list[tuple[float, dict]] = field(default_factory=list)  # (loss, point), grid order
+    fit: Fit | None
+    scored: dict = field(default_factory=dict)  # (row, reading index) -> [(loss, point)] in grid order
+    readings: list[dict] = field(default_factory=lambda: [{}])
 
-    def best(self, fixed: dict | None = None) -> tuple[float, dict]:
-        """The lowest-loss point among those that agree with ``fixed``; first on ties."""
-        ok = [(loss, p) for loss, p in self.scored if all(p.get(k, v) == v for k, v in (fixed or {}).items())]
-        return min(ok, key=lambda lp: lp[0])
+    def best_reading(self, fixed: dict | None = None) -> tuple[float, dict]:
+        """The shared reading (agreeing with ``fixed``) whose rows' best losses sum lowest."""
+        rows = sorted({r for r, _ in self.scored})
+        ok = [i for i, rd in enumerate(self.readings) if all(rd.get(k, v) == v for k, v in (fixed or {}).items())]
+        totals = [(sum(best(self.scored[r, i])[0] for r in rows), i) for i in ok]
+        total, i = min(totals)
+        return total, self.readings[i]
+
+    def best_point(self, row: str, fixed: dict | None = None) -> tuple[float, dict]:
+        i = self.readings.index(self.best_reading(fixed)[1])
+        return best(self.scored[row, i])
+
+
+def best(scored: list[tuple[float, dict]]) -> tuple[float, dict]:
+    """The lowest-loss (loss, point); the first in grid order on ties."""
+    return min(scored, key=lambda lp: lp[0])
 
 
 def fit_grid(points: list[dict], loss) -> list[tuple[float, dict]]:
@@ -167,43 +182,44 @@ class Calibration:
     def cell(self, task, method, values):
         return self.ctx.cell(task, method, runs=self.runs[task], preset="uncalibrated", **values)
 
-    def base(self, fit: Fit) -> dict:
-        """What the stage-1 fits of the task fixed, for a stage-2 fit to run under."""
-        out = {}
+    def base(self, fit: Fit, fixed: dict | None = None) -> dict:
+        """The shared readings the task's stage-1 fit chose, for a stage-2 fit to run under."""
         for r in self.results.values():
-            if r.fit.stage == 1 and r.fit.task == fit.task:
-                out.update({k: v for k, v in r.best()[1].items() if k in SHARED or k == "test_policy"})
-        return out
+            if r.fit.stage == 1 and r.fit.task == fit.task and fit.stage == 2:
+                return dict(r.best_reading(fixed)[1])
+        return {}
 
-    def point_values(self, fit, point):
-        return {**{k: v for k, v in self.base(fit).items() if k not in point}, **point}
+    def values(self, fit, reading, point, fixed=None):
+        return {**self.base(fit, fixed), **reading, **point}
 
-    def run_stage(self, stage: int):
+    def run_stage(self, stage: int, fixed_sets=({},)):
         fits = [f for f in FITS if f.stage == stage]
-        cells = [self.cell(f.task, m, self.point_values(f, p)) for f in fits for p in f.candidates(self.ctx.quick)
-                 for m in f.rows]
+        cells = [self.cell(f.task, m, self.values(f, rd, p, fx)) for f in fits for fx in fixed_sets
+                 for rd in f.readings(self.ctx.quick) for p in f.candidates(self.ctx.quick) for m in f.rows]
         self.store.ensure(cells, label=f"calibration stage {stage}")
         for f in fits:
-            loss = lambda p, f=f: sum(row_loss(self.store, self.cell(f.task, m, self.point_values(f, p)), m,  # noqa: E731
-                                               f.metrics, f.task) for m in f.rows)
-            self.results[f.name] = Result(f, fit_grid(f.candidates(self.ctx.quick), loss))
+            self.results[f.name] = self.score(f)
 
-    def preset(self, name: str, fixed: dict | None = None) -> dict:
-        """The preset document: every fit's best point (agreeing with ``fixed``)."""
+    def score(self, f: Fit, fixed: dict | None = None) -> Result:
+        res = Result(f, readings=f.readings(self.ctx.quick))
+        for i, rd in enumerate(res.readings):
+            for m in f.rows:
+                loss = lambda p, m=m, rd=rd: row_loss(  # noqa: E731
+                    self.store, self.cell(f.task, m, self.values(f, rd, p, fixed)), m, f.metrics, f.task)
+                res.scored[m, i] = fit_grid(f.candidates(self.ctx.quick), loss)
+        return res
+
+    def preset(self, fixed: dict | None = None) -> dict:
+        """The preset document's tasks: each fit's shared reading (agreeing with ``fixed``)
+        for every method of the task, and each row's best values for its method."""
         tasks: dict = {}
         for r in self.results.values():
             f = r.fit
-            keep = {k: v for k, v in (fixed or {}).items() if k in f.points[0]}
-            point = dict(r.best(keep)[1])
+            r = self.score(f, fixed) if fixed and f.stage == 2 else r
             entry = tasks.setdefault(f.task, {"all": {}, "methods": {}})
-            if f.scope is None:
-                entry["all"].update(point)
-            else:
-                shared = {k: point.pop(k) for k in SHARED if k in point}
-                for m in f.scope:
-                    entry["methods"].setdefault(m, {}).update(point)
-                if any(entry["all"].get(k, v) != v for k, v in shared.items()):
-                    raise AssertionError(f"{f.name}: its shared reading differs from stage 1's")
+            entry["all"].update(r.best_reading(fixed)[1])
+            for m in f.rows:
+                entry["methods"].setdefault(m, {}).update(r.best_point(m, fixed)[1])
         return tasks
 
 
@@ -216,33 +232,41 @@ def report(cal: Calibration, presets: dict, wall: float, argv) -> str:
              f"Runs per grid point and row: {cal.runs}; seeds: run k uses SeedSequence({ctx.seed}, spawn_key=(k,)); "
              f"{'QUICK MODE: a smoke test of the machinery, not a calibration' if ctx.quick else 'full grids'}.\n",
              "Fitted only on Tables 1, 3, 5 (the six methods without backward Q-learning); no backward-Q row, "
-             "figure or claim is read. Objective and search: `analysis/calibrate.py`'s docstring.\n"]
-    lines += ["## Fitted values\n", "| fit | rows | points | best loss | values (paper-calibrated) | literal |",
-              "|---|---|---|---|---|---|"]
+             "figure or claim is read. Objective and search: `analysis/calibrate.py`'s docstring.\n",
+             "## Fitted values\n", "| fit | shared reading [summed loss] | row | its values | its loss |",
+             "|---|---|---|---|---|"]
     for r in cal.results.values():
         f = r.fit
-        loss, point = r.best()
-        lit_keep = {"integrator": "explicit"} if "integrator" in f.points[0] else {}
-        lloss, lpoint = r.best(lit_keep)
-        lit = "same" if lpoint == point else f"{_values(lpoint)} (loss {fmt(lloss, 3)})"
-        lines.append(f"| {f.name} | {', '.join(f.rows)} | {len(r.scored)} | {fmt(loss, 3)} | {_values(point)} | {lit} |")
-    lines += ["\n## The fit: ours beside the paper, baseline rows\n",
-              "Each row at its fitted values (paper-calibrated), the runs of the search.\n",
-              "| task | method | column | paper | ours (mean over runs) |", "|---|---|---|---|---|"]
-    for r in cal.results.values():
-        f = r.fit
-        point = r.best()[1]
+        total, reading = r.best_reading()
         for m in f.rows:
-            cell = cal.cell(f.task, m, cal.point_values(f, point))
+            loss, point = r.best_point(m)
+            lines.append(f"| {f.name} | {_values(reading) or '–'} [{fmt(total, 3)}] | {m} | {_values(point)} | "
+                         f"{fmt(loss, 3)} |")
+        others = [f"{_values(rd)}: {fmt(sum(best(r.scored[m, i])[0] for m in f.rows), 3)}"
+                  for i, rd in enumerate(r.readings) if rd and rd != reading]
+        if others:
+            lines.append(f"| {f.name}: the other readings | {'; '.join(others)} | | | |")
+    lines += ["\n## The fit: ours beside the paper, baseline rows\n",
+              "Each row at its fitted values under the fitted readings (paper-calibrated), the runs of the search "
+              "(the reproduction re-runs them at the paper's run counts).\n",
+              "| task | method | column | paper | ours | relative error |", "|---|---|---|---|---|---|"]
+    for r in cal.results.values():
+        f = r.fit
+        reading = r.best_reading()[1]
+        for m in f.rows:
+            cell = cal.cell(f.task, m, cal.values(f, reading, r.best_point(m)[1]))
             for metric in f.metrics:
                 col = SCALES[metric][0]
-                lines.append(f"| {f.task} | {m} | {col if metric != 'trials_std' else 'Std. trials'} | "
-                             f"{fmt(BASELINES[f.task][m][col])} | {fmt(ours(store, cell, metric))} |")
+                paper, mine = BASELINES[f.task][m][col], ours(store, cell, metric)
+                lines.append(f"| {f.task} | {m} | {col if metric != 'trials_std' else 'Std. trials'} | {fmt(paper)} | "
+                             f"{fmt(mine)} | {fmt((mine - paper) / abs(paper) if paper else float('nan'), 2)} |")
     lines += ["\n## Every point's loss\n"]
     for r in cal.results.values():
-        ranked = sorted(r.scored, key=lambda lp: lp[0])
-        lines.append(f"**{r.fit.name}** (best 10 of {len(ranked)}): " +
-                     "; ".join(f"{_values(p)} → {fmt(loss, 3)}" for loss, p in ranked[:10]) + "\n")
+        for (m, i), scored in r.scored.items():
+            ranked = sorted(scored, key=lambda lp: lp[0])
+            lines.append(f"**{r.fit.name}**, {m}, {_values(r.readings[i]) or 'no shared reading'} (best 5 of "
+                         f"{len(ranked)}): " + "; ".join(f"{_values(p)} → {fmt(loss, 3)}" for loss, p in ranked[:5])
+                         + "\n")
     lines.append("\n## Presets written\n\n```json\n" + json.dumps(presets, indent=1) + "\n```\n")
     return "\n".join(lines)
 
@@ -282,10 +306,10 @@ def main(argv=None) -> int:
     presets = {
         "paper-calibrated": {"name": "paper-calibrated", "description": "fitted by analysis.calibrate on the "
                              "baseline rows of Tables 1, 3, 5 (see analysis/report/calibration.md)",
-                             "tasks": cal.preset("paper-calibrated")},
+                             "tasks": cal.preset()},
         "literal": {"name": "literal", "description": "paper-calibrated, but with what the paper writes where it "
                     "writes it: the cart-pole integrated as Eqs. (13), (15) (explicit Euler), its temperatures "
-                    "fitted under that reading", "tasks": cal.preset("literal", {"integrator": "explicit"})},
+                    "fitted under that reading", "tasks": cal.preset({"integrator": "explicit"})},
     }
     wall = time.perf_counter() - t0
     args.presets.mkdir(parents=True, exist_ok=True)

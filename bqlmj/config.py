@@ -71,6 +71,9 @@ class Config:
     # the last learning episode's temperature, without updates).
     test_policy: str = "greedy"
     protocol_seed: int = 2013  # mountain car's shared learning and test starts
+    # CHOICE (mountain car): the range of the random starts: "full" state space, or "valley"
+    # (x ~ U(-0.6, -0.4), v = 0).
+    starts: str = "full"
 
     @property
     def base_method(self) -> str:
@@ -221,6 +224,8 @@ def validate(cfg: Config) -> None:
     _check(cfg.physics != "mujoco-native" or cfg.integrator == "semi-implicit",
            "mujoco-native integrates with mj_step (semi-implicit): use --physics mujoco for --integrator explicit")
     _check(cfg.angle_unit == "rad" or cfg.integrator == "explicit", "angle_unit deg goes with integrator explicit")
+    _check(cfg.starts in ("full", "valley"), f"starts must be full or valley, got {cfg.starts!r}")
+    _check(cfg.starts == "full" or cfg.task == "mountaincar", "starts valley is a reading of the mountain car's starts")
     _check(cfg.test_policy in TEST_POLICIES,
            f"test_policy must be one of {', '.join(TEST_POLICIES)}, got {cfg.test_policy!r}")
     _check(not cfg.model_file or cfg.physics != "equations",

@@ -94,8 +94,9 @@ def mountaincar_starts(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     """The shared learning and test starts, drawn once from ``protocol_seed``."""
     rng = np.random.default_rng(cfg.protocol_seed)
     starts = np.zeros((cfg.episodes + cfg.test_episodes, 2))
+    draw = mountaincar.STARTS[cfg.starts]
     for row in starts:
-        mountaincar.reset(rng, row)
+        draw(rng, row)
     return starts[: cfg.episodes], starts[cfg.episodes:]
 
 

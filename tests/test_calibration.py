@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from analysis.calibrate import Result, fit_grid, grid
+from analysis.calibrate import Result, best, fit_grid, grid
 from analysis.cartpole_gap import cumulative_trials
 from analysis.stats import compare, holm, hodges_lehmann
 from bqlmj import config
@@ -26,13 +26,24 @@ def test_grid_search_recovers_a_known_optimum():
     points = grid(x=[0.0, 1.0, 2.0, 3.0], **{"y,z": [(-1.0, 5.0), (0.0, 6.0), (1.0, 7.0)]})
     assert len(points) == 12 and points[0] == {"x": 0.0, "y": -1.0, "z": 5.0}
     loss = lambda p: (p["x"] - 2.0) ** 2 + (p["y"] + 1.0) ** 2 + (0.0 if p["z"] == p["y"] + 6 else 100.0)  # noqa: E731
-    r = Result(fit=None, scored=fit_grid(points, loss))
-    assert r.best() == (0.0, {"x": 2.0, "y": -1.0, "z": 5.0})
-    # Conditioned on a field (how "literal" keeps explicit Euler): the best among the agreeing points.
-    assert r.best({"x": 3.0})[1] == {"x": 3.0, "y": -1.0, "z": 5.0}
+    assert best(fit_grid(points, loss)) == (0.0, {"x": 2.0, "y": -1.0, "z": 5.0})
     # A NaN loss (a metric with no finite run) never wins.
-    r = Result(fit=None, scored=fit_grid(points, lambda p: math.nan if p["x"] == 2.0 else loss(p)))
-    assert r.best()[1]["x"] != 2.0
+    assert best(fit_grid(points, lambda p: math.nan if p["x"] == 2.0 else loss(p)))[1]["x"] != 2.0
+
+
+def test_shared_reading_minimizes_the_summed_best_losses():
+    # Two rows, two readings: row a prefers reading 0 a little, row b prefers reading 1 a lot.
+    points = grid(x=[0.0, 1.0, 2.0])
+    optimum = {("a", 0): 0.0, ("a", 1): 1.0, ("b", 0): 2.0, ("b", 1): 1.0}
+    penalty = {("a", 0): 0.0, ("a", 1): 0.5, ("b", 0): 3.0, ("b", 1): 0.0}
+    readings = [{"integrator": "explicit"}, {"integrator": "semi-implicit"}]
+    r = Result(fit=None, readings=readings, scored={
+        key: fit_grid(points, lambda p, key=key: (p["x"] - optimum[key]) ** 2 + penalty[key]) for key in optimum})
+    assert r.best_reading() == (0.5, readings[1])
+    assert r.best_point("a") == (0.5, {"x": 1.0}) and r.best_point("b") == (0.0, {"x": 1.0})
+    # Conditioned (how "literal" keeps explicit Euler): the best among the agreeing readings.
+    assert r.best_reading({"integrator": "explicit"}) == (3.0, readings[0])
+    assert r.best_point("b", {"integrator": "explicit"}) == (3.0, {"x": 2.0})
 
 
 # --- presets as data -------------------------------------------------------------------------
@@ -204,7 +215,8 @@ def test_calibrate_quick_end_to_end(tmp_path):
     lit = json.loads((presets / "literal.json").read_text())
     assert cal["tasks"]["cartpole"]["all"]["integrator"] in ("explicit", "semi-implicit")
     assert lit["tasks"]["cartpole"]["all"]["integrator"] == "explicit"
-    assert set(cal["tasks"]["cliffwalk"]["methods"]) == {"sa-q", "eql", "esl", "adaptive-q"}
+    assert set(cal["tasks"]["cliffwalk"]["methods"]) == {"q", "sarsa", "sa-q", "eql", "esl", "adaptive-q"}
+    assert set(cal["tasks"]["mountaincar"]["all"]) == {"test_policy", "starts"}
     # No backward-Q method is ever a target or a scope.
     assert "bq-" not in json.dumps(cal) and "| bq-" not in text
     cfg = default_config("cliffwalk", "sa-q", preset=str(presets / "paper-calibrated.json"))

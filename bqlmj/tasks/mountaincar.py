@@ -93,6 +93,17 @@ def reset(rng, state):
     state[1] = 0.07 * (2.0 * rng.random() - 1.0)
 
 
+@hot
+def reset_valley(rng, state):
+    """The other reading of the random starts, in place: x ~ U(-0.6, -0.4), v = 0, near
+    the valley's bottom at rest (Gymnasium's MountainCar-v0 start)."""
+    state[0] = -0.6 + 0.2 * rng.random()
+    state[1] = 0.0
+
+
+STARTS = {"full": reset, "valley": reset_valley}  # the protocol's readings of "random values"
+
+
 def check_state(state, params: MountainCarParams) -> np.ndarray:
     s = np.asarray(state, dtype=np.float64)
     if s.shape != (2,) or not np.all(np.isfinite(s)):
