@@ -11,10 +11,11 @@ The search is a declared grid per fit (``FITS``): every point is run ``--runs`` 
     loss(row) = sum over the row's columns of ((ours - paper) / scale)^2
 
 with ``ours`` the mean over runs (for the cart-pole also the std of the trials, the
-paper's "Std." column) and ``scale`` per column (``SCALES``): the paper's own value for
-LE, TLE, trials and their std; the paper's LE for the cumulative reward (which moves
-one for one with LE); 10 steps for TS (its floor is 397, so a relative error hides
-everything); 0.05 for the success share. The paper tuned "the best parameters possibly
+paper's "Std." column) and ``scale`` per column (``SCALES``): the paper's own value (a
+squared relative error) for every column but the cumulative reward, whose scale is the
+paper's LE (it moves one for one with LE and can be near 0). A relative error makes TS
+and the success share weigh little (their values sit near 397 and 1): the fit is led
+by the learning-phase columns, which the open choices move most. The paper tuned "the best parameters possibly
 for different RL algorithms" (Example 1), so each method gets the grid point that is
 best on its own row (ties: the first in grid order). A *reading* that every method of a
 task shares (the mountain car's test policy and starts, the cart-pole's integration) is
@@ -54,9 +55,9 @@ BASELINES = {"cliffwalk": T1.paper, "mountaincar": T3.paper, "cartpole": T5.pape
 SCALES = {
     "LE": ("LE", lambda row: row["LE"]),
     "cumulative": ("Cumulative", lambda row: row["LE"]),
-    "TS": ("TS", lambda row: 10.0),
+    "TS": ("TS", lambda row: row["TS"]),
     "TLE": ("TLE", lambda row: row["TLE"]),
-    "success": ("Success", lambda row: 0.05),
+    "success": ("Success", lambda row: row["Success"]),
     "trials": ("Trial", lambda row: row["Trial"]),
     "trials_std": ("Std.", lambda row: row["Std."]),
 }

@@ -24,7 +24,7 @@ import numpy as np
 from bqlmj.config import DEFAULT_PRESET, default_config
 from bqlmj.executor import Executor
 from bqlmj.protocols import METRICS
-from bqlmj.train import atomic_write
+from bqlmj.results import atomic_write
 
 PAPER_RUNS = {"cliffwalk": 100, "mountaincar": 100, "cartpole": 50}
 QUICK_RUNS = {"cliffwalk": 4, "mountaincar": 3, "cartpole": 3}

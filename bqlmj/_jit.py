@@ -11,7 +11,9 @@ same function without it (measured: a two-comparison function of two arrays call
 arguments. They are compiled once per process and not cached: numba's cache index
 keys on the argument types, which include those functions, and an index holding a
 function of another process (a test's toy MDP, a MuJoCo step bound to a model) fails
-to save ("underlying object has vanished").
+to save ("underlying object has vanished"). They release the GIL (``nogil``), so a run
+executing in a thread leaves the main thread free to take Ctrl-C and set the stop
+flag the loops poll (``learners.STOP``).
 """
 
 from numba import njit
@@ -22,4 +24,4 @@ def hot(fn):
 
 
 def loop(fn):
-    return njit(fn)
+    return njit(nogil=True)(fn)

@@ -21,6 +21,7 @@ from bqlmj.tasks.cartpole import INTEGRATORS
 
 TASKS = ("cliffwalk", "mountaincar", "cartpole")
 TEST_POLICIES = ("greedy", "boltzmann")
+MAX_EPISODES, MAX_STEPS, MAX_TEST_STEPS = 10**7, 10**7, 10**15
 
 
 @dataclass(frozen=True)
@@ -186,7 +187,7 @@ def default_config(task: str, method: str, preset: str = DEFAULT_PRESET, **overr
     if unknown:
         raise ValueError(f"unknown configuration field(s): {', '.join(sorted(unknown))}")
     fields = preset_overrides(preset, task, method)
-    if overrides.get("physics") == "mujoco-native" and "integrator" not in overrides:
+    if task == "cartpole" and overrides.get("physics") == "mujoco-native" and "integrator" not in overrides:
         fields["integrator"] = "semi-implicit"  # mj_step integrates; the preset's reading cannot apply
     cfg = dataclasses.replace(cfg, **{**fields, **overrides})
     validate(cfg)
@@ -221,7 +222,7 @@ def validate(cfg: Config) -> None:
     _check(cfg.integrator in INTEGRATORS, f"integrator must be one of {', '.join(INTEGRATORS)}, got {cfg.integrator!r}")
     _check(cfg.integrator == "explicit" or cfg.task == "cartpole",
            "integrator is a reading of the cart-pole's Eqs. (13), (15); Eq. (12) fixes the mountain car's")
-    _check(cfg.physics != "mujoco-native" or cfg.integrator == "semi-implicit",
+    _check(cfg.task != "cartpole" or cfg.physics != "mujoco-native" or cfg.integrator == "semi-implicit",
            "mujoco-native integrates with mj_step (semi-implicit): use --physics mujoco for --integrator explicit")
     _check(cfg.angle_unit == "rad" or cfg.integrator == "explicit", "angle_unit deg goes with integrator explicit")
     _check(cfg.starts in ("full", "valley"), f"starts must be full or valley, got {cfg.starts!r}")
@@ -246,8 +247,13 @@ def validate(cfg: Config) -> None:
     _check(math.isfinite(cfg.q_init) and math.isfinite(cfg.th_p) and math.isfinite(cfg.th_n),
            "q_init, th_p and th_n must be finite")
     _check(cfg.th_n < cfg.th_p, f"th_n must be below th_p, got {cfg.th_n!r} >= {cfg.th_p!r}")
-    for name in ("episodes", "max_steps"):
+    # Upper bounds keep every array a run allocates (per-episode results, the replay record of
+    # 40 bytes a step) within a few hundred MB, and every count within int64.
+    for name, high in (("episodes", MAX_EPISODES), ("max_steps", MAX_STEPS)):
         v = getattr(cfg, name)
-        _check(isinstance(v, int) and v >= 1, f"{name} must be an integer >= 1, got {v!r}")
-    _check(isinstance(cfg.test_max_steps, int) and cfg.test_max_steps >= 0, "test_max_steps must be >= 0")
-    _check(isinstance(cfg.test_episodes, int) and cfg.test_episodes >= 0, "test_episodes must be >= 0")
+        _check(isinstance(v, int) and 1 <= v <= high, f"{name} must be an integer in 1..{high:,}, got {v!r}")
+    _check(isinstance(cfg.test_max_steps, int) and 0 <= cfg.test_max_steps <= MAX_TEST_STEPS,
+           f"test_max_steps must be in 0..{MAX_TEST_STEPS:,}, got {cfg.test_max_steps!r}")
+    _check(isinstance(cfg.test_episodes, int) and 0 <= cfg.test_episodes <= MAX_EPISODES,
+           f"test_episodes must be in 0..{MAX_EPISODES:,}, got {cfg.test_episodes!r}")
+    _check(0 <= cfg.protocol_seed < 2**63, f"protocol_seed must be in 0..2**63-1, got {cfg.protocol_seed!r}")

@@ -1,21 +1,40 @@
-"""Where runs execute: in this process, in local worker processes, or on Ray.
+"""Where runs execute: in a thread of this process, in local worker processes, or on Ray.
 
 Every run is independent and seeded (``SeedSequence(seed, spawn_key=(run,))``), so the
 executor only decides where a job ``(config, run, seed)`` runs and yields its row as
-it finishes; results do not depend on it. Each worker process builds a task (and its
-MuJoCo model) once and compiles the learning loop once, before timing any run.
+it finishes; results do not depend on it. Each worker builds a task (and its MuJoCo
+model) once and compiles (or loads from numba's cache) the learning loop once, before
+timing any run.
+
+- Jobs are taken from their iterable lazily, a bounded window ahead of the finished
+  ones: a sweep of 10^6 runs holds a few hundred jobs in memory, not 10^6.
+- Tiny runs are sent to the workers in chunks (``chunksize``), so the per-run cost of
+  the inter-process traffic stays small beside the run.
+- ``imap(jobs, idle=True)`` also yields ``None`` whenever no row came for 0.1 s, so the
+  caller's loop never blocks long (its signal checks stay prompt).
+- Local workers die with the process that started them (``PR_SET_PDEATHSIG``), even
+  after ``kill -9``; in-process runs (one worker) execute in a thread, and leaving the
+  block sets the stop flag that the compiled loops poll, so they end within
+  milliseconds whatever their episode length.
 """
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
+import os
+import queue
 import signal
+import threading
+from multiprocessing import TimeoutError as PoolTimeout
 from multiprocessing import get_context
 
 from bqlmj.config import Config
 
 EXECUTORS = ("local", "ray")
+POLL_S = 0.1
 _TASKS: dict = {}
+_PR_SET_PDEATHSIG = 1
 
 
 def run_one(cfg: Config, run: int, seed: int, curve: bool = False, tag=None) -> dict:
@@ -38,8 +57,42 @@ def _run_job(job) -> dict:
     return run_one(*job)
 
 
-def _worker_init():
+def _worker_init(parent: int):
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process decides when to stop
+    try:  # die with the parent, however it dies
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+    except (OSError, AttributeError):  # not Linux: the parent's clean-up still terminates workers
+        pass
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
+
+
+def cpus() -> int:
+    """The CPUs this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
+class _Window:
+    """Hands out jobs from an iterable at most ``size`` ahead of the finished ones."""
+
+    def __init__(self, jobs, size: int):
+        self.jobs, self.free, self.closed = iter(jobs), threading.Semaphore(size), False
+
+    def __iter__(self):
+        for job in self.jobs:
+            while not self.free.acquire(timeout=POLL_S):
+                if self.closed:
+                    return
+            if self.closed:
+                return
+            yield job
+
+    def done(self, n: int = 1):
+        for _ in range(n):
+            self.free.release()
 
 
 class Executor:
@@ -48,12 +101,15 @@ class Executor:
     Leaving the block (normally, or by Ctrl-C / SIGTERM / an error) stops every worker.
     """
 
-    def __init__(self, workers: int = 1, kind: str = "local", ray_address: str | None = None):
+    def __init__(self, workers: int = 1, kind: str = "local", ray_address: str | None = None,
+                 chunksize: int = 1):
         if kind not in EXECUTORS:
             raise ValueError(f"unknown executor {kind!r}; choose from {', '.join(EXECUTORS)}")
-        self.workers, self.kind, self.ray_address = workers, kind, ray_address
+        self.workers, self.kind, self.ray_address, self.chunksize = workers, kind, ray_address, max(1, chunksize)
         self.pool = None
         self.ray = None
+        self.window = None
+        self.thread = None
 
     def __enter__(self):
         if self.kind == "ray":
@@ -61,24 +117,116 @@ class Executor:
 
             self.ray = ray_executor.RayRunner(self.workers, self.ray_address)
         elif self.workers > 1:
-            self.pool = get_context("spawn").Pool(self.workers, initializer=_worker_init)
+            self.pool = get_context("spawn").Pool(self.workers, initializer=_worker_init, initargs=(os.getpid(),))
         return self
 
-    def imap(self, jobs):
+    def imap(self, jobs, idle: bool = False):
+        """Rows as runs finish; with ``idle``, ``None`` whenever none came for POLL_S seconds."""
         if self.ray is not None:
-            return self.ray.imap(jobs)
-        if self.pool is not None:
-            return self.pool.imap_unordered(_run_job, jobs)
-        return map(_run_job, jobs)
+            rows = self.ray.imap(jobs, window=4 * self.workers)
+        elif self.pool is not None:
+            rows = self._pool_rows(jobs)
+        else:
+            rows = self._thread_rows(jobs)
+        return rows if idle else (r for r in rows if r is not None)
+
+    def _pool_rows(self, jobs):
+        self.window = _Window(jobs, 4 * self.workers * self.chunksize)
+        it = self.pool.imap_unordered(_run_job, self.window, chunksize=self.chunksize)
+        while True:
+            try:
+                row = it.next(timeout=POLL_S)
+            except PoolTimeout:
+                yield None
+                continue
+            except StopIteration:
+                return
+            self.window.done()
+            yield row
+
+    def _thread_rows(self, jobs):
+        """In this process, in a thread: the compiled loops release the GIL, so the main
+        thread keeps taking signals while a run executes."""
+        out: queue.Queue = queue.Queue()
+
+        def work():
+            try:
+                for job in jobs:
+                    out.put(("row", _run_job(job)))
+                    if self.stopping:
+                        return
+            except BaseException as e:  # noqa: BLE001 -- handed to the caller's thread
+                out.put(("error", e))
+            finally:
+                out.put(("end", None))
+
+        from bqlmj.learners import STOP
+
+        self.stopping = False
+        STOP[0] = 0
+        self.thread = threading.Thread(target=work, name="bqlmj-runs", daemon=True)
+        self.thread.start()
+        while True:
+            try:
+                kind, value = out.get(timeout=POLL_S)
+            except queue.Empty:
+                yield None
+                continue
+            if kind == "end":
+                return
+            if kind == "error":
+                raise value
+            yield value
 
     def __exit__(self, *exc):
+        """Stop every worker (idempotent)."""
         old = signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not break the clean-up
         try:
+            if self.window is not None:
+                self.window.closed = True
             if self.pool is not None:
                 self.pool.terminate()
                 self.pool.join()
+            if self.thread is not None:
+                _stop_thread(self.thread, self)
             if self.ray is not None:
                 self.ray.close()
         finally:
+            self.pool = self.thread = self.ray = self.window = None
             signal.signal(signal.SIGINT, old)
         return False
+
+
+def _stop_thread(thread: threading.Thread, owner=None) -> None:
+    from bqlmj.learners import STOP
+
+    if owner is not None:
+        owner.stopping = True
+    STOP[0] = 1  # a running run ends at its next poll
+    thread.join()
+    STOP[0] = 0
+
+
+def run_in_thread(fn, check, *args):
+    """``fn(*args)`` in a thread, while this (main) thread calls ``check()`` every POLL_S
+    seconds; if ``check`` raises, the thread's runs are stopped and the exception goes on."""
+    result: dict = {}
+
+    def work():
+        try:
+            result["value"] = fn(*args)
+        except BaseException as e:  # noqa: BLE001 -- handed to the caller's thread
+            result["error"] = e
+
+    thread = threading.Thread(target=work, name="bqlmj-" + getattr(fn, "__name__", "work"), daemon=True)
+    thread.start()
+    try:
+        while thread.is_alive():
+            thread.join(POLL_S)
+            check()
+    except BaseException:
+        _stop_thread(thread)
+        raise
+    if "error" in result:
+        raise result["error"]
+    return result.get("value")

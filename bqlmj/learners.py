@@ -43,8 +43,13 @@ METHODS = tuple(BASE_METHODS) + tuple(f"bq-{m}" for m in BASE_METHODS)
 # Slots of the learner's mutable scalar state ``mem``: the fuzzy balancer's E and log T,
 # adaptive-q's gamma_{t-1}, and a numerical fault (code, step) found by run_episode.
 MEM_E, MEM_LOGT, MEM_GAMMA, MEM_FAULT, MEM_FAULT_STEP = range(5)
-FAULT_STATE, FAULT_Q, FAULT_TEMPERATURE = 1, 2, 3
+FAULT_STATE, FAULT_Q, FAULT_TEMPERATURE, FAULT_STOPPED = 1, 2, 3, 4
 FAULTS = {FAULT_STATE: "state or reward", FAULT_Q: "Q-value", FAULT_TEMPERATURE: "temperature"}
+# The stop flag the compiled loops poll (every episode start and every 2**16 steps): set by
+# the process's main thread to end a run executing in another thread (the loops release
+# the GIL) within milliseconds, whatever the episode's length.
+STOP = np.zeros(1, np.int64)
+POLL_MASK = 0xFFFF
 UNDERFLOW = -40.0  # exp(z) for z below this counts as 0 in Eq. (2) (< 5e-18 relative)
 
 
@@ -287,7 +292,7 @@ def fault(mem, code, n):
 
 
 @loop
-def run_episode(step, observe, state, p, Q, hp, T, t, mem, VN, M, rng, learn, max_steps, trace, w):
+def run_episode(step, observe, state, p, Q, hp, T, t, mem, VN, M, rng, learn, max_steps, trace, w, stop):
     """Run one episode from ``state`` (changed in place); returns (steps, return, terminated).
 
     ``step(state, action, p) -> (reward, terminated)`` and ``observe(state) -> index``
@@ -298,7 +303,8 @@ def run_episode(step, observe, state, p, Q, hp, T, t, mem, VN, M, rng, learn, ma
     Row i of ``trace`` (when it has that many rows) receives the state before step i,
     the action, reward, temperature, TD error and tabular index of that step. ``w`` is
     scratch space of one float per action. A non-finite state, reward, Q-value or
-    temperature stops the episode and is recorded in ``mem`` (MEM_FAULT, MEM_FAULT_STEP).
+    temperature stops the episode and is recorded in ``mem`` (MEM_FAULT, MEM_FAULT_STEP);
+    so does ``stop[0]`` set by another thread (FAULT_STOPPED).
     """
     dim = state.shape[0]
     s = observe(state)
@@ -311,6 +317,9 @@ def run_episode(step, observe, state, p, Q, hp, T, t, mem, VN, M, rng, learn, ma
     ret = 0.0
     terminal = False
     while n < max_steps:
+        if (n & POLL_MASK) == 0 and stop[0] != 0:
+            fault(mem, FAULT_STOPPED, n)
+            return n, ret, terminal
         if explore and not (T_used > 0.0 and math.isfinite(1.0 / T_used)):
             fault(mem, FAULT_TEMPERATURE, n)
             return n, ret, terminal
@@ -365,7 +374,7 @@ ALL_EPISODES, UNTIL_TERMINATIONS, UNTIL_SURVIVAL = range(3)
 
 @loop
 def run_phase(step, observe, reset, starts, state, p, Q, hp, mem, VN, M, rng, learn, max_steps,
-              ep0, ep1, rule, target, count, steps, returns, terminated, trace, test_t):
+              ep0, ep1, rule, target, count, steps, returns, terminated, trace, test_t, stop):
     """Episodes ep0 .. ep1-1 of a learning or test phase, compiled end to end.
 
     Episode k starts from ``starts[k]`` if ``starts`` has rows, else from ``reset(rng,
@@ -385,7 +394,7 @@ def run_phase(step, observe, reset, starts, state, p, Q, hp, mem, VN, M, rng, le
             reset(rng, state)
         T = temperature(hp, k) if learn else test_t
         n, ret, term = run_episode(step, observe, state, p, Q, hp, T, k + 1, mem, VN, M,
-                                   rng, learn, max_steps, trace if k == ep0 else no_trace, w)
+                                   rng, learn, max_steps, trace if k == ep0 else no_trace, w, stop)
         steps[k], returns[k], terminated[k] = n, ret, term
         if mem[MEM_FAULT] != 0.0:
             return k + 1, count

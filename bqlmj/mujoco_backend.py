@@ -88,7 +88,46 @@ def load_model(task: str, path: str | os.PathLike | None = None) -> mujoco.MjMod
                 raise ValueError(f"MJCF model {path} has no {kind} named {n!r}, which the {task} needs")
     if model.nq != len(REQUIRED[task]["joint"]) or model.nu != 1:
         raise ValueError(f"MJCF model {path} must have exactly the joints {REQUIRED[task]['joint']} and one actuator")
+    timestep = TIMESTEPS[task]
+    if model.opt.timestep != timestep:
+        raise ValueError(f"MJCF model {path} has timestep {model.opt.timestep}; the {task} needs {timestep} "
+                         f"({'the paper' + chr(39) + 's 0.02 s' if task == 'cartpole' else 'one paper step'})")
     return model
+
+
+TIMESTEPS = {"cartpole": cartpole.CartPoleParams().dt, "mountaincar": 1.0}
+
+
+def model_files(path: Path) -> list[Path]:
+    """The MJCF file and every file it ``<include>``s, recursively (paths as MuJoCo
+    resolves them: relative to the main file's folder)."""
+    import xml.etree.ElementTree as ET
+
+    root_dir, seen, todo = path.parent, [], [path]
+    while todo:
+        f = todo.pop(0)
+        if f in seen:
+            continue
+        seen.append(f)
+        try:
+            tree = ET.parse(f)
+        except (ET.ParseError, OSError):
+            continue  # MuJoCo has already accepted or rejected the model; hash what can be read
+        todo += [root_dir / inc.get("file") for inc in tree.iter("include") if inc.get("file")]
+    return seen
+
+
+def model_digest(task: str, path: str | os.PathLike | None = None) -> dict:
+    """sha256 of every file the model reads and of the model as MuJoCo compiled it (MJB)."""
+    import hashlib
+
+    path = Path(path) if path is not None else model_path(MODEL_FILES[task])
+    model = load_model(task, path)
+    buf = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
+    mujoco.mj_saveModel(model, None, buf)
+    files = [f for f in model_files(path) if f.is_file()]
+    return {"files": {str(f.relative_to(path.parent)): hashlib.sha256(f.read_bytes()).hexdigest() for f in files},
+            "compiled": hashlib.sha256(buf.tobytes()).hexdigest()}
 
 
 @njit
@@ -176,8 +215,6 @@ def make(task: str, physics: str, params, model_file=None, integrator: str = "ex
     if task == "cartpole" and model.opt.timestep != arr[cartpole.DT]:
         raise ValueError(f"the cart-pole model's timestep {model.opt.timestep} differs from the task's "
                          f"{arr[cartpole.DT]}")
-    if task == "mountaincar" and model.opt.timestep != 1.0:
-        raise ValueError(f"the mountain-car model's timestep must be 1 (one paper step), got {model.opt.timestep}")
     ptr = np.array([model._address, data._address], dtype=np.uint64)
     p = (arr, data.qpos, data.qvel, data.qacc, data.ctrl, ptr)
     key = (task, physics, integrator) if (task, physics, integrator) in STEPS else (task, physics)

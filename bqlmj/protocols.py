@@ -31,8 +31,8 @@ import numpy as np
 
 from bqlmj import discretize
 from bqlmj.config import Config
-from bqlmj.learners import (ALL_EPISODES, FAULTS, MEM_FAULT, MEM_FAULT_STEP, TRACE_EXTRA, UNTIL_SURVIVAL,
-                            UNTIL_TERMINATIONS, memory, new_mem, run_phase, temperature)
+from bqlmj.learners import (ALL_EPISODES, FAULT_STOPPED, FAULTS, MEM_FAULT, MEM_FAULT_STEP, STOP, TRACE_EXTRA,
+                            UNTIL_SURVIVAL, UNTIL_TERMINATIONS, memory, new_mem, run_phase, temperature)
 from bqlmj.tasks import cartpole, cliffwalk, mountaincar
 
 CHUNK = 64  # episodes per compiled call: ~0.2 s of MuJoCo cart-pole at most between checks
@@ -141,7 +141,9 @@ class Learner:
             start = k
             k, count = run_phase(t.step, t.observe, t.reset, starts, self.state, t.p, self.Q, self.hp, self.mem,
                                  self.VN, self.M, self.rng, learn, max_steps, k, end, rule, target, count,
-                                 out.steps, out.returns, out.terminated, trace, test_t)
+                                 out.steps, out.returns, out.terminated, trace, test_t, STOP)
+            if self.mem[MEM_FAULT] == FAULT_STOPPED:
+                raise Stopped(f"stopped in {kind} episode {k - 1}")
             if self.mem[MEM_FAULT]:
                 raise NumericalFault(f"non-finite {FAULTS[int(self.mem[MEM_FAULT])]} in {kind} episode {k - 1}, "
                                      f"step {int(self.mem[MEM_FAULT_STEP])}")
@@ -167,6 +169,10 @@ def _done(rule, out: Phase, k: int, count: int, target: int) -> bool:
 
 class NumericalFault(ArithmeticError):
     """A state, reward, Q-value or temperature became NaN or infinite."""
+
+
+class Stopped(Exception):
+    """The run was stopped from outside (``learners.STOP``): Ctrl-C or SIGTERM."""
 
 
 def run(cfg: Config, run_index: int, seed: int, task: Task | None = None, recorder=None, curve=False) -> dict:

@@ -44,27 +44,48 @@ class RayRunner:
         self.ray = require()
         self.started = not self.ray.is_initialized()
         if self.started:
-            if address:
-                self.ray.init(address=address, log_to_driver=False)
-            else:  # a local instance with `workers` CPUs, shut down when the sweep ends
-                self.ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+            try:
+                if address:
+                    self.ray.init(address=address, log_to_driver=False)
+                else:  # a local instance with `workers` CPUs, shut down when the sweep ends
+                    self.ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+            except (ConnectionError, RuntimeError, ValueError, TimeoutError) as e:
+                where = f"the Ray cluster at {address}" if address else "a local Ray instance"
+                raise ValueError(f"cannot start or join {where}: {str(e).splitlines()[0] if str(e) else e}") from None
         self.pending: list = []
 
-    def imap(self, jobs) -> Iterator[dict]:
+    def imap(self, jobs, window: int) -> Iterator[dict | None]:
+        """Rows as tasks finish, at most ``window`` tasks submitted ahead; ``None`` when
+        none finished for 0.1 s (so that the caller's loop stays responsive)."""
         remote = _remote_run()
-        refs = {remote.remote(*job): job for job in jobs}
-        self.pending = list(refs)
-        while self.pending:
-            done, self.pending = self.ray.wait(self.pending, num_returns=1)
+        jobs = iter(jobs)
+        refs: dict = {}
+        exhausted = False
+        while True:
+            while not exhausted and len(refs) < window:
+                job = next(jobs, None)
+                if job is None:
+                    exhausted = True
+                    break
+                refs[remote.remote(*job)] = job
+            self.pending = list(refs)
+            if not refs:
+                return
+            done, _ = self.ray.wait(self.pending, num_returns=1, timeout=0.1)
+            if not done:
+                yield None
+                continue
             for ref in done:
+                job = refs.pop(ref)
                 try:
-                    yield self.ray.get(ref)
+                    row = self.ray.get(ref)
                 except self.ray.exceptions.RayError as e:
-                    cfg, run, seed = refs[ref][:3]
+                    cfg, run, seed = job[:3]
                     cause = e.cause if isinstance(e, self.ray.exceptions.RayTaskError) and e.cause else e
                     raise RuntimeError(f"{cfg.method} run {run} (seed {seed}) failed twice on Ray: "
                                        f"{str(cause).splitlines()[-1] if str(cause) else type(cause).__name__}") \
                         from None
+                yield row
 
     def close(self):
         for ref in self.pending:

@@ -186,6 +186,22 @@ def open_recording(path: Path):
     return rec
 
 
+def readable(path: Path) -> bool:
+    """Whether ``path`` is a whole recording: every frame decodes and the footer is there."""
+    import warnings
+
+    import rerun.chunk
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # "no footer" is a warning
+            for _ in rerun.chunk.RrdReader(str(path)).stream():
+                pass
+    except Exception:  # noqa: BLE001 -- any failure to read means not whole
+        return False
+    return True
+
+
 def blueprint(task: str, paths: list[str], prefixes: list[str]):
     """Scene, state series and Q-table of the first and last recorded learning episodes."""
     import rerun.blueprint as rrb

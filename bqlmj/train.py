@@ -10,13 +10,11 @@ is an option (``--alpha``, ``--t-decay``, ...), applied to every chosen method.
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
-import io
+import errno
 import json
 import math
 import os
-import hashlib
 import platform
 import signal
 import sys
@@ -26,9 +24,11 @@ from pathlib import Path
 import numpy as np
 
 from bqlmj.config import DEFAULT_PRESET, PRESETS, TASKS, Config, default_config
-from bqlmj.executor import EXECUTORS, Executor
+from bqlmj.executor import EXECUTORS, Executor, cpus, run_in_thread
 from bqlmj.learners import METHODS
 from bqlmj.physics import PHYSICS
+from bqlmj.results import (BadResults, FolderBusy, ResultsFolder, atomic_write, csv_text, parse_rows,  # noqa: F401
+                           read_rows, read_summary)
 
 DEFAULTS = {  # what a bare `python -m bqlmj.train TASK` runs: about a minute here
     "cliffwalk": dict(methods=list(METHODS), runs=100),
@@ -128,25 +128,6 @@ def resolve(args) -> list[Config]:
     return [default_config(args.task, m, preset=args.preset, physics=physics, **overrides) for m in methods]
 
 
-def atomic_write(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename: never half a file."""
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "w") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
-def csv_text(rows: list[dict], columns: list[str]) -> str:
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, columns, lineterminator="\n")
-    w.writeheader()
-    for r in rows:
-        w.writerow({k: repr(v) if isinstance(v, float) else v for k, v in r.items()})
-    return buf.getvalue()
-
-
 def summarize(rows: list[dict], metrics: tuple[str, ...]) -> dict:
     out = {}
     for method in dict.fromkeys(r["method"] for r in rows):
@@ -174,46 +155,33 @@ def versions() -> dict:
 
 
 def model_hashes(configs: list[Config]) -> dict:
-    """sha256 of every MJCF file the runs use (none for the equations)."""
-    from bqlmj.mujoco_backend import MODEL_FILES, model_path
+    """sha256 of every MJCF file the runs read (includes too) and of the compiled model."""
+    from bqlmj.mujoco_backend import model_digest
 
-    out = {}
-    for c in configs:
-        if c.physics != "equations":
-            path = Path(c.model_file) if c.model_file else model_path(MODEL_FILES[c.task])
-            out[str(path.name if not c.model_file else path)] = hashlib.sha256(path.read_bytes()).hexdigest()
-    return out
-
-
-def parse_rows(path: Path) -> list[dict]:
-    """Rows of a runs.csv, with the numbers it was written with."""
-    def value(v):
-        try:
-            return int(v)
-        except ValueError:
-            return float(v)
-
-    with open(path) as fh:
-        return [{k: (v if k == "method" else value(v)) for k, v in r.items()} for r in csv.DictReader(fh)]
+    return {c.model_file or c.task: model_digest(c.task, c.model_file or None)
+            for c in configs if c.physics != "equations"}
 
 
 COMPARED = ("task", "runs", "seed", "physics", "preset", "config", "models")
 
 
 def check_resume(out: Path, doc: dict) -> list[dict]:
-    """The finished rows of an interrupted run in ``out``; ValueError unless its configuration is ``doc``'s."""
-    if not (out / "summary.json").is_file():
-        raise ValueError(f"--resume {out}: no summary.json there to resume from")
-    try:
-        old = json.loads((out / "summary.json").read_text())
-    except json.JSONDecodeError as e:
-        raise ValueError(f"--resume {out}: summary.json is not valid JSON ({e.msg})") from None
+    """The finished rows of an interrupted run in ``out``, each validated; ValueError unless
+    its configuration is ``doc``'s and every row is one of its runs."""
+    old = read_summary(out)
     for key in COMPARED:
         if old.get(key) != doc[key]:
             raise ValueError(f"--resume {out}: the configuration differs from the one there ({key})")
     doc["resume_commands"] = old.get("resume_commands", []) + [doc["command"]]
     doc["command"] = old["command"]  # the command whose results these are
-    return parse_rows(out / "runs.csv") if (out / "runs.csv").is_file() else []
+    methods = {m: i for i, m in enumerate(doc["config"])}
+    return read_rows(out / "runs.csv", result_columns(doc["task"]), methods, doc["runs"], doc["seed"])
+
+
+def result_columns(task: str) -> list[str]:
+    from bqlmj.protocols import METRICS
+
+    return ["method", "run", "seed", *METRICS[task]]
 
 
 def format_table(summary: dict, metrics: tuple[str, ...]) -> str:
@@ -228,19 +196,34 @@ def format_table(summary: dict, metrics: tuple[str, ...]) -> str:
     return "\n".join(lines)
 
 
-def prepare_out(out: Path, force: bool) -> Path:
+def open_out(out: Path, force: bool, resume: bool) -> ResultsFolder:
+    """Create (or, with ``resume``, find) the folder and lock it for this process."""
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out} is a file, not a folder")
-    if out.is_dir() and (out / "runs.csv").exists() and not force:
-        raise ValueError(f"--out {out} already holds results (runs.csv); pass --force to overwrite")
+    if resume and not out.is_dir():
+        raise ValueError(f"--resume {out}: no summary.json there to resume from")
     try:
         out.mkdir(parents=True, exist_ok=True)
-        probe = out / f".write-test{os.getpid()}"
-        probe.write_text("")
-        probe.unlink()
+        folder = ResultsFolder(out, [], {}).lock()
+        probe = out / f".write-test{os.getpid()}.tmp"
+        try:
+            with open(probe, "w") as fh:  # a folder on a full disk fails here, not mid-run
+                fh.write("x" * 4096)
+                fh.flush()
+                os.fsync(fh.fileno())
+        finally:
+            probe.unlink(missing_ok=True)
+    except FolderBusy:
+        raise
     except OSError as e:
         raise ValueError(f"--out {out} cannot be written: {e.strerror or e}") from None
-    return out
+    if not resume and (out / "runs.csv").exists() and not force:
+        folder.close()
+        raise ValueError(f"--out {out} already holds results (runs.csv); pass --force to overwrite")
+    return folder
+
+
+MAX_RUNS = 1_000_000  # runs x methods in one call: rows are kept in memory for the final sort
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -249,34 +232,77 @@ def main(argv: list[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         configs = resolve(args)
         runs = args.runs if args.runs is not None else DEFAULTS[args.task]["runs"]
-        if runs < 1:
-            raise ValueError(f"--runs must be >= 1, got {runs}")
-        if args.workers < 1:
-            raise ValueError(f"--workers must be >= 1, got {args.workers}")
-        if args.executor == "ray":
-            from bqlmj.ray_executor import require
-
-            require()
-        elif args.ray_address:
-            raise ValueError("--ray-address goes with --executor ray")
-        if args.resume and (args.force or args.out):
-            raise ValueError("--resume DIR names the folder: it goes with neither --out nor --force")
+        check_options(args, configs, runs)
         if configs[0].physics != "equations":
             from bqlmj.mujoco_backend import load_model
 
             load_model(args.task, configs[0].model_file or None)
         doc = base_document(args, configs, runs, argv)
         if args.resume:
-            out, done = args.resume, check_resume(args.resume, doc)
+            out = args.resume
         else:
             stamp = time.strftime("%Y%m%d-%H%M%S")
             label = configs[0].method if len(configs) == 1 else f"{len(configs)}methods"
-            out = prepare_out(args.out or Path("runs") / f"{args.task}__{label}__{args.seed}__{stamp}", args.force)
-            done = []
+            out = args.out or Path("runs") / f"{args.task}__{label}__{args.seed}__{stamp}"
+        workers = args.workers if args.executor == "ray" else min(args.workers, cpus(), len(configs) * runs)
+        if workers < args.workers and args.workers > cpus():
+            print(f"bqlmj.train: --workers {args.workers} capped at {workers}: the CPUs this process may use",
+                  file=sys.stderr)
+        ex = Executor(workers, args.executor, args.ray_address, chunksize=chunk_size(args.task, configs, runs, workers))
+        ex.__enter__()  # Ray's address is checked here, before any file is written
     except (UsageError, ValueError) as e:
         print(f"bqlmj.train: error: {e}", file=sys.stderr)
         return 2
-    return train(args, configs, out, doc, done)
+    try:
+        try:
+            folder = open_out(out, args.force, bool(args.resume))
+            try:
+                done = check_resume(out, doc) if args.resume else []
+            except ValueError:
+                folder.close()
+                raise
+        except ValueError as e:
+            print(f"bqlmj.train: error: {e}", file=sys.stderr)
+            return 2
+        try:
+            return train(args, configs, out, doc, done, folder, ex)
+        finally:
+            folder.close()
+    finally:
+        ex.__exit__(None, None, None)
+
+
+def check_options(args, configs: list[Config], runs: int) -> None:
+    """Every option that the configuration does not check; ValueError naming it."""
+    if not 1 <= runs <= MAX_RUNS // len(configs):
+        raise ValueError(f"--runs must be in 1..{MAX_RUNS // len(configs)} for {len(configs)} method(s) "
+                         f"(at most {MAX_RUNS:,} runs in one call), got {runs}")
+    if not 0 <= args.seed < 2**63:
+        raise ValueError(f"--seed must be in 0..2**63-1, got {args.seed}")
+    if args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    if args.record_every is not None and args.record_every < 1:
+        raise ValueError(f"--record-every must be >= 1, got {args.record_every}")
+    if args.record_runs < 0:
+        raise ValueError(f"--record-runs must be >= 0, got {args.record_runs}")
+    if args.out is not None and str(args.out).strip() == "":
+        raise ValueError("--out must name a folder, got ''")
+    if args.executor == "ray":
+        from bqlmj.ray_executor import require
+
+        require()
+    elif args.ray_address:
+        raise ValueError("--ray-address goes with --executor ray")
+    if args.resume and (args.force or args.out):
+        raise ValueError("--resume DIR names the folder: it goes with neither --out nor --force")
+
+
+def chunk_size(task: str, configs: list[Config], runs: int, workers: int) -> int:
+    """Runs per message to a worker: the cliff walk's and mountain car's runs take
+    milliseconds, so they travel in chunks (a few per worker and method); cart-pole runs one by one."""
+    if task == "cartpole":
+        return 1
+    return max(1, min(32, len(configs) * runs // (8 * workers)))
 
 
 def base_document(args, configs: list[Config], runs: int, argv: list[str]) -> dict:
@@ -295,58 +321,86 @@ class _Terminated(Exception):
     pass
 
 
-def _on_sigterm(signum, frame):
-    raise _Terminated
+class _Signals:
+    """SIGINT and SIGTERM, taken at the loop's checks only: never inside the executor's
+    calls or a write, so no finished run is lost between being received and written."""
+
+    def __enter__(self):
+        self.signum = None
+        self.previous = [signal.signal(n, self._take) for n in (signal.SIGINT, signal.SIGTERM)]
+        return self
+
+    def _take(self, signum, frame):
+        self.signum = self.signum or signum
+
+    def check(self):
+        if self.signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        if self.signum == signal.SIGTERM:
+            raise _Terminated
+
+    def __exit__(self, *exc):
+        for n, h in zip((signal.SIGINT, signal.SIGTERM), self.previous):
+            signal.signal(n, h)
+        return False
 
 
-def train(args, configs: list[Config], out: Path, doc: dict, done: list[dict]) -> int:
+def train(args, configs: list[Config], out: Path, doc: dict, done: list[dict], folder: ResultsFolder,
+          ex: Executor) -> int:
     """Run every (method, run) not in ``done``; returns the exit status.
 
-    runs.csv is rewritten atomically after each finished run, summary.json at the start
-    (``"partial": true``) and at the end. Ctrl-C (exit 130) or SIGTERM (143) stop the
-    workers at once and leave the finished runs and a partial summary for --resume; a
-    fault in a run (a NaN, a MuJoCo warning) is reported with its run (exit 1).
+    Each finished run is appended to runs.csv (rewritten sorted once at the end),
+    summary.json is written at the start (``"partial": true``) and at the end. Ctrl-C
+    (exit 130) or SIGTERM (143) stop the workers at once and leave the finished runs and
+    a partial summary for --resume; a fault in a run (a NaN, a MuJoCo warning) or a full
+    disk is reported in one line (exit 1).
     """
     from tqdm import tqdm
 
     from bqlmj.protocols import METRICS
 
     metrics = METRICS[args.task]
-    columns = ["method", "run", "seed", *metrics]
+    folder.columns, folder.order = result_columns(args.task), {c.method: i for i, c in enumerate(configs)}
     runs = doc["runs"]
     finished = {(r["method"], r["run"]) for r in done}
-    jobs = [(cfg, k, args.seed) for cfg in configs for k in range(runs) if (cfg.method, k) not in finished]
-    order = {c.method: i for i, c in enumerate(configs)}
-    rows: list[dict] = list(done)
+    jobs = ((cfg, k, args.seed) for cfg in configs for k in range(runs) if (cfg.method, k) not in finished)
     t0 = time.perf_counter()
-    write_summary(out, doc, rows, metrics, partial=True, wall=0.0)
-    bar = tqdm(total=len(configs) * runs, initial=len(done), desc=f"{args.task} runs", unit="run", file=sys.stderr)
-    workers = min(args.workers, max(1, len(jobs)))
-    previous = signal.signal(signal.SIGTERM, _on_sigterm), signal.signal(signal.SIGINT, signal.default_int_handler)
     status, message = 0, None
-    try:
-        with Executor(workers, args.executor, args.ray_address) as ex:
-            for row in ex.imap(jobs):
-                rows.append(row)
-                rows.sort(key=lambda r: (order[r["method"]], r["run"]))
-                atomic_write(out / "runs.csv", csv_text(rows, columns))
-                bar.update()
-                bar.set_postfix_str(f"{row['method']} run {row['run']}")
-        if not args.no_record:
-            record(args, configs, rows, out)
-    except KeyboardInterrupt:
-        status, message = EXIT_SIGINT, "interrupted (Ctrl-C)"
-    except _Terminated:
-        status, message = EXIT_SIGTERM, "terminated (SIGTERM)"
-    except (ArithmeticError, RuntimeError) as e:
-        status, message = EXIT_FAULT, f"error: {e}"
-    finally:
-        bar.close()
-        signal.signal(signal.SIGTERM, previous[0])
-        signal.signal(signal.SIGINT, previous[1])
-    if not rows:
-        atomic_write(out / "runs.csv", csv_text(rows, columns))
-    write_summary(out, doc, rows, metrics, partial=status != 0, wall=time.perf_counter() - t0)
+    bar = tqdm(total=len(configs) * runs, initial=len(done), desc=f"{args.task} runs", unit="run", file=sys.stderr)
+    with _Signals() as signals:
+        try:
+            write_summary(out, doc, done, metrics, partial=True, wall=0.0)
+            folder.start(done)
+            last = 0.0
+            for row in ex.imap(jobs, idle=True):
+                if row is not None:
+                    folder.append(row)
+                    bar.update()
+                    if time.monotonic() - last > 0.1:
+                        bar.set_postfix_str(f"done: {row['method']} run {row['run']}", refresh=False)
+                        last = time.monotonic()
+                signals.check()
+            if not args.no_record:
+                run_in_thread(record, signals.check, args, configs, folder.rows, out)
+        except KeyboardInterrupt:
+            status, message = EXIT_SIGINT, "interrupted (Ctrl-C)"
+        except _Terminated:
+            status, message = EXIT_SIGTERM, "terminated (SIGTERM)"
+        except OSError as e:
+            status, message = EXIT_FAULT, f"error: cannot write the results in {out}: {e.strerror or e}"
+        except (ArithmeticError, RuntimeError) as e:
+            status, message = EXIT_FAULT, f"error: {e}"
+        finally:
+            bar.close()
+        ex.__exit__(None, None, None)  # stop the workers before the last writes
+        try:  # signals stay deferred until the folder is whole
+            folder.finish()
+            write_summary(out, doc, folder.rows, metrics, partial=status != 0, wall=time.perf_counter() - t0)
+        except OSError as e:
+            status = status or EXIT_FAULT
+            message = (f"error: cannot write the results in {out}: {e.strerror or e}; runs.csv holds every "
+                       "finished run, summary.json may be behind")
+    rows = folder.rows
     if status:
         print(f"bqlmj.train: {message}; {len(rows)} of {len(configs) * runs} runs finished in {out}; "
               f"continue with the same options and --resume {out} in place of --out", file=sys.stderr)
@@ -375,15 +429,21 @@ def record(args, configs: list[Config], rows: list[dict], out: Path) -> None:
     checked against the row. Knowing the row first lets the recorder pick the last
     learning episode (the cart-pole's successful trial) in advance.
     """
-    from bqlmj.record import open_recording
+    from bqlmj.record import open_recording, readable
 
     path = out / "episodes.rrd"
-    rec = open_recording(path)
+    tmp = out / f".episodes.rrd.tmp{os.getpid()}"
+    rec = open_recording(tmp)
     try:
         _record_runs(args, configs, rows, rec)
     finally:
         rec.flush()
         rec.disconnect()  # writes the footer: the file is valid even after Ctrl-C
+        if readable(tmp):  # whole, footer included (a full disk cuts it)
+            os.replace(tmp, path)
+        else:
+            tmp.unlink(missing_ok=True)
+            raise OSError(errno.ENOSPC, "the recording could not be written whole (is the disk full?)")
     print(f"recording: {path}  (open with: rerun {path})")
 
 

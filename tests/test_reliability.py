@@ -52,7 +52,8 @@ def test_summary_and_runs_identical_whatever_workers(tmp_path, physics):
     assert rows_without_time(tmp_path / "1" / "runs.csv") == rows_without_time(tmp_path / "2" / "runs.csv")
     assert a["partial"] is False and a["finished_runs"] == 6
     if physics != "equations":
-        assert len(a["models"]["mountain_car.xml"]) == 64  # sha256 of the MJCF
+        digest = a["models"]["mountaincar"]  # sha256 of the MJCF and of the compiled model
+        assert len(digest["files"]["mountain_car.xml"]) == 64 and len(digest["compiled"]) == 64
     # A run recomputed alone equals its row.
     row = parse_rows(tmp_path / "1" / "runs.csv")[4]
     cfg = default_config("mountaincar", row["method"], physics=physics, episodes=8, test_episodes=2)

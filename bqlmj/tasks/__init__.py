@@ -6,6 +6,23 @@ import gymnasium as gym
 import numpy as np
 
 
+def real_vector(state, n: int, what: str) -> np.ndarray:
+    """``state`` as n finite float64 numbers; ValueError for anything else (bools, complex
+    numbers, strings, objects, wrong shapes, NaN or infinity)."""
+    raw = np.asarray(state)
+    bools = raw.dtype == object or any(isinstance(v, (bool, np.bool_)) for v in np.asarray(state, dtype=object).ravel())
+    if bools or raw.dtype.kind not in "iuf" or raw.shape != (n,) or not np.all(np.isfinite(raw)):
+        raise ValueError(f"{what} must be {n} finite real numbers, got {state!r}")
+    return raw.astype(np.float64)
+
+
+def valid_action(action, n: int) -> int:
+    """``action`` as an int in [0, n); ValueError for bools, floats and the rest."""
+    if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)) or not 0 <= action < n:
+        raise ValueError(f"action must be an integer in [0, {n}), got {action!r}")
+    return int(action)
+
+
 class PhysicsEnv(gym.Env):
     """What the cart-pole and mountain-car environments share: a float64 state vector that
     the chosen physics backend advances in place, and resets from the task's own compiled
@@ -45,7 +62,9 @@ class PhysicsEnv(gym.Env):
         return self.state.copy(), {}
 
     def step(self, action):
-        if not self.action_space.contains(action):
-            raise ValueError(f"action must be an integer in [0, {self.n_actions}), got {action!r}")
-        reward, terminated = self.backend.step(self.state, int(action))
-        return self.state.copy(), float(reward), bool(terminated), False, self.info(int(action))
+        action = valid_action(action, self.n_actions)
+        reward, terminated = self.backend.step(self.state, action)
+        if not np.all(np.isfinite(self.state)):
+            raise ValueError(f"the {self.task} state became non-finite ({self.state.tolist()}) in this step: "
+                             "the state it started from is beyond what the dynamics can take")
+        return self.state.copy(), float(reward), bool(terminated), False, self.info(action)

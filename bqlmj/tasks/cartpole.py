@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
-from bqlmj.tasks import PhysicsEnv
+from bqlmj.tasks import PhysicsEnv, real_vector
 
 FORCES = (-10.0, -5.0, 0.0, 5.0, 10.0)  # N, action i applies FORCES[i] to the cart
 
@@ -169,9 +169,7 @@ def failure_name(code: int) -> str | None:
 
 
 def check_state(state, params: CartPoleParams) -> np.ndarray:
-    s = np.asarray(state, dtype=np.float64)
-    if s.shape != (4,) or not np.all(np.isfinite(s)):
-        raise ValueError(f"cart-pole state must be 4 finite numbers (x, x_dot, theta, theta_dot), got {state!r}")
+    s = real_vector(state, 4, "cart-pole state (x, x_dot, theta, theta_dot)")
     if failure_code(s, params.as_array()):
         raise ValueError(f"cart-pole state {s.tolist()} is outside the failure bounds (|x| <= 2.4 m, |theta| <= 12 deg)")
     return s.copy()

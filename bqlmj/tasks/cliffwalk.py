@@ -18,6 +18,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
+from bqlmj.tasks import valid_action
 
 N_COLS, N_ROWS = 12, 5
 N_CELLS = N_COLS * N_ROWS
@@ -139,9 +140,8 @@ class CliffWalkEnv(gym.Env):
         return int(self.state[0]), {}
 
     def step(self, action):
-        if not self.action_space.contains(action):
-            raise ValueError(f"action must be an integer in [0, {N_ACTIONS}), got {action!r}")
+        action = valid_action(action, N_ACTIONS)
         before = int(self.state[0])
-        reward, terminated = step(self.state, int(action), PARAMS)
+        reward, terminated = step(self.state, action, PARAMS)
         info = {"fell": reward == REWARD_CLIFF, "from": before}
         return int(self.state[0]), float(reward), bool(terminated), False, info

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
-from bqlmj.tasks import PhysicsEnv
+from bqlmj.tasks import PhysicsEnv, real_vector
 
 
 @dataclass(frozen=True)
@@ -105,9 +105,7 @@ STARTS = {"full": reset, "valley": reset_valley}  # the protocol's readings of "
 
 
 def check_state(state, params: MountainCarParams) -> np.ndarray:
-    s = np.asarray(state, dtype=np.float64)
-    if s.shape != (2,) or not np.all(np.isfinite(s)):
-        raise ValueError(f"mountain-car state must be 2 finite numbers (x, v), got {state!r}")
+    s = real_vector(state, 2, "mountain-car state (x, v)")
     if not (params.x_min <= s[0] < params.x_goal and -params.v_max <= s[1] <= params.v_max):
         raise ValueError(f"mountain-car state {s.tolist()} is outside x in [-1.2, 0.5), v in [-0.07, 0.07]")
     return s.copy()

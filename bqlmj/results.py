@@ -1,0 +1,218 @@
+"""The results folder of a ``train`` run: ``runs.csv`` and ``summary.json``, kept whole.
+
+- One writer per folder: an exclusive ``flock`` on the folder itself, held while the
+  run lasts and released by the kernel however the process ends; a second writer gets
+  ``FolderBusy``.
+- Rows are appended to ``runs.csv`` as runs finish, one ``write`` per row, flushed, and
+  fsync'd at most once a second (and at the end): O(1) work per run, and a finished
+  run is on disk however the process is stopped. When the run ends (finished or
+  stopped), the file is rewritten once, sorted by method and run, atomically.
+- Every other write is atomic (a temporary file, fsync, rename); a temporary file is
+  removed on any error, and stale ones from a killed process are removed on open.
+- ``--resume`` validates every kept row: columns, method, run index, seed, duplicates,
+  numbers; ``BadResults`` names the file and line.
+"""
+
+from __future__ import annotations
+
+import csv
+import errno
+import fcntl
+import hashlib
+import io
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+FSYNC_EVERY_S = 1.0
+
+
+class BadResults(ValueError):
+    """A results file that cannot be trusted (resume refuses it)."""
+
+
+class FolderBusy(ValueError):
+    """Another process holds the results folder."""
+
+
+def atomic_write(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename: never half a file,
+    and no temporary file left behind, whatever goes wrong."""
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        with open(tmp, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def csv_line(row: dict, columns: list[str]) -> str:
+    buf = io.StringIO()
+    csv.DictWriter(buf, columns, lineterminator="\n").writerow(
+        {k: repr(v) if isinstance(v, float) else v for k, v in row.items()})
+    return buf.getvalue()
+
+
+def csv_text(rows: list[dict], columns: list[str]) -> str:
+    return ",".join(columns) + "\n" + "".join(csv_line(r, columns) for r in rows)
+
+
+def _number(text: str):
+    try:
+        return int(text)
+    except ValueError:
+        return float(text)
+
+
+def parse_rows(path: Path) -> list[dict]:
+    """Rows of a runs.csv, with the numbers they were written with (no validation)."""
+    with open(path) as fh:
+        return [{k: (v if k == "method" else _number(v)) for k, v in r.items()} for r in csv.DictReader(fh)]
+
+
+def read_rows(path: Path, columns: list[str], methods: dict, runs: int, seed: int) -> list[dict]:
+    """The rows of ``path``, each validated; BadResults naming the file and line otherwise.
+
+    ``methods`` maps each method to its position (its configuration's order)."""
+    if not path.exists():
+        return []
+    if not path.is_file():
+        raise BadResults(f"{path} is not a file")
+    text = path.read_text(errors="replace")
+    if text and not text.endswith("\n"):
+        raise BadResults(f"{path}: the last line is cut off (line {text.count(chr(10)) + 1})")
+    lines = text.splitlines()
+    if not lines:
+        return []
+    header = lines[0].split(",")
+    if header != columns:
+        raise BadResults(f"{path}: line 1: columns {lines[0]!r}, expected {','.join(columns)!r}")
+    rows, seen = [], set()
+    for n, line in enumerate(lines[1:], start=2):
+        cells = next(csv.reader([line]))
+        where = f"{path}: line {n}"
+        if len(cells) != len(columns):
+            raise BadResults(f"{where}: {len(cells)} fields, expected {len(columns)}")
+        row = dict(zip(columns, cells))
+        if row["method"] not in methods:
+            raise BadResults(f"{where}: method {row['method']!r} is not one of this run's ({', '.join(methods)})")
+        try:
+            row.update({k: _number(v) for k, v in row.items() if k != "method"})
+        except ValueError:
+            raise BadResults(f"{where}: a value is not a number") from None
+        if not (isinstance(row["run"], int) and 0 <= row["run"] < runs):
+            raise BadResults(f"{where}: run {row['run']!r} is outside 0..{runs - 1}")
+        if row["seed"] != seed:
+            raise BadResults(f"{where}: seed {row['seed']!r} is not this run's seed {seed}")
+        if (row["method"], row["run"]) in seen:
+            raise BadResults(f"{where}: {row['method']} run {row['run']} appears twice")
+        if any(isinstance(v, float) and math.isinf(v) for v in row.values()):
+            raise BadResults(f"{where}: an infinite value")
+        seen.add((row["method"], row["run"]))
+        rows.append(row)
+    return rows
+
+
+def read_summary(out: Path) -> dict:
+    path = out / "summary.json"
+    if not path.is_file():
+        raise BadResults(f"--resume {out}: no summary.json there to resume from")
+    try:
+        doc = json.loads(path.read_text(errors="replace"))
+    except json.JSONDecodeError as e:
+        raise BadResults(f"--resume {out}: summary.json is not valid JSON ({e.msg})") from None
+    if not isinstance(doc, dict):
+        raise BadResults(f"--resume {out}: summary.json holds {type(doc).__name__}, not a run's summary")
+    return doc
+
+
+class ResultsFolder:
+    """The open results folder of one run: locked, appended to, finished atomically."""
+
+    def __init__(self, out: Path, columns: list[str], order: dict):
+        self.out, self.columns, self.order = out, columns, order
+        self.rows: list[dict] = []
+        self._fd = None
+        self._fh = None
+        self._synced = 0.0
+
+    def lock(self) -> "ResultsFolder":
+        """Take the folder for this process (FolderBusy if another holds it); clear stale temporaries."""
+        self._fd = os.open(self.out, os.O_RDONLY | os.O_DIRECTORY)
+        try:
+            fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(self._fd)
+            self._fd = None
+            raise FolderBusy(f"{self.out} is being written by another bqlmj.train; wait for it or choose "
+                             "another --out") from None
+        for stale in self.out.glob(".*.tmp*"):
+            stale.unlink(missing_ok=True)
+        return self
+
+    def start(self, kept: list[dict]) -> None:
+        """Begin runs.csv with the rows kept from an interrupted run."""
+        self.rows = list(kept)
+        atomic_write(self.out / "runs.csv", csv_text(self.sorted(), self.columns))
+        self._fh = open(self.out / "runs.csv", "a")
+
+    def append(self, row: dict) -> None:
+        """Add a finished run: one write, flushed; a failed write leaves the file as it was."""
+        line = csv_line(row, self.columns)
+        size = self._fh.tell()
+        try:
+            self._fh.write(line)
+            self._fh.flush()
+            if time.monotonic() - self._synced >= FSYNC_EVERY_S:
+                os.fsync(self._fh.fileno())
+                self._synced = time.monotonic()
+        except OSError:
+            self._truncate(size)
+            raise
+        self.rows.append(row)
+
+    def _truncate(self, size: int) -> None:
+        try:
+            self._fh.close()
+        except OSError:
+            pass
+        with open(self.out / "runs.csv", "r+") as fh:
+            fh.truncate(size)
+        self._fh = open(self.out / "runs.csv", "a")
+
+    def sorted(self) -> list[dict]:
+        return sorted(self.rows, key=lambda r: (self.order[r["method"]], r["run"]))
+
+    def finish(self) -> None:
+        """Rewrite runs.csv sorted, atomically (a full disk keeps the appended file, which is whole)."""
+        if self._fh is not None:
+            try:
+                self._fh.close()
+            except OSError:
+                pass
+            self._fh = None
+        atomic_write(self.out / "runs.csv", csv_text(self.sorted(), self.columns))
+
+    def close(self) -> None:
+        if self._fh is not None:
+            try:
+                self._fh.close()
+            except OSError:
+                pass
+        if self._fd is not None:
+            os.close(self._fd)  # releases the lock
+            self._fd = None
+
+
+def disk_full(e: BaseException) -> bool:
+    return isinstance(e, OSError) and e.errno in (errno.ENOSPC, errno.EDQUOT)
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
