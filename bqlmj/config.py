@@ -145,6 +145,8 @@ def preset_path(name: str) -> Path:
 
 def load_preset(name: str) -> dict:
     """The preset's document; ValueError naming the problem if it is missing or malformed."""
+    if not isinstance(name, str):
+        raise ValueError(f"preset must be a name or a .json file, got {name!r}")
     if name == "uncalibrated":
         return {"name": name, "tasks": {}}  # TASK_DEFAULTS as they stand
     path = preset_path(name)

@@ -69,6 +69,12 @@ def _typed(kind):
     return parse
 
 
+def _folder(text: str) -> Path:
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"must name a folder, got {text!r}")
+    return Path(text)
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="python -m bqlmj.train", description=__doc__.split("\n\n")[0],
                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -78,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "(default: cartpole sarsa bq-sarsa; the others all)")
     ap.add_argument("--runs", type=_typed(int), help="runs per method (default: cartpole 10, others 100)")
     ap.add_argument("--seed", type=_typed(int), default=0, help="base seed of every run")
-    ap.add_argument("--out", type=Path, help="output folder (default: runs/{task}__{method}__{seed}__{time})")
+    ap.add_argument("--out", type=_folder, help="output folder (default: runs/{task}__{method}__{seed}__{time})")
     ap.add_argument("--workers", type=_typed(int), default=os.cpu_count() or 1, help="parallel processes")
     ap.add_argument("--physics", choices=PHYSICS,
                     help="who computes the dynamics: equations (the paper's closed forms), mujoco "
@@ -92,7 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="where runs execute: local processes, or Ray (pip install 'bqlmj[ray]')")
     ap.add_argument("--ray-address", metavar="ADDR",
                     help="join this Ray cluster (e.g. ray://head:10001 or auto); default: start a local Ray")
-    ap.add_argument("--resume", type=Path, metavar="DIR",
+    ap.add_argument("--resume", type=_folder, metavar="DIR",
                     help="continue an interrupted run in DIR: same command, finished runs are kept")
     ap.add_argument("--no-record", action="store_true", help="do not write the Rerun recording episodes.rrd")
     ap.add_argument("--record-runs", type=_typed(int), default=1, help="record runs 0..K-1 of each method")
@@ -198,11 +204,11 @@ def format_table(summary: dict, metrics: tuple[str, ...]) -> str:
 
 def open_out(out: Path, force: bool, resume: bool) -> ResultsFolder:
     """Create (or, with ``resume``, find) the folder and lock it for this process."""
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {out} is a file, not a folder")
-    if resume and not out.is_dir():
-        raise ValueError(f"--resume {out}: no summary.json there to resume from")
     try:
+        if out.exists() and not out.is_dir():
+            raise ValueError(f"--out {out} is a file, not a folder")
+        if resume and not out.is_dir():
+            raise ValueError(f"--resume {out}: no summary.json there to resume from")
         out.mkdir(parents=True, exist_ok=True)
         folder = ResultsFolder(out, [], {}).lock()
         probe = out / f".write-test{os.getpid()}.tmp"
@@ -213,10 +219,8 @@ def open_out(out: Path, force: bool, resume: bool) -> ResultsFolder:
                 os.fsync(fh.fileno())
         finally:
             probe.unlink(missing_ok=True)
-    except FolderBusy:
-        raise
     except OSError as e:
-        raise ValueError(f"--out {out} cannot be written: {e.strerror or e}") from None
+        raise ValueError(f"--out {str(out)[:80]} cannot be written: {e.strerror or e}") from None
     if not resume and (out / "runs.csv").exists() and not force:
         folder.close()
         raise ValueError(f"--out {out} already holds results (runs.csv); pass --force to overwrite")
@@ -285,8 +289,6 @@ def check_options(args, configs: list[Config], runs: int) -> None:
         raise ValueError(f"--record-every must be >= 1, got {args.record_every}")
     if args.record_runs < 0:
         raise ValueError(f"--record-runs must be >= 0, got {args.record_runs}")
-    if args.out is not None and str(args.out).strip() == "":
-        raise ValueError("--out must name a folder, got ''")
     if args.executor == "ray":
         from bqlmj.ray_executor import require
 
@@ -381,7 +383,7 @@ def train(args, configs: list[Config], out: Path, doc: dict, done: list[dict], f
                         last = time.monotonic()
                 signals.check()
             if not args.no_record:
-                run_in_thread(record, signals.check, args, configs, folder.rows, out)
+                run_in_thread(record, signals.check, args, configs, folder.sorted(), out)
         except KeyboardInterrupt:
             status, message = EXIT_SIGINT, "interrupted (Ctrl-C)"
         except _Terminated:
@@ -395,12 +397,12 @@ def train(args, configs: list[Config], out: Path, doc: dict, done: list[dict], f
         ex.__exit__(None, None, None)  # stop the workers before the last writes
         try:  # signals stay deferred until the folder is whole
             folder.finish()
-            write_summary(out, doc, folder.rows, metrics, partial=status != 0, wall=time.perf_counter() - t0)
+            write_summary(out, doc, folder.sorted(), metrics, partial=status != 0, wall=time.perf_counter() - t0)
         except OSError as e:
             status = status or EXIT_FAULT
             message = (f"error: cannot write the results in {out}: {e.strerror or e}; runs.csv holds every "
                        "finished run, summary.json may be behind")
-    rows = folder.rows
+    rows = folder.sorted()
     if status:
         print(f"bqlmj.train: {message}; {len(rows)} of {len(configs) * runs} runs finished in {out}; "
               f"continue with the same options and --resume {out} in place of --out", file=sys.stderr)

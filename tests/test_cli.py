@@ -32,7 +32,19 @@ def test_help_documents_options():
     (["cartpole", "--gamma-b", "2"], "gamma_b must be in [0, 1]"),
     (["cartpole", "--t0", "0"], "t0 must be > 0"),
     (["cartpole", "--t-min", "-1"], "t_min must be > 0"),
-    (["cartpole", "--runs", "0"], "--runs must be >= 1"),
+    (["cartpole", "--runs", "0"], "--runs must be in 1.."),
+    (["cliffwalk", "--runs", str(10**9)], "at most 1,000,000 runs"),
+    (["cartpole", "--seed", "-1"], "--seed must be in 0..2**63-1"),
+    (["cartpole", "--episodes", str(10**30)], "episodes must be an integer in 1..10,000,000"),
+    (["cartpole", "--max-steps", str(10**30)], "max_steps must be an integer in 1..10,000,000"),
+    (["cartpole", "--test-max-steps", "-1"], "test_max_steps must be in 0.."),
+    (["cartpole", "--out", ""], "--out: must name a folder"),
+    (["cartpole", "--record-every", "0"], "--record-every must be >= 1"),
+    (["cartpole", "--record-every", "-1"], "--record-every must be >= 1"),
+    (["cartpole", "--record-runs", "-1"], "--record-runs must be >= 0"),
+    (["cartpole", "--out", "x" * 300], "cannot be written: File name too long"),
+    (["mountaincar", "--integrator", "semi-implicit"], "Eq. (12) fixes"),
+    (["cliffwalk", "--test-policy", "random"], "test_policy must be one of"),
     (["cartpole", "--alpha", "abc"], "expected float"),
     (["cartpole", "--alpha", "nan"], "finite"),
     (["cliffwalk", "--physics", "mujoco"], "no physics"),
@@ -44,7 +56,7 @@ def test_bad_input_one_line_exit_2(args, fragment, capsys, tmp_path, monkeypatch
     assert main(args) == 2
     err = capsys.readouterr().err.strip()
     assert fragment in err and len(err.splitlines()) == 1 and "Traceback" not in err
-    assert not (tmp_path / "runs").exists()
+    assert not (tmp_path / "runs").exists() and not list(tmp_path.iterdir())  # nothing written anywhere
 
 
 def test_out_is_a_file_or_holds_results(tmp_path, capsys):

@@ -177,8 +177,31 @@ def test_env_states_are_accepted_or_rejected(state):
             assert "state" in str(e)
             continue
         np.testing.assert_array_equal(obs, np.asarray(state))
-        obs, r, *_ = env.step(0)
+        try:
+            obs, r, *_ = env.step(0)
+        except ValueError as e:  # a start the dynamics overflow from: said, not a NaN observation
+            assert "became non-finite" in str(e)
+            continue
         assert np.all(np.isfinite(obs)) and math.isfinite(r)
+
+
+@pytest.mark.parametrize("state", [[0j, 0, 0, 0], ["0", "0", "0", "0"], [True, 0.0, 0.0, 0.0], [False] * 4,
+                                   [None, 0, 0, 0]])
+def test_env_rejects_non_real_states(state):
+    env = gym.make("bqlmj/CartPole-v0")
+    with pytest.raises(ValueError, match="finite real numbers"):
+        env.reset(options={"state": state})
+
+
+def test_env_rejects_bool_actions_and_says_when_the_state_overflows():
+    env = gym.make("bqlmj/CartPole-v0").unwrapped
+    env.reset(seed=0)
+    for bad in (True, False, 2.0, "1", -1, 5):
+        with pytest.raises(ValueError, match="action must be an integer"):
+            env.step(bad)
+    env.reset(options={"state": [0.0, 0.0, 0.01, 1e308]})
+    with pytest.raises(ValueError, match="became non-finite"):
+        env.step(2)
 
 
 # --- numerical faults ------------------------------------------------------------------
