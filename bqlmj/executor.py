@@ -57,6 +57,21 @@ def _run_job(job) -> dict:
     return run_one(*job)
 
 
+def _run_chunk(jobs: list) -> list[dict]:
+    return [run_one(*job) for job in jobs]
+
+
+def _chunks(jobs, size: int):
+    chunk = []
+    for job in jobs:
+        chunk.append(job)
+        if len(chunk) == size:
+            yield chunk
+            chunk = []
+    if chunk:
+        yield chunk
+
+
 def _worker_init(parent: int):
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process decides when to stop
     try:  # die with the parent, however it dies
@@ -131,18 +146,18 @@ class Executor:
         return rows if idle else (r for r in rows if r is not None)
 
     def _pool_rows(self, jobs):
-        self.window = _Window(jobs, 4 * self.workers * self.chunksize)
-        it = self.pool.imap_unordered(_run_job, self.window, chunksize=self.chunksize)
+        self.window = _Window(_chunks(jobs, self.chunksize), 4 * self.workers)
+        it = self.pool.imap_unordered(_run_chunk, self.window)
         while True:
             try:
-                row = it.next(timeout=POLL_S)
+                rows = it.next(timeout=POLL_S)
             except PoolTimeout:
                 yield None
                 continue
             except StopIteration:
                 return
             self.window.done()
-            yield row
+            yield from rows
 
     def _thread_rows(self, jobs):
         """In this process, in a thread: the compiled loops release the GIL, so the main
@@ -160,10 +175,8 @@ class Executor:
             finally:
                 out.put(("end", None))
 
-        from bqlmj.learners import STOP
-
         self.stopping = False
-        STOP[0] = 0
+        _clear_stop()
         self.thread = threading.Thread(target=work, name="bqlmj-runs", daemon=True)
         self.thread.start()
         while True:
@@ -197,13 +210,31 @@ class Executor:
         return False
 
 
+_STALE: list[threading.Thread] = []  # stopped threads still compiling (they stop at their first poll)
+
+
 def _stop_thread(thread: threading.Thread, owner=None) -> None:
+    """Stop the runs of ``thread``: a compiled loop ends at its next poll (milliseconds);
+    a thread still compiling (numba cannot be interrupted) is left to stop at its first
+    poll, and the stop flag stays up until then."""
     from bqlmj.learners import STOP
 
     if owner is not None:
         owner.stopping = True
-    STOP[0] = 1  # a running run ends at its next poll
-    thread.join()
+    STOP[0] = 1
+    thread.join(0.2)
+    if thread.is_alive():
+        _STALE.append(thread)
+    elif not _STALE:
+        STOP[0] = 0
+
+
+def _clear_stop() -> None:
+    from bqlmj.learners import STOP
+
+    STOP[0] = 1
+    while _STALE:
+        _STALE.pop().join()
     STOP[0] = 0
 
 
@@ -218,6 +249,7 @@ def run_in_thread(fn, check, *args):
         except BaseException as e:  # noqa: BLE001 -- handed to the caller's thread
             result["error"] = e
 
+    _clear_stop()
     thread = threading.Thread(target=work, name="bqlmj-" + getattr(fn, "__name__", "work"), daemon=True)
     thread.start()
     try:

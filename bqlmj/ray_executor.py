@@ -14,6 +14,9 @@ failure is raised with the run's method, index and seed.
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from typing import Iterator
 
 
@@ -53,6 +56,7 @@ class RayRunner:
                 where = f"the Ray cluster at {address}" if address else "a local Ray instance"
                 raise ValueError(f"cannot start or join {where}: {str(e).splitlines()[0] if str(e) else e}") from None
         self.pending: list = []
+        self.watchdog = _watchdog() if self.started and not address else None
 
     def imap(self, jobs, window: int) -> Iterator[dict | None]:
         """Rows as tasks finish, at most ``window`` tasks submitted ahead; ``None`` when
@@ -93,3 +97,15 @@ class RayRunner:
         self.pending = []
         if self.started:
             self.ray.shutdown()
+        if self.watchdog is not None:
+            try:
+                self.watchdog.communicate("done\n", timeout=5)
+            except (OSError, ValueError, subprocess.TimeoutExpired):
+                self.watchdog.kill()
+            self.watchdog = None
+
+
+def _watchdog():
+    """A process that kills Ray's local instance if this driver dies without closing it."""
+    return subprocess.Popen([sys.executable, "-m", "bqlmj._watchdog", str(os.getpid())], stdin=subprocess.PIPE,
+                            text=True, start_new_session=True)

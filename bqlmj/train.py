@@ -439,8 +439,11 @@ def record(args, configs: list[Config], rows: list[dict], out: Path) -> None:
     try:
         _record_runs(args, configs, rows, rec)
     finally:
-        rec.flush()
-        rec.disconnect()  # writes the footer: the file is valid even after Ctrl-C
+        try:
+            rec.flush()
+            rec.disconnect()  # writes the footer: the file is valid even after Ctrl-C
+        except Exception:  # noqa: BLE001 -- a sink that failed: the check below decides
+            pass
         if readable(tmp):  # whole, footer included (a full disk cuts it)
             os.replace(tmp, path)
         else:

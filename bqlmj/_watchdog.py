@@ -1,0 +1,61 @@
+"""``python -m bqlmj._watchdog PID``: kill PID's descendants when PID dies, however it dies.
+
+Ray's local instance (raylet, GCS, workers) outlives a driver killed with ``kill -9``.
+The driver starts this watchdog with a pipe on its stdin; the watchdog notes PID's
+descendants every 0.2 s, and when the pipe closes without the word ``done`` (the
+driver died: the kernel closed its end) it sends SIGKILL to the last ones it saw.
+Linux only (it reads /proc); elsewhere it exits at once.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import signal
+import sys
+
+
+def descendants(root: int) -> set[int]:
+    children: dict[int, list[int]] = {}
+    for name in os.listdir("/proc"):
+        if not name.isdigit():
+            continue
+        try:
+            with open(f"/proc/{name}/stat") as fh:
+                ppid = int(fh.read().rsplit(")", 1)[1].split()[1])
+        except (OSError, IndexError, ValueError):
+            continue
+        children.setdefault(ppid, []).append(int(name))
+    out, todo = set(), [root]
+    while todo:
+        for c in children.get(todo.pop(), []):
+            if c not in out:
+                out.add(c)
+                todo.append(c)
+    return out
+
+
+def main(pid: int) -> int:
+    if not os.path.isdir("/proc"):
+        return 0
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver's Ctrl-C is the driver's
+    me = os.getpid()
+    while True:
+        seen = descendants(pid) - {me}  # the last look before the driver died (at most 0.2 s old)
+        ready, _, _ = select.select([sys.stdin], [], [], 0.2)
+        if ready:
+            line = sys.stdin.readline()
+            if line.strip() == "done":
+                return 0
+            if line == "":  # EOF: the driver is gone
+                break
+    for p in seen:
+        try:
+            os.kill(p, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(int(sys.argv[1])))

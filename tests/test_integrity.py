@@ -1,0 +1,299 @@
+"""Issue 13: results that cannot be mixed, lost or faked; no hangs, no leftover processes."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from bqlmj.results import read_rows
+from bqlmj.train import main, parse_rows
+
+
+def train(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "bqlmj.train", *args], capture_output=True, text=True,
+                          timeout=600, **kw)
+
+
+def start(*args):
+    return subprocess.Popen([sys.executable, "-m", "bqlmj.train", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def wait_until(predicate, proc, limit=120.0, what="the condition"):
+    t0 = time.time()
+    while not predicate():
+        assert proc.poll() is None, f"exited {proc.returncode} before {what}: {proc.stderr.read()[-2000:]}"
+        assert time.time() - t0 < limit, f"no {what} within {limit} s"
+        time.sleep(0.05)
+
+
+def rows_in(out: Path) -> int:
+    p = out / "runs.csv"
+    return max(0, len(p.read_text().splitlines()) - 1) if p.exists() else 0
+
+
+def leftovers(out: Path) -> list[str]:
+    return [p.name for p in out.iterdir() if p.name.startswith(".")]
+
+
+FAST = ["cliffwalk", "--method", "q", "sarsa", "--episodes", "20", "--no-record"]
+SLOW = ["cartpole", "--method", "q", "--physics", "equations", "--episodes", "400", "--max-steps", "100000",
+        "--no-record"]
+
+
+# --- 1. one writer per folder --------------------------------------------------------------
+
+def test_two_processes_on_one_folder(tmp_path):
+    out = tmp_path / "run"
+    first = start(*SLOW, "--runs", "20", "--workers", "1", "--out", str(out))
+    try:
+        wait_until(lambda: (out / "summary.json").exists(), first, what="the first process's summary")
+        second = train(*FAST, "--runs", "3", "--seed", "9", "--out", str(out), "--force")
+        assert second.returncode == 2 and "being written by another bqlmj.train" in second.stderr
+        assert len(second.stderr.strip().splitlines()) == 1
+        resumed = train(*SLOW, "--runs", "20", "--workers", "1", "--resume", str(out))
+        assert resumed.returncode == 2 and "being written by another" in resumed.stderr
+    finally:
+        first.send_signal(signal.SIGINT)
+        first.wait(timeout=30)
+    assert first.returncode == 130
+    doc = json.loads((out / "summary.json").read_text())
+    assert doc["task"] == "cartpole" and doc["seed"] == 0  # the second process wrote nothing
+    assert all(r["method"] == "q" for r in parse_rows(out / "runs.csv"))
+
+
+def test_lock_is_released_when_the_holder_is_killed(tmp_path):
+    out = tmp_path / "run"
+    first = start(*SLOW, "--runs", "20", "--workers", "1", "--out", str(out))
+    wait_until(lambda: (out / "summary.json").exists(), first, what="the summary")
+    first.kill()
+    first.wait(timeout=10)
+    p = train(*SLOW, "--runs", "20", "--workers", "1", "--resume", str(out), "--episodes", "400")
+    assert "being written by another" not in p.stderr
+
+
+# --- 2. resume trusts nothing ----------------------------------------------------------------
+
+BASE = ["cliffwalk", "--method", "q", "sarsa", "--runs", "3", "--episodes", "10", "--workers", "1", "--no-record"]
+
+
+@pytest.fixture
+def finished(tmp_path):
+    out = tmp_path / "run"
+    assert main([*BASE, "--out", str(out)]) == 0
+    return out
+
+
+def _edit_rows(out, edit):
+    lines = (out / "runs.csv").read_text().splitlines(keepends=True)
+    (out / "runs.csv").write_text("".join(edit(lines)))
+
+
+def _with_cell(line, column, value):
+    cells = line.rstrip("\n").split(",")
+    cells[column] = value
+    return ",".join(cells) + "\n"
+
+
+CORRUPTIONS = {
+    "a duplicated row": (lambda ls: ls + [ls[1]], "appears twice"),
+    "run 50 of 3": (lambda ls: ls[:1] + [_with_cell(ls[1], 1, "50")] + ls[2:], "run 50 is outside 0..2"),
+    "run -1": (lambda ls: ls[:1] + [_with_cell(ls[1], 1, "-1")] + ls[2:], "run -1 is outside"),
+    "a foreign seed": (lambda ls: ls[:1] + [_with_cell(ls[1], 2, "7")] + ls[2:], "seed 7 is not this run's seed 0"),
+    "an unknown method": (lambda ls: ls[:1] + [_with_cell(ls[1], 0, "bq-zzz")] + ls[2:], "method 'bq-zzz'"),
+    "a value that is no number": (lambda ls: ls[:1] + [_with_cell(ls[1], 3, "abc")] + ls[2:], "not a number"),
+    "wrong columns": (lambda ls: ["method,run,seed,LE\n"] + ls[1:], "line 1: columns"),
+    "a truncated last line": (lambda ls: ls[:-1] + [ls[-1][:7]], "last line is cut off"),
+    "a row with too few fields": (lambda ls: ls + ["q,1\n"], "fields, expected"),
+}
+
+
+@pytest.mark.parametrize("name", list(CORRUPTIONS))
+def test_resume_refuses_corrupt_rows(finished, name, capsys):
+    edit, fragment = CORRUPTIONS[name]
+    _edit_rows(finished, edit)
+    capsys.readouterr()
+    assert main([*BASE, "--resume", str(finished)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert fragment in err and "runs.csv" in err and len(err.splitlines()) == 1, err
+
+
+@pytest.mark.parametrize("content,fragment", [("[]", "holds list"), ("null", "holds NoneType"),
+                                              ("{", "not valid JSON")])
+def test_resume_refuses_a_bad_summary(finished, content, fragment, capsys):
+    (finished / "summary.json").write_text(content)
+    capsys.readouterr()
+    assert main([*BASE, "--resume", str(finished)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert fragment in err and len(err.splitlines()) == 1
+
+
+def test_resume_refuses_runs_csv_as_a_folder(finished, capsys):
+    (finished / "runs.csv").unlink()
+    (finished / "runs.csv").mkdir()
+    capsys.readouterr()
+    assert main([*BASE, "--resume", str(finished)]) == 2
+    assert "is not a file" in capsys.readouterr().err
+
+
+def test_valid_rows_are_kept(finished):
+    columns = (finished / "runs.csv").read_text().splitlines()[0].split(",")
+    rows = read_rows(finished / "runs.csv", columns, {"q": 0, "sarsa": 1}, 3, 0)
+    assert [(r["method"], r["run"]) for r in rows] == [("q", 0), ("q", 1), ("q", 2), ("sarsa", 0), ("sarsa", 1),
+                                                        ("sarsa", 2)]
+
+
+# --- 3. no finished run lost, no temporary file left -----------------------------------------
+
+def test_sigint_while_fast_runs_finish_loses_nothing(tmp_path):
+    args = ["cliffwalk", "--method", "all", "--runs", "300", "--episodes", "30", "--workers", "2", "--no-record"]
+    whole = tmp_path / "whole"
+    assert train(*args, "--out", str(whole)).returncode == 0
+    for trial, delay in enumerate((0.0, 0.05, 0.1, 0.2, 0.35)):
+        out = tmp_path / f"cut{trial}"
+        proc = start(*args, "--out", str(out))
+        wait_until(lambda: rows_in(out) > 0, proc, what="the first row")
+        time.sleep(delay)
+        proc.send_signal(signal.SIGINT)
+        err = proc.communicate(timeout=60)[1]
+        if proc.returncode == 0:  # finished before the signal
+            continue
+        assert proc.returncode == 130, err
+        kept = parse_rows(out / "runs.csv")
+        said = int(err.split("; ")[1].split(" of ")[0])  # "...; N of M runs finished in ..."
+        assert said == len(kept) == json.loads((out / "summary.json").read_text())["finished_runs"]
+        assert leftovers(out) == []
+        assert train(*args, "--resume", str(out)).returncode == 0
+        strip = lambda rows: [{k: v for k, v in r.items() if k != "time_s"} for r in rows]  # noqa: E731
+        assert strip(parse_rows(out / "runs.csv")) == strip(parse_rows(whole / "runs.csv"))
+
+
+# --- 4. the model as MuJoCo read it ----------------------------------------------------------
+
+def test_an_included_file_changed_under_resume_is_refused(tmp_path, capsys):
+    from bqlmj.mujoco_backend import model_path
+
+    text = model_path("mountain_car.xml").read_text()
+    start_tag = text.index("<option")
+    end_tag = text.index("</option>") + len("</option>")
+    (tmp_path / "option.xml").write_text(f"<mujoco>{text[start_tag:end_tag]}</mujoco>")
+    (tmp_path / "main.xml").write_text(text[:start_tag] + '<include file="option.xml"/>' + text[end_tag:])
+    args = ["mountaincar", "--method", "q", "--runs", "1", "--episodes", "3", "--test-episodes", "1",
+            "--physics", "mujoco", "--model-file", str(tmp_path / "main.xml"), "--workers", "1", "--no-record"]
+    out = tmp_path / "run"
+    assert main([*args, "--out", str(out)]) == 0
+    digest = json.loads((out / "summary.json").read_text())["models"][str(tmp_path / "main.xml")]
+    assert set(digest["files"]) == {"main.xml", "option.xml"} and len(digest["compiled"]) == 64
+    (tmp_path / "option.xml").write_text((tmp_path / "option.xml").read_text().replace(
+        "<option", '<option gravity="0 0 -0.0026"', 1).replace('gravity="0 0 -0.0025"', "", 1))
+    capsys.readouterr()
+    assert main([*args, "--resume", str(out)]) == 2
+    assert "configuration differs from the one there (models)" in capsys.readouterr().err
+
+
+# --- 5. a full disk ----------------------------------------------------------------------------
+
+@pytest.fixture
+def tiny_disk(tmp_path):
+    """A tmpfs of 256 KiB (root with mount rights only)."""
+    mnt = tmp_path / "disk"
+    mnt.mkdir()
+    p = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(mnt)], capture_output=True, text=True)
+    if p.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {p.stderr.strip() or p.returncode}")
+    yield mnt
+    subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
+def test_a_disk_full_at_start_is_one_line_and_leaves_nothing(tiny_disk):
+    with open(tiny_disk / "filler", "wb", buffering=0) as fh:
+        try:
+            while True:
+                fh.write(b"x" * 4096)
+                fh.flush()
+        except OSError:
+            pass
+    p = train(*FAST, "--runs", "2", "--out", str(tiny_disk / "run"))
+    assert p.returncode == 2 and "No space left" in p.stderr and len(p.stderr.strip().splitlines()) == 1
+    assert not (tiny_disk / "run").exists() or leftovers(tiny_disk / "run") == [] and \
+        not (tiny_disk / "run" / "runs.csv").exists()
+
+
+def test_a_disk_filling_mid_run_keeps_every_finished_row(tiny_disk):
+    out = tiny_disk / "run"
+    p = train("cliffwalk", "--method", "all", "--runs", "2000", "--episodes", "5", "--workers", "2", "--no-record",
+              "--out", str(out))
+    assert p.returncode == 1, p.stderr[-500:]
+    last = p.stderr.strip().splitlines()[-1]
+    assert "No space left" in last and "Traceback" not in p.stderr and "--resume" in last
+    rows = parse_rows(out / "runs.csv")  # whole lines only
+    assert 0 < len(rows) < 24000 and (out / "runs.csv").read_text().endswith("\n")
+    assert leftovers(out) == []
+
+
+def test_a_disk_filling_during_the_recording_leaves_no_half_file(tiny_disk):
+    out = tiny_disk / "run"
+    p = train("mountaincar", "--method", "q", "--runs", "1", "--episodes", "300", "--physics", "equations",
+              "--workers", "1", "--out", str(out))
+    assert p.returncode == 1 and "recording could not be written whole" in p.stderr
+    assert not (out / "episodes.rrd").exists() and leftovers(out) == []
+    assert len(parse_rows(out / "runs.csv")) == 1
+
+
+# --- 6.-8. hangs and exhaustion --------------------------------------------------------------
+
+def test_ctrl_c_ends_a_never_ending_episode_within_a_second(tmp_path):
+    # Learning episodes of 2 steps leave Q at ~0 almost everywhere, so the greedy test from the
+    # top-left cell walks north into the wall forever.
+    out = tmp_path / "run"
+    proc = start("cliffwalk", "--method", "q", "--runs", "1", "--episodes", "1", "--max-steps", "2",
+                 "--test-max-steps", str(10**12), "--workers", "1", "--no-record", "--out", str(out))
+    wait_until(lambda: (out / "summary.json").exists(), proc, what="the start")
+    time.sleep(20.0)  # past the loops' compilation (~5-10 s; numba cannot be interrupted while it compiles)
+    assert proc.poll() is None
+    t0 = time.time()
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=30)
+    assert proc.returncode == 130 and time.time() - t0 < 1.0, (proc.returncode, time.time() - t0)
+
+
+def test_workers_are_capped_at_the_cpus(tmp_path):
+    p = train(*FAST, "--runs", "3", "--workers", "1000", "--out", str(tmp_path / "run"))
+    assert p.returncode == 0
+    assert f"--workers 1000 capped at {min(len(os.sched_getaffinity(0)), 6)}" in p.stderr
+
+
+def descendants(pid):
+    from bqlmj._watchdog import descendants as d
+
+    return d(pid)
+
+
+def alive(pids):
+    out = set()
+    for p in pids:
+        try:
+            with open(f"/proc/{p}/stat") as fh:
+                if fh.read().rsplit(")", 1)[1].split()[0] != "Z":
+                    out.add(p)
+        except OSError:
+            pass
+    return out
+
+
+def test_kill_9_leaves_no_worker_behind(tmp_path):
+    proc = start(*SLOW, "--runs", "20", "--workers", "2", "--out", str(tmp_path / "run"))
+    wait_until(lambda: len(descendants(proc.pid)) >= 2, proc, what="two workers")
+    time.sleep(1.0)
+    workers = descendants(proc.pid)
+    proc.kill()
+    proc.wait(timeout=10)
+    t0 = time.time()
+    while alive(workers) and time.time() - t0 < 2.0:
+        time.sleep(0.05)
+    assert not alive(workers), f"still running 2 s after kill -9: {alive(workers)}"
