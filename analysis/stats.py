@@ -23,8 +23,9 @@ adjusted one:
   to beat the other;
 - replicated: adjusted p < 0.05 and the direction is the claimed one;
 - not replicated: adjusted p < 0.05 the other way, or adjusted p >= 0.05 while the
-  shift's interval holds 0 and excludes the paper's own effect (the difference of its
-  means): no effect seen, and the paper's size ruled out;
+  bootstrap interval of the difference of means holds 0 and excludes the paper's own
+  effect (the difference of its means, so like is compared with like): no effect seen,
+  and the paper's size ruled out;
 - inconclusive: otherwise.
 
 Runs with a NaN metric (a mountain-car run with no successful test episode has no TLE)
@@ -122,7 +123,7 @@ def decide(r: dict, p: float | None = None) -> dict:
     """The verdict of a comparison at p-value ``p`` (default: its raw p)."""
     p = r["p"] if p is None else p
     want = -1 if r["direction"] == "lower" else 1
-    pe, (lo, hi) = r["paper_effect"], r["ci"]
+    pe, (lo, hi) = r["paper_effect"], r["mean_ci"]  # the paper's effect is a difference of means
     if r["bound"] is not None:
         verdict = "not testable here"
     elif not np.isfinite(p):

@@ -187,17 +187,18 @@ def open_recording(path: Path):
 
 
 def readable(path: Path) -> bool:
-    """Whether ``path`` is a whole recording: every frame decodes and the footer is there."""
+    """Whether ``path`` is a whole recording: its footer, written last, is there and opens.
+    (Reading every chunk is no better a check: the Python reader refuses some large chunks
+    that ``rerun rrd verify`` accepts.)"""
     import warnings
 
     import rerun.chunk
 
     try:
         with warnings.catch_warnings():
-            warnings.simplefilter("error")  # "no footer" is a warning
-            for _ in rerun.chunk.RrdReader(str(path)).stream():
-                pass
-    except Exception:  # noqa: BLE001 -- any failure to read means not whole
+            warnings.simplefilter("error")  # "RRD file has no footer" is a warning
+            rerun.chunk.RrdReader(str(path))
+    except Exception:  # noqa: BLE001 -- any failure to open means not whole
         return False
     return True
 

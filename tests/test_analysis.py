@@ -21,7 +21,9 @@ def test_verdicts_on_synthetic_samples():
     # No difference, but too few runs to rule out the paper's effect.
     assert compare(same_a[:3], same_b[:3], "lower", paper_effect=-0.5)["verdict"] == "inconclusive"
     r = compare(low, high, "lower")
-    assert r["effect"] == pytest.approx(low.mean() - high.mean()) and r["ci"][0] < r["effect"] < r["ci"][1]
+    assert r["mean_diff"] == pytest.approx(low.mean() - high.mean())
+    assert r["effect"] == pytest.approx(np.median(low[:, None] - high[None, :]))  # Hodges-Lehmann
+    assert r["ci"][0] < r["effect"] < r["ci"][1] and r["mean_ci"][0] < r["mean_diff"] < r["mean_ci"][1]
     assert r["p"] < 1e-10
     assert compare(high, low, "higher")["verdict"] == "replicated"
 
@@ -76,7 +78,9 @@ def test_quick_reproduction_figures_and_claims(quick):
     for c in claims:
         assert (c["verdict"] == "fitted") == (c["baseline_only"] == "True")
     gap = list(csv.DictReader(open(quick / "equations" / "cartpole_gap.csv")))
-    assert {r["reading"] for r in gap} >= {"angle in degrees inside the equations", "constant T 1e-2"}
+    assert {r["reading"] for r in gap} >= {"angle in degrees inside the equations (explicit Euler)", "constant T 1e-2",
+                                          "semi-implicit Euler (MuJoCo's order)",
+                                          "the preset's runs, 120,000 cumulative steps"}
 
 
 def test_reproduce_interrupt_and_resume(tmp_path):

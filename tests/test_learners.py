@@ -17,7 +17,9 @@ from bqlmj.protocols import Learner, Task
 
 
 def hyper(method, **kw):
-    return default_config("cliffwalk", method, **kw).hyper()
+    """The hyperparameters with the constants these hand computations use (the uncalibrated
+    preset: TH_P 1, TH_N -1, beta 1, k 1, c 1)."""
+    return default_config("cliffwalk", method, preset="uncalibrated", **kw).hyper()
 
 
 def table():

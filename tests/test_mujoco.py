@@ -190,11 +190,16 @@ def test_learning_on_mujoco_equals_equations_until_rounding_diverges():
     # steps rounding-level differences (1e-16) eventually flip one Boltzmann draw or box,
     # after which the runs differ; see the README.
     for task, kw in [("mountaincar", dict(episodes=20, test_episodes=5)),
-                     ("cartpole", dict(episodes=60, max_steps=2000))]:
+                     ("cartpole", dict(episodes=60, max_steps=2000, integrator="explicit"))]:
         a = run(default_config(task, "bq-sarsa", physics="equations", **kw), 0, 1)
         b = run(default_config(task, "bq-sarsa", physics="mujoco", **kw), 0, 1)
         a.pop("time_s"), b.pop("time_s")
         assert a == b
+    # The semi-implicit reading: the same trials until rounding flips one (trial 32 here).
+    kw = dict(episodes=60, max_steps=2000, integrator="semi-implicit")
+    a = run(default_config("cartpole", "bq-sarsa", physics="equations", **kw), 0, 1, curve=True)
+    b = run(default_config("cartpole", "bq-sarsa", physics="mujoco", **kw), 0, 1, curve=True)
+    assert a["curve"][:30] == b["curve"][:30]
 
 
 def test_gym_env_on_mujoco():

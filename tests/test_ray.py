@@ -56,3 +56,46 @@ def test_ray_sigint_keeps_finished_runs_and_resume_completes(tmp_path):
 def test_ray_address_needs_ray_executor(capsys, tmp_path):
     assert main(["cliffwalk", "--ray-address", "auto", "--out", str(tmp_path / "o")]) == 2
     assert "--ray-address goes with --executor ray" in capsys.readouterr().err
+
+
+def test_unreachable_ray_address_is_one_line_before_any_file(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["cliffwalk", "--executor", "ray", "--ray-address", "127.0.0.1:1", "--runs", "1",
+                 "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "cannot start or join the Ray cluster at 127.0.0.1:1" in err and len(err.splitlines()) == 1
+    assert not out.exists()
+
+
+def test_kill_9_tears_down_the_local_ray_instance(tmp_path):
+    from bqlmj._watchdog import descendants
+
+    args = ["cartpole", "--method", "q", "--runs", "20", "--physics", "equations", "--episodes", "400",
+            "--executor", "ray", "--workers", "2", "--no-record", "--out", str(tmp_path / "run")]
+    proc = subprocess.Popen([sys.executable, "-m", "bqlmj.train", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    t0 = time.time()
+    while not (tmp_path / "run" / "summary.json").exists():
+        assert proc.poll() is None and time.time() - t0 < 300, proc.stderr.read() if proc.poll() else "slow"
+        time.sleep(0.2)
+    time.sleep(3.0)
+    ray_processes = descendants(proc.pid)
+    assert len(ray_processes) >= 3  # the watchdog, raylet, GCS, workers...
+    proc.kill()
+    proc.wait(timeout=10)
+    t0 = time.time()
+
+    def alive():
+        out = set()
+        for p in ray_processes:
+            try:
+                with open(f"/proc/{p}/stat") as fh:
+                    if fh.read().rsplit(")", 1)[1].split()[0] != "Z":
+                        out.add(p)
+            except OSError:
+                pass
+        return out
+
+    while alive() and time.time() - t0 < 2.0:
+        time.sleep(0.05)
+    assert not alive(), f"still running 2 s after kill -9: {alive()}"

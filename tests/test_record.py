@@ -2,6 +2,7 @@
 
 import collections
 import csv
+import json
 import math
 import shutil
 import subprocess
@@ -81,7 +82,8 @@ def test_logged_states_are_the_environment_trajectory(cartpole_rrd):
     states = np.stack([scalars(data, f"{p}/state/{v}") for v in ("x", "x_dot", "theta", "theta_dot")], axis=1)
     actions = scalars(data, f"{p}/action").astype(int)
     rewards = scalars(data, f"{p}/reward")
-    env = gym.make("bqlmj/CartPole-v0")
+    integrator = json.loads((cartpole_rrd / "summary.json").read_text())["config"]["bq-q"]["integrator"]
+    env = gym.make("bqlmj/CartPole-v0", integrator=integrator)  # the run's reading of Eqs. (13)-(16)
     obs, _ = env.reset(options={"state": states[0]})
     for i, a in enumerate(actions):
         np.testing.assert_allclose(obs, states[i], rtol=1e-9, atol=1e-12)
@@ -136,7 +138,8 @@ def test_recording_interrupted_by_ctrl_c_is_a_valid_file(tmp_path):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     rrd = out / "episodes.rrd"
     t0 = time.time()
-    while not (rrd.exists() and rrd.stat().st_size > 200_000):  # the recording pass has logged a while
+    growing = lambda: [p for p in out.glob(".episodes.rrd.tmp*") if p.stat().st_size > 200_000]  # noqa: E731
+    while not (out.exists() and growing()):  # the recording pass has logged a while (under a temporary name)
         assert proc.poll() is None and time.time() - t0 < 300, proc.stderr.read() if proc.poll() is not None else "slow"
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
@@ -144,5 +147,6 @@ def test_recording_interrupted_by_ctrl_c_is_a_valid_file(tmp_path):
     assert len(list(csv.DictReader(open(out / "runs.csv")))) == 120  # every run had finished before recording
     exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
     assert subprocess.run([exe, "rrd", "verify", str(rrd)], capture_output=True, timeout=120).returncode == 0
+    assert not list(out.glob(".*"))  # the finished part was renamed into place, nothing else left
     _, data = read(rrd)
     assert any(e.startswith("/q/run_0/learn/ep_") for e in data)  # what was logged is readable

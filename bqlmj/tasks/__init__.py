@@ -32,11 +32,11 @@ class PhysicsEnv(gym.Env):
     task: str
     n_actions: int
 
-    def __init__(self, physics: str, params, observation_space: gym.spaces.Box):
+    def __init__(self, physics: str, params, observation_space: gym.spaces.Box, integrator: str = "explicit"):
         from bqlmj.physics import backend
 
         self.params = params
-        self.backend = backend(self.task, physics, params)
+        self.backend = backend(self.task, physics, params, integrator=integrator)
         self.action_space = gym.spaces.Discrete(self.n_actions)
         self.observation_space = observation_space
         self.state = np.zeros(observation_space.shape)

@@ -204,17 +204,24 @@ class CartPoleEnv(PhysicsEnv):
 
     ## Arguments
     ``physics``: ``"equations"`` (default), ``"mujoco"`` or ``"mujoco-native"``;
-    ``params``: a :class:`CartPoleParams`.
+    ``params``: a :class:`CartPoleParams`; ``integrator``: ``"explicit"`` (Eqs. 13, 15 as
+    written; the default) or ``"semi-implicit"`` (velocities first, as MuJoCo's Euler and
+    the ``paper-calibrated`` preset; always so for ``mujoco-native``).
     """
 
     task, n_actions = "cartpole", N_ACTIONS
     check_state = staticmethod(check_state)
     reset_state = staticmethod(reset)
 
-    def __init__(self, physics: str = "equations", params: CartPoleParams = CartPoleParams()):
+    def __init__(self, physics: str = "equations", params: CartPoleParams = CartPoleParams(),
+                 integrator: str | None = None):
+        integrator = integrator or ("semi-implicit" if physics == "mujoco-native" else "explicit")
+        if integrator not in INTEGRATORS or (physics == "mujoco-native" and integrator != "semi-implicit"):
+            raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)} (mujoco-native: semi-implicit), "
+                             f"got {integrator!r}")
         big = np.finfo(np.float64).max  # as Gymnasium: twice the failure bounds, velocities unbounded
         high = np.array([2 * params.x_limit, big, 2 * params.theta_limit, big])
-        super().__init__(physics, params, gym.spaces.Box(-high, high, dtype=np.float64))
+        super().__init__(physics, params, gym.spaces.Box(-high, high, dtype=np.float64), integrator)
 
     def info(self, action: int) -> dict:
         code = failure_code(self.state, self.backend.params)
