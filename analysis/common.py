@@ -63,6 +63,7 @@ class Store:
     wall: float = 0.0  # seconds spent running
     executor: Executor | None = None  # the session's, set by its owner: workers compile once
     journal: Path | None = None  # every finished run is appended here (one JSON line)
+    resumed: int = 0  # runs taken from the journal of an earlier session
 
     def load(self) -> int:
         """Take the finished runs of an interrupted session from the journal; returns how many."""

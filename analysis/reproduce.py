@@ -80,7 +80,8 @@ def main(argv=None) -> int:
                    ray_address=args.ray_address, runs_fraction=args.runs_fraction, preset=args.preset)
     store = Store(base, journal=args.out / "runs.jsonl")
     if args.resume:
-        print(f"resuming: {store.load()} finished runs from {store.journal}", file=sys.stderr)
+        store.resumed = store.load()
+        print(f"resuming: {store.resumed} finished runs from {store.journal}", file=sys.stderr)
     elif store.journal.exists():
         store.journal.unlink()
     t0 = time.perf_counter()
@@ -125,7 +126,9 @@ def _run(args, argv, base, store, physics, t0) -> int:
             f"Command: `python -m analysis.reproduce {' '.join(argv if argv is not None else sys.argv[1:])}`  ",
             f"Date: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; machine: {platform.machine()}, "
             f"{os.cpu_count()} cores, Python {platform.python_version()}; workers {args.workers}; "
-            f"wall time {wall:.0f} s ({store.wall:.0f} s running {len(store.results)} runs).  ",
+            f"wall time {wall:.0f} s ({store.wall:.0f} s running {len(store.results) - store.resumed} runs"
+            f"{f'; {store.resumed} more taken from the journal (runs.jsonl) of an earlier session' if store.resumed else ''}"
+            ").  ",
             f"Runs per cell: {'quick mode' if args.quick else 'the paper’s (100 cliff, 100 mountain car, 50 cart-pole)'}"
             f"{f' x {args.runs_fraction}' if args.runs_fraction != 1 and not args.quick else ''}; "
             f"seed {args.seed}; run k of every cell uses SeedSequence(seed, spawn_key=(k,)); preset "
