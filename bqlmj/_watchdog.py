@@ -35,6 +35,29 @@ def descendants(root: int) -> set[int]:
     return out
 
 
+def running(pids) -> set[int]:
+    """Those of ``pids`` that are still running (not gone, not zombies)."""
+    out = set()
+    for p in pids:
+        try:
+            with open(f"/proc/{p}/stat") as fh:
+                if fh.read().rsplit(")", 1)[1].split()[0] != "Z":
+                    out.add(p)
+        except (OSError, IndexError):
+            pass
+    return out
+
+
+def wait_gone(pids, seconds: float) -> set[int]:
+    """Wait up to ``seconds`` for ``pids`` to end; those still running."""
+    import time
+
+    end = time.monotonic() + seconds
+    while running(pids) and time.monotonic() < end:
+        time.sleep(0.05)
+    return running(pids)
+
+
 def main(pid: int) -> int:
     if not os.path.isdir("/proc"):
         return 0

@@ -47,6 +47,8 @@ class RayRunner:
         self.ray = require()
         self.started = not self.ray.is_initialized()
         if self.started:
+            if address:
+                _probe(address)
             try:
                 if address:
                     self.ray.init(address=address, log_to_driver=False)
@@ -103,6 +105,21 @@ class RayRunner:
             except (OSError, ValueError, subprocess.TimeoutExpired):
                 self.watchdog.kill()
             self.watchdog = None
+
+
+def _probe(address: str, timeout: float = 3.0) -> None:
+    """Fail fast on a cluster address nothing listens at (Ray itself retries for minutes)."""
+    import socket
+
+    hostport = address.removeprefix("ray://")
+    if address == "auto" or ":" not in hostport:
+        return
+    host, _, port = hostport.rpartition(":")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except (OSError, ValueError) as e:
+        raise ValueError(f"cannot start or join the Ray cluster at {address}: nothing answers there "
+                         f"({getattr(e, 'strerror', None) or e})") from None
 
 
 def _watchdog():

@@ -177,11 +177,16 @@ class ResultsFolder:
             raise
         self.rows.append(row)
 
+    def _close_file(self) -> None:
+        if self._fh is not None:
+            try:
+                self._fh.close()
+            except OSError:  # a full disk: what was written is on disk already
+                pass
+            self._fh = None
+
     def _truncate(self, size: int) -> None:
-        try:
-            self._fh.close()
-        except OSError:
-            pass
+        self._close_file()
         with open(self.out / "runs.csv", "r+") as fh:
             fh.truncate(size)
         self._fh = open(self.out / "runs.csv", "a")
@@ -191,20 +196,11 @@ class ResultsFolder:
 
     def finish(self) -> None:
         """Rewrite runs.csv sorted, atomically (a full disk keeps the appended file, which is whole)."""
-        if self._fh is not None:
-            try:
-                self._fh.close()
-            except OSError:
-                pass
-            self._fh = None
+        self._close_file()
         atomic_write(self.out / "runs.csv", csv_text(self.sorted(), self.columns))
 
     def close(self) -> None:
-        if self._fh is not None:
-            try:
-                self._fh.close()
-            except OSError:
-                pass
+        self._close_file()
         if self._fd is not None:
             os.close(self._fd)  # releases the lock
             self._fd = None

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from bqlmj._watchdog import descendants, wait_gone
 from bqlmj.results import read_rows
 from bqlmj.train import main, parse_rows
 
@@ -268,24 +269,6 @@ def test_workers_are_capped_at_the_cpus(tmp_path):
     assert f"--workers 1000 capped at {min(len(os.sched_getaffinity(0)), 6)}" in p.stderr
 
 
-def descendants(pid):
-    from bqlmj._watchdog import descendants as d
-
-    return d(pid)
-
-
-def alive(pids):
-    out = set()
-    for p in pids:
-        try:
-            with open(f"/proc/{p}/stat") as fh:
-                if fh.read().rsplit(")", 1)[1].split()[0] != "Z":
-                    out.add(p)
-        except OSError:
-            pass
-    return out
-
-
 def test_kill_9_leaves_no_worker_behind(tmp_path):
     proc = start(*SLOW, "--runs", "20", "--workers", "2", "--out", str(tmp_path / "run"))
     wait_until(lambda: len(descendants(proc.pid)) >= 2, proc, what="two workers")
@@ -293,7 +276,5 @@ def test_kill_9_leaves_no_worker_behind(tmp_path):
     workers = descendants(proc.pid)
     proc.kill()
     proc.wait(timeout=10)
-    t0 = time.time()
-    while alive(workers) and time.time() - t0 < 2.0:
-        time.sleep(0.05)
-    assert not alive(workers), f"still running 2 s after kill -9: {alive(workers)}"
+    left = wait_gone(workers, 2.0)
+    assert not left, f"still running 2 s after kill -9: {left}"

@@ -68,7 +68,7 @@ def test_unreachable_ray_address_is_one_line_before_any_file(tmp_path, capsys):
 
 
 def test_kill_9_tears_down_the_local_ray_instance(tmp_path):
-    from bqlmj._watchdog import descendants
+    from bqlmj._watchdog import descendants, wait_gone
 
     args = ["cartpole", "--method", "q", "--runs", "20", "--physics", "equations", "--episodes", "400",
             "--executor", "ray", "--workers", "2", "--no-record", "--out", str(tmp_path / "run")]
@@ -83,19 +83,5 @@ def test_kill_9_tears_down_the_local_ray_instance(tmp_path):
     assert len(ray_processes) >= 3  # the watchdog, raylet, GCS, workers...
     proc.kill()
     proc.wait(timeout=10)
-    t0 = time.time()
-
-    def alive():
-        out = set()
-        for p in ray_processes:
-            try:
-                with open(f"/proc/{p}/stat") as fh:
-                    if fh.read().rsplit(")", 1)[1].split()[0] != "Z":
-                        out.add(p)
-            except OSError:
-                pass
-        return out
-
-    while alive() and time.time() - t0 < 2.0:
-        time.sleep(0.05)
-    assert not alive(), f"still running 2 s after kill -9: {alive()}"
+    left = wait_gone(ray_processes, 2.0)
+    assert not left, f"still running 2 s after kill -9: {left}"
