@@ -126,8 +126,13 @@ def test_resume_refuses_another_configuration(tmp_path, capsys):
     ("<mujoco><worldbody>", "does not load"),
     ("<mujoco><worldbody><body name='arm'><joint name='slide' type='slide'/>"
      "<inertial pos='0 0 0' mass='1' diaginertia='1 1 1'/></body></worldbody></mujoco>", "no joint named 'hinge'"),
+    ("WRONG_TIMESTEP", "has timestep 0.5; the mountaincar needs 1.0"),
 ])
 def test_bad_model_file(tmp_path, capsys, content, fragment):
+    if content == "WRONG_TIMESTEP":
+        from bqlmj.mujoco_backend import model_path
+
+        content = model_path("mountain_car.xml").read_text().replace('timestep="1"', 'timestep="0.5"')
     f = tmp_path / "m.xml"
     if content is not None:
         f.write_text(content)
