@@ -213,7 +213,7 @@ class Executor:
 _STALE: list[threading.Thread] = []  # stopped threads still compiling (they stop at their first poll)
 
 
-def _stop_thread(thread: threading.Thread, owner=None) -> None:
+def _stop_thread(thread: threading.Thread, owner=None, wait: float = 0.2) -> None:
     """Stop the runs of ``thread``: a compiled loop ends at its next poll (milliseconds);
     a thread still compiling (numba cannot be interrupted) is left to stop at its first
     poll, and the stop flag stays up until then."""
@@ -222,7 +222,7 @@ def _stop_thread(thread: threading.Thread, owner=None) -> None:
     if owner is not None:
         owner.stopping = True
     STOP[0] = 1
-    thread.join(0.2)
+    thread.join(wait)
     if thread.is_alive():
         _STALE.append(thread)
     elif not _STALE:
@@ -257,7 +257,7 @@ def run_in_thread(fn, check, *args):
             thread.join(POLL_S)
             check()
     except BaseException:
-        _stop_thread(thread)
+        _stop_thread(thread, wait=5.0)  # time for the work's own clean-up (a recording's footer)
         raise
     if "error" in result:
         raise result["error"]
