@@ -291,6 +291,15 @@ def main(argv=None) -> int:
     if args.workers < 1 or not args.runs_scale > 0:
         print("analysis.calibrate: error: --workers must be >= 1 and --runs-scale > 0", file=sys.stderr)
         return 2
+    try:  # before the search: a folder that cannot be written fails now, not after 10 minutes
+        for folder in (args.out, args.presets):
+            folder.mkdir(parents=True, exist_ok=True)
+            probe = folder / f".write-test{os.getpid()}.tmp"
+            probe.write_text("x")
+            probe.unlink()
+    except OSError as e:
+        print(f"analysis.calibrate: error: {folder} cannot be written: {e.strerror or e}", file=sys.stderr)
+        return 2
     runs = QUICK_RUNS if args.quick else {t: max(2, round(n * args.runs_scale)) for t, n in RUNS.items()}
     ctx = Context(quick=args.quick, workers=args.workers, out=args.out, seed=args.seed, executor=args.executor,
                   ray_address=args.ray_address)
@@ -313,7 +322,6 @@ def main(argv=None) -> int:
                     "fitted under that reading", "tasks": cal.preset({"integrator": "explicit"})},
     }
     wall = time.perf_counter() - t0
-    args.presets.mkdir(parents=True, exist_ok=True)
     for name, doc in presets.items():
         atomic(args.presets / f"{name}.json", json.dumps(doc, indent=2) + "\n")
     atomic(args.out / "calibration.md", report(cal, {k: v["tasks"] for k, v in presets.items()}, wall, argv))

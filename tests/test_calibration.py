@@ -221,3 +221,9 @@ def test_calibrate_quick_end_to_end(tmp_path):
     assert "bq-" not in json.dumps(cal) and "| bq-" not in text
     cfg = default_config("cliffwalk", "sa-q", preset=str(presets / "paper-calibrated.json"))
     assert cfg.t0 == cal["tasks"]["cliffwalk"]["methods"]["sa-q"]["t0"]
+
+
+def test_calibrate_refuses_an_unwritable_folder_before_searching():
+    p = subprocess.run([sys.executable, "-m", "analysis.calibrate", "--quick", "--out", "/proc/forbidden"],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and "cannot be written" in p.stderr and len(p.stderr.strip().splitlines()) == 1
