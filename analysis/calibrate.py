@@ -49,6 +49,7 @@ from analysis.table3 import TABLE as T3
 from analysis.table5 import TABLE as T5
 from bqlmj.config import PRESET_DIR
 from bqlmj.executor import EXECUTORS, Executor
+from bqlmj.results import check_writable
 
 BASELINES = {"cliffwalk": T1.paper, "mountaincar": T3.paper, "cartpole": T5.paper}
 # our metric -> (the paper's column, scale of an error in it for one row)
@@ -293,10 +294,7 @@ def main(argv=None) -> int:
         return 2
     try:  # before the search: a folder that cannot be written fails now, not after 10 minutes
         for folder in (args.out, args.presets):
-            folder.mkdir(parents=True, exist_ok=True)
-            probe = folder / f".write-test{os.getpid()}.tmp"
-            probe.write_text("x")
-            probe.unlink()
+            check_writable(folder)
     except OSError as e:
         print(f"analysis.calibrate: error: {folder} cannot be written: {e.strerror or e}", file=sys.stderr)
         return 2

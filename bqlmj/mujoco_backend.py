@@ -72,8 +72,9 @@ REQUIRED = {  # what each task reads from its model, by name
 }
 
 
-def load_model(task: str, path: str | os.PathLike | None = None) -> mujoco.MjModel:
-    """The task's MJCF model; ValueError naming the problem if it is missing or unfit."""
+def load_model(task: str, path: str | os.PathLike | None = None, timestep: float | None = None) -> mujoco.MjModel:
+    """The task's MJCF model; ValueError naming the problem if it is missing or unfit
+    (``timestep``: the one the task needs, by default its paper's, TIMESTEPS)."""
     path = Path(path) if path is not None else model_path(MODEL_FILES[task])
     if not path.is_file():
         raise ValueError(f"MJCF model {path} does not exist")
@@ -88,14 +89,13 @@ def load_model(task: str, path: str | os.PathLike | None = None) -> mujoco.MjMod
                 raise ValueError(f"MJCF model {path} has no {kind} named {n!r}, which the {task} needs")
     if model.nq != len(REQUIRED[task]["joint"]) or model.nu != 1:
         raise ValueError(f"MJCF model {path} must have exactly the joints {REQUIRED[task]['joint']} and one actuator")
-    timestep = TIMESTEPS[task]
+    timestep = TIMESTEPS[task] if timestep is None else timestep
     if model.opt.timestep != timestep:
-        raise ValueError(f"MJCF model {path} has timestep {model.opt.timestep}; the {task} needs {timestep} "
-                         f"({'the paper' + chr(39) + 's 0.02 s' if task == 'cartpole' else 'one paper step'})")
+        raise ValueError(f"MJCF model {path} has timestep {model.opt.timestep}; the {task} needs {timestep}")
     return model
 
 
-TIMESTEPS = {"cartpole": cartpole.CartPoleParams().dt, "mountaincar": 1.0}
+TIMESTEPS = {"cartpole": cartpole.CartPoleParams().dt, "mountaincar": 1.0}  # s; the mountain car's is one step
 
 
 def model_files(path: Path) -> list[Path]:
@@ -209,12 +209,9 @@ class MuJoCoBackend(Backend):
 
 
 def make(task: str, physics: str, params, model_file=None, integrator: str = "explicit") -> MuJoCoBackend:
-    model = load_model(task, model_file)
-    data = mujoco.MjData(model)
     arr = params.as_array()
-    if task == "cartpole" and model.opt.timestep != arr[cartpole.DT]:
-        raise ValueError(f"the cart-pole model's timestep {model.opt.timestep} differs from the task's "
-                         f"{arr[cartpole.DT]}")
+    model = load_model(task, model_file, arr[cartpole.DT] if task == "cartpole" else None)
+    data = mujoco.MjData(model)
     ptr = np.array([model._address, data._address], dtype=np.uint64)
     p = (arr, data.qpos, data.qvel, data.qacc, data.ctrl, ptr)
     key = (task, physics, integrator) if (task, physics, integrator) in STEPS else (task, physics)

@@ -52,6 +52,20 @@ def atomic_write(path: Path, text: str) -> None:
         raise
 
 
+def check_writable(folder: Path) -> None:
+    """Create ``folder`` and write, fsync and remove a 4 KiB probe in it: a folder that
+    cannot be written, or sits on a full disk, fails here (OSError), before any work."""
+    folder.mkdir(parents=True, exist_ok=True)
+    probe = folder / f".write-test{os.getpid()}.tmp"
+    try:
+        with open(probe, "w") as fh:
+            fh.write("x" * 4096)
+            fh.flush()
+            os.fsync(fh.fileno())
+    finally:
+        probe.unlink(missing_ok=True)
+
+
 def csv_line(row: dict, columns: list[str]) -> str:
     buf = io.StringIO()
     csv.DictWriter(buf, columns, lineterminator="\n").writerow(

@@ -27,8 +27,8 @@ from bqlmj.config import DEFAULT_PRESET, PRESETS, TASKS, Config, default_config
 from bqlmj.executor import EXECUTORS, Executor, cpus, run_in_thread
 from bqlmj.learners import METHODS
 from bqlmj.physics import PHYSICS
-from bqlmj.results import (BadResults, FolderBusy, ResultsFolder, atomic_write, csv_text, parse_rows,  # noqa: F401
-                           read_rows, read_summary)
+from bqlmj.results import (BadResults, FolderBusy, ResultsFolder, atomic_write, check_writable, csv_text,  # noqa: F401
+                           parse_rows, read_rows, read_summary)
 
 DEFAULTS = {  # what a bare `python -m bqlmj.train TASK` runs: about a minute here
     "cliffwalk": dict(methods=list(METHODS), runs=100),
@@ -211,14 +211,7 @@ def open_out(out: Path, force: bool, resume: bool) -> ResultsFolder:
             raise ValueError(f"--resume {out}: no summary.json there to resume from")
         out.mkdir(parents=True, exist_ok=True)
         folder = ResultsFolder(out, [], {}).lock()
-        probe = out / f".write-test{os.getpid()}.tmp"
-        try:
-            with open(probe, "w") as fh:  # a folder on a full disk fails here, not mid-run
-                fh.write("x" * 4096)
-                fh.flush()
-                os.fsync(fh.fileno())
-        finally:
-            probe.unlink(missing_ok=True)
+        check_writable(out)  # a folder on a full disk fails here, not mid-run
     except OSError as e:
         raise ValueError(f"--out {str(out)[:80]} cannot be written: {e.strerror or e}") from None
     if not resume and (out / "runs.csv").exists() and not force:

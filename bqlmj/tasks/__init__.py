@@ -10,7 +10,7 @@ def real_vector(state, n: int, what: str) -> np.ndarray:
     """``state`` as n finite float64 numbers; ValueError for anything else (bools, complex
     numbers, strings, objects, wrong shapes, NaN or infinity)."""
     raw = np.asarray(state)
-    bools = raw.dtype == object or any(isinstance(v, (bool, np.bool_)) for v in np.asarray(state, dtype=object).ravel())
+    bools = any(isinstance(v, (bool, np.bool_)) for v in np.asarray(state, dtype=object).ravel())  # True in a list of floats
     if bools or raw.dtype.kind not in "iuf" or raw.shape != (n,) or not np.all(np.isfinite(raw)):
         raise ValueError(f"{what} must be {n} finite real numbers, got {state!r}")
     return raw.astype(np.float64)
