@@ -5,6 +5,10 @@ temperature (printed). Reports steps/s of:
 
 1. a plain Python Q-learner over Gymnasium's CartPole-v1 (the baseline);
 2. bqlmj's compiled Q-learning loop, and its ratio to (1) (target >= 100x);
+2b. a hand-written single-purpose numba loop of the same Q-learning on the same runs (the
+   yardstick: no method, task or protocol generality, no fault checks, no traces), and
+   bqlmj's loop through ``protocols.run`` as a ratio to it (target >= 0.9x). Both take
+   the same random streams and must give the same trial lengths, checked;
 3. bqlmj's backward and enhanced methods, as a ratio to (2) (target: no more than 2x slower);
 4. raw ``mj_step`` on ``models/cartpole.xml`` (C, ``mujoco.rollout``, random forces) and
    bqlmj's Q-learning on ``physics=mujoco`` and ``mujoco-native``, as a ratio to it
@@ -27,8 +31,13 @@ import time
 import gymnasium as gym
 import numpy as np
 
+from numba import njit
+
 from bqlmj.config import default_config
-from bqlmj.protocols import make_task, run
+from bqlmj.discretize import box162
+from bqlmj.methods.common import boltzmann, row_max
+from bqlmj.protocols import make_task, run, run_rng, task_key
+from bqlmj.tasks import cartpole
 from bqlmj.tasks.cartpole import FORCES
 
 
@@ -76,10 +85,60 @@ def python_baseline(seconds: float, T: float, alpha=0.1, gamma=0.99, seed=0) -> 
     return steps / (time.perf_counter() - t0)
 
 
+@njit(nogil=True)
+def handwritten_q(Q, rng, T, alpha, gamma, p, trials, max_steps, lengths):
+    """Boltzmann Q-learning on the cart-pole's semi-implicit Eqs. (14), (16), trials until
+    one balances ``max_steps``: the package's scalar functions, nothing else. Returns the
+    number of trials; their lengths go to ``lengths``."""
+    state, w = np.zeros(4), np.empty(Q.shape[1])
+    for k in range(trials):
+        cartpole.reset(rng, state)
+        s = box162(state)
+        a = boltzmann(Q[s], T, w, rng)
+        n, term = 0, False
+        while n < max_steps:
+            r, term = cartpole.step_semi_implicit(state, a, p)
+            s2 = box162(state)
+            nxt = 0.0 if term else row_max(Q, s2)
+            Q[s, a] += alpha * (r + gamma * nxt - Q[s, a])
+            n += 1
+            if term:
+                break
+            a = boltzmann(Q[s2], T, w, rng)
+            s = s2
+        lengths[k] = n
+        if not term:
+            return k + 1
+    return trials
+
+
+def yardstick(seconds: float, seed: int = 0) -> tuple[float, float]:
+    """(steps/s of ``handwritten_q``, steps/s of bqlmj's q through ``protocols.run``), on the
+    same runs, alternating."""
+    cfg = default_config("cartpole", "q", physics="equations", integrator="semi-implicit")
+    assert cfg.t_decay == 1.0 or cfg.t0 == cfg.t_min, "the yardstick holds T constant"
+    T, p, task = max(cfg.t_min, cfg.t0), cartpole.CartPoleParams().as_array(), make_task(*task_key(cfg))
+    lengths = np.zeros(cfg.episodes, np.int64)
+    handwritten_q(np.zeros((162, 5)), run_rng(seed, 0), T, cfg.alpha, cfg.gamma, p, 1, 2, lengths)  # compile
+    run(cfg, 0, seed, task)
+    hand_t = ours_t = 0.0
+    steps, k = 0, 1
+    while hand_t + ours_t < 2 * seconds:
+        t0 = time.perf_counter()
+        n = handwritten_q(np.zeros((162, 5)), run_rng(seed, k), T, cfg.alpha, cfg.gamma, p, cfg.episodes,
+                          cfg.max_steps, lengths)
+        hand_t += time.perf_counter() - t0
+        ours = run(cfg, k, seed, task, curve=True)
+        ours_t += ours["time_s"]
+        assert ours["curve"] == lengths[:n].tolist(), f"run {k}: the yardstick and bqlmj differ"
+        steps, k = steps + int(lengths[:n].sum()), k + 1
+    return steps / hand_t, steps / ours_t
+
+
 def bqlmj_rate(method: str, seconds: float, physics="equations", **kw) -> float:
     """steps/s of bqlmj's cart-pole runs of ``method`` (compile excluded)."""
-    task = make_task("cartpole", physics)
     cfg = default_config("cartpole", method, physics=physics, **kw)
+    task = make_task(*task_key(cfg))
     run(default_config("cartpole", method, physics=physics, episodes=1, max_steps=2), 0, 0, task)  # compile
     steps, spent, k = 0, 0.0, 0
     while spent < seconds:
@@ -183,6 +242,10 @@ def main(argv=None):
     print(f"{'plain Python Q-learner over Gymnasium CartPole-v1':<58}{base / 1e3:>10.1f} k steps/s   1x")
     q = bqlmj_rate("q", args.seconds)
     print(f"{'bqlmj q (numba, equations)':<58}{q / 1e6:>10.2f} M steps/s   {q / base:.0f}x baseline")
+    hand, ours = yardstick(args.seconds)
+    print(f"{'hand-written single-purpose q loop (numba, same runs)':<58}{hand / 1e6:>10.2f} M steps/s   1x")
+    print(f"{'bqlmj q through protocols.run, same runs':<58}{ours / 1e6:>10.2f} M steps/s   "
+          f"{ours / hand:.2f}x the yardstick")
     for m in ("bq-q", "sarsa", "bq-sarsa", "sa-q", "bq-sa-q", "eql", "bq-esl", "adaptive-q"):
         r = bqlmj_rate(m, args.seconds / 2)
         print(f"{'bqlmj ' + m:<58}{r / 1e6:>10.2f} M steps/s   {q / r:.2f}x the time per step of q")

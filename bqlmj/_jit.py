@@ -13,7 +13,7 @@ keys on the argument types, which include those functions, and an index holding 
 function of another process (a test's toy MDP, a MuJoCo step bound to a model) fails
 to save ("underlying object has vanished"). They release the GIL (``nogil``), so a run
 executing in a thread leaves the main thread free to take Ctrl-C and set the stop
-flag the loops poll (``learners.STOP``).
+flag the loops poll (``loop.STOP``).
 """
 
 from numba import njit

@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from bqlmj.learners import BASE_METHODS, METHODS, Hyper
+from bqlmj import methods
 from bqlmj.physics import PHYSICS
 from bqlmj.tasks.cartpole import INTEGRATORS
 
@@ -83,18 +83,6 @@ class Config:
     @property
     def backward(self) -> bool:
         return self.method.startswith("bq-")
-
-    def hyper(self) -> Hyper:
-        return Hyper(
-            method=BASE_METHODS[self.base_method], backward=self.backward,
-            alpha=self.alpha, gamma=self.gamma, alpha_b=self.alpha_b, gamma_b=self.gamma_b,
-            replay_cutoff=self.replay_cutoff, c=self.c, alpha_max=self.alpha_max,
-            th_p=self.th_p, th_n=self.th_n, beta=self.beta, k=self.k, nu=self.nu,
-            log_t_low=math.log(self.t_low), log_t_vlow=math.log(self.t_vlow),
-            qtilde_high=self.qtilde_high, dv_width=self.dv_width,
-            t0=self.t0, t_decay=self.t_decay, t_min=self.t_min, adaptive_c=self.adaptive_c,
-            test_boltzmann=self.test_policy == "boltzmann",
-        )
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -179,11 +167,11 @@ def default_config(task: str, method: str, preset: str = DEFAULT_PRESET, **overr
     open choices, with ``overrides`` applied last."""
     if task not in TASKS:
         raise ValueError(f"unknown task {task!r}; choose from {', '.join(TASKS)}")
-    if method not in METHODS:
-        raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)} or all")
+    if method not in methods.names():
+        raise ValueError(f"unknown method {method!r}; choose from {', '.join(methods.names())} or all")
     paper = PAPER[task]
     base = method.removeprefix("bq-")
-    cfg = Config(task=task, method=method, alpha=paper["alpha"][base], gamma=paper["gamma"],
+    cfg = Config(task=task, method=method, alpha=paper["alpha"].get(base, Config.alpha), gamma=paper["gamma"],
                  alpha_b=paper["alpha_b"], gamma_b=paper["gamma_b"], preset=preset, **TASK_DEFAULTS[task])
     unknown = set(overrides) - {f.name for f in dataclasses.fields(Config)}
     if unknown:
@@ -214,7 +202,7 @@ def validate(cfg: Config) -> None:
     """Raise ValueError naming the first field that is out of range or of the wrong type."""
     _check_types(cfg)
     _check(cfg.task in TASKS, f"unknown task {cfg.task!r}; choose from {', '.join(TASKS)}")
-    _check(cfg.method in METHODS, f"unknown method {cfg.method!r}; choose from {', '.join(METHODS)}")
+    _check(cfg.method in methods.names(), f"unknown method {cfg.method!r}; choose from {', '.join(methods.names())}")
     _check(cfg.physics in PHYSICS, f"unknown physics {cfg.physics!r}; choose from {', '.join(PHYSICS)}")
     _check(cfg.task != "cliffwalk" or cfg.physics == "equations",
            "the cliff walk has no physics: use --physics equations")

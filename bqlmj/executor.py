@@ -217,7 +217,7 @@ def _stop_thread(thread: threading.Thread, owner=None, wait: float = 0.2) -> Non
     """Stop the runs of ``thread``: a compiled loop ends at its next poll (milliseconds);
     a thread still compiling (numba cannot be interrupted) is left to stop at its first
     poll, and the stop flag stays up until then."""
-    from bqlmj.learners import STOP
+    from bqlmj.loop import STOP
 
     if owner is not None:
         owner.stopping = True
@@ -230,7 +230,7 @@ def _stop_thread(thread: threading.Thread, owner=None, wait: float = 0.2) -> Non
 
 
 def _clear_stop() -> None:
-    from bqlmj.learners import STOP
+    from bqlmj.loop import STOP
 
     STOP[0] = 1
     while _STALE:

@@ -18,8 +18,9 @@ stays the source of truth: each step writes it into MuJoCo and reads it back.
 The paper's non-physical rules (failure bounds; the mountain car's velocity clip, left
 wall and goal) are applied after MuJoCo by the same functions as for ``equations``.
 
-These functions hold ctypes pointers into libmujoco, so they are compiled per process
-and never cached. MuJoCo's warnings (and its silent reset of a bad state) are raised
+The compiled code holds no address: the model's, the data's and libmujoco's ``mj_forward``
+and ``mj_step`` are in ``p`` at run time, so the learning loops that call these steps are
+cached on disk like the others. MuJoCo's warnings (and its silent reset of a bad state) are raised
 as ``MuJoCoWarning`` by ``check``; nothing is written to ``MUJOCO_LOG.TXT``.
 """
 
@@ -33,18 +34,45 @@ from importlib import resources
 from pathlib import Path
 
 import mujoco
+import numba
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 from bqlmj.physics import Backend
 from bqlmj.tasks import cartpole, mountaincar
 
 _LIB = ctypes.CDLL(sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")))[0])
-_mj_forward = _LIB.mj_forward
-_mj_step = _LIB.mj_step
-for _f in (_mj_forward, _mj_step):
-    _f.argtypes = (ctypes.c_size_t, ctypes.c_size_t)
-    _f.restype = None
+# mj_forward and mj_step are called through their addresses, carried in ``p`` at run time
+# (slots of ``ptr``): compiled code that holds no address of this process can be cached.
+MODEL, DATA, FORWARD, STEP = range(4)
+_ADDRESSES = [ctypes.cast(_LIB.mj_forward, ctypes.c_void_p).value, ctypes.cast(_LIB.mj_step, ctypes.c_void_p).value]
+
+
+@intrinsic
+def _call(typingctx, fn, model, data):
+    """Call the C function ``void fn(const mjModel*, mjData*)`` at address ``fn``."""
+    def codegen(context, builder, signature, args):
+        fnty = ir.FunctionType(ir.VoidType(), [ir.IntType(64), ir.IntType(64)])
+        builder.call(builder.inttoptr(args[0], fnty.as_pointer()), [args[1], args[2]])
+        return context.get_dummy_value()
+    return types.void(fn, model, data), codegen
+
+
+if numba.config.DISABLE_JIT:  # plain Python: through ctypes
+    def _call(fn, model, data):  # noqa: F811
+        ctypes.CFUNCTYPE(None, ctypes.c_size_t, ctypes.c_size_t)(int(fn))(int(model), int(data))
+
+
+@njit(cache=True)
+def mj_forward(ptr):
+    _call(ptr[FORWARD], ptr[MODEL], ptr[DATA])
+
+
+@njit(cache=True)
+def mj_step(ptr):
+    _call(ptr[STEP], ptr[MODEL], ptr[DATA])
 
 _WARNINGS: list[str] = []
 mujoco.set_mju_user_warning(_WARNINGS.append)  # instead of stderr and MUJOCO_LOG.TXT
@@ -130,14 +158,14 @@ def model_digest(task: str, path: str | os.PathLike | None = None) -> dict:
             "compiled": hashlib.sha256(buf.tobytes()).hexdigest()}
 
 
-@njit
+@njit(cache=True)
 def _set(qpos, qvel, ctrl, pos0, pos1, vel0, vel1, u):
     qpos[0], qvel[0], ctrl[0] = pos0, vel0, u
     if qpos.shape[0] > 1:
         qpos[1], qvel[1] = pos1, vel1
 
 
-@njit
+@njit(cache=True)
 def hinge_angle(x, k):
     """The mountain car's hinge angle from the bottom, phi = k x + pi/2 (k = 3 = 1/R)."""
     return k * x + 0.5 * math.pi
@@ -150,7 +178,7 @@ def _cartpole_mujoco(integrate):
     def step(state, action, p):
         params, qpos, qvel, qacc, ctrl, ptr = p
         _set(qpos, qvel, ctrl, state[0], state[2], state[1], state[3], params[cartpole.F0 + action])
-        _mj_forward(ptr[0], ptr[1])
+        mj_forward(ptr)
         integrate(state, qacc[0], qacc[1], params[cartpole.DT])
         return cartpole.reward_of(cartpole.failure_code(state, params), params)
     return step
@@ -160,30 +188,30 @@ cartpole_mujoco = _cartpole_mujoco(cartpole.explicit_euler)
 cartpole_mujoco_semi_implicit = _cartpole_mujoco(cartpole.semi_implicit_euler)
 
 
-@njit
+@njit(cache=True)
 def cartpole_native(state, action, p):
     params, qpos, qvel, qacc, ctrl, ptr = p
     _set(qpos, qvel, ctrl, state[0], state[2], state[1], state[3], params[cartpole.F0 + action])
-    _mj_step(ptr[0], ptr[1])
+    mj_step(ptr)
     state[0], state[1], state[2], state[3] = qpos[0], qvel[0], qpos[1], qvel[1]
     return cartpole.reward_of(cartpole.failure_code(state, params), params)
 
 
-@njit
+@njit(cache=True)
 def mountaincar_mujoco(state, action, p):
     params, qpos, qvel, qacc, ctrl, ptr = p
     k = params[mountaincar.FREQ]  # phi = k x + pi/2, k = 1/R
     _set(qpos, qvel, ctrl, hinge_angle(state[0], k), 0.0, k * state[1], 0.0, action - 1.0)
-    _mj_forward(ptr[0], ptr[1])
+    mj_forward(ptr)
     return mountaincar.advance(state, qacc[0] / k, params)  # timestep 1: dv = x''
 
 
-@njit
+@njit(cache=True)
 def mountaincar_native(state, action, p):
     params, qpos, qvel, qacc, ctrl, ptr = p
     k = params[mountaincar.FREQ]
     _set(qpos, qvel, ctrl, hinge_angle(state[0], k), 0.0, k * state[1], 0.0, action - 1.0)
-    _mj_step(ptr[0], ptr[1])
+    mj_step(ptr)
     state[0] = (qpos[0] - 0.5 * math.pi) / k
     state[1] = mountaincar.clip_velocity(qvel[0] / k, params)
     return mountaincar.finish(state, params)
@@ -208,11 +236,22 @@ class MuJoCoBackend(Backend):
             raise MuJoCoWarning(f"MuJoCo warned ({', '.join(counts) or 'callback'}): {messages}")
 
 
+class _Owner:
+    """The memory of the address vector ``ptr``, held together with the model and data it
+    points into: a numpy view of it (``np.asarray``) keeps them alive, so ``p`` is safe
+    to step on however long it outlives the backend that made it."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData):
+        self.model, self.data = model, data
+        self.values = np.array([model._address, data._address, *_ADDRESSES], dtype=np.uint64)
+        self.__array_interface__ = self.values.__array_interface__
+
+
 def make(task: str, physics: str, params, model_file=None, integrator: str = "explicit") -> MuJoCoBackend:
     arr = params.as_array()
     model = load_model(task, model_file, arr[cartpole.DT] if task == "cartpole" else None)
     data = mujoco.MjData(model)
-    ptr = np.array([model._address, data._address], dtype=np.uint64)
+    ptr = np.asarray(_Owner(model, data))
     p = (arr, data.qpos, data.qvel, data.qacc, data.ctrl, ptr)
     key = (task, physics, integrator) if (task, physics, integrator) in STEPS else (task, physics)
     return MuJoCoBackend(task, physics, STEPS[key], p, arr, keepalive=(model, data))

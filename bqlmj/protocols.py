@@ -29,10 +29,11 @@ from typing import Any, Callable
 
 import numpy as np
 
-from bqlmj import discretize
+from bqlmj import discretize, methods
 from bqlmj.config import Config
-from bqlmj.learners import (ALL_EPISODES, FAULT_STOPPED, FAULTS, MEM_FAULT, MEM_FAULT_STEP, STOP, TRACE_EXTRA,
-                            UNTIL_SURVIVAL, UNTIL_TERMINATIONS, memory, new_mem, run_phase, temperature)
+from bqlmj.loop import (ALL_EPISODES, FAULT, FAULT_STEP, FAULT_STOPPED, FAULTS, STOP, TRACE_EXTRA, UNTIL_SURVIVAL,
+                        UNTIL_TERMINATIONS, Phase, PhaseSpec, Run, kernel)
+from bqlmj.methods.backward import Replay, memory
 from bqlmj.tasks import cartpole, cliffwalk, mountaincar
 
 CHUNK = 64  # episodes per compiled call: ~0.2 s of MuJoCo cart-pole at most between checks
@@ -100,60 +101,58 @@ def mountaincar_starts(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     return starts[: cfg.episodes], starts[cfg.episodes:]
 
 
-@dataclass
-class Phase:
-    """Per-episode results of a learning or test phase."""
-
-    steps: np.ndarray
-    returns: np.ndarray
-    terminated: np.ndarray
-
-
 class Learner:
     """A method's tables and scratch memory for one run; runs its phases."""
 
     def __init__(self, cfg: Config, task: Task, rng: np.random.Generator, recorder=None):
-        self.cfg, self.task, self.rng, self.recorder = cfg, task, rng, recorder
-        self.hp = cfg.hyper()
-        self.Q = np.full((task.n_states, task.n_actions), cfg.q_init)
-        self.VN = np.zeros(task.n_states)
-        self.mem = new_mem(self.hp)
-        self.M = memory(cfg.max_steps if cfg.backward else 0)
-        self.state = np.zeros(task.state_dim)
+        self.cfg, self.task, self.recorder = cfg, task, recorder
+        self.method, backward = methods.get(cfg.method)
+        hp = self.method.params(cfg)
+        self.run = Run(state=np.zeros(task.state_dim), Q=np.full((task.n_states, task.n_actions), cfg.q_init), hp=hp,
+                       ms=self.method.new_state(hp, task.n_states), M=memory(cfg.max_steps if backward else 0),
+                       replay=Replay(cfg.alpha_b, cfg.gamma_b, cfg.replay_cutoff), rng=rng,
+                       w=np.empty(task.n_actions), status=np.zeros(2, np.int64), stop=STOP)
+        self.kernel = kernel(task.step, task.observe, task.reset, self.method, backward)
+        self.backward = backward
         self.no_trace = np.zeros((0, task.state_dim + TRACE_EXTRA))
         self.learned = 0  # learning episodes run so far: the test phase acts at the last one's T
 
+    @property
+    def Q(self) -> np.ndarray:
+        return self.run.Q
+
     def phase(self, kind: str, n: int, starts=None, learn=True, max_steps=None, rule=ALL_EPISODES,
               target=0) -> Phase:
-        """Up to n episodes (see ``run_phase``), compiled in chunks of at most CHUNK episodes
-        so that Python (Ctrl-C, SIGTERM) gets control back often; recorded episodes are
-        traced one at a time. Raises NumericalFault or the physics' fault."""
+        """Up to n episodes (see ``_kernel.run_phase``), compiled in chunks of at most CHUNK
+        episodes so that Python (Ctrl-C, SIGTERM) gets control back often; recorded episodes
+        are traced one at a time. Raises NumericalFault, Stopped or the physics' fault."""
         t, max_steps = self.task, max_steps or self.cfg.max_steps
+        if learn and self.backward and self.run.M.s.shape[0] < max_steps:  # Eq. (10)'s record holds an episode
+            self.run = self.run._replace(M=memory(max_steps))
         starts = self.no_trace[:, :t.state_dim] if starts is None else starts
         out = Phase(np.zeros(n, np.int64), np.zeros(n), np.zeros(n, np.bool_))
         wanted = sorted(e for e in set(self.recorder.wants(kind, n)) if e < n) if self.recorder else []
-        k, count = 0, 0
-        test_t = temperature(self.hp, max(self.learned - 1, 0))
-        while k < n:
+        explore = learn or self.cfg.test_policy == "boltzmann"
+        ph = PhaseSpec(learn, explore, max_steps, rule, target,
+                       self.method.temperature(self.run.hp, max(self.learned - 1, 0)))
+        k, count, over = 0, 0, False
+        while k < n and not over:
             traced = bool(wanted) and wanted[0] == k
             end = k + 1 if traced else min(n, k + CHUNK, wanted[0] if wanted else n)
             trace = np.zeros((self.recorder.rows(max_steps), t.state_dim + TRACE_EXTRA)) if traced else self.no_trace
             start = k
-            k, count = run_phase(t.step, t.observe, t.reset, starts, self.state, t.p, self.Q, self.hp, self.mem,
-                                 self.VN, self.M, self.rng, learn, max_steps, k, end, rule, target, count,
-                                 out.steps, out.returns, out.terminated, trace, test_t, STOP)
-            if self.mem[MEM_FAULT] == FAULT_STOPPED:
+            k, count, over = self.kernel.run_phase(self.run, t.p, ph, starts, k, end, count, out, trace)
+            status = self.run.status
+            if status[FAULT] == FAULT_STOPPED:
                 raise Stopped(f"stopped in {kind} episode {k - 1}")
-            if self.mem[MEM_FAULT]:
-                raise NumericalFault(f"non-finite {FAULTS[int(self.mem[MEM_FAULT])]} in {kind} episode {k - 1}, "
-                                     f"step {int(self.mem[MEM_FAULT_STEP])}")
+            if status[FAULT]:
+                raise NumericalFault(f"non-finite {FAULTS[int(status[FAULT])]} in {kind} episode {k - 1}, "
+                                     f"step {int(status[FAULT_STEP])}")
             if t.keepalive is not None:
                 t.keepalive.check()
             if traced:
                 wanted.pop(0)
                 self.recorder.episode(kind, start, trace[: min(out.steps[start], trace.shape[0])], self)
-            if _done(rule, out, k, count, target):
-                break
         result = Phase(out.steps[:k], out.returns[:k], out.terminated[:k])
         if learn:
             self.learned += k
@@ -162,17 +161,12 @@ class Learner:
         return result
 
 
-def _done(rule, out: Phase, k: int, count: int, target: int) -> bool:
-    """Whether the phase's stopping rule has ended it after episode k - 1."""
-    return (rule == UNTIL_TERMINATIONS and count >= target) or (rule == UNTIL_SURVIVAL and not out.terminated[k - 1])
-
-
 class NumericalFault(ArithmeticError):
     """A state, reward, Q-value or temperature became NaN or infinite."""
 
 
 class Stopped(Exception):
-    """The run was stopped from outside (``learners.STOP``): Ctrl-C or SIGTERM."""
+    """The run was stopped from outside (``loop.STOP``): Ctrl-C or SIGTERM."""
 
 
 def run(cfg: Config, run_index: int, seed: int, task: Task | None = None, recorder=None, curve=False) -> dict:

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bqlmj.learners import TR_ACTION, TR_DELTA, TR_INDEX, TR_REWARD, TR_TEMP
+from bqlmj.loop import TR_ACTION, TR_DELTA, TR_INDEX, TR_REWARD, TR_TEMP
 from bqlmj.tasks.cartpole import CartPoleParams
 from bqlmj.tasks.mountaincar import MountainCarParams
 

@@ -25,14 +25,14 @@ import numpy as np
 
 from bqlmj.config import DEFAULT_PRESET, PRESETS, TASKS, Config, default_config
 from bqlmj.executor import EXECUTORS, Executor, cpus, run_in_thread
-from bqlmj.learners import METHODS
+from bqlmj.methods import names as method_names
 from bqlmj.physics import PHYSICS
 from bqlmj.results import (BadResults, FolderBusy, ResultsFolder, atomic_write, check_writable, csv_text,  # noqa: F401
                            parse_rows, read_rows, read_summary)
 
 DEFAULTS = {  # what a bare `python -m bqlmj.train TASK` runs: about a minute here
-    "cliffwalk": dict(methods=list(METHODS), runs=100),
-    "mountaincar": dict(methods=list(METHODS), runs=100),
+    "cliffwalk": dict(methods=list(method_names()), runs=100),
+    "mountaincar": dict(methods=list(method_names()), runs=100),
     "cartpole": dict(methods=["sarsa", "bq-sarsa"], runs=8),
 }
 FIXED = {"task", "method", "physics", "preset"}
@@ -80,7 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument("task", choices=TASKS)
     ap.add_argument("--method", nargs="+", metavar="M",
-                    help=f"methods to run, or all: {', '.join(METHODS)} "
+                    help=f"methods to run, or all: {', '.join(method_names())} "
                          "(default: cartpole sarsa bq-sarsa; the others all)")
     ap.add_argument("--runs", type=_typed(int), help="runs per method (default: cartpole 10, others 100)")
     ap.add_argument("--seed", type=_typed(int), default=0, help="base seed of every run")
@@ -122,10 +122,10 @@ def resolve(args) -> list[Config]:
     """The configurations of the chosen methods, with overrides; ValueError if invalid."""
     methods = args.method or DEFAULTS[args.task]["methods"]
     if "all" in methods:
-        methods = list(METHODS)
-    unknown = [m for m in methods if m not in METHODS]
+        methods = list(method_names())
+    unknown = [m for m in methods if m not in method_names()]
     if unknown:
-        raise ValueError(f"unknown method {unknown[0]!r}; choose from {', '.join(METHODS)} or all")
+        raise ValueError(f"unknown method {unknown[0]!r}; choose from {', '.join(method_names())} or all")
     if len(set(methods)) != len(methods):
         raise ValueError("a method is named twice in --method")
     overrides = {f.name: getattr(args, f.name) for f in dataclasses.fields(Config)

@@ -51,13 +51,13 @@ SLOW = ["cartpole", "--method", "q", "--physics", "equations", "--episodes", "40
 
 def test_two_processes_on_one_folder(tmp_path):
     out = tmp_path / "run"
-    first = start(*SLOW, "--runs", "20", "--workers", "1", "--out", str(out))
+    first = start(*SLOW, "--runs", "2000", "--workers", "1", "--out", str(out))
     try:
         wait_until(lambda: (out / "summary.json").exists(), first, what="the first process's summary")
         second = train(*FAST, "--runs", "3", "--seed", "9", "--out", str(out), "--force")
         assert second.returncode == 2 and "being written by another bqlmj.train" in second.stderr
         assert len(second.stderr.strip().splitlines()) == 1
-        resumed = train(*SLOW, "--runs", "20", "--workers", "1", "--resume", str(out))
+        resumed = train(*SLOW, "--runs", "2000", "--workers", "1", "--resume", str(out))
         assert resumed.returncode == 2 and "being written by another" in resumed.stderr
     finally:
         first.send_signal(signal.SIGINT)
@@ -70,11 +70,11 @@ def test_two_processes_on_one_folder(tmp_path):
 
 def test_lock_is_released_when_the_holder_is_killed(tmp_path):
     out = tmp_path / "run"
-    first = start(*SLOW, "--runs", "20", "--workers", "1", "--out", str(out))
+    first = start(*SLOW, "--runs", "2000", "--workers", "1", "--out", str(out))
     wait_until(lambda: (out / "summary.json").exists(), first, what="the summary")
     first.kill()
     first.wait(timeout=10)
-    p = train(*SLOW, "--runs", "20", "--workers", "1", "--resume", str(out), "--episodes", "400")
+    p = train(*SLOW, "--runs", "2000", "--workers", "1", "--resume", str(out), "--episodes", "400")
     assert "being written by another" not in p.stderr
 
 
@@ -270,7 +270,7 @@ def test_workers_are_capped_at_the_cpus(tmp_path):
 
 
 def test_kill_9_leaves_no_worker_behind(tmp_path):
-    proc = start(*SLOW, "--runs", "20", "--workers", "2", "--out", str(tmp_path / "run"))
+    proc = start(*SLOW, "--runs", "2000", "--workers", "2", "--out", str(tmp_path / "run"))
     wait_until(lambda: len(descendants(proc.pid)) >= 2, proc, what="two workers")
     time.sleep(1.0)
     workers = descendants(proc.pid)

@@ -10,16 +10,21 @@ import numpy as np
 import pytest
 from numba import njit
 
+from bqlmj import methods
 from bqlmj.config import default_config
-from bqlmj.learners import (UNTIL_TERMINATIONS, Memory, boltzmann, fuzzy_log_t, new_mem, replay, select,
-                            td_update)
+from bqlmj.loop import UNTIL_TERMINATIONS
+from bqlmj.methods.backward import Memory, Replay, replay
+from bqlmj.methods.common import boltzmann
+from bqlmj.methods.eql import fuzzy_log_t
 from bqlmj.protocols import Learner, Task
 
 
 def hyper(method, **kw):
-    """The hyperparameters with the constants these hand computations use (the uncalibrated
-    preset: TH_P 1, TH_N -1, beta 1, k 1, c 1)."""
-    return default_config("cliffwalk", method, preset="uncalibrated", **kw).hyper()
+    """The method and its parameters with the constants these hand computations use (the
+    uncalibrated preset: TH_P 1, TH_N -1, beta 1, k 1, c 1)."""
+    cfg = default_config("cliffwalk", method, preset="uncalibrated", **kw)
+    m, _ = methods.get(method)
+    return m, m.params(cfg)
 
 
 def table():
@@ -29,67 +34,68 @@ def table():
 
 
 def update(method, s=0, a=1, r=-1.0, s2=1, a2=0, terminal=False, t=1, Q=None, **kw):
-    hp = hyper(method, **kw)
+    m, hp = hyper(method, **kw)
     Q = table() if Q is None else Q
-    mem, VN = new_mem(hp), np.zeros(3)
-    delta = td_update(hp, Q, s, a, r, s2, a2, terminal, t, mem, VN)
-    return Q, delta, mem, VN
+    ms = m.new_state(hp, 3)
+    delta = m.update(hp, Q, s, a, r, s2, a2, terminal, t, ms)
+    return Q, delta, ms
 
 
 def test_q_learning_eq1():
-    Q, delta, _, _ = update("q")  # alpha 0.9, gamma 0.95: target -1 + 0.95 * max(2, 5)
+    Q, delta, _ = update("q")  # alpha 0.9, gamma 0.95: target -1 + 0.95 * max(2, 5)
     assert delta == pytest.approx(3.75)
     assert Q[0, 1] == pytest.approx(0.9 * 3.75)
 
 
 def test_sarsa_eq3_uses_the_next_action():
-    Q, delta, _, _ = update("sarsa", a2=0)  # alpha 0.5: target -1 + 0.95 * Q(s', a'=0) = 0.9
+    Q, delta, _ = update("sarsa", a2=0)  # alpha 0.5: target -1 + 0.95 * Q(s', a'=0) = 0.9
     assert delta == pytest.approx(0.9)
     assert Q[0, 1] == pytest.approx(0.45)
 
 
 @pytest.mark.parametrize("method", ["q", "sarsa", "eql", "esl", "sa-q"])
 def test_terminal_state_has_value_zero(method):
-    _, delta, _, _ = update(method, r=10.0, terminal=True)
+    _, delta, _ = update(method, r=10.0, terminal=True)
     assert delta == pytest.approx(10.0)
 
 
 def test_eql_adaptive_learning_rate_eq4():
-    hp = hyper("eql", c=1.0, alpha_max=0.9)
-    Q, mem, VN = np.zeros((3, 2)), new_mem(hp), np.zeros(3)
+    m, hp = hyper("eql", c=1.0, alpha_max=0.9)
+    Q, ms = np.zeros((3, 2)), m.new_state(hp, 3)
     alphas = []
     for _ in range(4):
         before = Q[0, 0]
-        td_update(hp, Q, 0, 0, 1.0, 2, 0, True, 1, mem, VN)
+        m.update(hp, Q, 0, 0, 1.0, 2, 0, True, 1, ms)
         alphas.append((Q[0, 0] - before) / (1.0 - before))
     assert alphas == pytest.approx([0.9, 1 / 2, 1 / 3, 1 / 4])  # min(c / VN(s), alpha_max)
-    assert VN[0] == 4
+    assert ms.visits[0] == 4
 
 
 def test_adaptive_q_algorithm3_both_branches():
     # Inside the window TH_N - k t < max Q(s') < TH_P + k t (-2 < 1 < 2 at t = 1): alpha, gamma initial.
     Q = np.zeros((3, 2))
     Q[1] = [0.5, 1.0]
-    Q, delta, mem, _ = update("adaptive-q", Q=Q)
+    Q, delta, ms = update("adaptive-q", Q=Q)
     assert delta == pytest.approx(-1 + 0.95 * 1.0) and Q[0, 1] == pytest.approx(0.9 * delta)
-    assert mem[2] == 0.95
+    assert ms.gamma[0] == 0.95
     # Outside (max Q(s') = 5): gamma_t = tanh(t gamma_{t-1}), alpha_t = tanh(beta |delta| / t).
-    Q, delta, mem, _ = update("adaptive-q")
+    Q, delta, ms = update("adaptive-q")
     g = math.tanh(1 * 0.95)
     assert delta == pytest.approx(-1 + g * 5.0)
     assert Q[0, 1] == pytest.approx(math.tanh(abs(delta)) * delta)
-    assert mem[2] == pytest.approx(g)
+    assert ms.gamma[0] == pytest.approx(g)
     # At t = 3 the window is (-4, 4) and 5 is still outside: alpha = tanh(|delta| / 3).
-    Q, delta, mem, _ = update("adaptive-q", t=3)
+    Q, delta, ms = update("adaptive-q", t=3)
     assert Q[0, 1] == pytest.approx(math.tanh(abs(delta) / 3) * delta)
 
 
 def test_backward_replay_eq11_runs_last_to_first():
-    hp = hyper("bq-q")  # alpha_b 0.5, gamma_b 0.95
+    cfg = default_config("cliffwalk", "bq-q")
+    rp = Replay(cfg.alpha_b, cfg.gamma_b, False)  # alpha_b 0.5, gamma_b 0.95
     Q = np.zeros((3, 2))
     M = Memory(np.array([0, 1, 2]), np.array([1, 0, 1]), np.array([-1.0, -1.0, 10.0]), np.array([1, 2, 2]),
                np.array([False, False, True]))
-    replay(hp, Q, M, 3)
+    replay(rp, Q, M, 3)
     assert Q[2, 1] == pytest.approx(5.0)  # j = 3: 0.5 * 10
     assert Q[1, 0] == pytest.approx(0.5 * (-1 + 0.95 * 5.0))  # j = 2 sees the updated Q(s3)
     assert Q[0, 1] == pytest.approx(0.5 * (-1 + 0.95 * 1.875))  # j = 1
@@ -115,18 +121,18 @@ def test_boltzmann_cannot_overflow():
 
 
 def test_sa_q_metropolis_choice():
-    hp = hyper("sa-q")
+    m, hp = hyper("sa-q")
     Q = np.array([[1.0, 0.0]])
-    rng, w, mem = np.random.default_rng(5), np.empty(2), new_mem(hp)
+    rng, w, ms = np.random.default_rng(5), np.empty(2), m.new_state(hp, 1)
     n = 20_000
-    picks = np.array([select(hp, Q, 0, 0, 1.0, mem, w, rng)[0] for _ in range(n)])
+    picks = np.array([m.select(hp, Q, 0, 0, 1.0, ms, w, rng)[0] for _ in range(n)])
     # a_p = 0 (greedy); a_r = 1 with prob 1/2 and is kept with prob exp((0 - 1) / T).
     p = 0.5 * math.exp(-1.0)
     assert abs(picks.mean() - p) < 4 * math.sqrt(p * (1 - p) / n)
 
 
 def test_fuzzy_balancer_outputs():
-    hp = hyper("eql", t_low=0.5, t_vlow=0.05, qtilde_high=10.0, dv_width=1.0)
+    _, hp = hyper("eql", t_low=0.5, t_vlow=0.05, qtilde_high=10.0, dv_width=1.0)
     low, vlow = math.log(0.5), math.log(0.05)
     assert fuzzy_log_t(0.0, 1.0, vlow, hp) == pytest.approx(vlow)  # rule 2 alone fires
     assert fuzzy_log_t(10.0, 1.0, vlow, hp) == pytest.approx(low)  # Q~ High: rule 5

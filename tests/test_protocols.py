@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 from bqlmj.config import default_config
-from bqlmj.learners import METHODS
+from bqlmj.methods import names
+
+METHODS = names()
 from bqlmj.protocols import METRICS, Learner, make_task, mountaincar_starts, run, run_rng
 from bqlmj.tasks import cliffwalk
 

@@ -45,7 +45,7 @@ def test_ray_sigint_keeps_finished_runs_and_resume_completes(tmp_path):
         time.sleep(0.2)
     proc.send_signal(signal.SIGINT)
     proc.wait(timeout=60)
-    assert proc.returncode == 130
+    assert proc.returncode == 130, proc.stderr.read()[-3000:]
     kept = parse_rows(out / "runs.csv")
     assert 2 <= len(kept) < 30
     assert main([*args, "--resume", str(out)]) == 0
@@ -70,7 +70,7 @@ def test_unreachable_ray_address_is_one_line_before_any_file(tmp_path, capsys):
 def test_kill_9_tears_down_the_local_ray_instance(tmp_path):
     from bqlmj._watchdog import descendants, wait_gone
 
-    args = ["cartpole", "--method", "q", "--runs", "20", "--physics", "equations", "--episodes", "400",
+    args = ["cartpole", "--method", "q", "--runs", "2000", "--physics", "equations", "--episodes", "400",
             "--executor", "ray", "--workers", "2", "--no-record", "--out", str(tmp_path / "run")]
     proc = subprocess.Popen([sys.executable, "-m", "bqlmj.train", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)

@@ -16,7 +16,9 @@ from numba import njit
 
 import bqlmj  # noqa: F401
 from bqlmj.config import Config, default_config
-from bqlmj.learners import METHODS
+from bqlmj.methods import names
+
+METHODS = names()
 from bqlmj.protocols import Learner, NumericalFault, Task, make_task, run, run_rng
 from bqlmj.train import main, parse_rows
 

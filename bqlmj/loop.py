@@ -1,0 +1,197 @@
+"""The compiled learning loop: what it reads, what it reports, and how it is built.
+
+The loop itself is ``_kernel.py`` (``run_episode``, ``run_phase``): one step loop for
+every task, physics, method and protocol. ``kernel(...)`` specializes it to one
+(task step, method, backward) combination by writing a copy of it under a header that
+binds those functions as globals, so that numba compiles direct calls -- as fast as a
+hand-written loop of that combination -- and caches the machine code on disk by the
+copy's path. The copy's name is a hash of everything that goes into it (the template,
+the bindings, the sources of the package and of any module outside it that a binding
+comes from, numba's version and bounds-checking), so a change to any of them compiles
+anew and two processes writing the same kernel write the same bytes.
+
+A kernel is compiled once per machine, then loaded from disk (~0.1 s); the bound
+functions must hold no process address (numba cannot cache those: MuJoCo's steps carry
+theirs in ``p``). If the cache folder cannot be written, kernels go to a private
+temporary folder of the process and are not reused.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import importlib
+import importlib.util
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numba
+import numpy as np
+
+from bqlmj._jit import hot
+from bqlmj.methods.backward import Memory, Replay
+
+# Columns of a trace row after the state's own columns.
+TR_ACTION, TR_REWARD, TR_TEMP, TR_DELTA, TR_INDEX = range(5)
+TRACE_EXTRA = 5
+
+# run.status: a numerical fault (code) and the step it happened at.
+FAULT, FAULT_STEP = range(2)
+FAULT_STATE, FAULT_Q, FAULT_TEMPERATURE, FAULT_STOPPED = 1, 2, 3, 4
+FAULTS = {FAULT_STATE: "state or reward", FAULT_Q: "Q-value", FAULT_TEMPERATURE: "temperature"}
+# The stop flag the compiled loops poll (every episode start and every 2**16 steps): set by
+# the process's main thread to end a run executing in another thread (the loops release
+# the GIL) within milliseconds, whatever the episode's length.
+STOP = np.zeros(1, np.int64)
+POLL_MASK = 0xFFFF
+
+# Stopping rules of a phase.
+ALL_EPISODES, UNTIL_TERMINATIONS, UNTIL_SURVIVAL = range(3)
+
+
+class Run(NamedTuple):
+    """Everything one run carries through its phases (the compiled loop reads it)."""
+
+    state: np.ndarray  # the task's state, advanced in place
+    Q: np.ndarray  # (n_states, n_actions)
+    hp: Any  # the method's parameters
+    ms: Any  # the method's own state
+    M: Memory  # backward Q-learning's record, Eq. (10): at least max_steps rows when it learns
+    replay: Replay
+    rng: np.random.Generator
+    w: np.ndarray  # scratch: one float per action
+    status: np.ndarray  # int64 [fault code, fault step]
+    stop: np.ndarray  # STOP
+
+
+class PhaseSpec(NamedTuple):
+    """One learning or test phase: how it acts and when it stops."""
+
+    learn: bool  # the method acts and updates
+    explore: bool  # the method's own selection acts (learning, or a Boltzmann test)
+    max_steps: int  # cut-off of an episode
+    rule: int  # ALL_EPISODES, UNTIL_TERMINATIONS (``target`` of them), UNTIL_SURVIVAL
+    target: int
+    test_t: float  # the temperature of a test phase that explores
+
+
+class Phase(NamedTuple):
+    """Per-episode results of a phase."""
+
+    steps: np.ndarray
+    returns: np.ndarray
+    terminated: np.ndarray
+
+
+@hot
+def phase_over(ph, count, terminated):
+    """The stopping rule: ``target`` terminated episodes (the cliff's 300 goal arrivals), or
+    the first episode that was not terminated (the cart-pole's balanced trial)."""
+    if ph.rule == UNTIL_TERMINATIONS:
+        return count >= ph.target
+    if ph.rule == UNTIL_SURVIVAL:
+        return not terminated
+    return False
+
+
+@hot
+def finite_state(state, r):
+    ok = math.isfinite(r)
+    for i in range(state.shape[0]):
+        ok = ok and math.isfinite(state[i])
+    return ok
+
+
+@hot
+def fault(status, code, n):
+    """Record a numerical fault at step n; the episode and its phase stop."""
+    status[FAULT] = code
+    status[FAULT_STEP] = n
+
+
+# --- building kernels -------------------------------------------------------------------
+
+TEMPLATE = Path(__file__).with_name("_kernel.py")
+_LOADED: dict[str, Any] = {}
+
+
+def cache_dir() -> Path:
+    """Where kernels are written: $BQLMJ_CACHE_DIR, else $XDG_CACHE_HOME/bqlmj (~/.cache/bqlmj),
+    else a folder of this user's in the temporary directory."""
+    if os.environ.get("BQLMJ_CACHE_DIR"):
+        return Path(os.environ["BQLMJ_CACHE_DIR"])
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "bqlmj" / "kernels"
+
+
+def _where(obj) -> tuple[str, str]:
+    """(module, global name) under which ``obj`` can be imported."""
+    fn = getattr(obj, "py_func", obj)
+    mod = sys.modules.get(fn.__module__)
+    for name, value in vars(mod).items() if mod else ():
+        if value is obj:
+            return fn.__module__, name
+    raise ValueError(f"{fn.__qualname__} is not a global of module {fn.__module__}: a kernel cannot bind it")
+
+
+def _package_sources() -> bytes:
+    root = Path(__file__).parent
+    return b"".join(p.read_bytes() for p in sorted(root.rglob("*.py")))
+
+
+_PACKAGE_SOURCES: list[bytes] = []
+
+
+def kernel(step, observe, reset, method, backward: bool):
+    """The loop compiled for one task step (with its observe and reset), method and
+    backward flag: a module with ``run_phase`` and ``run_episode``."""
+    binds = {"STEP": step, "OBSERVE": observe, "RESET": reset, "TEMPERATURE": method.temperature,
+             "SELECT": method.select, "UPDATE": method.update}
+    where = {k: _where(v) for k, v in binds.items()}
+    cache = not numba.config.DISABLE_JIT
+    header = ["# Generated by bqlmj.loop.kernel from bqlmj/_kernel.py; do not edit.", "import importlib",
+              "from numba import njit"]
+    header += [f"{k} = getattr(importlib.import_module({m!r}), {n!r})" for k, (m, n) in where.items()]
+    header += [f"ON_POLICY = {bool(method.on_policy)}", f"BACKWARD = {bool(backward)}",
+               f"JIT = njit(nogil=True, cache={cache})", ""]
+    text = "\n".join(header) + TEMPLATE.read_text()
+    if not _PACKAGE_SOURCES:
+        _PACKAGE_SOURCES.append(_package_sources())
+    outside = sorted({m for m, _ in where.values() if not m.startswith("bqlmj.")})
+    digest = hashlib.sha256(text.encode() + _PACKAGE_SOURCES[0] + numba.__version__.encode()
+                            + str(numba.config.BOUNDSCHECK).encode())
+    for m in outside:
+        f = getattr(sys.modules[m], "__file__", None)
+        digest.update(Path(f).read_bytes() if f and os.path.isfile(f) else m.encode())
+    name = f"k{digest.hexdigest()[:24]}"
+    if name not in _LOADED:
+        _LOADED[name] = _load(name, text)
+    return _LOADED[name]
+
+
+def _write(folder: Path, name: str, text: str) -> Path:
+    """``folder/name.py`` holding exactly ``text``, written atomically if absent or different."""
+    path = folder / f"{name}.py"
+    if path.is_file() and path.read_text() == text:
+        return path
+    folder.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}.", suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+    return path
+
+
+def _load(name: str, text: str):
+    try:
+        path = _write(cache_dir(), name, text)
+    except OSError:  # an unwritable cache folder: a private one, for this process only
+        path = _write(Path(tempfile.mkdtemp(prefix="bqlmj-kernels-")), name, text)
+    spec = importlib.util.spec_from_file_location(f"bqlmj_kernels.{name}", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module

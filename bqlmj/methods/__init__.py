@@ -1,0 +1,80 @@
+"""The tabular methods of Wang, Li & Lin (2013), Sections 2-3: one module each, one registry.
+
+==============  =============================================  ===========================
+method          action selection                               update
+==============  =============================================  ===========================
+``q``           Boltzmann, Eq. (2)                             Q-learning, Eq. (1)
+``sarsa``       Boltzmann, Eq. (2)                             Sarsa, Eq. (3)
+``adaptive-q``  Boltzmann at T = C/t (Algorithm 3)             Eq. (1), adaptive alpha, gamma
+``sa-q``        Metropolis: random vs. greedy (Algorithm 4)    Eq. (1)
+``eql``         Boltzmann at the fuzzy balancer's T, Eqs. 5-8  Eq. (1), alpha of Eq. (4)
+``esl``         Boltzmann at the fuzzy balancer's T, Eqs. 5-8  Eq. (3), alpha of Eq. (4)
+==============  =============================================  ===========================
+
+``bq-<method>`` is any of them with backward Q-learning (``backward.py``, Eqs. 9-11).
+
+A method is a :class:`Method`: its parameters and per-run state (NamedTuples built from a
+``Config``) and three compiled functions with fixed signatures, which the compiled loop
+(``bqlmj/_kernel.py``) calls:
+
+- ``temperature(hp, episode) -> T`` for learning episode ``episode`` (from 0);
+- ``select(hp, Q, s, s_prev, T, ms, w, rng) -> (action, T used)`` (``w``: scratch, one
+  float per action; ``ms``: the method's state);
+- ``update(hp, Q, s, a, r, s2, a2, terminal, t, ms) -> TD error`` (``t``: the episode from 1).
+
+Off-policy methods update Q and then choose the next action from the updated table
+(Algorithm 1); on-policy ones choose a_{t+1} first (Algorithm 2). The value of a
+terminal state is 0; greedy choices break ties by the lowest index.
+
+Adding a method: a module defining these and ``METHOD = Method(...)``, and a line in
+``REGISTRY`` below (or ``register(METHOD)`` from outside the package).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+
+@dataclass(frozen=True)
+class Method:
+    name: str
+    title: str
+    on_policy: bool
+    params: Callable  # Config -> the method's parameters (a NamedTuple)
+    new_state: Callable  # (params, n_states) -> the method's per-run state (a NamedTuple)
+    temperature: Callable
+    select: Callable
+    update: Callable
+
+
+from bqlmj.methods import adaptive_q, eql, esl, q, sa_q, sarsa  # noqa: E402 (they import Method)
+
+REGISTRY: dict[str, Method] = {}
+
+
+def register(method: Method) -> Method:
+    """Add a method (and its bq- form) to every registry-driven list: config, train, analysis."""
+    if method.name.startswith("bq-") or method.name == "all":
+        raise ValueError(f"a method cannot be named {method.name!r}")
+    REGISTRY[method.name] = method
+    return method
+
+
+for _m in (q, sarsa, adaptive_q, sa_q, eql, esl):
+    register(_m.METHOD)
+
+PAPER_METHODS = tuple(REGISTRY)  # the six of the paper, in its order
+
+
+def names() -> tuple[str, ...]:
+    """Every method name: the base methods, then their bq- forms."""
+    return tuple(REGISTRY) + tuple(f"bq-{m}" for m in REGISTRY)
+
+
+def get(name: str) -> tuple[Method, bool]:
+    """(base method, backward) of a method name such as ``bq-sarsa``; ValueError if unknown."""
+    base = name.removeprefix("bq-")
+    if base not in REGISTRY:
+        raise ValueError(f"unknown method {name!r}; choose from {', '.join(names())}")
+    return REGISTRY[base], name.startswith("bq-")

@@ -1,0 +1,47 @@
+"""Backward Q-learning, Section 3 (Eqs. 9-11, Algorithm 6): any method's episode is
+recorded as M = {(s_t, a_t, r_t, s_{t+1})} (Eq. 10) and, when it terminates, replayed
+from the last transition to the first with Eq. (11):
+
+    Q(s_j, a_j) += alpha_b [r_j + gamma_b max_a Q(s_{j+1}, a) - Q(s_j, a_j)].
+
+It composes with every method: the compiled loop records when its kernel is built
+with ``backward`` and calls ``replay`` at the episode's end."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from bqlmj._jit import hot
+from bqlmj.methods.common import row_max
+
+
+class Memory(NamedTuple):
+    """Preallocated record M of Eq. (10): one row per step of an episode."""
+
+    s: np.ndarray
+    a: np.ndarray
+    r: np.ndarray
+    s2: np.ndarray
+    terminal: np.ndarray
+
+
+def memory(capacity: int) -> Memory:
+    return Memory(np.zeros(capacity, np.int64), np.zeros(capacity, np.int64), np.zeros(capacity),
+                  np.zeros(capacity, np.int64), np.zeros(capacity, np.bool_))
+
+
+class Replay(NamedTuple):
+    alpha_b: float  # Eq. (11)
+    gamma_b: float
+    cutoff: bool  # CHOICE: also replay an episode cut off by its step limit
+
+
+@hot
+def replay(rp, Q, M, n):
+    """Eq. (11) over the episode's n transitions, last to first."""
+    for j in range(n - 1, -1, -1):
+        s, a = M.s[j], M.a[j]
+        nxt = 0.0 if M.terminal[j] else row_max(Q, M.s2[j])
+        Q[s, a] += rp.alpha_b * (M.r[j] + rp.gamma_b * nxt - Q[s, a])

@@ -1,0 +1,106 @@
+"""What the methods share: greedy and Boltzmann choice (Eq. 2), row extremes, the
+temperature schedule, and the parameters of the scheduled methods."""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from bqlmj._jit import hot
+
+UNDERFLOW = -40.0  # exp(z) for z below this counts as 0 in Eq. (2) (< 5e-18 relative)
+
+
+class NoState(NamedTuple):
+    """The per-run state of a method that keeps none besides Q."""
+
+
+def no_state(hp, n_states: int) -> NoState:
+    return NoState()
+
+
+class Scheduled(NamedTuple):
+    """alpha, gamma of Eq. (1) or (3) and the temperature schedule
+    T_k = max(t_min, t0 * t_decay**k) for episode k from 0 (CHOICE: the paper's
+    "temperature-dropping criterion" is not given)."""
+
+    alpha: float
+    gamma: float
+    t0: float
+    t_decay: float
+    t_min: float
+
+
+def scheduled_params(cfg) -> Scheduled:
+    return Scheduled(cfg.alpha, cfg.gamma, cfg.t0, cfg.t_decay, cfg.t_min)
+
+
+@hot
+def scheduled_temperature(hp, episode):
+    """T of episode ``episode`` (from 0): max(t_min, t0 * t_decay**episode)."""
+    return max(hp.t_min, hp.t0 * hp.t_decay**episode)
+
+
+@hot
+def greedy(q):
+    """argmax_a q[a], ties to the lowest index."""
+    best = 0
+    for i in range(1, q.shape[0]):
+        if q[i] > q[best]:
+            best = i
+    return best
+
+
+@hot
+def row_max(Q, s):
+    """max_a Q[s, a]."""
+    best = Q[s, 0]
+    for i in range(1, Q.shape[1]):
+        best = max(best, Q[s, i])
+    return best
+
+
+@hot
+def row_min(Q, s):
+    """min_a Q[s, a]."""
+    low = Q[s, 0]
+    for i in range(1, Q.shape[1]):
+        low = min(low, Q[s, i])
+    return low
+
+
+@hot
+def boltzmann(q, T, w, rng):
+    """Draw an action with Pr(a) = exp(Q(s,a)/T) / sum_k exp(Q(s,k)/T), Eq. (2).
+
+    Computed as exp((Q - max Q)/T) so it cannot overflow; ``w`` is scratch space of
+    the size of ``q``; one uniform draw from ``rng`` per call.
+    """
+    n = q.shape[0]
+    qmax = q[0]
+    for i in range(1, n):
+        qmax = max(qmax, q[i])
+    inv_t = 1.0 / T
+    total = 0.0
+    last = 0
+    for i in range(n):
+        z = (q[i] - qmax) * inv_t
+        if z > UNDERFLOW:
+            w[i] = math.exp(z)
+            last = i
+        else:
+            w[i] = 0.0
+        total += w[i]
+    u = rng.random() * total
+    acc = 0.0
+    for i in range(last):
+        acc += w[i]
+        if u < acc:
+            return i
+    return last
+
+
+@hot
+def boltzmann_select(hp, Q, s, s_prev, T, ms, w, rng):
+    """Eq. (2) at the episode's temperature T: (action, T)."""
+    return boltzmann(Q[s], T, w, rng), T

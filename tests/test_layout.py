@@ -1,0 +1,179 @@
+"""The layout's promises: a method is one unit added from outside the package, kernels are
+compiled once per machine, MuJoCo's memory is owned by what steps on it, and the replay
+record cannot be overrun."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from bqlmj import methods
+from bqlmj._jit import hot
+from bqlmj.config import default_config
+from bqlmj.loop import UNTIL_TERMINATIONS
+from bqlmj.methods import Method
+from bqlmj.methods.common import greedy, no_state, row_max, scheduled_params, scheduled_temperature
+from bqlmj.protocols import Learner, Task, make_task, run
+
+# --- a toy method, registered from outside the package -------------------------------------
+
+
+@hot
+def toy_select(hp, Q, s, s_prev, T, ms, w, rng):
+    """epsilon-greedy with epsilon = T."""
+    if rng.random() < T:
+        return int(rng.random() * Q.shape[1]), T
+    return greedy(Q[s]), T
+
+
+@hot
+def toy_update(hp, Q, s, a, r, s2, a2, terminal, t, ms):
+    nxt = 0.0 if terminal else row_max(Q, s2)
+    delta = r + hp.gamma * nxt - Q[s, a]
+    Q[s, a] += hp.alpha * delta
+    return delta
+
+
+TOY = Method("toy-eps", "epsilon-greedy Q-learning", on_policy=False, params=scheduled_params, new_state=no_state,
+             temperature=scheduled_temperature, select=toy_select, update=toy_update)
+
+
+@hot
+def chain_step(state, action, p):  # 4 cells in a row; action 1 at the last cell ends with reward 1
+    s = int(state[0])
+    if action == 1 and s == 3:
+        return 1.0, True
+    state[0] = min(3, s + 1) if action == 1 else max(0, s - 1)
+    return 0.0, False
+
+
+@hot
+def chain_observe(state):
+    return int(state[0])
+
+
+@hot
+def chain_reset(rng, state):
+    state[0] = int(rng.random() * 4)
+
+
+@pytest.fixture
+def toy():
+    methods.register(TOY)
+    yield TOY
+    del methods.REGISTRY[TOY.name]
+
+
+@pytest.mark.parametrize("name", ["toy-eps", "bq-toy-eps"])
+def test_a_method_registered_from_outside_learns_q_star(toy, name):
+    assert name in methods.names()
+    cfg = default_config("cliffwalk", name, alpha=0.5, gamma=0.9, alpha_b=0.5, gamma_b=0.9, t0=0.5, t_decay=1.0,
+                         t_min=0.5, max_steps=1000)
+    learner = Learner(cfg, Task("chain", chain_step, np.zeros(1), chain_observe, chain_reset, 4, 2, 1),
+                      np.random.default_rng(1))
+    learner.phase("learn", 4000, rule=UNTIL_TERMINATIONS, target=4000)
+    q_star = np.array([[0.9**4, 0.9**3], [0.9**4, 0.9**2], [0.9**3, 0.9], [0.9**2, 1.0]])
+    np.testing.assert_allclose(learner.Q, q_star, atol=1e-9)
+    result = run(default_config("cliffwalk", name), 0, 3)  # and the paper's protocol takes it
+    assert result["TS"] >= 49
+
+
+def test_an_unknown_method_is_refused():
+    with pytest.raises(ValueError, match="unknown method 'toy-eps'"):
+        default_config("cliffwalk", "toy-eps")
+    with pytest.raises(ValueError, match="cannot be named"):
+        methods.register(Method("bq-x", "", False, None, None, None, None, None))
+
+
+# --- compiled once per machine -------------------------------------------------------------
+
+PROBE = """
+import json, sys
+from bqlmj.config import default_config
+from bqlmj.protocols import Learner, make_task, run, task_key
+cfg = default_config(sys.argv[1], "bq-sarsa", physics=sys.argv[2], episodes=5)
+r = run(cfg, 0, 1)
+k = Learner(cfg, make_task(*task_key(cfg)), None).kernel
+print(json.dumps({"hits": sum(k.run_phase.stats.cache_hits.values()),
+                  "misses": sum(k.run_phase.stats.cache_misses.values()), "LE": r.get("LE", r.get("trials"))}))
+"""
+
+
+@pytest.mark.parametrize("task,physics", [("cliffwalk", "equations"), ("cartpole", "mujoco")])
+def test_a_second_process_loads_the_kernel_from_disk(tmp_path, task, physics):
+    import json
+
+    env = dict(os.environ, BQLMJ_CACHE_DIR=str(tmp_path / "k"))
+    first, second = (json.loads(subprocess.run([sys.executable, "-c", PROBE, task, physics], env=env, text=True,
+                                               capture_output=True, check=True, timeout=300).stdout)
+                     for _ in range(2))
+    assert first["misses"] == 1 and first["hits"] == 0  # compiled, then saved
+    assert second["hits"] == 1 and second["misses"] == 0  # loaded: MuJoCo's addresses are not in it
+    assert first["LE"] == second["LE"]
+
+
+def test_a_corrupted_kernel_file_is_rewritten(tmp_path, monkeypatch):
+    from bqlmj import loop
+
+    monkeypatch.setenv("BQLMJ_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(loop, "_LOADED", {})
+    task = make_task("cliffwalk")
+    m, _ = methods.get("q")
+    k = loop.kernel(task.step, task.observe, task.reset, m, False)
+    path = k.__file__
+    text = open(path).read()
+    open(path, "w").write(text[: len(text) // 2])  # a torn write
+    loop._LOADED.clear()
+    k2 = loop.kernel(task.step, task.observe, task.reset, m, False)
+    assert open(k2.__file__).read() == text
+
+
+# --- safety by construction ----------------------------------------------------------------
+
+OWNER = """
+import gc
+import numpy as np
+import mujoco
+from bqlmj.physics import backend
+from bqlmj.tasks.cartpole import CartPoleParams
+b = backend("cartpole", "mujoco-native", CartPoleParams())
+step, p = b.step_fn, b.p
+del b
+gc.collect()
+junk = [mujoco.MjData(mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")) for _ in range(200)]
+state = np.array([0.0, 0.0, 0.05, 0.0])
+for _ in range(20):
+    step(state, 4, p)
+ref = backend("cartpole", "mujoco-native", CartPoleParams())
+s2 = np.array([0.0, 0.0, 0.05, 0.0])
+for _ in range(20):
+    ref.step(s2, 4)
+assert np.array_equal(state, s2), (state, s2)
+print("ok")
+"""
+
+
+def test_mujoco_step_outlives_its_backend():
+    out = subprocess.run([sys.executable, "-c", OWNER], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", (out.returncode, out.stderr[-2000:])
+
+
+BOUNDS = """
+import numpy as np
+from bqlmj.config import default_config
+from bqlmj.protocols import Learner, make_task
+cfg = default_config("cliffwalk", "bq-q", max_steps=5, preset="uncalibrated")
+learner = Learner(cfg, make_task("cliffwalk"), np.random.default_rng(0))
+out = learner.phase("learn", 20, max_steps=400)  # longer episodes than the run's own cap
+assert out.steps.max() > 5, out.steps
+print("ok")
+"""
+
+
+def test_replay_record_is_sized_from_the_phase_cap(tmp_path):
+    env = dict(os.environ, NUMBA_BOUNDSCHECK="1", BQLMJ_CACHE_DIR=str(tmp_path / "k"),
+               NUMBA_CACHE_DIR=str(tmp_path / "n"))
+    out = subprocess.run([sys.executable, "-c", BOUNDS], capture_output=True, text=True, timeout=600, env=env)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-2000:]
