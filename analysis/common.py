@@ -23,7 +23,7 @@ import numpy as np
 
 from bqlmj.config import DEFAULT_PRESET, default_config
 from bqlmj.executor import Executor
-from bqlmj.protocols import METRICS
+from bqlmj import tasks
 from bqlmj.results import atomic_write
 
 PAPER_RUNS = {"cliffwalk": 100, "mountaincar": 100, "cartpole": 50}
@@ -140,7 +140,7 @@ def fmt(x, digits=4) -> str:
 
 
 def metrics_of(task: str) -> tuple[str, ...]:
-    return tuple(m for m in METRICS[task] if m != "time_s")
+    return tuple(m for m in tasks.get(task).metrics if m != "time_s")
 
 
 def dump_json(path: Path, obj) -> None:

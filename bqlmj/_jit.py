@@ -1,4 +1,4 @@
-"""The two ways bqlmj compiles code with numba.
+"""How bqlmj compiles code with numba.
 
 ``hot`` is for the per-step functions (dynamics, discretizers, action selection,
 updates). They never allocate, so they are compiled without numba's reference-counted
@@ -7,13 +7,12 @@ each call, and on this machine kind that costs ~40 ns per call against ~5 ns for
 same function without it (measured: a two-comparison function of two arrays called
 1e7 times). They cache their machine code on disk (``cache=True``).
 
-``loop`` is for the loops that take the task's step, observe and reset functions as
-arguments. They are compiled once per process and not cached: numba's cache index
-keys on the argument types, which include those functions, and an index holding a
-function of another process (a test's toy MDP, a MuJoCo step bound to a model) fails
-to save ("underlying object has vanished"). They release the GIL (``nogil``), so a run
-executing in a thread leaves the main thread free to take Ctrl-C and set the stop
-flag the loops poll (``loop.STOP``).
+The learning loop that calls them (``_kernel.py``) is compiled per (task step, method,
+backward) by ``loop.kernel``, with the functions bound as globals rather than passed as
+arguments: numba's cache keys a function argument on its object's identity in the
+process, so a loop taking its step as an argument can never be loaded from disk again.
+The kernels release the GIL (``nogil``), so a run executing in a thread leaves the main
+thread free to take Ctrl-C and set the stop flag the loops poll (``loop.STOP``).
 """
 
 from numba import njit
@@ -21,7 +20,3 @@ from numba import njit
 
 def hot(fn):
     return njit(cache=True, _nrt=False)(fn)
-
-
-def loop(fn):
-    return njit(nogil=True)(fn)

@@ -15,11 +15,11 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from bqlmj import methods
+from bqlmj import methods, tasks
 from bqlmj.physics import PHYSICS
-from bqlmj.tasks.cartpole import INTEGRATORS
 
-TASKS = ("cliffwalk", "mountaincar", "cartpole")
+TASKS = tasks.names()  # the paper's three; tasks.names() also lists any registered since
+from bqlmj.tasks.cartpole import INTEGRATORS  # noqa: E402 (the readings of Eqs. 13, 15)
 TEST_POLICIES = ("greedy", "boltzmann")
 MAX_EPISODES, MAX_STEPS, MAX_TEST_STEPS = 10**7, 10**7, 10**15
 
@@ -88,35 +88,15 @@ class Config:
         return dataclasses.asdict(self)
 
 
-# The paper's alpha, gamma per task and method (Tables 1, 3, 5) and alpha_b, gamma_b
-# (Tables 2, 4, 6). Cart-pole rows the paper does not run (adaptive-q, eql, esl)
-# take the cart-pole's common alpha = 0.1, gamma = 0.99.
-PAPER = {
-    "cliffwalk": dict(gamma=0.95, alpha_b=0.5, gamma_b=0.95,
-                      alpha={"q": 0.9, "sarsa": 0.5, "adaptive-q": 0.9, "sa-q": 0.5, "eql": 0.9, "esl": 0.9}),
-    "mountaincar": dict(gamma=0.99, alpha_b=0.05, gamma_b=0.99,
-                        alpha={"q": 0.5, "sarsa": 0.5, "adaptive-q": 0.5, "sa-q": 0.7, "eql": 0.5, "esl": 0.5}),
-    "cartpole": dict(gamma=0.99, alpha_b=0.01, gamma_b=0.99,
-                     alpha={"q": 0.1, "sarsa": 0.1, "adaptive-q": 0.1, "sa-q": 0.1, "eql": 0.1, "esl": 0.1}),
-}
-
-# CHOICES per task: temperature schedule, fuzzy levels (scaled to each task's Q range),
-# alpha_max (the task's alpha for eql/esl, which the paper lists as "ada."), protocol sizes.
-TASK_DEFAULTS = {
-    "cliffwalk": dict(t0=1.0, t_decay=0.98, t_min=0.01, t_low=0.5, t_vlow=0.05, qtilde_high=10.0,
-                      dv_width=1.0, alpha_max=0.9, episodes=300, max_steps=100_000, test_max_steps=40),
-    "mountaincar": dict(t0=1.0, t_decay=0.98, t_min=0.01, t_low=0.5, t_vlow=0.05, qtilde_high=10.0,
-                        dv_width=1.0, alpha_max=0.5, episodes=300, max_steps=2500, test_max_steps=2500,
-                        test_episodes=40),
-    "cartpole": dict(t0=0.001, t_decay=1.0, t_min=0.001, t_low=0.01, t_vlow=0.001, qtilde_high=1.0,
-                     dv_width=0.1, alpha_max=0.1, episodes=5000, max_steps=120_000, test_max_steps=0),
-}
+# The paper's alpha, gamma, alpha_b, gamma_b per task and method (Tables 1-6) are each task's
+# ``TaskSpec.paper``; its CHOICES (temperature schedule, fuzzy levels scaled to its Q range,
+# alpha_max, protocol sizes) its ``TaskSpec.defaults``.
 
 
 # Presets: named sets of the open choices, as data (bqlmj/presets/NAME.json). A preset holds,
 # per task, fields for every method ("all") and per base method ("methods"; a bq- method
-# takes its base method's), layered over TASK_DEFAULTS. "uncalibrated" is TASK_DEFAULTS
-# itself (no file); "paper-calibrated" is fitted by analysis/calibrate.py on the baseline rows
+# takes its base method's), layered over the task's defaults. "uncalibrated" is those defaults
+# themselves (no file); "paper-calibrated" is fitted by analysis/calibrate.py on the baseline rows
 # (Tables 1, 3, 5) only; "literal" is that, but with what the paper writes where it
 # writes it (explicit Euler, Eqs. 13 and 15).
 PRESET_DIR = Path(__file__).parent / "presets"
@@ -136,7 +116,7 @@ def load_preset(name: str) -> dict:
     if not isinstance(name, str):
         raise ValueError(f"preset must be a name or a .json file, got {name!r}")
     if name == "uncalibrated":
-        return {"name": name, "tasks": {}}  # TASK_DEFAULTS as they stand
+        return {"name": name, "tasks": {}}  # the tasks' defaults as they stand
     path = preset_path(name)
     if not name.endswith(".json") and name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; choose from {', '.join(PRESETS)} or a .json file")
@@ -165,14 +145,13 @@ def preset_overrides(name: str, task: str, method: str) -> dict:
 def default_config(task: str, method: str, preset: str = DEFAULT_PRESET, **overrides) -> Config:
     """The paper's configuration of ``method`` on ``task`` under the named ``preset`` of the
     open choices, with ``overrides`` applied last."""
-    if task not in TASKS:
-        raise ValueError(f"unknown task {task!r}; choose from {', '.join(TASKS)}")
+    spec = tasks.get(task)
     if method not in methods.names():
         raise ValueError(f"unknown method {method!r}; choose from {', '.join(methods.names())} or all")
-    paper = PAPER[task]
+    paper = spec.paper
     base = method.removeprefix("bq-")
     cfg = Config(task=task, method=method, alpha=paper["alpha"].get(base, Config.alpha), gamma=paper["gamma"],
-                 alpha_b=paper["alpha_b"], gamma_b=paper["gamma_b"], preset=preset, **TASK_DEFAULTS[task])
+                 alpha_b=paper["alpha_b"], gamma_b=paper["gamma_b"], preset=preset, **spec.defaults)
     unknown = set(overrides) - {f.name for f in dataclasses.fields(Config)}
     if unknown:
         raise ValueError(f"unknown configuration field(s): {', '.join(sorted(unknown))}")
@@ -201,16 +180,17 @@ def _check_types(cfg: Config) -> None:
 def validate(cfg: Config) -> None:
     """Raise ValueError naming the first field that is out of range or of the wrong type."""
     _check_types(cfg)
-    _check(cfg.task in TASKS, f"unknown task {cfg.task!r}; choose from {', '.join(TASKS)}")
+    _check(cfg.task in tasks.names(), f"unknown task {cfg.task!r}; choose from {', '.join(tasks.names())}")
+    spec = tasks.get(cfg.task)
     _check(cfg.method in methods.names(), f"unknown method {cfg.method!r}; choose from {', '.join(methods.names())}")
     _check(cfg.physics in PHYSICS, f"unknown physics {cfg.physics!r}; choose from {', '.join(PHYSICS)}")
-    _check(cfg.task != "cliffwalk" or cfg.physics == "equations",
-           "the cliff walk has no physics: use --physics equations")
+    _check(cfg.physics in spec.physics, f"the {cfg.task} has no physics {cfg.physics}: use --physics "
+           f"{' or '.join(spec.physics)}")
     _check(cfg.angle_unit in ("rad", "deg"), f"angle_unit must be rad or deg, got {cfg.angle_unit!r}")
     _check(cfg.angle_unit == "rad" or (cfg.task == "cartpole" and cfg.physics == "equations"),
            "angle_unit deg is a reading of Eqs. (13)-(16): cart-pole with --physics equations only")
     _check(cfg.integrator in INTEGRATORS, f"integrator must be one of {', '.join(INTEGRATORS)}, got {cfg.integrator!r}")
-    _check(cfg.integrator == "explicit" or cfg.task == "cartpole",
+    _check(cfg.integrator in spec.integrators,
            "integrator is a reading of the cart-pole's Eqs. (13), (15); Eq. (12) fixes the mountain car's")
     _check(cfg.task != "cartpole" or cfg.physics != "mujoco-native" or cfg.integrator == "semi-implicit",
            "mujoco-native integrates with mj_step (semi-implicit): use --physics mujoco for --integrator explicit")

@@ -34,6 +34,7 @@ from bqlmj.config import Config
 EXECUTORS = ("local", "ray")
 POLL_S = 0.1
 _TASKS: dict = {}
+_WARM: set = set()
 _PR_SET_PDEATHSIG = 1
 
 
@@ -45,8 +46,9 @@ def run_one(cfg: Config, run: int, seed: int, curve: bool = False, tag=None) -> 
     key = task_key(cfg)
     if key not in _TASKS:
         _TASKS[key] = make_task(*key)
-        # Compile (or load from numba's cache) before any run is timed.
+    if (key, cfg.method) not in _WARM:  # compile (or load) the method's kernel before any run is timed
         run_protocol(dataclasses.replace(cfg, episodes=1, max_steps=2, test_episodes=1), 0, 0, _TASKS[key])
+        _WARM.add((key, cfg.method))
     row = {"method": cfg.method, "run": run, "seed": seed, **run_protocol(cfg, run, seed, _TASKS[key], curve=curve)}
     if tag is not None:
         row["tag"] = tag

@@ -1,9 +1,10 @@
 """MuJoCo physics for the cart-pole and the mountain car (``physics="mujoco"`` and ``"mujoco-native"``).
 
-The compiled step functions call libmujoco's ``mj_forward`` / ``mj_step`` through ctypes
-on the model's and data's addresses, and read and write ``qpos``, ``qvel``, ``qacc`` and
-``ctrl`` through numpy views of the ``MjData`` memory. The state vector of the task
-stays the source of truth: each step writes it into MuJoCo and reads it back.
+The compiled step functions are built from the task's MuJoCo mapping (``TaskSpec.mujoco``:
+``set``, ``advance``, ``read``, in the task's module); they call libmujoco's ``mj_forward`` /
+``mj_step`` on the model's and data's addresses, and read and write ``qpos``, ``qvel``,
+``qacc`` and ``ctrl`` through numpy views of the ``MjData`` memory. The state vector of
+the task stays the source of truth: each step writes it into MuJoCo and reads it back.
 
 - ``mujoco``: MuJoCo computes the accelerations (``mj_forward``); the state advances in
   the paper's order. Cart-pole: explicit Euler, Eqs. (13) and (15), the same
@@ -28,7 +29,6 @@ from __future__ import annotations
 
 import ctypes
 import glob
-import math
 import os
 from importlib import resources
 from pathlib import Path
@@ -41,7 +41,6 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 from bqlmj.physics import Backend
-from bqlmj.tasks import cartpole, mountaincar
 
 _LIB = ctypes.CDLL(sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")))[0])
 # mj_forward and mj_step are called through their addresses, carried in ``p`` at run time
@@ -50,19 +49,19 @@ MODEL, DATA, FORWARD, STEP = range(4)
 _ADDRESSES = [ctypes.cast(_LIB.mj_forward, ctypes.c_void_p).value, ctypes.cast(_LIB.mj_step, ctypes.c_void_p).value]
 
 
-@intrinsic
-def _call(typingctx, fn, model, data):
-    """Call the C function ``void fn(const mjModel*, mjData*)`` at address ``fn``."""
-    def codegen(context, builder, signature, args):
-        fnty = ir.FunctionType(ir.VoidType(), [ir.IntType(64), ir.IntType(64)])
-        builder.call(builder.inttoptr(args[0], fnty.as_pointer()), [args[1], args[2]])
-        return context.get_dummy_value()
-    return types.void(fn, model, data), codegen
-
-
 if numba.config.DISABLE_JIT:  # plain Python: through ctypes
-    def _call(fn, model, data):  # noqa: F811
+    def _call(fn, model, data):
+        """Call the C function ``void fn(const mjModel*, mjData*)`` at address ``fn``."""
         ctypes.CFUNCTYPE(None, ctypes.c_size_t, ctypes.c_size_t)(int(fn))(int(model), int(data))
+else:
+    @intrinsic
+    def _call(typingctx, fn, model, data):
+        """Call the C function ``void fn(const mjModel*, mjData*)`` at address ``fn``."""
+        def codegen(context, builder, signature, args):
+            fnty = ir.FunctionType(ir.VoidType(), [ir.IntType(64), ir.IntType(64)])
+            builder.call(builder.inttoptr(args[0], fnty.as_pointer()), [args[1], args[2]])
+            return context.get_dummy_value()
+        return types.void(fn, model, data), codegen
 
 
 @njit(cache=True)
@@ -93,37 +92,39 @@ def model_path(name: str) -> Path:
     return Path(__file__).resolve().parents[1] / "models" / name
 
 
-MODEL_FILES = {"cartpole": "cartpole.xml", "mountaincar": "mountain_car.xml"}
-REQUIRED = {  # what each task reads from its model, by name
-    "cartpole": {"joint": ("slider", "hinge"), "actuator": ("force",), "body": ("cart", "pole")},
-    "mountaincar": {"joint": ("hinge",), "actuator": ("engine",), "body": ("arm",)},
-}
+def _spec(task):
+    from bqlmj.tasks import get
+
+    spec = get(task) if isinstance(task, str) else task
+    if spec.mujoco is None:
+        raise ValueError(f"the {spec.name} has no MuJoCo model")
+    return spec
 
 
-def load_model(task: str, path: str | os.PathLike | None = None, timestep: float | None = None) -> mujoco.MjModel:
-    """The task's MJCF model; ValueError naming the problem if it is missing or unfit
-    (``timestep``: the one the task needs, by default its paper's, TIMESTEPS)."""
-    path = Path(path) if path is not None else model_path(MODEL_FILES[task])
+def load_model(task, path: str | os.PathLike | None = None, timestep: float | None = None) -> mujoco.MjModel:
+    """The task's MJCF model (``task``: a name or a ``TaskSpec``); ValueError naming the
+    problem if it is missing or unfit (``timestep``: the one the task needs, by default its
+    spec's)."""
+    spec = _spec(task)
+    m = spec.mujoco
+    path = Path(path) if path is not None else model_path(m.model)
     if not path.is_file():
         raise ValueError(f"MJCF model {path} does not exist")
     try:
         model = mujoco.MjModel.from_xml_path(str(path))
     except ValueError as e:
         raise ValueError(f"MJCF model {path} does not load: {str(e).splitlines()[0]}") from None
-    for kind, names in REQUIRED[task].items():
+    for kind, names in m.required.items():
         objtype = getattr(mujoco.mjtObj, f"mjOBJ_{kind.upper()}")
         for n in names:
             if mujoco.mj_name2id(model, objtype, n) < 0:
-                raise ValueError(f"MJCF model {path} has no {kind} named {n!r}, which the {task} needs")
-    if model.nq != len(REQUIRED[task]["joint"]) or model.nu != 1:
-        raise ValueError(f"MJCF model {path} must have exactly the joints {REQUIRED[task]['joint']} and one actuator")
-    timestep = TIMESTEPS[task] if timestep is None else timestep
+                raise ValueError(f"MJCF model {path} has no {kind} named {n!r}, which the {spec.name} needs")
+    if model.nq != len(m.required["joint"]) or model.nu != 1:
+        raise ValueError(f"MJCF model {path} must have exactly the joints {m.required['joint']} and one actuator")
+    timestep = m.timestep if timestep is None else timestep
     if model.opt.timestep != timestep:
-        raise ValueError(f"MJCF model {path} has timestep {model.opt.timestep}; the {task} needs {timestep}")
+        raise ValueError(f"MJCF model {path} has timestep {model.opt.timestep}; the {spec.name} needs {timestep}")
     return model
-
-
-TIMESTEPS = {"cartpole": cartpole.CartPoleParams().dt, "mountaincar": 1.0}  # s; the mountain car's is one step
 
 
 def model_files(path: Path) -> list[Path]:
@@ -145,11 +146,11 @@ def model_files(path: Path) -> list[Path]:
     return seen
 
 
-def model_digest(task: str, path: str | os.PathLike | None = None) -> dict:
+def model_digest(task, path: str | os.PathLike | None = None) -> dict:
     """sha256 of every file the model reads and of the model as MuJoCo compiled it (MJB)."""
     import hashlib
 
-    path = Path(path) if path is not None else model_path(MODEL_FILES[task])
+    path = Path(path) if path is not None else model_path(_spec(task).mujoco.model)
     model = load_model(task, path)
     buf = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
     mujoco.mj_saveModel(model, None, buf)
@@ -158,68 +159,36 @@ def model_digest(task: str, path: str | os.PathLike | None = None) -> dict:
             "compiled": hashlib.sha256(buf.tobytes()).hexdigest()}
 
 
-@njit(cache=True)
-def _set(qpos, qvel, ctrl, pos0, pos1, vel0, vel1, u):
-    qpos[0], qvel[0], ctrl[0] = pos0, vel0, u
-    if qpos.shape[0] > 1:
-        qpos[1], qvel[1] = pos1, vel1
-
-
-@njit(cache=True)
-def hinge_angle(x, k):
-    """The mountain car's hinge angle from the bottom, phi = k x + pi/2 (k = 3 = 1/R)."""
-    return k * x + 0.5 * math.pi
-
-
-def _cartpole_mujoco(integrate):
-    """The ``mujoco`` cart-pole step: MuJoCo's accelerations, advanced by ``integrate``
-    (the task's ``explicit_euler`` or ``semi_implicit_euler``)."""
+def _forward(set_state, advance):
+    """Physics ``mujoco``: MuJoCo's accelerations (``mj_forward``), advanced by the task."""
     @njit
     def step(state, action, p):
         params, qpos, qvel, qacc, ctrl, ptr = p
-        _set(qpos, qvel, ctrl, state[0], state[2], state[1], state[3], params[cartpole.F0 + action])
+        set_state(state, action, params, qpos, qvel, ctrl)
         mj_forward(ptr)
-        integrate(state, qacc[0], qacc[1], params[cartpole.DT])
-        return cartpole.reward_of(cartpole.failure_code(state, params), params)
+        return advance(state, qacc, params)
     return step
 
 
-cartpole_mujoco = _cartpole_mujoco(cartpole.explicit_euler)
-cartpole_mujoco_semi_implicit = _cartpole_mujoco(cartpole.semi_implicit_euler)
+def _native(set_state, read):
+    """Physics ``mujoco-native``: MuJoCo's own ``mj_step``, read back by the task."""
+    @njit
+    def step(state, action, p):
+        params, qpos, qvel, qacc, ctrl, ptr = p
+        set_state(state, action, params, qpos, qvel, ctrl)
+        mj_step(ptr)
+        return read(state, qpos, qvel, params)
+    return step
 
 
-@njit(cache=True)
-def cartpole_native(state, action, p):
-    params, qpos, qvel, qacc, ctrl, ptr = p
-    _set(qpos, qvel, ctrl, state[0], state[2], state[1], state[3], params[cartpole.F0 + action])
-    mj_step(ptr)
-    state[0], state[1], state[2], state[3] = qpos[0], qvel[0], qpos[1], qvel[1]
-    return cartpole.reward_of(cartpole.failure_code(state, params), params)
-
-
-@njit(cache=True)
-def mountaincar_mujoco(state, action, p):
-    params, qpos, qvel, qacc, ctrl, ptr = p
-    k = params[mountaincar.FREQ]  # phi = k x + pi/2, k = 1/R
-    _set(qpos, qvel, ctrl, hinge_angle(state[0], k), 0.0, k * state[1], 0.0, action - 1.0)
-    mj_forward(ptr)
-    return mountaincar.advance(state, qacc[0] / k, params)  # timestep 1: dv = x''
-
-
-@njit(cache=True)
-def mountaincar_native(state, action, p):
-    params, qpos, qvel, qacc, ctrl, ptr = p
-    k = params[mountaincar.FREQ]
-    _set(qpos, qvel, ctrl, hinge_angle(state[0], k), 0.0, k * state[1], 0.0, action - 1.0)
-    mj_step(ptr)
-    state[0] = (qpos[0] - 0.5 * math.pi) / k
-    state[1] = mountaincar.clip_velocity(qvel[0] / k, params)
-    return mountaincar.finish(state, params)
-
-
-STEPS = {("cartpole", "mujoco"): cartpole_mujoco, ("cartpole", "mujoco-native"): cartpole_native,
-         ("cartpole", "mujoco", "semi-implicit"): cartpole_mujoco_semi_implicit,
-         ("mountaincar", "mujoco"): mountaincar_mujoco, ("mountaincar", "mujoco-native"): mountaincar_native}
+def step_function(spec, physics: str, integrator: str):
+    """The compiled step of ``spec`` under ``physics``, made once per process and kept as a
+    global of this module (so that a kernel can bind it by name)."""
+    m = _spec(spec).mujoco
+    name = "_".join(("step", spec.name, physics, integrator)).replace("-", "_")
+    if name not in globals():
+        globals()[name] = _forward(m.set, m.advance[integrator]) if physics == "mujoco" else _native(m.set, m.read)
+    return globals()[name]
 
 
 class MuJoCoBackend(Backend):
@@ -247,11 +216,10 @@ class _Owner:
         self.__array_interface__ = self.values.__array_interface__
 
 
-def make(task: str, physics: str, params, model_file=None, integrator: str = "explicit") -> MuJoCoBackend:
+def make(spec, physics: str, params, model_file=None, integrator: str = "explicit") -> MuJoCoBackend:
     arr = params.as_array()
-    model = load_model(task, model_file, arr[cartpole.DT] if task == "cartpole" else None)
+    model = load_model(spec, model_file, getattr(params, "dt", None))
     data = mujoco.MjData(model)
     ptr = np.asarray(_Owner(model, data))
     p = (arr, data.qpos, data.qvel, data.qacc, data.ctrl, ptr)
-    key = (task, physics, integrator) if (task, physics, integrator) in STEPS else (task, physics)
-    return MuJoCoBackend(task, physics, STEPS[key], p, arr, keepalive=(model, data))
+    return MuJoCoBackend(spec.name, physics, step_function(spec, physics, integrator), p, arr, keepalive=(model, data))

@@ -29,7 +29,7 @@ class Backend:
     step_fn: Callable  # numba dispatcher: (state, action, p) -> (reward, terminated)
     p: Any  # what step_fn takes as its third argument
     params: np.ndarray  # the task's constants, as the task module's as_array()
-    keepalive: Any = None  # MuJoCo model and data that p points into
+    keepalive: Any = None  # MuJoCo's model and data (p owns them too): check() reads the data's warnings
 
     def step(self, state: np.ndarray, action: int):
         out = self.step_fn(state, action, self.p)
@@ -40,19 +40,19 @@ class Backend:
         """Raise if the physics reported a fault since the last check (MuJoCo's warnings)."""
 
 
-def backend(task: str, physics: str, params, model_file: str | None = None, integrator: str = "explicit") -> Backend:
-    if physics not in PHYSICS:
-        raise ValueError(f"unknown physics {physics!r}; choose from {', '.join(PHYSICS)}")
-    if task == "cartpole":
-        from bqlmj.tasks import cartpole as mod
-    elif task == "mountaincar":
-        from bqlmj.tasks import mountaincar as mod
-    else:
-        raise ValueError(f"task {task!r} has no physics backends")
+def backend(spec, physics: str, params, model_file: str | None = None, integrator: str = "explicit") -> Backend:
+    """The step function of task ``spec`` (a ``tasks.TaskSpec`` or its name) under ``physics``."""
+    if isinstance(spec, str):
+        from bqlmj.tasks import get
+
+        spec = get(spec)
+    if physics not in spec.physics:
+        raise ValueError(f"unknown physics {physics!r} for the {spec.name}; choose from {', '.join(spec.physics)}")
+    if integrator not in spec.integrators:
+        raise ValueError(f"integrator {integrator!r} is not one of the {spec.name}'s: {', '.join(spec.integrators)}")
     arr = params.as_array()
     if physics == "equations":
-        step = mod.step_semi_implicit if integrator == "semi-implicit" and task == "cartpole" else mod.step
-        return Backend(task, physics, step, arr, arr)
+        return Backend(spec.name, physics, spec.steps[integrator], arr, arr)
     from bqlmj import mujoco_backend
 
-    return mujoco_backend.make(task, physics, params, model_file or None, integrator)
+    return mujoco_backend.make(spec, physics, params, model_file or None, integrator)

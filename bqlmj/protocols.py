@@ -1,20 +1,9 @@
-"""The paper's experiments (Section 4): one learning run and its metrics per task.
+"""One learning run of a method on a task under the task's protocol (``TaskSpec.protocol``).
 
-- Cliff walking (Example 1): learn until 300 arrivals at the goal, each episode from a
-  random start cell; then one greedy episode from each of the 49 cells, cut at 40 steps.
-  Metrics: LE (mean steps per learning episode), cumulative (mean return per learning
-  episode), TS (total test steps; failed test episodes count 40), success (share of
-  test episodes reaching the goal), P_steps (steps of the test episode from the paper's
-  start P, the bottom-left cell: 13 on the optimal path, 40 when it does not arrive).
-- Mountain car (Example 2): 300 learning and 40 test starts drawn once from
-  ``protocol_seed`` and shared by every method and run; episodes cut at 2500 steps.
-  Metrics: LE, cumulative, TLE (mean length of the greedy test episodes that reach the
-  goal: CHOICE, the paper's values are only consistent with excluding failures),
-  success (share of test episodes reaching the goal).
-- Cart-pole (Example 3): up to 5000 trials, each from a random start; the run succeeds
-  on the first trial that balances 120,000 steps. Metrics: trials (number of trials up
-  to and including the successful one; 5000 for a failed run), failed, steps (all
-  steps of the run).
+The protocols of Section 4 live with their tasks (``bqlmj/tasks/``): cliff walking's 300
+goal arrivals and 49-cell test, the mountain car's shared starts and test, the cart-pole's
+trials until one balances. ``Learner`` holds a run's tables and runs its phases through the
+compiled loop; ``run`` is one run, returning the task's metrics.
 
 Every run takes its random stream from ``SeedSequence(seed, spawn_key=(run,))``, so
 any run can be recomputed alone. ``time_s`` is the run's wall time and is the only
@@ -24,62 +13,22 @@ value that differs between repetitions.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
-from typing import Any, Callable
 
 import numpy as np
 
-from bqlmj import discretize, methods
+from bqlmj import methods, tasks
 from bqlmj.config import Config
-from bqlmj.loop import (ALL_EPISODES, FAULT, FAULT_STEP, FAULT_STOPPED, FAULTS, STOP, TRACE_EXTRA, UNTIL_SURVIVAL,
-                        UNTIL_TERMINATIONS, Phase, PhaseSpec, Run, kernel)
+from bqlmj.loop import ALL_EPISODES, FAULT, FAULT_STEP, FAULT_STOPPED, FAULTS, STOP, TRACE_EXTRA, Phase, PhaseSpec, Run, kernel
 from bqlmj.methods.backward import Replay, memory
-from bqlmj.tasks import cartpole, cliffwalk, mountaincar
+from bqlmj.tasks import Task
 
 CHUNK = 64  # episodes per compiled call: ~0.2 s of MuJoCo cart-pole at most between checks
-
-METRICS = {
-    "cliffwalk": ("LE", "cumulative", "TS", "success", "P_steps", "time_s"),
-    "mountaincar": ("LE", "cumulative", "TLE", "success", "time_s"),
-    "cartpole": ("trials", "failed", "steps", "time_s"),
-}
-
-
-@dataclass
-class Task:
-    """What the compiled loop needs of a task under one physics."""
-
-    name: str
-    step: Callable  # (state, action, p) -> (reward, terminated)
-    p: Any
-    observe: Callable  # state -> tabular index
-    reset: Callable  # (rng, state) -> None, a random start in place
-    n_states: int
-    n_actions: int
-    state_dim: int
-    keepalive: Any = None  # the physics backend that p points into
 
 
 def make_task(name: str, physics: str = "equations", model_file: str = "", angle_unit: str = "rad",
               integrator: str = "explicit") -> Task:
-    if name == "cliffwalk":
-        return Task(name, cliffwalk.step, cliffwalk.PARAMS, cliffwalk.observe, cliffwalk.reset,
-                    cliffwalk.N_CELLS, cliffwalk.N_ACTIONS, 2)
-    from bqlmj.physics import backend
-
-    if name == "mountaincar":
-        b = backend(name, physics, mountaincar.MountainCarParams(), model_file)
-        return Task(name, b.step_fn, b.p, discretize.grid11, mountaincar.reset, discretize.N_GRID,
-                    mountaincar.N_ACTIONS, 2, b)
-    if name == "cartpole" and angle_unit == "deg":
-        p = cartpole.CartPoleParams().as_array("deg")
-        return Task(name, cartpole.step_degrees, p, discretize.box162_degrees, cartpole.reset_degrees,
-                    discretize.N_BOXES, cartpole.N_ACTIONS, 4)
-    if name == "cartpole":
-        b = backend(name, physics, cartpole.CartPoleParams(), model_file, integrator)
-        return Task(name, b.step_fn, b.p, discretize.box162, cartpole.reset, discretize.N_BOXES,
-                    cartpole.N_ACTIONS, 4, b)
-    raise ValueError(f"unknown task {name!r}")
+    """The task's compiled functions under one physics (``TaskSpec.compiled``)."""
+    return tasks.get(name).compiled(physics, model_file, angle_unit, integrator)
 
 
 def task_key(cfg: Config) -> tuple:
@@ -89,16 +38,6 @@ def task_key(cfg: Config) -> tuple:
 
 def run_rng(seed: int, run: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(run,)))
-
-
-def mountaincar_starts(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
-    """The shared learning and test starts, drawn once from ``protocol_seed``."""
-    rng = np.random.default_rng(cfg.protocol_seed)
-    starts = np.zeros((cfg.episodes + cfg.test_episodes, 2))
-    draw = mountaincar.STARTS[cfg.starts]
-    for row in starts:
-        draw(rng, row)
-    return starts[: cfg.episodes], starts[cfg.episodes:]
 
 
 class Learner:
@@ -148,8 +87,8 @@ class Learner:
             if status[FAULT]:
                 raise NumericalFault(f"non-finite {FAULTS[int(status[FAULT])]} in {kind} episode {k - 1}, "
                                      f"step {int(status[FAULT_STEP])}")
-            if t.keepalive is not None:
-                t.keepalive.check()
+            if t.backend is not None:
+                t.backend.check()
             if traced:
                 wanted.pop(0)
                 self.recorder.episode(kind, start, trace[: min(out.steps[start], trace.shape[0])], self)
@@ -170,61 +109,26 @@ class Stopped(Exception):
 
 
 def run(cfg: Config, run_index: int, seed: int, task: Task | None = None, recorder=None, curve=False) -> dict:
-    """One run of ``cfg`` under its task's protocol; returns the task's METRICS.
+    """One run of ``cfg`` under its task's protocol; returns the task's metrics.
 
     With ``curve`` the result also holds ``curve``: the length of every learning episode
     (cart-pole: every trial).
 
     ``recorder``, if given, names the episodes to trace (``recorder.wants(kind, n)``,
     kind "learn" or "test"), sizes their traces (``recorder.rows(max_steps)``) and
-    receives them (``recorder.episode(kind, episode, trace, learner)``).
+    receives them (``recorder.episode(kind, episode, trace, learner)``) and each phase's
+    results (``recorder.phase(kind, phase, learner)``).
     """
+    spec = tasks.get(cfg.task)
     task = task or make_task(*task_key(cfg))
     learner = Learner(cfg, task, run_rng(seed, run_index), recorder)
     t0 = time.perf_counter()
     try:
-        result, learn = PROTOCOLS[cfg.task](cfg, learner)
+        result, learn = spec.protocol(cfg, learner)
     except (NumericalFault, RuntimeError) as e:  # MuJoCoWarning is a RuntimeError
         raise type(e)(f"{cfg.method} run {run_index} (seed {seed}): {e}") from None
     result["time_s"] = time.perf_counter() - t0
-    out = {k: result[k] for k in METRICS[cfg.task]}
+    out = {k: result[k] for k in spec.metrics}
     if curve:
         out["curve"] = learn.steps.tolist()
     return out
-
-
-def cliffwalk_protocol(cfg: Config, learner: Learner) -> dict:
-    # The learning phase ends at the 300th goal arrival; an episode cut off by max_steps
-    # is not an arrival; at most 10x as many episodes as arrivals are run.
-    learn = learner.phase("learn", 10 * cfg.episodes, rule=UNTIL_TERMINATIONS, target=cfg.episodes)
-    return {"LE": float(learn.steps.mean()), "cumulative": float(learn.returns.mean()),
-            **cliffwalk_test(cfg, learner)}, learn
-
-
-def cliffwalk_test(cfg: Config, learner: Learner) -> dict:
-    """The test phase of Example 1 on the learner's current Q: TS, success and P_steps."""
-    starts = np.repeat(cliffwalk.START_ARRAY[:, None], 2, axis=1)
-    test = learner.phase("test", len(starts), starts=starts, learn=False, max_steps=cfg.test_max_steps)
-    p_steps = int(test.steps[cliffwalk.START_CELLS.index(cliffwalk.BOTTOM_LEFT)])
-    return {"TS": int(test.steps.sum()), "success": float(test.terminated.mean()), "P_steps": p_steps}
-
-
-def mountaincar_protocol(cfg: Config, learner: Learner) -> dict:
-    learn_starts, test_starts = mountaincar_starts(cfg)
-    learn = learner.phase("learn", cfg.episodes, starts=learn_starts)
-    test = learner.phase("test", cfg.test_episodes, starts=test_starts, learn=False,
-                         max_steps=cfg.test_max_steps)
-    reached = test.steps[test.terminated]
-    return {"LE": float(learn.steps.mean()), "cumulative": float(learn.returns.mean()),
-            "TLE": float(reached.mean()) if reached.size else float("nan"),
-            "success": float(test.terminated.mean()) if test.steps.size else float("nan")}, learn
-
-
-def cartpole_protocol(cfg: Config, learner: Learner) -> dict:
-    trials = learner.phase("learn", cfg.episodes, rule=UNTIL_SURVIVAL)
-    failed = bool(trials.terminated[-1])
-    return {"trials": int(trials.steps.size), "failed": int(failed), "steps": int(trials.steps.sum())}, trials
-
-
-PROTOCOLS = {"cliffwalk": cliffwalk_protocol, "mountaincar": mountaincar_protocol,
-             "cartpole": cartpole_protocol}

@@ -83,6 +83,7 @@ class RayRunner:
                 continue
             for ref in done:
                 job = refs.pop(ref)
+                self.pending = list(refs)
                 try:
                     row = self.ray.get(ref)
                 except self.ray.exceptions.RayError as e:
@@ -94,8 +95,13 @@ class RayRunner:
                 yield row
 
     def close(self):
-        for ref in self.pending:
-            self.ray.cancel(ref, force=True)
+        # A local instance of ours goes down with its workers at shutdown. Cancelling first
+        # races Ray's own bookkeeping of a task that finishes meanwhile, which aborts the
+        # driver ("Check failed: ... Tried to complete task that was not pending", ray-project/ray
+        # PR 54798): only tasks on a joined cluster, which outlive us, are cancelled.
+        if not (self.started and self.watchdog is not None):
+            for ref in self.pending:
+                self.ray.cancel(ref, force=True)
         self.pending = []
         if self.started:
             self.ray.shutdown()

@@ -28,14 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from bqlmj import tasks
 from bqlmj.loop import TR_ACTION, TR_DELTA, TR_INDEX, TR_REWARD, TR_TEMP
-from bqlmj.tasks.cartpole import CartPoleParams
-from bqlmj.tasks.mountaincar import MountainCarParams
-
-STATE_NAMES = {"cartpole": ("x", "x_dot", "theta", "theta_dot"), "mountaincar": ("x", "v"),
-               "cliffwalk": ("cell", "start")}
-DT = {"cartpole": CartPoleParams().dt, "mountaincar": 1.0, "cliffwalk": 1.0}  # sim_time per step
-ARROWS = np.array([[0, -1], [1, 0], [0, 1], [-1, 0]], dtype=np.float32)  # N E S W, image y down
 
 
 class Recorder:
@@ -44,6 +38,7 @@ class Recorder:
     def __init__(self, rec, task: str, prefix: str, every: int = 50, last: int | None = None,
                  tests: int = 3, max_rows: int = 3000):
         self.rec, self.task, self.prefix = rec, task, prefix
+        self.spec = tasks.get(task)
         self.every, self.last, self.tests, self.max_rows = every, last, tests, max_rows
         self.logged: list[str] = []
         self._kin = None
@@ -64,11 +59,11 @@ class Recorder:
         import rerun as rr
 
         path = f"{self.prefix}/{kind}/ep_{episode:05d}"
-        n, dim = trace.shape[0], len(STATE_NAMES[self.task])
+        n, dim = trace.shape[0], len(self.spec.state_names)
         indexes = [rr.TimeColumn("step", sequence=np.arange(n)),
-                   rr.TimeColumn("sim_time", duration=np.arange(n) * DT[self.task]),
+                   rr.TimeColumn("sim_time", duration=np.arange(n) * self.spec.dt),
                    rr.TimeColumn("episode", sequence=np.full(n, episode))]
-        for i, name in enumerate(STATE_NAMES[self.task]):
+        for i, name in enumerate(self.spec.state_names):
             self.rec.send_columns(f"{path}/state/{name}", indexes, rr.Scalars.columns(scalars=trace[:, i]))
         for name, col in (("action", TR_ACTION), ("reward", TR_REWARD), ("temperature", TR_TEMP),
                           ("td_error", TR_DELTA), ("index", TR_INDEX)):
@@ -76,7 +71,7 @@ class Recorder:
         q = learner.Q[trace[:, dim + TR_INDEX].astype(np.int64)]
         for a in range(q.shape[1]):
             self.rec.send_columns(f"{path}/q/a{a}", indexes, rr.Scalars.columns(scalars=q[:, a]))
-        self.log_scene(f"{path}/scene", indexes, trace[:, :dim])
+        self.log_scene(f"{path}/scene", indexes, learner.task.to_si(trace[:, :dim]), learner.cfg.model_file)
         if kind == "learn":
             self.rec.set_time("episode", sequence=episode)
             self.rec.log(f"{self.prefix}/q_table", rr.Tensor(learner.Q, dim_names=("state", "action")))
@@ -89,42 +84,28 @@ class Recorder:
         for name, values in (("length", phase.steps), ("return", phase.returns)):
             self.rec.send_columns(f"{self.prefix}/metrics/{kind}/{name}", idx,
                                   rr.Scalars.columns(scalars=values.astype(np.float64)))
-        if kind == "test" or self.task == "cartpole":
-            self.log_policy(learner.Q)
+        self.spec.draw_policy(self.rec, f"{self.prefix}/policy", learner.Q)
 
-    # --- one log_<thing> per kind of data ------------------------------------------------
-    def log_scene(self, path, indexes, states):
-        import rerun as rr
-
-        if self.task == "cliffwalk":
-            from bqlmj.tasks import cliffwalk as cw
-
-            cells = np.arange(cw.N_CELLS)
-            colors = [(200, 40, 40) if c in cw.CLIFF else (40, 160, 60) if c == cw.GOAL else (225, 225, 225)
-                      for c in cells]
-            self.rec.log(f"{path}/grid", rr.Boxes2D(centers=np.c_[cells % 12, cells // 12], sizes=[0.95, 0.95],
-                                                    colors=colors), static=True)
-            xy = np.c_[states[:, 0] % 12, states[:, 0] // 12].astype(np.float32)
-            self.rec.send_columns(f"{path}/agent", indexes, rr.Points2D.columns(positions=xy, radii=[0.3] * len(xy)))
-            self.rec.log(f"{path}/path", rr.LineStrips2D([xy], colors=[(30, 80, 200)]), static=True)
+    # --- the scene ------------------------------------------------------------------------
+    def log_scene(self, path, indexes, states, model_file=""):
+        """The task's own drawing, or its MJCF model (the run's ``model_file``) posed per
+        step by MuJoCo's kinematics from the task's state mapping; ``states`` in SI units."""
+        if self.spec.draw_scene is not None:
+            self.spec.draw_scene(self.rec, path, indexes, states)
             return
         import mujoco
+        import rerun as rr
 
-        from bqlmj.mujoco_backend import hinge_angle
-
-        model, data, bodies = self.kinematics()
-        k = MountainCarParams().hill_frequency
+        model, data, bodies = self.kinematics(model_file)
         for b in range(model.nbody):
             for g in range(model.ngeom):
                 if model.geom_bodyid[g] == b and model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE:
                     self.log_geom(f"{path}/{'world' if b == 0 else model.body(b).name}/{model.geom(g).name}",
                                   model, g)
         poses = {b: ([], []) for b in bodies}
+        params = self.spec.params().as_array()
         for s in states:
-            if self.task == "cartpole":
-                data.qpos[:] = s[0], s[2]
-            else:
-                data.qpos[0] = hinge_angle(s[0], k)
+            self.spec.mujoco.set(s, 0, params, data.qpos, data.qvel, data.ctrl)
             mujoco.mj_kinematics(model, data)
             for b in bodies:
                 poses[b][0].append(data.xpos[b].copy())
@@ -149,32 +130,15 @@ class Recorder:
             self.rec.log(path, rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], colors=[rgba],
                                              translations=[[0, 0, -size[1]]]), static=True)
 
-    def kinematics(self):
+    def kinematics(self, model_file=""):
         if self._kin is None:
             import mujoco
 
             from bqlmj.mujoco_backend import load_model
 
-            model = load_model(self.task)
-            data = mujoco.MjData(model)
-            self._kin = (model, data, [b for b in range(1, model.nbody)])
+            model = load_model(self.spec, model_file or None)
+            self._kin = (model, mujoco.MjData(model), list(range(1, model.nbody)))
         return self._kin
-
-    def log_policy(self, Q):
-        import rerun as rr
-
-        greedy = Q.argmax(axis=1)
-        if self.task == "cliffwalk":
-            from bqlmj.tasks import cliffwalk as cw
-
-            cells = np.array(cw.START_CELLS)
-            self.rec.log(f"{self.prefix}/policy", rr.Arrows2D(origins=np.c_[cells % 12, cells // 12] - 0.3 *
-                                                              ARROWS[greedy[cells]], vectors=0.6 * ARROWS[greedy[cells]]))
-        elif self.task == "mountaincar":
-            # rows: velocity bins from -0.07 (top) to 0.07; columns: position bins from -1.2 to 0.5.
-            self.rec.log(f"{self.prefix}/policy", rr.Tensor(greedy.reshape(11, 11).T, dim_names=("v", "x")))
-        else:
-            self.rec.log(f"{self.prefix}/policy", rr.Tensor(greedy.reshape(1, -1), dim_names=("_", "box")))
 
 
 def open_recording(path: Path):
@@ -209,7 +173,8 @@ def blueprint(task: str, paths: list[str], prefixes: list[str]):
 
     learn = [p for p in paths if "/learn/" in p]
     shown = list(dict.fromkeys([learn[0], learn[-1]])) if learn else paths[:1]
-    view = rrb.Spatial2DView if task == "cliffwalk" else rrb.Spatial3DView
+    mujoco_scene = tasks.get(task).draw_scene is None
+    view = rrb.Spatial3DView if mujoco_scene else rrb.Spatial2DView
     tabs = [rrb.Horizontal(view(origin=f"{p}/scene", name=f"{p} scene"),
                            rrb.Vertical(rrb.TimeSeriesView(origin=f"{p}/state", name="state"),
                                         rrb.TimeSeriesView(origin=p, contents=[f"{p}/action", f"{p}/reward",
@@ -219,7 +184,7 @@ def blueprint(task: str, paths: list[str], prefixes: list[str]):
     tabs.append(rrb.Horizontal(rrb.TimeSeriesView(origin=f"{run}/metrics", name="per-episode metrics"),
                                rrb.TensorView(origin=f"{run}/q_table", name="Q-table"),
                                rrb.TensorView(origin=f"{run}/policy", name="greedy policy")
-                               if task != "cliffwalk" else rrb.Spatial2DView(origin=f"{run}/policy", name="policy"),
+                               if mujoco_scene else rrb.Spatial2DView(origin=f"{run}/policy", name="policy"),
                                name="run"))
     # Open on the `step` timeline, paused at its end, so the series show whole episodes.
     return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline="step", play_state="paused"),

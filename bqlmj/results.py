@@ -26,6 +26,8 @@ import os
 import time
 from pathlib import Path
 
+import numpy as np
+
 FSYNC_EVERY_S = 1.0
 
 
@@ -226,3 +228,68 @@ def disk_full(e: BaseException) -> bool:
 
 def sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def result_columns(task: str) -> list[str]:
+    from bqlmj import tasks
+
+    return ["method", "run", "seed", *tasks.get(task).metrics]
+
+
+def summarize(rows: list[dict], metrics: tuple[str, ...]) -> dict:
+    out = {}
+    for method in dict.fromkeys(r["method"] for r in rows):
+        sel = [r for r in rows if r["method"] == method]
+        out[method] = {"runs": len(sel)}
+        for m in metrics:
+            v = np.array([r[m] for r in sel], dtype=float)
+            v = v[np.isfinite(v)]
+            out[method][m] = {"mean": float(v.mean()) if v.size else None,
+                              "std": float(v.std(ddof=1)) if v.size > 1 else None}
+    return out
+
+
+def write_summary(out: Path, doc: dict, rows: list[dict], metrics, partial: bool, wall: float) -> None:
+    full = {**doc, "partial": partial, "finished_runs": len(rows), "methods": summarize(rows, metrics),
+            "wall_time_s": wall}
+    atomic_write(out / "summary.json", json.dumps(full, indent=2) + "\n")
+
+
+def same_metrics(a: dict, b: dict) -> bool:
+    """Equal metrics apart from time_s, NaN equal to NaN (a TLE with no successful test)."""
+    keys = [k for k in a if k != "time_s"]
+    return all(a[k] == b[k] or (isinstance(a[k], float) and math.isnan(a[k]) and math.isnan(b[k])) for k in keys)
+
+
+COMPARED = ("task", "runs", "seed", "physics", "preset", "config", "models")
+
+
+def resumed_rows(out: Path, doc: dict) -> list[dict]:
+    """The finished rows of an interrupted run in ``out``, each validated; ValueError unless
+    its configuration is ``doc``'s and every row is one of its runs."""
+    old = read_summary(out)
+    for key in COMPARED:
+        if old.get(key) != doc[key]:
+            raise ValueError(f"--resume {out}: the configuration differs from the one there ({key})")
+    doc["resume_commands"] = old.get("resume_commands", []) + [doc["command"]]
+    doc["command"] = old["command"]  # the command whose results these are
+    methods = {m: i for i, m in enumerate(doc["config"])}
+    return read_rows(out / "runs.csv", result_columns(doc["task"]), methods, doc["runs"], doc["seed"])
+
+
+def open_folder(out: Path, force: bool, resume: bool) -> ResultsFolder:
+    """Create (or, with ``resume``, find) the folder and lock it for this process."""
+    try:
+        if out.exists() and not out.is_dir():
+            raise ValueError(f"--out {out} is a file, not a folder")
+        if resume and not out.is_dir():
+            raise ValueError(f"--resume {out}: no summary.json there to resume from")
+        out.mkdir(parents=True, exist_ok=True)
+        folder = ResultsFolder(out, [], {}).lock()
+        check_writable(out)  # a folder on a full disk fails here, not mid-run
+    except OSError as e:
+        raise ValueError(f"--out {str(out)[:80]} cannot be written: {e.strerror or e}") from None
+    if not resume and (out / "runs.csv").exists() and not force:
+        folder.close()
+        raise ValueError(f"--out {out} already holds results (runs.csv); pass --force to overwrite")
+    return folder

@@ -14,7 +14,8 @@ from analysis.cartpole_gap import cumulative_trials
 from analysis.stats import compare, holm, hodges_lehmann
 from bqlmj import config
 from bqlmj.config import default_config
-from bqlmj.protocols import Learner, cliffwalk_test, make_task, run, run_rng
+from bqlmj.protocols import Learner, make_task, run, run_rng
+from bqlmj.tasks.cliffwalk import test as cliffwalk_test
 from bqlmj.tasks import cliffwalk
 
 N, E, S, W = range(4)

@@ -12,7 +12,8 @@ import pytest
 
 from bqlmj._watchdog import descendants, wait_gone
 from bqlmj.results import read_rows
-from bqlmj.train import main, parse_rows
+from bqlmj.results import parse_rows
+from bqlmj.train import main
 
 
 def train(*args, **kw):

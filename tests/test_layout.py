@@ -14,8 +14,10 @@ from bqlmj._jit import hot
 from bqlmj.config import default_config
 from bqlmj.loop import UNTIL_TERMINATIONS
 from bqlmj.methods import Method
-from bqlmj.methods.common import greedy, no_state, row_max, scheduled_params, scheduled_temperature
+from bqlmj.methods import q
+from bqlmj.methods.common import greedy, no_state, scheduled_params, scheduled_temperature
 from bqlmj.protocols import Learner, Task, make_task, run
+from test_learners import N_CHAIN, chain_observe, chain_reset, chain_step, q_star
 
 # --- a toy method, registered from outside the package -------------------------------------
 
@@ -28,35 +30,8 @@ def toy_select(hp, Q, s, s_prev, T, ms, w, rng):
     return greedy(Q[s]), T
 
 
-@hot
-def toy_update(hp, Q, s, a, r, s2, a2, terminal, t, ms):
-    nxt = 0.0 if terminal else row_max(Q, s2)
-    delta = r + hp.gamma * nxt - Q[s, a]
-    Q[s, a] += hp.alpha * delta
-    return delta
-
-
 TOY = Method("toy-eps", "epsilon-greedy Q-learning", on_policy=False, params=scheduled_params, new_state=no_state,
-             temperature=scheduled_temperature, select=toy_select, update=toy_update)
-
-
-@hot
-def chain_step(state, action, p):  # 4 cells in a row; action 1 at the last cell ends with reward 1
-    s = int(state[0])
-    if action == 1 and s == 3:
-        return 1.0, True
-    state[0] = min(3, s + 1) if action == 1 else max(0, s - 1)
-    return 0.0, False
-
-
-@hot
-def chain_observe(state):
-    return int(state[0])
-
-
-@hot
-def chain_reset(rng, state):
-    state[0] = int(rng.random() * 4)
+             temperature=scheduled_temperature, select=toy_select, update=q.update)  # Eq. (1), reused
 
 
 @pytest.fixture
@@ -71,11 +46,10 @@ def test_a_method_registered_from_outside_learns_q_star(toy, name):
     assert name in methods.names()
     cfg = default_config("cliffwalk", name, alpha=0.5, gamma=0.9, alpha_b=0.5, gamma_b=0.9, t0=0.5, t_decay=1.0,
                          t_min=0.5, max_steps=1000)
-    learner = Learner(cfg, Task("chain", chain_step, np.zeros(1), chain_observe, chain_reset, 4, 2, 1),
+    learner = Learner(cfg, Task("chain", chain_step, np.zeros(1), chain_observe, chain_reset, N_CHAIN, 2, 1),
                       np.random.default_rng(1))
     learner.phase("learn", 4000, rule=UNTIL_TERMINATIONS, target=4000)
-    q_star = np.array([[0.9**4, 0.9**3], [0.9**4, 0.9**2], [0.9**3, 0.9], [0.9**2, 1.0]])
-    np.testing.assert_allclose(learner.Q, q_star, atol=1e-9)
+    np.testing.assert_allclose(learner.Q, q_star(0.9), atol=1e-9)
     result = run(default_config("cliffwalk", name), 0, 3)  # and the paper's protocol takes it
     assert result["TS"] >= 49
 

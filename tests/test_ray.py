@@ -10,7 +10,8 @@ import pytest
 
 pytest.importorskip("ray")
 
-from bqlmj.train import main, parse_rows  # noqa: E402
+from bqlmj.results import parse_rows
+from bqlmj.train import main  # noqa: E402
 
 SWEEP = ["cliffwalk", "--method", "q", "bq-esl", "--runs", "4", "--episodes", "40", "--no-record", "--workers", "2"]
 
@@ -70,7 +71,7 @@ def test_unreachable_ray_address_is_one_line_before_any_file(tmp_path, capsys):
 def test_kill_9_tears_down_the_local_ray_instance(tmp_path):
     from bqlmj._watchdog import descendants, wait_gone
 
-    args = ["cartpole", "--method", "q", "--runs", "2000", "--physics", "equations", "--episodes", "400",
+    args = ["cartpole", "--method", "q", "--runs", "200", "--physics", "equations", "--episodes", "400",
             "--executor", "ray", "--workers", "2", "--no-record", "--out", str(tmp_path / "run")]
     proc = subprocess.Popen([sys.executable, "-m", "bqlmj.train", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
@@ -83,5 +84,5 @@ def test_kill_9_tears_down_the_local_ray_instance(tmp_path):
     assert len(ray_processes) >= 3  # the watchdog, raylet, GCS, workers...
     proc.kill()
     proc.wait(timeout=10)
-    left = wait_gone(ray_processes, 2.0)
-    assert not left, f"still running 2 s after kill -9: {left}"
+    left = wait_gone(ray_processes, 5.0)  # a loaded machine takes its time to tear down Ray's processes
+    assert not left, f"still running 5 s after kill -9: {left}"

@@ -150,3 +150,27 @@ def test_recording_interrupted_by_ctrl_c_is_a_valid_file(tmp_path):
     assert not list(out.glob(".*"))  # the finished part was renamed into place, nothing else left
     _, data = read(rrd)
     assert any(e.startswith("/q/run_0/learn/ep_") for e in data)  # what was logged is readable
+
+
+def test_the_scene_is_the_runs_own_model(tmp_path):
+    """--model-file is what the recorder draws, not the packaged model."""
+    xml = (Path(__file__).parents[1] / "models" / "cartpole.xml").read_text()
+    marked = xml.replace('<geom name="cart" type="box"', '<geom name="marker" type="box" size="0.05 0.05 0.05" '
+                         'pos="0 0 0.2" rgba="1 0 0 1"/>\n      <geom name="cart" type="box"', 1)
+    assert marked != xml
+    (tmp_path / "marked.xml").write_text(marked)
+    train(tmp_path / "r", "cartpole", "--method", "q", "--episodes", "3", "--max-steps", "50", "--physics", "mujoco",
+          "--model-file", str(tmp_path / "marked.xml"))
+    _, data = read(tmp_path / "r" / "episodes.rrd")
+    assert "/q/run_0/learn/ep_00000/scene/cart/marker" in data
+
+
+def test_the_degrees_reading_is_posed_in_radians(tmp_path):
+    train(tmp_path, "cartpole", "--method", "q", "--episodes", "3", "--max-steps", "200", "--physics", "equations",
+          "--angle-unit", "deg", "--integrator", "explicit")
+    _, data = read(tmp_path / "episodes.rrd")
+    p = "/q/run_0/learn/ep_00000"
+    theta_deg = scalars(data, f"{p}/state/theta")
+    quat = np.array(data[f"{p}/scene/pole"]["Transform3D:quaternion"]).reshape(-1, 4)
+    assert np.abs(theta_deg).max() > 1.0  # a swing of degrees, where radians and degrees differ
+    np.testing.assert_allclose(2 * np.arctan2(quat[:, 1], quat[:, 3]), np.radians(theta_deg), atol=1e-9)

@@ -20,7 +20,8 @@ from bqlmj.methods import names
 
 METHODS = names()
 from bqlmj.protocols import Learner, NumericalFault, Task, make_task, run, run_rng
-from bqlmj.train import main, parse_rows
+from bqlmj.results import parse_rows
+from bqlmj.train import main
 
 TIMING = {"time_s", "wall_time_s"}
 

@@ -87,20 +87,20 @@ def select(hp, Q, s, s_prev, T, ms, w, rng):
 
 
 @hot
-def visit_alpha(hp, ms, s):
-    """Eq. (4): count the visit of s, then alpha_t = min(c / VN(s), alpha_max)."""
+def update_toward(hp, Q, s, a, r, nxt, ms):
+    """Q(s, a) toward r + gamma nxt at Eq. (4)'s alpha_t = min(c / VN(s), alpha_max), after
+    counting this visit of s; returns the TD error."""
     ms.visits[s] += 1.0
-    return min(hp.c / ms.visits[s], hp.alpha_max)
+    alpha = min(hp.c / ms.visits[s], hp.alpha_max)
+    delta = r + hp.gamma * nxt - Q[s, a]
+    Q[s, a] += alpha * delta
+    return delta
 
 
 @hot
 def update(hp, Q, s, a, r, s2, a2, terminal, t, ms):
-    """Eq. (1) at Eq. (4)'s alpha; returns the TD error."""
-    nxt = 0.0 if terminal else row_max(Q, s2)
-    alpha = visit_alpha(hp, ms, s)
-    delta = r + hp.gamma * nxt - Q[s, a]
-    Q[s, a] += alpha * delta
-    return delta
+    """Eq. (1) at Eq. (4)'s alpha."""
+    return update_toward(hp, Q, s, a, r, 0.0 if terminal else row_max(Q, s2), ms)
 
 
 METHOD = Method("eql", "enhanced Q-learning", on_policy=False, params=params, new_state=new_state,

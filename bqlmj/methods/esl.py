@@ -4,17 +4,13 @@ learning rate with the Sarsa update, Eq. (3)."""
 from bqlmj._jit import hot
 from bqlmj.methods import Method
 from bqlmj.methods.common import scheduled_temperature
-from bqlmj.methods.eql import new_state, params, select, visit_alpha
+from bqlmj.methods.eql import new_state, params, select, update_toward
 
 
 @hot
 def update(hp, Q, s, a, r, s2, a2, terminal, t, ms):
-    """Eq. (3) at Eq. (4)'s alpha; returns the TD error."""
-    nxt = 0.0 if terminal else Q[s2, a2]
-    alpha = visit_alpha(hp, ms, s)
-    delta = r + hp.gamma * nxt - Q[s, a]
-    Q[s, a] += alpha * delta
-    return delta
+    """Eq. (3) at Eq. (4)'s alpha."""
+    return update_toward(hp, Q, s, a, r, 0.0 if terminal else Q[s2, a2], ms)
 
 
 METHOD = Method("esl", "enhanced Sarsa learning", on_policy=True, params=params, new_state=new_state,

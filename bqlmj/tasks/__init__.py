@@ -1,9 +1,105 @@
-"""The paper's three tasks: dynamics as compiled functions and Gymnasium environments."""
+"""The paper's tasks: one module each, with one ``SPEC`` (a :class:`TaskSpec`), and one registry.
+
+A task module holds everything about its task: the dynamics as compiled functions, the
+observation (discretizer), reset, sizes and state names, its protocol and metrics, its
+defaults, its MuJoCo mapping and model file, its recorder scene, and its Gymnasium
+environment. The rest of the package asks ``get(name)``. Adding a task: its module (with
+``SPEC``), its model under ``models/`` if it has MuJoCo physics, its tests, and a line in
+``REGISTRY`` (or ``register(SPEC)`` from outside the package).
+"""
 
 from __future__ import annotations
 
+import importlib
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
 import gymnasium as gym
 import numpy as np
+
+
+@dataclass
+class Task:
+    """What the compiled loop needs of a task under one physics."""
+
+    name: str
+    step: Callable  # (state, action, p) -> (reward, terminated)
+    p: Any
+    observe: Callable  # state -> tabular index
+    reset: Callable  # (rng, state) -> None, a random start in place
+    n_states: int
+    n_actions: int
+    state_dim: int
+    backend: Any = None  # the physics backend p came from (its faults are checked after each chunk)
+    to_si: Callable = staticmethod(lambda states: states)  # trace states -> SI units (the recorder's poses)
+
+
+@dataclass(frozen=True)
+class MuJoCoMap:
+    """How a task's state maps onto its MJCF model (``bqlmj.mujoco_backend``)."""
+
+    model: str  # file name under models/
+    required: dict  # kind -> names the task reads ("joint", "actuator", "body")
+    timestep: float  # the model's timestep the task needs, s
+    set: Callable  # (state, action, params, qpos, qvel, ctrl): write the state and action into MuJoCo
+    advance: dict  # integrator -> (state, qacc, params) -> (reward, terminated): physics "mujoco"
+    read: Callable  # (state, qpos, qvel, params) -> (reward, terminated): physics "mujoco-native", after mj_step
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    name: str
+    title: str
+    state_names: tuple[str, ...]
+    dt: float  # simulated time per step (s; 1 for tasks counted in steps)
+    n_states: int
+    n_actions: int
+    metrics: tuple[str, ...]  # what a run reports (time_s last)
+    protocol: Callable  # (cfg, learner) -> (metrics dict, learning Phase)
+    compiled: Callable  # (physics, model_file, angle_unit, integrator) -> Task
+    paper: dict  # the paper's gamma, alpha_b, gamma_b and alpha per method (its Tables)
+    defaults: dict  # bqlmj's CHOICES for the task (Config fields)
+    train: dict  # train's defaults: methods, runs, record_every, physics
+    physics: tuple[str, ...] = ("equations",)
+    integrators: tuple[str, ...] = ("explicit",)
+    steps: dict = field(default_factory=dict)  # integrator -> the equations' step(state, action, p)
+    params: Any = None  # the dataclass of the task's constants (``as_array()`` is p)
+    mujoco: MuJoCoMap | None = None
+    draw_scene: Callable | None = None  # (rec, path, indexes, states); None: the MJCF model posed by MuJoCo
+    draw_policy: Callable | None = None  # (rec, path, Q)
+    learn_episodes: Callable = field(default=lambda cfg, row: cfg.episodes)  # learning episodes of a finished run
+
+
+REGISTRY: dict[str, Any] = {"cliffwalk": "bqlmj.tasks.cliffwalk", "mountaincar": "bqlmj.tasks.mountaincar",
+                            "cartpole": "bqlmj.tasks.cartpole"}
+
+
+def get(name: str) -> TaskSpec:
+    """The task's spec; ValueError if there is no such task."""
+    entry = REGISTRY.get(name) if isinstance(name, str) else None
+    if entry is None:
+        raise ValueError(f"unknown task {name!r}; choose from {', '.join(REGISTRY)}")
+    if isinstance(entry, str):
+        entry = REGISTRY[name] = importlib.import_module(entry).SPEC
+    return entry
+
+
+def names() -> tuple[str, ...]:
+    return tuple(REGISTRY)
+
+
+def register(spec: TaskSpec) -> TaskSpec:
+    REGISTRY[spec.name] = spec
+    return spec
+
+
+def physics_task(spec: TaskSpec, params, physics: str, model_file: str, integrator: str, observe, reset,
+                 n_states: int) -> Task:
+    """The compiled bundle of a task with physics backends (``bqlmj.physics``)."""
+    from bqlmj.physics import backend
+
+    b = backend(spec, physics, params, model_file, integrator)
+    return Task(spec.name, b.step_fn, b.p, observe, reset, n_states, spec.n_actions, len(spec.state_names), b)
 
 
 def real_vector(state, n: int, what: str) -> np.ndarray:
@@ -36,7 +132,7 @@ class PhysicsEnv(gym.Env):
         from bqlmj.physics import backend
 
         self.params = params
-        self.backend = backend(self.task, physics, params, integrator=integrator)
+        self.backend = backend(get(self.task), physics, params, integrator=integrator)
         self.action_space = gym.spaces.Discrete(self.n_actions)
         self.observation_space = observation_space
         self.state = np.zeros(observation_space.shape)

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
-from bqlmj.tasks import PhysicsEnv, real_vector
+from bqlmj.tasks import MuJoCoMap, PhysicsEnv, TaskSpec, real_vector
 
 FORCES = (-10.0, -5.0, 0.0, 5.0, 10.0)  # N, action i applies FORCES[i] to the cart
 
@@ -122,19 +122,31 @@ def reward_of(code, p):
 
 
 @hot
+def advance_explicit(state, x_acc, theta_acc, p):
+    """Eqs. (13), (15) from the accelerations, then the failure bounds: (reward, terminated)."""
+    explicit_euler(state, x_acc, theta_acc, p[DT])
+    return reward_of(failure_code(state, p), p)
+
+
+@hot
+def advance_semi_implicit(state, x_acc, theta_acc, p):
+    """``semi_implicit_euler`` from the accelerations, then the failure bounds."""
+    semi_implicit_euler(state, x_acc, theta_acc, p[DT])
+    return reward_of(failure_code(state, p), p)
+
+
+@hot
 def step(state, action, p):
     """One step of Eqs. (13)-(16) in place; returns (reward, terminated)."""
     x_acc, theta_acc = accelerations(state[2], state[3], p[F0 + action], p)
-    explicit_euler(state, x_acc, theta_acc, p[DT])
-    return reward_of(failure_code(state, p), p)
+    return advance_explicit(state, x_acc, theta_acc, p)
 
 
 @hot
 def step_semi_implicit(state, action, p):
     """One step of Eqs. (14), (16) integrated semi-implicitly (``semi_implicit_euler``)."""
     x_acc, theta_acc = accelerations(state[2], state[3], p[F0 + action], p)
-    semi_implicit_euler(state, x_acc, theta_acc, p[DT])
-    return reward_of(failure_code(state, p), p)
+    return advance_semi_implicit(state, x_acc, theta_acc, p)
 
 
 @hot
@@ -153,8 +165,7 @@ def reset(rng, state):
 def step_degrees(state, action, p):
     """Eqs. (13)-(16) with the angle in degrees except inside sin/cos; p from as_array("deg")."""
     x_acc, theta_acc = accelerations(math.radians(state[2]), state[3], p[F0 + action], p)
-    explicit_euler(state, x_acc, theta_acc, p[DT])
-    return reward_of(failure_code(state, p), p)
+    return advance_explicit(state, x_acc, theta_acc, p)
 
 
 @hot
@@ -162,6 +173,39 @@ def reset_degrees(rng, state):
     """``reset`` with theta in degrees."""
     reset(rng, state)
     state[2] = math.degrees(state[2])
+
+
+def degrees_to_si(states: np.ndarray) -> np.ndarray:
+    """Trace states of the "degrees" reading in SI units."""
+    out = np.array(states, dtype=np.float64)
+    out[:, 2:4] = np.radians(out[:, 2:4])
+    return out
+
+
+# --- the MuJoCo mapping (models/cartpole.xml): slider = x, hinge = theta, one force actuator -----
+
+@hot
+def mj_set(state, action, p, qpos, qvel, ctrl):
+    """Write (x, x_dot, theta, theta_dot) into qpos, qvel and the action's force into ctrl."""
+    qpos[0], qvel[0], ctrl[0] = state[0], state[1], p[F0 + action]
+    qpos[1], qvel[1] = state[2], state[3]
+
+
+@hot
+def mj_advance_explicit(state, qacc, p):
+    return advance_explicit(state, qacc[0], qacc[1], p)
+
+
+@hot
+def mj_advance_semi_implicit(state, qacc, p):
+    return advance_semi_implicit(state, qacc[0], qacc[1], p)
+
+
+@hot
+def mj_read(state, qpos, qvel, p):
+    """The state after ``mj_step``, then the failure bounds."""
+    state[0], state[1], state[2], state[3] = qpos[0], qvel[0], qpos[1], qvel[1]
+    return reward_of(failure_code(state, p), p)
 
 
 def failure_name(code: int) -> str | None:
@@ -226,3 +270,52 @@ class CartPoleEnv(PhysicsEnv):
     def info(self, action: int) -> dict:
         code = failure_code(self.state, self.backend.params)
         return {"failed": code != 0, "failure": failure_name(code), "force": FORCES[action]}
+
+
+# --- the task: Example 3's protocol and everything the package asks of it --------------------
+
+def protocol(cfg, learner):
+    """Up to ``episodes`` (5000) trials from random starts; the run succeeds on the first
+    trial that balances ``max_steps`` (120,000). Metrics: trials (up to and including the
+    successful one; 5000 for a failed run), failed, steps (all steps of the run)."""
+    from bqlmj.loop import UNTIL_SURVIVAL
+
+    trials = learner.phase("learn", cfg.episodes, rule=UNTIL_SURVIVAL)
+    failed = bool(trials.terminated[-1])
+    return {"trials": int(trials.steps.size), "failed": int(failed), "steps": int(trials.steps.sum())}, trials
+
+
+def compiled(physics: str, model_file: str, angle_unit: str, integrator: str):
+    from bqlmj.discretize import N_BOXES, box162, box162_degrees
+    from bqlmj.tasks import Task, physics_task
+
+    if angle_unit == "deg":
+        return Task("cartpole", step_degrees, CartPoleParams().as_array("deg"), box162_degrees, reset_degrees,
+                    N_BOXES, N_ACTIONS, 4, to_si=degrees_to_si)
+    return physics_task(SPEC, CartPoleParams(), physics, model_file, integrator, box162, reset, N_BOXES)
+
+
+def draw_policy(rec, path, Q):
+    import rerun as rr
+
+    rec.log(path, rr.Tensor(Q.argmax(axis=1).reshape(1, -1), dim_names=("_", "box")))
+
+
+SPEC = TaskSpec(
+    name="cartpole", title="cart-pole balancing (Example 3)", state_names=("x", "x_dot", "theta", "theta_dot"),
+    dt=CartPoleParams().dt, n_states=162, n_actions=N_ACTIONS, metrics=("trials", "failed", "steps", "time_s"),
+    protocol=protocol, compiled=compiled,
+    # The paper's rows the cart-pole does not run (adaptive-q, eql, esl) take its common alpha 0.1, gamma 0.99.
+    paper=dict(gamma=0.99, alpha_b=0.01, gamma_b=0.99,
+               alpha={"q": 0.1, "sarsa": 0.1, "adaptive-q": 0.1, "sa-q": 0.1, "eql": 0.1, "esl": 0.1}),
+    defaults=dict(t0=0.001, t_decay=1.0, t_min=0.001, t_low=0.01, t_vlow=0.001, qtilde_high=1.0,
+                  dv_width=0.1, alpha_max=0.1, episodes=5000, max_steps=120_000, test_max_steps=0),
+    train=dict(methods=["sarsa", "bq-sarsa"], runs=8, record_every=100, physics="mujoco"),
+    physics=("equations", "mujoco", "mujoco-native"), integrators=INTEGRATORS,
+    steps={"explicit": step, "semi-implicit": step_semi_implicit}, params=CartPoleParams,
+    mujoco=MuJoCoMap(model="cartpole.xml", required={"joint": ("slider", "hinge"), "actuator": ("force",),
+                                                     "body": ("cart", "pole")},
+                     timestep=CartPoleParams().dt, set=mj_set, read=mj_read,
+                     advance={"explicit": mj_advance_explicit, "semi-implicit": mj_advance_semi_implicit}),
+    draw_policy=draw_policy, learn_episodes=lambda cfg, row: row["trials"],
+)

@@ -18,7 +18,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
-from bqlmj.tasks import valid_action
+from bqlmj.tasks import TaskSpec, valid_action
 
 N_COLS, N_ROWS = 12, 5
 N_CELLS = N_COLS * N_ROWS
@@ -145,3 +145,71 @@ class CliffWalkEnv(gym.Env):
         reward, terminated = step(self.state, action, PARAMS)
         info = {"fell": reward == REWARD_CLIFF, "from": before}
         return int(self.state[0]), float(reward), bool(terminated), False, info
+
+
+# --- the task: Example 1's protocol and everything the package asks of it --------------------
+
+def protocol(cfg, learner):
+    """Learn until ``episodes`` (300) arrivals at the goal, each episode from a random start
+    cell (an episode cut off by ``max_steps`` is not an arrival; at most 10x as many
+    episodes as arrivals are run); then ``test``. Metrics: LE (mean steps per learning
+    episode), cumulative (mean return per learning episode), and ``test``'s."""
+    from bqlmj.loop import UNTIL_TERMINATIONS
+
+    learn = learner.phase("learn", 10 * cfg.episodes, rule=UNTIL_TERMINATIONS, target=cfg.episodes)
+    return {"LE": float(learn.steps.mean()), "cumulative": float(learn.returns.mean()), **test(cfg, learner)}, learn
+
+
+def test(cfg, learner) -> dict:
+    """One test episode from each of the 49 cells on the learner's current Q, cut at
+    ``test_max_steps`` (40). TS: total test steps (failed episodes count 40); success:
+    share reaching the goal; P_steps: steps from the paper's start P, the bottom-left
+    cell (13 on the optimal path, 40 when it does not arrive)."""
+    cells = np.repeat(START_ARRAY[:, None], 2, axis=1)
+    out = learner.phase("test", len(cells), starts=cells, learn=False, max_steps=cfg.test_max_steps)
+    p_steps = int(out.steps[START_CELLS.index(BOTTOM_LEFT)])
+    return {"TS": int(out.steps.sum()), "success": float(out.terminated.mean()), "P_steps": p_steps}
+
+
+def compiled(physics: str, model_file: str, angle_unit: str, integrator: str):
+    from bqlmj.tasks import Task
+
+    return Task("cliffwalk", step, PARAMS, observe, reset, N_CELLS, N_ACTIONS, 2)
+
+
+ARROWS = np.array([[0, -1], [1, 0], [0, 1], [-1, 0]], dtype=np.float32)  # N E S W, image y down
+
+
+def draw_scene(rec, path, indexes, states):
+    """The grid (cliff red, goal green), the agent per step and its path."""
+    import rerun as rr
+
+    cells = np.arange(N_CELLS)
+    colors = [(200, 40, 40) if c in CLIFF else (40, 160, 60) if c == GOAL else (225, 225, 225) for c in cells]
+    rec.log(f"{path}/grid", rr.Boxes2D(centers=np.c_[cells % N_COLS, cells // N_COLS], sizes=[0.95, 0.95],
+                                       colors=colors), static=True)
+    xy = np.c_[states[:, 0] % N_COLS, states[:, 0] // N_COLS].astype(np.float32)
+    rec.send_columns(f"{path}/agent", indexes, rr.Points2D.columns(positions=xy, radii=[0.3] * len(xy)))
+    rec.log(f"{path}/path", rr.LineStrips2D([xy], colors=[(30, 80, 200)]), static=True)
+
+
+def draw_policy(rec, path, Q):
+    """The greedy action of each start cell as an arrow."""
+    import rerun as rr
+
+    cells = np.array(START_CELLS)
+    arrows = ARROWS[Q.argmax(axis=1)[cells]]
+    rec.log(path, rr.Arrows2D(origins=np.c_[cells % N_COLS, cells // N_COLS] - 0.3 * arrows, vectors=0.6 * arrows))
+
+
+SPEC = TaskSpec(
+    name="cliffwalk", title="cliff walking (Example 1)", state_names=("cell", "start"), dt=1.0, n_states=N_CELLS,
+    n_actions=N_ACTIONS, metrics=("LE", "cumulative", "TS", "success", "P_steps", "time_s"), protocol=protocol,
+    compiled=compiled,
+    paper=dict(gamma=0.95, alpha_b=0.5, gamma_b=0.95,
+               alpha={"q": 0.9, "sarsa": 0.5, "adaptive-q": 0.9, "sa-q": 0.5, "eql": 0.9, "esl": 0.9}),
+    defaults=dict(t0=1.0, t_decay=0.98, t_min=0.01, t_low=0.5, t_vlow=0.05, qtilde_high=10.0, dv_width=1.0,
+                  alpha_max=0.9, episodes=300, max_steps=100_000, test_max_steps=40),
+    train=dict(methods=None, runs=100, record_every=50, physics="equations"),
+    draw_scene=draw_scene, draw_policy=draw_policy,
+)

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
-from bqlmj.tasks import PhysicsEnv, real_vector
+from bqlmj.tasks import MuJoCoMap, PhysicsEnv, TaskSpec, real_vector
 
 
 @dataclass(frozen=True)
@@ -149,3 +149,92 @@ class MountainCarEnv(PhysicsEnv):
 
     def info(self, action: int) -> dict:
         return {"force": action - 1}
+
+
+# --- the MuJoCo mapping (models/mountain_car.xml): the track is a circle of radius R = 1/3 ------
+# around a hinge, so hinge angle phi = k x + pi/2 with k = 3 (= 1/R) and x'' = phi'' / k; the
+# model's timestep is one of the paper's steps.
+
+@hot
+def hinge_angle(x, k):
+    """The mountain car's hinge angle from the bottom, phi = k x + pi/2 (k = 3 = 1/R)."""
+    return k * x + 0.5 * math.pi
+
+
+@hot
+def mj_set(state, action, p, qpos, qvel, ctrl):
+    k = p[FREQ]
+    qpos[0], qvel[0], ctrl[0] = hinge_angle(state[0], k), k * state[1], action - 1.0
+
+
+@hot
+def mj_advance(state, qacc, p):
+    """Eq. (12) with MuJoCo's acceleration: timestep 1, so dv = x'' = phi'' / k."""
+    return advance(state, qacc[0] / p[FREQ], p)
+
+
+@hot
+def mj_read(state, qpos, qvel, p):
+    """The state after ``mj_step`` (position already moved), then Eq. (12)'s clip and rules."""
+    k = p[FREQ]
+    state[0] = (qpos[0] - 0.5 * math.pi) / k
+    state[1] = clip_velocity(qvel[0] / k, p)
+    return finish(state, p)
+
+
+# --- the task: Example 2's protocol and everything the package asks of it --------------------
+
+def starts(cfg) -> tuple[np.ndarray, np.ndarray]:
+    """The shared learning and test starts, drawn once from ``protocol_seed``."""
+    rng = np.random.default_rng(cfg.protocol_seed)
+    out = np.zeros((cfg.episodes + cfg.test_episodes, 2))
+    draw = STARTS[cfg.starts]
+    for row in out:
+        draw(rng, row)
+    return out[: cfg.episodes], out[cfg.episodes:]
+
+
+def protocol(cfg, learner):
+    """300 learning and 40 test starts drawn once from ``protocol_seed`` and shared by every
+    method and run; episodes cut at 2500 steps. Metrics: LE, cumulative, TLE (mean length
+    of the test episodes that reach the goal: CHOICE, the paper's values are only
+    consistent with excluding failures), success (share of test episodes reaching it)."""
+    learn_starts, test_starts = starts(cfg)
+    learn = learner.phase("learn", cfg.episodes, starts=learn_starts)
+    test = learner.phase("test", cfg.test_episodes, starts=test_starts, learn=False, max_steps=cfg.test_max_steps)
+    reached = test.steps[test.terminated]
+    return {"LE": float(learn.steps.mean()), "cumulative": float(learn.returns.mean()),
+            "TLE": float(reached.mean()) if reached.size else float("nan"),
+            "success": float(test.terminated.mean()) if test.steps.size else float("nan")}, learn
+
+
+def compiled(physics: str, model_file: str, angle_unit: str, integrator: str):
+    from bqlmj.discretize import N_GRID, grid11
+    from bqlmj.tasks import physics_task
+
+    return physics_task(SPEC, MountainCarParams(), physics, model_file, integrator, grid11, reset, N_GRID)
+
+
+def draw_policy(rec, path, Q):
+    """The greedy action on the 11 x 11 grid: rows are velocity bins from -0.07 (top) to
+    0.07, columns position bins from -1.2 to 0.5."""
+    import rerun as rr
+
+    rec.log(path, rr.Tensor(Q.argmax(axis=1).reshape(11, 11).T, dim_names=("v", "x")))
+
+
+SPEC = TaskSpec(
+    name="mountaincar", title="mountain car (Example 2)", state_names=("x", "v"), dt=1.0, n_states=121,
+    n_actions=N_ACTIONS, metrics=("LE", "cumulative", "TLE", "success", "time_s"), protocol=protocol,
+    compiled=compiled,
+    paper=dict(gamma=0.99, alpha_b=0.05, gamma_b=0.99,
+               alpha={"q": 0.5, "sarsa": 0.5, "adaptive-q": 0.5, "sa-q": 0.7, "eql": 0.5, "esl": 0.5}),
+    defaults=dict(t0=1.0, t_decay=0.98, t_min=0.01, t_low=0.5, t_vlow=0.05, qtilde_high=10.0, dv_width=1.0,
+                  alpha_max=0.5, episodes=300, max_steps=2500, test_max_steps=2500, test_episodes=40),
+    train=dict(methods=None, runs=100, record_every=50, physics="mujoco"),
+    physics=("equations", "mujoco", "mujoco-native"), steps={"explicit": step}, params=MountainCarParams,
+    mujoco=MuJoCoMap(model="mountain_car.xml", required={"joint": ("hinge",), "actuator": ("engine",),
+                                                         "body": ("arm",)},
+                     timestep=1.0, set=mj_set, read=mj_read, advance={"explicit": mj_advance}),
+    draw_policy=draw_policy,
+)

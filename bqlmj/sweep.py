@@ -1,0 +1,261 @@
+"""Running a sweep: every (method, run) of an ``Options``, into a results folder.
+
+``run(opts)`` opens and locks the folder (or resumes one), starts the executor, runs what
+is not finished yet, appends each row as it arrives, records the first runs to Rerun and
+writes the summary; it returns an ``Outcome`` for the command line to report. Bad input
+that only shows here (an unusable folder, a Ray address that does not answer, a resume
+of another configuration) raises ``ValueError`` before any file is written.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import platform
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from bqlmj import tasks
+from bqlmj.config import Config
+from bqlmj.executor import Executor, cpus, run_in_thread
+from bqlmj.results import ResultsFolder, open_folder, result_columns, resumed_rows, same_metrics, write_summary
+
+EXIT_FAULT, EXIT_SIGINT, EXIT_SIGTERM = 1, 130, 143
+
+
+@dataclass(frozen=True)
+class Options:
+    """One sweep, as the command line resolved it."""
+
+    task: str
+    configs: tuple[Config, ...]  # one per method, in order
+    runs: int  # per method
+    seed: int
+    out: Path
+    resume: bool = False  # ``out`` holds an interrupted sweep of the same configuration
+    force: bool = False  # overwrite results already in ``out``
+    workers: int = 1
+    executor: str = "local"
+    ray_address: str | None = None
+    record: bool = True
+    record_runs: int = 1
+    record_every: int | None = None  # None: the task's default
+    preset: str = ""
+    command: tuple[str, ...] = ()  # argv, for the summary
+
+
+@dataclass
+class Outcome:
+    status: int  # 0, EXIT_FAULT, EXIT_SIGINT or EXIT_SIGTERM
+    message: str | None
+    out: Path
+    rows: list[dict]
+    total: int
+    metrics: tuple[str, ...]
+
+
+def workers_for(opts: Options) -> int:
+    """Local workers are capped at the CPUs this process may use and the number of runs."""
+    if opts.executor == "ray":
+        return opts.workers
+    return min(opts.workers, cpus(), len(opts.configs) * opts.runs)
+
+
+def run(opts: Options) -> Outcome:
+    doc = base_document(opts)
+    ex = Executor(workers_for(opts), opts.executor, opts.ray_address,
+                  chunksize=chunk_size(opts.task, opts.configs, opts.runs, workers_for(opts)))
+    ex.__enter__()  # Ray's address is checked here, before any file is written
+    try:
+        folder = open_folder(opts.out, opts.force, opts.resume)
+        try:
+            done = resumed_rows(opts.out, doc) if opts.resume else []
+        except ValueError:
+            folder.close()
+            raise
+        try:
+            return _sweep(opts, opts.out, doc, done, folder, ex)
+        finally:
+            folder.close()
+    finally:
+        ex.__exit__(None, None, None)
+
+
+def base_document(opts: Options) -> dict:
+    return {
+        "task": opts.task, "runs": opts.runs, "seed": opts.seed, "physics": opts.configs[0].physics,
+        "preset": opts.preset,
+        "command": ["python", "-m", "bqlmj.train", *opts.command],
+        "seeds": "run k of every method: numpy SeedSequence(seed, spawn_key=(k,))",
+        "config": {c.method: c.to_dict() for c in opts.configs},
+        "models": model_hashes(opts.configs),
+        "versions": versions(),
+    }
+
+
+def versions() -> dict:
+    from importlib.metadata import version
+
+    names = ("bqlmj", "numpy", "numba", "gymnasium", "mujoco", "rerun-sdk")
+    out = {"python": platform.python_version()}
+    for n in names:
+        try:
+            out[n] = version(n)
+        except Exception:  # noqa: BLE001 -- a source checkout has no bqlmj metadata
+            out[n] = None
+    return out
+
+
+def model_hashes(configs: list[Config]) -> dict:
+    """sha256 of every MJCF file the runs read (includes too) and of the compiled model."""
+    from bqlmj.mujoco_backend import model_digest
+
+    return {c.model_file or c.task: model_digest(c.task, c.model_file or None)
+            for c in configs if c.physics != "equations"}
+
+
+def chunk_size(task: str, configs: list[Config], runs: int, workers: int) -> int:
+    """Runs per message to a worker: the cliff walk's and mountain car's runs take
+    milliseconds, so they travel in chunks (a few per worker and method); cart-pole runs
+    (seconds) go one by one."""
+    if tasks.get(task).dt != 1.0:  # a simulated-time task: the cart-pole's long trials
+        return 1
+    return max(1, min(32, len(configs) * runs // (8 * workers)))
+
+
+class _Terminated(Exception):
+    pass
+
+
+class _Signals:
+    """SIGINT and SIGTERM, taken at the loop's checks only: never inside the executor's
+    calls or a write, so no finished run is lost between being received and written."""
+
+    def __enter__(self):
+        self.signum = None
+        self.previous = [signal.signal(n, self._take) for n in (signal.SIGINT, signal.SIGTERM)]
+        return self
+
+    def _take(self, signum, frame):
+        self.signum = self.signum or signum
+
+    def check(self):
+        if self.signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        if self.signum == signal.SIGTERM:
+            raise _Terminated
+
+    def __exit__(self, *exc):
+        for n, h in zip((signal.SIGINT, signal.SIGTERM), self.previous):
+            signal.signal(n, h)
+        return False
+
+
+def _sweep(opts: Options, out: Path, doc: dict, done: list[dict], folder: ResultsFolder, ex: Executor) -> Outcome:
+    """Run every (method, run) not in ``done``.
+
+    Each finished run is appended to runs.csv (rewritten sorted once at the end),
+    summary.json is written at the start (``"partial": true``) and at the end. Ctrl-C
+    (exit 130) or SIGTERM (143) stop the workers at once and leave the finished runs and
+    a partial summary for --resume; a fault in a run (a NaN, a MuJoCo warning) or a full
+    disk is reported in one line (exit 1).
+    """
+    from tqdm import tqdm
+
+    metrics = tasks.get(opts.task).metrics
+    folder.columns, folder.order = result_columns(opts.task), {c.method: i for i, c in enumerate(opts.configs)}
+    runs = doc["runs"]
+    finished = {(r["method"], r["run"]) for r in done}
+    jobs = ((cfg, k, opts.seed) for cfg in opts.configs for k in range(runs) if (cfg.method, k) not in finished)
+    t0 = time.perf_counter()
+    status, message = 0, None
+    bar = tqdm(total=len(opts.configs) * runs, initial=len(done), desc=f"{opts.task} runs", unit="run", file=sys.stderr)
+    with _Signals() as signals:
+        try:
+            write_summary(out, doc, done, metrics, partial=True, wall=0.0)
+            folder.start(done)
+            last = 0.0
+            for row in ex.imap(jobs, idle=True):
+                if row is not None:
+                    folder.append(row)
+                    bar.update()
+                    if time.monotonic() - last > 0.1:
+                        bar.set_postfix_str(f"done: {row['method']} run {row['run']}", refresh=False)
+                        last = time.monotonic()
+                signals.check()
+            if opts.record:
+                run_in_thread(record, signals.check, opts, folder.sorted(), out)
+        except KeyboardInterrupt:
+            status, message = EXIT_SIGINT, "interrupted (Ctrl-C)"
+        except _Terminated:
+            status, message = EXIT_SIGTERM, "terminated (SIGTERM)"
+        except OSError as e:
+            status, message = EXIT_FAULT, f"error: cannot write the results in {out}: {e.strerror or e}"
+        except (ArithmeticError, RuntimeError) as e:
+            status, message = EXIT_FAULT, f"error: {e}"
+        finally:
+            bar.close()
+        ex.__exit__(None, None, None)  # stop the workers before the last writes
+        try:  # signals stay deferred until the folder is whole
+            folder.finish()
+            write_summary(out, doc, folder.sorted(), metrics, partial=status != 0, wall=time.perf_counter() - t0)
+        except OSError as e:
+            status = status or EXIT_FAULT
+            message = (f"error: cannot write the results in {out}: {e.strerror or e}; runs.csv holds every "
+                       "finished run, summary.json may be behind")
+    return Outcome(status, message, out, folder.sorted(), len(opts.configs) * runs, metrics)
+
+
+def record(opts: Options, rows: list[dict], out: Path) -> None:
+    """Re-run the first --record-runs runs of each method with a recorder into episodes.rrd.
+
+    Runs are deterministic, so the recorded run is the run of runs.csv; its metrics are
+    checked against the row. Knowing the row first lets the recorder pick the last
+    learning episode (the cart-pole's successful trial) in advance.
+    """
+    from bqlmj.record import open_recording, readable
+
+    path = out / "episodes.rrd"
+    tmp = out / f".episodes.rrd.tmp{os.getpid()}"
+    rec = open_recording(tmp)
+    try:
+        _record_runs(opts, rows, rec)
+    finally:
+        try:
+            rec.flush()
+            rec.disconnect()  # writes the footer: the file is valid even after Ctrl-C
+        except Exception:  # noqa: BLE001 -- a sink that failed: the check below decides
+            pass
+        if readable(tmp):  # whole, footer included (a full disk cuts it)
+            os.replace(tmp, path)
+        else:
+            tmp.unlink(missing_ok=True)
+            raise OSError(errno.ENOSPC, "the recording could not be written whole (is the disk full?)")
+    print(f"recording: {path}  (open with: rerun {path})")
+
+
+def _record_runs(opts: Options, rows: list[dict], rec) -> None:
+    from bqlmj.protocols import make_task, run as run_protocol, task_key
+    from bqlmj.record import Recorder, blueprint
+
+    spec = tasks.get(opts.task)
+    every = opts.record_every or spec.train["record_every"]
+    paths, prefixes = [], []
+    for cfg in opts.configs:
+        task = make_task(*task_key(cfg))
+        for row in [r for r in rows if r["method"] == cfg.method][: max(0, opts.record_runs)]:
+            last = spec.learn_episodes(cfg, row) - 1
+            prefix = f"{cfg.method}/run_{row['run']}"
+            rc = Recorder(rec, cfg.task, prefix, every=every, last=last)
+            again = run_protocol(cfg, row["run"], row["seed"], task, recorder=rc)
+            if not same_metrics(again, row):
+                raise RuntimeError(f"recorded run {prefix} differs from its unrecorded run: not deterministic")
+            paths += rc.logged
+            prefixes.append(prefix)
+        if paths:  # after each method: an interrupted recording has its layout too
+            rec.send_blueprint(blueprint(opts.task, paths, prefixes))
+
+
