@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from bqlmj import methods
+from bqlmj import methods, tasks
 from bqlmj._jit import hot
 from bqlmj.config import default_config
 from bqlmj.loop import UNTIL_TERMINATIONS
@@ -151,3 +151,39 @@ def test_replay_record_is_sized_from_the_phase_cap(tmp_path):
                NUMBA_CACHE_DIR=str(tmp_path / "n"))
     out = subprocess.run([sys.executable, "-c", BOUNDS], capture_output=True, text=True, timeout=600, env=env)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-2000:]
+
+
+# --- a task registered from outside the package ------------------------------------------------
+
+def chain_protocol(cfg, learner):
+    learn = learner.phase("learn", cfg.episodes)
+    test = learner.phase("test", 1, starts=np.zeros((1, 1)), learn=False, max_steps=cfg.test_max_steps)
+    return {"LE": float(learn.steps.mean()), "TS": int(test.steps[0])}, learn
+
+
+def chain_compiled(physics, model_file, angle_unit, integrator):
+    return Task("chain", chain_step, np.zeros(1), chain_observe, chain_reset, N_CHAIN, 2, 1)
+
+
+CHAIN = tasks.TaskSpec(
+    name="chain", title="a 5-cell chain", state_names=("cell",), dt=1.0, n_states=N_CHAIN, n_actions=2,
+    metrics=("LE", "TS", "time_s"), protocol=chain_protocol, compiled=chain_compiled,
+    paper=dict(gamma=0.9, alpha_b=0.5, gamma_b=0.9, alpha={}), defaults=dict(episodes=200, max_steps=100,
+                                                                              test_max_steps=20, t0=0.5, t_decay=1.0),
+    train=dict(methods=["q", "bq-q"], runs=3, record_every=50, physics="equations"),
+    draw_scene=lambda rec, path, indexes, states: None, draw_policy=lambda rec, path, Q: None)
+
+
+def test_a_task_registered_from_outside_runs_under_train(tmp_path, capsys):
+    from bqlmj.results import parse_rows
+    from bqlmj.train import main
+
+    tasks.register(CHAIN)
+    try:
+        assert main(["chain", "--workers", "1", "--out", str(tmp_path / "r"), "--no-record"]) == 0
+    finally:
+        del tasks.REGISTRY["chain"]
+    rows = parse_rows(tmp_path / "r" / "runs.csv")
+    assert [(r["method"], r["run"]) for r in rows] == [(m, k) for m in ("q", "bq-q") for k in range(3)]
+    assert all(r["TS"] == N_CHAIN for r in rows)  # the greedy policy walks the chain: 4 moves, then the exit
+    assert "LE" in capsys.readouterr().out
