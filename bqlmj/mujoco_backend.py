@@ -159,25 +159,16 @@ def model_digest(task, path: str | os.PathLike | None = None) -> dict:
             "compiled": hashlib.sha256(buf.tobytes()).hexdigest()}
 
 
-def _forward(set_state, advance):
-    """Physics ``mujoco``: MuJoCo's accelerations (``mj_forward``), advanced by the task."""
+def _mujoco_step(set_state, mj, finish):
+    """A step: the state and action into MuJoCo, ``mj`` (``mj_forward`` for physics ``mujoco``,
+    ``mj_step`` for ``mujoco-native``), then the task's ``finish(state, qpos, qvel, qacc,
+    params)``: its advance from MuJoCo's accelerations, or its read-back of mj_step's state."""
     @njit
     def step(state, action, p):
         params, qpos, qvel, qacc, ctrl, ptr = p
         set_state(state, action, params, qpos, qvel, ctrl)
-        mj_forward(ptr)
-        return advance(state, qacc, params)
-    return step
-
-
-def _native(set_state, read):
-    """Physics ``mujoco-native``: MuJoCo's own ``mj_step``, read back by the task."""
-    @njit
-    def step(state, action, p):
-        params, qpos, qvel, qacc, ctrl, ptr = p
-        set_state(state, action, params, qpos, qvel, ctrl)
-        mj_step(ptr)
-        return read(state, qpos, qvel, params)
+        mj(ptr)
+        return finish(state, qpos, qvel, qacc, params)
     return step
 
 
@@ -187,7 +178,8 @@ def step_function(spec, physics: str, integrator: str):
     m = _spec(spec).mujoco
     name = "_".join(("step", spec.name, physics, integrator)).replace("-", "_")
     if name not in globals():
-        globals()[name] = _forward(m.set, m.advance[integrator]) if physics == "mujoco" else _native(m.set, m.read)
+        globals()[name] = (_mujoco_step(m.set, mj_forward, m.advance[integrator]) if physics == "mujoco"
+                           else _mujoco_step(m.set, mj_step, m.read))
     return globals()[name]
 
 

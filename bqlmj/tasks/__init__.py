@@ -42,8 +42,9 @@ class MuJoCoMap:
     required: dict  # kind -> names the task reads ("joint", "actuator", "body")
     timestep: float  # the model's timestep the task needs, s
     set: Callable  # (state, action, params, qpos, qvel, ctrl): write the state and action into MuJoCo
-    advance: dict  # integrator -> (state, qacc, params) -> (reward, terminated): physics "mujoco"
-    read: Callable  # (state, qpos, qvel, params) -> (reward, terminated): physics "mujoco-native", after mj_step
+    # Both take (state, qpos, qvel, qacc, params) and return (reward, terminated):
+    advance: dict  # integrator -> the state advanced from MuJoCo's qacc (physics "mujoco")
+    read: Callable  # the state read back after mj_step (physics "mujoco-native")
 
 
 @dataclass(frozen=True)

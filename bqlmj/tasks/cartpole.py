@@ -192,17 +192,17 @@ def mj_set(state, action, p, qpos, qvel, ctrl):
 
 
 @hot
-def mj_advance_explicit(state, qacc, p):
+def mj_advance_explicit(state, qpos, qvel, qacc, p):
     return advance_explicit(state, qacc[0], qacc[1], p)
 
 
 @hot
-def mj_advance_semi_implicit(state, qacc, p):
+def mj_advance_semi_implicit(state, qpos, qvel, qacc, p):
     return advance_semi_implicit(state, qacc[0], qacc[1], p)
 
 
 @hot
-def mj_read(state, qpos, qvel, p):
+def mj_read(state, qpos, qvel, qacc, p):
     """The state after ``mj_step``, then the failure bounds."""
     state[0], state[1], state[2], state[3] = qpos[0], qvel[0], qpos[1], qvel[1]
     return reward_of(failure_code(state, p), p)

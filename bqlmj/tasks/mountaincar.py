@@ -168,13 +168,13 @@ def mj_set(state, action, p, qpos, qvel, ctrl):
 
 
 @hot
-def mj_advance(state, qacc, p):
+def mj_advance(state, qpos, qvel, qacc, p):
     """Eq. (12) with MuJoCo's acceleration: timestep 1, so dv = x'' = phi'' / k."""
     return advance(state, qacc[0] / p[FREQ], p)
 
 
 @hot
-def mj_read(state, qpos, qvel, p):
+def mj_read(state, qpos, qvel, qacc, p):
     """The state after ``mj_step`` (position already moved), then Eq. (12)'s clip and rules."""
     k = p[FREQ]
     state[0] = (qpos[0] - 0.5 * math.pi) / k
