@@ -24,57 +24,55 @@ TEST_POLICIES = ("greedy", "boltzmann")
 MAX_EPISODES, MAX_STEPS, MAX_TEST_STEPS = 10**7, 10**7, 10**15
 
 
+def _f(default, help: str, choices: tuple | None = None):
+    """A Config field with its one line of help (and its choices): ``train --help`` reads them."""
+    return dataclasses.field(default=default, metadata={"help": help, "choices": choices})
+
+
 @dataclass(frozen=True)
 class Config:
     task: str
     method: str
-    physics: str = "equations"
-    model_file: str = ""  # MJCF for the mujoco physics; "" is the packaged models/<task>.xml
-    angle_unit: str = "rad"  # cart-pole: "deg" is the reading with degrees inside Eqs. (13)-(16)
-    # CHOICE (cart-pole): "explicit" as Eqs. (13), (15) are written, or "semi-implicit"
-    # (velocities first, as MuJoCo's Euler; mujoco-native always is).
-    integrator: str = "explicit"
-    preset: str = "uncalibrated"  # the named set of open choices these defaults came from (bqlmj/presets/)
-    # Learning rates and discounts (Eqs. 1, 3, 11).
-    alpha: float = 0.5
-    gamma: float = 0.95
-    alpha_b: float = 0.5
-    gamma_b: float = 0.95
+    physics: str = _f("equations", "who computes the dynamics: the paper's closed forms, MuJoCo's accelerations "
+                      "with the paper's integration, or MuJoCo's mj_step", PHYSICS)
+    model_file: str = _f("", "MJCF model for the mujoco physics (default: the packaged models/<task>.xml)")
+    angle_unit: str = _f("rad", "cart-pole: deg is the reading with degrees inside Eqs. (13)-(16)", ("rad", "deg"))
+    integrator: str = _f("explicit", "CHOICE (cart-pole): explicit as Eqs. (13), (15) are written, or semi-implicit "
+                         "(velocities first, as MuJoCo's Euler; mujoco-native always is)", INTEGRATORS)
+    preset: str = _f("uncalibrated", "the named set of open choices these defaults came from (bqlmj/presets/)")
+    alpha: float = _f(0.5, "learning rate, Eqs. (1), (3); adaptive-q's initial alpha")
+    gamma: float = _f(0.95, "discount, Eqs. (1), (3); adaptive-q's initial gamma")
+    alpha_b: float = _f(0.5, "backward learning rate, Eq. (11)")
+    gamma_b: float = _f(0.95, "backward discount, Eq. (11)")
     # CHOICE: the "temperature-dropping criterion", T_k = max(t_min, t0 * t_decay**k)
     # for episode (trial) k = 0, 1, ...; used by q, sarsa, sa-q and their bq- forms.
-    t0: float = 1.0
-    t_decay: float = 0.98
-    t_min: float = 0.01
-    q_init: float = 0.0  # CHOICE: initial value of every Q(s, a)
-    # Eq. (4), eql/esl. CHOICE: c, alpha_max.
-    c: float = 1.0
-    alpha_max: float = 0.9
-    # Algorithm 3, adaptive-q. CHOICE: all five.
-    th_p: float = 1.0
-    th_n: float = -1.0
-    adaptive_c: float = 1.0  # T(t) = C / t
-    beta: float = 1.0
-    k: float = 1.0
-    # Fuzzy balancer, Eqs. (5)-(8), eql/esl. CHOICE: memberships and consequents.
-    nu: float = 0.9
-    t_low: float = 0.5  # T of the consequent "Low"
-    t_vlow: float = 0.05  # T of the consequent "VLow"
-    qtilde_high: float = 10.0
-    dv_width: float = 1.0
-    # CHOICE: replay also after a cut-off episode (the paper: not in the mountain car).
-    replay_cutoff: bool = False
-    # Protocol (Section 4).
-    episodes: int = 300  # cliff: goal arrivals; mountain car: learning episodes; cart-pole: max trials
-    max_steps: int = 100_000  # step limit of a learning episode (cart-pole: the success length)
-    test_max_steps: int = 40  # step limit of a test episode
-    test_episodes: int = 40  # mountain car's test starts
-    # CHOICE: how test episodes act: "greedy", or "boltzmann" (the method's own selection at
-    # the last learning episode's temperature, without updates).
-    test_policy: str = "greedy"
-    protocol_seed: int = 2013  # mountain car's shared learning and test starts
-    # CHOICE (mountain car): the range of the random starts: "full" state space, or "valley"
-    # (x ~ U(-0.6, -0.4), v = 0).
-    starts: str = "full"
+    t0: float = _f(1.0, "CHOICE: temperature of the first episode, T_k = max(t_min, t0 * t_decay**k)")
+    t_decay: float = _f(0.98, "CHOICE: temperature decay per episode (1: constant)")
+    t_min: float = _f(0.01, "CHOICE: temperature floor")
+    q_init: float = _f(0.0, "CHOICE: initial value of every Q(s, a)")
+    c: float = _f(1.0, "CHOICE, eql/esl: c of Eq. (4), alpha_t = min(c / VN(s), alpha_max)")
+    alpha_max: float = _f(0.9, "CHOICE, eql/esl: alpha_max of Eq. (4)")
+    th_p: float = _f(1.0, "CHOICE, adaptive-q: TH_P of Algorithm 3")
+    th_n: float = _f(-1.0, "CHOICE, adaptive-q: TH_N of Algorithm 3")
+    adaptive_c: float = _f(1.0, "CHOICE, adaptive-q: C of T(t) = C / t")
+    beta: float = _f(1.0, "CHOICE, adaptive-q: beta of Algorithm 3 (>= 1)")
+    k: float = _f(1.0, "CHOICE, adaptive-q: k of Algorithm 3 (>= 1)")
+    nu: float = _f(0.9, "eql/esl: weighting factor nu of Eq. (7), 0 < nu < 1")
+    t_low: float = _f(0.5, "CHOICE, eql/esl: T of the fuzzy consequent Low")
+    t_vlow: float = _f(0.05, "CHOICE, eql/esl: T of the fuzzy consequent VLow")
+    qtilde_high: float = _f(10.0, "CHOICE, eql/esl: Q~ at which \"Q~ is Low\" reaches 0")
+    dv_width: float = _f(1.0, "CHOICE, eql/esl: Delta V from -width (fully Neg) to +width (fully Pos)")
+    replay_cutoff: bool = _f(False, "CHOICE: replay also after an episode cut off by its step limit "
+                             "(the paper: not in the mountain car)")
+    episodes: int = _f(300, "cliff: goal arrivals; mountain car: learning episodes; cart-pole: most trials")
+    max_steps: int = _f(100_000, "step limit of a learning episode (cart-pole: the success length)")
+    test_max_steps: int = _f(40, "step limit of a test episode")
+    test_episodes: int = _f(40, "mountain car: test starts")
+    test_policy: str = _f("greedy", "CHOICE: how test episodes act: greedy, or boltzmann (the method's own "
+                          "selection at the last learning episode's temperature, no updates)", TEST_POLICIES)
+    protocol_seed: int = _f(2013, "mountain car: seed of the shared learning and test starts")
+    starts: str = _f("full", "CHOICE (mountain car): random starts over the full state space, or valley "
+                     "(x ~ U(-0.6, -0.4), v = 0)", ("full", "valley"))
 
     @property
     def base_method(self) -> str:

@@ -64,37 +64,57 @@ def _folder(text: str) -> Path:
     return Path(text)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    ap = _Parser(prog="python -m bqlmj.train", description=__doc__.split("\n\n")[0],
-                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    ap.add_argument("task", choices=tasks.names())
+def _defaults(task: str | None, name: str) -> str:
+    """A hyperparameter's default as ``train TASK`` would resolve it, for --help."""
+    if task is None:
+        return "per task and method: see python -m bqlmj.train TASK --help"
+    chosen = tasks.get(task).train["methods"] or list(method_names())
+    values = {m: getattr(default_config(task, m, preset=DEFAULT_PRESET), name) for m in chosen}
+    if len(set(map(repr, values.values()))) == 1:
+        return f"{next(iter(values.values()))!r}"
+    return ", ".join(f"{m} {v!r}" for m, v in values.items())
+
+
+def build_parser(task: str | None = None) -> argparse.ArgumentParser:
+    """The parser; with ``task`` (the first argument, if it names one) --help shows that
+    task's defaults."""
+    spec = tasks.get(task) if task in tasks.names() else None
+    per_task = lambda key, show=str: (show(spec.train[key]) if spec else "; ".join(  # noqa: E731
+        f"{t} {show(tasks.get(t).train[key])}" for t in tasks.names()))
+    methods = lambda ms: " ".join(ms) if ms else "all"  # noqa: E731
+    ap = _Parser(prog="python -m bqlmj.train", description=__doc__.split("\n\n")[0])
+    ap.add_argument("task", choices=tasks.names(), help="the paper's task")
     ap.add_argument("--method", nargs="+", metavar="M",
-                    help=f"methods to run, or all: {', '.join(method_names())} "
-                         "(default: cartpole sarsa bq-sarsa; the others all)")
-    ap.add_argument("--runs", type=_typed(int), help="runs per method (default: cartpole 10, others 100)")
-    ap.add_argument("--seed", type=_typed(int), default=0, help="base seed of every run")
-    ap.add_argument("--out", type=_folder, help="output folder (default: runs/{task}__{method}__{seed}__{time})")
-    ap.add_argument("--workers", type=_typed(int), default=os.cpu_count() or 1, help="parallel processes")
+                    help=f"methods to run, or all: {', '.join(method_names())} (default: {per_task('methods', methods)})")
+    ap.add_argument("--runs", type=_typed(int), help=f"runs per method (default: {per_task('runs')})")
+    ap.add_argument("--seed", type=_typed(int), default=0, help="base seed of every run (default: 0)")
+    ap.add_argument("--out", type=_folder,
+                    help="output folder (default: runs/TASK__METHOD__SEED__YYYYmmdd-HHMMSS, METHOD being "
+                         "the method's name or Nmethods)")
+    ap.add_argument("--workers", type=_typed(int), default=os.cpu_count() or 1,
+                    help=f"parallel processes (default: {os.cpu_count() or 1}, this machine's CPUs)")
     ap.add_argument("--physics", choices=PHYSICS,
                     help="who computes the dynamics: equations (the paper's closed forms), mujoco "
                          "(MuJoCo's accelerations, the paper's integration) or mujoco-native (mj_step) "
-                         "(default: mujoco; the cliff walk has none and uses equations)")
+                         f"(default: {per_task('physics')})")
     ap.add_argument("--preset", default=DEFAULT_PRESET, metavar="NAME",
                     help=f"the open choices' values: {', '.join(PRESETS)} (bqlmj/presets/; see README), "
-                         "or a preset .json file; every field below still overrides it")
+                         f"or a preset .json file; every field below still overrides it (default: {DEFAULT_PRESET})")
     ap.add_argument("--force", action="store_true", help="overwrite results already in --out")
     ap.add_argument("--executor", choices=EXECUTORS, default="local",
-                    help="where runs execute: local processes, or Ray (pip install 'bqlmj[ray]')")
+                    help="where runs execute: local processes, or Ray (pip install 'bqlmj[ray]') (default: local)")
     ap.add_argument("--ray-address", metavar="ADDR",
-                    help="join this Ray cluster (e.g. ray://head:10001 or auto); default: start a local Ray")
+                    help="join this Ray cluster (e.g. ray://head:10001 or auto) (default: start a local Ray)")
     ap.add_argument("--resume", type=_folder, metavar="DIR",
                     help="continue an interrupted run in DIR: same command, finished runs are kept")
     ap.add_argument("--no-record", action="store_true", help="do not write the Rerun recording episodes.rrd")
-    ap.add_argument("--record-runs", type=_typed(int), default=1, help="record runs 0..K-1 of each method")
+    ap.add_argument("--record-runs", type=_typed(int), default=1,
+                    help="record runs 0..K-1 of each method (default: 1)")
     ap.add_argument("--record-every", type=_typed(int), default=None,
                     help="record every N-th learning episode, besides the first and the last "
-                         "(default: cart-pole 100, others 50)")
-    hyper = ap.add_argument_group("hyperparameters (defaults: the paper's per task and method; see README)")
+                         f"(default: {per_task('record_every')})")
+    hyper = ap.add_argument_group(f"hyperparameters and readings (defaults: the paper's and the {DEFAULT_PRESET} "
+                                  "preset's, per task and method; see README)")
     for f in dataclasses.fields(Config):
         if f.name in FIXED:
             continue
@@ -103,7 +123,8 @@ def build_parser() -> argparse.ArgumentParser:
         else:
             kind = _parse_bool if f.type in ("bool", bool) else _typed(int if f.type in ("int", int) else float)
         hyper.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=kind, default=None,
-                           metavar=f.name.upper())
+                           choices=f.metadata["choices"], metavar=None if f.metadata["choices"] else f.name.upper(),
+                           help=f"{f.metadata['help']} (default: {_defaults(spec and spec.name, f.name)})")
     return ap
 
 
@@ -147,7 +168,7 @@ def options(args, argv: list[str]) -> sweep.Options:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     try:
-        opts = options(build_parser().parse_args(argv), argv)
+        opts = options(build_parser(argv[0] if argv else None).parse_args(argv), argv)
         if sweep.workers_for(opts) < opts.workers and opts.workers > cpus():
             print(f"bqlmj.train: --workers {opts.workers} capped at {sweep.workers_for(opts)}: the CPUs this "
                   "process may use", file=sys.stderr)
