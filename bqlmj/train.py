@@ -182,6 +182,8 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return outcome.status
     print(format_table(summarize(outcome.rows, outcome.metrics), outcome.metrics))
+    meanings = tasks.get(opts.task).meanings
+    print("mean ± std over the runs of each method, of\n" + "\n".join(f"  {m:<12}{meanings[m]}" for m in outcome.metrics))
     print(f"results: {outcome.out / 'runs.csv'}, {outcome.out / 'summary.json'}")
     return 0
 

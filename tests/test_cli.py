@@ -124,3 +124,12 @@ def test_help_names_every_option_with_its_real_default():
             assert f"--{f.name.replace('_', '-')}" in text and f.metadata["help"].split()[0] in text, f.name
     t0 = default_config("cartpole", "sarsa").t0, default_config("cartpole", "bq-sarsa").t0
     assert f"(default: {t0[0]!r})" in text and t0[0] == t0[1]
+
+
+def test_the_summary_says_what_each_metric_means(tmp_path):
+    from bqlmj import tasks
+
+    p = train("cliffwalk", *TINY["cliffwalk"], "--runs", "1", "--workers", "1", "--out", str(tmp_path))
+    assert p.returncode == 0, p.stderr
+    for metric, meaning in tasks.get("cliffwalk").meanings.items():
+        assert f"  {metric:<12}{meaning}" in p.stdout

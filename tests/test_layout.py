@@ -167,7 +167,8 @@ def chain_compiled(physics, model_file, angle_unit, integrator):
 
 CHAIN = tasks.TaskSpec(
     name="chain", title="a 5-cell chain", state_names=("cell",), dt=1.0, n_states=N_CHAIN, n_actions=2,
-    metrics=("LE", "TS", "time_s"), protocol=chain_protocol, compiled=chain_compiled,
+    metrics=("LE", "TS", "time_s"), meanings={"LE": "mean steps", "TS": "test steps", "time_s": "s"},
+    protocol=chain_protocol, compiled=chain_compiled,
     paper=dict(gamma=0.9, alpha_b=0.5, gamma_b=0.9, alpha={}), defaults=dict(episodes=200, max_steps=100,
                                                                               test_max_steps=20, t0=0.5, t_decay=1.0),
     train=dict(methods=["q", "bq-q"], runs=3, record_every=50, physics="equations"),

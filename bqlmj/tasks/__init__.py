@@ -56,6 +56,7 @@ class TaskSpec:
     n_states: int
     n_actions: int
     metrics: tuple[str, ...]  # what a run reports (time_s last)
+    meanings: dict  # metric -> what it means, in a few words (train's summary legend)
     protocol: Callable  # (cfg, learner) -> (metrics dict, learning Phase)
     compiled: Callable  # (physics, model_file, angle_unit, integrator) -> Task
     paper: dict  # the paper's gamma, alpha_b, gamma_b and alpha per method (its Tables)
