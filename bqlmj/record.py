@@ -168,24 +168,39 @@ def readable(path: Path) -> bool:
 
 
 def blueprint(task: str, paths: list[str], prefixes: list[str]):
-    """Scene, state series and Q-table of the first and last recorded learning episodes."""
+    """One tab per recorded method, each with the scene, state series and action, reward
+    and TD error of its first and last recorded learning episodes, and its first recorded
+    run's per-episode metrics, Q-table and greedy policy; every tab names its method."""
     import rerun.blueprint as rrb
 
-    learn = [p for p in paths if "/learn/" in p]
-    shown = list(dict.fromkeys([learn[0], learn[-1]])) if learn else paths[:1]
     mujoco_scene = tasks.get(task).draw_scene is None
     view = rrb.Spatial3DView if mujoco_scene else rrb.Spatial2DView
-    tabs = [rrb.Horizontal(view(origin=f"{p}/scene", name=f"{p} scene"),
-                           rrb.Vertical(rrb.TimeSeriesView(origin=f"{p}/state", name="state"),
-                                        rrb.TimeSeriesView(origin=p, contents=[f"{p}/action", f"{p}/reward",
-                                                                              f"{p}/td_error"], name="action, reward, TD")),
-                           name=p.split("/", 2)[-1]) for p in shown]
-    run = prefixes[0]
-    tabs.append(rrb.Horizontal(rrb.TimeSeriesView(origin=f"{run}/metrics", name="per-episode metrics"),
-                               rrb.TensorView(origin=f"{run}/q_table", name="Q-table"),
-                               rrb.TensorView(origin=f"{run}/policy", name="greedy policy")
-                               if mujoco_scene else rrb.Spatial2DView(origin=f"{run}/policy", name="policy"),
-                               name="run"))
+    methods = []
+    for prefix in prefixes:
+        method = prefix.split("/")[0]
+        if method in methods:
+            continue
+        methods.append(method)
+    tabs = []
+    for method in methods:
+        run = next(p for p in prefixes if p.split("/")[0] == method)
+        own = [p for p in paths if p.startswith(f"{method}/")]
+        learn = [p for p in own if "/learn/" in p]
+        shown = list(dict.fromkeys([learn[0], learn[-1]])) if learn else own[:1]
+        episodes = [rrb.Horizontal(view(origin=f"{p}/scene", name=f"{method} scene"),
+                                   rrb.Vertical(rrb.TimeSeriesView(origin=f"{p}/state", name=f"{method} state"),
+                                                rrb.TimeSeriesView(origin=p, contents=[f"{p}/action", f"{p}/reward",
+                                                                                      f"{p}/td_error"],
+                                                                   name=f"{method} action, reward, TD")),
+                                   name=f"{method} {which} {p.split('/', 2)[-1]}")
+                    for which, p in zip(("first", "last"), shown)]
+        run_view = rrb.Horizontal(rrb.TimeSeriesView(origin=f"{run}/metrics", name=f"{method} per-episode metrics"),
+                                  rrb.TensorView(origin=f"{run}/q_table", name=f"{method} Q-table"),
+                                  rrb.TensorView(origin=f"{run}/policy", name=f"{method} greedy policy")
+                                  if mujoco_scene else rrb.Spatial2DView(origin=f"{run}/policy",
+                                                                         name=f"{method} policy"),
+                                  name=f"{method} {run.split('/')[1]}")
+        tabs.append(rrb.Tabs(*episodes, run_view, name=method))
     # Open on the `step` timeline, paused at its end, so the series show whole episodes.
     return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline="step", play_state="paused"),
                          collapse_panels=True)

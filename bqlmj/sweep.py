@@ -216,15 +216,18 @@ def record(opts: Options, rows: list[dict], out: Path) -> None:
     checked against the row. Knowing the row first lets the recorder pick the last
     learning episode (the cart-pole's successful trial) in advance.
     """
-    from bqlmj.record import open_recording, readable
+    from bqlmj.record import blueprint, open_recording, readable
 
     path = out / "episodes.rrd"
     tmp = out / f".episodes.rrd.tmp{os.getpid()}"
     rec = open_recording(tmp)
+    paths, prefixes = [], []
     try:
-        _record_runs(opts, rows, rec)
+        _record_runs(opts, rows, rec, paths, prefixes)
     finally:
         try:
+            if paths:  # one blueprint, of every method recorded (so far, if interrupted)
+                rec.send_blueprint(blueprint(opts.task, paths, prefixes))
             rec.flush()
             rec.disconnect()  # writes the footer: the file is valid even after Ctrl-C
         except Exception:  # noqa: BLE001 -- a sink that failed: the check below decides
@@ -237,16 +240,20 @@ def record(opts: Options, rows: list[dict], out: Path) -> None:
     print(f"recording: {path}  (open with: rerun {path})")
 
 
-def _record_runs(opts: Options, rows: list[dict], rec) -> None:
+def _record_runs(opts: Options, rows: list[dict], rec, paths: list[str], prefixes: list[str]) -> None:
+    """Record the runs, adding the episodes' entity paths and the runs' prefixes to the lists."""
+    from tqdm import tqdm
+
     from bqlmj.protocols import make_task, run as run_protocol, task_key
-    from bqlmj.record import Recorder, blueprint
+    from bqlmj.record import Recorder
 
     spec = tasks.get(opts.task)
     every = opts.record_every or spec.train["record_every"]
-    paths, prefixes = [], []
+    chosen = {c.method: [r for r in rows if r["method"] == c.method][: max(0, opts.record_runs)] for c in opts.configs}
+    bar = tqdm(total=sum(map(len, chosen.values())), desc="recording", unit="run", file=sys.stderr)
     for cfg in opts.configs:
         task = make_task(*task_key(cfg))
-        for row in [r for r in rows if r["method"] == cfg.method][: max(0, opts.record_runs)]:
+        for row in chosen[cfg.method]:
             last = spec.learn_episodes(cfg, row) - 1
             prefix = f"{cfg.method}/run_{row['run']}"
             rc = Recorder(rec, cfg.task, prefix, every=every, last=last)
@@ -255,7 +262,8 @@ def _record_runs(opts: Options, rows: list[dict], rec) -> None:
                 raise RuntimeError(f"recorded run {prefix} differs from its unrecorded run: not deterministic")
             paths += rc.logged
             prefixes.append(prefix)
-        if paths:  # after each method: an interrupted recording has its layout too
-            rec.send_blueprint(blueprint(opts.task, paths, prefixes))
+            bar.set_postfix_str(f"done: {prefix}", refresh=False)
+            bar.update()
+    bar.close()
 
 

@@ -174,3 +174,30 @@ def test_the_degrees_reading_is_posed_in_radians(tmp_path):
     quat = np.array(data[f"{p}/scene/pole"]["Transform3D:quaternion"]).reshape(-1, 4)
     assert np.abs(theta_deg).max() > 1.0  # a swing of degrees, where radians and degrees differ
     np.testing.assert_allclose(2 * np.arctan2(quat[:, 1], quat[:, 3]), np.radians(theta_deg), atol=1e-9)
+
+
+def blueprint_items(path):
+    """(kind, display name, origin) of every container and view of the file's blueprint(s)."""
+    reader = RrdReader(str(path))
+    items = []
+    for store in reader.blueprints():
+        for ch in reader.stream(store=store):
+            rb = ch.to_record_batch()
+            cols = {f.name: rb.column(f.name).to_pylist() for f in rb.schema if "Blueprint:" in f.name}
+            for kind in ("ContainerBlueprint", "ViewBlueprint"):
+                for i, name in enumerate(cols.get(f"{kind}:display_name", [])):
+                    origin = cols.get(f"{kind}:space_origin", [None] * (i + 1))[i]
+                    items.append((kind, name[0] if name else None, origin[0] if origin else None))
+    return items
+
+
+def test_one_blueprint_with_a_labelled_tab_per_method(tmp_path):
+    p = train(tmp_path, "cliffwalk", "--method", "sarsa", "bq-sarsa", "--episodes", "20")
+    assert "recording: 100%" in p.stderr and "2/2" in p.stderr  # the recording pass has its own progress bar
+    items = blueprint_items(tmp_path / "episodes.rrd")
+    containers = sorted(n for k, n, _ in items if k == "ContainerBlueprint")
+    expected = sorted(f"{m} {tab}" for m in ("sarsa", "bq-sarsa")
+                      for tab in ("first learn/ep_00000", "last learn/ep_00019", "run_0")) + ["bq-sarsa", "sarsa"]
+    assert containers == sorted(expected)  # one blueprint: every tab once, each named by its method
+    views = [(n, o) for k, n, o in items if k == "ViewBlueprint"]
+    assert views and all(o.lstrip("/").startswith(f"{n.split()[0]}/run_0") for n, o in views)  # no method shows another's data
