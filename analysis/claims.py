@@ -141,14 +141,17 @@ def evaluate(ctx, store, cell_for=None) -> list[dict]:
     return results
 
 
-def table(results) -> str:
+SMOKE = "smoke"  # the verdict shown for every claim of a --quick run: too few runs to be evidence
+
+
+def table(results, smoke: bool = False) -> str:
     lines = ["| # | claim | paper effect | our shift [95% CI] | mean diff | p | p (Holm) | runs (NaN) | verdict |",
              "|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         ci = r["ci"]
         n, nan = r["n"], r["nan"]
         runs = f"{n[0]}, {n[1]}" + (f" ({nan[0]}, {nan[1]})" if any(nan) else "")
-        verdict = r["verdict"]
+        verdict = SMOKE if smoke else r["verdict"]
         if verdict == "fitted":
             verdict = f"fitted (held out it would read: {r['held_out_verdict']})"
         elif verdict == "not testable here":
@@ -166,7 +169,7 @@ def report(ctx, store) -> tuple[str, list[dict]]:
     results = evaluate(ctx, store)
     write_csv(ctx.out / "claims.csv", [{**r, "ci": list(r["ci"]), "n": list(r["n"]), "nan": list(r["nan"]),
                                         "preset": ctx.preset} for r in results])
-    counts = {v: sum(r["verdict"] == v for r in results) for v in VERDICTS}
+    counts = {SMOKE: len(results)} if ctx.quick else {v: sum(r["verdict"] == v for r in results) for v in VERDICTS}
     head = ("### The paper's claims\n\n"
             f"Preset `{ctx.preset}`. Effect = the Hodges-Lehmann shift of A against B (median of the pairwise "
             "differences) with its 95% interval; the mean difference beside it; p = two-sided Mann-Whitney, "
@@ -175,7 +178,7 @@ def report(ctx, store) -> tuple[str, list[dict]]:
             + ("Claims between baseline rows only are **fitted** under this preset (the open choices were fitted "
                "on those rows) and are not evidence. " if ctx.preset in FITTED_PRESETS else "")
             + f"Totals: {counts}. `claims.csv`.\n\n")
-    return head + table(results) + "\n", results
+    return head + table(results, smoke=ctx.quick) + "\n", results
 
 
 def across(named_contexts: dict, store, title: str, note: str) -> str:
@@ -190,9 +193,10 @@ def across(named_contexts: dict, store, title: str, note: str) -> str:
             x = results[n][i]
             other = x["claim"].split(" than ")[-1]
             vs = f", vs {other}" if x["claim"] != r["claim"] else ""  # the "best other" may differ
-            cells.append(f"{x['verdict']} ({fmt(x['effect'])}{vs})")
+            cells.append(f"{SMOKE if named_contexts[n].quick else x['verdict']} ({fmt(x['effect'])}{vs})")
             seen.add(x["held_out_verdict"])
-        lines.append(f"| {r['claim']} | " + " | ".join(cells) + f" | {'yes' if len(seen) > 1 else 'no'} |")
+        depends = SMOKE if named_contexts[names[0]].quick else "yes" if len(seen) > 1 else "no"
+        lines.append(f"| {r['claim']} | " + " | ".join(cells) + f" | {depends} |")
     return "\n".join(lines) + "\n"
 
 

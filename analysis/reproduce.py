@@ -123,6 +123,9 @@ def _run(args, argv, base, store, physics, t0) -> int:
             extra.append(cartpole_gap.report(replace(base, out=args.out / "equations"), store))
     wall = time.perf_counter() - t0
     head = [f"# Reproduction of Wang, Li & Lin (2013), Tables 1-6 and Figs. 5, 13\n",
+            *([f"**Smoke test (`--quick`): a few runs per cell and small budgets (the cart-pole capped at a few "
+               f"dozen trials). It shows that every table, figure and claim runs end to end; it is not evidence, "
+               f"and every verdict reads `{claims.SMOKE}`.**\n"] if args.quick else []),
             f"Command: `python -m analysis.reproduce {' '.join(argv if argv is not None else sys.argv[1:])}`  ",
             f"Date: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; machine: {platform.machine()}, "
             f"{os.cpu_count()} cores, Python {platform.python_version()}; workers {args.workers}; "

@@ -61,6 +61,10 @@ def test_quick_reproduction_has_every_table_row(quick):
     for part in ("### Fig. 5", "### Fig. 13", "### The paper's claims", "### Sensitivity", "### The cart-pole gap",
                  "wall time"):
         assert part in report
+    # A smoke test, and it says so: at the top, and in place of every verdict.
+    assert report.splitlines()[2].startswith("**Smoke test (`--quick`)")
+    assert "| **smoke** |" in report and not any(f"| **{v}" in report for v in ("replicated", "not replicated",
+                                                                                "inconclusive", "fitted"))
 
 
 def test_quick_reproduction_figures_and_claims(quick):
