@@ -94,9 +94,19 @@ def grid11(state):
     return GRID_N * ix + iv
 
 
-class _Quantize(gym.ObservationWrapper):
+class _Quantize(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
+    """The tabular index of a state; only on an env whose observations are that task's
+    state vector (``dim`` numbers: bqlmj's env under any physics, or Gymnasium's own)."""
+
+    task: str
+    dim: int
+
     def __init__(self, env, fn, n):
-        super().__init__(env)
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.ObservationWrapper.__init__(self, env)
+        if not isinstance(env.observation_space, gym.spaces.Box) or env.observation_space.shape != (self.dim,):
+            raise ValueError(f"{type(self).__name__} quantizes the {self.task}'s {self.dim}-dimensional state; "
+                             f"got {env.unwrapped} with observations {env.observation_space}")
         self._fn = fn
         self.observation_space = gym.spaces.Discrete(n)
 
@@ -107,12 +117,16 @@ class _Quantize(gym.ObservationWrapper):
 class BoxDiscretizer(_Quantize):
     """Observation wrapper: the cart-pole state becomes its box in ``Discrete(162)``."""
 
+    task, dim = "cartpole", 4
+
     def __init__(self, env):
         super().__init__(env, box162, N_BOXES)
 
 
 class GridDiscretizer(_Quantize):
     """Observation wrapper: the mountain-car state becomes its cell in ``Discrete(121)``."""
+
+    task, dim = "mountaincar", 2
 
     def __init__(self, env):
         super().__init__(env, grid11, N_GRID)

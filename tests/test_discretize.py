@@ -95,3 +95,35 @@ def test_wrappers():
     assert env.observation_space.n == 121
     obs, _ = env.reset(options={"state": (-1.2, -0.07)})
     assert obs == 0
+
+
+@pytest.mark.parametrize("env_id,wrapper,n", [("bqlmj/CartPole-v0", BoxDiscretizer, 162),
+                                              ("bqlmj/MountainCar-v0", GridDiscretizer, 121)])
+def test_wrapped_envs_fit_the_ecosystem(env_id, wrapper, n):
+    import warnings
+
+    from gymnasium.utils.env_checker import check_env
+
+    env = wrapper(gym.make(env_id))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # check_env's note that it was handed a wrapper
+        check_env(env, skip_render_check=True)
+    again = env.spec.make()  # the wrapper is in the spec, so the spec rebuilds it
+    assert isinstance(again, wrapper) and again.observation_space == gym.spaces.Discrete(n)
+    obs, _ = again.reset(seed=0)
+    assert 0 <= obs < n
+
+
+@pytest.mark.parametrize("wrapper,env_id", [(GridDiscretizer, "bqlmj/CartPole-v0"),
+                                            (BoxDiscretizer, "bqlmj/MountainCar-v0"),
+                                            (BoxDiscretizer, "bqlmj/CliffWalk-v0")])
+def test_a_discretizer_on_the_wrong_env_is_a_clear_error(wrapper, env_id):
+    with pytest.raises(ValueError, match="quantizes the"):
+        wrapper(gym.make(env_id))
+
+
+def test_envs_name_their_physics():
+    assert gym.make("bqlmj/CartPole-v0", physics="mujoco").unwrapped.physics == "mujoco"
+    assert gym.make("bqlmj/CartPole-v0").unwrapped.metadata["render_fps"] == pytest.approx(50.0)  # 1 / 0.02 s
+    with pytest.raises(ValueError, match="the cliff walk has no physics"):
+        gym.make("bqlmj/CliffWalk-v0", physics="mujoco")

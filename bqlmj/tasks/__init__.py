@@ -133,8 +133,9 @@ class PhysicsEnv(gym.Env):
     def __init__(self, physics: str, params, observation_space: gym.spaces.Box, integrator: str = "explicit"):
         from bqlmj.physics import backend
 
-        self.params = params
+        self.params, self.physics = params, physics
         self.backend = backend(get(self.task), physics, params, integrator=integrator)
+        self.metadata = {**self.metadata, "render_fps": 1.0 / get(self.task).dt}
         self.action_space = gym.spaces.Discrete(self.n_actions)
         self.observation_space = observation_space
         self.state = np.zeros(observation_space.shape)

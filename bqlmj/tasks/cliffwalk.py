@@ -117,12 +117,16 @@ class CliffWalkEnv(gym.Env):
     registered (the paper's learning episodes run until the goal).
 
     ## Arguments
-    None.
+    ``physics``: ``"equations"`` only (the grid has no physics; accepted so that the three
+    envs take the same arguments).
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": [], "render_fps": 4}
 
-    def __init__(self):
+    def __init__(self, physics: str = "equations"):
+        if physics != "equations":
+            raise ValueError("the cliff walk has no physics: use physics='equations'")
+        self.physics = physics
         self.action_space = gym.spaces.Discrete(N_ACTIONS)
         self.observation_space = gym.spaces.Discrete(N_CELLS)
         self.state = np.zeros(2)
