@@ -121,24 +121,75 @@ def valid_action(action, n: int) -> int:
     return int(action)
 
 
+def check_render_mode(render_mode, modes) -> str | None:
+    """``render_mode`` if the env has it (``human`` only where a display exists); ValueError otherwise."""
+    import os
+
+    if render_mode is not None and render_mode not in modes:
+        raise ValueError(f"render_mode must be one of {', '.join(modes)} or None, got {render_mode!r}")
+    if render_mode == "human" and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise ValueError("render_mode='human' needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); "
+                         "use render_mode='rgb_array' (headless with MUJOCO_GL=egl or osmesa)")
+    return render_mode
+
+
 class PhysicsEnv(gym.Env):
     """What the cart-pole and mountain-car environments share: a float64 state vector that
     the chosen physics backend advances in place, and resets from the task's own compiled
     ``reset`` or from ``options={"state": ...}`` checked by the task's ``check_state``."""
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array", "human"]}
     task: str
     n_actions: int
+    size = (480, 640)  # rgb_array frames, pixels (height, width); at most the model's offscreen buffer
 
-    def __init__(self, physics: str, params, observation_space: gym.spaces.Box, integrator: str = "explicit"):
+    def __init__(self, physics: str, params, observation_space: gym.spaces.Box, integrator: str = "explicit",
+                 render_mode: str | None = None):
         from bqlmj.physics import backend
 
+        self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
+        self._scene = None
         self.params, self.physics = params, physics
         self.backend = backend(get(self.task), physics, params, integrator=integrator)
         self.metadata = {**self.metadata, "render_fps": 1.0 / get(self.task).dt}
         self.action_space = gym.spaces.Discrete(self.n_actions)
         self.observation_space = observation_space
         self.state = np.zeros(observation_space.shape)
+
+    def render(self):
+        """The MJCF model posed at the current state, seen by its first camera: an RGB array
+        (``rgb_array``) or MuJoCo's viewer (``human``)."""
+        if self.render_mode is None:
+            gym.logger.warn("render() without a render_mode: pass render_mode='rgb_array' to gym.make")
+            return None
+        import mujoco
+
+        spec = get(self.task)
+        if self._scene is None:
+            from bqlmj.mujoco_backend import load_model
+
+            model = load_model(spec, None, getattr(self.params, "dt", None))
+            data = mujoco.MjData(model)
+            if self.render_mode == "human":
+                import mujoco.viewer
+
+                self._scene = (model, data, mujoco.viewer.launch_passive(model, data))
+            else:
+                height, width = min(self.size[0], model.vis.global_.offheight), min(self.size[1], model.vis.global_.offwidth)
+                self._scene = (model, data, mujoco.Renderer(model, height, width))
+        model, data, out = self._scene
+        spec.mujoco.set(self.state, 0, self.params.as_array(), data.qpos, data.qvel, data.ctrl)
+        mujoco.mj_forward(model, data)  # poses and cameras (a data of its own: the physics' is untouched)
+        if self.render_mode == "human":
+            out.sync()
+            return None
+        out.update_scene(data, camera=0 if model.ncam else -1)
+        return out.render().copy()
+
+    def close(self):
+        if self._scene is not None:
+            self._scene[2].close()
+            self._scene = None
 
     @staticmethod
     def check_state(state, params) -> np.ndarray:

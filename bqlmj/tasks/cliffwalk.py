@@ -118,15 +118,19 @@ class CliffWalkEnv(gym.Env):
 
     ## Arguments
     ``physics``: ``"equations"`` only (the grid has no physics; accepted so that the three
-    envs take the same arguments).
+    envs take the same arguments); ``render_mode``: ``"rgb_array"`` (a numpy image).
     """
 
-    metadata = {"render_modes": [], "render_fps": 4}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+    CELL = 32  # pixels per grid cell in rgb_array frames
 
-    def __init__(self, physics: str = "equations"):
+    def __init__(self, physics: str = "equations", render_mode: str | None = None):
+        from bqlmj.tasks import check_render_mode
+
         if physics != "equations":
             raise ValueError("the cliff walk has no physics: use physics='equations'")
         self.physics = physics
+        self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
         self.action_space = gym.spaces.Discrete(N_ACTIONS)
         self.observation_space = gym.spaces.Discrete(N_CELLS)
         self.state = np.zeros(2)
@@ -142,6 +146,20 @@ class CliffWalkEnv(gym.Env):
         else:
             reset(self.np_random, self.state)
         return int(self.state[0]), {}
+
+    def render(self):
+        """The grid as an RGB array, one CELL-pixel square per cell: cliff red, goal green,
+        the start of the episode pale blue, the agent dark blue."""
+        if self.render_mode is None:
+            gym.logger.warn("render() without a render_mode: pass render_mode='rgb_array' to gym.make")
+            return None
+        colors = np.full((N_CELLS, 3), 225, np.uint8)
+        colors[list(CLIFF)], colors[GOAL] = (200, 40, 40), (40, 160, 60)
+        colors[int(self.state[1])], colors[int(self.state[0])] = (170, 200, 240), (30, 60, 170)
+        grid = colors.reshape(N_ROWS, N_COLS, 3)
+        frame = np.repeat(np.repeat(grid, self.CELL, axis=0), self.CELL, axis=1)
+        frame[:: self.CELL], frame[:, :: self.CELL] = 120, 120  # grid lines
+        return frame
 
     def step(self, action):
         action = valid_action(action, N_ACTIONS)

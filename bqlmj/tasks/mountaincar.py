@@ -136,16 +136,19 @@ class MountainCarEnv(PhysicsEnv):
 
     ## Arguments
     ``physics``: ``"equations"`` (default), ``"mujoco"`` or ``"mujoco-native"``;
-    ``params``: a :class:`MountainCarParams`.
+    ``params``: a :class:`MountainCarParams`; ``render_mode``: ``"rgb_array"`` or ``"human"``,
+    as the cart-pole's (``models/mountain_car.xml``, its front camera).
     """
 
     task, n_actions = "mountaincar", N_ACTIONS
     check_state = staticmethod(check_state)
     reset_state = staticmethod(reset)
 
-    def __init__(self, physics: str = "equations", params: MountainCarParams = MountainCarParams()):
+    def __init__(self, physics: str = "equations", params: MountainCarParams = MountainCarParams(),
+                 render_mode: str | None = None):
         super().__init__(physics, params, gym.spaces.Box(np.array([params.x_min, -params.v_max]),
-                                                         np.array([params.x_goal, params.v_max]), dtype=np.float64))
+                                                         np.array([params.x_goal, params.v_max]), dtype=np.float64),
+                         render_mode=render_mode)
 
     def info(self, action: int) -> dict:
         return {"force": action - 1}
