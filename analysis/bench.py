@@ -15,6 +15,10 @@ temperature (printed). Reports steps/s of:
    (target >= 0.9x);
 5. a recorded run against the same run unrecorded (the recording's cost).
 
+``--vector`` instead measures the vector cart-pole (``gym.make_vec(...,
+vectorization_mode="vector_entry_point")``) against Gymnasium's ``SyncVectorEnv`` of the
+same single envs at N = 1024, random actions (target >= 20x).
+
 ``--rows`` instead measures ``train``'s bookkeeping per run at 10^2, 10^3 and 10^4 tiny
 runs, on the local executor and on Ray.
 
@@ -189,6 +193,24 @@ def recording_cost(task="cliffwalk", method="bq-q"):
     return plain, recorded, len(rc.logged)
 
 
+def vector_rates(n: int = 1024, seconds: float = 3.0) -> tuple[float, float]:
+    """(env steps/s of SyncVectorEnv over n single cart-poles, of bqlmj's vector cart-pole)."""
+    import bqlmj  # noqa: F401 -- the ids
+
+    rates = []
+    for make in (lambda: gym.vector.SyncVectorEnv([lambda: gym.make("bqlmj/CartPole-v0") for _ in range(n)]),
+                 lambda: gym.make_vec("bqlmj/CartPole-v0", num_envs=n, vectorization_mode="vector_entry_point")):
+        env, rng = make(), np.random.default_rng(0)
+        env.reset(seed=0)
+        env.step(rng.integers(0, 5, n))  # compile
+        steps, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            env.step(rng.integers(0, 5, n))
+            steps += n
+        rates.append(steps / (time.perf_counter() - t0))
+    return rates[0], rates[1]
+
+
 def row_overhead(sizes=(100, 1000, 10_000), executor="local", workers=2) -> list[tuple[int, float]]:
     """Wall time of ``train`` for N tiny cliff-walk runs (~0.05 ms of work each), in this
     process: what the bookkeeping costs per run as N grows (it must not grow)."""
@@ -224,9 +246,16 @@ def print_row_overhead(executor):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=5.0, help="time per measurement")
+    ap.add_argument("--vector", action="store_true",
+                    help="instead: the vector cart-pole against SyncVectorEnv at N = 1024")
     ap.add_argument("--rows", action="store_true",
                     help="instead: the per-run bookkeeping cost of train at 10^2, 10^3, 10^4 runs (local and Ray)")
     args = ap.parse_args(argv)
+    if args.vector:
+        sync, ours = vector_rates(seconds=args.seconds)
+        print(f"N = 1024 cart-poles, random actions: SyncVectorEnv {sync / 1e6:.3f} M env steps/s, "
+              f"bqlmj vector env {ours / 1e6:.2f} M env steps/s: {ours / sync:.0f}x")
+        return
     if args.rows:
         print_row_overhead("local")
         try:

@@ -10,7 +10,7 @@ import gymnasium
 __version__ = "0.1.0"
 
 gymnasium.register("bqlmj/CartPole-v0", entry_point="bqlmj.tasks.cartpole:CartPoleEnv",
-                   max_episode_steps=120_000)
+                   vector_entry_point="bqlmj.tasks.vector:CartPoleVectorEnv", max_episode_steps=120_000)
 gymnasium.register("bqlmj/MountainCar-v0", entry_point="bqlmj.tasks.mountaincar:MountainCarEnv",
-                   max_episode_steps=2500)
+                   vector_entry_point="bqlmj.tasks.vector:MountainCarVectorEnv", max_episode_steps=2500)
 gymnasium.register("bqlmj/CliffWalk-v0", entry_point="bqlmj.tasks.cliffwalk:CliffWalkEnv")

@@ -1,0 +1,104 @@
+"""Vector envs of the cart-pole and the mountain car: N states stepped by the task's own
+compiled step (one source of truth), in one compiled call, with Gymnasium's next-step
+autoreset. ``gym.make_vec("bqlmj/CartPole-v0", num_envs=N, vectorization_mode=
+"vector_entry_point")``. Equations physics only (MuJoCo would need one MjData per env).
+
+Env i draws its starts from ``np_random`` seeded ``seed + i``, as ``SyncVectorEnv`` seeds
+its sub-envs, so a vector env equals N single envs step for step.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector.utils import batch_space
+from numba import njit
+
+from bqlmj.tasks import get
+from bqlmj.tasks.cartpole import CartPoleEnv, CartPoleParams
+from bqlmj.tasks.mountaincar import MountainCarEnv, MountainCarParams
+
+
+@njit(nogil=True)
+def step_all(step, states, actions, p, resetting, rewards, terminated):
+    """Step every state whose env is not resetting, in place (compiled once per process: a
+    function argument cannot be cached)."""
+    for i in range(states.shape[0]):
+        if resetting[i]:
+            rewards[i], terminated[i] = 0.0, False
+        else:
+            rewards[i], terminated[i] = step(states[i], actions[i], p)
+
+
+class PhysicsVectorEnv(gym.vector.VectorEnv):
+    metadata = {"autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP, "render_modes": []}
+    single: type  # the single env this vectorizes
+
+    def __init__(self, num_envs: int, physics: str = "equations", params=None, max_episode_steps: int | None = None,
+                 integrator: str = "explicit"):
+        if not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if physics != "equations":
+            raise ValueError(f"the vector {self.single.task} steps the equations only, got physics={physics!r}")
+        spec = get(self.single.task)
+        if integrator not in spec.integrators:
+            raise ValueError(f"integrator must be one of {', '.join(spec.integrators)}, got {integrator!r}")
+        self.params = params or spec.params()
+        self.physics, self.num_envs, self.max_episode_steps = physics, num_envs, max_episode_steps
+        self._step, self._reset, self._p = spec.steps[integrator], self.single.reset_state, self.params.as_array()
+        one = self.single(physics, self.params) if integrator == "explicit" else self.single(physics, self.params,
+                                                                                             integrator=integrator)
+        self.single_observation_space, self.single_action_space = one.observation_space, one.action_space
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.states = np.zeros((num_envs, self.single_observation_space.shape[0]))
+        self.rngs = [np.random.default_rng() for _ in range(num_envs)]
+        self.elapsed = np.zeros(num_envs, np.int64)
+        self.resetting = np.zeros(num_envs, np.bool_)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        if seed is not None:
+            seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, int) else list(seed)
+            self.rngs = [gym.utils.seeding.np_random(s)[0] for s in seeds]
+        for i in range(self.num_envs):
+            self._reset(self.rngs[i], self.states[i])
+        self.elapsed[:] = 0
+        self.resetting[:] = False
+        return self.states.copy(), {}
+
+    def step(self, actions):
+        actions = np.asarray(actions)
+        if actions.shape != (self.num_envs,) or actions.dtype.kind not in "iu" or \
+                actions.min() < 0 or actions.max() >= self.single_action_space.n:
+            raise ValueError(f"actions must be {self.num_envs} integers in [0, {self.single_action_space.n}), "
+                             f"got {actions!r}")
+        rewards, terminated = np.zeros(self.num_envs), np.zeros(self.num_envs, np.bool_)
+        step_all(self._step, self.states, actions.astype(np.int64), self._p, self.resetting, rewards, terminated)
+        for i in np.flatnonzero(self.resetting):  # next-step autoreset: this step starts a new episode
+            self._reset(self.rngs[i], self.states[i])
+        self.elapsed = np.where(self.resetting, 0, self.elapsed + 1)
+        truncated = self.elapsed >= self.max_episode_steps if self.max_episode_steps else np.zeros(self.num_envs, np.bool_)
+        truncated &= ~self.resetting  # (as TimeLimit: truncated at the limit even on the step that terminates)
+        self.resetting = terminated | truncated
+        return self.states.copy(), rewards, terminated, truncated, {}
+
+
+class CartPoleVectorEnv(PhysicsVectorEnv):
+    """``num_envs`` cart-poles of Example 3 (Eqs. 13-16), stepped together."""
+
+    single = CartPoleEnv
+
+    def __init__(self, num_envs: int, physics: str = "equations", params: CartPoleParams | None = None,
+                 max_episode_steps: int | None = None, integrator: str = "explicit"):
+        super().__init__(num_envs, physics, params, max_episode_steps, integrator)
+
+
+class MountainCarVectorEnv(PhysicsVectorEnv):
+    """``num_envs`` mountain cars of Example 2 (Eq. 12), stepped together."""
+
+    single = MountainCarEnv
+
+    def __init__(self, num_envs: int, physics: str = "equations", params: MountainCarParams | None = None,
+                 max_episode_steps: int | None = None):
+        super().__init__(num_envs, physics, params, max_episode_steps)
