@@ -72,6 +72,10 @@ class TaskSpec:
     learn_episodes: Callable = field(default=lambda cfg, row: cfg.episodes)  # learning episodes of a finished run
 
 
+# What the metrics that several tasks report mean (TaskSpec.meanings).
+MEANINGS = {"LE": "mean steps per learning episode", "cumulative": "mean return per learning episode",
+            "time_s": "wall time of one run, s"}
+
 REGISTRY: dict[str, Any] = {"cliffwalk": "bqlmj.tasks.cliffwalk", "mountaincar": "bqlmj.tasks.mountaincar",
                             "cartpole": "bqlmj.tasks.cartpole"}
 

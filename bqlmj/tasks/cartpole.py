@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
-from bqlmj.tasks import MuJoCoMap, PhysicsEnv, TaskSpec, real_vector
+from bqlmj.tasks import MEANINGS, MuJoCoMap, PhysicsEnv, TaskSpec, real_vector
 
 FORCES = (-10.0, -5.0, 0.0, 5.0, 10.0)  # N, action i applies FORCES[i] to the cart
 
@@ -308,7 +308,8 @@ SPEC = TaskSpec(
     name="cartpole", title="cart-pole balancing (Example 3)", state_names=("x", "x_dot", "theta", "theta_dot"),
     dt=CartPoleParams().dt, n_states=162, n_actions=N_ACTIONS, metrics=("trials", "failed", "steps", "time_s"),
     meanings={"trials": "trials up to the first that balances 120,000 steps (5000: none did)",
-              "failed": "share of runs in which no trial balanced", "steps": "all steps of a run", "time_s": "wall time of one run, s"},
+              "failed": "share of runs in which no trial balanced", "steps": "all steps of a run",
+              "time_s": MEANINGS["time_s"]},
     protocol=protocol, compiled=compiled,
     # The paper's rows the cart-pole does not run (adaptive-q, eql, esl) take its common alpha 0.1, gamma 0.99.
     paper=dict(gamma=0.99, alpha_b=0.01, gamma_b=0.99,

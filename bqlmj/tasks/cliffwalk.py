@@ -18,7 +18,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
-from bqlmj.tasks import TaskSpec, valid_action
+from bqlmj.tasks import MEANINGS, TaskSpec, valid_action
 
 N_COLS, N_ROWS = 12, 5
 N_CELLS = N_COLS * N_ROWS
@@ -227,10 +227,9 @@ def draw_policy(rec, path, Q):
 SPEC = TaskSpec(
     name="cliffwalk", title="cliff walking (Example 1)", state_names=("cell", "start"), dt=1.0, n_states=N_CELLS,
     n_actions=N_ACTIONS, metrics=("LE", "cumulative", "TS", "success", "P_steps", "time_s"), protocol=protocol,
-    meanings={"LE": "mean steps per learning episode", "cumulative": "mean return per learning episode",
-              "TS": "total steps of the 49 greedy test episodes (a failure counts 40)",
+    meanings={**MEANINGS, "TS": "total steps of the 49 greedy test episodes (a failure counts 40)",
               "success": "share of test episodes reaching the goal",
-              "P_steps": "test steps from the start P (13: the optimal path)", "time_s": "wall time of one run, s"},
+              "P_steps": "test steps from the start P (13: the optimal path)"},
     compiled=compiled,
     paper=dict(gamma=0.95, alpha_b=0.5, gamma_b=0.95,
                alpha={"q": 0.9, "sarsa": 0.5, "adaptive-q": 0.9, "sa-q": 0.5, "eql": 0.9, "esl": 0.9}),

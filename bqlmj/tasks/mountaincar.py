@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
-from bqlmj.tasks import MuJoCoMap, PhysicsEnv, TaskSpec, real_vector
+from bqlmj.tasks import MEANINGS, MuJoCoMap, PhysicsEnv, TaskSpec, real_vector
 
 
 @dataclass(frozen=True)
@@ -229,9 +229,8 @@ def draw_policy(rec, path, Q):
 SPEC = TaskSpec(
     name="mountaincar", title="mountain car (Example 2)", state_names=("x", "v"), dt=1.0, n_states=121,
     n_actions=N_ACTIONS, metrics=("LE", "cumulative", "TLE", "success", "time_s"), protocol=protocol,
-    meanings={"LE": "mean steps per learning episode", "cumulative": "mean return per learning episode",
-              "TLE": "mean steps of the test episodes that reach the goal",
-              "success": "share of the 40 test episodes reaching the goal", "time_s": "wall time of one run, s"},
+    meanings={**MEANINGS, "TLE": "mean steps of the test episodes that reach the goal",
+              "success": "share of the 40 test episodes reaching the goal"},
     compiled=compiled,
     paper=dict(gamma=0.99, alpha_b=0.05, gamma_b=0.99,
                alpha={"q": 0.5, "sarsa": 0.5, "adaptive-q": 0.5, "sa-q": 0.7, "eql": 0.5, "esl": 0.5}),
