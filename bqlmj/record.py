@@ -141,12 +141,28 @@ class Recorder:
         return self._kin
 
 
-def open_recording(path: Path):
-    """A RecordingStream that streams to ``path`` (app id ``bqlmj``)."""
+DEFAULT_VIEWER = "rerun+http://127.0.0.1:9876/proxy"  # where a local `rerun` viewer listens
+_SERVERS: list = []
+
+
+def open_recording(path: Path, connect: str | None = None, serve: tuple[int, int] | None = None):
+    """A RecordingStream (app id ``bqlmj``) that streams to the file ``path`` and also, with
+    ``connect``, to the viewer at that gRPC URL, and, with ``serve`` = (gRPC port, web port),
+    to a gRPC server this process hosts, with a web viewer connected to it (``rr.serve_grpc``,
+    ``rr.serve_web_viewer``): a remote browser watches at http://HOST:WEB_PORT."""
     import rerun as rr
 
     rec = rr.RecordingStream("bqlmj")
-    rec.save(str(path))
+    sinks = [rr.FileSink(str(path))]
+    if connect:
+        sinks.append(rr.GrpcSink(connect))
+    if serve:
+        _SERVERS.append(rr.RecordingStream("bqlmj-server"))  # the server lives as long as its stream
+        url = rr.serve_grpc(grpc_port=serve[0], recording=_SERVERS[-1])
+        rr.serve_web_viewer(web_port=serve[1], open_browser=False, connect_to=url)
+        print(f"bqlmj.train: watch at http://127.0.0.1:{serve[1]} (web viewer) or with: rerun {url}", flush=True)
+        sinks.append(rr.GrpcSink(url))
+    rec.set_sinks(*sinks)
     return rec
 
 

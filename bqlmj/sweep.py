@@ -43,6 +43,8 @@ class Options:
     record: bool = True
     record_runs: int = 1
     record_every: int | None = None  # None: the task's default
+    connect: str | None = None  # also stream the recording to the viewer at this gRPC URL
+    serve: tuple[int, int] | None = None  # also serve it: (gRPC port, web viewer port)
     preset: str = ""
     command: tuple[str, ...] = ()  # argv, for the summary
 
@@ -220,7 +222,7 @@ def record(opts: Options, rows: list[dict], out: Path) -> None:
 
     path = out / "episodes.rrd"
     tmp = out / f".episodes.rrd.tmp{os.getpid()}"
-    rec = open_recording(tmp)
+    rec = open_recording(tmp, opts.connect, opts.serve)
     paths, prefixes = [], []
     try:
         _record_runs(opts, rows, rec, paths, prefixes)

@@ -22,6 +22,7 @@ from bqlmj.config import DEFAULT_PRESET, PRESETS, Config, default_config
 from bqlmj.executor import EXECUTORS, cpus
 from bqlmj.methods import names as method_names
 from bqlmj.physics import PHYSICS
+from bqlmj.record import DEFAULT_VIEWER
 from bqlmj.results import summarize
 
 FIXED = {"task", "method", "physics", "preset"}
@@ -113,6 +114,14 @@ def build_parser(task: str | None = None) -> argparse.ArgumentParser:
     ap.add_argument("--record-every", type=_typed(int), default=None,
                     help="record every N-th learning episode, besides the first and the last "
                          f"(default: {per_task('record_every')})")
+    ap.add_argument("--connect", nargs="?", const=DEFAULT_VIEWER, metavar="URL",
+                    help=f"also stream the recording to a running Rerun viewer (default URL: {DEFAULT_VIEWER}, "
+                         "where `rerun` listens)")
+    ap.add_argument("--serve", action="store_true",
+                    help="also serve the recording from this process: a gRPC server (--grpc-port) and a web "
+                         "viewer (--web-port) that a remote browser can open while it trains")
+    ap.add_argument("--grpc-port", type=_typed(int), default=9876, help="--serve's gRPC port (default: 9876)")
+    ap.add_argument("--web-port", type=_typed(int), default=9090, help="--serve's web viewer port (default: 9090)")
     hyper = ap.add_argument_group(f"hyperparameters and readings (defaults: the paper's and the {DEFAULT_PRESET} "
                                   "preset's, per task and method; see README)")
     for f in dataclasses.fields(Config):
@@ -162,7 +171,8 @@ def options(args, argv: list[str]) -> sweep.Options:
     return sweep.Options(task=args.task, configs=tuple(configs), runs=runs, seed=args.seed, out=out,
                          resume=bool(args.resume), force=args.force, workers=args.workers, executor=args.executor,
                          ray_address=args.ray_address, record=not args.no_record, record_runs=args.record_runs,
-                         record_every=args.record_every, preset=args.preset, command=tuple(argv))
+                         record_every=args.record_every, preset=args.preset, command=tuple(argv),
+                         connect=args.connect, serve=(args.grpc_port, args.web_port) if args.serve else None)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -207,6 +217,13 @@ def check_options(args, configs: list[Config], runs: int) -> None:
         require()
     elif args.ray_address:
         raise ValueError("--ray-address goes with --executor ray")
+    if (args.connect or args.serve) and args.no_record:
+        raise ValueError("--connect and --serve stream the recording: they do not go with --no-record")
+    if args.connect is not None and not args.connect.startswith(("rerun://", "rerun+http://", "rerun+https://")):
+        raise ValueError(f"--connect takes a Rerun gRPC URL such as {DEFAULT_VIEWER}, got {args.connect!r}")
+    for name in ("grpc_port", "web_port"):
+        if not 1 <= getattr(args, name) <= 65535:
+            raise ValueError(f"--{name.replace('_', '-')} must be a port in 1..65535, got {getattr(args, name)}")
     if args.resume and (args.force or args.out):
         raise ValueError("--resume DIR names the folder: it goes with neither --out nor --force")
 

@@ -201,3 +201,87 @@ def test_one_blueprint_with_a_labelled_tab_per_method(tmp_path):
     assert containers == sorted(expected)  # one blueprint: every tab once, each named by its method
     views = [(n, o) for k, n, o in items if k == "ViewBlueprint"]
     assert views and all(o.lstrip("/").startswith(f"{n.split()[0]}/run_0") for n, o in views)  # no method shows another's data
+
+
+def free_port():
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_listening(port, proc, seconds=60):
+    import socket
+    import time
+
+    t0 = time.time()
+    while time.time() - t0 < seconds:
+        assert proc.poll() is None, "the server exited"
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        time.sleep(0.2)
+    raise AssertionError(f"nothing listens on {port}")
+
+
+def rerun_exe():
+    return shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+
+
+def received(path):
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a saved stream has no footer
+        reader = RrdReader(str(path))
+        return {ch.entity_path for s in reader.recordings() for ch in reader.stream(store=s)}
+
+
+def test_connect_streams_to_a_running_viewer(tmp_path):
+    import signal
+
+    port = free_port()
+    server = subprocess.Popen([rerun_exe(), "--port", str(port), "--save", str(tmp_path / "got.rrd")],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        wait_listening(port, server)
+        train(tmp_path / "r", "cliffwalk", "--method", "q", "--episodes", "10",
+              "--connect", f"rerun+http://127.0.0.1:{port}/proxy")
+    finally:
+        server.send_signal(signal.SIGINT)
+        server.wait(timeout=30)
+    got = received(tmp_path / "got.rrd")
+    assert "/q/run_0/learn/ep_00000/state/cell" in got and "/q/run_0/policy" in got
+    assert (tmp_path / "r" / "episodes.rrd").exists()  # and the file as always
+
+
+def test_serve_hosts_a_grpc_server_and_a_web_viewer(tmp_path):
+    import signal
+    import time
+    import urllib.request
+
+    grpc, web = free_port(), free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "bqlmj.train", "cliffwalk", "--method", "q", "--runs", "60",
+                             "--record-runs", "60", "--record-every", "5", "--workers", "1", "--serve",
+                             "--grpc-port", str(grpc), "--web-port", str(web), "--out", str(tmp_path / "r")],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        line = proc.stdout.readline()
+        while "watch at" not in line:
+            assert line, "train ended without serving"
+            line = proc.stdout.readline()
+        assert urllib.request.urlopen(f"http://127.0.0.1:{web}", timeout=10).status == 200
+        t0 = time.time()  # a viewer that connects later gets what the server holds: wait for some
+        while not [p for p in (tmp_path / "r").glob(".episodes.rrd.tmp*") if p.stat().st_size > 100_000]:
+            assert proc.poll() is None and time.time() - t0 < 300
+            time.sleep(0.1)
+        viewer = subprocess.Popen([rerun_exe(), f"rerun+http://127.0.0.1:{grpc}/proxy", "--save",
+                                   str(tmp_path / "got.rrd")], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(5)
+        viewer.terminate()
+        viewer.wait(timeout=30)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=60)
+    assert any(e.startswith("/q/run_0/learn/ep_") for e in received(tmp_path / "got.rrd"))
