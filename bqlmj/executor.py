@@ -36,6 +36,15 @@ POLL_S = 0.1
 _TASKS: dict = {}
 _WARM: set = set()
 _PR_SET_PDEATHSIG = 1
+# Learning episodes done so far by the run each worker is executing, one slot per worker
+# (shared memory for a pool; a list for the in-process runner): the progress bar's
+# "running" count, updated by the protocol after each compiled chunk.
+_PROGRESS: list = [0]
+_SLOT = 0
+
+
+def _report(episodes: int) -> None:
+    _PROGRESS[_SLOT] = episodes
 
 
 def run_one(cfg: Config, run: int, seed: int, curve: bool = False, tag=None) -> dict:
@@ -49,7 +58,11 @@ def run_one(cfg: Config, run: int, seed: int, curve: bool = False, tag=None) -> 
     if (key, cfg.method) not in _WARM:  # compile (or load) the method's kernel before any run is timed
         run_protocol(dataclasses.replace(cfg, episodes=1, max_steps=2, test_episodes=1), 0, 0, _TASKS[key])
         _WARM.add((key, cfg.method))
-    row = {"method": cfg.method, "run": run, "seed": seed, **run_protocol(cfg, run, seed, _TASKS[key], curve=curve)}
+    try:
+        result = run_protocol(cfg, run, seed, _TASKS[key], curve=curve, progress=_report)
+    finally:
+        _report(0)
+    row = {"method": cfg.method, "run": run, "seed": seed, **result}
     if tag is not None:
         row["tag"] = tag
     return row
@@ -74,8 +87,13 @@ def _chunks(jobs, size: int):
         yield chunk
 
 
-def _worker_init(parent: int):
+def _worker_init(parent: int, progress=None, slots=None):
+    global _PROGRESS, _SLOT
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process decides when to stop
+    if progress is not None:
+        with slots.get_lock():
+            _PROGRESS, _SLOT = progress, slots.value % len(progress)
+            slots.value += 1
     try:  # die with the parent, however it dies
         ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
     except (OSError, AttributeError):  # not Linux: the parent's clean-up still terminates workers
@@ -134,8 +152,17 @@ class Executor:
 
             self.ray = ray_executor.RayRunner(self.workers, self.ray_address)
         elif self.workers > 1:
-            self.pool = get_context("spawn").Pool(self.workers, initializer=_worker_init, initargs=(os.getpid(),))
+            ctx = get_context("spawn")
+            self.progress_slots = ctx.Array("q", self.workers, lock=False)
+            self.pool = ctx.Pool(self.workers, initializer=_worker_init,
+                                 initargs=(os.getpid(), self.progress_slots, ctx.Value("i", 0)))
         return self
+
+    def running_episodes(self) -> int:
+        """Learning episodes done so far by the runs executing now (0 on Ray: not reported)."""
+        if self.ray is not None:
+            return 0
+        return int(sum(self.progress_slots)) if self.pool is not None else int(_PROGRESS[0])
 
     def imap(self, jobs, idle: bool = False):
         """Rows as runs finish; with ``idle``, ``None`` whenever none came for POLL_S seconds."""

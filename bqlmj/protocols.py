@@ -43,8 +43,8 @@ def run_rng(seed: int, run: int) -> np.random.Generator:
 class Learner:
     """A method's tables and scratch memory for one run; runs its phases."""
 
-    def __init__(self, cfg: Config, task: Task, rng: np.random.Generator, recorder=None):
-        self.cfg, self.task, self.recorder = cfg, task, recorder
+    def __init__(self, cfg: Config, task: Task, rng: np.random.Generator, recorder=None, progress=None):
+        self.cfg, self.task, self.recorder, self.progress = cfg, task, recorder, progress
         self.method, backward = methods.get(cfg.method)
         hp = self.method.params(cfg)
         self.run = Run(state=np.zeros(task.state_dim), Q=np.full((task.n_states, task.n_actions), cfg.q_init), hp=hp,
@@ -89,6 +89,8 @@ class Learner:
                                      f"step {int(status[FAULT_STEP])}")
             if t.backend is not None:
                 t.backend.check()
+            if learn and self.progress is not None:
+                self.progress(self.learned + k)
             if traced:
                 wanted.pop(0)
                 self.recorder.episode(kind, start, trace[: min(out.steps[start], trace.shape[0])], self)
@@ -108,7 +110,8 @@ class Stopped(Exception):
     """The run was stopped from outside (``loop.STOP``): Ctrl-C or SIGTERM."""
 
 
-def run(cfg: Config, run_index: int, seed: int, task: Task | None = None, recorder=None, curve=False) -> dict:
+def run(cfg: Config, run_index: int, seed: int, task: Task | None = None, recorder=None, curve=False,
+        progress=None) -> dict:
     """One run of ``cfg`` under its task's protocol; returns the task's metrics.
 
     With ``curve`` the result also holds ``curve``: the length of every learning episode
@@ -117,11 +120,12 @@ def run(cfg: Config, run_index: int, seed: int, task: Task | None = None, record
     ``recorder``, if given, names the episodes to trace (``recorder.wants(kind, n)``,
     kind "learn" or "test"), sizes their traces (``recorder.rows(max_steps)``) and
     receives them (``recorder.episode(kind, episode, trace, learner)``) and each phase's
-    results (``recorder.phase(kind, phase, learner)``).
+    results (``recorder.phase(kind, phase, learner)``). ``progress(episodes)``, if given,
+    hears the learning episodes done so far after each compiled chunk.
     """
     spec = tasks.get(cfg.task)
     task = task or make_task(*task_key(cfg))
-    learner = Learner(cfg, task, run_rng(seed, run_index), recorder)
+    learner = Learner(cfg, task, run_rng(seed, run_index), recorder, progress)
     t0 = time.perf_counter()
     try:
         result, learn = spec.protocol(cfg, learner)

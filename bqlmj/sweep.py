@@ -179,14 +179,17 @@ def _sweep(opts: Options, out: Path, doc: dict, done: list[dict], folder: Result
         try:
             write_summary(out, doc, done, metrics, partial=True, wall=0.0)
             folder.start(done)
-            last = 0.0
+            last, done_text, unit = 0.0, "", tasks.get(opts.task).episode_name
             for row in ex.imap(jobs, idle=True):
                 if row is not None:
                     folder.append(row)
                     bar.update()
-                    if time.monotonic() - last > 0.1:
-                        bar.set_postfix_str(f"done: {row['method']} run {row['run']}", refresh=False)
-                        last = time.monotonic()
+                    done_text = f"done: {row['method']} run {row['run']}"
+                if time.monotonic() - last > 0.5:  # and what the running runs have done so far
+                    running = ex.running_episodes()
+                    bar.set_postfix_str("; ".join(filter(None, (
+                        done_text, f"running: {running:,} {unit} so far" if running else ""))))
+                    last = time.monotonic()
                 signals.check()
             if opts.record:
                 run_in_thread(record, signals.check, opts, folder.sorted(), out)

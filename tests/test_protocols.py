@@ -97,3 +97,22 @@ def test_cliff_test_phase_is_greedy_on_the_learned_table():
     r = run(default_config("cliffwalk", "bq-q"), 0, 0)
     assert r["success"] == 1.0 and r["TS"] < 397 * 1.2
     assert len(cliffwalk.START_CELLS) == 49
+
+
+def test_a_run_reports_its_learning_episodes_as_it_goes():
+    seen = []
+    cfg = default_config("cartpole", "q", physics="equations", episodes=300, max_steps=2000)
+    r = run(cfg, 0, 1, progress=seen.append)
+    assert seen == sorted(seen) and seen[-1] == r["trials"]  # after each compiled chunk, the total so far
+    assert len(seen) >= r["trials"] // 64
+
+
+def test_the_progress_bar_shows_the_running_runs_trials(tmp_path):
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-m", "bqlmj.train", "cartpole", "--method", "q", "--runs", "2", "--workers",
+                        "2", "--physics", "equations", "--integrator", "explicit", "--episodes", "3000", "--no-record",
+                        "--out", str(tmp_path)], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    assert "trials so far" in p.stderr

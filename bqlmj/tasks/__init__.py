@@ -70,6 +70,7 @@ class TaskSpec:
     draw_scene: Callable | None = None  # (rec, path, indexes, states); None: the MJCF model posed by MuJoCo
     draw_policy: Callable | None = None  # (rec, path, Q)
     learn_episodes: Callable = field(default=lambda cfg, row: cfg.episodes)  # learning episodes of a finished run
+    episode_name: str = "episodes"  # what the task calls a learning episode (the cart-pole: trials)
 
 
 # What the metrics that several tasks report mean (TaskSpec.meanings).

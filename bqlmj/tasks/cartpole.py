@@ -323,5 +323,5 @@ SPEC = TaskSpec(
                                                      "body": ("cart", "pole")},
                      timestep=CartPoleParams().dt, set=mj_set, read=mj_read,
                      advance={"explicit": mj_advance_explicit, "semi-implicit": mj_advance_semi_implicit}),
-    draw_policy=draw_policy, learn_episodes=lambda cfg, row: row["trials"],
+    draw_policy=draw_policy, learn_episodes=lambda cfg, row: row["trials"], episode_name="trials",
 )
