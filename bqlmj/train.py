@@ -178,7 +178,8 @@ def options(args, argv: list[str]) -> sweep.Options:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     try:
-        opts = options(build_parser(argv[0] if argv else None).parse_args(argv), argv)
+        helping = bool({"-h", "--help"} & set(argv))  # only --help needs each task's resolved defaults
+        opts = options(build_parser(argv[0] if argv and helping else None).parse_args(argv), argv)
         if sweep.workers_for(opts) < opts.workers and opts.workers > cpus():
             print(f"bqlmj.train: --workers {opts.workers} capped at {sweep.workers_for(opts)}: the CPUs this "
                   "process may use", file=sys.stderr)
