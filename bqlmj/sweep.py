@@ -187,7 +187,7 @@ def _sweep(opts: Options, out: Path, doc: dict, done: list[dict], folder: Result
                     done_text = f"done: {row['method']} run {row['run']}"
                 if time.monotonic() - last > 0.5:  # and what the running runs have done so far
                     running = ex.running_episodes()
-                    bar.set_postfix_str("; ".join(filter(None, (
+                    bar.set_postfix_str(" | ".join(filter(None, (
                         done_text, f"running: {running:,} {unit} so far" if running else ""))))
                     last = time.monotonic()
                 signals.check()

@@ -244,4 +244,11 @@ def format_table(summary: dict, metrics: tuple[str, ...]) -> str:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    status = main()
+    # Everything is written, closed and shut down by now (results, recording, workers, Ray).
+    # The interpreter's own teardown of the loaded compiled code takes ~1 s more (measured:
+    # 0.9 s after a run against 0.3 s after importing numba alone): skip it, so that Ctrl-C
+    # ends train within a second.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
