@@ -87,13 +87,13 @@ def _chunks(jobs, size: int):
         yield chunk
 
 
-def _worker_init(parent: int, progress=None, slots=None):
+def _worker_init(parent: int, progress=None):
     global _PROGRESS, _SLOT
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process decides when to stop
-    if progress is not None:
-        with slots.get_lock():
-            _PROGRESS, _SLOT = progress, slots.value % len(progress)
-            slots.value += 1
+    if progress is not None:  # pool workers are numbered from 1 (a replacement gets the next number)
+        import multiprocessing
+
+        _PROGRESS, _SLOT = progress, (multiprocessing.current_process()._identity[0] - 1) % len(progress)
     try:  # die with the parent, however it dies
         ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
     except (OSError, AttributeError):  # not Linux: the parent's clean-up still terminates workers
@@ -153,9 +153,8 @@ class Executor:
             self.ray = ray_executor.RayRunner(self.workers, self.ray_address)
         elif self.workers > 1:
             ctx = get_context("spawn")
-            self.progress_slots = ctx.Array("q", self.workers, lock=False)
-            self.pool = ctx.Pool(self.workers, initializer=_worker_init,
-                                 initargs=(os.getpid(), self.progress_slots, ctx.Value("i", 0)))
+            self.progress_slots = ctx.Array("q", self.workers, lock=False)  # shared memory, no lock to leak
+            self.pool = ctx.Pool(self.workers, initializer=_worker_init, initargs=(os.getpid(), self.progress_slots))
         return self
 
     def running_episodes(self) -> int:

@@ -249,6 +249,9 @@ if __name__ == "__main__":
     # The interpreter's own teardown of the loaded compiled code takes ~1 s more (measured:
     # 0.9 s after a run against 0.3 s after importing numba alone): skip it, so that Ctrl-C
     # ends train within a second.
+    import gc
+
+    gc.collect()  # finalize what an error's traceback kept (a pool's locks), so nothing is reported leaked
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(status)
