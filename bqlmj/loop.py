@@ -115,7 +115,7 @@ def fault(status, code, n):
 # --- building kernels -------------------------------------------------------------------
 
 TEMPLATE = Path(__file__).with_name("_kernel.py")
-_LOADED: dict[str, Any] = {}
+_LOADED: dict[Any, Any] = {}  # by file name, and by the bindings that made it
 
 
 def cache_dir() -> Path:
@@ -147,7 +147,11 @@ _PACKAGE_SOURCES: list[bytes] = []
 
 def kernel(step, observe, reset, method, backward: bool):
     """The loop compiled for one task step (with its observe and reset), method and
-    backward flag: a module with ``run_phase`` and ``run_episode``."""
+    backward flag: a module with ``run_phase`` and ``run_episode``. Built once per process
+    for the same bindings (every run of a sweep asks again)."""
+    known = _LOADED.get((step, observe, reset, method, backward))
+    if known is not None:
+        return known
     binds = {"STEP": step, "OBSERVE": observe, "RESET": reset, "TEMPERATURE": method.temperature,
              "SELECT": method.select, "UPDATE": method.update}
     where = {k: _where(v) for k, v in binds.items()}
@@ -169,6 +173,7 @@ def kernel(step, observe, reset, method, backward: bool):
     name = f"k{digest.hexdigest()[:24]}"
     if name not in _LOADED:
         _LOADED[name] = _load(name, text)
+    _LOADED[(step, observe, reset, method, backward)] = _LOADED[name]
     return _LOADED[name]
 
 
