@@ -106,11 +106,10 @@ def cells(ctx, cell_for=None):
     return out
 
 
-def evaluate(ctx, store, cell_for=None) -> list[dict]:
-    """Every claim's comparison, Holm-adjusted as one family, with its verdict."""
-    cell_for = cell_for or _default_cell_for(ctx)
+def compare_all(selected, store, cell_for) -> list[dict]:
+    """The comparisons of the claims ``selected``, Holm-adjusted as one family, with their verdicts."""
     results = []
-    for c in claims():
+    for c in selected:
         values = lambda m, over={}: store.metric(cell_for(c.task, m, **over), c.metric)  # noqa: E731
         b = c.b
         if isinstance(b, tuple):  # the best of the others, by our medians
@@ -123,9 +122,17 @@ def evaluate(ctx, store, cell_for=None) -> list[dict]:
         r = compare(values(c.a, c.a_over), values(b), c.direction, paper_effect, BOUNDS.get(c.metric, ()))
         results.append({"group": c.group, "claim": c.text(b), "baseline_only": c.baseline_only, **r})
     results = adjust(results)
-    fitted = ctx.preset in FITTED_PRESETS
     for r in results:
         r["held_out_verdict"] = r["verdict"]
+    return results
+
+
+def evaluate(ctx, store, cell_for=None) -> list[dict]:
+    """Every claim's comparison, Holm-adjusted as one family, with its verdict."""
+    cell_for = cell_for or _default_cell_for(ctx)
+    results = compare_all(claims(), store, cell_for)
+    fitted = ctx.preset in FITTED_PRESETS
+    for r in results:
         if fitted and r["baseline_only"]:
             r["verdict"] = "fitted"
     method, over = ALWAYS_OPTIMAL

@@ -42,17 +42,20 @@ class Context:
     executor: str = "local"
     ray_address: str | None = None
     runs_fraction: float = 1.0  # of the paper's run counts
+    task_runs: tuple = ()  # (task, runs) pairs that override runs_fraction for those tasks
     preset: str = DEFAULT_PRESET  # the open choices' values (bqlmj/presets/), unless a cell overrides it
+    variant: str = ""  # a physics variant (bqlmj.variants) for every task that has one of that name
 
     def runs(self, task: str) -> int:
         if self.quick:
             return QUICK_RUNS[task]
-        return max(2, int(round(PAPER_RUNS[task] * self.runs_fraction)))
+        return dict(self.task_runs).get(task) or max(2, int(round(PAPER_RUNS[task] * self.runs_fraction)))
 
     def cell(self, task: str, method: str, runs: int | None = None, **overrides) -> tuple:
         budget = QUICK_BUDGET[task] if self.quick else {}
         physics = "equations" if task == "cliffwalk" else self.physics
-        return (task, method, physics, tuple(sorted({**budget, "preset": self.preset, **overrides}.items())),
+        variant = {"variant": self.variant} if self.variant in tasks.get(task).variants else {}
+        return (task, method, physics, tuple(sorted({**budget, "preset": self.preset, **variant, **overrides}.items())),
                 runs if runs is not None else self.runs(task))
 
 

@@ -63,6 +63,9 @@ def main(argv=None) -> int:
     ap.add_argument("--compare-presets", nargs="*", choices=PRESETS, default=None, metavar="PRESET",
                     help="also run the claims under these presets (default: the other two) and show every "
                          "verdict side by side")
+    ap.add_argument("--variant", default="", metavar="NAME",
+                    help="a MuJoCo physics variant (bqlmj.variants) for every task that has one of that name, "
+                         "under --physics mujoco or mujoco-native (analysis/robustness.py runs them all)")
     ap.add_argument("--skip", nargs="*", default=[], choices=("sensitivity", "gap", "figures", "presets"),
                     help="leave parts out")
     args = ap.parse_args(argv)
@@ -74,10 +77,24 @@ def main(argv=None) -> int:
     except OSError as e:
         print(f"analysis.reproduce: error: --out {args.out} cannot be written: {e.strerror}", file=sys.stderr)
         return 2
+    if args.variant:
+        from bqlmj import tasks, variants
+
+        have = [t for t in tasks.names() if args.variant in tasks.get(t).variants]
+        try:
+            if not have:
+                raise ValueError(f"no task has a physics variant {args.variant!r}")
+            for ph in (PHYSICS[1:] if args.physics == "all" else (args.physics,)):
+                for t in have:
+                    variants.check(tasks.get(t), args.variant, ph)
+        except ValueError as e:
+            print(f"analysis.reproduce: error: --variant: {e}", file=sys.stderr)
+            return 2
     signal.signal(signal.SIGTERM, lambda *a: (_ for _ in ()).throw(KeyboardInterrupt()))
-    physics = PHYSICS if args.physics == "all" else (args.physics,)
+    physics = (PHYSICS[1:] if args.variant else PHYSICS) if args.physics == "all" else (args.physics,)
     base = Context(quick=args.quick, workers=args.workers, out=args.out, seed=args.seed, executor=args.executor,
-                   ray_address=args.ray_address, runs_fraction=args.runs_fraction, preset=args.preset)
+                   ray_address=args.ray_address, runs_fraction=args.runs_fraction, preset=args.preset,
+                   variant=args.variant)
     store = Store(base, journal=args.out / "runs.jsonl")
     if args.resume:
         store.resumed = store.load()
@@ -107,7 +124,7 @@ def _run(args, argv, base, store, physics, t0) -> int:
         if "presets" not in args.skip:
             others = args.compare_presets if args.compare_presets is not None else [
                 p for p in PRESETS if p != args.preset]
-            named = {p: replace(base, physics="equations", preset=p) for p in (args.preset, *others)}
+            named = {p: replace(base, physics="equations", preset=p, variant="") for p in (args.preset, *others)}
             store.ensure([c for ctx in named.values() for c in claims.cells(ctx)], label="preset runs")
             extra.append(claims.across(
                 named, store, "The claims under each preset (equations physics)",
@@ -116,11 +133,13 @@ def _run(args, argv, base, store, physics, t0) -> int:
                 "out, changes with the preset: a claim that holds under all of them does not rest on the open "
                 "choices."))
         if "sensitivity" not in args.skip:
-            store.ensure(sensitivity.cells(base), label="sensitivity runs")
-            extra.append(sensitivity.report(replace(base, out=args.out / "equations"), store))
+            plain = replace(base, variant="")  # the open choices are studied on the paper's physics
+            store.ensure(sensitivity.cells(plain), label="sensitivity runs")
+            extra.append(sensitivity.report(replace(plain, out=args.out / "equations"), store))
         if "gap" not in args.skip:
-            store.ensure(cartpole_gap.cells(base), label="cart-pole gap runs")
-            extra.append(cartpole_gap.report(replace(base, out=args.out / "equations"), store))
+            plain = replace(base, variant="")
+            store.ensure(cartpole_gap.cells(plain), label="cart-pole gap runs")
+            extra.append(cartpole_gap.report(replace(plain, out=args.out / "equations"), store))
     wall = time.perf_counter() - t0
     head = [f"# Reproduction of Wang, Li & Lin (2013), Tables 1-6 and Figs. 5, 13\n",
             *([f"**Smoke test (`--quick`): a few runs per cell and small budgets (the cart-pole capped at a few "
@@ -135,7 +154,8 @@ def _run(args, argv, base, store, physics, t0) -> int:
             f"Runs per cell: {'quick mode' if args.quick else 'the paper’s (100 cliff, 100 mountain car, 50 cart-pole)'}"
             f"{f' x {args.runs_fraction}' if args.runs_fraction != 1 and not args.quick else ''}; "
             f"seed {args.seed}; run k of every cell uses SeedSequence(seed, spawn_key=(k,)); preset "
-            f"`{args.preset}` (bqlmj/presets/{args.preset}.json).\n"]
+            f"`{args.preset}` (bqlmj/presets/{args.preset}.json)"
+            f"{f'; physics variant `{args.variant}` (bqlmj.variants) wherever a task has it' if args.variant else ''}.\n"]
     atomic(args.out / "REPRODUCTION.md", "\n".join(head + sections + extra))
     dump_json(args.out / "timing.json", {"wall_s": wall, "running_s": store.wall, "runs": len(store.results)})
     print(f"report: {args.out / 'REPRODUCTION.md'} ({wall:.0f} s)")

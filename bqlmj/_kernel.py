@@ -3,6 +3,7 @@
 #
 #   STEP(state, action, p) -> (reward, terminated)   the task's dynamics under one physics
 #   OBSERVE(state) -> tabular index                   the task's discretizer
+#   SENSE(state, p) -> observed state                 the state, or with a physics variant's noise
 #   RESET(rng, state)                                 a random start, in place
 #   TEMPERATURE, SELECT, UPDATE, ON_POLICY            the method (bqlmj.methods)
 #   BACKWARD                                          backward Q-learning's replay (Eq. 11)
@@ -34,7 +35,7 @@ def run_episode(run, p, ph, T, t, trace):
     state, Q, hp, ms, rng, w, M = run.state, run.Q, run.hp, run.ms, run.rng, run.w, run.M
     learn, explore = ph.learn, ph.explore
     dim = state.shape[0]
-    s = OBSERVE(state)  # noqa: F821
+    s = OBSERVE(SENSE(state, p))  # noqa: F821
     if explore:
         a, T_used = SELECT(hp, Q, s, s, T, ms, w, rng)  # noqa: F821
     else:
@@ -56,7 +57,7 @@ def run_episode(run, p, ph, T, t, trace):
         if not finite_state(state, r):
             fault(run.status, FAULT_STATE, n)
             return n + 1, ret, terminal
-        s2 = OBSERVE(state)  # noqa: F821
+        s2 = OBSERVE(SENSE(state, p))  # noqa: F821
         ret += r
         delta = 0.0
         a2, T_next = 0, T_used

@@ -36,6 +36,8 @@ class Config:
     physics: str = _f("equations", "who computes the dynamics: the paper's closed forms, MuJoCo's accelerations "
                       "with the paper's integration, or MuJoCo's mj_step", PHYSICS)
     model_file: str = _f("", "MJCF model for the mujoco physics (default: the packaged models/<task>.xml)")
+    variant: str = _f("", "a MuJoCo physics variant (bqlmj.variants): friction, sub-steps, masses, noise, ... "
+                      "(default: none, the paper's physics)")
     angle_unit: str = _f("rad", "cart-pole: deg is the reading with degrees inside Eqs. (13)-(16)", ("rad", "deg"))
     integrator: str = _f("explicit", "CHOICE (cart-pole): explicit as Eqs. (13), (15) are written, or semi-implicit "
                          "(velocities first, as MuJoCo's Euler; mujoco-native always is)", INTEGRATORS)
@@ -199,6 +201,10 @@ def validate(cfg: Config) -> None:
            f"test_policy must be one of {', '.join(TEST_POLICIES)}, got {cfg.test_policy!r}")
     _check(not cfg.model_file or cfg.physics != "equations",
            "--model-file needs --physics mujoco or mujoco-native")
+    if cfg.variant:
+        from bqlmj import variants
+
+        variants.check(spec, cfg.variant, cfg.physics, cfg.model_file)
     for name in ("alpha", "alpha_b", "alpha_max"):
         v = getattr(cfg, name)
         _check(isinstance(v, (int, float)) and 0.0 < v <= 1.0, f"{name} must be in (0, 1], got {v!r}")

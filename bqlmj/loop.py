@@ -145,14 +145,17 @@ def _package_sources() -> bytes:
 _PACKAGE_SOURCES: list[bytes] = []
 
 
-def kernel(step, observe, reset, method, backward: bool):
-    """The loop compiled for one task step (with its observe and reset), method and
+def kernel(step, observe, reset, method, backward: bool, sense=None):
+    """The loop compiled for one task step (with its observe, reset and sense), method and
     backward flag: a module with ``run_phase`` and ``run_episode``. Built once per process
     for the same bindings (every run of a sweep asks again)."""
-    known = _LOADED.get((step, observe, reset, method, backward))
+    from bqlmj.physics import exact
+
+    sense = sense or exact
+    known = _LOADED.get((step, observe, reset, sense, method, backward))
     if known is not None:
         return known
-    binds = {"STEP": step, "OBSERVE": observe, "RESET": reset, "TEMPERATURE": method.temperature,
+    binds = {"STEP": step, "OBSERVE": observe, "RESET": reset, "SENSE": sense, "TEMPERATURE": method.temperature,
              "SELECT": method.select, "UPDATE": method.update}
     where = {k: _where(v) for k, v in binds.items()}
     cache = not numba.config.DISABLE_JIT
@@ -173,7 +176,7 @@ def kernel(step, observe, reset, method, backward: bool):
     name = f"k{digest.hexdigest()[:24]}"
     if name not in _LOADED:
         _LOADED[name] = _load(name, text)
-    _LOADED[(step, observe, reset, method, backward)] = _LOADED[name]
+    _LOADED[(step, observe, reset, sense, method, backward)] = _LOADED[name]
     return _LOADED[name]
 
 

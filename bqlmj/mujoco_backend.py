@@ -19,6 +19,11 @@ the task stays the source of truth: each step writes it into MuJoCo and reads it
 The paper's non-physical rules (failure bounds; the mountain car's velocity clip, left
 wall and goal) are applied after MuJoCo by the same functions as for ``equations``.
 
+A physics variant (``bqlmj.variants``) is the variant's model file (or, randomized, the
+MJCF drawn for the run) and ``Extras`` at the end of ``p``: ``substeps`` mj_step calls
+per control step, force noise added to ``ctrl`` and observation noise for ``sense``, from
+the run's own noise stream (``for_run``).
+
 The compiled code holds no address: the model's, the data's and libmujoco's ``mj_forward``
 and ``mj_step`` are in ``p`` at run time, so the learning loops that call these steps are
 cached on disk like the others. MuJoCo's warnings (and its silent reset of a bad state) are raised
@@ -32,6 +37,7 @@ import glob
 import os
 from importlib import resources
 from pathlib import Path
+from typing import NamedTuple
 
 import mujoco
 import numba
@@ -101,30 +107,41 @@ def _spec(task):
     return spec
 
 
-def load_model(task, path: str | os.PathLike | None = None, timestep: float | None = None) -> mujoco.MjModel:
-    """The task's MJCF model (``task``: a name or a ``TaskSpec``); ValueError naming the
-    problem if it is missing or unfit (``timestep``: the one the task needs, by default its
-    spec's)."""
+def load_model(task, path: str | os.PathLike | None = None, timestep: float | None = None,
+               text: str | None = None) -> mujoco.MjModel:
+    """The task's MJCF model (``task``: a name or a ``TaskSpec``; ``text``: the MJCF itself,
+    instead of a file); ValueError naming the problem if it is missing or unfit
+    (``timestep``: the one the task needs, by default its spec's)."""
     spec = _spec(task)
     m = spec.mujoco
     path = Path(path) if path is not None else model_path(m.model)
-    if not path.is_file():
-        raise ValueError(f"MJCF model {path} does not exist")
+    where = "MJCF model " + ("text" if text is not None else str(path))
+    if text is None and not path.is_file():
+        raise ValueError(f"{where} does not exist")
     try:
-        model = mujoco.MjModel.from_xml_path(str(path))
+        model = mujoco.MjModel.from_xml_string(text) if text is not None else mujoco.MjModel.from_xml_path(str(path))
     except ValueError as e:
-        raise ValueError(f"MJCF model {path} does not load: {str(e).splitlines()[0]}") from None
+        raise ValueError(f"{where} does not load: {str(e).splitlines()[0]}") from None
     for kind, names in m.required.items():
         objtype = getattr(mujoco.mjtObj, f"mjOBJ_{kind.upper()}")
         for n in names:
             if mujoco.mj_name2id(model, objtype, n) < 0:
-                raise ValueError(f"MJCF model {path} has no {kind} named {n!r}, which the {spec.name} needs")
+                raise ValueError(f"{where} has no {kind} named {n!r}, which the {spec.name} needs")
     if model.nq != len(m.required["joint"]) or model.nu != 1:
-        raise ValueError(f"MJCF model {path} must have exactly the joints {m.required['joint']} and one actuator")
+        raise ValueError(f"{where} must have exactly the joints {m.required['joint']} and one actuator")
     timestep = m.timestep if timestep is None else timestep
     if model.opt.timestep != timestep:
-        raise ValueError(f"MJCF model {path} has timestep {model.opt.timestep}; the {spec.name} needs {timestep}")
+        raise ValueError(f"{where} has timestep {model.opt.timestep}; the {spec.name} needs {timestep}")
     return model
+
+
+def variant_model(task, model_file=None, variant: str = "") -> Path:
+    """The model file a run reads: ``model_file``, else the variant's, else the task's own."""
+    spec = _spec(task)
+    if model_file:
+        return Path(model_file)
+    own = spec.variants[variant].file(spec.name) if variant else None
+    return model_path(own or spec.mujoco.model)
 
 
 def model_files(path: Path) -> list[Path]:
@@ -146,12 +163,13 @@ def model_files(path: Path) -> list[Path]:
     return seen
 
 
-def model_digest(task, path: str | os.PathLike | None = None) -> dict:
+def model_digest(task, path: str | os.PathLike | None = None, variant: str = "") -> dict:
     """sha256 of every file the model reads and of the model as MuJoCo compiled it (MJB)."""
     import hashlib
 
-    path = Path(path) if path is not None else model_path(_spec(task).mujoco.model)
-    model = load_model(task, path)
+    spec = _spec(task)
+    path = Path(path) if path is not None else variant_model(spec, None, variant)
+    model = load_model(spec, path, model_timestep(spec, variant))
     buf = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
     mujoco.mj_saveModel(model, None, buf)
     files = [f for f in model_files(path) if f.is_file()]
@@ -159,17 +177,43 @@ def model_digest(task, path: str | os.PathLike | None = None) -> dict:
             "compiled": hashlib.sha256(buf.tobytes()).hexdigest()}
 
 
+class Extras(NamedTuple):
+    """What a physics variant adds to a MuJoCo step (``bqlmj.variants``), the last item of ``p``."""
+
+    substeps: int  # mj_step calls per control step
+    force_sd: float  # std of the noise added to ctrl[0] each step (0: none)
+    obs_sd: np.ndarray  # std of the observation noise per state component (empty: none)
+    obs: np.ndarray  # scratch: the observed state
+    rng: np.random.Generator  # the run's noise stream (variants.noise_rng)
+
+
 def _mujoco_step(set_state, mj, finish):
-    """A step: the state and action into MuJoCo, ``mj`` (``mj_forward`` for physics ``mujoco``,
-    ``mj_step`` for ``mujoco-native``), then the task's ``finish(state, qpos, qvel, qacc,
-    params)``: its advance from MuJoCo's accelerations, or its read-back of mj_step's state."""
+    """A step: the state and action into MuJoCo (and a variant's force noise into ctrl), ``mj``
+    (``mj_forward`` for physics ``mujoco``; ``mj_step``, ``substeps`` times, for
+    ``mujoco-native``), then the task's ``finish(state, qpos, qvel, qacc, params)``: its
+    advance from MuJoCo's accelerations, or its read-back of mj_step's state."""
     @njit
     def step(state, action, p):
-        params, qpos, qvel, qacc, ctrl, ptr = p
+        params, qpos, qvel, qacc, ctrl, ptr, extras = p
         set_state(state, action, params, qpos, qvel, ctrl)
-        mj(ptr)
+        if extras.force_sd > 0.0:
+            ctrl[0] += extras.force_sd * extras.rng.standard_normal()
+        for _ in range(extras.substeps):
+            mj(ptr)
         return finish(state, qpos, qvel, qacc, params)
     return step
+
+
+@njit(cache=True)
+def sense(state, p):
+    """What the learner observes of ``state``: the state itself, or with a variant's
+    observation noise (``Extras.obs_sd``) added; the state is not changed."""
+    extras = p[6]
+    if extras.obs_sd.shape[0] == 0:
+        return state
+    for i in range(state.shape[0]):
+        extras.obs[i] = state[i] + extras.obs_sd[i] * extras.rng.standard_normal()
+    return extras.obs
 
 
 def step_function(spec, physics: str, integrator: str):
@@ -208,10 +252,42 @@ class _Owner:
         self.__array_interface__ = self.values.__array_interface__
 
 
-def make(spec, physics: str, params, model_file=None, integrator: str = "explicit") -> MuJoCoBackend:
+def model_timestep(spec, variant: str = "", params=None) -> float:
+    """The model timestep a run needs: the control step, over the variant's sub-steps."""
+    dt = getattr(params, "dt", None) or spec.mujoco.timestep
+    return dt / spec.variants[variant].substeps if variant else dt
+
+
+def _extras(spec, v, rng=None) -> Extras:
+    n = len(spec.state_names)
+    obs_sd = np.array(v.obs_sd if v else (), dtype=np.float64)
+    return Extras(v.substeps if v else 1, float(v.force_sd) if v else 0.0, obs_sd, np.zeros(n),
+                  rng if rng is not None else np.random.default_rng(0))
+
+
+def make(spec, physics: str, params, model_file=None, integrator: str = "explicit", variant: str = "",
+         text: str | None = None, rng=None) -> MuJoCoBackend:
+    """The backend of ``spec`` under ``physics``, on ``model_file`` or the physics
+    variant's model (``text``: the MJCF itself, a randomized variant's draw)."""
+    from bqlmj import variants
+
+    v = variants.check(spec, variant, physics, model_file or "") if variant else None
     arr = params.as_array()
-    model = load_model(spec, model_file, getattr(params, "dt", None))
+    model = load_model(spec, variant_model(spec, model_file, variant), model_timestep(spec, variant, params), text)
     data = mujoco.MjData(model)
     ptr = np.asarray(_Owner(model, data))
-    p = (arr, data.qpos, data.qvel, data.qacc, data.ctrl, ptr)
-    return MuJoCoBackend(spec.name, physics, step_function(spec, physics, integrator), p, arr, keepalive=(model, data))
+    p = (arr, data.qpos, data.qvel, data.qacc, data.ctrl, ptr, _extras(spec, v, rng))
+    b = MuJoCoBackend(spec.name, physics, step_function(spec, physics, integrator), p, arr, keepalive=(model, data),
+                      sense=sense)
+    b.remake = (lambda seed, run: _for_run(spec, physics, params, model_file, integrator, v, seed, run)) \
+        if v is not None and v.per_run else None
+    return b
+
+
+def _for_run(spec, physics, params, model_file, integrator, v, seed: int, run: int) -> MuJoCoBackend:
+    """Run ``run``'s own backend of a per-run variant: its noise stream and, if randomized,
+    its model drawn from the run's seed."""
+    from bqlmj import variants
+
+    text = variants.model_text(spec, v, variants.draw(v, seed, run)) if v.randomize else None
+    return make(spec, physics, params, model_file, integrator, v.name, text, variants.noise_rng(seed, run))

@@ -9,7 +9,10 @@
 A backend is a compiled step function ``step_fn(state, action, p) -> (reward,
 terminated)`` and the argument ``p`` it takes; the compiled learning loop and the
 Gymnasium environments both call it. The task's non-physical rules (failure bounds,
-the mountain car's clips, wall and goal) are part of every step function.
+the mountain car's clips, wall and goal) are part of every step function. A backend also
+says what the learner observes of the state (``sense(state, p)``: the state itself, or
+with a physics variant's observation noise) and, for a variant whose physics differs
+per run (noise streams, randomized parameters), makes each run's own (``for_run``).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
+from numba import njit
 
 PHYSICS = ("equations", "mujoco", "mujoco-native")
 
@@ -30,6 +34,15 @@ class Backend:
     p: Any  # what step_fn takes as its third argument
     params: np.ndarray  # the task's constants, as the task module's as_array()
     keepalive: Any = None  # MuJoCo's model and data (p owns them too): check() reads the data's warnings
+    sense: Callable = None  # (state, p) -> what the learner observes (default: ``exact``)
+    remake: Callable | None = None  # (seed, run) -> that run's own backend, for a per-run variant
+
+    def __post_init__(self):
+        self.sense = self.sense or exact
+
+    def for_run(self, seed: int, run: int) -> "Backend":
+        """The backend run ``run`` of seed ``seed`` steps on: this one, or a per-run variant's own."""
+        return self if self.remake is None else self.remake(seed, run)
 
     def step(self, state: np.ndarray, action: int):
         out = self.step_fn(state, action, self.p)
@@ -40,8 +53,16 @@ class Backend:
         """Raise if the physics reported a fault since the last check (MuJoCo's warnings)."""
 
 
-def backend(spec, physics: str, params, model_file: str | None = None, integrator: str = "explicit") -> Backend:
-    """The step function of task ``spec`` (a ``tasks.TaskSpec`` or its name) under ``physics``."""
+@njit(cache=True)
+def exact(state, p):
+    """What the learner observes: the state itself."""
+    return state
+
+
+def backend(spec, physics: str, params, model_file: str | None = None, integrator: str = "explicit",
+            variant: str = "") -> Backend:
+    """The step function of task ``spec`` (a ``tasks.TaskSpec`` or its name) under ``physics``
+    (and physics ``variant``, ``bqlmj.variants``)."""
     if isinstance(spec, str):
         from bqlmj.tasks import get
 
@@ -51,8 +72,12 @@ def backend(spec, physics: str, params, model_file: str | None = None, integrato
     if integrator not in spec.integrators:
         raise ValueError(f"integrator {integrator!r} is not one of the {spec.name}'s: {', '.join(spec.integrators)}")
     arr = params.as_array()
+    if variant:
+        from bqlmj import variants
+
+        variants.check(spec, variant, physics, model_file or "")
     if physics == "equations":
         return Backend(spec.name, physics, spec.steps[integrator], arr, arr)
     from bqlmj import mujoco_backend
 
-    return mujoco_backend.make(spec, physics, params, model_file or None, integrator)
+    return mujoco_backend.make(spec, physics, params, model_file or None, integrator, variant)

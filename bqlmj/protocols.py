@@ -26,14 +26,15 @@ CHUNK = 64  # episodes per compiled call: ~0.2 s of MuJoCo cart-pole at most bet
 
 
 def make_task(name: str, physics: str = "equations", model_file: str = "", angle_unit: str = "rad",
-              integrator: str = "explicit") -> Task:
+              integrator: str = "explicit", variant: str = "") -> Task:
     """The task's compiled functions under one physics (``TaskSpec.compiled``)."""
-    return tasks.get(name).compiled(physics, model_file, angle_unit, integrator)
+    extra = (variant,) if variant else ()  # a task without physics variants need not take one
+    return tasks.get(name).compiled(physics, model_file, angle_unit, integrator, *extra)
 
 
 def task_key(cfg: Config) -> tuple:
     """What ``make_task`` needs of a configuration (runs sharing it share a task)."""
-    return cfg.task, cfg.physics, cfg.model_file, cfg.angle_unit, cfg.integrator
+    return cfg.task, cfg.physics, cfg.model_file, cfg.angle_unit, cfg.integrator, cfg.variant
 
 
 def run_rng(seed: int, run: int) -> np.random.Generator:
@@ -51,7 +52,7 @@ class Learner:
                        ms=self.method.new_state(hp, task.n_states), M=memory(cfg.max_steps if backward else 0),
                        replay=Replay(cfg.alpha_b, cfg.gamma_b, cfg.replay_cutoff), rng=rng,
                        w=np.empty(task.n_actions), status=np.zeros(2, np.int64), stop=STOP)
-        self.kernel = kernel(task.step, task.observe, task.reset, self.method, backward)
+        self.kernel = kernel(task.step, task.observe, task.reset, self.method, backward, task.sense)
         self.backward = backward
         self.no_trace = np.zeros((0, task.state_dim + TRACE_EXTRA))
         self.learned = 0  # learning episodes run so far: the test phase acts at the last one's T
@@ -124,7 +125,7 @@ def run(cfg: Config, run_index: int, seed: int, task: Task | None = None, record
     hears the learning episodes done so far after each compiled chunk.
     """
     spec = tasks.get(cfg.task)
-    task = task or make_task(*task_key(cfg))
+    task = (task or make_task(*task_key(cfg))).for_run(seed, run_index)
     learner = Learner(cfg, task, run_rng(seed, run_index), recorder, progress)
     t0 = time.perf_counter()
     try:

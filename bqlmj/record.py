@@ -71,7 +71,7 @@ class Recorder:
         q = learner.Q[trace[:, dim + TR_INDEX].astype(np.int64)]
         for a in range(q.shape[1]):
             self.rec.send_columns(f"{path}/q/a{a}", indexes, rr.Scalars.columns(scalars=q[:, a]))
-        self.log_scene(f"{path}/scene", indexes, learner.task.to_si(trace[:, :dim]), learner.cfg.model_file)
+        self.log_scene(f"{path}/scene", indexes, learner.task.to_si(trace[:, :dim]), learner)
         if kind == "learn":
             self.rec.set_time("episode", sequence=episode)
             self.rec.log(f"{self.prefix}/q_table", rr.Tensor(learner.Q, dim_names=("state", "action")))
@@ -87,16 +87,17 @@ class Recorder:
         self.spec.draw_policy(self.rec, f"{self.prefix}/policy", learner.Q)
 
     # --- the scene ------------------------------------------------------------------------
-    def log_scene(self, path, indexes, states, model_file=""):
-        """The task's own drawing, or its MJCF model (the run's ``model_file``) posed per
-        step by MuJoCo's kinematics from the task's state mapping; ``states`` in SI units."""
+    def log_scene(self, path, indexes, states, learner=None):
+        """The task's own drawing, or the run's MJCF model (the one its MuJoCo physics steps,
+        a physics variant's or ``--model-file``; else the task's own) posed per step by
+        MuJoCo's kinematics from the task's state mapping; ``states`` in SI units."""
         if self.spec.draw_scene is not None:
             self.spec.draw_scene(self.rec, path, indexes, states)
             return
         import mujoco
         import rerun as rr
 
-        model, data, bodies = self.kinematics(model_file)
+        model, data, bodies = self.kinematics(learner)
         for b in range(model.nbody):
             for g in range(model.ngeom):
                 if model.geom_bodyid[g] == b and model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE:
@@ -130,14 +131,20 @@ class Recorder:
             self.rec.log(path, rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], colors=[rgba],
                                              translations=[[0, 0, -size[1]]]), static=True)
 
-    def kinematics(self, model_file=""):
-        if self._kin is None:
-            import mujoco
+    def kinematics(self, learner=None):
+        import mujoco
 
-            from bqlmj.mujoco_backend import load_model
+        backend = learner.task.backend if learner is not None else None
+        model = backend.keepalive[0] if backend is not None and backend.keepalive is not None else None
+        if self._kin is None or (model is not None and self._kin[0] is not model):
+            if model is None:  # equations physics: the model file of the run's configuration
+                from bqlmj.mujoco_backend import load_model, model_timestep, variant_model
 
-            model = load_model(self.spec, model_file or None)
-            self._kin = (model, mujoco.MjData(model), list(range(1, model.nbody)))
+                cfg = learner.cfg if learner is not None else None
+                variant = cfg.variant if cfg is not None else ""
+                model = load_model(self.spec, variant_model(self.spec, cfg and cfg.model_file, variant),
+                                   model_timestep(self.spec, variant))
+            self._kin = (model, mujoco.MjData(model), list(range(1, model.nbody)))  # a data of its own
         return self._kin
 
 

@@ -89,7 +89,7 @@ def run(opts: Options) -> Outcome:
 def base_document(opts: Options) -> dict:
     return {
         "task": opts.task, "runs": opts.runs, "seed": opts.seed, "physics": opts.configs[0].physics,
-        "preset": opts.preset,
+        "preset": opts.preset, "variant": variant_document(opts.configs[0]),
         "command": ["python", "-m", "bqlmj.train", *opts.command],
         "seeds": "run k of every method: numpy SeedSequence(seed, spawn_key=(k,))",
         "config": {c.method: c.to_dict() for c in opts.configs},
@@ -111,11 +111,22 @@ def versions() -> dict:
     return out
 
 
+def variant_document(cfg: Config) -> dict | None:
+    """The physics variant of the runs (bqlmj.variants): its name, what it changes, its model."""
+    if not cfg.variant:
+        return None
+    v = tasks.get(cfg.task).variants[cfg.variant]
+    return {"name": v.name, "title": v.title, "model": cfg.model_file or v.file(cfg.task) or tasks.get(cfg.task).mujoco.model,
+            "substeps": v.substeps, "force_sd": v.force_sd, "obs_sd": list(v.obs_sd),
+            "randomize": {e.__name__: w for e, w in v.randomize},
+            "draws": "per run k: bqlmj.variants.draw(variant, seed, k)" if v.randomize else None}
+
+
 def model_hashes(configs: list[Config]) -> dict:
     """sha256 of every MJCF file the runs read (includes too) and of the compiled model."""
     from bqlmj.mujoco_backend import model_digest
 
-    return {c.model_file or c.task: model_digest(c.task, c.model_file or None)
+    return {c.model_file or c.variant or c.task: model_digest(c.task, c.model_file or None, c.variant)
             for c in configs if c.physics != "equations"}
 
 

@@ -133,7 +133,8 @@ def build_parser(task: str | None = None) -> argparse.ArgumentParser:
             kind = _parse_bool if f.type in ("bool", bool) else _typed(int if f.type in ("int", int) else float)
         hyper.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=kind, default=None,
                            choices=f.metadata["choices"], metavar=None if f.metadata["choices"] else f.name.upper(),
-                           help=f"{f.metadata['help']} (default: {_defaults(spec and spec.name, f.name)})")
+                           help=f"{f.metadata['help']} (default: {_defaults(spec and spec.name, f.name)})"
+                           + (f"; the {spec.name}'s: {', '.join(spec.variants)}" if f.name == "variant" and spec else ""))
     return ap
 
 
@@ -161,7 +162,10 @@ def options(args, argv: list[str]) -> sweep.Options:
     if configs[0].physics != "equations":
         from bqlmj.mujoco_backend import load_model
 
-        load_model(args.task, configs[0].model_file or None)
+        from bqlmj.mujoco_backend import model_timestep, variant_model
+
+        c = configs[0]
+        load_model(args.task, variant_model(c.task, c.model_file, c.variant), model_timestep(tasks.get(c.task), c.variant))
     if args.resume:
         out = args.resume
     else:

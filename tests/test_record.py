@@ -165,6 +165,18 @@ def test_the_scene_is_the_runs_own_model(tmp_path):
     assert "/q/run_0/learn/ep_00000/scene/cart/marker" in data
 
 
+def test_a_physics_variant_is_drawn_as_its_own_model(tmp_path):
+    """A longer pole is drawn longer: the recorder poses the model the run stepped on."""
+    lengths = {}
+    for variant in ("", "pole-length-1.2"):
+        out = tmp_path / (variant or "base")
+        train(out, "cartpole", "--method", "q", "--episodes", "3", "--max-steps", "50", "--physics", "mujoco-native",
+              *(["--variant", variant] if variant else []))
+        _, data = read(out / "episodes.rrd")
+        lengths[variant] = data["/q/run_0/learn/ep_00000/scene/pole/pole"]["Capsules3D:lengths"]
+    assert np.ravel(lengths[""])[0] == pytest.approx(1.0) and np.ravel(lengths["pole-length-1.2"])[0] == pytest.approx(1.2)
+
+
 def test_the_degrees_reading_is_posed_in_radians(tmp_path):
     train(tmp_path, "cartpole", "--method", "q", "--episodes", "3", "--max-steps", "200", "--physics", "equations",
           "--angle-unit", "deg", "--integrator", "explicit")

@@ -10,12 +10,15 @@ environment. The rest of the package asks ``get(name)``. Adding a task: its modu
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import gymnasium as gym
 import numpy as np
+
+from bqlmj.physics import exact
 
 
 @dataclass
@@ -32,6 +35,13 @@ class Task:
     state_dim: int
     backend: Any = None  # the physics backend p came from (its faults are checked after each chunk)
     to_si: Callable = staticmethod(lambda states: states)  # trace states -> SI units (the recorder's poses)
+    sense: Callable = exact  # (state, p) -> what the learner observes (a physics variant may add noise)
+
+    def for_run(self, seed: int, run: int) -> "Task":
+        """The task run ``run`` of seed ``seed`` learns on: this one, or (a physics variant
+        whose physics differs per run) one on that run's own backend."""
+        b = self.backend.for_run(seed, run) if self.backend is not None else None
+        return self if b is self.backend else dataclasses.replace(self, step=b.step_fn, p=b.p, backend=b)
 
 
 @dataclass(frozen=True)
@@ -58,7 +68,7 @@ class TaskSpec:
     metrics: tuple[str, ...]  # what a run reports (time_s last)
     meanings: dict  # metric -> what it means, in a few words (train's summary legend)
     protocol: Callable  # (cfg, learner) -> (metrics dict, learning Phase)
-    compiled: Callable  # (physics, model_file, angle_unit, integrator) -> Task
+    compiled: Callable  # (physics, model_file, angle_unit, integrator[, variant]) -> Task
     paper: dict  # the paper's gamma, alpha_b, gamma_b and alpha per method (its Tables)
     defaults: dict  # bqlmj's CHOICES for the task (Config fields)
     train: dict  # train's defaults: methods, runs, record_every, physics
@@ -67,6 +77,7 @@ class TaskSpec:
     steps: dict = field(default_factory=dict)  # integrator -> the equations' step(state, action, p)
     params: Any = None  # the dataclass of the task's constants (``as_array()`` is p)
     mujoco: MuJoCoMap | None = None
+    variants: dict = field(default_factory=dict)  # name -> bqlmj.variants.Variant (MuJoCo physics variants)
     draw_scene: Callable | None = None  # (rec, path, indexes, states); None: the MJCF model posed by MuJoCo
     draw_policy: Callable | None = None  # (rec, path, Q)
     learn_episodes: Callable = field(default=lambda cfg, row: cfg.episodes)  # learning episodes of a finished run
@@ -101,12 +112,13 @@ def register(spec: TaskSpec) -> TaskSpec:
 
 
 def physics_task(spec: TaskSpec, params, physics: str, model_file: str, integrator: str, observe, reset,
-                 n_states: int) -> Task:
+                 n_states: int, variant: str = "") -> Task:
     """The compiled bundle of a task with physics backends (``bqlmj.physics``)."""
     from bqlmj.physics import backend
 
-    b = backend(spec, physics, params, model_file, integrator)
-    return Task(spec.name, b.step_fn, b.p, observe, reset, n_states, spec.n_actions, len(spec.state_names), b)
+    b = backend(spec, physics, params, model_file, integrator, variant)
+    return Task(spec.name, b.step_fn, b.p, observe, reset, n_states, spec.n_actions, len(spec.state_names), b,
+                sense=b.sense)
 
 
 def real_vector(state, n: int, what: str) -> np.ndarray:

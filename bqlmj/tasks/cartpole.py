@@ -25,6 +25,7 @@ import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
 from bqlmj.tasks import MEANINGS, MuJoCoMap, PhysicsEnv, TaskSpec, real_vector
+from bqlmj.variants import Variant, scale_attr, set_attr
 
 FORCES = (-10.0, -5.0, 0.0, 5.0, 10.0)  # N, action i applies FORCES[i] to the cart
 
@@ -288,14 +289,80 @@ def protocol(cfg, learner):
     return {"trials": int(trials.steps.size), "failed": int(failed), "steps": int(trials.steps.sum())}, trials
 
 
-def compiled(physics: str, model_file: str, angle_unit: str, integrator: str):
+def compiled(physics: str, model_file: str, angle_unit: str, integrator: str, variant: str = ""):
     from bqlmj.discretize import N_BOXES, box162, box162_degrees
     from bqlmj.tasks import Task, physics_task
 
     if angle_unit == "deg":
         return Task("cartpole", step_degrees, CartPoleParams().as_array("deg"), box162_degrees, reset_degrees,
                     N_BOXES, N_ACTIONS, 4, to_si=degrees_to_si)
-    return physics_task(SPEC, CartPoleParams(), physics, model_file, integrator, box162, reset, N_BOXES)
+    return physics_task(SPEC, CartPoleParams(), physics, model_file, integrator, box162, reset, N_BOXES, variant)
+
+
+# --- physics variants (bqlmj.variants): what Eqs. (13)-(16) leave out ------------------------
+
+POLE, CART = ".//body[@name='pole']/inertial", ".//body[@name='cart']/inertial"
+BARTO_FRICTION = (0.0005, 0.000002)  # mu_c (N) and mu_p (N m s) of Barto, Sutton & Anderson (1983)
+
+
+def pole_mass(root, f):
+    """m_p x f: the pole's mass and its inertia about its centre (m_p l^2 / 3)."""
+    scale_attr(root, POLE, "mass", f)
+    scale_attr(root, POLE, "diaginertia", (f, f, 1.0))
+
+
+def pole_length(root, f):
+    """l x f: the centre of mass moves out f times, the inertia about it (m_p l^2 / 3) grows
+    f^2 times; the drawn pole too."""
+    scale_attr(root, POLE, "pos", (1.0, 1.0, f))
+    scale_attr(root, POLE, "diaginertia", (f * f, f * f, 1.0))
+    scale_attr(root, ".//geom[@name='pole']", "fromto", (1.0, 1.0, 1.0, 1.0, 1.0, f))
+
+
+def cart_mass(root, f):
+    """m_c x f."""
+    scale_attr(root, CART, "mass", f)
+
+
+def friction(root, mu):
+    """Barto et al.'s friction: Coulomb mu_c on the cart (the slider's ``frictionloss``, which
+    MuJoCo solves as a constraint) and viscous mu_p at the pivot (the hinge's ``damping``:
+    torque -mu_p theta_dot, integrated implicitly by mj_step's Euler unless ``eulerdamp`` is
+    disabled)."""
+    set_attr(root, ".//joint[@name='slider']", "frictionloss", mu[0])
+    set_attr(root, ".//joint[@name='hinge']", "damping", mu[1])
+
+
+def timestep(root, dt):
+    set_attr(root, "option", "timestep", dt)
+
+
+def integrator(root, name):
+    set_attr(root, "option", "integrator", name)
+
+
+SUBSTEPS = 10
+OBS_SD = (0.02, 0.02, math.radians(0.5), math.radians(5.0))  # m, m/s, rad, rad/s
+FORCE_SD = 2.0  # N
+VARIANTS = (
+    Variant("friction", f"Barto et al.'s friction: cart mu_c = {BARTO_FRICTION[0]} N (frictionloss), pole pivot "
+            f"mu_p = {BARTO_FRICTION[1]} N m s (damping)", ((friction, BARTO_FRICTION),), axis="friction", size=1.0),
+    Variant(f"substeps-{SUBSTEPS}", f"mj_step {SUBSTEPS} x {CartPoleParams().dt / SUBSTEPS:g} s per 0.02 s control step",
+            ((timestep, CartPoleParams().dt / SUBSTEPS),), substeps=SUBSTEPS, native_only=True, axis="integration",
+            size=1.0),
+    Variant("rk4", "MuJoCo's RK4 at 0.02 s", ((integrator, "RK4"),), native_only=True, axis="integration", size=2.0),
+    *(Variant(f"{name.replace('_', '-')}-{f:g}", f"{what} x {f:g}", ((edit, f),), axis=name.replace("_", " "),
+              size=round(f - 1.0, 12))
+      for name, edit, what in (("pole_mass", pole_mass, "pole mass"), ("pole_length", pole_length, "pole length"),
+                               ("cart_mass", cart_mass, "cart mass"))
+      for f in (0.8, 1.2)),
+    Variant("random-0.2", "pole mass, pole length and cart mass each x U(0.8, 1.2), drawn per run from its seed",
+            randomize=((pole_mass, 0.2), (pole_length, 0.2), (cart_mass, 0.2)), axis="randomized", size=0.2),
+    Variant(f"force-noise-{FORCE_SD:g}", f"Gaussian force noise, sd {FORCE_SD:g} N per step", force_sd=FORCE_SD,
+            axis="force noise", size=FORCE_SD),
+    Variant("obs-noise", "Gaussian observation noise before the boxes, sd 0.02 m, 0.02 m/s, 0.5 deg, 5 deg/s",
+            obs_sd=OBS_SD, axis="observation noise", size=1.0),
+)
 
 
 def draw_policy(rec, path, Q):
@@ -323,5 +390,6 @@ SPEC = TaskSpec(
                                                      "body": ("cart", "pole")},
                      timestep=CartPoleParams().dt, set=mj_set, read=mj_read,
                      advance={"explicit": mj_advance_explicit, "semi-implicit": mj_advance_semi_implicit}),
+    variants={v.name: v for v in VARIANTS},
     draw_policy=draw_policy, learn_episodes=lambda cfg, row: row["trials"], episode_name="trials",
 )

@@ -21,6 +21,7 @@ import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
 from bqlmj.tasks import MEANINGS, MuJoCoMap, PhysicsEnv, TaskSpec, real_vector
+from bqlmj.variants import Variant, scale_attr, set_attr
 
 
 @dataclass(frozen=True)
@@ -211,11 +212,38 @@ def protocol(cfg, learner):
             "success": float(test.terminated.mean()) if test.steps.size else float("nan")}, learn
 
 
-def compiled(physics: str, model_file: str, angle_unit: str, integrator: str):
+def compiled(physics: str, model_file: str, angle_unit: str, integrator: str, variant: str = ""):
     from bqlmj.discretize import N_GRID, grid11
     from bqlmj.tasks import physics_task
 
-    return physics_task(SPEC, MountainCarParams(), physics, model_file, integrator, grid11, reset, N_GRID)
+    return physics_task(SPEC, MountainCarParams(), physics, model_file, integrator, grid11, reset, N_GRID, variant)
+
+
+# --- physics variants (bqlmj.variants): what Eq. (12) leaves out -------------------------------
+
+HINGE, CAR = ".//joint[@name='hinge']", ".//body[@name='arm']/inertial"
+RADIUS = 1.0 / 3.0  # the arm, models/mountain_car.xml
+
+
+def rolling(root, c):
+    """Rolling resistance: the hinge's damping b = c m R^2, so that x'' gains -c x' (the
+    velocity loses the share c per step); mj_step's Euler integrates it implicitly."""
+    mass = float(root.find(CAR).get("mass"))
+    set_attr(root, HINGE, "damping", c * mass * RADIUS**2)
+
+
+def car_mass(root, f):
+    """A car f times heavier: gravity's pull along the track is unchanged, the engine's
+    acceleration (a fixed torque) is 1/f of Eq. (12)'s."""
+    scale_attr(root, CAR, "mass", f)
+
+
+VARIANTS = (
+    *(Variant(f"rolling-{c:g}", f"rolling resistance: x'' - {c:g} x' (joint damping)", ((rolling, c),),
+              axis="rolling resistance", size=c) for c in (0.001, 0.003)),
+    *(Variant(f"car-mass-{f:g}", f"car mass x {f:g} (the engine's acceleration / {f:g})", ((car_mass, f),),
+              axis="car mass", size=round(f - 1.0, 12)) for f in (1.2, 1.5)),
+)
 
 
 def draw_policy(rec, path, Q):
@@ -241,5 +269,5 @@ SPEC = TaskSpec(
     mujoco=MuJoCoMap(model="mountain_car.xml", required={"joint": ("hinge",), "actuator": ("engine",),
                                                          "body": ("arm",)},
                      timestep=1.0, set=mj_set, read=mj_read, advance={"explicit": mj_advance}),
-    draw_policy=draw_policy,
+    variants={v.name: v for v in VARIANTS}, draw_policy=draw_policy,
 )

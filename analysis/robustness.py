@@ -1,0 +1,370 @@
+"""Do the paper's backward-Q claims survive real physics? ``python -m analysis.robustness``.
+
+Every backward-Q claim of Tables 4 and 6 (the mountain car: each ``bq-`` method against
+its base on LE, TLE and success; the cart-pole: on trials) is re-tested on every physics
+variant of its task (``bqlmj.variants``: friction, finer integration, masses and lengths
++-20 %, randomized parameters, force and observation noise; rolling resistance and a
+heavier car) under MuJoCo's own stepping (``--physics mujoco-native``; with ``mujoco`` the
+mj_step-only variants are left out), the calibrated preset, and the same seeds and run
+counts as the base model. Table 2's claims (cliff walking) have no physics: no variant
+applies to them. Per variant, a task's claims are Holm-adjusted as one family, as in
+REPRODUCTION.md. Also measured: how far the finer integrations drift from the paper's
+Euler, per step and per trial.
+
+Writes robustness.md, robustness.csv, drift.csv and robustness_<task>.png into ``--out``;
+every finished run is journaled (``--resume``). ``--quick``: a few runs and small budgets,
+every verdict ``smoke`` (for tests).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import signal
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+from analysis import claims
+from analysis.common import PAPER_RUNS, Context, Store, atomic, fmt, write_csv
+from bqlmj import tasks
+from bqlmj.config import DEFAULT_PRESET, PRESETS
+from bqlmj.executor import EXECUTORS, Executor
+from bqlmj.tasks import cartpole
+
+TASKS = ("mountaincar", "cartpole")
+GROUPS = {"mountaincar": 3, "cartpole": 4}  # claims.py's groups of Tables 4 and 6
+CODE = {"replicated": "R", "not replicated": "N", "inconclusive": "I", "not testable here": "T", claims.SMOKE: "S"}
+
+
+def task_claims(task: str) -> list:
+    return [c for c in claims.claims() if c.task == task and c.group == GROUPS[task]]
+
+
+def variant_names(task: str, physics: str) -> list[str]:
+    """"" (the base model) and every variant of the task that runs under ``physics``."""
+    spec = tasks.get(task)
+    return [""] + [n for n, v in spec.variants.items() if physics == "mujoco-native" or not v.native_only]
+
+
+def cell_for(ctx: Context, variant: str):
+    ctx = replace(ctx, variant=variant)
+    return lambda task, m, **over: ctx.cell(task, m, **over)
+
+
+def cells(ctx: Context, task: str, variant: str) -> list:
+    fn = cell_for(ctx, variant)
+    out = []
+    for c in task_claims(task):
+        out += [fn(task, c.a, **c.a_over), fn(task, c.b)]
+    return out
+
+
+def evaluate(ctx: Context, store: Store) -> dict:
+    """(task, variant) -> the task's claims compared on that variant (one Holm family)."""
+    return {(t, v): claims.compare_all(task_claims(t), store, cell_for(ctx, v))
+            for t in TASKS for v in variant_names(t, ctx.physics)}
+
+
+def label(task: str, variant: str) -> str:
+    return variant or "base"
+
+
+# --- drift of the integrations (cart-pole) ------------------------------------------------------
+
+@njit(cache=True)
+def ode_step(state, action, p, n):
+    """The reference: Eqs. (14), (16) as an ODE, integrated by classical RK4 in n sub-steps
+    of the 0.02 s control step (``cartpole.accelerations``, the force held)."""
+    h = p[cartpole.DT] / n
+    force = p[cartpole.F0 + action]
+    s = state.copy()
+    k = np.empty((4, 4))
+    for _ in range(n):
+        for j in range(4):
+            y = s.copy()
+            if j > 0:
+                w = 0.5 * h if j < 3 else h
+                for i in range(4):
+                    y[i] = s[i] + w * k[j - 1, i]
+            xa, ta = cartpole.accelerations(y[2], y[3], force, p)
+            k[j, 0], k[j, 1], k[j, 2], k[j, 3] = y[1], xa, y[3], ta
+        for i in range(4):
+            s[i] += h / 6.0 * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
+    state[:] = s
+    return cartpole.reward_of(cartpole.failure_code(state, p), p)
+
+
+def integrators() -> dict:
+    """name -> (step(state, action) -> terminated), for the drift table."""
+    from bqlmj.physics import backend
+
+    p = cartpole.CartPoleParams().as_array()
+    out = {"explicit Euler (Eqs. 13-16, the paper)": lambda s, a: cartpole.step(s, a, p)[1],
+           "semi-implicit Euler (mj_step, the base)": None, "substeps-10": "substeps-10", "rk4": "rk4"}
+    for name, v in list(out.items()):
+        if v is None or isinstance(v, str):
+            b = backend("cartpole", "mujoco-native", cartpole.CartPoleParams(), integrator="semi-implicit",
+                        variant=v or "")
+            out[name] = (lambda b: lambda s, a: b.step_fn(s, a, b.p)[1])(b)
+    out["reference: RK4, 200 sub-steps"] = lambda s, a: ode_step(s, a, p, 200)[1]
+    return out
+
+
+def drift(quick: bool, seed: int = 0) -> list[dict]:
+    """Per step: |delta theta| and |delta x| after one control step from random states within
+    the failure bounds, against the paper's Euler and against the RK4 reference. Per trial:
+    from the same start with the same random actions until the reference fails (at most
+    1000 steps): |delta theta| then, and the share of trials that fail at another step."""
+    rng = np.random.default_rng(seed)
+    n_states, n_trials = (200, 20) if quick else (5000, 500)
+    lim = cartpole.CartPoleParams()
+    states = np.c_[rng.uniform(-lim.x_limit, lim.x_limit, n_states), rng.uniform(-2, 2, n_states),
+                   rng.uniform(-lim.theta_limit, lim.theta_limit, n_states), rng.uniform(-2, 2, n_states)]
+    actions = rng.integers(0, cartpole.N_ACTIONS, n_states)
+    steps = integrators()
+    after = {}
+    for name, step in steps.items():
+        out = states.copy()
+        for i in range(n_states):
+            step(out[i], int(actions[i]))
+        after[name] = out
+    paper, ref = next(iter(steps)), list(steps)[-1]
+    starts = np.zeros((n_trials, 4))
+    for s in starts:
+        cartpole.reset(rng, s)
+    plans = rng.integers(0, cartpole.N_ACTIONS, (n_trials, 1000))
+    ends = {}
+    for name, step in steps.items():
+        finals, fails = [], []
+        for k in range(n_trials):
+            s, fail = starts[k].copy(), 1000
+            for t in range(1000):
+                if step(s, int(plans[k, t])) and fail == 1000:
+                    fail = t
+                if name == ref and fail < 1000:
+                    break
+            finals.append(s)
+            fails.append(fail)
+        ends[name] = (np.array(finals), np.array(fails))
+    # Per trial, each integrator is compared at the reference's failure step: re-run to it.
+    rows = []
+    for name in steps:
+        row = {"integration": name}
+        for other in (paper, ref):
+            d = np.abs(after[name] - after[other])
+            tag = "paper" if other == paper else "ref"
+            row[f"step_dtheta_{tag}_median"] = float(np.median(d[:, 2]))
+            row[f"step_dtheta_{tag}_max"] = float(d[:, 2].max())
+            row[f"step_dx_{tag}_max"] = float(d[:, 0].max())
+        row["trial_fail_differs_from_ref"] = float(np.mean(ends[name][1] != ends[ref][1]))
+        row["trial_fail_differs_from_paper"] = float(np.mean(ends[name][1] != ends[paper][1]))
+        row["trial_mean_fail_step"] = float(ends[name][1].mean())
+        rows.append(row)
+    return rows
+
+
+# --- the report -------------------------------------------------------------------------------
+
+def matrix(task: str, results: dict, names: list[str], smoke: bool) -> str:
+    """Claims x variants: verdict code and the Hodges-Lehmann shift [95% CI]."""
+    spec = tasks.get(task)
+    base = results[(task, "")]
+    lines = ["| claim | " + " | ".join(label(task, v) for v in names) + " |", "|---|" + "---|" * len(names)]
+    for i, r in enumerate(base):
+        row = []
+        for v in names:
+            x = results[(task, v)][i]
+            code = CODE[claims.SMOKE if smoke else x["verdict"]]
+            row.append(f"**{code}** {fmt(x['effect'], 3)} [{fmt(x['ci'][0], 3)}, {fmt(x['ci'][1], 3)}]")
+        lines.append(f"| {r['claim'].removeprefix(task + ': ')} | " + " | ".join(row) + " |")
+    what = "; ".join(f"`{n}`: {spec.variants[n].title}" for n in names if n)
+    return "\n".join(lines) + f"\n\nVariants: {what}.\n"
+
+
+def summary(task: str, results: dict, names: list[str], smoke: bool) -> list[str]:
+    """One line per claim: its verdict on the base model and the variants that change it."""
+    out = []
+    for i, r in enumerate(results[(task, "")]):
+        if smoke:
+            out.append(f"- {r['claim']}: {claims.SMOKE}")
+            continue
+        changed = [f"`{v}` ({results[(task, v)][i]['verdict']})" for v in names[1:]
+                   if results[(task, v)][i]["verdict"] != r["verdict"]]
+        tail = ("the same on every variant" if not changed else "changes on " + ", ".join(changed))
+        out.append(f"- {r['claim']}: **{r['verdict']}** on the base model; {tail}.")
+    return out
+
+
+def figure(task: str, results: dict, names: list[str], path: Path) -> None:
+    """Each claim's shift (with its 95% CI) against the perturbation's size, one panel per axis."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    spec = tasks.get(task)
+    axes = list(dict.fromkeys(spec.variants[v].axis for v in names if v))
+    main = tasks.get(task).metrics[0]  # LE for the mountain car, trials for the cart-pole
+    picked = [i for i, c in enumerate(task_claims(task)) if c.metric == main]
+    fig, panels = plt.subplots(1, len(axes), figsize=(3.0 * len(axes), 3.2), sharey=True, squeeze=False)
+    for ax, axis in zip(panels[0], axes):
+        vs = [""] + [v for v in names if v and spec.variants[v].axis == axis]
+        sizes = [0.0] + [spec.variants[v].size for v in vs[1:]]
+        for j, i in enumerate(picked):
+            eff = np.array([results[(task, v)][i]["effect"] for v in vs], dtype=float)
+            lo = np.array([results[(task, v)][i]["ci"][0] for v in vs], dtype=float)
+            hi = np.array([results[(task, v)][i]["ci"][1] for v in vs], dtype=float)
+            order = np.argsort(sizes)
+            x = np.array(sizes)[order] + 0.01 * (j - len(picked) / 2) * (max(sizes) - min(sizes) or 1)
+            ax.errorbar(x, eff[order], yerr=[eff[order] - lo[order], hi[order] - eff[order]], marker="o", ms=3,
+                        capsize=2, label=task_claims(task)[i].a)
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.set_title(axis, fontsize=9)
+        ax.set_xlabel("size (0: the paper's physics)", fontsize=8)
+    panels[0][0].set_ylabel(f"shift of {main}, bq- minus base")
+    panels[0][-1].legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def cost(ctx: Context, store: Store, walls: dict, workers: int) -> str:
+    """Per task and variant: runs, mean seconds per run, wall; and the full grid's cost."""
+    lines = ["| task | variant | runs | mean s / run | wall s | full grid at the paper's run counts, core-s |",
+             "|---|---|---|---|---|---|"]
+    total = 0.0
+    for t in TASKS:
+        for v in variant_names(t, ctx.physics):
+            cs = list(dict.fromkeys(cells(ctx, t, v)))
+            times = np.array([r["time_s"] for c in cs for r in store.rows(c)])
+            full = times.mean() * PAPER_RUNS[t] * len(cs)
+            total += full
+            lines.append(f"| {t} | {label(t, v)} | {times.size} | {fmt(times.mean(), 3)} | {fmt(walls[(t, v)], 3)} | "
+                         f"{full:.0f} |")
+    return ("\n".join(lines) + f"\n\nThe full grid at the paper's run counts (100 mountain car, 50 cart-pole runs "
+            f"per cell): about **{total:.0f} core-seconds, {total / workers / 3600:.1f} h on {workers} workers** "
+            "of this machine (mean time per run here times the paper's runs; run time grows with the trials a "
+            "run needs).\n")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m analysis.robustness", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--physics", choices=("mujoco-native", "mujoco"), default="mujoco-native")
+    ap.add_argument("--quick", action="store_true", help="a few runs and small budgets (for tests)")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--out", type=Path, default=Path("robustness"))
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--executor", choices=EXECUTORS, default="local")
+    ap.add_argument("--ray-address")
+    ap.add_argument("--runs-fraction", type=float, default=1.0,
+                    help="run this fraction of the paper's run counts (at least 2 per cell)")
+    ap.add_argument("--runs", nargs="*", default=[], metavar="TASK=N",
+                    help="runs per cell for a task, over --runs-fraction (e.g. mountaincar=100)")
+    ap.add_argument("--resume", action="store_true", help="keep the runs journaled in --out/runs.jsonl")
+    ap.add_argument("--preset", default=DEFAULT_PRESET, choices=PRESETS)
+    args = ap.parse_args(argv)
+    try:
+        task_runs = tuple((t, int(n)) for t, n in (item.split("=") for item in args.runs))
+        ok = all(t in TASKS and 2 <= n <= 10_000 for t, n in task_runs)
+    except ValueError:
+        ok = False
+    if args.workers < 1 or not 0 < args.runs_fraction <= 1 or not ok:
+        print("analysis.robustness: error: --workers must be >= 1, --runs-fraction in (0, 1] and --runs "
+              f"TASK=N with TASK one of {', '.join(TASKS)} and N in 2..10000", file=sys.stderr)
+        return 2
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        print(f"analysis.robustness: error: --out {args.out} cannot be written: {e.strerror}", file=sys.stderr)
+        return 2
+    signal.signal(signal.SIGTERM, lambda *a: (_ for _ in ()).throw(KeyboardInterrupt()))
+    ctx = Context(physics=args.physics, quick=args.quick, workers=args.workers, out=args.out, seed=args.seed,
+                  executor=args.executor, ray_address=args.ray_address, runs_fraction=args.runs_fraction,
+                  preset=args.preset, task_runs=task_runs)
+    store = Store(ctx, journal=args.out / "runs.jsonl")
+    if args.resume:
+        store.resumed = store.load()
+    elif store.journal.exists():
+        store.journal.unlink()
+    t0 = time.perf_counter()
+    walls = {}
+    try:
+        with Executor(args.workers, args.executor, args.ray_address) as store.executor:
+            for t in TASKS:
+                for v in variant_names(t, ctx.physics):
+                    before = store.wall
+                    store.ensure(cells(ctx, t, v), label=f"{t} {label(t, v)}")
+                    walls[(t, v)] = store.wall - before
+    except KeyboardInterrupt:
+        print(f"analysis.robustness: interrupted; {len(store.results)} finished runs are in {store.journal}; "
+              "continue with the same options and --resume", file=sys.stderr)
+        return 130
+    results = evaluate(ctx, store)
+    drifts = drift(args.quick, args.seed)
+    wall = time.perf_counter() - t0
+    write(args, argv, ctx, store, results, drifts, walls, wall)
+    print(f"report: {args.out / 'robustness.md'} ({wall:.0f} s)")
+    return 0
+
+
+def write(args, argv, ctx, store, results, drifts, walls, wall) -> None:
+    rows = [{"task": t, "variant": label(t, v), **{k: r[k] for k in ("claim", "effect", "mean_diff", "p", "p_holm",
+                                                                      "verdict")},
+             "ci_low": r["ci"][0], "ci_high": r["ci"][1], "runs": r["n"][0]}
+            for (t, v), rs in results.items() for r in rs]
+    write_csv(args.out / "robustness.csv", rows)
+    write_csv(args.out / "drift.csv", drifts)
+    runs = {t: ctx.runs(t) for t in TASKS}
+    head = ["# Do the backward-Q claims survive real physics?\n",
+            *([f"**Smoke test (`--quick`): a few runs per cell and small budgets. It shows that every variant and "
+               f"claim runs end to end; it is not evidence, and every verdict reads `{claims.SMOKE}`.**\n"]
+              if args.quick else []),
+            f"Command: `python -m analysis.robustness {' '.join(argv if argv is not None else sys.argv[1:])}`  ",
+            f"Date: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; machine: {platform.machine()}, "
+            f"{os.cpu_count()} cores, Python {platform.python_version()}; workers {args.workers}; wall time "
+            f"{wall:.0f} s ({store.wall:.0f} s running {len(store.results) - store.resumed} runs"
+            f"{f', {store.resumed} more from the journal' if store.resumed else ''}); load average before: "
+            f"{os.getloadavg()[0]:.2f}.  ",
+            f"Physics `{ctx.physics}`; preset `{ctx.preset}`; runs per cell: {runs} (the paper's: "
+            f"{PAPER_RUNS['mountaincar']} and {PAPER_RUNS['cartpole']}); seed {ctx.seed}, run k of every cell uses "
+            "SeedSequence(seed, spawn_key=(k,)) on every variant, so a variant's runs pair with the base's.\n",
+            "Effect: the Hodges-Lehmann shift of the `bq-` method against its base (negative: fewer steps or "
+            "trials), its 95% interval; verdict codes **R** replicated, **N** not replicated, **I** inconclusive, "
+            "**T** not testable here (both at a bound), by the rule of `analysis/stats.py`, Holm-adjusted over "
+            "the task's claims on each variant. Table 2's claims (cliff walking) have no physics, so no variant "
+            "applies to them: their verdicts are those of REPRODUCTION.md.\n"]
+    parts = []
+    for t in TASKS:
+        names = variant_names(t, ctx.physics)
+        figure(t, results, names, args.out / f"robustness_{t}.png")
+        parts += [f"## {tasks.get(t).title}: Table {4 if t == 'mountaincar' else 6}'s claims\n",
+                  "\n".join(summary(t, results, names, args.quick)) + "\n",
+                  matrix(t, results, names, args.quick),
+                  f"![effect against perturbation size](robustness_{t}.png)\n"]
+    dr = ["## How far the finer integrations drift from the paper's Euler (cart-pole)\n",
+          "Per step: from random states within the failure bounds (|x| <= 2.4 m, |theta| <= 12 deg, velocities "
+          "in [-2, 2]) and a random action, |delta theta| (rad) after one 0.02 s step against the paper's explicit "
+          "Euler and against the reference (Eqs. 14, 16 as an ODE, RK4 with 200 sub-steps). Per trial: from "
+          "the same start with the same random actions, the share of trials whose failure step differs. "
+          "`drift.csv`.\n",
+          "| integration | per step vs paper: median, max | per step vs reference: median, max | trials failing "
+          "at another step than the paper's / the reference's | mean failure step |", "|---|---|---|---|---|"]
+    for r in drifts:
+        dr.append(f"| {r['integration']} | {fmt(r['step_dtheta_paper_median'], 3)}, {fmt(r['step_dtheta_paper_max'], 3)}"
+                  f" | {fmt(r['step_dtheta_ref_median'], 3)}, {fmt(r['step_dtheta_ref_max'], 3)} | "
+                  f"{fmt(r['trial_fail_differs_from_paper'], 3)} / {fmt(r['trial_fail_differs_from_ref'], 3)} | "
+                  f"{fmt(r['trial_mean_fail_step'], 4)} |")
+    cost_text = ["## Cost\n", cost(ctx, store, walls, args.workers)]
+    atomic(args.out / "robustness.md", "\n".join(head + parts + dr + [""] + cost_text))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
