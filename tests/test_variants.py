@@ -286,6 +286,39 @@ def test_randomized_variant_draws_each_run_from_its_seed():
                                rtol=0, atol=1e-12)
 
 
+def test_gymnasium_envs_take_a_variant():
+    import gymnasium as gym
+
+    import bqlmj  # noqa: F401 (registers the ids)
+
+    def episode(variant, seed, steps=30, **kw):
+        env = gym.make("bqlmj/CartPole-v0", physics="mujoco-native", variant=variant, **kw)
+        obs, _ = env.reset(seed=seed, options={"state": (0.0, 0.0, 0.02, 0.0)})
+        out = [obs]
+        for t in range(steps):
+            obs, r, term, trunc, info = env.step(t % 5)
+            out.append(obs)
+            if term:
+                break
+        return np.array(out), env.unwrapped.state.copy()
+
+    base, _ = episode("", 0)
+    longer, _ = episode("pole-length-1.2", 0)
+    assert not np.allclose(base[:10], longer[:10])
+    noisy, true = episode("obs-noise", 0)
+    again, _ = episode("obs-noise", 0)
+    np.testing.assert_array_equal(noisy, again)  # seeded: the same noise
+    assert not np.array_equal(noisy, episode("obs-noise", 1)[0])
+    assert not np.array_equal(noisy[-1], true)  # the agent sees the noisy state, the physics the true one
+    np.testing.assert_array_equal(episode("friction", 0, 5)[0], episode("friction", 1, 5)[0])  # no noise: seed-free
+    env = gym.make("bqlmj/MountainCar-v0", physics="mujoco", variant="car-mass-1.5")
+    env.reset(seed=0, options={"state": (-0.5, 0.0)})
+    v = env.step(2)[0][1]
+    assert abs(v - (0.001 / 1.5 - 0.0025 * math.cos(-1.5))) < 1e-12
+    with pytest.raises(ValueError, match="changes MuJoCo's physics"):
+        gym.make("bqlmj/CartPole-v0", physics="equations", variant="friction")
+
+
 def test_task_key_and_config_carry_the_variant():
     cfg = default_config("cartpole", "q", physics="mujoco", variant="friction")
     assert task_key(cfg)[-1] == "friction" and cfg.to_dict()["variant"] == "friction"

@@ -161,13 +161,13 @@ class PhysicsEnv(gym.Env):
     size = (480, 640)  # rgb_array frames, pixels (height, width); at most the model's offscreen buffer
 
     def __init__(self, physics: str, params, observation_space: gym.spaces.Box, integrator: str = "explicit",
-                 render_mode: str | None = None):
+                 render_mode: str | None = None, variant: str = ""):
         from bqlmj.physics import backend
 
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
         self._scene = None
-        self.params, self.physics = params, physics
-        self.backend = backend(get(self.task), physics, params, integrator=integrator)
+        self.params, self.physics, self.variant = params, physics, variant
+        self._physics = self.backend = backend(get(self.task), physics, params, integrator=integrator, variant=variant)
         self.metadata = {**self.metadata, "render_fps": 1.0 / get(self.task).dt}
         self.action_space = gym.spaces.Discrete(self.n_actions)
         self.observation_space = observation_space
@@ -185,7 +185,8 @@ class PhysicsEnv(gym.Env):
         if self._scene is None:
             from bqlmj.mujoco_backend import load_model
 
-            model = load_model(spec, None, getattr(self.params, "dt", None))
+            own = self.backend.keepalive  # MuJoCo physics: the model it steps (a variant's own)
+            model = own[0] if own is not None else load_model(spec, None, getattr(self.params, "dt", None))
             data = mujoco.MjData(model)
             if self.render_mode == "human":
                 import mujoco.viewer
@@ -219,14 +220,22 @@ class PhysicsEnv(gym.Env):
     def info(self, action: int) -> dict:
         return {}
 
+    def observation(self) -> np.ndarray:
+        """What the agent observes: the state, or with a physics variant's observation noise."""
+        return np.array(self.backend.sense(self.state, self.backend.p), dtype=np.float64)
+
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
+        if self._physics.remake is not None and (seed is not None or self.backend is self._physics):
+            # a per-run variant (noise streams, randomized parameters): its physics is drawn from
+            # the env's seed at the first reset and at every seeded one
+            self.backend = self._physics.for_run(int(self.np_random.integers(2**63 - 1)), 0)
         if options and "state" in options:
             self.state = self.check_state(options["state"], self.params)
         else:
             self.state = np.zeros(self.observation_space.shape)
             self.reset_state(self.np_random, self.state)
-        return self.state.copy(), {}
+        return self.observation(), {}
 
     def step(self, action):
         action = valid_action(action, self.n_actions)
@@ -234,4 +243,4 @@ class PhysicsEnv(gym.Env):
         if not np.all(np.isfinite(self.state)):
             raise ValueError(f"the {self.task} state became non-finite ({self.state.tolist()}) in this step: "
                              "the state it started from is beyond what the dynamics can take")
-        return self.state.copy(), float(reward), bool(terminated), False, self.info(action)
+        return self.observation(), float(reward), bool(terminated), False, self.info(action)

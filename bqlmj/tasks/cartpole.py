@@ -254,7 +254,9 @@ class CartPoleEnv(PhysicsEnv):
     the ``paper-calibrated`` preset; always so for ``mujoco-native``); ``render_mode``:
     ``"rgb_array"`` (``models/cartpole.xml`` drawn by MuJoCo's renderer from its side camera;
     headless with ``MUJOCO_GL=egl`` or ``osmesa``) or ``"human"`` (MuJoCo's viewer, where a
-    display exists).
+    display exists); ``variant``: a physics variant (``bqlmj.variants``; MuJoCo physics), whose
+    noise and randomized parameters are drawn from the env's seed at the first and every
+    seeded reset, and whose observation noise is in the observations returned.
     """
 
     task, n_actions = "cartpole", N_ACTIONS
@@ -262,14 +264,15 @@ class CartPoleEnv(PhysicsEnv):
     reset_state = staticmethod(reset)
 
     def __init__(self, physics: str = "equations", params: CartPoleParams = CartPoleParams(),
-                 integrator: str | None = None, render_mode: str | None = None):
+                 integrator: str | None = None, render_mode: str | None = None, variant: str = ""):
         integrator = integrator or ("semi-implicit" if physics == "mujoco-native" else "explicit")
         if integrator not in INTEGRATORS or (physics == "mujoco-native" and integrator != "semi-implicit"):
             raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)} (mujoco-native: semi-implicit), "
                              f"got {integrator!r}")
         big = np.finfo(np.float64).max  # as Gymnasium: twice the failure bounds, velocities unbounded
         high = np.array([2 * params.x_limit, big, 2 * params.theta_limit, big])
-        super().__init__(physics, params, gym.spaces.Box(-high, high, dtype=np.float64), integrator, render_mode)
+        super().__init__(physics, params, gym.spaces.Box(-high, high, dtype=np.float64), integrator, render_mode,
+                         variant)
 
     def info(self, action: int) -> dict:
         code = failure_code(self.state, self.backend.params)

@@ -138,7 +138,8 @@ class MountainCarEnv(PhysicsEnv):
     ## Arguments
     ``physics``: ``"equations"`` (default), ``"mujoco"`` or ``"mujoco-native"``;
     ``params``: a :class:`MountainCarParams`; ``render_mode``: ``"rgb_array"`` or ``"human"``,
-    as the cart-pole's (``models/mountain_car.xml``, its front camera).
+    as the cart-pole's (``models/mountain_car.xml``, its front camera); ``variant``: a physics
+    variant (``bqlmj.variants``), as the cart-pole's.
     """
 
     task, n_actions = "mountaincar", N_ACTIONS
@@ -146,10 +147,10 @@ class MountainCarEnv(PhysicsEnv):
     reset_state = staticmethod(reset)
 
     def __init__(self, physics: str = "equations", params: MountainCarParams = MountainCarParams(),
-                 render_mode: str | None = None):
+                 render_mode: str | None = None, variant: str = ""):
         super().__init__(physics, params, gym.spaces.Box(np.array([params.x_min, -params.v_max]),
                                                          np.array([params.x_goal, params.v_max]), dtype=np.float64),
-                         render_mode=render_mode)
+                         render_mode=render_mode, variant=variant)
 
     def info(self, action: int) -> dict:
         return {"force": action - 1}
