@@ -189,16 +189,23 @@ def matrix(task: str, results: dict, names: list[str], smoke: bool) -> str:
 
 
 def summary(task: str, results: dict, names: list[str], smoke: bool) -> list[str]:
-    """One line per claim: its verdict on the base model and the variants that change it."""
+    """One line per claim: its verdict and shift on the base model, on how many variants the
+    shift points the paper's way (and its 95% interval excludes 0 that way), and the
+    variants whose verdict differs from the base's."""
     out = []
-    for i, r in enumerate(results[(task, "")]):
+    for i, (c, r) in enumerate(zip(task_claims(task), results[(task, "")])):
         if smoke:
             out.append(f"- {r['claim']}: {claims.SMOKE}")
             continue
-        changed = [f"`{v}` ({results[(task, v)][i]['verdict']})" for v in names[1:]
-                   if results[(task, v)][i]["verdict"] != r["verdict"]]
-        tail = ("the same on every variant" if not changed else "changes on " + ", ".join(changed))
-        out.append(f"- {r['claim']}: **{r['verdict']}** on the base model; {tail}.")
+        sign = -1.0 if c.direction == "lower" else 1.0
+        rows = [results[(task, v)][i] for v in names[1:]]
+        way = sum(sign * x["effect"] > 0 for x in rows)
+        sure = sum(sign * x["ci"][0] > 0 if sign > 0 else sign * x["ci"][1] > 0 for x in rows)
+        changed = [f"`{v}` ({x['verdict']})" for v, x in zip(names[1:], rows) if x["verdict"] != r["verdict"]]
+        tail = "the verdict is the same on every variant" if not changed else "it differs on " + ", ".join(changed)
+        out.append(f"- {r['claim']}: **{r['verdict']}** on the base model (shift {fmt(r['effect'], 3)} "
+                   f"[{fmt(r['ci'][0], 3)}, {fmt(r['ci'][1], 3)}]); on the {len(rows)} variants the shift points the "
+                   f"paper's way on {way}, with its interval clear of 0 on {sure}; {tail}.")
     return out
 
 

@@ -161,7 +161,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bqlmj.variants", description=write_all.__doc__.split("\n")[0])
     ap.add_argument("--check", action="store_true", help="only list the files that are stale; exit 1 if any")
     args = ap.parse_args(argv)
-    stale = write_all(args.check)
+    try:
+        stale = write_all(args.check)
+    except OSError as e:
+        print(f"bqlmj.variants: error: {e.filename}: {e.strerror}", file=sys.stderr)
+        return 2
     for s in stale:
         print(("stale: " if args.check else "wrote: ") + s)
     return 1 if args.check and stale else 0
