@@ -121,6 +121,54 @@ def _cell(obj) -> tuple:
     return task, method, physics, tuple(tuple(kv) for kv in overrides), runs
 
 
+def session_arguments(ap, out: str) -> None:
+    """The options every analysis session takes: run counts, workers, executor, seed, output
+    folder and its journal, preset."""
+    from bqlmj.config import PRESETS
+    from bqlmj.executor import EXECUTORS
+
+    ap.add_argument("--quick", action="store_true", help="a few runs and small budgets (for tests)")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--out", type=Path, default=Path(out))
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--executor", choices=EXECUTORS, default="local")
+    ap.add_argument("--ray-address")
+    ap.add_argument("--runs-fraction", type=float, default=1.0,
+                    help="run this fraction of the paper's run counts (at least 2 per cell)")
+    ap.add_argument("--resume", action="store_true",
+                    help="keep the runs journaled in --out/runs.jsonl by an interrupted session")
+    ap.add_argument("--preset", default=DEFAULT_PRESET, choices=PRESETS,
+                    help="the open choices' values (bqlmj/presets/) of the tables, figures and claims")
+
+
+def check_session(args, prog: str) -> bool:
+    """Whether the session's options are usable (else one line on stderr); makes --out and
+    turns SIGTERM into KeyboardInterrupt (the journal keeps the finished runs)."""
+    import signal
+
+    if args.workers < 1 or not 0 < args.runs_fraction <= 1:
+        print(f"{prog}: error: --workers must be >= 1 and --runs-fraction in (0, 1]", file=sys.stderr)
+        return False
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        print(f"{prog}: error: --out {args.out} cannot be written: {e.strerror}", file=sys.stderr)
+        return False
+    signal.signal(signal.SIGTERM, lambda *a: (_ for _ in ()).throw(KeyboardInterrupt()))
+    return True
+
+
+def open_store(ctx: Context, args) -> Store:
+    """The session's store, journaled in --out/runs.jsonl (kept with --resume, else started anew)."""
+    store = Store(ctx, journal=args.out / "runs.jsonl")
+    if args.resume:
+        store.resumed = store.load()
+        print(f"resuming: {store.resumed} finished runs from {store.journal}", file=sys.stderr)
+    elif store.journal.exists():
+        store.journal.unlink()
+    return store
+
+
 def write_csv(path: Path, rows: list[dict]) -> None:
     if not rows:
         return

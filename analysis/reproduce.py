@@ -16,14 +16,12 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import signal
 import sys
 import time
 from dataclasses import replace
-from pathlib import Path
 
 from analysis import cartpole_gap, claims, curves, sensitivity
-from analysis.common import Context, Store, atomic, dump_json
+from analysis.common import Context, atomic, check_session, dump_json, open_store, session_arguments
 from analysis.fig5 import FIGURE as FIG5
 from analysis.fig13 import FIGURE as FIG13
 from analysis.table1 import TABLE as T1
@@ -32,8 +30,8 @@ from analysis.table3 import TABLE as T3
 from analysis.table4 import TABLE as T4
 from analysis.table5 import TABLE as T5
 from analysis.table6 import TABLE as T6
-from bqlmj.config import DEFAULT_PRESET, PRESETS
-from bqlmj.executor import EXECUTORS, Executor
+from bqlmj.config import PRESETS
+from bqlmj.executor import Executor
 from bqlmj.physics import PHYSICS
 
 TABLES = (T1, T2, T3, T4, T5, T6)
@@ -48,18 +46,7 @@ def per_physics_cells(ctx):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m analysis.reproduce", description=__doc__.split("\n\n")[0])
     ap.add_argument("--physics", choices=(*PHYSICS, "all"), default="equations")
-    ap.add_argument("--quick", action="store_true", help="a few runs and small budgets (for tests)")
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--out", type=Path, default=Path("reproduction"))
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--executor", choices=EXECUTORS, default="local")
-    ap.add_argument("--ray-address")
-    ap.add_argument("--runs-fraction", type=float, default=1.0,
-                    help="run this fraction of the paper's run counts (at least 2 per cell)")
-    ap.add_argument("--resume", action="store_true",
-                    help="keep the runs journaled in --out/runs.jsonl by an interrupted session")
-    ap.add_argument("--preset", default=DEFAULT_PRESET, choices=PRESETS,
-                    help="the open choices' values (bqlmj/presets/) of the tables, figures and claims")
+    session_arguments(ap, "reproduction")
     ap.add_argument("--compare-presets", nargs="*", choices=PRESETS, default=None, metavar="PRESET",
                     help="also run the claims under these presets (default: the other two) and show every "
                          "verdict side by side")
@@ -69,13 +56,7 @@ def main(argv=None) -> int:
     ap.add_argument("--skip", nargs="*", default=[], choices=("sensitivity", "gap", "figures", "presets"),
                     help="leave parts out")
     args = ap.parse_args(argv)
-    if args.workers < 1 or not 0 < args.runs_fraction <= 1:
-        print("analysis.reproduce: error: --workers must be >= 1 and --runs-fraction in (0, 1]", file=sys.stderr)
-        return 2
-    try:
-        args.out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        print(f"analysis.reproduce: error: --out {args.out} cannot be written: {e.strerror}", file=sys.stderr)
+    if not check_session(args, "analysis.reproduce"):
         return 2
     if args.variant:
         from bqlmj import tasks, variants
@@ -90,17 +71,11 @@ def main(argv=None) -> int:
         except ValueError as e:
             print(f"analysis.reproduce: error: --variant: {e}", file=sys.stderr)
             return 2
-    signal.signal(signal.SIGTERM, lambda *a: (_ for _ in ()).throw(KeyboardInterrupt()))
     physics = (PHYSICS[1:] if args.variant else PHYSICS) if args.physics == "all" else (args.physics,)
     base = Context(quick=args.quick, workers=args.workers, out=args.out, seed=args.seed, executor=args.executor,
                    ray_address=args.ray_address, runs_fraction=args.runs_fraction, preset=args.preset,
                    variant=args.variant)
-    store = Store(base, journal=args.out / "runs.jsonl")
-    if args.resume:
-        store.resumed = store.load()
-        print(f"resuming: {store.resumed} finished runs from {store.journal}", file=sys.stderr)
-    elif store.journal.exists():
-        store.journal.unlink()
+    store = open_store(base, args)
     t0 = time.perf_counter()
     try:
         return _run(args, argv, base, store, physics, t0)
@@ -141,7 +116,7 @@ def _run(args, argv, base, store, physics, t0) -> int:
             store.ensure(cartpole_gap.cells(plain), label="cart-pole gap runs")
             extra.append(cartpole_gap.report(replace(plain, out=args.out / "equations"), store))
     wall = time.perf_counter() - t0
-    head = [f"# Reproduction of Wang, Li & Lin (2013), Tables 1-6 and Figs. 5, 13\n",
+    head = ["# Reproduction of Wang, Li & Lin (2013), Tables 1-6 and Figs. 5, 13\n",
             *([f"**Smoke test (`--quick`): a few runs per cell and small budgets (the cart-pole capped at a few "
                f"dozen trials). It shows that every table, figure and claim runs end to end; it is not evidence, "
                f"and every verdict reads `{claims.SMOKE}`.**\n"] if args.quick else []),

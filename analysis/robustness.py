@@ -19,10 +19,8 @@ every verdict ``smoke`` (for tests).
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import platform
-import signal
 import sys
 import time
 from dataclasses import replace
@@ -32,10 +30,9 @@ import numpy as np
 from numba import njit
 
 from analysis import claims
-from analysis.common import PAPER_RUNS, Context, Store, atomic, fmt, write_csv
+from analysis.common import PAPER_RUNS, Context, Store, atomic, check_session, fmt, open_store, session_arguments, write_csv
 from bqlmj import tasks
-from bqlmj.config import DEFAULT_PRESET, PRESETS
-from bqlmj.executor import EXECUTORS, Executor
+from bqlmj.executor import Executor
 from bqlmj.tasks import cartpole
 
 TASKS = ("mountaincar", "cartpole")
@@ -265,42 +262,25 @@ def cost(ctx: Context, store: Store, walls: dict, workers: int) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m analysis.robustness", description=__doc__.split("\n\n")[0])
     ap.add_argument("--physics", choices=("mujoco-native", "mujoco"), default="mujoco-native")
-    ap.add_argument("--quick", action="store_true", help="a few runs and small budgets (for tests)")
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--out", type=Path, default=Path("robustness"))
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--executor", choices=EXECUTORS, default="local")
-    ap.add_argument("--ray-address")
-    ap.add_argument("--runs-fraction", type=float, default=1.0,
-                    help="run this fraction of the paper's run counts (at least 2 per cell)")
+    session_arguments(ap, "robustness")
     ap.add_argument("--runs", nargs="*", default=[], metavar="TASK=N",
                     help="runs per cell for a task, over --runs-fraction (e.g. mountaincar=100)")
-    ap.add_argument("--resume", action="store_true", help="keep the runs journaled in --out/runs.jsonl")
-    ap.add_argument("--preset", default=DEFAULT_PRESET, choices=PRESETS)
     args = ap.parse_args(argv)
     try:
         task_runs = tuple((t, int(n)) for t, n in (item.split("=") for item in args.runs))
         ok = all(t in TASKS and 2 <= n <= 10_000 for t, n in task_runs)
     except ValueError:
         ok = False
-    if args.workers < 1 or not 0 < args.runs_fraction <= 1 or not ok:
-        print("analysis.robustness: error: --workers must be >= 1, --runs-fraction in (0, 1] and --runs "
-              f"TASK=N with TASK one of {', '.join(TASKS)} and N in 2..10000", file=sys.stderr)
+    if not ok:
+        print(f"analysis.robustness: error: --runs takes TASK=N, TASK one of {', '.join(TASKS)} and N in 2..10000",
+              file=sys.stderr)
         return 2
-    try:
-        args.out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        print(f"analysis.robustness: error: --out {args.out} cannot be written: {e.strerror}", file=sys.stderr)
+    if not check_session(args, "analysis.robustness"):
         return 2
-    signal.signal(signal.SIGTERM, lambda *a: (_ for _ in ()).throw(KeyboardInterrupt()))
     ctx = Context(physics=args.physics, quick=args.quick, workers=args.workers, out=args.out, seed=args.seed,
                   executor=args.executor, ray_address=args.ray_address, runs_fraction=args.runs_fraction,
                   preset=args.preset, task_runs=task_runs)
-    store = Store(ctx, journal=args.out / "runs.jsonl")
-    if args.resume:
-        store.resumed = store.load()
-    elif store.journal.exists():
-        store.journal.unlink()
+    store = open_store(ctx, args)
     t0 = time.perf_counter()
     walls = {}
     try:

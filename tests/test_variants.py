@@ -2,6 +2,7 @@
 in the direction and by the size its physics says; Barto et al.'s friction where it is
 defined; noise and randomization per run and reproducible; train and reproduce run them."""
 
+import csv
 import dataclasses
 import hashlib
 import json
@@ -371,8 +372,7 @@ def test_robustness_quick_end_to_end(tmp_path):
         assert (out / f"robustness_{t}.png").stat().st_size > 10_000
         for v in tasks.get(t).variants:
             assert f"| {v} " in text or f" {v} |" in text
-    drift = {r.split(",")[0]: r.split(",") for r in (out / "drift.csv").read_text().splitlines()[1:]}
-    head = (out / "drift.csv").read_text().splitlines()[0].split(",")
-    col = head.index("step_dtheta_ref_max")
-    assert float(drift["rk4"][col]) < float(drift["substeps-10"][col]) < float(
-        drift["semi-implicit Euler (mj_step, the base)"][col])
+    with open(out / "drift.csv") as f:
+        drift = {r["integration"]: float(r["step_dtheta_ref_max"]) for r in csv.DictReader(f)}
+    # against the ODE: RK4 < ten sub-steps < MuJoCo's Euler
+    assert drift["rk4"] < drift["substeps-10"] < drift["semi-implicit Euler (mj_step, the base)"]
