@@ -62,7 +62,7 @@ class Context:
 @dataclass
 class Store:
     ctx: Context
-    results: dict = field(default_factory=dict)  # (cell, run) -> row
+    results: dict = field(default_factory=dict)  # (cell without its run count, run) -> row: see ``key``
     wall: float = 0.0  # seconds spent running
     executor: Executor | None = None  # the session's, set by its owner: workers compile once
     journal: Path | None = None  # every finished run is appended here (one JSON line)
@@ -77,7 +77,7 @@ class Store:
                 entry = json.loads(line)
             except json.JSONDecodeError:  # a line cut by the interruption
                 continue
-            self.results[(_cell(entry["cell"]), entry["run"])] = entry["row"]
+            self.results[key(_cell(entry["cell"]), entry["run"])] = entry["row"]
         return len(self.results)
 
     def ensure(self, cells, label="runs"):
@@ -89,7 +89,7 @@ class Store:
             task, method, physics, overrides, runs = cell
             cfg = default_config(task, method, physics=physics, **dict(overrides))
             for k in range(runs):
-                if (cell, k) not in self.results:
+                if key(cell, k) not in self.results:
                     jobs.append((cfg, k, self.ctx.seed, True, len(keys)))
                     keys.append((cell, k))
         if not jobs:
@@ -99,7 +99,7 @@ class Store:
         with tqdm(total=len(jobs), desc=label, unit="run", file=sys.stderr) as bar:
             for row in self.executor.imap(jobs):
                 cell, k = keys[row.pop("tag")]
-                self.results[(cell, k)] = row
+                self.results[key(cell, k)] = row
                 if journal:  # one write per line: an interruption cuts at most the last line
                     journal.write(json.dumps({"cell": cell, "run": k, "row": row}) + "\n")
                     journal.flush()
@@ -109,10 +109,16 @@ class Store:
         self.wall += time.perf_counter() - t0
 
     def rows(self, cell) -> list[dict]:
-        return [self.results[(cell, k)] for k in range(cell[4])]
+        return [self.results[key(cell, k)] for k in range(cell[4])]
 
     def metric(self, cell, name) -> np.ndarray:
         return np.array([r[name] for r in self.rows(cell)], dtype=float)
+
+
+def key(cell, k: int) -> tuple:
+    """Where run k of a cell is kept: run k depends on the seed and k alone, not on how many
+    runs the cell has, so a cell asked for with more runs reuses the ones it has."""
+    return cell[:4], k
 
 
 def _cell(obj) -> tuple:

@@ -108,3 +108,23 @@ def test_reproduce_interrupt_and_resume(tmp_path):
     assert p.returncode == 0, p.stderr[-2000:]
     assert f"resuming: {kept} finished runs" in p.stderr or f"resuming: {kept - 1} finished runs" in p.stderr
     assert (out / "REPRODUCTION.md").exists()
+
+
+def test_a_cell_asked_for_with_more_runs_reuses_the_runs_it_has():
+    from analysis.common import Context, Store
+
+    class Counting:
+        def __init__(self):
+            self.ran = []
+
+        def imap(self, jobs):
+            for cfg, k, seed, curve, tag in jobs:
+                self.ran.append(k)
+                yield {"LE": float(k), "tag": tag}
+
+    ctx = Context(quick=True)
+    store = Store(ctx, executor=Counting())
+    store.ensure([ctx.cell("cliffwalk", "q", runs=2)])
+    store.ensure([ctx.cell("cliffwalk", "q", runs=5)])  # run k depends on seed and k alone
+    assert store.executor.ran == [0, 1, 2, 3, 4]
+    assert list(store.metric(ctx.cell("cliffwalk", "q", runs=5), "LE")) == [0, 1, 2, 3, 4]
