@@ -19,6 +19,7 @@ every verdict ``smoke`` (for tests).
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import platform
 import sys
@@ -200,10 +201,31 @@ def summary(task: str, results: dict, names: list[str], smoke: bool) -> list[str
         sure = sum(sign * x["ci"][0] > 0 if sign > 0 else sign * x["ci"][1] > 0 for x in rows)
         changed = [f"`{v}` ({x['verdict']})" for v, x in zip(names[1:], rows) if x["verdict"] != r["verdict"]]
         tail = "the verdict is the same on every variant" if not changed else "it differs on " + ", ".join(changed)
+        z, p = pooled(rows, sign)
         out.append(f"- {r['claim']}: **{r['verdict']}** on the base model (shift {fmt(r['effect'], 3)} "
                    f"[{fmt(r['ci'][0], 3)}, {fmt(r['ci'][1], 3)}]); on the {len(rows)} variants the shift points the "
-                   f"paper's way on {way}, with its interval clear of 0 on {sure}; {tail}.")
+                   f"paper's way on {way}, with its interval clear of 0 on {sure}; pooled over them Z = {fmt(z, 3)}, "
+                   f"one-sided p = {fmt(p, 2)}; {tail}.")
     return out
+
+
+def pooled(rows: list[dict], sign: float) -> tuple[float, float]:
+    """Stouffer's combination of the variants' one-sided Mann-Whitney p-values in the claim's
+    direction: Z = sum(z_i) / sqrt(k). The variants' runs share their learners' seeds, so
+    they are not independent samples: read p as a summary, not a test of its own."""
+    from scipy.stats import norm
+
+    zs = []
+    for x in rows:
+        if not np.isfinite(x["p"]) or x["verdict"] == "not testable here":  # both at a bound: no evidence
+            continue
+        toward = sign * x["effect"] > 0 or (x["effect"] == 0 and sign * x["mean_diff"] > 0)
+        one = x["p"] / 2 if toward else 1 - x["p"] / 2
+        zs.append(float(norm.isf(min(max(one, 1e-300), 1 - 1e-16))))
+    if not zs:
+        return float("nan"), float("nan")
+    z = sum(zs) / math.sqrt(len(zs))
+    return z, float(norm.sf(z))
 
 
 def figure(task: str, results: dict, names: list[str], path: Path) -> None:
@@ -217,8 +239,12 @@ def figure(task: str, results: dict, names: list[str], path: Path) -> None:
     axes = list(dict.fromkeys(spec.variants[v].axis for v in names if v))
     main = tasks.get(task).metrics[0]  # LE for the mountain car, trials for the cart-pole
     picked = [i for i, c in enumerate(task_claims(task)) if c.metric == main]
-    fig, panels = plt.subplots(1, len(axes), figsize=(3.0 * len(axes), 3.2), sharey=True, squeeze=False)
-    for ax, axis in zip(panels[0], axes):
+    cols = min(4, len(axes))
+    rows = -(-len(axes) // cols)
+    fig, panels = plt.subplots(rows, cols, figsize=(3.4 * cols, 3.0 * rows), sharey=True, squeeze=False)
+    for ax in panels.flat[len(axes):]:
+        ax.set_visible(False)
+    for ax, axis in zip(panels.flat, axes):
         vs = [""] + [v for v in names if v and spec.variants[v].axis == axis]
         sizes = [0.0] + [spec.variants[v].size for v in vs[1:]]
         for j, i in enumerate(picked):
@@ -231,9 +257,10 @@ def figure(task: str, results: dict, names: list[str], path: Path) -> None:
                         capsize=2, label=task_claims(task)[i].a)
         ax.axhline(0.0, color="k", lw=0.6)
         ax.set_title(axis, fontsize=9)
-        ax.set_xlabel("size (0: the paper's physics)", fontsize=8)
-    panels[0][0].set_ylabel(f"shift of {main}, bq- minus base")
-    panels[0][-1].legend(fontsize=7)
+        ax.set_xticks(sizes, ["paper's"] + vs[1:], fontsize=7, rotation=20)
+    for row in panels:
+        row[0].set_ylabel(f"shift of {main} [95% CI]\nbq- minus its base", fontsize=8)
+    panels.flat[0].legend(fontsize=7)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
