@@ -187,12 +187,18 @@ class Extras(NamedTuple):
     rng: np.random.Generator  # the run's noise stream (variants.noise_rng)
 
 
-def _mujoco_step(set_state, mj, finish):
-    """A step: the state and action into MuJoCo (and a variant's force noise into ctrl), ``mj``
-    (``mj_forward`` for physics ``mujoco``; ``mj_step``, ``substeps`` times, for
+def _mujoco_step(name, set_state, mj, finish):
+    """A step named ``name``: the state and action into MuJoCo (and a variant's force noise into
+    ctrl), ``mj`` (``mj_forward`` for physics ``mujoco``; ``mj_step``, ``substeps`` times, for
     ``mujoco-native``), then the task's ``finish(state, qpos, qvel, qacc, params)``: its
-    advance from MuJoCo's accelerations, or its read-back of mj_step's state."""
-    @njit
+    advance from MuJoCo's accelerations, or its read-back of mj_step's state.
+
+    The name matters: numba names a function's machine code by its qualified name and a
+    counter of the process that compiled it. Every step made here would otherwise be
+    ``_mujoco_step.<locals>.step$N``, and two cached kernels compiled in different processes
+    could carry the same symbol for different tasks' steps: loaded into one process, the
+    second kernel then called the first one's step (a cart-pole run after a mountain-car run
+    stepped the mountain car's physics)."""
     def step(state, action, p):
         params, qpos, qvel, qacc, ctrl, ptr, extras = p
         set_state(state, action, params, qpos, qvel, ctrl)
@@ -201,7 +207,8 @@ def _mujoco_step(set_state, mj, finish):
         for _ in range(extras.substeps):
             mj(ptr)
         return finish(state, qpos, qvel, qacc, params)
-    return step
+    step.__name__ = step.__qualname__ = name
+    return njit(step)
 
 
 @njit(cache=True)
@@ -222,8 +229,8 @@ def step_function(spec, physics: str, integrator: str):
     m = _spec(spec).mujoco
     name = "_".join(("step", spec.name, physics, integrator)).replace("-", "_")
     if name not in globals():
-        globals()[name] = (_mujoco_step(m.set, mj_forward, m.advance[integrator]) if physics == "mujoco"
-                           else _mujoco_step(m.set, mj_step, m.read))
+        globals()[name] = (_mujoco_step(name, m.set, mj_forward, m.advance[integrator]) if physics == "mujoco"
+                           else _mujoco_step(name, m.set, mj_step, m.read))
     return globals()[name]
 
 

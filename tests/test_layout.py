@@ -88,6 +88,35 @@ def test_a_second_process_loads_the_kernel_from_disk(tmp_path, task, physics):
     assert first["LE"] == second["LE"]
 
 
+RUNS = """
+import json, sys
+from bqlmj.config import default_config
+from bqlmj.protocols import run
+out = {}
+for task in sys.argv[1:]:
+    r = run(default_config(task, "q", physics="mujoco-native", episodes=20, test_episodes=2), 0, 0, curve=True)
+    out[task] = r["curve"]
+print(json.dumps(out))
+"""
+
+
+def test_cached_kernels_of_two_tasks_compiled_apart_keep_their_own_steps(tmp_path):
+    """Each task's kernel compiled in a process of its own, then both loaded in one: the
+    cart-pole's kernel must step the cart-pole. (Before the MuJoCo steps were named, both
+    steps' machine code was `_mujoco_step.<locals>.step$N` with the same N, and the second
+    kernel loaded called the first one's step: every cart-pole trial failed at step 1.)"""
+    import json
+
+    env = dict(os.environ, BQLMJ_CACHE_DIR=str(tmp_path / "k"))
+    alone = {}
+    for task in ("cartpole", "mountaincar"):
+        alone.update(json.loads(subprocess.run([sys.executable, "-c", RUNS, task], env=env, text=True,
+                                               capture_output=True, check=True, timeout=300).stdout))
+    both = json.loads(subprocess.run([sys.executable, "-c", RUNS, "mountaincar", "cartpole"], env=env, text=True,
+                                     capture_output=True, check=True, timeout=300).stdout)
+    assert both == alone and max(alone["cartpole"]) > 1
+
+
 def test_a_corrupted_kernel_file_is_rewritten(tmp_path, monkeypatch):
     from bqlmj import loop
 
