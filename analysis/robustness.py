@@ -267,9 +267,10 @@ def figure(task: str, results: dict, names: list[str], path: Path) -> None:
     plt.close(fig)
 
 
-def cost(ctx: Context, store: Store, walls: dict, workers: int) -> str:
-    """Per task and variant: runs, mean seconds per run, wall; and the full grid's cost."""
-    lines = ["| task | variant | runs | mean s / run | wall s | full grid at the paper's run counts, core-s |",
+def cost(ctx: Context, store: Store, workers: int) -> str:
+    """Per task and variant: runs, mean seconds per run, their sum; and the full grid's cost
+    (from the runs' own times, so a report regenerated from the journal keeps them)."""
+    lines = ["| task | variant | runs | mean s / run | core-s | full grid at the paper's run counts, core-s |",
              "|---|---|---|---|---|---|"]
     total = 0.0
     for t in TASKS:
@@ -278,7 +279,7 @@ def cost(ctx: Context, store: Store, walls: dict, workers: int) -> str:
             times = np.array([r["time_s"] for c in cs for r in store.rows(c)])
             full = times.mean() * PAPER_RUNS[t] * len(cs)
             total += full
-            lines.append(f"| {t} | {label(t, v)} | {times.size} | {fmt(times.mean(), 3)} | {fmt(walls[(t, v)], 3)} | "
+            lines.append(f"| {t} | {label(t, v)} | {times.size} | {fmt(times.mean(), 3)} | {times.sum():.0f} | "
                          f"{full:.0f} |")
     return ("\n".join(lines) + f"\n\nThe full grid at the paper's run counts (100 mountain car, 50 cart-pole runs "
             f"per cell): about **{total:.0f} core-seconds, {total / workers / 3600:.1f} h on {workers} workers** "
@@ -309,14 +310,11 @@ def main(argv=None) -> int:
                   preset=args.preset, task_runs=task_runs)
     store = open_store(ctx, args)
     t0 = time.perf_counter()
-    walls = {}
     try:
         with Executor(args.workers, args.executor, args.ray_address) as store.executor:
             for t in TASKS:
                 for v in variant_names(t, ctx.physics):
-                    before = store.wall
                     store.ensure(cells(ctx, t, v), label=f"{t} {label(t, v)}")
-                    walls[(t, v)] = store.wall - before
     except KeyboardInterrupt:
         print(f"analysis.robustness: interrupted; {len(store.results)} finished runs are in {store.journal}; "
               "continue with the same options and --resume", file=sys.stderr)
@@ -324,12 +322,12 @@ def main(argv=None) -> int:
     results = evaluate(ctx, store)
     drifts = drift(args.quick, args.seed)
     wall = time.perf_counter() - t0
-    write(args, argv, ctx, store, results, drifts, walls, wall)
+    write(args, argv, ctx, store, results, drifts, wall)
     print(f"report: {args.out / 'robustness.md'} ({wall:.0f} s)")
     return 0
 
 
-def write(args, argv, ctx, store, results, drifts, walls, wall) -> None:
+def write(args, argv, ctx, store, results, drifts, wall) -> None:
     rows = [{"task": t, "variant": label(t, v), **{k: r[k] for k in ("claim", "effect", "mean_diff", "p", "p_holm",
                                                                       "verdict")},
              "ci_low": r["ci"][0], "ci_high": r["ci"][1], "runs": r["n"][0]}
@@ -376,7 +374,7 @@ def write(args, argv, ctx, store, results, drifts, walls, wall) -> None:
                   f" | {fmt(r['step_dtheta_ref_median'], 3)}, {fmt(r['step_dtheta_ref_max'], 3)} | "
                   f"{fmt(r['trial_fail_differs_from_paper'], 3)} / {fmt(r['trial_fail_differs_from_ref'], 3)} | "
                   f"{fmt(r['trial_mean_fail_step'], 4)} |")
-    cost_text = ["## Cost\n", cost(ctx, store, walls, args.workers)]
+    cost_text = ["## Cost\n", cost(ctx, store, args.workers)]
     atomic(args.out / "robustness.md", "\n".join(head + parts + dr + [""] + cost_text))
 
 
