@@ -104,22 +104,23 @@ def integrators() -> dict:
     from bqlmj.physics import backend
 
     p = cartpole.CartPoleParams().as_array()
-    out = {"explicit Euler (Eqs. 13-16, the paper)": lambda s, a: cartpole.step(s, a, p)[1],
-           "semi-implicit Euler (mj_step, the base)": None, "substeps-10": "substeps-10", "rk4": "rk4"}
-    for name, v in list(out.items()):
-        if v is None or isinstance(v, str):
-            b = backend("cartpole", "mujoco-native", cartpole.CartPoleParams(), integrator="semi-implicit",
-                        variant=v or "")
-            out[name] = (lambda b: lambda s, a: b.step_fn(s, a, b.p)[1])(b)
-    out["reference: RK4, 200 sub-steps"] = lambda s, a: ode_step(s, a, p, 200)[1]
-    return out
+
+    def native(variant: str):
+        b = backend("cartpole", "mujoco-native", cartpole.CartPoleParams(), integrator="semi-implicit",
+                    variant=variant)
+        return lambda s, a: b.step_fn(s, a, b.p)[1]
+
+    return {"explicit Euler (Eqs. 13-16, the paper)": lambda s, a: cartpole.step(s, a, p)[1],
+            "semi-implicit Euler (mj_step, the base)": native(""), "substeps-10": native("substeps-10"),
+            "rk4": native("rk4"), "reference: RK4, 200 sub-steps": lambda s, a: ode_step(s, a, p, 200)[1]}
 
 
 def drift(quick: bool, seed: int = 0) -> list[dict]:
     """Per step: |delta theta| and |delta x| after one control step from random states within
     the failure bounds, against the paper's Euler and against the RK4 reference. Per trial:
-    from the same start with the same random actions until the reference fails (at most
-    1000 steps): |delta theta| then, and the share of trials that fail at another step."""
+    from the same start with the same random actions (at most 1000 steps), the step each
+    integration fails at: the share of trials that fail at another step than the paper's
+    Euler's and the reference's, and the mean failure step."""
     rng = np.random.default_rng(seed)
     n_states, n_trials = (200, 20) if quick else (5000, 500)
     lim = cartpole.CartPoleParams()
@@ -138,20 +139,15 @@ def drift(quick: bool, seed: int = 0) -> list[dict]:
     for s in starts:
         cartpole.reset(rng, s)
     plans = rng.integers(0, cartpole.N_ACTIONS, (n_trials, 1000))
-    ends = {}
+    fails = {}
     for name, step in steps.items():
-        finals, fails = [], []
+        fails[name] = np.full(n_trials, 1000)
         for k in range(n_trials):
-            s, fail = starts[k].copy(), 1000
+            s = starts[k].copy()
             for t in range(1000):
-                if step(s, int(plans[k, t])) and fail == 1000:
-                    fail = t
-                if name == ref and fail < 1000:
+                if step(s, int(plans[k, t])):
+                    fails[name][k] = t
                     break
-            finals.append(s)
-            fails.append(fail)
-        ends[name] = (np.array(finals), np.array(fails))
-    # Per trial, each integrator is compared at the reference's failure step: re-run to it.
     rows = []
     for name in steps:
         row = {"integration": name}
@@ -161,9 +157,9 @@ def drift(quick: bool, seed: int = 0) -> list[dict]:
             row[f"step_dtheta_{tag}_median"] = float(np.median(d[:, 2]))
             row[f"step_dtheta_{tag}_max"] = float(d[:, 2].max())
             row[f"step_dx_{tag}_max"] = float(d[:, 0].max())
-        row["trial_fail_differs_from_ref"] = float(np.mean(ends[name][1] != ends[ref][1]))
-        row["trial_fail_differs_from_paper"] = float(np.mean(ends[name][1] != ends[paper][1]))
-        row["trial_mean_fail_step"] = float(ends[name][1].mean())
+        row["trial_fail_differs_from_ref"] = float(np.mean(fails[name] != fails[ref]))
+        row["trial_fail_differs_from_paper"] = float(np.mean(fails[name] != fails[paper]))
+        row["trial_mean_fail_step"] = float(fails[name].mean())
         rows.append(row)
     return rows
 

@@ -33,6 +33,7 @@ as ``MuJoCoWarning`` by ``check``; nothing is written to ``MUJOCO_LOG.TXT``.
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import glob
 import os
 from importlib import resources
@@ -275,10 +276,9 @@ def _extras(spec, v, rng=None) -> Extras:
 def make(spec, physics: str, params, model_file=None, integrator: str = "explicit", variant: str = "",
          text: str | None = None, rng=None) -> MuJoCoBackend:
     """The backend of ``spec`` under ``physics``, on ``model_file`` or the physics
-    variant's model (``text``: the MJCF itself, a randomized variant's draw)."""
-    from bqlmj import variants
-
-    v = variants.check(spec, variant, physics, model_file or "") if variant else None
+    variant's model (``text``: the MJCF itself, a randomized variant's draw); the variant
+    has been checked against them by ``physics.backend``."""
+    v = spec.variants[variant] if variant else None
     arr = params.as_array()
     model = load_model(spec, variant_model(spec, model_file, variant), model_timestep(spec, variant, params), text)
     data = mujoco.MjData(model)
@@ -286,15 +286,21 @@ def make(spec, physics: str, params, model_file=None, integrator: str = "explici
     p = (arr, data.qpos, data.qvel, data.qacc, data.ctrl, ptr, _extras(spec, v, rng))
     b = MuJoCoBackend(spec.name, physics, step_function(spec, physics, integrator), p, arr, keepalive=(model, data),
                       sense=sense)
-    b.remake = (lambda seed, run: _for_run(spec, physics, params, model_file, integrator, v, seed, run)) \
+    b.remake = (lambda seed, run: _for_run(b, spec, physics, params, model_file, integrator, v, seed, run)) \
         if v is not None and v.per_run else None
     return b
 
 
-def _for_run(spec, physics, params, model_file, integrator, v, seed: int, run: int) -> MuJoCoBackend:
+def _for_run(base, spec, physics, params, model_file, integrator, v, seed: int, run: int) -> MuJoCoBackend:
     """Run ``run``'s own backend of a per-run variant: its noise stream and, if randomized,
-    its model drawn from the run's seed."""
+    its model drawn from the run's seed (else the model and data of ``base``, which runs
+    one at a time share as they share a task's)."""
     from bqlmj import variants
 
-    text = variants.model_text(spec, v, variants.draw(v, seed, run)) if v.randomize else None
-    return make(spec, physics, params, model_file, integrator, v.name, text, variants.noise_rng(seed, run))
+    rng = variants.noise_rng(seed, run)
+    if not v.randomize:
+        extras = base.p[-1]
+        p = (*base.p[:-1], extras._replace(obs=np.zeros_like(extras.obs), rng=rng))
+        return dataclasses.replace(base, p=p, remake=None)
+    text = variants.model_text(spec, v, variants.draw(v, seed, run))
+    return make(spec, physics, params, model_file, integrator, v.name, text, rng)

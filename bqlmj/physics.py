@@ -26,6 +26,12 @@ from numba import njit
 PHYSICS = ("equations", "mujoco", "mujoco-native")
 
 
+@njit(cache=True)
+def exact(state, p):
+    """What the learner observes: the state itself."""
+    return state
+
+
 @dataclass
 class Backend:
     task: str
@@ -34,11 +40,8 @@ class Backend:
     p: Any  # what step_fn takes as its third argument
     params: np.ndarray  # the task's constants, as the task module's as_array()
     keepalive: Any = None  # MuJoCo's model and data (p owns them too): check() reads the data's warnings
-    sense: Callable = None  # (state, p) -> what the learner observes (default: ``exact``)
+    sense: Callable = exact  # (state, p) -> what the learner observes
     remake: Callable | None = None  # (seed, run) -> that run's own backend, for a per-run variant
-
-    def __post_init__(self):
-        self.sense = self.sense or exact
 
     def for_run(self, seed: int, run: int) -> "Backend":
         """The backend run ``run`` of seed ``seed`` steps on: this one, or a per-run variant's own."""
@@ -51,12 +54,6 @@ class Backend:
 
     def check(self) -> None:
         """Raise if the physics reported a fault since the last check (MuJoCo's warnings)."""
-
-
-@njit(cache=True)
-def exact(state, p):
-    """What the learner observes: the state itself."""
-    return state
 
 
 def backend(spec, physics: str, params, model_file: str | None = None, integrator: str = "explicit",

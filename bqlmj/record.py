@@ -87,7 +87,7 @@ class Recorder:
         self.spec.draw_policy(self.rec, f"{self.prefix}/policy", learner.Q)
 
     # --- the scene ------------------------------------------------------------------------
-    def log_scene(self, path, indexes, states, learner=None):
+    def log_scene(self, path, indexes, states, learner):
         """The task's own drawing, or the run's MJCF model (the one its MuJoCo physics steps,
         a physics variant's or ``--model-file``; else the task's own) posed per step by
         MuJoCo's kinematics from the task's state mapping; ``states`` in SI units."""
@@ -131,19 +131,16 @@ class Recorder:
             self.rec.log(path, rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], colors=[rgba],
                                              translations=[[0, 0, -size[1]]]), static=True)
 
-    def kinematics(self, learner=None):
+    def kinematics(self, learner):
         import mujoco
 
-        backend = learner.task.backend if learner is not None else None
+        backend = learner.task.backend
         model = backend.keepalive[0] if backend is not None and backend.keepalive is not None else None
         if self._kin is None or (model is not None and self._kin[0] is not model):
-            if model is None:  # equations physics: the model file of the run's configuration
-                from bqlmj.mujoco_backend import load_model, model_timestep, variant_model
+            if model is None:  # equations physics: the task's own model (model files and variants need MuJoCo)
+                from bqlmj.mujoco_backend import load_model
 
-                cfg = learner.cfg if learner is not None else None
-                variant = cfg.variant if cfg is not None else ""
-                model = load_model(self.spec, variant_model(self.spec, cfg and cfg.model_file, variant),
-                                   model_timestep(self.spec, variant))
+                model = load_model(self.spec)
             self._kin = (model, mujoco.MjData(model), list(range(1, model.nbody)))  # a data of its own
         return self._kin
 
