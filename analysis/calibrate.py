@@ -5,28 +5,31 @@ Q-learning (Tables 1, 3 and 5) are prior work that the paper re-runs; their rows
 only targets here. Nothing here reads Tables 2, 4, 6, Figs. 5 or 13, or any backward-Q
 method: those are the claims under test (``analysis.reproduce``).
 
-The search is a declared grid per fit (``FITS``): every point is run ``--runs`` times
-(with the seeds of the reproduction), and each row is scored by the objective
+The search, its columns, scales and weights are the plan's ``[calibration]`` section
+(``analysis/plan.toml``), fixed with the rest of the confirmatory plan. Every grid point is
+run ``runs`` times (with the seeds of the reproduction), and each row is scored by
 
-    loss(row) = sum over the row's columns of ((ours - paper) / scale)^2
+    loss(row) = sum over the row's columns of weight * ((ours - paper) / scale)^2
 
-with ``ours`` the mean over runs (for the cart-pole also the std of the trials, the
-paper's "Std." column) and ``scale`` per column (``SCALES``): the paper's own value (a
-squared relative error) for every column but the cumulative reward, whose scale is the
-paper's LE (it moves one for one with LE and can be near 0). A relative error makes TS
-and the success share weigh little (their values sit near 397 and 1): the fit is led
-by the learning-phase columns, which the open choices move most. The paper tuned "the best parameters possibly
-for different RL algorithms" (Example 1), so each method gets the grid point that is
-best on its own row (ties: the first in grid order). A *reading* that every method of a
-task shares (the mountain car's test policy and starts, the cart-pole's integration) is
-the one whose rows' best losses sum lowest. Fits run in two stages: the fits that hold
-the shared readings (with the scheduled methods Q, Sarsa and SA-Q) first, then the
-other methods' fits (EQL, ESL, Adaptive Q) under the readings chosen.
+over every column the paper reports for that row: LE, its Std., cumulative reward, TS and
+steps from P (cliff), TLE (mountain car), success, the cart-pole's trials and their Std.
+``scale`` is the paper's own value (a relative error), another column of the row (the
+cumulative reward's is LE: it moves one for one with LE and can be near 0), or a number in
+the column's units (TS 10 steps, success 0.05, P 1 step: near their bounds a relative error
+would weigh nothing). The paper tuned "the best parameters possibly for different RL
+algorithms" (Example 1), so each method gets the grid point that is best on its own row
+(ties: the first in grid order). A *reading* that every method of a task shares (the
+mountain car's test policy, starts and test starts, the cart-pole's integration) is the
+one whose rows' best losses sum lowest; the report says which columns another reading
+would fit better. Fits run in two stages: the fits that hold the shared readings (with the
+scheduled methods Q, Sarsa and SA-Q) first, then the other methods' fits (EQL, ESL,
+Adaptive Q) under the readings chosen.
 
 Writes ``bqlmj/presets/paper-calibrated.json`` (the fitted values), ``literal.json``
 (the same, but the cart-pole integrated as Eqs. 13 and 15 are written, with its
 temperatures fitted under that reading) and ``--out/calibration.md`` (every fitted
 value, ours beside the paper for every baseline row, every point's loss, the cost).
+``--quick`` (a smoke test) writes both into ``calibration-quick/`` unless told otherwise.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import math
 import os
 import platform
 import sys
@@ -44,6 +48,8 @@ from pathlib import Path
 import numpy as np
 
 from analysis.common import Context, Store, atomic, fmt
+from analysis.plan import PLAN
+from analysis.plan import load as load_plan
 from analysis.table1 import TABLE as T1
 from analysis.table3 import TABLE as T3
 from analysis.table5 import TABLE as T5
@@ -52,17 +58,9 @@ from bqlmj.executor import EXECUTORS, Executor
 from bqlmj.results import check_writable
 
 BASELINES = {"cliffwalk": T1.paper, "mountaincar": T3.paper, "cartpole": T5.paper}
-# our metric -> (the paper's column, scale of an error in it for one row)
-SCALES = {
-    "LE": ("LE", lambda row: row["LE"]),
-    "cumulative": ("Cumulative", lambda row: row["LE"]),
-    "TS": ("TS", lambda row: row["TS"]),
-    "TLE": ("TLE", lambda row: row["TLE"]),
-    "success": ("Success", lambda row: row["Success"]),
-    "trials": ("Trial", lambda row: row["Trial"]),
-    "trials_std": ("Std.", lambda row: row["Std."]),
-}
-RUNS = {"cliffwalk": 40, "mountaincar": 20, "cartpole": 20}  # per grid point and row
+# our column -> the paper's column ("Std." is the spread of LE in Tables 1, 3 and of the trials in 5)
+PAPER_COLUMN = {"LE": "LE", "LE_std": "Std.", "cumulative": "Cumulative", "TS": "TS", "TLE": "TLE",
+                "success": "Success", "P_steps": "P", "trials": "Trial", "trials_std": "Std."}
 QUICK_RUNS = {"cliffwalk": 3, "mountaincar": 2, "cartpole": 2}
 
 
@@ -104,26 +102,22 @@ class Fit:
         return self.shared[:2] if quick else self.shared
 
 
-SCHEDULES = grid(t0=[1.0, 2.0, 5.0, 10.0, 20.0], t_decay=[0.98, 0.99, 0.995, 0.998], t_min=[0.01, 0.2])
-CONSTANT_T = grid(**{"t0,t_min,t_decay": [(t, t, 1.0) for t in (1e-4, 3e-4, 1e-3, 3e-3, 1e-2)]})
-EQ4 = grid(c=[10.0, 30.0, 100.0, 300.0, 1000.0],
-           **{"t_low,t_vlow": [(0.5, 0.05), (0.2, 0.02), (0.1, 0.01), (0.05, 0.005)]})
-ADAPTIVE = grid(**{"th_p,th_n": [(1.0, -1.0), (10.0, -10.0), (100.0, -100.0)]}, adaptive_c=[1.0, 5.0, 20.0, 100.0],
-                beta=[1.0, 3.0])
-SCHEDULED = ("q", "sarsa", "sa-q")
-CLIFF, MC = ("LE", "cumulative", "TS"), ("LE", "cumulative", "TLE", "success")
+def _axes(spec: dict) -> dict:
+    """A plan grid's axes: lists of values; an axis "a,b" takes lists of pairs."""
+    return {k: [tuple(v) if isinstance(v, list) else v for v in vals] for k, vals in spec.items()}
 
-FITS = [
-    Fit("cliff walk: temperature schedules", "cliffwalk", SCHEDULED, CLIFF, SCHEDULES, stage=1),
-    Fit("mountain car: temperature schedules, test phase and starts", "mountaincar", SCHEDULED, MC, SCHEDULES,
-        grid(test_policy=["greedy", "boltzmann"], starts=["full", "valley"]), stage=1),
-    Fit("cart-pole: integration and temperatures", "cartpole", SCHEDULED, ("trials", "trials_std"), CONSTANT_T,
-        grid(integrator=["explicit", "semi-implicit"]), stage=1, quick_points=2),
-    Fit("cliff walk: Eq. (4)'s c and the fuzzy consequents", "cliffwalk", ("eql", "esl"), CLIFF, EQ4),
-    Fit("cliff walk: Adaptive Q's constants", "cliffwalk", ("adaptive-q",), (*CLIFF, "success"), ADAPTIVE),
-    Fit("mountain car: Eq. (4)'s c and the fuzzy consequents", "mountaincar", ("eql", "esl"), MC, EQ4),
-    Fit("mountain car: Adaptive Q's constants", "mountaincar", ("adaptive-q",), MC, ADAPTIVE),
-]
+
+def fits(cal: dict) -> list[Fit]:
+    """The plan's fits (``[[calibration.fit]]``): each names its task, rows, grid and, for
+    stage 1, the readings every method of the task shares."""
+    out = []
+    for f in cal["fit"]:
+        grids = [grid(**_axes(g)) for g in f["grids"]]
+        shared = grid(**_axes(cal["readings"][f["task"]])) if f.get("readings") else [{}]
+        out.append(Fit(f["name"], f["task"], tuple(f["rows"]), tuple(cal["columns"][f["task"]]),
+                       [p for g in grids for p in g], shared, stage=f.get("stage", 2),
+                       quick_points=f.get("quick_points", 3)))
+    return out
 
 
 @dataclass
@@ -160,25 +154,40 @@ def fit_grid(points: list[dict], loss) -> list[tuple[float, dict]]:
 
 
 def ours(store, cell, metric) -> float:
-    if metric == "trials_std":
-        return float(np.std(store.metric(cell, "trials"), ddof=1))
+    """Our value of a column: the mean over runs, or the spread (ddof 1) of LE or the trials."""
+    if metric in ("trials_std", "LE_std"):
+        return float(np.std(store.metric(cell, metric.removesuffix("_std")), ddof=1))
     v = store.metric(cell, metric)
     v = v[np.isfinite(v)]
     return float(v.mean()) if v.size else float("nan")
 
 
-def row_loss(store, cell, method, metrics, task) -> float:
+def column_error(cal: dict, metric: str, paper: dict, mine: float) -> float | None:
+    """(ours - paper) / scale for one column, or None where the paper gives no value."""
+    value = paper.get(PAPER_COLUMN[metric])
+    if value is None:
+        return None
+    scale = cal["scales"][metric]
+    scale = paper[PAPER_COLUMN[scale]] if isinstance(scale, str) and scale != "paper" else (
+        value if scale == "paper" else scale)
+    return (mine - value) / abs(scale)
+
+
+def row_loss(cal: dict, store, cell, method, metrics, task) -> float:
+    """sum over the row's columns of weight * ((ours - paper) / scale)^2 (the plan's objective)."""
     paper = BASELINES[task][method]
     total = 0.0
     for m in metrics:
-        col, scale = SCALES[m]
-        total += ((ours(store, cell, m) - paper[col]) / scale(paper)) ** 2
+        err = column_error(cal, m, paper, ours(store, cell, m))
+        if err is not None:
+            total += cal["weights"][m] * err**2
     return total
 
 
 class Calibration:
-    def __init__(self, ctx: Context, store: Store, runs: dict):
-        self.ctx, self.store, self.runs = ctx, store, runs
+    def __init__(self, ctx: Context, store: Store, runs: dict, cal: dict):
+        self.ctx, self.store, self.runs, self.cal = ctx, store, runs, cal
+        self.fits = fits(cal)
         self.results: dict[str, Result] = {}
 
     def cell(self, task, method, values):
@@ -195,7 +204,7 @@ class Calibration:
         return {**self.base(fit, fixed), **reading, **point}
 
     def run_stage(self, stage: int, fixed_sets=({},)):
-        fits = [f for f in FITS if f.stage == stage]
+        fits = [f for f in self.fits if f.stage == stage]
         cells = [self.cell(f.task, m, self.values(f, rd, p, fx)) for f in fits for fx in fixed_sets
                  for rd in f.readings(self.ctx.quick) for p in f.candidates(self.ctx.quick) for m in f.rows]
         self.store.ensure(cells, label=f"calibration stage {stage}")
@@ -207,7 +216,7 @@ class Calibration:
         for i, rd in enumerate(res.readings):
             for m in f.rows:
                 loss = lambda p, m=m, rd=rd: row_loss(  # noqa: E731
-                    self.store, self.cell(f.task, m, self.values(f, rd, p, fixed)), m, f.metrics, f.task)
+                    self.cal, self.store, self.cell(f.task, m, self.values(f, rd, p, fixed)), m, f.metrics, f.task)
                 res.scored[m, i] = fit_grid(f.candidates(self.ctx.quick), loss)
         return res
 
@@ -225,7 +234,7 @@ class Calibration:
         return tasks
 
 
-def report(cal: Calibration, presets: dict, wall: float, argv) -> str:
+def report(cal: Calibration, presets: dict, wall: float, argv, plan) -> str:
     ctx, store = cal.ctx, cal.store
     lines = ["# Calibration of the open choices on the paper's baseline rows\n",
              f"Command: `python -m analysis.calibrate {' '.join(argv)}`  ",
@@ -233,6 +242,9 @@ def report(cal: Calibration, presets: dict, wall: float, argv) -> str:
              f"workers {ctx.workers}; {len(store.results)} runs in {wall:.0f} s wall ({store.wall:.0f} s running).  ",
              f"Runs per grid point and row: {cal.runs}; seeds: run k uses SeedSequence({ctx.seed}, spawn_key=(k,)); "
              f"{'QUICK MODE: a smoke test of the machinery, not a calibration' if ctx.quick else 'full grids'}.\n",
+             f"Plan: `{plan.path.name}` sha256 `{plan.sha256}`"
+             f" ({'frozen in commit ' + plan.frozen_in() if plan.frozen_in() else 'not committed as it is'}): its "
+             "`[calibration]` section holds the grids, readings, columns, scales and weights run here.\n",
              "Fitted only on Tables 1, 3, 5 (the six methods without backward Q-learning); no backward-Q row, "
              "figure or claim is read. Objective and search: `analysis/calibrate.py`'s docstring.\n",
              "## Fitted values\n", "| fit | shared reading [summed loss] | row | its values | its loss |",
@@ -250,18 +262,22 @@ def report(cal: Calibration, presets: dict, wall: float, argv) -> str:
             lines.append(f"| {f.name}: the other readings | {'; '.join(others)} | | | |")
     lines += ["\n## The fit: ours beside the paper, baseline rows\n",
               "Each row at its fitted values under the fitted readings (paper-calibrated), the runs of the search "
-              "(the reproduction re-runs them at the paper's run counts).\n",
-              "| task | method | column | paper | ours | relative error |", "|---|---|---|---|---|---|"]
+              "(the reproduction re-runs them at the paper's run counts). *error* is (ours - paper) / scale, the "
+              "term the objective squares and weighs (scales and weights: the plan's `[calibration]`); a column "
+              "the paper leaves empty for a row is not fitted.\n",
+              "| task | method | column | paper | ours | error (in scales) |", "|---|---|---|---|---|---|"]
     for r in cal.results.values():
         f = r.fit
         reading = r.best_reading()[1]
         for m in f.rows:
             cell = cal.cell(f.task, m, cal.values(f, reading, r.best_point(m)[1]))
             for metric in f.metrics:
-                col = SCALES[metric][0]
-                paper, mine = BASELINES[f.task][m][col], ours(store, cell, metric)
-                lines.append(f"| {f.task} | {m} | {col if metric != 'trials_std' else 'Std. trials'} | {fmt(paper)} | "
-                             f"{fmt(mine)} | {fmt((mine - paper) / abs(paper) if paper else float('nan'), 2)} |")
+                paper = BASELINES[f.task][m].get(PAPER_COLUMN[metric])
+                mine = ours(store, cell, metric)
+                err = column_error(cal.cal, metric, BASELINES[f.task][m], mine)
+                lines.append(f"| {f.task} | {m} | {metric} | {fmt(paper)} | {fmt(mine)} | "
+                             f"{fmt(err, 2) if err is not None else 'not fitted'} |")
+    lines += ["\n## Which columns conflict\n", *conflicts(cal)]
     lines += ["\n## Every point's loss\n"]
     for r in cal.results.values():
         for (m, i), scored in r.scored.items():
@@ -273,6 +289,33 @@ def report(cal: Calibration, presets: dict, wall: float, argv) -> str:
     return "\n".join(lines)
 
 
+def conflicts(cal: Calibration) -> list[str]:
+    """Per shared reading of a stage-1 fit: for each column, the reading that fits that column
+    best (its rows at their best values under each reading), beside the joint best."""
+    out = []
+    for r in cal.results.values():
+        f = r.fit
+        if len(r.readings) < 2:
+            continue
+        joint = r.best_reading()[1]
+        per = {}
+        for metric in f.metrics:
+            scores = []
+            for i, rd in enumerate(r.readings):
+                total = 0.0
+                for m in f.rows:
+                    cell = cal.cell(f.task, m, cal.values(f, rd, best(r.scored[m, i])[1]))
+                    err = column_error(cal.cal, metric, BASELINES[f.task][m], ours(cal.store, cell, metric))
+                    total += err**2 if err is not None else 0.0
+                scores.append((total, i))
+            per[metric] = r.readings[min(scores)[1]]
+        against = [f"{m} (best under {_values(rd)})" for m, rd in per.items() if rd != joint]
+        out.append(f"- **{f.name}**: joint best {_values(joint)}; "
+                   + (f"columns that another reading fits better: {'; '.join(against)}." if against
+                      else "every column is fitted best by the joint reading.") + "\n")
+    return out or ["No fit has a shared reading to conflict over.\n"]
+
+
 def _values(point: dict) -> str:
     return ", ".join(f"{k}={v}" for k, v in point.items())
 
@@ -282,15 +325,27 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m analysis.calibrate", description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="tiny grids, 2-3 runs, small budgets: a smoke test")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--out", type=Path, default=Path("analysis/report"))
-    ap.add_argument("--presets", type=Path, default=PRESET_DIR, help="where to write the preset files")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="where calibration.md goes (default: analysis/report; with --quick: calibration-quick/)")
+    ap.add_argument("--presets", type=Path, default=None,
+                    help="where the preset files go (default: the package's bqlmj/presets, which the calibrated "
+                         "defaults are read from; with --quick: calibration-quick/)")
+    ap.add_argument("--plan", type=Path, default=PLAN, help="the plan whose [calibration] section to run")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--executor", choices=EXECUTORS, default="local")
     ap.add_argument("--ray-address")
     ap.add_argument("--runs-scale", type=float, default=1.0, help="multiply the runs per grid point")
     args = ap.parse_args(argv)
-    if args.workers < 1 or not args.runs_scale > 0:
-        print("analysis.calibrate: error: --workers must be >= 1 and --runs-scale > 0", file=sys.stderr)
+    if args.workers < 1 or not (args.runs_scale > 0 and math.isfinite(args.runs_scale)):
+        print("analysis.calibrate: error: --workers must be >= 1 and --runs-scale > 0 and finite", file=sys.stderr)
+        return 2
+    scratch = Path("calibration-quick")  # a smoke test never writes into the package or over a report
+    args.out = args.out or (scratch if args.quick else Path("analysis/report"))
+    args.presets = args.presets or (scratch if args.quick else PRESET_DIR)
+    try:
+        plan = load_plan(args.plan)
+    except ValueError as e:
+        print(f"analysis.calibrate: error: {e}", file=sys.stderr)
         return 2
     try:  # before the search: a folder that cannot be written fails now, not after 10 minutes
         for folder in (args.out, args.presets):
@@ -298,12 +353,13 @@ def main(argv=None) -> int:
     except OSError as e:
         print(f"analysis.calibrate: error: {folder} cannot be written: {e.strerror or e}", file=sys.stderr)
         return 2
-    runs = QUICK_RUNS if args.quick else {t: max(2, round(n * args.runs_scale)) for t, n in RUNS.items()}
+    cal_doc = plan.doc["calibration"]
+    runs = QUICK_RUNS if args.quick else {t: max(2, round(n * args.runs_scale)) for t, n in cal_doc["runs"].items()}
     ctx = Context(quick=args.quick, workers=args.workers, out=args.out, seed=args.seed, executor=args.executor,
                   ray_address=args.ray_address)
     store = Store(ctx)
     t0 = time.perf_counter()
-    cal = Calibration(ctx, store, runs)
+    cal = Calibration(ctx, store, runs, cal_doc)
     try:
         with Executor(args.workers, args.executor, args.ray_address) as store.executor:
             cal.run_stage(1)
@@ -322,7 +378,7 @@ def main(argv=None) -> int:
     wall = time.perf_counter() - t0
     for name, doc in presets.items():
         atomic(args.presets / f"{name}.json", json.dumps(doc, indent=2) + "\n")
-    atomic(args.out / "calibration.md", report(cal, {k: v["tasks"] for k, v in presets.items()}, wall, argv))
+    atomic(args.out / "calibration.md", report(cal, {k: v["tasks"] for k, v in presets.items()}, wall, argv, plan))
     print(f"calibration: {args.out / 'calibration.md'}; presets in {args.presets} ({wall:.0f} s)")
     return 0
 

@@ -144,3 +144,186 @@ def adjust(results: list[dict]) -> list[dict]:
     adjusted = holm([r["p"] for r in results])
     return [decide({**r, "p_holm": q}, q) if "p" in r and r.get("side") is not None else r
             for r, q in zip(results, adjusted)]
+
+
+# --- The confirmatory rule (analysis/plan.toml): effects on the baseline's gap, sized verdicts ---
+#
+# A claim "A is better than B" in a metric whose best attainable value is ``best`` (TS 397, P
+# 13, success 1, the rest 0) is measured on the scale of B's gap to that value:
+#
+#     r = (mean A - mean B) / (mean B - best),   e = -r  (e > 0: A closes that share of B's gap)
+#
+# so a method that halves the baseline's distance from the optimum has e = 0.5 whatever the
+# level of the baseline, ours or the paper's (whose e_p comes from its own means). The
+# interval is e_hat +- z sd_boot at level 1 - alpha/m (Bonferroni over the claim's family of
+# m tests; sd_boot from resampling A's and B's runs independently), and every verdict reads
+# that one interval [lo, hi]:
+#
+#   not testable here  >= at_bound of both samples sit at one bound (no method can be seen to beat the other)
+#   replicated         lo > 0 and lo <= e_p <= hi   (the claimed direction, consistent with the paper's size)
+#   larger             lo > 0 and lo > e_p          (the claimed direction, more than the paper's)
+#   smaller            lo > 0 and hi < e_p          (the claimed direction, excludes 0 and the paper's size)
+#   reversed           hi < 0
+#   no effect          -margin <= lo and hi <= margin, e_p outside [lo, hi]
+#   inconclusive       otherwise (stated with the claim's power)
+
+SIZED_VERDICTS = ("replicated", "larger", "smaller", "no effect", "reversed", "inconclusive", "not testable here")
+DECIDED = ("replicated", "larger", "smaller", "no effect", "reversed")
+
+
+def gap_effect(a, b, best: float) -> float:
+    """e = -(mean a - mean b) / (mean b - best): the share of b's gap to ``best`` that a closes."""
+    gap = np.mean(b) - best
+    return float(-(np.mean(a) - np.mean(b)) / gap) if gap != 0 else math.nan
+
+
+def boot_sd(a, b, best: float, n: int = N_BOOT, seed: int = 0) -> float:
+    """Bootstrap sd of ``gap_effect`` (a and b resampled independently, in chunks)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    rng = np.random.default_rng(seed)
+    out = []
+    for size in [500] * (n // 500) + ([n % 500] if n % 500 else []):
+        ma = a[rng.integers(0, a.size, (size, a.size))].mean(1)
+        mb = b[rng.integers(0, b.size, (size, b.size))].mean(1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out.append(-(ma - mb) / (mb - best))
+    e = np.concatenate(out)
+    e = e[np.isfinite(e)]
+    return float(np.std(e, ddof=1)) if e.size > 1 else math.nan
+
+
+def z_of(alpha: float, m: int) -> float:
+    """The two-sided Bonferroni critical value for a family of m tests."""
+    return float(norm.ppf(1 - alpha / (2 * max(m, 1))))
+
+
+def sized_verdict(lo: float, hi: float, paper: float | None, margin: float) -> str:
+    """The verdict of the interval [lo, hi] of e against the paper's e_p (see above)."""
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return "inconclusive"
+    has_paper = paper is not None and np.isfinite(paper)
+    if lo > 0:
+        if not has_paper or lo <= paper <= hi:
+            return "replicated"
+        return "larger" if lo > paper else "smaller"
+    if hi < 0:
+        return "reversed"
+    if -margin <= lo and hi <= margin and not (has_paper and lo <= paper <= hi):
+        return "no effect"
+    return "inconclusive"
+
+
+def gap_se(sd_a: float, sd_b: float, gap_b: float, e: float, n: int) -> float:
+    """Normal-theory sd of e at n runs per arm (delta method: e = 1 - (mean a - best)/(mean b - best),
+    the ratio R = 1 - e of two independent means)."""
+    return math.sqrt(sd_a**2 + (1 - e) ** 2 * sd_b**2) / (abs(gap_b) * math.sqrt(n))
+
+
+def power(e: float, sd_a: float, sd_b: float, gap_b: float, n: int, alpha: float, m: int) -> float:
+    """Pr(lo > 0) when the true effect is e > 0, at n runs per arm: Phi(e / se - z)."""
+    if not (e > 0 and gap_b != 0):
+        return math.nan
+    return float(norm.cdf(e / gap_se(sd_a, sd_b, gap_b, e, n) - z_of(alpha, m)))
+
+
+def runs_for_power(e: float, sd_a: float, sd_b: float, gap_b: float, alpha: float, m: int,
+                   target: float = 0.9) -> float:
+    """The least n per arm with ``power`` >= target (closed form; inf when e <= 0)."""
+    if not (e > 0 and gap_b != 0):
+        return math.inf
+    k = (z_of(alpha, m) + norm.ppf(target)) * math.sqrt(sd_a**2 + (1 - e) ** 2 * sd_b**2) / (abs(gap_b) * e)
+    return float(math.ceil(k**2))
+
+
+def mde(sd_a: float, sd_b: float, gap_b: float, n: int, alpha: float, m: int, target: float = 0.9) -> float:
+    """The least effect e detected with power ``target`` at n runs per arm (fixed point in e)."""
+    if gap_b == 0 or n < 2:
+        return math.nan
+    e = 0.0
+    for _ in range(50):
+        e_new = (z_of(alpha, m) + norm.ppf(target)) * gap_se(sd_a, sd_b, gap_b, e, n)
+        if abs(e_new - e) < 1e-12:
+            break
+        e = e_new
+    return float(e)
+
+
+def decide_shift(a, b, best: float, paper: float | None, alpha: float, m: int, margin: float,
+                 bounds: tuple = (), at: float = AT_BOUND, n_boot: int = N_BOOT, seed: int = 0) -> dict:
+    """The sized comparison of one claim: e, its interval at 1 - alpha/m, the verdict. ``bounds``:
+    the values the metric cannot pass (its best first); at one of them in >= ``at`` of both
+    samples, the claim is not testable here."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    nan = (int(np.sum(~np.isfinite(a))), int(np.sum(~np.isfinite(b))))
+    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+    out = {"n": (a.size, b.size), "nan": nan, "paper_effect": paper, "effect": math.nan, "sd": math.nan,
+           "ci": (math.nan, math.nan), "z": z_of(alpha, m), "bound": None,
+           "mean_diff": float(a.mean() - b.mean()) if a.size and b.size else math.nan}
+    if a.size < 2 or b.size < 2:
+        return {**out, "verdict": "inconclusive"}
+    out["bound"] = bound = next((v for v in (best, *bounds) if np.mean(a == v) >= at and np.mean(b == v) >= at),
+                                None)
+    if bound is not None or np.mean(b) == best:
+        return {**out, "bound": best if bound is None else bound, "verdict": "not testable here"}
+    e = gap_effect(a, b, best)
+    sd = boot_sd(a, b, best, n_boot, seed)
+    lo, hi = e - out["z"] * sd, e + out["z"] * sd
+    return {**out, "effect": e, "sd": sd, "ci": (lo, hi), "verdict": sized_verdict(lo, hi, paper, margin)}
+
+
+def simulated_power(draw_a, draw_b, best: float, n: int, alpha: float, m: int, sims: int = 400,
+                    n_boot: int = 400, seed: int = 0) -> float:
+    """Pr(lo > 0) by simulation: ``draw_a(rng, n)``, ``draw_b(rng, n)`` give one experiment's runs,
+    decided by the same interval as ``decide_shift``."""
+    rng = np.random.default_rng(seed)
+    z = z_of(alpha, m)
+    hits = 0
+    for i in range(sims):
+        a, b = draw_a(rng, n), draw_b(rng, n)
+        e = gap_effect(a, b, best)
+        hits += e - z * boot_sd(a, b, best, n_boot, seed + 1 + i) > 0
+    return hits / sims
+
+
+# --- Trends over a grid (Figs. 5 and 13): a stratified Jonckheere-Terpstra statistic ---
+
+def trend_tau(groups: list[list[np.ndarray]]) -> float:
+    """Kendall-type trend of a grid: ``groups[s][k]`` are the runs at level k (increasing) of
+    the axis under test, in stratum s (a level of the other axis). tau is the share of
+    cross-level pairs (i < j, same stratum) with y_j > y_i minus the share with y_j < y_i:
+    +1 when the metric rises with the axis in every pair, 0 with no trend; ties count 0."""
+    num = den = 0.0
+    for strata in groups:
+        for i in range(len(strata)):
+            xi = np.sort(strata[i])
+            for j in range(i + 1, len(strata)):
+                yj = strata[j]
+                below = np.searchsorted(xi, yj, side="left").sum()  # pairs with x_i < y_j
+                above = (xi.size - np.searchsorted(xi, yj, side="right")).sum()  # x_i > y_j
+                num += below - above
+                den += xi.size * yj.size
+    return float(num / den) if den else math.nan
+
+
+def trend_test(groups: list[list[np.ndarray]], alpha: float, m: int, margin: float, n_boot: int = 1000,
+               seed: int = 0) -> dict:
+    """tau, its interval tau +- z sd_boot at 1 - alpha/m (runs resampled within each grid cell),
+    and a verdict: replicated (lo > 0), reversed (hi < 0), no effect (inside +-margin), else
+    inconclusive. The paper gives no size for its trends, so "replicated" is the direction."""
+    groups = [[np.asarray(g, float)[np.isfinite(g)] for g in strata] for strata in groups]
+    tau = trend_tau(groups)
+    rng = np.random.default_rng(seed)
+    boots = [trend_tau([[g[rng.integers(0, g.size, g.size)] for g in strata] for strata in groups])
+             for _ in range(n_boot)]
+    sd = float(np.std(boots, ddof=1))
+    z = z_of(alpha, m)
+    lo, hi = tau - z * sd, tau + z * sd
+    if lo > 0:
+        verdict = "replicated"
+    elif hi < 0:
+        verdict = "reversed"
+    elif -margin <= lo and hi <= margin:
+        verdict = "no effect"
+    else:
+        verdict = "inconclusive"
+    return {"tau": tau, "sd": sd, "ci": (lo, hi), "z": z, "verdict": verdict}

@@ -21,6 +21,8 @@ from bqlmj.physics import PHYSICS
 TASKS = tasks.names()  # the paper's three; tasks.names() also lists any registered since
 from bqlmj.tasks.cartpole import INTEGRATORS  # noqa: E402 (the readings of Eqs. 13, 15)
 TEST_POLICIES = ("greedy", "boltzmann")
+SARSA_FORWARD = ("eq3", "eq9")  # readings of Algorithm 6's forward update
+TEST_STARTS = ("drawn", "rest")  # readings of the mountain car's test starts
 MAX_EPISODES, MAX_STEPS, MAX_TEST_STEPS = 10**7, 10**7, 10**15
 
 
@@ -73,6 +75,10 @@ class Config:
     test_policy: str = _f("greedy", "CHOICE: how test episodes act: greedy, or boltzmann (the method's own "
                           "selection at the last learning episode's temperature, no updates)", TEST_POLICIES)
     protocol_seed: int = _f(2013, "mountain car: seed of the shared learning and test starts")
+    sarsa_forward: str = _f("eq3", "CHOICE (bq-sarsa): the forward update of Algorithm 6, Sarsa's Eq. (3), or "
+                            "Eq. (9) (Q-learning's max) as the algorithm writes it", SARSA_FORWARD)
+    test_starts: str = _f("drawn", "CHOICE (mountain car): test from the drawn starts, or from rest (their x, "
+                          "v = 0)", TEST_STARTS)
     starts: str = _f("full", "CHOICE (mountain car): random starts over the full state space, or valley "
                      "(x ~ U(-0.6, -0.4), v = 0)", ("full", "valley"))
 
@@ -197,6 +203,12 @@ def validate(cfg: Config) -> None:
     _check(cfg.angle_unit == "rad" or cfg.integrator == "explicit", "angle_unit deg goes with integrator explicit")
     _check(cfg.starts in ("full", "valley"), f"starts must be full or valley, got {cfg.starts!r}")
     _check(cfg.starts == "full" or cfg.task == "mountaincar", "starts valley is a reading of the mountain car's starts")
+    _check(cfg.sarsa_forward in SARSA_FORWARD,
+           f"sarsa_forward must be one of {', '.join(SARSA_FORWARD)}, got {cfg.sarsa_forward!r}")
+    _check(cfg.sarsa_forward == "eq3" or cfg.method == "bq-sarsa",
+           "sarsa_forward eq9 is a reading of Algorithm 6: method bq-sarsa only")
+    _check(cfg.test_starts in TEST_STARTS, f"test_starts must be one of {', '.join(TEST_STARTS)}, got {cfg.test_starts!r}")
+    _check(cfg.test_starts == "drawn" or cfg.task == "mountaincar", "test_starts rest is a reading of the mountain car's")
     _check(cfg.test_policy in TEST_POLICIES,
            f"test_policy must be one of {', '.join(TEST_POLICIES)}, got {cfg.test_policy!r}")
     _check(not cfg.model_file or cfg.physics != "equations",

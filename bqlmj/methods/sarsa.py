@@ -2,21 +2,45 @@
 
     Q(s, a) += alpha [r + gamma Q(s', a') - Q(s, a)],
 
-on-policy: a' is chosen before the update (Algorithm 2)."""
+on-policy: a' is chosen before the update (Algorithm 2).
+
+Algorithm 6 (BQSA) chooses a_{t+1} first, as Sarsa does, but writes its forward update as
+"according to Eq. (9)", the max update of Q-learning. Both readings run: ``sarsa_forward``
+"eq3" (the default, Sarsa's Eq. 3) or "eq9" (max_a' Q(s', a') in place of Q(s', a'), a'
+still chosen before the update); "eq9" is accepted for bq-sarsa only."""
+
+from typing import NamedTuple
 
 from bqlmj._jit import hot
 from bqlmj.methods import Method
-from bqlmj.methods.common import boltzmann_select, no_state, scheduled_params, scheduled_temperature
+from bqlmj.methods.common import boltzmann_select, no_state, row_max, scheduled_temperature
+
+
+class Params(NamedTuple):
+    """Eq. (3)'s alpha, gamma, the temperature schedule (as ``common.Scheduled``) and the
+    forward update's reading: ``forward_max`` is Eq. (9)'s max in place of Q(s', a')."""
+
+    alpha: float
+    gamma: float
+    t0: float
+    t_decay: float
+    t_min: float
+    forward_max: bool
+
+
+def params(cfg) -> Params:
+    return Params(cfg.alpha, cfg.gamma, cfg.t0, cfg.t_decay, cfg.t_min, cfg.sarsa_forward == "eq9")
 
 
 @hot
 def update(hp, Q, s, a, r, s2, a2, terminal, t, ms):
-    """Eq. (3); the value of a terminal state is 0. Returns the TD error."""
-    nxt = 0.0 if terminal else Q[s2, a2]
+    """Eq. (3) (or Eq. (9)'s max with ``forward_max``); the value of a terminal state is 0.
+    Returns the TD error."""
+    nxt = 0.0 if terminal else (row_max(Q, s2) if hp.forward_max else Q[s2, a2])
     delta = r + hp.gamma * nxt - Q[s, a]
     Q[s, a] += hp.alpha * delta
     return delta
 
 
-METHOD = Method("sarsa", "Sarsa", on_policy=True, params=scheduled_params, new_state=no_state,
+METHOD = Method("sarsa", "Sarsa", on_policy=True, params=params, new_state=no_state,
                 temperature=scheduled_temperature, select=boltzmann_select, update=update)

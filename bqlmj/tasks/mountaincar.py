@@ -196,7 +196,10 @@ def starts(cfg) -> tuple[np.ndarray, np.ndarray]:
     draw = STARTS[cfg.starts]
     for row in out:
         draw(rng, row)
-    return out[: cfg.episodes], out[cfg.episodes:]
+    test = out[cfg.episodes:]
+    if cfg.test_starts == "rest":  # CHOICE: the other reading of the test starts, at rest
+        test[:, 1] = 0.0
+    return out[: cfg.episodes], test
 
 
 def protocol(cfg, learner):
