@@ -47,6 +47,8 @@ class Claim:
 
     def text(self) -> str:
         over = "".join(f", {k} {v}" for k, v in self.a_over.items())
+        if self.kind == "always":
+            return f"{self.task}: {self.a}{over} always at the best {self.metric} (every run), unlike {self.b}"
         return f"{self.task}: {self.a}{over} {self.direction} {self.metric} than {self.b}"
 
 

@@ -221,9 +221,10 @@ def gap_se(sd_a: float, sd_b: float, gap_b: float, e: float, n: int) -> float:
 
 def power(e: float, sd_a: float, sd_b: float, gap_b: float, n: int, alpha: float, m: int) -> float:
     """Pr(lo > 0) when the true effect is e > 0, at n runs per arm: Phi(e / se - z)."""
-    if not (e > 0 and gap_b != 0):
+    if not (e > 0 and gap_b != 0 and n >= 2):
         return math.nan
-    return float(norm.cdf(e / gap_se(sd_a, sd_b, gap_b, e, n) - z_of(alpha, m)))
+    se = gap_se(sd_a, sd_b, gap_b, e, n)
+    return 1.0 if se == 0 else float(norm.cdf(e / se - z_of(alpha, m)))
 
 
 def runs_for_power(e: float, sd_a: float, sd_b: float, gap_b: float, alpha: float, m: int,
@@ -232,7 +233,7 @@ def runs_for_power(e: float, sd_a: float, sd_b: float, gap_b: float, alpha: floa
     if not (e > 0 and gap_b != 0):
         return math.inf
     k = (z_of(alpha, m) + norm.ppf(target)) * math.sqrt(sd_a**2 + (1 - e) ** 2 * sd_b**2) / (abs(gap_b) * e)
-    return float(math.ceil(k**2))
+    return float(max(2, math.ceil(k**2)))
 
 
 def mde(sd_a: float, sd_b: float, gap_b: float, n: int, alpha: float, m: int, target: float = 0.9) -> float:
@@ -245,7 +246,7 @@ def mde(sd_a: float, sd_b: float, gap_b: float, n: int, alpha: float, m: int, ta
         if abs(e_new - e) < 1e-12:
             break
         e = e_new
-    return float(e)
+    return float(e) if e <= 1 else math.inf  # e cannot pass 1 (A at the best value): not detectable
 
 
 def decide_shift(a, b, best: float, paper: float | None, alpha: float, m: int, margin: float,

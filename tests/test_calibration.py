@@ -217,7 +217,7 @@ def test_calibrate_quick_end_to_end(tmp_path):
     assert cal["tasks"]["cartpole"]["all"]["integrator"] in ("explicit", "semi-implicit")
     assert lit["tasks"]["cartpole"]["all"]["integrator"] == "explicit"
     assert set(cal["tasks"]["cliffwalk"]["methods"]) == {"q", "sarsa", "sa-q", "eql", "esl", "adaptive-q"}
-    assert set(cal["tasks"]["mountaincar"]["all"]) == {"test_policy", "starts"}
+    assert set(cal["tasks"]["mountaincar"]["all"]) == {"test_policy", "starts", "test_starts"}
     # No backward-Q method is ever a target or a scope.
     assert "bq-" not in json.dumps(cal) and "| bq-" not in text
     cfg = default_config("cliffwalk", "sa-q", preset=str(presets / "paper-calibrated.json"))

@@ -1,0 +1,457 @@
+"""The confirmatory reproduction under the frozen plan: ``python -m analysis.confirm``.
+
+Runs every claim and trend of ``analysis/plan.toml`` at the plan's run counts, on the seed
+its sha256 fixes, decides each with the plan's rule (``analysis/stats.py``: sized verdicts
+on the baseline's gap, Bonferroni within each family) and writes ``REPRODUCTION.md``,
+``claims.csv``, ``trends.csv`` and Tables 1-6 into ``--out``, and a row into the ledger
+(``analysis/report/ledger.csv``). ``--exploratory`` runs the same claims on the
+exploratory seed at the paper's run counts and writes ``power.csv``: each claim's power
+there and the runs it needs for the plan's power, with the counts that fit the plan's
+budget (how the plan's counts were set). ``--quick`` is a smoke test into scratch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import math
+import os
+import platform
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from analysis.common import PAPER_RUNS, QUICK_RUNS, Context, atomic, dump_json, fmt, open_store, write_csv
+from analysis.fig5 import FIGURE as FIG5
+from analysis.fig13 import FIGURE as FIG13
+from analysis.plan import PLAN, Claim, Plan, Trend
+from analysis.plan import load as load_plan
+from analysis.stats import DECIDED, SIZED_VERDICTS, decide_shift, mde, power, runs_for_power, trend_test, z_of
+from analysis.table1 import TABLE as T1
+from analysis.table2 import TABLE as T2
+from analysis.table3 import TABLE as T3
+from analysis.table4 import TABLE as T4
+from analysis.table5 import TABLE as T5
+from analysis.table6 import TABLE as T6
+
+TABLES = (T1, T2, T3, T4, T5, T6)
+GRIDS = {5: FIG5, 13: FIG13}
+LEDGER = Path(__file__).parent / "report" / "ledger.csv"
+LEDGER_FIELDS = ("date", "plan_sha256", "frozen_in", "seed", "physics", "claims", *SIZED_VERDICTS, "trends",
+                 "trends_replicated", "trends_reversed", "trends_no_effect", "trends_inconclusive", "wall_s")
+
+
+@dataclass
+class Session:
+    plan: Plan
+    ctx: Context
+    mode: str  # "confirmatory", "exploratory" or "quick"
+    paper_runs: bool = False  # the paper's run counts in place of the plan's (a re-run on costlier physics)
+
+    def runs(self, item: Claim | Trend) -> int:
+        if self.mode == "quick":
+            return QUICK_RUNS[item.task]
+        if self.mode == "exploratory" or self.paper_runs:
+            return PAPER_RUNS[item.task]
+        return item.runs
+
+    def claim_cells(self, c: Claim) -> tuple[tuple, tuple]:
+        n = self.runs(c)
+        return (self.ctx.cell(c.task, c.a, runs=n, **c.a_over), self.ctx.cell(c.task, c.b, runs=n, **c.b_over))
+
+    def trend_cells(self, t: Trend) -> list[list[tuple]]:
+        """cells[s][k]: level k of the axis under test, in stratum s (a level of the other axis)."""
+        g = GRIDS[t.figure]
+        axes = {"alpha_b": g.alpha_b, "gamma_b": g.gamma_b}
+        other = "gamma_b" if t.axis == "alpha_b" else "alpha_b"
+        n = self.runs(t)
+        return [[self.ctx.cell(t.task, g.method, runs=n, **{t.axis: v, other: o}) for v in axes[t.axis]]
+                for o in axes[other]]
+
+    def cells(self) -> list[tuple]:
+        out = [x for c in self.plan.claims for x in self.claim_cells(c)]
+        out += [x for t in self.plan.trends for row in self.trend_cells(t) for x in row]
+        return out + [c for t in TABLES for c in t.cells(self.ctx)]
+
+
+def values(store, cell, metric) -> np.ndarray:
+    return store.metric(cell, metric)
+
+
+def decide_claims(s: Session, store) -> list[dict]:
+    plan, rule, test = s.plan, s.plan.rule, s.plan.test
+    out = []
+    for c in plan.claims:
+        ca, cb = s.claim_cells(c)
+        a, b = values(store, ca, c.metric), values(store, cb, c.metric)
+        best = plan.best[c.metric]
+        e_p = -(c.paper_a - c.paper_b) / (c.paper_b - best) if c.paper_b != best else math.nan
+        m = plan.family_size(c.family)
+        row = {"id": c.id, "family": c.family, "claim": c.text(), "m": m, "paper_a": c.paper_a,
+               "paper_b": c.paper_b, "paper_e": e_p}
+        if c.kind == "always":
+            hit_a, hit_b = float(np.mean(a == best)), float(np.mean(b == best))
+            row.update(effect=hit_a, ci=(math.nan, math.nan), n=(a.size, b.size), mean_diff=float(a.mean() - b.mean()),
+                       verdict="replicated" if hit_a == 1.0 else "reversed", control_share=hit_b)
+            out.append(row)
+            continue
+        r = decide_shift(a, b, best, e_p, test["alpha"], m, rule["margin"], tuple(plan.doc["bounds"].get(c.metric, ())),
+                         rule["at_bound"], test["n_boot"])
+        if not c.testable:
+            r = {**r, "verdict": "not testable here", "reason": c.reason}
+        fin_a, fin_b = a[np.isfinite(a)], b[np.isfinite(b)]
+        sd_a = float(np.std(fin_a, ddof=1)) if fin_a.size > 1 else math.nan
+        sd_b = float(np.std(fin_b, ddof=1)) if fin_b.size > 1 else math.nan
+        gap = float(np.mean(fin_b) - best) if fin_b.size else math.nan
+        n = min(r["n"])
+        row.update(r, sd_a=sd_a, sd_b=sd_b, gap_b=gap,
+                   power=power(e_p, sd_a, sd_b, gap, n, test["alpha"], m) if math.isfinite(gap) else math.nan,
+                   mde=mde(sd_a, sd_b, gap, n, test["alpha"], m, test["power"]) if math.isfinite(gap) else math.nan,
+                   runs_needed=runs_for_power(e_p, sd_a, sd_b, gap, test["alpha"], m, test["power"])
+                   if math.isfinite(gap) and np.isfinite(e_p) else math.inf,
+                   seconds_per_run=float(np.mean([x.get("time_s", 0.0) for x in store.rows(ca) + store.rows(cb)])))
+        out.append(row)
+    return out
+
+
+def decide_trends(s: Session, store) -> list[dict]:
+    plan = s.plan
+    out = []
+    for t in plan.trends:
+        sign = 1.0 if (t.better == "smaller") == (t.direction == "lower") else -1.0  # metric rises with the axis
+        groups = [[sign * values(store, cell, t.metric) for cell in row] for row in s.trend_cells(t)]
+        m = plan.family_size(t.family)
+        r = trend_test(groups, plan.test["alpha"], m, plan.rule["trend_margin"], n_boot=plan.test["n_boot"] // 2)
+        n0 = min(len(g) for row in groups for g in row)
+        k = (r["z"] + float(_ppf(plan.test["power"]))) * r["sd"] / r["tau"] if r["tau"] > 0 else math.inf
+        need = math.ceil(n0 * k**2) if math.isfinite(k) else math.inf
+        secs = [x.get("time_s", 0.0) for row in s.trend_cells(t) for cell in row for x in store.rows(cell)]
+        out.append({"id": t.id, "family": t.family, "claim": t.text(), "m": m, "n": n0, **r, "runs_needed": need,
+                    "seconds_per_run": float(np.mean(secs)), "cells": len(groups) * len(groups[0])})
+    return out
+
+
+def _ppf(p):
+    from scipy.stats import norm
+
+    return norm.ppf(p)
+
+
+def allocate(claims: list[dict], trends: list[dict], plan: Plan, budget_s: float, workers: int) -> dict:
+    """Runs per claim and trend: the runs each needs for the plan's power, at least the paper's,
+    capped by one common cap, the largest whose run time fits ``budget_s`` on ``workers``."""
+    items = []  # (id, needed, cost of one run per arm: both arms, or every grid cell)
+    by_id = {c.id: c for c in plan.claims}
+    for r in claims:
+        c = by_id[r["id"]]
+        paper = PAPER_RUNS[c.task]
+        tested = c.testable and c.kind == "shift" and r["verdict"] != "not testable here"
+        need = r["runs_needed"] if tested else paper  # inf (no paper effect to detect) meets the cap
+        items.append((r["id"], paper, need, 2 * r.get("seconds_per_run", 0.0)))
+    for r in trends:
+        items.append((r["id"], 100, r["runs_needed"], r["cells"] * r["seconds_per_run"]))
+
+    def cost(cap):
+        return sum(max(p, min(n, cap)) * c for _, p, n, c in items) / workers
+
+    lo, hi = 100, 10**6
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if cost(mid) <= budget_s else (lo, mid)
+    return {"cap": lo, "seconds": cost(lo), "runs": {i: int(max(p, min(n, lo))) for i, p, n, _ in items}}
+
+
+def table_lines(rows: list[dict], families: dict) -> list[str]:
+    out = []
+    for fam, title in families.items():
+        mine = [r for r in rows if r["family"] == fam and "tau" not in r]
+        if not mine:
+            continue
+        m = mine[0]["m"]
+        out += [f"### Family `{fam}`: {title}\n", f"m = {m} tests; every interval at 1 - 0.05/{m} "
+                f"(z = {fmt(z_of(0.05, m), 3)}).\n",
+                "| id | claim | paper: A / B (e) | ours: e [interval] | mean A - B | runs (NaN) | power | MDE | verdict |",
+                "|---|---|---|---|---|---|---|---|---|"]
+        for r in mine:
+            lo, hi = r["ci"]
+            nan = r.get("nan", (0, 0))
+            runs = f"{r['n'][0]}, {r['n'][1]}" + (f" ({nan[0]}, {nan[1]})" if any(nan) else "")
+            verdict = r["verdict"]
+            if r.get("reason"):
+                verdict += f" ({r['reason']})"
+            elif verdict == "not testable here" and r.get("bound") is not None:
+                verdict += f" (both at {fmt(r['bound'])})"
+            if "control_share" in r:
+                verdict += f"; {fmt(r['control_share'])} of {r['claim'].split(' than ')[-1]}'s runs too"
+                eff = f"share at best {fmt(r['effect'])}"
+            else:
+                eff = f"{fmt(r['effect'], 3)} [{fmt(lo, 3)}, {fmt(hi, 3)}]"
+            out.append(f"| {r['id']} | {r['claim']} | {fmt(r['paper_a'])} / {fmt(r['paper_b'])} "
+                       f"({fmt(r['paper_e'], 3)}) | {eff} | {fmt(r['mean_diff'])} | {runs} | "
+                       f"{fmt(r.get('power'), 2)} | {fmt(r.get('mde'), 3)} | **{verdict}** |")
+        out.append("")
+    return out
+
+
+def trend_lines(rows: list[dict]) -> list[str]:
+    out = ["| id | claim | tau [interval] | runs per grid cell | verdict |", "|---|---|---|---|---|"]
+    for r in rows:
+        lo, hi = r["ci"]
+        out.append(f"| {r['id']} | {r['claim']} | {fmt(r['tau'], 3)} [{fmt(lo, 3)}, {fmt(hi, 3)}] | {r['n']} | "
+                   f"**{r['verdict']}** |")
+    return out + [""]
+
+
+def bqsa_lines(rows: list[dict]) -> list[str]:
+    by = {r["id"]: r for r in rows}
+    out = ["| claim | Eq. (3) (primary): e [interval], verdict | Eq. (9): e [interval], verdict |", "|---|---|---|"]
+    for r in rows:
+        if r["family"] != "bqsa-eq9":
+            continue
+        primary = by.get(r["id"].replace("-eq9", ""))
+        if primary is None:
+            continue
+        cell = lambda x: f"{fmt(x['effect'], 3)} [{fmt(x['ci'][0], 3)}, {fmt(x['ci'][1], 3)}], **{x['verdict']}**"  # noqa: E731
+        out.append(f"| {primary['claim']} | {cell(primary)} | {cell(r)} |")
+    return out + [""]
+
+
+def counts(rows: list[dict], families=None) -> dict:
+    keep = [r for r in rows if families is None or r["family"] in families]
+    return {v: sum(r["verdict"] == v for r in keep) for v in SIZED_VERDICTS}
+
+
+def read_ledger(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    return list(csv.DictReader(io.StringIO(path.read_text())))
+
+
+def append_ledger(path: Path, row: dict) -> None:
+    """One row per confirmatory run; the header is written with the first. A single O_APPEND
+    write: two runs at once cannot interleave their rows."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, LEDGER_FIELDS, lineterminator="\n")
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    try:
+        if os.fstat(fd).st_size == 0:
+            w.writeheader()
+        w.writerow({k: row.get(k, "") for k in LEDGER_FIELDS})
+        os.write(fd, buf.getvalue().encode())
+    finally:
+        os.close(fd)
+
+
+def ledger_lines(rows: list[dict]) -> list[str]:
+    out = ["| date | plan sha256 | frozen in | physics | claims | replicated | larger | smaller | no effect | reversed "
+           "| inconclusive | not testable | trends (replicated) |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        out.append(f"| {r['date']} | `{r['plan_sha256'][:16]}` | `{(r['frozen_in'] or 'not frozen')[:10]}` | "
+                   f"{r['physics']} | {r['claims']} | {r['replicated']} | {r['larger']} | {r['smaller']} | "
+                   f"{r['no effect']} | {r['reversed']} | {r['inconclusive']} | {r['not testable here']} | "
+                   f"{r['trends']} ({r['trends_replicated']}) |")
+    return out + [""]
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    ap = argparse.ArgumentParser(prog="python -m analysis.confirm", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--plan", type=Path, default=PLAN, help="the plan (default: analysis/plan.toml)")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="where the report goes (default: confirmation/; --exploratory: exploration/; --quick: "
+                         "confirm-quick/)")
+    ap.add_argument("--exploratory", action="store_true",
+                    help="the plan's claims on the exploratory seed at the paper's run counts: power.csv")
+    ap.add_argument("--quick", action="store_true", help="a smoke test: a few runs, small budgets, into scratch")
+    ap.add_argument("--physics", default=None, help="re-run the plan on another physics (default: the plan's)")
+    ap.add_argument("--paper-runs", action="store_true",
+                    help="the paper's run counts (100, 100, 50) in place of the plan's: for a costlier physics")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--executor", choices=("local", "ray"), default="local")
+    ap.add_argument("--ray-address")
+    ap.add_argument("--resume", action="store_true", help="keep the runs journaled in --out by an interrupted run")
+    ap.add_argument("--force", action="store_true", help="start anew in an --out that holds a run")
+    ap.add_argument("--ledger", type=Path, default=None,
+                    help="the ledger a confirmatory run appends to (default: analysis/report/ledger.csv; "
+                         "--quick: the --out folder's)")
+    ap.add_argument("--against", type=Path, default=None, metavar="DIR",
+                    help="a folder with another run's claims.csv and trends.csv (e.g. analysis/report, the "
+                         "equations): the report adds where their verdicts agree and where they differ")
+    ap.add_argument("--allow-unfrozen", action="store_true",
+                    help="run a confirmatory run under a plan that is not committed as it is (labelled so)")
+    args = ap.parse_args(argv)
+    prog = "analysis.confirm"
+    try:
+        plan = load_plan(args.plan)
+    except ValueError as e:
+        print(f"{prog}: error: {e}", file=sys.stderr)
+        return 2
+    mode = "quick" if args.quick else "exploratory" if args.exploratory else "confirmatory"
+    args.out = args.out or Path({"quick": "confirm-quick", "exploratory": "exploration"}.get(mode, "confirmation"))
+    physics = args.physics or plan.doc["physics"]
+    from bqlmj.physics import PHYSICS
+
+    if physics not in PHYSICS or args.workers < 1:
+        print(f"{prog}: error: --physics must be one of {', '.join(PHYSICS)} and --workers >= 1", file=sys.stderr)
+        return 2
+    frozen = plan.frozen_in()
+    if mode == "confirmatory" and not frozen and not args.allow_unfrozen:
+        print(f"{prog}: error: {args.plan} is not committed as it is: freeze the plan in a commit first "
+              "(or --allow-unfrozen)", file=sys.stderr)
+        return 2
+    stamp = args.out / "plan.sha256"
+    if args.resume:
+        if not stamp.exists() or stamp.read_text().strip() != plan.sha256:
+            was = stamp.read_text().strip()[:16] if stamp.exists() else "none"
+            print(f"{prog}: error: --resume: the runs in {args.out} were made under plan {was}, not "
+                  f"{plan.sha256[:16]}: a changed plan starts anew in another --out", file=sys.stderr)
+            return 2
+    elif (args.out / "runs.jsonl").exists() and not args.force:
+        print(f"{prog}: error: {args.out} holds a run: --resume it or --force a new one", file=sys.stderr)
+        return 2
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+        atomic(stamp, plan.sha256 + "\n")
+    except OSError as e:
+        print(f"{prog}: error: --out {args.out} cannot be written: {e.strerror or e}", file=sys.stderr)
+        return 2
+    import signal
+
+    signal.signal(signal.SIGTERM, lambda *a: (_ for _ in ()).throw(KeyboardInterrupt()))
+    seed = plan.test["exploratory_seed"] if mode == "exploratory" else plan.seed
+    ctx = Context(physics=physics, quick=mode == "quick", workers=args.workers, out=args.out, seed=seed,
+                  executor=args.executor, ray_address=args.ray_address, preset=plan.doc["preset"])
+    session = Session(plan, ctx, mode, args.paper_runs)
+    store = open_store(ctx, args)
+    from bqlmj.executor import Executor
+
+    t0 = time.perf_counter()
+    try:
+        with Executor(args.workers, args.executor, args.ray_address) as store.executor:
+            store.ensure(session.cells(), label=f"{mode} runs")
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted; {len(store.results)} finished runs are in {store.journal}; continue with the "
+              "same options and --resume", file=sys.stderr)
+        return 130
+    wall = time.perf_counter() - t0
+    claims, trends = decide_claims(session, store), decide_trends(session, store)
+    write_csv(args.out / "claims.csv", _uniform([_flat(r) for r in claims]))
+    write_csv(args.out / "trends.csv", _uniform([_flat(r) for r in trends]))
+    if mode == "exploratory":
+        alloc = allocate(claims, trends, plan, plan.test["budget_minutes"] * 60 * 0.6, args.workers)
+        write_csv(args.out / "power.csv", [{"id": r["id"], "family": r["family"], "m": r["m"],
+                                            "paper_e": r.get("paper_e"), "effect": r.get("effect", r.get("tau")),
+                                            "power_at_paper_runs": r.get("power"), "runs_needed": r["runs_needed"],
+                                            "seconds_per_run": r["seconds_per_run"], "verdict": r["verdict"],
+                                            "plan_runs": alloc["runs"][r["id"]]} for r in claims + trends])
+        dump_json(args.out / "allocation.json", alloc)
+    ledger = args.ledger or (args.out / "ledger.csv" if mode == "quick" else LEDGER)
+    row = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "plan_sha256": plan.sha256,
+           "frozen_in": frozen or "", "seed": seed, "physics": physics + (" (paper's runs)" if args.paper_runs else ""), "claims": len(claims), **counts(claims),
+           "trends": len(trends), **{f"trends_{v.replace(' ', '_')}": sum(t["verdict"] == v for t in trends)
+                                     for v in ("replicated", "reversed", "no effect", "inconclusive")},
+           "wall_s": round(wall)}
+    if mode != "exploratory":
+        append_ledger(ledger, row)
+    text = report(session, store, claims, trends, argv, wall, frozen, read_ledger(ledger) if mode != "exploratory"
+                  else [])
+    if args.against is not None:
+        text += "\n" + agreement(claims + trends, args.against)
+    atomic(args.out / ("EXPLORATORY.md" if mode == "exploratory" else "REPRODUCTION.md"), text)
+    print(f"report: {args.out} ({wall:.0f} s)")
+    return 0
+
+
+def _uniform(rows: list[dict]) -> list[dict]:
+    """Rows with every key any of them has (empty where one has none)."""
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    return [{k: r.get(k, "") for k in keys} for r in rows]
+
+
+def _flat(r: dict) -> dict:
+    out = {}
+    for k, v in r.items():
+        if isinstance(v, tuple):
+            out[f"{k}_lo" if k == "ci" else f"{k}_a"], out[f"{k}_hi" if k == "ci" else f"{k}_b"] = v
+        else:
+            out[k] = "" if v is None or (isinstance(v, float) and math.isnan(v)) else v
+    return out
+
+
+def agreement(rows: list[dict], other: Path) -> str:
+    """Where this run's verdicts and another run's (``other``/claims.csv, trends.csv) agree."""
+    theirs = {}
+    for name in ("claims.csv", "trends.csv"):
+        path = other / name
+        if path.exists():
+            theirs.update({r["id"]: r for r in csv.DictReader(open(path))})
+    lines = [f"## Verdicts here against `{other}`\n",
+             "| id | claim | here | there | agree? |", "|---|---|---|---|---|"]
+    same = 0
+    for r in rows:
+        t = theirs.get(r["id"])
+        if t is None:
+            continue
+        agree = t["verdict"] == r["verdict"]
+        same += agree
+        lines.append(f"| {r['id']} | {r['claim']} | {r['verdict']} | {t['verdict']} | {'yes' if agree else '**no**'} |")
+    lines.insert(1, f"{same} of {len(lines) - 3} verdicts agree.\n")
+    return "\n".join(lines) + "\n"
+
+
+def report(s: Session, store, claims, trends, argv, wall, frozen, ledger) -> str:
+    plan, ctx = s.plan, s.ctx
+    undecided = [r for r in claims if r["family"] in ("table2", "table4", "table6") and r["verdict"] not in DECIDED]
+    head = {"confirmatory": "**This is the confirmatory run** of the plan below: its claims, families, rule and run "
+                            "counts were committed before these runs were made, on seeds derived from the plan.",
+            "exploratory": "**Exploratory**: the plan's claims on the exploratory seed at the paper's run counts, to "
+                           "set the plan's run counts by power. Not evidence for the claims.",
+            "quick": "**Smoke test (`--quick`)**: a few runs per cell, small budgets. Not evidence."}[s.mode]
+    lines = [f"# {'Confirmatory reproduction' if s.mode == 'confirmatory' else s.mode.capitalize() + ' run'} of "
+             "Wang, Li & Lin (2013)\n", head + "\n",
+             f"Plan: `{plan.path.name}`, sha256 `{plan.sha256}`, "
+             + (f"frozen in commit `{frozen}`." if frozen else "**not committed as it is** (not frozen).") + "  ",
+             f"Seed {ctx.seed} ({'the first 63 bits of the plan sha256' if s.mode != 'exploratory' else 'exploratory'}); "
+             f"run k of every cell uses SeedSequence(seed, spawn_key=(k,)); preset `{ctx.preset}`; physics "
+             f"`{ctx.physics}` (the cliff walk has no physics: equations); runs per claim: "
+             f"{'the paper' + chr(8217) + 's (100, 100, 50)' if s.paper_runs or s.mode == 'exploratory' else 'the plan' + chr(8217) + 's'}.  ",
+             f"Command: `python -m analysis.confirm {' '.join(argv)}`  ",
+             f"Date: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; {platform.machine()}, {os.cpu_count()} cores, "
+             f"Python {platform.python_version()}; load average {os.getloadavg()[0]:.1f}; workers {ctx.workers}; "
+             f"{len(store.results)} runs, {wall:.0f} s wall ({store.resumed} from the journal).\n",
+             "## Verdicts\n",
+             f"Held-out claims (Tables 2, 4, 6, Eq. (3) reading): {counts(claims, ('table2', 'table4', 'table6'))}.  ",
+             f"BQSA read as Eq. (9) (secondary): {counts(claims, ('bqsa-eq9',))}.  ",
+             f"Figs. 5 and 13 (trends): { {v: sum(t['verdict'] == v for t in trends) for v in ('replicated', 'reversed', 'no effect', 'inconclusive')} }.  ",
+             f"Held-out claims left undecided (inconclusive or not testable): {len(undecided)}.\n",
+             "How to read: e is the share of the baseline's gap to the metric's best value that the backward-Q "
+             "method closes (`[rule]` of the plan; 1 = all of it, < 0 = worse); the paper's e comes from its "
+             "own means. The interval is e ± z · bootstrap sd at 1 - 0.05/m. Power: of these runs to detect the "
+             "paper's e at that level (their own spread); MDE: the least e they detect with power 0.9. "
+             "Rule: `analysis/stats.py`.\n"]
+    lines += table_lines(claims, {f: t for f, t in plan.families.items() if f != "bqsa-eq9"})
+    lines += ["## BQSA's forward update: Eq. (3) beside Eq. (9)\n",
+              f"Algorithm 6 chooses a_(t+1) first, as Sarsa does, but writes its forward update as Eq. (9). The plan's "
+              f"primary reading is `{plan.doc['primary_bqsa']}`; the other is the secondary family `bqsa-eq9`.\n",
+              *bqsa_lines(claims), *table_lines(claims, {"bqsa-eq9": plan.families["bqsa-eq9"]})]
+    lines += ["## Figs. 5 and 13: do the trends hold?\n",
+              "tau: over every pair of runs at two levels of the axis (the other axis held), the share where the "
+              "metric is better at the level the paper favours, minus the share where it is worse (ties 0); "
+              "the interval is tau ± z · bootstrap sd at 1 - 0.05/8. The paper gives no size for these trends, "
+              "so replicated means the direction.\n", *trend_lines(trends)]
+    if ledger:
+        lines += ["## Every plan ever run (`analysis/report/ledger.csv`)\n", *ledger_lines(ledger)]
+    lines += ["## Tables 1-6 from these runs\n"]
+    paper_ctx = ctx
+    for t in TABLES:
+        lines.append(t.report(paper_ctx, store)[0])
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

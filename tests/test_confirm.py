@@ -1,0 +1,233 @@
+"""The confirmatory plan: its rule on known answers, power against closed forms and simulation,
+the trend test, seeds from the plan's hash, resume and ledger, and the readings it adds."""
+
+import csv
+import hashlib
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.stats import norm
+
+from analysis import plan as planmod
+from analysis.stats import (decide_shift, gap_effect, mde, power, runs_for_power, simulated_power, sized_verdict,
+                            trend_test, z_of)
+from bqlmj.config import default_config
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+# --- the verdict rule ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("lo, hi, paper, verdict", [
+    (0.2, 0.6, 0.4, "replicated"),
+    (0.4, 0.6, 0.4, "replicated"),     # the paper's e on the lower edge is inside
+    (0.2, 0.4, 0.4, "replicated"),     # and on the upper edge
+    (0.5, 0.9, 0.4, "larger"),
+    (0.05, 0.3, 0.4, "smaller"),       # excludes 0 and the paper's size
+    (0.01, 0.05, 0.4, "smaller"),      # inside the margin but off 0: a small effect is still an effect
+    (-0.6, -0.2, 0.4, "reversed"),
+    (-0.1, 0.1, 0.4, "no effect"),     # the margin's edges count as inside
+    (-0.05, 0.11, 0.4, "inconclusive"),  # just past the margin
+    (-0.05, 0.08, 0.06, "inconclusive"),  # inside the margin, but so is the paper's size
+    (-0.3, 0.5, 0.4, "inconclusive"),
+    (0.0, 0.5, 0.4, "inconclusive"),   # lo = 0 does not exclude 0
+])
+def test_sized_verdict_and_its_boundaries(lo, hi, paper, verdict):
+    assert sized_verdict(lo, hi, paper, margin=0.1) == verdict
+
+
+def test_decide_shift_on_synthetic_samples_for_each_outcome():
+    rng = np.random.default_rng(3)
+    base = rng.normal(100, 10, 400)  # B: gap 100 to best 0
+    args = dict(best=0.0, alpha=0.05, m=10, margin=0.1, n_boot=1000)
+    halved = rng.normal(50, 10, 400)
+    assert decide_shift(halved, base, paper=0.5, **args)["verdict"] == "replicated"
+    assert decide_shift(halved, base, paper=0.2, **args)["verdict"] == "larger"
+    assert decide_shift(rng.normal(80, 10, 400), base, paper=0.5, **args)["verdict"] == "smaller"
+    assert decide_shift(rng.normal(120, 10, 400), base, paper=0.5, **args)["verdict"] == "reversed"
+    assert decide_shift(rng.normal(100, 10, 400), base, paper=0.5, **args)["verdict"] == "no effect"
+    assert decide_shift(rng.normal(100, 10, 5), base[:5], paper=0.5, **args)["verdict"] == "inconclusive"
+    r = decide_shift(halved, base, paper=0.5, **args)
+    assert r["effect"] == pytest.approx(gap_effect(halved, base, 0.0)) == pytest.approx(0.5, abs=0.02)
+    assert r["ci"][0] < r["effect"] < r["ci"][1] and r["z"] == pytest.approx(norm.ppf(1 - 0.05 / 20))
+
+
+def test_decide_shift_ceiling_and_its_share():
+    ones, args = np.ones(100), dict(best=1.0, paper=0.5, alpha=0.05, m=3, margin=0.1)
+    at_91 = np.r_[np.ones(91), np.full(9, 0.9)]
+    at_89 = np.r_[np.ones(89), np.full(11, 0.9)]
+    assert decide_shift(ones, at_91, **args)["verdict"] == "not testable here"
+    assert decide_shift(ones, at_89, **args)["verdict"] != "not testable here"
+    # Both at another bound (the cart-pole's 5000-trial cap) is a ceiling too.
+    cap = np.full(100, 5000.0)
+    assert decide_shift(cap, cap, best=0.0, paper=0.2, alpha=0.05, m=3, margin=0.1,
+                        bounds=(5000.0,))["verdict"] == "not testable here"
+
+
+# --- power -----------------------------------------------------------------------------------
+
+def test_power_matches_the_normal_closed_form():
+    # A tiny effect makes the ratio's delta term vanish: the two-sample z-test's textbook power.
+    sigma, gap, e, n = 20.0, 100.0, 1e-3, 5_000_000
+    delta = e * gap
+    textbook = norm.cdf(delta / (sigma * math.sqrt(2 / n)) - norm.ppf(1 - 0.05 / 6))
+    assert power(e, sigma, sigma, gap, n, 0.05, 3) == pytest.approx(textbook, abs=2e-3)
+    n_textbook = 2 * ((norm.ppf(1 - 0.05 / 6) + norm.ppf(0.9)) * sigma / delta) ** 2
+    assert runs_for_power(e, sigma, sigma, gap, 0.05, 3) == pytest.approx(n_textbook, rel=2e-3)
+    n = runs_for_power(0.2, 30, 20, 100, 0.05, 5)
+    assert power(0.2, 30, 20, 100, int(n), 0.05, 5) >= 0.9 > power(0.2, 30, 20, 100, int(n) - 1, 0.05, 5)
+    e90 = mde(30, 20, 100, 60, 0.05, 5)
+    assert power(e90, 30, 20, 100, 60, 0.05, 5) == pytest.approx(0.9, abs=1e-6)
+    assert math.isnan(power(-0.1, 30, 20, 100, 60, 0.05, 5))  # no power against an effect the other way
+
+
+def test_power_matches_simulation_of_the_rule():
+    n, gap, sigma, e = 30, 100.0, 25.0, 0.17
+    closed = power(e, sigma, sigma, gap, n, 0.05, 3)
+    assert 0.4 < closed < 0.8
+    sim = simulated_power(lambda r, k: r.normal(gap * (1 - e), sigma, k), lambda r, k: r.normal(gap, sigma, k),
+                          0.0, n, 0.05, 3, sims=400, n_boot=300, seed=1)
+    assert sim == pytest.approx(closed, abs=0.08)  # 400 simulations: sd about 0.025
+
+
+# --- the trend test --------------------------------------------------------------------------
+
+def _grid(rng, slope, n=60):
+    return [[rng.normal(slope * k + s, 1.0, n) for k in range(5)] for s in range(5)]
+
+
+def test_trend_on_a_monotone_a_reversed_and_a_flat_grid():
+    rng = np.random.default_rng(5)
+    up = trend_test(_grid(rng, 0.5), 0.05, 8, 0.05, n_boot=300)
+    assert up["verdict"] == "replicated" and up["ci"][0] > 0
+    assert trend_test(_grid(rng, -0.5), 0.05, 8, 0.05, n_boot=300)["verdict"] == "reversed"
+    flat = trend_test(_grid(rng, 0.0, n=400), 0.05, 8, 0.05, n_boot=300)
+    assert flat["verdict"] == "no effect" and abs(flat["tau"]) < 0.03
+    # An exact, hand-counted case: one stratum, levels [0, 1] then [2, 0]: pairs (0<2, 0=0, 1<2, 1>0) -> (2-1)/4.
+    assert trend_test([[np.array([0.0, 1.0]), np.array([2.0, 0.0])]], 0.05, 1, 0.05, n_boot=10)["tau"] == 0.25
+
+
+# --- the plan: hash, seeds, freezing, resume, ledger -----------------------------------------
+
+def test_the_plan_loads_and_its_paper_means_are_the_tables():
+    from analysis.confirm import TABLES
+
+    plan = planmod.load()
+    assert plan.seed == int(hashlib.sha256(planmod.PLAN.read_bytes()).hexdigest()[:16], 16) >> 1
+    tables = {t.number: t for t in TABLES}
+    text_p = {"bq-q": 13.0, "bq-sarsa": 13.02, "bq-esl": 13.4}  # Example 1's text
+    col = {"LE": "LE", "TS": "TS", "TLE": "TLE", "success": "Success", "trials": "Trial", "P_steps": "P"}
+    for c in plan.claims:
+        base = c.b
+        baseline = {2: 1, 4: 3, 6: 5}[c.table]
+        assert c.paper_b == tables[baseline].paper[base][col[c.metric]], c.id
+        want = text_p[c.a] if c.metric == "P_steps" else tables[c.table].paper[c.a.removeprefix("bq-")][col[c.metric]]
+        assert c.paper_a == want, c.id
+    assert {c.family for c in plan.claims} <= set(plan.families) and len(plan.trends) == 8
+
+
+def test_an_edited_plan_changes_the_seed_and_is_not_frozen(tmp_path):
+    copy = tmp_path / "plan.toml"
+    copy.write_bytes(planmod.PLAN.read_bytes() + b"# an edit\n")
+    edited = planmod.load(copy)
+    assert edited.seed != planmod.load().seed and edited.frozen_in() is None
+
+
+def test_bad_plans_are_one_line_errors(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(planmod.PLAN.read_text().replace('family = "table6"', 'family = "nope"', 1))
+    p = _confirm(tmp_path, "--plan", str(bad))
+    assert p.returncode == 2 and "family 'nope' is not declared" in p.stderr and len(p.stderr.splitlines()) == 1
+    bad.write_text("not = [toml")
+    p = _confirm(tmp_path, "--plan", str(bad))
+    assert p.returncode == 2 and "not valid TOML" in p.stderr
+
+
+def _confirm(cwd, *args):
+    return subprocess.run([sys.executable, "-m", "analysis.confirm", *args], capture_output=True, text=True,
+                          timeout=600, cwd=cwd, env={**__import__("os").environ, "PYTHONPATH": str(ROOT)})
+
+
+def test_confirm_quick_resume_refusals_and_ledger(tmp_path):
+    out, ledger = tmp_path / "out", tmp_path / "ledger.csv"
+    p = _confirm(tmp_path, "--quick", "--out", str(out), "--ledger", str(ledger), "--workers", "2")
+    assert p.returncode == 0, p.stderr[-2000:]
+    text = (out / "REPRODUCTION.md").read_text()
+    sha = hashlib.sha256(planmod.PLAN.read_bytes()).hexdigest()
+    assert "Smoke test" in text and sha in text and "Eq. (3) beside Eq. (9)" in text and "Fig. 5 (cliffwalk)" in text
+    rows = list(csv.DictReader(open(ledger)))
+    assert len(rows) == 1 and rows[0]["plan_sha256"] == sha and int(rows[0]["claims"]) == len(planmod.load().claims)
+    # A second run into the same folder is refused, unless it resumes or is forced.
+    p = _confirm(tmp_path, "--quick", "--out", str(out), "--ledger", str(ledger))
+    assert p.returncode == 2 and "--resume it or --force" in p.stderr
+    p = _confirm(tmp_path, "--quick", "--out", str(out), "--ledger", str(ledger), "--resume")
+    assert p.returncode == 0 and (out / "REPRODUCTION.md").read_text().count("303 runs") == 1, p.stderr[-500:]
+    assert len(list(csv.DictReader(open(ledger)))) == 2  # every run appends its row
+    # A resume under an edited plan is refused.
+    edited = tmp_path / "plan.toml"
+    edited.write_bytes(planmod.PLAN.read_bytes() + b"\n# edited after the run\n")
+    p = _confirm(tmp_path, "--quick", "--out", str(out), "--ledger", str(ledger), "--resume", "--plan", str(edited))
+    assert p.returncode == 2 and "made under plan" in p.stderr and len(p.stderr.splitlines()) == 1
+    # A confirmatory run under a plan that is not committed as it is, is refused.
+    p = _confirm(tmp_path, "--plan", str(edited), "--out", str(tmp_path / "c"))
+    assert p.returncode == 2 and "not committed as it is" in p.stderr
+
+
+def test_the_committed_report_is_the_confirmatory_run_of_the_committed_plan():
+    report = ROOT / "analysis" / "report" / "REPRODUCTION.md"
+    text = report.read_text()
+    sha = hashlib.sha256(planmod.PLAN.read_bytes()).hexdigest()
+    assert "This is the confirmatory run" in text and f"sha256 `{sha}`" in text
+    assert f"Seed {planmod.load().seed} " in text
+    rows = list(csv.DictReader(open(ROOT / "analysis" / "report" / "ledger.csv")))
+    assert rows and rows[-1]["plan_sha256"] == sha and rows[-1]["frozen_in"]
+
+
+# --- the readings the plan adds --------------------------------------------------------------
+
+def test_bqsa_forward_update_by_eq3_and_by_eq9_on_a_hand_built_table():
+    from bqlmj.methods import sarsa
+
+    Q = np.array([[0.0, 0.0], [1.0, 3.0]])
+    for reading, nxt in (("eq3", 1.0), ("eq9", 3.0)):
+        cfg = default_config("cliffwalk", "bq-sarsa", sarsa_forward=reading, alpha=0.5, gamma=0.9)
+        q = Q.copy()
+        delta = sarsa.update(sarsa.params(cfg), q, 0, 0, -1.0, 1, 0, False, 1, ())
+        assert delta == pytest.approx(-1.0 + 0.9 * nxt) and q[0, 0] == pytest.approx(0.5 * delta)
+    with pytest.raises(ValueError, match="bq-sarsa only"):
+        default_config("cliffwalk", "sarsa", sarsa_forward="eq9")
+
+
+def test_bqsa_readings_learn_differently():
+    from bqlmj.executor import run_one
+
+    rows = {r: run_one(default_config("cliffwalk", "bq-sarsa", sarsa_forward=r), 0, 11) for r in ("eq3", "eq9")}
+    assert rows["eq3"]["LE"] != rows["eq9"]["LE"]
+
+
+def test_mountain_car_test_from_rest_keeps_the_drawn_positions():
+    from bqlmj.tasks.mountaincar import starts
+
+    drawn = starts(default_config("mountaincar", "q", test_starts="drawn"))
+    rest = starts(default_config("mountaincar", "q", test_starts="rest"))
+    assert np.array_equal(drawn[0], rest[0]) and np.array_equal(drawn[1][:, 0], rest[1][:, 0])
+    assert np.all(rest[1][:, 1] == 0) and np.any(drawn[1][:, 1] != 0)
+    with pytest.raises(ValueError, match="mountain car"):
+        default_config("cliffwalk", "q", test_starts="rest")
+
+
+def test_calibrate_quick_writes_only_to_scratch(tmp_path):
+    presets = ROOT / "bqlmj" / "presets"
+    before = {f.name: f.read_bytes() for f in presets.iterdir()}
+    p = subprocess.run([sys.executable, "-m", "analysis.calibrate", "--quick", "--workers", "2"], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=600,
+                       env={**__import__("os").environ, "PYTHONPATH": str(ROOT)})
+    assert p.returncode == 0, p.stderr[-1000:]
+    assert {f.name: f.read_bytes() for f in presets.iterdir()} == before
+    assert (tmp_path / "calibration-quick" / "paper-calibrated.json").exists()
+    assert (tmp_path / "calibration-quick" / "calibration.md").exists()
