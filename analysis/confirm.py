@@ -95,8 +95,10 @@ def decide_claims(s: Session, store) -> list[dict]:
                "paper_b": c.paper_b, "paper_e": e_p}
         if c.kind == "always":
             hit_a, hit_b = float(np.mean(a == best)), float(np.mean(b == best))
+            # "always": one run off the best refutes it; the share at the best is then smaller than the paper's 1
             row.update(effect=hit_a, ci=(math.nan, math.nan), n=(a.size, b.size), mean_diff=float(a.mean() - b.mean()),
-                       verdict="replicated" if hit_a == 1.0 else "reversed", control_share=hit_b)
+                       verdict="replicated" if hit_a == 1.0 else "smaller", control_share=hit_b,
+                       seconds_per_run=float(np.mean([x.get("time_s", 0.0) for x in store.rows(ca) + store.rows(cb)])))
             out.append(row)
             continue
         r = decide_shift(a, b, best, e_p, test["alpha"], m, rule["margin"], tuple(plan.doc["bounds"].get(c.metric, ())),
@@ -142,18 +144,24 @@ def _ppf(p):
 
 
 def allocate(claims: list[dict], trends: list[dict], plan: Plan, budget_s: float, workers: int) -> dict:
-    """Runs per claim and trend: the runs each needs for the plan's power, at least the paper's,
-    capped by one common cap, the largest whose run time fits ``budget_s`` on ``workers``."""
-    items = []  # (id, needed, cost of one run per arm: both arms, or every grid cell)
+    """Runs per claim and trend, from the exploratory runs: ``safety`` times the runs each needs
+    for the plan's power against the paper's e at its family's level (against the margin where
+    the paper's own means do not point the claimed way), at least the paper's, capped by one
+    common cap, the largest whose run time fits ``budget_s`` on ``workers``."""
+    test, margin = plan.test, plan.rule["margin"]
+    items = []  # (id, the paper's runs, runs needed, cost of one run per arm: both arms, or every grid cell)
     by_id = {c.id: c for c in plan.claims}
     for r in claims:
         c = by_id[r["id"]]
         paper = PAPER_RUNS[c.task]
-        tested = c.testable and c.kind == "shift" and r["verdict"] != "not testable here"
-        need = r["runs_needed"] if tested else paper  # inf (no paper effect to detect) meets the cap
-        items.append((r["id"], paper, need, 2 * r.get("seconds_per_run", 0.0)))
+        need = paper
+        if c.testable and c.kind == "shift" and r["verdict"] != "not testable here":
+            need = r["runs_needed"]
+            if not r["paper_e"] > 0:
+                need = runs_for_power(margin, r["sd_a"], r["sd_b"], r["gap_b"], test["alpha"], r["m"], test["power"])
+        items.append((r["id"], paper, math.ceil(test["safety"] * need), 2 * r["seconds_per_run"]))
     for r in trends:
-        items.append((r["id"], 100, r["runs_needed"], r["cells"] * r["seconds_per_run"]))
+        items.append((r["id"], 100, math.ceil(test["safety"] * r["runs_needed"]), r["cells"] * r["seconds_per_run"]))
 
     def cost(cap):
         return sum(max(p, min(n, cap)) * c for _, p, n, c in items) / workers
@@ -162,7 +170,8 @@ def allocate(claims: list[dict], trends: list[dict], plan: Plan, budget_s: float
     while hi - lo > 1:
         mid = (lo + hi) // 2
         lo, hi = (mid, hi) if cost(mid) <= budget_s else (lo, mid)
-    return {"cap": lo, "seconds": cost(lo), "runs": {i: int(max(p, min(n, lo))) for i, p, n, _ in items}}
+    return {"cap": lo, "seconds": cost(lo), "budget_s": budget_s,
+            "runs": {i: int(max(p, min(n, lo))) for i, p, n, _ in items}}
 
 
 def table_lines(rows: list[dict], families: dict) -> list[str]:
@@ -305,18 +314,20 @@ def main(argv=None) -> int:
               "(or --allow-unfrozen)", file=sys.stderr)
         return 2
     stamp = args.out / "plan.sha256"
+    # What the runs depend on: the plan's hash fixes the seed, except for the exploratory runs (its seed).
+    made_by = plan.sha256 if mode != "exploratory" else f"exploratory-seed-{plan.test['exploratory_seed']}"
     if args.resume:
-        if not stamp.exists() or stamp.read_text().strip() != plan.sha256:
+        if not stamp.exists() or stamp.read_text().strip() != made_by:
             was = stamp.read_text().strip()[:16] if stamp.exists() else "none"
             print(f"{prog}: error: --resume: the runs in {args.out} were made under plan {was}, not "
-                  f"{plan.sha256[:16]}: a changed plan starts anew in another --out", file=sys.stderr)
+                  f"{made_by[:16]}: a changed plan starts anew in another --out", file=sys.stderr)
             return 2
     elif (args.out / "runs.jsonl").exists() and not args.force:
         print(f"{prog}: error: {args.out} holds a run: --resume it or --force a new one", file=sys.stderr)
         return 2
     try:
         args.out.mkdir(parents=True, exist_ok=True)
-        atomic(stamp, plan.sha256 + "\n")
+        atomic(stamp, made_by + "\n")
     except OSError as e:
         print(f"{prog}: error: --out {args.out} cannot be written: {e.strerror or e}", file=sys.stderr)
         return 2
@@ -346,8 +357,8 @@ def main(argv=None) -> int:
         alloc = allocate(claims, trends, plan, plan.test["budget_minutes"] * 60 * 0.6, args.workers)
         write_csv(args.out / "power.csv", [{"id": r["id"], "family": r["family"], "m": r["m"],
                                             "paper_e": r.get("paper_e"), "effect": r.get("effect", r.get("tau")),
-                                            "power_at_paper_runs": r.get("power"), "runs_needed": r["runs_needed"],
-                                            "seconds_per_run": r["seconds_per_run"], "verdict": r["verdict"],
+                                            "power_at_paper_runs": r.get("power"), "runs_needed": r.get("runs_needed", ""),
+                                            "seconds_per_run": r.get("seconds_per_run", ""), "verdict": r["verdict"],
                                             "plan_runs": alloc["runs"][r["id"]]} for r in claims + trends])
         dump_json(args.out / "allocation.json", alloc)
     ledger = args.ledger or (args.out / "ledger.csv" if mode == "quick" else LEDGER)
