@@ -143,6 +143,8 @@ def session_arguments(ap, out: str) -> None:
                     help="run this fraction of the paper's run counts (at least 2 per cell)")
     ap.add_argument("--resume", action="store_true",
                     help="keep the runs journaled in --out/runs.jsonl by an interrupted session")
+    ap.add_argument("--force", action="store_true",
+                    help="start anew in an --out that holds an earlier session's journal (it is deleted)")
     ap.add_argument("--preset", default=DEFAULT_PRESET, choices=PRESETS,
                     help="the open choices' values (bqlmj/presets/) of the tables, figures and claims")
 
@@ -154,6 +156,10 @@ def check_session(args, prog: str) -> bool:
 
     if args.workers < 1 or not 0 < args.runs_fraction <= 1:
         print(f"{prog}: error: --workers must be >= 1 and --runs-fraction in (0, 1]", file=sys.stderr)
+        return False
+    if (args.out / "runs.jsonl").exists() and not args.resume and not args.force:
+        print(f"{prog}: error: {args.out} holds an earlier session's runs: --resume it or --force a new one",
+              file=sys.stderr)
         return False
     try:
         args.out.mkdir(parents=True, exist_ok=True)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import csv
 import io
+import json
 import math
 import os
 import platform
@@ -91,7 +92,7 @@ def decide_claims(s: Session, store) -> list[dict]:
         best = plan.best[c.metric]
         e_p = -(c.paper_a - c.paper_b) / (c.paper_b - best) if c.paper_b != best else math.nan
         m = plan.family_size(c.family)
-        row = {"id": c.id, "family": c.family, "claim": c.text(), "m": m, "paper_a": c.paper_a,
+        row = {"id": c.id, "family": c.family, "claim": c.text(), "b": c.b, "m": m, "paper_a": c.paper_a,
                "paper_b": c.paper_b, "paper_e": e_p}
         if c.kind == "always":
             hit_a, hit_b = float(np.mean(a == best)), float(np.mean(b == best))
@@ -194,8 +195,11 @@ def table_lines(rows: list[dict], families: dict) -> list[str]:
                 verdict += f" ({r['reason']})"
             elif verdict == "not testable here" and r.get("bound") is not None:
                 verdict += f" (both at {fmt(r['bound'])})"
+            if verdict == "inconclusive" and np.isfinite(r.get("paper_e", math.nan)) and np.isfinite(lo) and not (
+                    lo <= r["paper_e"] <= hi):
+                verdict += " (the paper's e is outside the interval)"
             if "control_share" in r:
-                verdict += f"; {fmt(r['control_share'])} of {r['claim'].split(' than ')[-1]}'s runs too"
+                verdict += f"; {r['b']} reaches it in {fmt(r['control_share'])} of its runs"
                 eff = f"share at best {fmt(r['effect'])}"
             else:
                 eff = f"{fmt(r['effect'], 3)} [{fmt(lo, 3)}, {fmt(hi, 3)}]"
@@ -350,7 +354,14 @@ def main(argv=None) -> int:
               "same options and --resume", file=sys.stderr)
         return 130
     wall = time.perf_counter() - t0
+    ran = store.resumed < len(store.results)
+    timing = args.out / "session.json"  # when, how long and at what load the runs were made
+    if ran or not timing.exists():
+        dump_json(timing, {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "wall_s": round(wall),
+                           "load": round(os.getloadavg()[0], 1), "runs": len(store.results)})
+    made = json.loads(timing.read_text())
     claims, trends = decide_claims(session, store), decide_trends(session, store)
+    dump_json(args.out / "digest.json", digest(store))
     write_csv(args.out / "claims.csv", _uniform([_flat(r) for r in claims]))
     write_csv(args.out / "trends.csv", _uniform([_flat(r) for r in trends]))
     if mode == "exploratory":
@@ -362,20 +373,35 @@ def main(argv=None) -> int:
                                             "plan_runs": alloc["runs"][r["id"]]} for r in claims + trends])
         dump_json(args.out / "allocation.json", alloc)
     ledger = args.ledger or (args.out / "ledger.csv" if mode == "quick" else LEDGER)
-    row = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "plan_sha256": plan.sha256,
+    row = {"date": made["date"], "plan_sha256": plan.sha256,
            "frozen_in": frozen or "", "seed": seed, "physics": physics + (" (paper's runs)" if args.paper_runs else ""), "claims": len(claims), **counts(claims),
            "trends": len(trends), **{f"trends_{v.replace(' ', '_')}": sum(t["verdict"] == v for t in trends)
                                      for v in ("replicated", "reversed", "no effect", "inconclusive")},
-           "wall_s": round(wall)}
-    if mode != "exploratory":
+           "wall_s": made["wall_s"]}
+    done = args.out / "ledger.done"  # one row per run: a report regenerated from a finished journal adds none
+    if mode != "exploratory" and not (done.exists() and not ran):
         append_ledger(ledger, row)
-    text = report(session, store, claims, trends, argv, wall, frozen, read_ledger(ledger) if mode != "exploratory"
+        atomic(done, f"{ledger}\n")
+    text = report(session, store, claims, trends, argv, made, frozen, read_ledger(ledger) if mode != "exploratory"
                   else [])
     if args.against is not None:
         text += "\n" + agreement(claims + trends, args.against)
     atomic(args.out / ("EXPLORATORY.md" if mode == "exploratory" else "REPRODUCTION.md"), text)
     print(f"report: {args.out} ({wall:.0f} s)")
     return 0
+
+
+def digest(store) -> dict:
+    """sha256 per cell of its runs' rows in run order, times left out: two runs of the plan give
+    equal digests exactly when their results are bit-identical (the journal itself is too large
+    to commit)."""
+    import hashlib
+
+    cells: dict = {}
+    for (cell, k), row in sorted(store.results.items(), key=lambda kv: repr(kv[0])):
+        cells.setdefault(repr(cell), []).append((k, {n: v for n, v in row.items() if n != "time_s"}))
+    return {c: hashlib.sha256(json.dumps(sorted(rows, key=lambda kr: kr[0]), sort_keys=True).encode()).hexdigest()
+            for c, rows in cells.items()}
 
 
 def _uniform(rows: list[dict]) -> list[dict]:
@@ -415,7 +441,7 @@ def agreement(rows: list[dict], other: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
-def report(s: Session, store, claims, trends, argv, wall, frozen, ledger) -> str:
+def report(s: Session, store, claims, trends, argv, made, frozen, ledger) -> str:
     plan, ctx = s.plan, s.ctx
     undecided = [r for r in claims if r["family"] in ("table2", "table4", "table6") and r["verdict"] not in DECIDED]
     head = {"confirmatory": "**This is the confirmatory run** of the plan below: its claims, families, rule and run "
@@ -432,9 +458,11 @@ def report(s: Session, store, claims, trends, argv, wall, frozen, ledger) -> str
              f"`{ctx.physics}` (the cliff walk has no physics: equations); runs per claim: "
              f"{'the paper' + chr(8217) + 's (100, 100, 50)' if s.paper_runs or s.mode == 'exploratory' else 'the plan' + chr(8217) + 's'}.  ",
              f"Command: `python -m analysis.confirm {' '.join(argv)}`  ",
-             f"Date: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; {platform.machine()}, {os.cpu_count()} cores, "
-             f"Python {platform.python_version()}; load average {os.getloadavg()[0]:.1f}; workers {ctx.workers}; "
-             f"{len(store.results)} runs, {wall:.0f} s wall ({store.resumed} from the journal).\n",
+             f"Runs made {made['date']}: {made['runs']} runs in {made['wall_s']} s wall on {platform.machine()}, "
+             f"{os.cpu_count()} cores, Python {platform.python_version()}, load average {made['load']}, workers "
+             f"{ctx.workers}" + (f"; this report regenerated from their journal "
+                                 f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}" if store.resumed else "")
+             + ".\n",
              "## Verdicts\n",
              f"Held-out claims (Tables 2, 4, 6, Eq. (3) reading): {counts(claims, ('table2', 'table4', 'table6'))}.  ",
              f"BQSA read as Eq. (9) (secondary): {counts(claims, ('bqsa-eq9',))}.  ",

@@ -201,8 +201,41 @@ def summary(task: str, results: dict, names: list[str], smoke: bool) -> list[str
         out.append(f"- {r['claim']}: **{r['verdict']}** on the base model (shift {fmt(r['effect'], 3)} "
                    f"[{fmt(r['ci'][0], 3)}, {fmt(r['ci'][1], 3)}]); on the {len(rows)} variants the shift points the "
                    f"paper's way on {way}, with its interval clear of 0 on {sure}; pooled over them Z = {fmt(z, 3)}, "
-                   f"one-sided p = {fmt(p, 2)}; {tail}.")
+                   f"one-sided p = {fmt(p, 2)} ({CAVEAT}); {tail}.")
     return out
+
+
+CAVEAT = "a summary, not a test: the variants share their learners' seeds, so they are not independent"
+POWER_START, POWER_END = "<!-- power:start -->", "<!-- power:end -->"
+
+
+def power_section(rows: list[dict], plan) -> str:
+    """Each cell's power and minimal detectable effect (raw units) under the plan's alpha and
+    power, Bonferroni over the task's claims on a variant, from its 95% Hodges-Lehmann interval:
+    se = width / (2 * 1.96), MDE = (z_(alpha/2m) + z_power) se, power against the paper's mean
+    difference Phi(|paper| / se - z). An approximation from the committed intervals."""
+    from scipy.stats import norm
+
+    paper = {c.text(): c.paper_effect for c in plan.claims if c.family in ("table4", "table6")}
+    out = [POWER_START, "## Power and minimal detectable effect per cell\n",
+           f"Under the plan (`analysis/plan.toml`, sha256 `{plan.sha256[:16]}…`): alpha {plan.test['alpha']} "
+           f"Bonferroni over the task's claims on each variant, power {plan.test['power']}, from each cell's 95% "
+           "interval (se = width / 3.92): an approximation, since these runs were made before the plan. "
+           "MDE: the least shift (raw units) these runs detect with that power; power: against the paper's "
+           "mean difference. `n/a`: a zero-width interval (both at a bound).\n",
+           "| task | variant | claim | paper | MDE | power |", "|---|---|---|---|---|---|"]
+    for task in TASKS:
+        mine = [r for r in rows if r["task"] == task]
+        m = len(task_claims(task))
+        z = norm.ppf(1 - plan.test["alpha"] / (2 * m))
+        for r in mine:
+            se = (float(r["ci_high"]) - float(r["ci_low"])) / (2 * 1.96)
+            pe = paper.get(r["claim"])
+            ok = se > 0 and math.isfinite(se)
+            mde = (z + norm.ppf(plan.test["power"])) * se if ok else float("nan")
+            pw = float(norm.cdf(abs(pe) / se - z)) if ok and pe is not None else float("nan")
+            out.append(f"| {task} | {r['variant']} | {r['claim']} | {fmt(pe)} | {fmt(mde, 3)} | {fmt(pw, 2)} |")
+    return "\n".join(out + ["", POWER_END])
 
 
 def pooled(rows: list[dict], sign: float) -> tuple[float, float]:
@@ -371,7 +404,11 @@ def write(args, argv, ctx, store, results, drifts, wall) -> None:
                   f"{fmt(r['trial_fail_differs_from_paper'], 3)} / {fmt(r['trial_fail_differs_from_ref'], 3)} | "
                   f"{fmt(r['trial_mean_fail_step'], 4)} |")
     cost_text = ["## Cost\n", cost(ctx, store, args.workers)]
-    atomic(args.out / "robustness.md", "\n".join(head + parts + dr + [""] + cost_text))
+    from analysis.plan import load as load_plan
+
+    power = [power_section([{**r, "ci_low": str(r["ci_low"]), "ci_high": str(r["ci_high"])} for r in rows],
+                           load_plan()), ""]
+    atomic(args.out / "robustness.md", "\n".join(head + parts + power + dr + [""] + cost_text))
 
 
 if __name__ == "__main__":

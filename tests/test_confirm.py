@@ -4,7 +4,6 @@ the trend test, seeds from the plan's hash, resume and ledger, and the readings 
 import csv
 import hashlib
 import math
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -15,7 +14,7 @@ from scipy.stats import norm
 
 from analysis import plan as planmod
 from analysis.stats import (decide_shift, gap_effect, mde, power, runs_for_power, simulated_power, sized_verdict,
-                            trend_test, z_of)
+                            trend_test)
 from bqlmj.config import default_config
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -231,3 +230,30 @@ def test_calibrate_quick_writes_only_to_scratch(tmp_path):
     assert {f.name: f.read_bytes() for f in presets.iterdir()} == before
     assert (tmp_path / "calibration-quick" / "paper-calibrated.json").exists()
     assert (tmp_path / "calibration-quick" / "calibration.md").exists()
+
+
+def test_the_readme_findings_are_what_the_committed_reports_give():
+    from analysis.findings import block, readme_block
+
+    assert readme_block() == block(), "run python -m analysis.findings --write after a new confirmatory run"
+
+
+def test_robustness_power_section_from_an_interval():
+    from analysis.robustness import power_section
+
+    plan = planmod.load()
+    claim = next(c for c in plan.claims if c.id == "t6-bq-q-trials")
+    row = {"task": "cartpole", "variant": "base", "claim": claim.text(), "ci_low": "-1.96", "ci_high": "1.96"}
+    text = power_section([row], plan)
+    z = norm.ppf(1 - 0.05 / 6) + norm.ppf(0.9)  # Bonferroni over the cart-pole's 3 claims; se = 1
+    power_ = norm.cdf(abs(claim.paper_effect) - norm.ppf(1 - 0.05 / 6))
+    assert f"| {z:.3g} | {power_:.2g} |" in text
+
+
+@pytest.mark.parametrize("tool", ["analysis.reproduce", "analysis.robustness"])
+def test_a_second_session_into_a_folder_with_runs_is_refused(tmp_path, tool):
+    (tmp_path / "runs.jsonl").write_text('{"cell": [], "run": 0, "row": {}}\n')
+    p = subprocess.run([sys.executable, "-m", tool, "--quick", "--out", str(tmp_path)], capture_output=True,
+                       text=True, timeout=120, cwd=ROOT)
+    assert p.returncode == 2 and "--resume it or --force" in p.stderr and len(p.stderr.splitlines()) == 1
+    assert (tmp_path / "runs.jsonl").read_text().startswith('{"cell"')  # the earlier journal is kept
