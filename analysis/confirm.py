@@ -420,6 +420,42 @@ def _flat(r: dict) -> dict:
     return out
 
 
+EXPLORATORY = Path(__file__).parent / "report" / "exploratory"
+
+
+def against_exploratory(rows: list[dict]) -> list[str]:
+    """Each claim's verdict here beside the exploratory runs' (seed 0, the paper's counts): the
+    earlier report (earlier preset and rule) and the runs that set the plan's counts."""
+    import re
+
+    def read(path):
+        return list(csv.DictReader(open(path))) if path.exists() else []
+
+    old = {}
+    for r in read(EXPLORATORY / "equations" / "claims.csv"):
+        text = re.sub(r" \(alpha_b ([0-9.]+)\)", r", alpha_b \1", r["claim"])
+        if "always learns the optimum path" in text:
+            text = "always"
+        old[text] = r["verdict"]
+    power = {r["id"]: r["verdict"] for r in read(EXPLORATORY / "plan-power" / "claims.csv")}
+    if not old and not power:
+        return []
+    lines = ["## Against the exploratory runs\n",
+             "The earlier report (`exploratory/REPRODUCTION.md`: seed 0, the earlier preset, the earlier rule: "
+             "Mann-Whitney, Holm over 44 rows) and the exploratory runs that set this plan's counts "
+             "(`exploratory/plan-power/`: seed 0, this preset and rule, the paper's counts), beside this run.\n",
+             "| id | earlier report | plan's exploratory runs | this run | differs from the earlier report? |",
+             "|---|---|---|---|---|"]
+    for r in rows:
+        if "tau" in r:
+            continue
+        key = "always" if r["id"].endswith("always-optimal") else r["claim"]
+        was = old.get(key, "–") if "eq9" not in r["id"] else "–"
+        lines.append(f"| {r['id']} | {was} | {power.get(r['id'], '–')} | {r['verdict']} | "
+                     f"{'–' if was == '–' else 'yes' if was != r['verdict'] else 'no'} |")
+    return lines + [""]
+
+
 def agreement(rows: list[dict], other: Path) -> str:
     """Where this run's verdicts and another run's (``other``/claims.csv, trends.csv) agree."""
     theirs = {}
@@ -437,7 +473,8 @@ def agreement(rows: list[dict], other: Path) -> str:
         agree = t["verdict"] == r["verdict"]
         same += agree
         lines.append(f"| {r['id']} | {r['claim']} | {r['verdict']} | {t['verdict']} | {'yes' if agree else '**no**'} |")
-    lines.insert(1, f"{same} of {len(lines) - 3} verdicts agree.\n")
+    lines.insert(1, f"{same} of {len(lines) - 3} verdicts agree. Where the two runs differ in their run counts as "
+                 "well as their physics, a verdict can differ by power alone: compare the intervals.\n")
     return "\n".join(lines) + "\n"
 
 
@@ -449,6 +486,9 @@ def report(s: Session, store, claims, trends, argv, made, frozen, ledger) -> str
             "exploratory": "**Exploratory**: the plan's claims on the exploratory seed at the paper's run counts, to "
                            "set the plan's run counts by power. Not evidence for the claims.",
             "quick": "**Smoke test (`--quick`)**: a few runs per cell, small budgets. Not evidence."}[s.mode]
+    if s.mode == "confirmatory" and s.paper_runs:
+        head = (f"**The confirmatory plan re-run on `{ctx.physics}` at the paper's run counts** (not the plan's): "
+                "the same claims, families, rule and seeds; its power is that of the paper's counts.")
     lines = [f"# {'Confirmatory reproduction' if s.mode == 'confirmatory' else s.mode.capitalize() + ' run'} of "
              "Wang, Li & Lin (2013)\n", head + "\n",
              f"Plan: `{plan.path.name}`, sha256 `{plan.sha256}`, "
@@ -483,6 +523,7 @@ def report(s: Session, store, claims, trends, argv, made, frozen, ledger) -> str
               "metric is better at the level the paper favours, minus the share where it is worse (ties 0); "
               "the interval is tau ± z · bootstrap sd at 1 - 0.05/8. The paper gives no size for these trends, "
               "so replicated means the direction.\n", *trend_lines(trends)]
+    lines += against_exploratory(claims)
     if ledger:
         lines += ["## Every plan ever run (`analysis/report/ledger.csv`)\n", *ledger_lines(ledger)]
     lines += ["## Tables 1-6 from these runs\n"]

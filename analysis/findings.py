@@ -70,7 +70,16 @@ def block(report: Path = REPORT) -> str:
             parts.append(f"*{v}* ({len(named)}): " + "; ".join(
                 f"{r['id']} tau {_num(r['tau'])} [{_num(r['ci_lo'])}, {_num(r['ci_hi'])}]" for r in named))
     lines += ["- **Figs. 5 and 13** (\"better when alpha_b is smaller and gamma_b bigger\") — " + ". ".join(parts)
-              + ".", "", "† the paper's e lies outside the interval: its size is ruled out, but 0 is not (nor "
+              + "."]
+    physics = report / "physics" / "confirmatory" / "REPRODUCTION.md"
+    if physics.exists():
+        text = physics.read_text()
+        agree = next((ln for ln in text.splitlines() if "verdicts agree" in ln), "").split(".")[0]
+        differ = [ln.split("|")[1].strip() for ln in text.splitlines() if ln.endswith("| **no** |")]
+        lines.append(f"- **On MuJoCo** (`mujoco-native`, the paper's counts, [report](analysis/report/physics/"
+                     f"confirmatory/REPRODUCTION.md)): {agree} with the equations' at the same counts and seeds"
+                     + (f"; they differ on {', '.join(differ)}." if differ else "."))
+    lines += ["", "† the paper's e lies outside the interval: its size is ruled out, but 0 is not (nor "
               "does the interval fit inside the no-effect margin).", "", f"Every plan ever run: [`analysis/report/ledger.csv`](analysis/report/ledger.csv) "
               f"({len(ledger)} run{'s' if len(ledger) != 1 else ''}, every physics).", "", END]
     return "\n".join(lines)

@@ -120,11 +120,11 @@ def _run(args, argv, base, store, physics, t0) -> int:
 
     plan = load_plan()
     head = ["# Reproduction of Wang, Li & Lin (2013), Tables 1-6 and Figs. 5, 13\n",
-            f"**Exploratory**: not the confirmatory plan's run (`python -m analysis.confirm`; plan sha256 "
-            f"`{plan.sha256[:16]}…`): its verdicts use the earlier rule of `analysis/stats.py`'s first part.\n",
             *([f"**Smoke test (`--quick`): a few runs per cell and small budgets (the cart-pole capped at a few "
                f"dozen trials). It shows that every table, figure and claim runs end to end; it is not evidence, "
                f"and every verdict reads `{claims.SMOKE}`.**\n"] if args.quick else []),
+            f"**Exploratory**: not the confirmatory plan's run (`python -m analysis.confirm`; plan sha256 "
+            f"`{plan.sha256[:16]}…`): its verdicts use the earlier rule of `analysis/stats.py`'s first part.\n",
             f"Command: `python -m analysis.reproduce {' '.join(argv if argv is not None else sys.argv[1:])}`  ",
             f"Date: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; machine: {platform.machine()}, "
             f"{os.cpu_count()} cores, Python {platform.python_version()}; workers {args.workers}; "

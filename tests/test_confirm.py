@@ -166,7 +166,9 @@ def test_confirm_quick_resume_refusals_and_ledger(tmp_path):
     assert p.returncode == 2 and "--resume it or --force" in p.stderr
     p = _confirm(tmp_path, "--quick", "--out", str(out), "--ledger", str(ledger), "--resume")
     assert p.returncode == 0 and (out / "REPRODUCTION.md").read_text().count("303 runs") == 1, p.stderr[-500:]
-    assert len(list(csv.DictReader(open(ledger)))) == 2  # every run appends its row
+    assert len(list(csv.DictReader(open(ledger)))) == 1  # a report regenerated from a finished journal adds none
+    p = _confirm(tmp_path, "--quick", "--out", str(out), "--ledger", str(ledger), "--force")
+    assert p.returncode == 0 and len(list(csv.DictReader(open(ledger)))) == 2  # every run appends its row
     # A resume under an edited plan is refused.
     edited = tmp_path / "plan.toml"
     edited.write_bytes(planmod.PLAN.read_bytes() + b"\n# edited after the run\n")

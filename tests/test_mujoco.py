@@ -1,5 +1,6 @@
 """Dynamics equivalence: the MJCF models' MuJoCo dynamics against Eqs. (12)-(16)."""
 
+import json
 import math
 import os
 import subprocess
@@ -194,7 +195,7 @@ def test_learning_on_mujoco_equals_equations_until_rounding_diverges():
         a = run(default_config(task, "bq-sarsa", physics="equations", **kw), 0, 1)
         b = run(default_config(task, "bq-sarsa", physics="mujoco", **kw), 0, 1)
         a.pop("time_s"), b.pop("time_s")
-        assert a == b
+        assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)  # NaN (no TLE) equals NaN
     # The semi-implicit reading: the same trials until rounding flips one (trial 32 here).
     kw = dict(episodes=60, max_steps=2000, integrator="semi-implicit")
     a = run(default_config("cartpole", "bq-sarsa", physics="equations", **kw), 0, 1, curve=True)

@@ -38,7 +38,10 @@ def strip_timings(obj):
 
 
 def rows_without_time(path):
-    return [{k: v for k, v in r.items() if k != "time_s"} for r in parse_rows(path)]
+    """The rows without their timings; a NaN (a mountain-car run with no test success has no
+    TLE) as the string "nan", so that equal rows compare equal."""
+    return [{k: "nan" if isinstance(v, float) and v != v else v for k, v in r.items() if k != "time_s"}
+            for r in parse_rows(path)]
 
 
 # --- reproducibility ---------------------------------------------------------------------
