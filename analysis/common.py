@@ -49,7 +49,7 @@ class Context:
     def runs(self, task: str) -> int:
         if self.quick:
             return QUICK_RUNS[task]
-        return dict(self.task_runs).get(task) or max(2, int(round(PAPER_RUNS[task] * self.runs_fraction)))
+        return dict(self.task_runs).get(task) or max(3, int(round(PAPER_RUNS[task] * self.runs_fraction)))
 
     def cell(self, task: str, method: str, runs: int | None = None, **overrides) -> tuple:
         budget = QUICK_BUDGET[task] if self.quick else {}
@@ -140,7 +140,7 @@ def session_arguments(ap, out: str) -> None:
     ap.add_argument("--executor", choices=EXECUTORS, default="local")
     ap.add_argument("--ray-address")
     ap.add_argument("--runs-fraction", type=float, default=1.0,
-                    help="run this fraction of the paper's run counts (at least 2 per cell)")
+                    help="run this fraction of the paper's run counts (at least 3 per cell: the report's intervals need them)")
     ap.add_argument("--resume", action="store_true",
                     help="keep the runs journaled in --out/runs.jsonl by an interrupted session")
     ap.add_argument("--force", action="store_true",
@@ -157,6 +157,15 @@ def check_session(args, prog: str) -> bool:
     if args.workers < 1 or not 0 < args.runs_fraction <= 1:
         print(f"{prog}: error: --workers must be >= 1 and --runs-fraction in (0, 1]", file=sys.stderr)
         return False
+    if not 0 <= args.seed < 2**63:
+        print(f"{prog}: error: --seed must be in 0..2**63-1, got {args.seed}", file=sys.stderr)
+        return False
+    if args.executor == "ray":
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            print(f"{prog}: error: --executor ray needs Ray: pip install 'bqlmj[ray]'", file=sys.stderr)
+            return False
     if (args.out / "runs.jsonl").exists() and not args.resume and not args.force:
         print(f"{prog}: error: {args.out} holds an earlier session's runs: --resume it or --force a new one",
               file=sys.stderr)

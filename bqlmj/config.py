@@ -132,9 +132,45 @@ def load_preset(name: str) -> dict:
         raise ValueError(f"preset {name!r}: {path} cannot be read ({e.strerror or e})") from None
     except json.JSONDecodeError as e:
         raise ValueError(f"preset {name!r}: {path} is not valid JSON ({e.msg}, line {e.lineno})") from None
+    except RecursionError:
+        raise ValueError(f"preset {name!r}: {path} is nested too deeply to be a preset") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("tasks", {}), dict):
         raise ValueError(f"preset {name!r}: {path} must be a JSON object with a \"tasks\" object")
+    check_preset(doc, f"preset {name!r}")
     return doc
+
+
+def _known(what: str, key, allowed, where: str) -> None:
+    """ValueError naming an unknown key and the nearest allowed one."""
+    import difflib
+
+    if key not in allowed:
+        near = difflib.get_close_matches(str(key), [str(a) for a in allowed], n=1, cutoff=0.5)
+        raise ValueError(f"{where}: unknown {what} {key!r}" + (f" (did you mean {near[0]!r}?)" if near else
+                                                               f"; choose from {', '.join(map(str, allowed))}"))
+
+
+def check_preset(doc: dict, where: str) -> None:
+    """Every key of a preset document known: its top level (name, description, tasks), the tasks,
+    each task's "all" and "methods", the base methods and every field (a Config field, not
+    task, method or preset)."""
+    fields = [f.name for f in dataclasses.fields(Config) if f.name not in ("task", "method", "preset")]
+    for key in doc:
+        _known("key", key, ("name", "description", "tasks"), where)
+    for task, entry in doc.get("tasks", {}).items():
+        _known("task", task, tasks.names(), where)
+        if not isinstance(entry, dict):
+            raise ValueError(f"{where}: tasks.{task} must be an object with \"all\" and \"methods\"")
+        for key in entry:
+            _known("key", key, ("all", "methods"), f"{where}: tasks.{task}")
+        groups = [("all", entry.get("all", {}))] + [(f"methods.{m}", v) for m, v in entry.get("methods", {}).items()]
+        for m in entry.get("methods", {}):
+            _known("method", m, methods.PAPER_METHODS + tuple(m2 for m2 in methods.REGISTRY), f"{where}: tasks.{task}")
+        for label, values in groups:
+            if not isinstance(values, dict):
+                raise ValueError(f"{where}: tasks.{task}.{label} must be an object of fields")
+            for key in values:
+                _known("field", key, fields, f"{where}: tasks.{task}.{label}")
 
 
 def preset_overrides(name: str, task: str, method: str) -> dict:

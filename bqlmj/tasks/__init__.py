@@ -11,6 +11,7 @@ environment. The rest of the package asks ``get(name)``. Adding a task: its modu
 from __future__ import annotations
 
 import dataclasses
+import os
 import importlib
 from dataclasses import dataclass, field
 from typing import Any, Callable
@@ -138,16 +139,24 @@ def valid_action(action, n: int) -> int:
     return int(action)
 
 
+def _display() -> bool:
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
 def check_render_mode(render_mode, modes) -> str | None:
     """``render_mode`` if the env has it (``human`` only where a display exists); ValueError otherwise."""
-    import os
-
     if render_mode is not None and render_mode not in modes:
         raise ValueError(f"render_mode must be one of {', '.join(modes)} or None, got {render_mode!r}")
-    if render_mode == "human" and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+    if render_mode == "human" and not _display():
         raise ValueError("render_mode='human' needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); "
                          "use render_mode='rgb_array' (headless with MUJOCO_GL=egl or osmesa)")
     return render_mode
+
+
+def _noise_rng(b):
+    """The noise stream a MuJoCo backend's step draws from (its ``Extras``), if any."""
+    extras = b.p[-1] if isinstance(b.p, tuple) and b.p else None
+    return getattr(extras, "rng", None)
 
 
 class PhysicsEnv(gym.Env):
@@ -166,9 +175,12 @@ class PhysicsEnv(gym.Env):
 
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
         self._scene = None
-        self.params, self.physics, self.variant = params, physics, variant
+        self.params, self.physics, self.variant, self.integrator = params, physics, variant, integrator
+        self._run_seed = None  # a per-run variant's draw (reset), so that a copy rebuilds the same physics
         self._physics = self.backend = backend(get(self.task), physics, params, integrator=integrator, variant=variant)
-        self.metadata = {**self.metadata, "render_fps": 1.0 / get(self.task).dt}
+        # "human" is offered only where a display exists (Gymnasium's check_env makes the env in every mode)
+        modes = [m for m in self.metadata["render_modes"] if m != "human" or _display()]
+        self.metadata = {**self.metadata, "render_modes": modes, "render_fps": 1.0 / get(self.task).dt}
         self.action_space = gym.spaces.Discrete(self.n_actions)
         self.observation_space = observation_space
         self.state = np.zeros(observation_space.shape)
@@ -194,7 +206,12 @@ class PhysicsEnv(gym.Env):
                 self._scene = (model, data, mujoco.viewer.launch_passive(model, data))
             else:
                 height, width = min(self.size[0], model.vis.global_.offheight), min(self.size[1], model.vis.global_.offwidth)
-                self._scene = (model, data, mujoco.Renderer(model, height, width))
+                try:
+                    self._scene = (model, data, mujoco.Renderer(model, height, width))
+                except Exception as e:  # no OpenGL to render with: one line, not MuJoCo's traceback
+                    raise RuntimeError(f"rgb_array rendering needs OpenGL: {str(e).splitlines()[0]} (MUJOCO_GL="
+                                       f"{os.environ.get('MUJOCO_GL', 'unset')}; set MUJOCO_GL=egl or osmesa before "
+                                       "MuJoCo is imported)") from None
         model, data, out = self._scene
         spec.mujoco.set(self.state, 0, self.params.as_array(), data.qpos, data.qvel, data.ctrl)
         mujoco.mj_forward(model, data)  # poses and cameras (a data of its own: the physics' is untouched)
@@ -203,6 +220,30 @@ class PhysicsEnv(gym.Env):
             return None
         out.update_scene(data, camera=0 if model.ncam else -1)
         return out.render().copy()
+
+    def __getstate__(self):
+        """A copy or pickle holds what rebuilds the physics, not its MuJoCo model and data: the
+        compiled step reaches those through addresses, which a copy must not share (nor a
+        pickle carry to another process). The noise stream's position travels with it."""
+        state = {k: v for k, v in self.__dict__.items() if k not in ("_physics", "backend", "_scene")}
+        rng = _noise_rng(self.backend)
+        state["_noise_state"] = rng.bit_generator.state if rng is not None else None
+        state["_drawn"] = self.backend is not self._physics
+        return state
+
+    def __setstate__(self, state):
+        from bqlmj.physics import backend
+
+        noise, drawn = state.pop("_noise_state"), state.pop("_drawn")
+        self.__dict__.update(state)
+        self._scene = None
+        self._physics = self.backend = backend(get(self.task), self.physics, self.params, integrator=self.integrator,
+                                               variant=self.variant)
+        if drawn:
+            self.backend = self._physics.for_run(self._run_seed, 0)
+        rng = _noise_rng(self.backend)
+        if rng is not None and noise is not None:
+            rng.bit_generator.state = noise
 
     def close(self):
         if self._scene is not None:
@@ -229,7 +270,8 @@ class PhysicsEnv(gym.Env):
         if self._physics.remake is not None and (seed is not None or self.backend is self._physics):
             # a per-run variant (noise streams, randomized parameters): its physics is drawn from
             # the env's seed at the first reset and at every seeded one
-            self.backend = self._physics.for_run(int(self.np_random.integers(2**63 - 1)), 0)
+            self._run_seed = int(self.np_random.integers(2**63 - 1))
+            self.backend = self._physics.for_run(self._run_seed, 0)
         if options and "state" in options:
             self.state = self.check_state(options["state"], self.params)
         else:

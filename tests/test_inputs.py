@@ -1,0 +1,82 @@
+"""Input files and options a user can get wrong: each refused in one line that names the
+mistake (and the nearest valid name), exit status 2, nothing written."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from bqlmj.config import load_preset
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.mark.parametrize("doc, message", [
+    ({"name": "x", "tasks": {"cliff-walk": {"all": {}}}}, "unknown task 'cliff-walk' (did you mean 'cliffwalk'?)"),
+    ({"name": "x", "Tasks": {}}, "unknown key 'Tasks' (did you mean 'tasks'?)"),
+    ({"name": "x", "tasks": {"cliffwalk": {"methods": {"q": {"al": 0.5}}}}}, "unknown field 'al' (did you mean 'alpha'?)"),
+    ({"name": "x", "tasks": {"cliffwalk": {"methods": {"bq-q": {"t0": 1.0}}}}}, "unknown method 'bq-q'"),
+    ({"name": "x", "tasks": {"cartpole": {"every": {}}}}, "unknown key 'every'"),
+    ({"preset": "paper-calibrated", "config": {}}, "unknown key 'preset'"),  # a summary.json passed as a preset
+])
+def test_a_preset_with_an_unknown_key_names_it(tmp_path, doc, message):
+    path = tmp_path / "p.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)").replace("?", r"\?")):
+        load_preset(str(path))
+
+
+def test_a_deeply_nested_preset_is_an_error_not_a_traceback(tmp_path):
+    path = tmp_path / "deep.json"
+    path.write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(ValueError, match="nested too deeply"):
+        load_preset(str(path))
+
+
+def test_train_refuses_a_misspelt_preset_in_one_line(tmp_path):
+    path = tmp_path / "p.json"
+    path.write_text(json.dumps({"name": "x", "tasks": {"cliffwalk": {"methods": {"q": {"t_0": 1.0}}}}}))
+    p = subprocess.run([sys.executable, "-m", "bqlmj.train", "cliffwalk", "--preset", str(path), "--no-record",
+                        "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert p.returncode == 2 and "unknown field 't_0' (did you mean 't0'?)" in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
+
+
+def test_the_shipped_presets_pass_the_schema():
+    for name in ("paper-calibrated", "literal"):
+        assert load_preset(name)["tasks"]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--seed", "-1"], "--seed must be in 0..2**63-1"),
+    (["--workers", "0"], "--workers must be >= 1"),
+])
+def test_reproduce_refuses_bad_options_in_one_line(tmp_path, args, message):
+    p = subprocess.run([sys.executable, "-m", "analysis.reproduce", "--quick", "--out", str(tmp_path / "o"), *args],
+                       capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert p.returncode == 2 and message in p.stderr and len(p.stderr.strip().splitlines()) == 1
+
+
+def test_a_tiny_runs_fraction_still_gives_every_cell_three_runs():
+    from analysis.common import Context
+
+    ctx = Context(runs_fraction=0.02)
+    assert [ctx.runs(t) for t in ("cliffwalk", "mountaincar", "cartpole")] == [3, 3, 3]
+
+
+def test_the_console_script_front_door():
+    from bqlmj import __version__
+    from bqlmj.cli import main
+
+    p = subprocess.run([sys.executable, "-m", "bqlmj.cli", "--version"], capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 0 and p.stdout.strip() == f"bqlmj {__version__}"
+    assert main(["nope"]) == 2 and main([]) == 2
+
+
+def test_train_through_the_console_script(tmp_path):
+    from bqlmj.cli import main
+
+    assert main(["train", "cliffwalk", "--method", "q", "--runs", "2", "--no-record", "--out", str(tmp_path / "o")]) == 0
+    assert (tmp_path / "o" / "summary.json").exists()
