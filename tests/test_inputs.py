@@ -80,3 +80,37 @@ def test_train_through_the_console_script(tmp_path):
 
     assert main(["train", "cliffwalk", "--method", "q", "--runs", "2", "--no-record", "--out", str(tmp_path / "o")]) == 0
     assert (tmp_path / "o" / "summary.json").exists()
+
+
+def test_gymnasiums_low_high_reset_options():
+    import gymnasium as gym
+    import numpy as np
+
+    import bqlmj  # noqa: F401
+
+    cart = gym.make("bqlmj/CartPole-v0")
+    s = cart.reset(seed=0, options={"low": -0.01, "high": 0.01})[0]
+    assert np.all(np.abs(s) <= 0.01) and np.all(s != 0)  # every entry drawn, as CartPole-v1
+    car = gym.make("bqlmj/MountainCar-v0")
+    x, v = car.reset(seed=0, options={"low": -0.6, "high": -0.4})[0]
+    assert -0.6 <= x <= -0.4 and v == 0.0  # the position, at rest, as MountainCar-v0
+    with pytest.raises(ValueError, match="low <= high"):
+        car.reset(options={"low": 0.2, "high": -0.4})
+    with pytest.raises(ValueError, match="outside"):
+        car.reset(options={"low": -3.0, "high": -2.0})
+
+
+def test_the_vector_env_takes_a_start_state():
+    import gymnasium as gym
+    import numpy as np
+
+    import bqlmj  # noqa: F401
+
+    v = gym.make_vec("bqlmj/CartPole-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    assert np.array_equal(v.reset(options={"state": [0.1, 0, 0.02, 0]})[0], np.tile([0.1, 0, 0.02, 0], (3, 1)))
+    rows = [[0.1, 0, 0.02, 0], [0, 0, 0, 0], [0.2, 0, 0, 0]]
+    assert np.array_equal(v.reset(options={"state": rows})[0], np.array(rows))
+    with pytest.raises(ValueError, match="unknown reset option"):
+        v.reset(options={"low": 0.0})
+    with pytest.raises(ValueError, match="one state or 3"):
+        v.reset(options={"state": rows[:2]})

@@ -258,6 +258,21 @@ class PhysicsEnv(gym.Env):
     def reset_state(rng, state) -> None:
         raise NotImplementedError
 
+    bounded: tuple = ()  # the state's entries that Gymnasium's {"low", "high"} reset options draw (the rest 0)
+
+    def bounded_start(self, options: dict) -> np.ndarray:
+        """A start drawn as Gymnasium's classic-control envs draw it from ``options["low"]`` and
+        ``["high"]``: the ``bounded`` entries uniform in [low, high], the others 0."""
+        low, high = options.get("low"), options.get("high")
+        ok = all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) and np.isfinite(v)
+                 for v in (low, high))
+        if not ok or low > high:
+            raise ValueError(f"reset options low and high must be finite numbers with low <= high, got {low!r}, "
+                             f"{high!r}")
+        state = np.zeros(self.observation_space.shape)
+        state[list(self.bounded)] = self.np_random.uniform(low, high, size=len(self.bounded))
+        return state
+
     def info(self, action: int) -> dict:
         return {}
 
@@ -274,6 +289,8 @@ class PhysicsEnv(gym.Env):
             self.backend = self._physics.for_run(self._run_seed, 0)
         if options and "state" in options:
             self.state = self.check_state(options["state"], self.params)
+        elif options and ("low" in options or "high" in options):
+            self.state = self.check_state(self.bounded_start(options), self.params)
         else:
             self.state = np.zeros(self.observation_space.shape)
             self.reset_state(self.np_random, self.state)

@@ -262,6 +262,7 @@ class CartPoleEnv(PhysicsEnv):
     task, n_actions = "cartpole", N_ACTIONS
     check_state = staticmethod(check_state)
     reset_state = staticmethod(reset)
+    bounded = (0, 1, 2, 3)  # as CartPole-v1: every entry
 
     def __init__(self, physics: str = "equations", params: CartPoleParams = CartPoleParams(),
                  integrator: str | None = None, render_mode: str | None = None, variant: str = ""):

@@ -145,6 +145,7 @@ class MountainCarEnv(PhysicsEnv):
     task, n_actions = "mountaincar", N_ACTIONS
     check_state = staticmethod(check_state)
     reset_state = staticmethod(reset)
+    bounded = (0,)  # as MountainCar-v0: the position, at rest
 
     def __init__(self, physics: str = "equations", params: MountainCarParams = MountainCarParams(),
                  render_mode: str | None = None, variant: str = ""):

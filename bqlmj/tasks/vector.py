@@ -61,8 +61,20 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
         if seed is not None:
             seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, int) else list(seed)
             self.rngs = [gym.utils.seeding.np_random(s)[0] for s in seeds]
-        for i in range(self.num_envs):
-            self._reset(self.rngs[i], self.states[i])
+        unknown = set(options or {}) - {"state"}
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {', '.join(sorted(map(str, unknown)))}; the vector "
+                             f"{self.single.task} takes {{'state': one state or one per env}}")
+        if options and "state" in options:  # one start for every env, or a row each
+            given = np.asarray(options["state"], dtype=object)
+            rows = [given] * self.num_envs if given.ndim == 1 else list(given)
+            if len(rows) != self.num_envs:
+                raise ValueError(f"options['state'] must be one state or {self.num_envs} of them, got {len(rows)}")
+            for i, row in enumerate(rows):
+                self.states[i] = self.single.check_state(list(row), self.params)
+        else:
+            for i in range(self.num_envs):
+                self._reset(self.rngs[i], self.states[i])
         self.elapsed[:] = 0
         self.resetting[:] = False
         return self.states.copy(), {}
