@@ -145,10 +145,11 @@ def _ppf(p):
 
 
 def allocate(claims: list[dict], trends: list[dict], plan: Plan, budget_s: float, workers: int) -> dict:
-    """Runs per claim and trend, from the exploratory runs: ``safety`` times the runs each needs
-    for the plan's power against the paper's e at its family's level (against the margin where
-    the paper's own means do not point the claimed way), at least the paper's, capped by one
-    common cap, the largest whose run time fits ``budget_s`` on ``workers``."""
+    """Runs per claim and trend, from the exploratory runs: ``safety`` times the larger of the
+    runs each needs for the plan's power against the paper's e at its family's level (against
+    the margin where the paper's own means do not point the claimed way) and the runs that
+    narrow its interval to the plan's ``precision``; at least the paper's, capped by one common
+    cap, the largest whose run time fits ``budget_s`` on ``workers``."""
     test, margin = plan.test, plan.rule["margin"]
     items = []  # (id, the paper's runs, runs needed, cost of one run per arm: both arms, or every grid cell)
     by_id = {c.id: c for c in plan.claims}
@@ -160,9 +161,11 @@ def allocate(claims: list[dict], trends: list[dict], plan: Plan, budget_s: float
             need = r["runs_needed"]
             if not r["paper_e"] > 0:
                 need = runs_for_power(margin, r["sd_a"], r["sd_b"], r["gap_b"], test["alpha"], r["m"], test["power"])
+            need = max(need, _for_precision(r["z"] * r["sd"], min(r["n"]), test))
         items.append((r["id"], paper, math.ceil(test["safety"] * need), 2 * r["seconds_per_run"]))
     for r in trends:
-        items.append((r["id"], 100, math.ceil(test["safety"] * r["runs_needed"]), r["cells"] * r["seconds_per_run"]))
+        need = max(r["runs_needed"], _for_precision(r["z"] * r["sd"], r["n"], test))
+        items.append((r["id"], 100, math.ceil(test["safety"] * need), r["cells"] * r["seconds_per_run"]))
 
     def cost(cap):
         return sum(max(p, min(n, cap)) * c for _, p, n, c in items) / workers
@@ -173,6 +176,15 @@ def allocate(claims: list[dict], trends: list[dict], plan: Plan, budget_s: float
         lo, hi = (mid, hi) if cost(mid) <= budget_s else (lo, mid)
     return {"cap": lo, "seconds": cost(lo), "budget_s": budget_s,
             "runs": {i: int(max(p, min(n, lo))) for i, p, n, _ in items}}
+
+
+def _for_precision(half_width: float, n: int, test: dict) -> float:
+    """The runs per arm that narrow an interval of ``half_width`` at ``n`` runs to the plan's
+    ``precision`` (half-widths shrink as 1/sqrt(n)); 0 when the plan sets none."""
+    target = test.get("precision")
+    if not target or not np.isfinite(half_width):
+        return 0.0
+    return math.ceil(n * (half_width / target) ** 2)
 
 
 def table_lines(rows: list[dict], families: dict) -> list[str]:
