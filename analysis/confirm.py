@@ -450,20 +450,24 @@ def against_exploratory(rows: list[dict]) -> list[str]:
             text = "always"
         old[text] = r["verdict"]
     power = {r["id"]: r["verdict"] for r in read(EXPLORATORY / "plan-power" / "claims.csv")}
+    v1 = {r["id"]: r["verdict"] for r in read(EXPLORATORY.parent / "confirmatory-v1" / "claims.csv")}
     if not old and not power:
         return []
     lines = ["## Against the exploratory runs\n",
              "The earlier report (`exploratory/REPRODUCTION.md`: seed 0, the earlier preset, the earlier rule: "
              "Mann-Whitney, Holm over 44 rows) and the exploratory runs that set this plan's counts "
-             "(`exploratory/plan-power/`: seed 0, this preset and rule, the paper's counts), beside this run.\n",
-             "| id | earlier report | plan's exploratory runs | this run | differs from the earlier report? |",
-             "|---|---|---|---|---|"]
+             "(`exploratory/plan-power/`: seed 0, this preset and rule, the paper's counts), beside this run"
+             + (" and the confirmatory run of plan version 1 (`confirmatory-v1/`: the same claims and rule, "
+                "its own seeds and counts)" if v1 else "") + ".\n",
+             "| id | earlier report | plan's exploratory runs | " + ("plan version 1 | " if v1 else "")
+             + "this run | differs from the earlier report? |", "|---|---|---|" + ("---|" if v1 else "") + "---|---|"]
     for r in rows:
         if "tau" in r:
             continue
         key = "always" if r["id"].endswith("always-optimal") else r["claim"]
         was = old.get(key, "–") if "eq9" not in r["id"] else "–"
-        lines.append(f"| {r['id']} | {was} | {power.get(r['id'], '–')} | {r['verdict']} | "
+        lines.append(f"| {r['id']} | {was} | {power.get(r['id'], '–')} | "
+                     + (f"{v1.get(r['id'], '–')} | " if v1 else "") + f"{r['verdict']} | "
                      f"{'–' if was == '–' else 'yes' if was != r['verdict'] else 'no'} |")
     return lines + [""]
 

@@ -76,7 +76,9 @@ def block(report: Path = REPORT) -> str:
         text = physics.read_text()
         agree = next((ln for ln in text.splitlines() if "verdicts agree" in ln), "").split(".")[0]
         differ = [ln.split("|")[1].strip() for ln in text.splitlines() if ln.endswith("| **no** |")]
-        lines.append(f"- **On MuJoCo** (`mujoco-native`, the paper's counts, [report](analysis/report/physics/"
+        plan_of = text.split("sha256 `")[1].split("`")[0]
+        which = "" if plan_of == claims_sha else f", plan `{plan_of[:8]}…`"
+        lines.append(f"- **On MuJoCo** (`mujoco-native`, the paper's counts{which}, [report](analysis/report/physics/"
                      f"confirmatory/REPRODUCTION.md)): {agree} with the equations' at the same counts and seeds"
                      + (f"; they differ on {', '.join(differ)}." if differ else "."))
     lines += ["", "† the paper's e lies outside the interval: its size is ruled out, but 0 is not (nor "

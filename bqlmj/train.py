@@ -181,6 +181,13 @@ def options(args, argv: list[str]) -> sweep.Options:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    for fd, name in ((1, "stdout"), (2, "stderr")):  # a closed stream (2>&-): run on, with nowhere to say it
+        if getattr(sys, name) is None:
+            try:
+                os.fstat(fd)
+            except OSError:
+                os.dup2(os.open(os.devnull, os.O_WRONLY), fd)
+            setattr(sys, name, open(fd, "w", closefd=False))
     try:
         helping = bool({"-h", "--help"} & set(argv))  # only --help needs each task's resolved defaults
         opts = options(build_parser(argv[0] if argv and helping else None).parse_args(argv), argv)
@@ -196,10 +203,29 @@ def main(argv: list[str] | None = None) -> int:
               f"{outcome.out}; continue with the same options and --resume {outcome.out} in place of --out",
               file=sys.stderr)
         return outcome.status
-    print(format_table(summarize(outcome.rows, outcome.metrics), outcome.metrics))
     meanings = tasks.get(opts.task).meanings
-    print("mean ± std over the runs of each method, of\n" + "\n".join(f"  {m:<12}{meanings[m]}" for m in outcome.metrics))
-    print(f"results: {outcome.out / 'runs.csv'}, {outcome.out / 'summary.json'}")
+    text = (format_table(summarize(outcome.rows, outcome.metrics), outcome.metrics) + "\n"
+            + "mean ± std over the runs of each method, of\n"
+            + "\n".join(f"  {m:<12}{meanings[m]}" for m in outcome.metrics)
+            + f"\nresults: {outcome.out / 'runs.csv'}, {outcome.out / 'summary.json'}\n")
+    return _say(text, outcome.out)
+
+
+def _say(text: str, out) -> int:
+    """The summary on stdout. A reader that left (``| head``) ends it quietly; a stdout that
+    cannot be written (a full disk, /dev/full) is one line on stderr; the results are on disk
+    either way."""
+    try:
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
+        return 0
+    except OSError as e:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        print(f"bqlmj.train: the summary could not be written to stdout ({e.strerror or e}); the results are in "
+              f"{out}", file=sys.stderr)
+        return 1
     return 0
 
 

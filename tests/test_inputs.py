@@ -114,3 +114,24 @@ def test_the_vector_env_takes_a_start_state():
         v.reset(options={"low": 0.0})
     with pytest.raises(ValueError, match="one state or 3"):
         v.reset(options={"state": rows[:2]})
+
+
+def _train_sh(tmp_path, redirect):
+    cmd = (f"{sys.executable} -m bqlmj.train cliffwalk --method q --runs 2 --no-record --out {tmp_path / 'o'} "
+           f"{redirect}")
+    return subprocess.run(["bash", "-c", cmd], capture_output=True, text=True, timeout=300, cwd=ROOT)
+
+
+def test_train_to_a_full_stdout_says_so_in_one_line(tmp_path):
+    p = _train_sh(tmp_path, "> /dev/full")
+    assert p.returncode == 1 and "Traceback" not in p.stderr
+    assert p.stderr.strip().splitlines()[-1].startswith("bqlmj.train: the summary could not be written to stdout")
+    assert (tmp_path / "o" / "summary.json").exists()
+
+
+def test_train_into_a_closed_reader_or_with_stderr_closed(tmp_path):
+    p = _train_sh(tmp_path, "2>/dev/null | head -c 1; exit ${PIPESTATUS[0]}")
+    assert p.returncode == 0 and (tmp_path / "o" / "summary.json").exists()
+    (tmp_path / "o").rename(tmp_path / "first")
+    p = _train_sh(tmp_path, "2>&-")
+    assert p.returncode == 0 and "results:" in p.stdout and (tmp_path / "o" / "summary.json").exists()
