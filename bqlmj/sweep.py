@@ -26,6 +26,9 @@ from bqlmj.results import ResultsFolder, open_folder, result_columns, resumed_ro
 EXIT_FAULT, EXIT_SIGINT, EXIT_SIGTERM = 1, 130, 143
 
 
+FLUSH_TIMEOUT = 10.0  # s: how long the end of a run waits for a --connect or --serve viewer
+
+
 @dataclass(frozen=True)
 class Options:
     """One sweep, as the command line resolved it."""
@@ -244,7 +247,11 @@ def record(opts: Options, rows: list[dict], out: Path) -> None:
         try:
             if paths:  # one blueprint, of every method recorded (so far, if interrupted)
                 rec.send_blueprint(blueprint(opts.task, paths, prefixes))
-            rec.flush()
+            try:  # a viewer that never answers must not hold the run: the file sink is flushed by now
+                rec.flush(timeout_sec=FLUSH_TIMEOUT if (opts.connect or opts.serve) else 1e38)
+            except Exception:  # noqa: BLE001 -- Rerun raises on the timeout
+                print(f"bqlmj.train: the viewer did not take the recording within {FLUSH_TIMEOUT:.0f} s; "
+                      f"the file is kept", file=sys.stderr)
             rec.disconnect()  # writes the footer: the file is valid even after Ctrl-C
         except Exception:  # noqa: BLE001 -- a sink that failed: the check below decides
             pass

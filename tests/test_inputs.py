@@ -135,3 +135,16 @@ def test_train_into_a_closed_reader_or_with_stderr_closed(tmp_path):
     (tmp_path / "o").rename(tmp_path / "first")
     p = _train_sh(tmp_path, "2>&-")
     assert p.returncode == 0 and "results:" in p.stdout and (tmp_path / "o" / "summary.json").exists()
+
+
+def test_connect_with_no_viewer_listening_ends_and_keeps_the_file(tmp_path):
+    import time
+
+    t0 = time.time()
+    p = subprocess.run([sys.executable, "-m", "bqlmj.train", "cliffwalk", "--method", "q", "--runs", "1",
+                        "--connect", "rerun+http://127.0.0.1:9/proxy", "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, timeout=240, cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-1000:]
+    assert time.time() - t0 < 200
+    files = sorted(f.name for f in (tmp_path / "o").iterdir())
+    assert files == ["episodes.rrd", "runs.csv", "summary.json"]  # no .episodes.rrd.tmp<pid> left behind
