@@ -65,20 +65,38 @@ def _folder(text: str) -> Path:
     return Path(text)
 
 
-def _defaults(task: str | None, name: str) -> str:
-    """A hyperparameter's default as ``train TASK`` would resolve it, for --help."""
+def _defaults(task: str | None, name: str, chosen: dict | None = None) -> str:
+    """A hyperparameter's default as ``train TASK`` would resolve it, for --help: for the
+    methods, preset and physics named on the command line (``chosen``), else the task's."""
     if task is None:
         return "per task and method: see python -m bqlmj.train TASK --help"
-    chosen = tasks.get(task).train["methods"] or list(method_names())
-    values = {m: getattr(default_config(task, m, preset=DEFAULT_PRESET), name) for m in chosen}
+    chosen = chosen or {}
+    methods = chosen.get("method") or tasks.get(task).train["methods"] or list(method_names())
+    methods = list(method_names()) if "all" in methods else methods
+    kw = {"physics": chosen["physics"]} if chosen.get("physics") else {}
+    try:
+        values = {m: getattr(default_config(task, m, preset=chosen.get("preset") or DEFAULT_PRESET, **kw), name)
+                  for m in methods}
+    except ValueError:  # a method, preset or physics the run itself will refuse, with its own message
+        values = {m: getattr(default_config(task, m, preset=DEFAULT_PRESET), name)
+                  for m in tasks.get(task).train["methods"] or list(method_names())}
     if len(set(map(repr, values.values()))) == 1:
         return f"{next(iter(values.values()))!r}"
     return ", ".join(f"{m} {v!r}" for m, v in values.items())
 
 
-def build_parser(task: str | None = None) -> argparse.ArgumentParser:
+def _chosen(argv: list[str]) -> dict:
+    """--method, --preset and --physics as named on the command line (for --help's defaults)."""
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--method", nargs="+")
+    pre.add_argument("--preset")
+    pre.add_argument("--physics")
+    return vars(pre.parse_known_args(argv)[0])
+
+
+def build_parser(task: str | None = None, chosen: dict | None = None) -> argparse.ArgumentParser:
     """The parser; with ``task`` (the first argument, if it names one) --help shows that
-    task's defaults."""
+    task's defaults, resolved for the methods, preset and physics in ``chosen``."""
     spec = tasks.get(task) if task in tasks.names() else None
     per_task = lambda key, show=str: (show(spec.train[key]) if spec else "; ".join(  # noqa: E731
         f"{t} {show(tasks.get(t).train[key])}" for t in tasks.names()))
@@ -133,7 +151,8 @@ def build_parser(task: str | None = None) -> argparse.ArgumentParser:
             kind = _parse_bool if f.type in ("bool", bool) else _typed(int if f.type in ("int", int) else float)
         hyper.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=kind, default=None,
                            choices=f.metadata["choices"], metavar=None if f.metadata["choices"] else f.name.upper(),
-                           help=f"{f.metadata['help']} (default: {_defaults(spec and spec.name, f.name)})"
+                           help=f.metadata["help"] + ("" if "(default:" in f.metadata["help"] else
+                                                      f" (default: {_defaults(spec and spec.name, f.name, chosen)})")
                            + (f"; the {spec.name}'s: {', '.join(spec.variants)}" if f.name == "variant" and spec else ""))
     return ap
 
@@ -190,7 +209,8 @@ def main(argv: list[str] | None = None) -> int:
             setattr(sys, name, open(fd, "w", closefd=False))
     try:
         helping = bool({"-h", "--help"} & set(argv))  # only --help needs each task's resolved defaults
-        opts = options(build_parser(argv[0] if argv and helping else None).parse_args(argv), argv)
+        opts = options(build_parser(argv[0] if argv and helping else None, _chosen(argv) if helping else None)
+                       .parse_args(argv), argv)
         if sweep.workers_for(opts) < opts.workers and opts.workers > cpus():
             print(f"bqlmj.train: --workers {opts.workers} capped at {sweep.workers_for(opts)}: the CPUs this "
                   "process may use", file=sys.stderr)

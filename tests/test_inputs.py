@@ -148,3 +148,22 @@ def test_connect_with_no_viewer_listening_ends_and_keeps_the_file(tmp_path):
     assert time.time() - t0 < 200
     files = sorted(f.name for f in (tmp_path / "o").iterdir())
     assert files == ["episodes.rrd", "runs.csv", "summary.json"]  # no .episodes.rrd.tmp<pid> left behind
+
+
+def test_help_shows_the_values_of_the_methods_and_preset_named():
+    from bqlmj.config import default_config
+
+    def help_of(*args):
+        return subprocess.run([sys.executable, "-m", "bqlmj.train", "cartpole", *args, "--help"], capture_output=True,
+                              text=True, timeout=120, cwd=ROOT).stdout
+
+    def t0_line(text):
+        return " ".join(text.split("\n  --t0 T0", 1)[1].split("--t-decay", 1)[0].split())
+
+    for args, method, preset in ((("--method", "q"), "q", "paper-calibrated"),
+                                 (("--method", "q", "--preset", "uncalibrated"), "q", "uncalibrated")):
+        want = default_config("cartpole", method, preset=preset).t0
+        assert f"(default: {want!r})" in t0_line(help_of(*args)), args
+    text = help_of()
+    for block in text.split("\n  --")[1:]:
+        assert " ".join(block.split()).count("(default:") <= 1, block
