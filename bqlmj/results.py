@@ -71,7 +71,7 @@ def check_writable(folder: Path) -> None:
 def csv_line(row: dict, columns: list[str]) -> str:
     buf = io.StringIO()
     csv.DictWriter(buf, columns, lineterminator="\n").writerow(
-        {k: repr(v) if isinstance(v, float) else v for k, v in row.items()})
+        {k: ("" if math.isnan(v) else repr(v)) if isinstance(v, float) else v for k, v in row.items()})
     return buf.getvalue()
 
 
@@ -80,6 +80,10 @@ def csv_text(rows: list[dict], columns: list[str]) -> str:
 
 
 def _number(text: str):
+    """A cell's number: an int, a float, or NaN for an empty cell (a metric a run does not have,
+    such as the mountain car's TLE with no successful test episode; older files wrote 'nan')."""
+    if text == "":
+        return math.nan
     try:
         return int(text)
     except ValueError:
@@ -228,6 +232,23 @@ def disk_full(e: BaseException) -> bool:
 
 def sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def load(folder):
+    """A results folder's runs as a pandas DataFrame: runs.csv's columns (empty cells NaN) and,
+    from summary.json, the run's task, physics, preset and variant on every row."""
+    try:
+        import pandas as pd
+    except ImportError:
+        raise ImportError("bqlmj.results.load needs pandas: pip install pandas") from None
+    folder = Path(folder)
+    doc = read_summary(folder)
+    frame = pd.DataFrame(parse_rows(folder / "runs.csv"))
+    variant = doc.get("variant") or {}
+    for name, value in (("task", doc.get("task")), ("physics", doc.get("physics")), ("preset", doc.get("preset")),
+                        ("variant", variant.get("name", "") if isinstance(variant, dict) else variant)):
+        frame.insert(0 if name == "task" else len(frame.columns), name, value)
+    return frame
 
 
 def result_columns(task: str) -> list[str]:

@@ -167,3 +167,20 @@ def test_help_shows_the_values_of_the_methods_and_preset_named():
     text = help_of()
     for block in text.split("\n  --")[1:]:
         assert " ".join(block.split()).count("(default:") <= 1, block
+
+
+def test_a_results_folder_loads_as_a_frame_with_empty_cells_for_missing_metrics(tmp_path):
+    import math
+
+    from bqlmj import results
+
+    out = tmp_path / "o"
+    p = subprocess.run([sys.executable, "-m", "bqlmj.train", "mountaincar", "--method", "q", "--runs", "2",
+                        "--episodes", "3", "--test-episodes", "2", "--test-max-steps", "5", "--no-record",
+                        "--out", str(out)], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-1000:]
+    lines = (out / "runs.csv").read_text().splitlines()
+    assert "nan" not in ",".join(lines) and lines[1].split(",")[lines[0].split(",").index("TLE")] == ""
+    frame = results.load(out)
+    assert list(frame.columns[:1]) == ["task"] and {"physics", "preset", "variant"} <= set(frame.columns)
+    assert (frame["task"] == "mountaincar").all() and len(frame) == 2 and math.isnan(frame["TLE"].iloc[0])
