@@ -407,13 +407,17 @@ def digest(store) -> dict:
     """sha256 per cell of its runs' rows in run order, times left out: two runs of the plan give
     equal digests exactly when their results are bit-identical (the journal itself is too large
     to commit)."""
-    import hashlib
-
     cells: dict = {}
     for (cell, k), row in sorted(store.results.items(), key=lambda kv: repr(kv[0])):
         cells.setdefault(repr(cell), []).append((k, {n: v for n, v in row.items() if n != "time_s"}))
-    return {c: hashlib.sha256(json.dumps(sorted(rows, key=lambda kr: kr[0]), sort_keys=True).encode()).hexdigest()
-            for c, rows in cells.items()}
+    return {c: {"runs": len(rows), "sha256": rows_sha256(rows)} for c, rows in cells.items()}
+
+
+def rows_sha256(rows: list[tuple[int, dict]]) -> str:
+    """The digest of one cell's (run, row) pairs, rows without their times."""
+    import hashlib
+
+    return hashlib.sha256(json.dumps(sorted(rows, key=lambda kr: kr[0]), sort_keys=True).encode()).hexdigest()
 
 
 def _uniform(rows: list[dict]) -> list[dict]:

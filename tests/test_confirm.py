@@ -259,3 +259,26 @@ def test_a_second_session_into_a_folder_with_runs_is_refused(tmp_path, tool):
                        text=True, timeout=120, cwd=ROOT)
     assert p.returncode == 2 and "--resume it or --force" in p.stderr and len(p.stderr.splitlines()) == 1
     assert (tmp_path / "runs.jsonl").read_text().startswith('{"cell"')  # the earlier journal is kept
+
+
+def _rerun_digest(cell_repr: str, runs: int, seed: int) -> str:
+    import ast
+
+    from analysis.confirm import rows_sha256
+    from bqlmj.executor import run_one
+
+    task, method, physics, overrides = ast.literal_eval(cell_repr)
+    cfg = default_config(task, method, physics=physics, **dict(overrides))
+    rows = [(k, {n: v for n, v in run_one(cfg, k, seed, curve=True).items() if n != "time_s"}) for k in range(runs)]
+    return rows_sha256(rows)
+
+
+@pytest.mark.parametrize("task", ["cliffwalk", "mountaincar", "cartpole"])
+def test_the_code_still_gives_the_confirmatory_runs_bit_identical(task):
+    """The committed digest of the confirmatory run: the cheapest cell of each task, re-run."""
+    import json
+
+    digest = json.loads((ROOT / "analysis" / "report" / "digest.json").read_text())
+    mine = {c: d for c, d in digest.items() if c.startswith(f"('{task}',")}
+    cell = min(mine, key=lambda c: mine[c]["runs"])
+    assert _rerun_digest(cell, mine[cell]["runs"], planmod.load().seed) == mine[cell]["sha256"], cell
