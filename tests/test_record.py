@@ -262,7 +262,7 @@ def test_connect_streams_to_a_running_viewer(tmp_path):
               "--connect", f"rerun+http://127.0.0.1:{port}/proxy")
     finally:
         server.send_signal(signal.SIGINT)
-        server.wait(timeout=30)
+        server.wait(timeout=120)  # the viewer writes its --save file on the way out; slow under load
     got = received(tmp_path / "got.rrd")
     assert "/q/run_0/learn/ep_00000/state/cell" in got and "/q/run_0/policy" in got
     assert (tmp_path / "r" / "episodes.rrd").exists()  # and the file as always
