@@ -152,20 +152,32 @@ def session_arguments(ap, out: str) -> None:
 def check_session(args, prog: str) -> bool:
     """Whether the session's options are usable (else one line on stderr); makes --out and
     turns SIGTERM into KeyboardInterrupt (the journal keeps the finished runs)."""
-    import signal
-
     if args.workers < 1 or not 0 < args.runs_fraction <= 1:
         print(f"{prog}: error: --workers must be >= 1 and --runs-fraction in (0, 1]", file=sys.stderr)
         return False
     if not 0 <= args.seed < 2**63:
         print(f"{prog}: error: --seed must be in 0..2**63-1, got {args.seed}", file=sys.stderr)
         return False
+    return check_executor(args, prog) and check_out(args, prog)
+
+
+def check_executor(args, prog: str) -> bool:
+    """Whether --executor can run here (Ray installed for ray), else one line on stderr."""
     if args.executor == "ray":
         try:
             import ray  # noqa: F401
         except ImportError:
             print(f"{prog}: error: --executor ray needs Ray: pip install 'bqlmj[ray]'", file=sys.stderr)
             return False
+    return True
+
+
+def check_out(args, prog: str) -> bool:
+    """Whether --out is usable (else one line on stderr): an earlier session's journal there is
+    kept unless --resume or --force; makes the folder and turns SIGTERM into KeyboardInterrupt
+    (the journal keeps the finished runs)."""
+    import signal
+
     if (args.out / "runs.jsonl").exists() and not args.resume and not args.force:
         print(f"{prog}: error: {args.out} holds an earlier session's runs: --resume it or --force a new one",
               file=sys.stderr)
@@ -173,7 +185,7 @@ def check_session(args, prog: str) -> bool:
     try:
         args.out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        print(f"{prog}: error: --out {args.out} cannot be written: {e.strerror}", file=sys.stderr)
+        print(f"{prog}: error: --out {args.out} cannot be written: {e.strerror or e}", file=sys.stderr)
         return False
     signal.signal(signal.SIGTERM, lambda *a: (_ for _ in ()).throw(KeyboardInterrupt()))
     return True

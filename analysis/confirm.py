@@ -25,8 +25,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import norm
 
-from analysis.common import PAPER_RUNS, QUICK_RUNS, Context, atomic, dump_json, fmt, open_store, write_csv
+from analysis.common import (PAPER_RUNS, QUICK_RUNS, Context, atomic, check_executor, check_out, dump_json, fmt,
+                             open_store, write_csv)
 from analysis.fig5 import FIGURE as FIG5
 from analysis.fig13 import FIGURE as FIG13
 from analysis.plan import PLAN, Claim, Plan, Trend
@@ -38,6 +40,7 @@ from analysis.table3 import TABLE as T3
 from analysis.table4 import TABLE as T4
 from analysis.table5 import TABLE as T5
 from analysis.table6 import TABLE as T6
+from bqlmj.executor import EXECUTORS, Executor
 
 TABLES = (T1, T2, T3, T4, T5, T6)
 GRIDS = {5: FIG5, 13: FIG13}
@@ -79,27 +82,23 @@ class Session:
         return out + [c for t in TABLES for c in t.cells(self.ctx)]
 
 
-def values(store, cell, metric) -> np.ndarray:
-    return store.metric(cell, metric)
-
-
 def decide_claims(s: Session, store) -> list[dict]:
     plan, rule, test = s.plan, s.plan.rule, s.plan.test
     out = []
     for c in plan.claims:
         ca, cb = s.claim_cells(c)
-        a, b = values(store, ca, c.metric), values(store, cb, c.metric)
+        a, b = store.metric(ca, c.metric), store.metric(cb, c.metric)
         best = plan.best[c.metric]
         e_p = -(c.paper_a - c.paper_b) / (c.paper_b - best) if c.paper_b != best else math.nan
         m = plan.family_size(c.family)
         row = {"id": c.id, "family": c.family, "claim": c.text(), "b": c.b, "m": m, "paper_a": c.paper_a,
                "paper_b": c.paper_b, "paper_e": e_p}
+        secs = float(np.mean([x.get("time_s", 0.0) for x in store.rows(ca) + store.rows(cb)]))
         if c.kind == "always":
             hit_a, hit_b = float(np.mean(a == best)), float(np.mean(b == best))
             # "always": one run off the best refutes it; the share at the best is then smaller than the paper's 1
             row.update(effect=hit_a, ci=(math.nan, math.nan), n=(a.size, b.size), mean_diff=float(a.mean() - b.mean()),
-                       verdict="replicated" if hit_a == 1.0 else "smaller", control_share=hit_b,
-                       seconds_per_run=float(np.mean([x.get("time_s", 0.0) for x in store.rows(ca) + store.rows(cb)])))
+                       verdict="replicated" if hit_a == 1.0 else "smaller", control_share=hit_b, seconds_per_run=secs)
             out.append(row)
             continue
         r = decide_shift(a, b, best, e_p, test["alpha"], m, rule["margin"], tuple(plan.doc["bounds"].get(c.metric, ())),
@@ -115,8 +114,7 @@ def decide_claims(s: Session, store) -> list[dict]:
                    power=power(e_p, sd_a, sd_b, gap, n, test["alpha"], m) if math.isfinite(gap) else math.nan,
                    mde=mde(sd_a, sd_b, gap, n, test["alpha"], m, test["power"]) if math.isfinite(gap) else math.nan,
                    runs_needed=runs_for_power(e_p, sd_a, sd_b, gap, test["alpha"], m, test["power"])
-                   if math.isfinite(gap) and np.isfinite(e_p) else math.inf,
-                   seconds_per_run=float(np.mean([x.get("time_s", 0.0) for x in store.rows(ca) + store.rows(cb)])))
+                   if math.isfinite(gap) and np.isfinite(e_p) else math.inf, seconds_per_run=secs)
         out.append(row)
     return out
 
@@ -126,22 +124,16 @@ def decide_trends(s: Session, store) -> list[dict]:
     out = []
     for t in plan.trends:
         sign = 1.0 if (t.better == "smaller") == (t.direction == "lower") else -1.0  # metric rises with the axis
-        groups = [[sign * values(store, cell, t.metric) for cell in row] for row in s.trend_cells(t)]
+        groups = [[sign * store.metric(cell, t.metric) for cell in row] for row in s.trend_cells(t)]
         m = plan.family_size(t.family)
         r = trend_test(groups, plan.test["alpha"], m, plan.rule["trend_margin"], n_boot=plan.test["n_boot"] // 2)
         n0 = min(len(g) for row in groups for g in row)
-        k = (r["z"] + float(_ppf(plan.test["power"]))) * r["sd"] / r["tau"] if r["tau"] > 0 else math.inf
+        k = (r["z"] + float(norm.ppf(plan.test["power"]))) * r["sd"] / r["tau"] if r["tau"] > 0 else math.inf
         need = math.ceil(n0 * k**2) if math.isfinite(k) else math.inf
         secs = [x.get("time_s", 0.0) for row in s.trend_cells(t) for cell in row for x in store.rows(cell)]
         out.append({"id": t.id, "family": t.family, "claim": t.text(), "m": m, "n": n0, **r, "runs_needed": need,
                     "seconds_per_run": float(np.mean(secs)), "cells": len(groups) * len(groups[0])})
     return out
-
-
-def _ppf(p):
-    from scipy.stats import norm
-
-    return norm.ppf(p)
 
 
 def allocate(claims: list[dict], trends: list[dict], plan: Plan, budget_s: float, workers: int) -> dict:
@@ -297,7 +289,7 @@ def main(argv=None) -> int:
     ap.add_argument("--paper-runs", action="store_true",
                     help="the paper's run counts (100, 100, 50) in place of the plan's: for a costlier physics")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--executor", choices=("local", "ray"), default="local")
+    ap.add_argument("--executor", choices=EXECUTORS, default="local")
     ap.add_argument("--ray-address")
     ap.add_argument("--resume", action="store_true", help="keep the runs journaled in --out by an interrupted run")
     ap.add_argument("--force", action="store_true", help="start anew in an --out that holds a run")
@@ -338,24 +330,14 @@ def main(argv=None) -> int:
             print(f"{prog}: error: --resume: the runs in {args.out} were made under plan {was}, not "
                   f"{made_by[:16]}: a changed plan starts anew in another --out", file=sys.stderr)
             return 2
-    elif (args.out / "runs.jsonl").exists() and not args.force:
-        print(f"{prog}: error: {args.out} holds a run: --resume it or --force a new one", file=sys.stderr)
+    if not (check_executor(args, prog) and check_out(args, prog)):
         return 2
-    try:
-        args.out.mkdir(parents=True, exist_ok=True)
-        atomic(stamp, made_by + "\n")
-    except OSError as e:
-        print(f"{prog}: error: --out {args.out} cannot be written: {e.strerror or e}", file=sys.stderr)
-        return 2
-    import signal
-
-    signal.signal(signal.SIGTERM, lambda *a: (_ for _ in ()).throw(KeyboardInterrupt()))
+    atomic(stamp, made_by + "\n")
     seed = plan.test["exploratory_seed"] if mode == "exploratory" else plan.seed
     ctx = Context(physics=physics, quick=mode == "quick", workers=args.workers, out=args.out, seed=seed,
                   executor=args.executor, ray_address=args.ray_address, preset=plan.doc["preset"])
     session = Session(plan, ctx, mode, args.paper_runs)
     store = open_store(ctx, args)
-    from bqlmj.executor import Executor
 
     t0 = time.perf_counter()
     try:

@@ -232,7 +232,7 @@ def runs_for_power(e: float, sd_a: float, sd_b: float, gap_b: float, alpha: floa
     """The least n per arm with ``power`` >= target (closed form; inf when e <= 0)."""
     if not (e > 0 and gap_b != 0):
         return math.inf
-    k = (z_of(alpha, m) + norm.ppf(target)) * math.sqrt(sd_a**2 + (1 - e) ** 2 * sd_b**2) / (abs(gap_b) * e)
+    k = (z_of(alpha, m) + norm.ppf(target)) * gap_se(sd_a, sd_b, gap_b, e, 1) / e
     return float(max(2, math.ceil(k**2)))
 
 
@@ -309,8 +309,8 @@ def trend_tau(groups: list[list[np.ndarray]]) -> float:
 def trend_test(groups: list[list[np.ndarray]], alpha: float, m: int, margin: float, n_boot: int = 1000,
                seed: int = 0) -> dict:
     """tau, its interval tau +- z sd_boot at 1 - alpha/m (runs resampled within each grid cell),
-    and a verdict: replicated (lo > 0), reversed (hi < 0), no effect (inside +-margin), else
-    inconclusive. The paper gives no size for its trends, so "replicated" is the direction."""
+    and ``sized_verdict`` without a paper's size (the paper gives none for its trends): replicated
+    (lo > 0, the direction), reversed (hi < 0), no effect (inside +-margin), else inconclusive."""
     groups = [[np.asarray(g, float)[np.isfinite(g)] for g in strata] for strata in groups]
     tau = trend_tau(groups)
     rng = np.random.default_rng(seed)
@@ -319,12 +319,4 @@ def trend_test(groups: list[list[np.ndarray]], alpha: float, m: int, margin: flo
     sd = float(np.std(boots, ddof=1))
     z = z_of(alpha, m)
     lo, hi = tau - z * sd, tau + z * sd
-    if lo > 0:
-        verdict = "replicated"
-    elif hi < 0:
-        verdict = "reversed"
-    elif -margin <= lo and hi <= margin:
-        verdict = "no effect"
-    else:
-        verdict = "inconclusive"
-    return {"tau": tau, "sd": sd, "ci": (lo, hi), "z": z, "verdict": verdict}
+    return {"tau": tau, "sd": sd, "ci": (lo, hi), "z": z, "verdict": sized_verdict(lo, hi, None, margin)}

@@ -165,7 +165,7 @@ def check_preset(doc: dict, where: str) -> None:
             _known("key", key, ("all", "methods"), f"{where}: tasks.{task}")
         groups = [("all", entry.get("all", {}))] + [(f"methods.{m}", v) for m, v in entry.get("methods", {}).items()]
         for m in entry.get("methods", {}):
-            _known("method", m, methods.PAPER_METHODS + tuple(m2 for m2 in methods.REGISTRY), f"{where}: tasks.{task}")
+            _known("method", m, tuple(methods.REGISTRY), f"{where}: tasks.{task}")
         for label, values in groups:
             if not isinstance(values, dict):
                 raise ValueError(f"{where}: tasks.{task}.{label} must be an object of fields")
@@ -177,11 +177,7 @@ def preset_overrides(name: str, task: str, method: str) -> dict:
     """The fields preset ``name`` sets for ``method`` on ``task``."""
     entry = load_preset(name).get("tasks", {}).get(task, {})
     base = method.removeprefix("bq-")
-    out = {**entry.get("all", {}), **entry.get("methods", {}).get(base, {})}
-    unknown = set(out) - {f.name for f in dataclasses.fields(Config)} | (set(out) & {"task", "method", "preset"})
-    if unknown:
-        raise ValueError(f"preset {name!r}: unknown or fixed field(s) {', '.join(sorted(unknown))} for {task}")
-    return out
+    return {**entry.get("all", {}), **entry.get("methods", {}).get(base, {})}  # keys checked by load_preset
 
 
 def default_config(task: str, method: str, preset: str = DEFAULT_PRESET, **overrides) -> Config:

@@ -78,8 +78,9 @@ def _defaults(task: str | None, name: str, chosen: dict | None = None) -> str:
         values = {m: getattr(default_config(task, m, preset=chosen.get("preset") or DEFAULT_PRESET, **kw), name)
                   for m in methods}
     except ValueError:  # a method, preset or physics the run itself will refuse, with its own message
-        values = {m: getattr(default_config(task, m, preset=DEFAULT_PRESET), name)
-                  for m in tasks.get(task).train["methods"] or list(method_names())}
+        if not chosen:
+            raise
+        return _defaults(task, name)
     if len(set(map(repr, values.values()))) == 1:
         return f"{next(iter(values.values()))!r}"
     return ", ".join(f"{m} {v!r}" for m, v in values.items())
