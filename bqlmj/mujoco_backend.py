@@ -47,6 +47,7 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
+from bqlmj._jit import cached
 from bqlmj.physics import Backend
 
 _LIB = ctypes.CDLL(sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")))[0])
@@ -71,12 +72,14 @@ else:
         return types.void(fn, model, data), codegen
 
 
-@njit(cache=True)
+@cached
+@njit
 def mj_forward(ptr):
     _call(ptr[FORWARD], ptr[MODEL], ptr[DATA])
 
 
-@njit(cache=True)
+@cached
+@njit
 def mj_step(ptr):
     _call(ptr[STEP], ptr[MODEL], ptr[DATA])
 
@@ -212,7 +215,8 @@ def _mujoco_step(name, set_state, mj, finish):
     return njit(step)
 
 
-@njit(cache=True)
+@cached
+@njit
 def sense(state, p):
     """What the learner observes of ``state``: the state itself, or with a variant's
     observation noise (``Extras.obs_sd``) added; the state is not changed."""

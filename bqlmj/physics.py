@@ -23,10 +23,13 @@ from typing import Any, Callable
 import numpy as np
 from numba import njit
 
+from bqlmj._jit import cached
+
 PHYSICS = ("equations", "mujoco", "mujoco-native")
 
 
-@njit(cache=True)
+@cached
+@njit
 def exact(state, p):
     """What the learner observes: the state itself."""
     return state

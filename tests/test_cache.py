@@ -1,0 +1,118 @@
+"""The disk cache of compiled code: keyed on what a kernel is made of, pruned, self-healing."""
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import bqlmj
+from bqlmj import loop
+ROOT = __import__("pathlib").Path(bqlmj.__file__).parent
+closure = None
+
+pytestmark = pytest.mark.slow
+
+
+def test_a_method_and_its_imports_are_its_closure_and_the_cli_is_not():
+    names = {str(p.relative_to(ROOT)) for p in closure([ROOT / "methods" / "q.py"])}
+    assert {"methods/q.py", "methods/common.py", "_jit.py"} <= names
+    kernel = {str(p.relative_to(ROOT)) for p in closure([loop.TEMPLATE, ROOT / "tasks" / "cliffwalk.py"])}
+    assert {"_kernel.py", "loop.py", "methods/backward.py", "tasks/cliffwalk.py"} <= kernel
+    assert not kernel & {"train.py", "sweep.py", "record.py", "results.py", "cli.py", "config.py", "executor.py"}
+
+
+def _compiled(folders):
+    """Every machine-code file under ``folders`` with its modification time."""
+    return {str(p): p.stat().st_mtime_ns for f in folders for p in Path(f).rglob("*.nbc")}
+
+
+def test_an_edit_to_train_compiles_nothing_and_an_edit_to_a_dependency_compiles_anew(tmp_path):
+    """A copy of the package, trained on three times: as it is, after a comment added to
+    train.py (every kernel and function loads from disk), and after one added to
+    methods/common.py, which q's update inlines (its kernel and q's functions compile anew;
+    numba's own key, the source of q.py alone, would have loaded them stale)."""
+    shutil.copytree(ROOT, tmp_path / "bqlmj", ignore=shutil.ignore_patterns("__pycache__"))
+    cache = tmp_path / "kernels"
+    env = dict(os.environ, PYTHONPATH=str(tmp_path), BQLMJ_CACHE_DIR=str(cache))
+    cmd = [sys.executable, "-m", "bqlmj.train", "cliffwalk", "--method", "q", "--runs", "1", "--episodes", "20",
+           "--workers", "1", "--no-record"]
+
+    def train(n):
+        out = subprocess.run(cmd + ["--out", str(tmp_path / f"r{n}")], env=env, cwd=tmp_path, capture_output=True, text=True,
+                             timeout=600)
+        assert out.returncode == 0, out.stderr[-2000:]
+        return _compiled([cache, tmp_path / "bqlmj"]), {p.name for p in cache.glob("k*.py")}
+
+    first, kernels = train(0)
+    assert len(kernels) == 1 and any("methods" in f for f in first)
+    with open(tmp_path / "bqlmj" / "train.py", "a") as f:
+        f.write("\n# a comment\n")
+    time.sleep(0.01)
+    assert train(1) == (first, kernels)  # loaded: no file compiled or added
+    with open(tmp_path / "bqlmj" / "methods" / "common.py", "a") as f:
+        f.write("\n# a comment\n")
+    again, kernels2 = train(2)
+    assert len(kernels2 - kernels) == 1
+    q = [f for f in first if "/methods/__pycache__/q." in f]
+    assert q and all(again[f] != first[f] for f in q)
+
+
+def _kernel_files(folder, names, ages):
+    (folder / "__pycache__").mkdir(parents=True)
+    now = time.time()
+    for name, age in zip(names, ages):
+        for f in (folder / f"{name}.py", folder / "__pycache__" / f"{name}.run_phase-1.py311.nbi",
+                  folder / "__pycache__" / f"{name}.run_phase-1.py311.1.nbc"):
+            f.write_text("x")
+            os.utime(f, (now - age, now - age))
+
+
+def test_pruning_keeps_the_most_recent_and_never_one_in_use(tmp_path, monkeypatch):
+    names = [f"k{i:024d}" for i in range(6)]
+    _kernel_files(tmp_path, names, [10_000 * (i + 1) for i in range(6)])  # k0 the most recent
+    monkeypatch.setattr(loop, "_LOADED", {names[5]: object()})  # the oldest, but loaded in this process
+    assert loop.prune(tmp_path, keep=2) == names[2:5]
+    left = sorted(p.name.split(".")[0] for p in tmp_path.rglob("k*"))
+    assert left == sorted([names[0]] * 3 + [names[1]] * 3 + [names[5]] * 3)
+    # used within the grace period: kept even beyond the cap
+    _kernel_files(tmp_path / "b", names[:3], [5, 6, 7])
+    assert loop.prune(tmp_path / "b", keep=1) == []
+    assert loop.prune(tmp_path / "b", keep=1, grace=0) == names[1:3]
+
+
+def test_the_cap_is_read_from_the_environment(monkeypatch):
+    monkeypatch.setenv("BQLMJ_CACHE_KERNELS", "12")
+    assert loop.keep_kernels() == 12
+    monkeypatch.setenv("BQLMJ_CACHE_KERNELS", "lots")
+    with pytest.raises(ValueError, match="BQLMJ_CACHE_KERNELS must be a whole number"):
+        loop.keep_kernels()
+
+
+HOT = """
+import sys
+sys.path.insert(0, sys.argv[1])
+from hotmod import f
+print(f(2.0))
+"""
+
+
+def test_a_truncated_machine_code_file_compiles_anew(tmp_path):
+    """A kill -9 or a full disk can leave a cache file cut short: numba's own cache then
+    raises from pickle on every later load; ours compiles anew and rewrites it."""
+    (tmp_path / "hotmod.py").write_text("from bqlmj._jit import hot\n\n@hot\ndef f(x):\n    return x + 1.0\n")
+    run = lambda: subprocess.run([sys.executable, "-c", HOT, str(tmp_path)], capture_output=True, text=True,
+                                 timeout=300)
+    assert run().stdout.strip() == "3.0"
+    [nbc] = (tmp_path / "__pycache__").glob("*.nbc")
+    nbc.write_bytes(nbc.read_bytes()[:40])
+    out = run()
+    assert out.returncode == 0 and out.stdout.strip() == "3.0", out.stderr[-1500:]
+    assert len(nbc.read_bytes()) > 40  # rewritten
+    [nbi] = (tmp_path / "__pycache__").glob("*.nbi")
+    nbi.write_bytes(nbi.read_bytes()[:10])
+    out = run()
+    assert out.returncode == 0 and out.stdout.strip() == "3.0", out.stderr[-1500:]
