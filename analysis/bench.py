@@ -5,19 +5,22 @@ temperature (printed). Reports steps/s of:
 
 1. a plain Python Q-learner over Gymnasium's CartPole-v1 (the baseline);
 2. bqlmj's compiled Q-learning loop, and its ratio to (1) (target >= 100x);
-2b. a hand-written single-purpose numba loop of the same Q-learning on the same runs (the
-   yardstick: no method, task or protocol generality, no fault checks, no traces), and
-   bqlmj's loop through ``protocols.run`` as a ratio to it (target >= 0.9x). Both take
-   the same random streams and must give the same trial lengths, checked;
+2b. the yardsticks: hand-written single-purpose numba loops of Q-learning and of backward
+   Sarsa on the cart-pole (``analysis/yardsticks.py``: nothing imported from bqlmj, the
+   state in locals, the constants as literals, no generality, no fault checks, no traces),
+   and bqlmj's ``q`` and ``bq-sarsa`` through ``protocols.run`` as a ratio to each (target
+   >= 0.9x). Both take the same random streams and must give the same trial lengths, checked;
 3. bqlmj's backward and enhanced methods, as a ratio to (2) (target: no more than 2x slower);
 4. raw ``mj_step`` on ``models/cartpole.xml`` (C, ``mujoco.rollout``, random forces) and
    bqlmj's Q-learning on ``physics=mujoco`` and ``mujoco-native``, as a ratio to it
    (target >= 0.9x);
 5. a recorded run against the same run unrecorded (the recording's cost).
 
-``--vector`` instead measures the vector cart-pole (``gym.make_vec(...,
-vectorization_mode="vector_entry_point")``) against Gymnasium's ``SyncVectorEnv`` of the
-same single envs at N = 1024, random actions (target >= 20x).
+``--vector`` instead measures the vector envs (``gym.make_vec(...,
+vectorization_mode="vector_entry_point")``) at N = 1024, random actions: the cart-pole
+against Gymnasium's own ``CartPoleVectorEnv`` (numpy; target >= 2x) and a
+``SyncVectorEnv`` of the single envs, the mountain car against a numpy vectorization of
+Eq. (12) written here (target >= 2x).
 
 ``--rows`` instead measures ``train``'s bookkeeping per run at 10^2, 10^3 and 10^4 tiny
 runs, on the local executor and on Ray.
@@ -35,14 +38,14 @@ import time
 import gymnasium as gym
 import numpy as np
 
-from numba import njit
-
 from bqlmj.config import default_config
-from bqlmj.discretize import box162
-from bqlmj.methods.common import boltzmann, row_max
 from bqlmj.protocols import make_task, run, run_rng, task_key
-from bqlmj.tasks import cartpole
 from bqlmj.tasks.cartpole import FORCES
+
+try:
+    from analysis import yardsticks
+except ImportError:  # run as a script: python analysis/bench.py
+    import yardsticks
 
 
 def python_box(x, x_dot, theta, theta_dot):
@@ -89,52 +92,35 @@ def python_baseline(seconds: float, T: float, alpha=0.1, gamma=0.99, seed=0) -> 
     return steps / (time.perf_counter() - t0)
 
 
-@njit(nogil=True)
-def handwritten_q(Q, rng, T, alpha, gamma, p, trials, max_steps, lengths):
-    """Boltzmann Q-learning on the cart-pole's semi-implicit Eqs. (14), (16), trials until
-    one balances ``max_steps``: the package's scalar functions, nothing else. Returns the
-    number of trials; their lengths go to ``lengths``."""
-    state, w = np.zeros(4), np.empty(Q.shape[1])
-    for k in range(trials):
-        cartpole.reset(rng, state)
-        s = box162(state)
-        a = boltzmann(Q[s], T, w, rng)
-        n, term = 0, False
-        while n < max_steps:
-            r, term = cartpole.step_semi_implicit(state, a, p)
-            s2 = box162(state)
-            nxt = 0.0 if term else row_max(Q, s2)
-            Q[s, a] += alpha * (r + gamma * nxt - Q[s, a])
-            n += 1
-            if term:
-                break
-            a = boltzmann(Q[s2], T, w, rng)
-            s = s2
-        lengths[k] = n
-        if not term:
-            return k + 1
-    return trials
-
-
-def yardstick(seconds: float, seed: int = 0) -> tuple[float, float]:
-    """(steps/s of ``handwritten_q``, steps/s of bqlmj's q through ``protocols.run``), on the
-    same runs, alternating."""
-    cfg = default_config("cartpole", "q", physics="equations", integrator="semi-implicit")
-    assert cfg.t_decay == 1.0 or cfg.t0 == cfg.t_min, "the yardstick holds T constant"
-    T, p, task = max(cfg.t_min, cfg.t0), cartpole.CartPoleParams().as_array(), make_task(*task_key(cfg))
+def yardstick(method: str, seconds: float, seed: int = 0) -> tuple[float, float]:
+    """(steps/s of the hand-written loop of ``method`` in ``analysis/yardsticks.py``, steps/s of
+    bqlmj's ``method`` through ``protocols.run``), on the same runs (same random streams),
+    alternating; every run's trial lengths must agree to the trial."""
+    cfg = default_config("cartpole", method, physics="equations", integrator="semi-implicit")
+    assert cfg.t_decay == 1.0 or cfg.t0 == cfg.t_min, "the yardsticks hold T constant"
+    assert not cfg.replay_cutoff and cfg.q_init == 0.0 and cfg.angle_unit == "rad"
+    T, task = max(cfg.t_min, cfg.t0), make_task(*task_key(cfg))
     lengths = np.zeros(cfg.episodes, np.int64)
-    handwritten_q(np.zeros((162, 5)), run_rng(seed, 0), T, cfg.alpha, cfg.gamma, p, 1, 2, lengths)  # compile
+    mem = yardsticks.memory(cfg.max_steps)
+
+    def hand(rng, trials, max_steps):
+        Q = np.zeros((162, 5))
+        if method == "q":
+            return yardsticks.q_learning(Q, rng, T, cfg.alpha, cfg.gamma, trials, max_steps, lengths)
+        return yardsticks.backward_sarsa(Q, rng, T, cfg.alpha, cfg.gamma, cfg.alpha_b, cfg.gamma_b, trials,
+                                         max_steps, lengths, *mem)
+
+    hand(run_rng(seed, 0), 1, 2)  # compile
     run(cfg, 0, seed, task)
     hand_t = ours_t = 0.0
     steps, k = 0, 1
     while hand_t + ours_t < 2 * seconds:
         t0 = time.perf_counter()
-        n = handwritten_q(np.zeros((162, 5)), run_rng(seed, k), T, cfg.alpha, cfg.gamma, p, cfg.episodes,
-                          cfg.max_steps, lengths)
+        n = hand(run_rng(seed, k), cfg.episodes, cfg.max_steps)
         hand_t += time.perf_counter() - t0
         ours = run(cfg, k, seed, task, curve=True)
         ours_t += ours["time_s"]
-        assert ours["curve"] == lengths[:n].tolist(), f"run {k}: the yardstick and bqlmj differ"
+        assert ours["curve"] == lengths[:n].tolist(), f"{method} run {k}: the yardstick and bqlmj differ"
         steps, k = steps + int(lengths[:n].sum()), k + 1
     return steps / hand_t, steps / ours_t
 
@@ -193,22 +179,76 @@ def recording_cost(task="cliffwalk", method="bq-q"):
     return plain, recorded, len(rc.logged)
 
 
-def vector_rates(n: int = 1024, seconds: float = 3.0) -> tuple[float, float]:
-    """(env steps/s of SyncVectorEnv over n single cart-poles, of bqlmj's vector cart-pole)."""
+class NumpyMountainCars:
+    """N mountain cars of Eq. (12) in numpy, written here as a user of Gymnasium's vector API
+    would (Gymnasium has no vector mountain car): x ~ U(-1.2, 0.5), v ~ U(-0.07, 0.07),
+    reward -1 a step and 200 at the goal, next-step autoreset. The yardstick of the vector
+    mountain car; shares no code with bqlmj."""
+
+    def __init__(self, n: int, seed: int = 0):
+        self.rng = np.random.default_rng(seed)
+        self.x, self.v = self.rng.uniform(-1.2, 0.5, n), self.rng.uniform(-0.07, 0.07, n)
+        self.done = np.zeros(n, bool)
+
+    def step(self, a):
+        v = np.clip(self.v + 0.001 * (a - 1) - 0.0025 * np.cos(3.0 * self.x), -0.07, 0.07)
+        x = np.clip(self.x + v, -1.2, 0.5)
+        v[x == -1.2] = 0.0
+        goal = x >= 0.5
+        reward = np.where(goal, 200.0, -1.0)
+        n = int(self.done.sum())
+        if n:  # next-step autoreset
+            x[self.done], v[self.done] = self.rng.uniform(-1.2, 0.5, n), self.rng.uniform(-0.07, 0.07, n)
+            reward[self.done], goal[self.done] = 0.0, False
+        self.x, self.v, self.done = x, v, goal
+        return np.stack([x, v], 1), reward, goal, np.zeros_like(goal), {}
+
+
+def _rate(env, n_actions, n, seconds):
+    rng = np.random.default_rng(0)
+    actions = [rng.integers(0, n_actions, n) for _ in range(64)]
+    env.step(actions[0])  # compile
+    steps, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        env.step(actions[steps // n % 64])
+        steps += n
+    return steps / (time.perf_counter() - t0)
+
+
+def vector_rates(n: int = 1024, seconds: float = 3.0) -> dict[str, float]:
+    """Env steps/s at N = n, random actions, in this process: bqlmj's vector cart-pole and
+    mountain car, Gymnasium's own CartPoleVectorEnv (numpy), SyncVectorEnv over n of bqlmj's
+    single cart-poles, and ``NumpyMountainCars``."""
     import bqlmj  # noqa: F401 -- the ids
 
-    rates = []
-    for make in (lambda: gym.vector.SyncVectorEnv([lambda: gym.make("bqlmj/CartPole-v0") for _ in range(n)]),
-                 lambda: gym.make_vec("bqlmj/CartPole-v0", num_envs=n, vectorization_mode="vector_entry_point")):
-        env, rng = make(), np.random.default_rng(0)
+    def make(env_id, **kw):
+        env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kw)
         env.reset(seed=0)
-        env.step(rng.integers(0, 5, n))  # compile
-        steps, t0 = 0, time.perf_counter()
-        while time.perf_counter() - t0 < seconds:
-            env.step(rng.integers(0, 5, n))
-            steps += n
-        rates.append(steps / (time.perf_counter() - t0))
-    return rates[0], rates[1]
+        return env
+
+    sync = gym.vector.SyncVectorEnv([lambda: gym.make("bqlmj/CartPole-v0") for _ in range(n)])
+    sync.reset(seed=0)
+    envs = {"gymnasium CartPoleVectorEnv": (make("CartPole-v1"), 2),
+            "bqlmj vector cart-pole": (make("bqlmj/CartPole-v0"), 5),
+            "SyncVectorEnv of bqlmj cart-poles": (sync, 5),
+            "numpy mountain cars (bench)": (NumpyMountainCars(n), 3),
+            "bqlmj vector mountain car": (make("bqlmj/MountainCar-v0"), 3)}
+    rates = dict.fromkeys(envs, 0.0)
+    for _ in range(3):  # alternate, keep each one's best
+        for name, (env, k) in envs.items():
+            rates[name] = max(rates[name], _rate(env, k, n, seconds / 3))
+    return rates
+
+
+def print_vector(seconds):
+    r = vector_rates(seconds=seconds)
+    print("N = 1024 envs, random actions, env steps/s (best of 3 alternating)")
+    for name, rate in r.items():
+        print(f"  {name:<40}{rate / 1e6:>8.2f} M")
+    cp, mc = r["bqlmj vector cart-pole"], r["bqlmj vector mountain car"]
+    print(f"  cart-pole: {cp / r['gymnasium CartPoleVectorEnv']:.2f}x Gymnasium's CartPoleVectorEnv, "
+          f"{cp / r['SyncVectorEnv of bqlmj cart-poles']:.0f}x SyncVectorEnv (target >= 2x Gymnasium's)")
+    print(f"  mountain car: {mc / r['numpy mountain cars (bench)']:.2f}x the numpy vectorization (target >= 2x)")
 
 
 def row_overhead(sizes=(100, 1000, 10_000), executor="local", workers=2) -> list[tuple[int, float]]:
@@ -252,9 +292,7 @@ def main(argv=None):
                     help="instead: the per-run bookkeeping cost of train at 10^2, 10^3, 10^4 runs (local and Ray)")
     args = ap.parse_args(argv)
     if args.vector:
-        sync, ours = vector_rates(seconds=args.seconds)
-        print(f"N = 1024 cart-poles, random actions: SyncVectorEnv {sync / 1e6:.3f} M env steps/s, "
-              f"bqlmj vector env {ours / 1e6:.2f} M env steps/s: {ours / sync:.0f}x")
+        print_vector(args.seconds)
         return
     if args.rows:
         print_row_overhead("local")
@@ -271,10 +309,11 @@ def main(argv=None):
     print(f"{'plain Python Q-learner over Gymnasium CartPole-v1':<58}{base / 1e3:>10.1f} k steps/s   1x")
     q = bqlmj_rate("q", args.seconds)
     print(f"{'bqlmj q (numba, equations)':<58}{q / 1e6:>10.2f} M steps/s   {q / base:.0f}x baseline")
-    hand, ours = yardstick(args.seconds)
-    print(f"{'hand-written single-purpose q loop (numba, same runs)':<58}{hand / 1e6:>10.2f} M steps/s   1x")
-    print(f"{'bqlmj q through protocols.run, same runs':<58}{ours / 1e6:>10.2f} M steps/s   "
-          f"{ours / hand:.2f}x the yardstick")
+    for m in ("q", "bq-sarsa"):
+        hand, ours = yardstick(m, args.seconds)
+        print(f"{'yardstick: hand-written ' + m + ' (analysis/yardsticks.py)':<58}{hand / 1e6:>10.2f} M steps/s   1x")
+        print(f"{'bqlmj ' + m + ' through protocols.run, same runs':<58}{ours / 1e6:>10.2f} M steps/s   "
+              f"{ours / hand:.2f}x the yardstick")
     for m in ("bq-q", "sarsa", "bq-sarsa", "sa-q", "bq-sa-q", "eql", "bq-esl", "adaptive-q"):
         r = bqlmj_rate(m, args.seconds / 2)
         print(f"{'bqlmj ' + m:<58}{r / 1e6:>10.2f} M steps/s   {q / r:.2f}x the time per step of q")

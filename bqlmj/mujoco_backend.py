@@ -48,7 +48,7 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 from bqlmj._jit import cached
-from bqlmj.physics import Backend
+from bqlmj.physics import Backend, exact
 
 _LIB = ctypes.CDLL(sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")))[0])
 # mj_forward and mj_step are called through their addresses, carried in ``p`` at run time
@@ -211,8 +211,16 @@ def _mujoco_step(name, set_state, mj, finish):
         for _ in range(extras.substeps):
             mj(ptr)
         return finish(state, qpos, qvel, qacc, params)
-    step.__name__ = step.__qualname__ = name
-    return njit(step)
+
+    def plain(state, action, p):  # no variant's noise or sub-steps: nothing of Extras is read
+        params, qpos, qvel, qacc, ctrl, ptr, _ = p
+        set_state(state, action, params, qpos, qvel, ctrl)
+        mj(ptr)
+        return finish(state, qpos, qvel, qacc, params)
+
+    fn = step if name.endswith("_variant") else plain
+    fn.__name__ = fn.__qualname__ = name
+    return njit(_nrt=False)(fn)  # no reference counts on p's arrays each call (see _jit.hot)
 
 
 @cached
@@ -228,11 +236,12 @@ def sense(state, p):
     return extras.obs
 
 
-def step_function(spec, physics: str, integrator: str):
+def step_function(spec, physics: str, integrator: str, variant: bool = False):
     """The compiled step of ``spec`` under ``physics``, made once per process and kept as a
-    global of this module (so that a kernel can bind it by name)."""
+    global of this module (so that a kernel can bind it by name); with ``variant``, the step
+    that adds a variant's force noise and sub-steps (``Extras``)."""
     m = _spec(spec).mujoco
-    name = "_".join(("step", spec.name, physics, integrator)).replace("-", "_")
+    name = "_".join(("step", spec.name, physics, integrator) + (("variant",) if variant else ())).replace("-", "_")
     if name not in globals():
         globals()[name] = (_mujoco_step(name, m.set, mj_forward, m.advance[integrator]) if physics == "mujoco"
                            else _mujoco_step(name, m.set, mj_step, m.read))
@@ -288,8 +297,10 @@ def make(spec, physics: str, params, model_file=None, integrator: str = "explici
     data = mujoco.MjData(model)
     ptr = np.asarray(_Owner(model, data))
     p = (arr, data.qpos, data.qvel, data.qacc, data.ctrl, ptr, _extras(spec, v, rng))
-    b = MuJoCoBackend(spec.name, physics, step_function(spec, physics, integrator), p, arr, keepalive=(model, data),
-                      sense=sense)
+    extras = p[-1]
+    step = step_function(spec, physics, integrator, variant=extras.force_sd > 0.0 or extras.substeps != 1)
+    b = MuJoCoBackend(spec.name, physics, step, p, arr, keepalive=(model, data),
+                      sense=sense if extras.obs_sd.shape[0] else exact)
     b.remake = (lambda seed, run: _for_run(b, spec, physics, params, model_file, integrator, v, seed, run)) \
         if v is not None and v.per_run else None
     return b

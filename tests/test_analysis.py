@@ -43,6 +43,7 @@ def quick(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_quick_reproduction_has_every_table_row(quick):
     rows = {n: list(csv.DictReader(open(quick / "equations" / f"table{n}.csv"))) for n in range(1, 7)}
     six = ["q", "sarsa", "adaptive-q", "eql", "esl", "sa-q"]
@@ -87,6 +88,7 @@ def test_quick_reproduction_figures_and_claims(quick):
                                           "the preset's runs, 120,000 cumulative steps"}
 
 
+@pytest.mark.slow
 def test_reproduce_interrupt_and_resume(tmp_path):
     import signal
     import time

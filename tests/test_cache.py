@@ -9,12 +9,8 @@ from pathlib import Path
 
 import pytest
 
-import bqlmj
 from bqlmj import loop
-ROOT = __import__("pathlib").Path(bqlmj.__file__).parent
-closure = None
-
-pytestmark = pytest.mark.slow
+from bqlmj._jit import ROOT, closure
 
 
 def test_a_method_and_its_imports_are_its_closure_and_the_cli_is_not():
@@ -30,6 +26,7 @@ def _compiled(folders):
     return {str(p): p.stat().st_mtime_ns for f in folders for p in Path(f).rglob("*.nbc")}
 
 
+@pytest.mark.slow
 def test_an_edit_to_train_compiles_nothing_and_an_edit_to_a_dependency_compiles_anew(tmp_path):
     """A copy of the package, trained on three times: as it is, after a comment added to
     train.py (every kernel and function loads from disk), and after one added to
@@ -100,6 +97,7 @@ print(f(2.0))
 """
 
 
+@pytest.mark.slow
 def test_a_truncated_machine_code_file_compiles_anew(tmp_path):
     """A kill -9 or a full disk can leave a cache file cut short: numba's own cache then
     raises from pickle on every later load; ours compiles anew and rewrites it."""

@@ -205,6 +205,7 @@ def test_ceiling_is_not_testable_and_nans_are_counted():
 
 # --- end to end ------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_calibrate_quick_end_to_end(tmp_path):
     out, presets = tmp_path / "report", tmp_path / "presets"
     p = subprocess.run([sys.executable, "-m", "analysis.calibrate", "--quick", "--out", str(out), "--presets",

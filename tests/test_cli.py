@@ -83,6 +83,7 @@ def rows_without_time(path):
         return [{k: v for k, v in r.items() if k != "time_s"} for r in csv.DictReader(fh)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task", list(TINY))
 def test_tiny_run_writes_both_files_same_for_any_workers(task, tmp_path):
     outs = []
@@ -101,6 +102,7 @@ def test_tiny_run_writes_both_files_same_for_any_workers(task, tmp_path):
     assert outs[0] == outs[1] and len(outs[0]) == 6
 
 
+@pytest.mark.slow
 def test_existing_results_are_refused_without_force(tmp_path):
     args = ["cliffwalk", *TINY["cliffwalk"], "--runs", "1", "--workers", "1", "--out", str(tmp_path)]
     assert train(*args).returncode == 0

@@ -137,6 +137,7 @@ def test_an_edited_plan_changes_the_seed_and_is_not_frozen(tmp_path):
     assert edited.seed != planmod.load().seed and edited.frozen_in() is None
 
 
+@pytest.mark.slow
 def test_bad_plans_are_one_line_errors(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(planmod.PLAN.read_text().replace('family = "table6"', 'family = "nope"', 1))
@@ -152,6 +153,7 @@ def _confirm(cwd, *args):
                           timeout=600, cwd=cwd, env={**__import__("os").environ, "PYTHONPATH": str(ROOT)})
 
 
+@pytest.mark.slow
 def test_confirm_quick_resume_refusals_and_ledger(tmp_path):
     out, ledger = tmp_path / "out", tmp_path / "ledger.csv"
     p = _confirm(tmp_path, "--quick", "--out", str(out), "--ledger", str(ledger), "--workers", "2")
@@ -222,6 +224,7 @@ def test_mountain_car_test_from_rest_keeps_the_drawn_positions():
         default_config("cliffwalk", "q", test_starts="rest")
 
 
+@pytest.mark.slow
 def test_calibrate_quick_writes_only_to_scratch(tmp_path):
     presets = ROOT / "bqlmj" / "presets"
     before = {f.name: f.read_bytes() for f in presets.iterdir()}
@@ -252,6 +255,7 @@ def test_robustness_power_section_from_an_interval():
     assert f"| {z:.3g} | {power_:.2g} |" in text
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tool", ["analysis.reproduce", "analysis.robustness"])
 def test_a_second_session_into_a_folder_with_runs_is_refused(tmp_path, tool):
     (tmp_path / "runs.jsonl").write_text('{"cell": [], "run": 0, "row": {}}\n')
@@ -273,6 +277,7 @@ def _rerun_digest(cell_repr: str, runs: int, seed: int) -> str:
     return rows_sha256(rows)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task", ["cliffwalk", "mountaincar", "cartpole"])
 def test_the_code_still_gives_the_confirmatory_runs_bit_identical(task):
     """The committed digest of the confirmatory run: the cheapest cell of each task, re-run."""

@@ -39,6 +39,7 @@ def test_deepcopy_and_pickle_step_as_the_original(gid, physics, variant):
         assert np.array_equal(_walk(twin, actions), want)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("gid, physics, variant", [CASES[2], CASES[5], CASES[6]])
 def test_a_pickle_steps_the_same_in_a_fresh_process(gid, physics, variant, tmp_path):
     env = _started(gid, physics, variant)

@@ -129,6 +129,7 @@ def test_train_to_a_full_stdout_says_so_in_one_line(tmp_path):
     assert (tmp_path / "o" / "summary.json").exists()
 
 
+@pytest.mark.slow
 def test_train_into_a_closed_reader_or_with_stderr_closed(tmp_path):
     p = _train_sh(tmp_path, "2>/dev/null | head -c 1; exit ${PIPESTATUS[0]}")
     assert p.returncode == 0 and (tmp_path / "o" / "summary.json").exists()
@@ -137,6 +138,7 @@ def test_train_into_a_closed_reader_or_with_stderr_closed(tmp_path):
     assert p.returncode == 0 and "results:" in p.stdout and (tmp_path / "o" / "summary.json").exists()
 
 
+@pytest.mark.slow
 def test_connect_with_no_viewer_listening_ends_and_keeps_the_file(tmp_path):
     import time
 
@@ -169,6 +171,7 @@ def test_help_shows_the_values_of_the_methods_and_preset_named():
         assert " ".join(block.split()).count("(default:") <= 1, block
 
 
+@pytest.mark.slow
 def test_a_results_folder_loads_as_a_frame_with_empty_cells_for_missing_metrics(tmp_path):
     import math
 

@@ -50,6 +50,7 @@ SLOW = ["cartpole", "--method", "q", "--physics", "equations", "--episodes", "40
 
 # --- 1. one writer per folder --------------------------------------------------------------
 
+@pytest.mark.slow
 def test_two_processes_on_one_folder(tmp_path):
     out = tmp_path / "run"
     first = start(*SLOW, "--runs", "2000", "--workers", "1", "--out", str(out))
@@ -69,6 +70,7 @@ def test_two_processes_on_one_folder(tmp_path):
     assert all(r["method"] == "q" for r in parse_rows(out / "runs.csv"))
 
 
+@pytest.mark.slow
 def test_lock_is_released_when_the_holder_is_killed(tmp_path):
     out = tmp_path / "run"
     first = start(*SLOW, "--runs", "2000", "--workers", "1", "--out", str(out))
@@ -152,6 +154,7 @@ def test_valid_rows_are_kept(finished):
 
 # --- 3. no finished run lost, no temporary file left -----------------------------------------
 
+@pytest.mark.slow
 def test_sigint_while_fast_runs_finish_loses_nothing(tmp_path):
     args = ["cliffwalk", "--method", "all", "--runs", "300", "--episodes", "30", "--workers", "2", "--no-record"]
     whole = tmp_path / "whole"
@@ -177,6 +180,7 @@ def test_sigint_while_fast_runs_finish_loses_nothing(tmp_path):
 
 # --- 4. the model as MuJoCo read it ----------------------------------------------------------
 
+@pytest.mark.slow
 def test_an_included_file_changed_under_resume_is_refused(tmp_path, capsys):
     from bqlmj.mujoco_backend import model_path
 
@@ -226,6 +230,7 @@ def test_a_disk_full_at_start_is_one_line_and_leaves_nothing(tiny_disk):
         not (tiny_disk / "run" / "runs.csv").exists()
 
 
+@pytest.mark.slow
 def test_a_disk_filling_mid_run_keeps_every_finished_row(tiny_disk):
     out = tiny_disk / "run"
     p = train("cliffwalk", "--method", "all", "--runs", "2000", "--episodes", "5", "--workers", "2", "--no-record",
@@ -238,6 +243,7 @@ def test_a_disk_filling_mid_run_keeps_every_finished_row(tiny_disk):
     assert leftovers(out) == []
 
 
+@pytest.mark.slow
 def test_a_disk_filling_during_the_recording_leaves_no_half_file(tiny_disk):
     out = tiny_disk / "run"
     p = train("mountaincar", "--method", "q", "--runs", "1", "--episodes", "300", "--physics", "equations",
@@ -249,14 +255,19 @@ def test_a_disk_filling_during_the_recording_leaves_no_half_file(tiny_disk):
 
 # --- 6.-8. hangs and exhaustion --------------------------------------------------------------
 
+@pytest.mark.slow
 def test_ctrl_c_ends_a_never_ending_episode_within_a_second(tmp_path):
     # Learning episodes of 2 steps leave Q at ~0 almost everywhere, so the greedy test from the
     # top-left cell walks north into the wall forever.
-    out = tmp_path / "run"
-    proc = start("cliffwalk", "--method", "q", "--runs", "1", "--episodes", "1", "--max-steps", "2",
-                 "--test-max-steps", str(10**12), "--workers", "1", "--no-record", "--out", str(out))
-    wait_until(lambda: (out / "summary.json").exists(), proc, what="the start")
-    time.sleep(20.0)  # past the loops' compilation (~5-10 s; numba cannot be interrupted while it compiles)
+    # numba cannot be interrupted while it compiles: wait until the loop's machine code is
+    # saved (a cache folder of its own, so it is compiled here), then for the loop to run.
+    out, cache = tmp_path / "run", tmp_path / "kernels"
+    proc = subprocess.Popen([sys.executable, "-m", "bqlmj.train", "cliffwalk", "--method", "q", "--runs", "1",
+                             "--episodes", "1", "--max-steps", "2", "--test-max-steps", str(10**12), "--workers", "1",
+                             "--no-record", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=dict(os.environ, BQLMJ_CACHE_DIR=str(cache)))
+    wait_until(lambda: list(cache.glob("__pycache__/*.run_phase-*.nbc")), proc, limit=300, what="the compiled loop")
+    time.sleep(0.5)
     assert proc.poll() is None
     t0 = time.time()
     proc.send_signal(signal.SIGINT)

@@ -41,6 +41,7 @@ def toy():
     del methods.REGISTRY[TOY.name]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["toy-eps", "bq-toy-eps"])
 def test_a_method_registered_from_outside_learns_q_star(toy, name):
     assert name in methods.names()
@@ -75,6 +76,7 @@ print(json.dumps({"hits": sum(k.run_phase.stats.cache_hits.values()),
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task,physics", [("cliffwalk", "equations"), ("cartpole", "mujoco")])
 def test_a_second_process_loads_the_kernel_from_disk(tmp_path, task, physics):
     import json
@@ -100,6 +102,7 @@ print(json.dumps(out))
 """
 
 
+@pytest.mark.slow
 def test_cached_kernels_of_two_tasks_compiled_apart_keep_their_own_steps(tmp_path):
     """Each task's kernel compiled in a process of its own, then both loaded in one: the
     cart-pole's kernel must step the cart-pole. (Before the MuJoCo steps were named, both
@@ -175,6 +178,7 @@ print("ok")
 """
 
 
+@pytest.mark.slow
 def test_replay_record_is_sized_from_the_phase_cap(tmp_path):
     env = dict(os.environ, NUMBA_BOUNDSCHECK="1", BQLMJ_CACHE_DIR=str(tmp_path / "k"),
                NUMBA_CACHE_DIR=str(tmp_path / "n"))
@@ -204,6 +208,7 @@ CHAIN = tasks.TaskSpec(
     draw_scene=lambda rec, path, indexes, states: None, draw_policy=lambda rec, path, Q: None)
 
 
+@pytest.mark.slow
 def test_a_task_registered_from_outside_runs_under_train(tmp_path, capsys):
     from bqlmj.results import parse_rows
     from bqlmj.train import main

@@ -211,6 +211,7 @@ CASES = [
 ]
 
 
+@pytest.mark.slow
 def test_compiled_equals_pure_python_reference():
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
     pure = subprocess.run([sys.executable, "-c", REFERENCE, json.dumps(CASES)], env=env, capture_output=True,

@@ -127,6 +127,7 @@ def test_cartpole_trajectory_and_boxes_agree_for_2000_steps():
     assert steps == 2000
 
 
+@pytest.mark.slow
 def test_mountaincar_whole_episodes_agree():
     eq, mj = backend("mountaincar", "equations", MCP), backend("mountaincar", "mujoco", MCP)
     rng = np.random.default_rng(4)
@@ -186,6 +187,7 @@ def test_semi_implicit_reading_equals_mujoco_native():
         assert s1[0] != s4[0] or s[1] == v
 
 
+@pytest.mark.slow
 def test_learning_on_mujoco_equals_equations_until_rounding_diverges():
     # Same seed: identical per-run results on the small budget below. Over millions of
     # steps rounding-level differences (1e-16) eventually flip one Boltzmann draw or box,

@@ -29,6 +29,7 @@ def test_cliffwalk_metrics_are_consistent(method):
     assert r["LE"] >= 1 and r["cumulative"] <= 10 - 1 + 1e-9  # at best: one step to the goal
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["q", "bq-esl", "adaptive-q"])
 def test_mountaincar_metrics_are_consistent(method):
     r = run(default_config("mountaincar", method, episodes=20, test_episodes=10), 0, 1)
@@ -58,6 +59,7 @@ def _q_after_cut_off_episodes(method, **kw):
     return learner.Q
 
 
+@pytest.mark.slow
 def test_no_backward_replay_after_a_cut_off_episode():
     q = _q_after_cut_off_episodes("q")
     assert np.array_equal(q, _q_after_cut_off_episodes("bq-q"))
@@ -82,6 +84,7 @@ def test_cartpole_protocol():
     assert run(default_config("cartpole", "q", max_steps=1), 0, 5)["trials"] == 1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task", ["cliffwalk", "mountaincar", "cartpole"])
 def test_runs_are_reproducible_and_independent(task):
     kw = dict(episodes=20) if task != "cartpole" else dict(episodes=20, max_steps=500)
@@ -107,6 +110,7 @@ def test_a_run_reports_its_learning_episodes_as_it_goes():
     assert len(seen) >= r["trials"] // 64
 
 
+@pytest.mark.slow
 def test_the_progress_bar_shows_the_running_runs_trials(tmp_path):
     import subprocess
     import sys

@@ -20,12 +20,14 @@ def no_time(path):
     return [{k: v for k, v in r.items() if k != "time_s"} for r in parse_rows(path)]
 
 
+@pytest.mark.slow
 def test_ray_sweep_equals_local(tmp_path):
     assert main([*SWEEP, "--executor", "ray", "--out", str(tmp_path / "ray")]) == 0
     assert main([*SWEEP, "--out", str(tmp_path / "local")]) == 0
     assert no_time(tmp_path / "ray" / "runs.csv") == no_time(tmp_path / "local" / "runs.csv")
 
 
+@pytest.mark.slow
 def test_ray_failing_task_is_reported_with_run_and_seed(tmp_path, capsys):
     code = main(["cliffwalk", "--method", "sarsa", "--runs", "2", "--workers", "2", "--executor", "ray",
                  "--t0", "1e-320", "--t-min", "1e-320", "--seed", "7", "--no-record", "--out", str(tmp_path)])
@@ -34,6 +36,7 @@ def test_ray_failing_task_is_reported_with_run_and_seed(tmp_path, capsys):
     assert "failed twice on Ray" in err and "(seed 7)" in err and "non-finite temperature" in err
 
 
+@pytest.mark.slow
 def test_ray_sigint_keeps_finished_runs_and_resume_completes(tmp_path):
     args = ["cartpole", "--method", "q", "--runs", "30", "--physics", "mujoco", "--episodes", "200",
             "--max-steps", "5000", "--executor", "ray", "--workers", "2", "--no-record"]
@@ -68,6 +71,7 @@ def test_unreachable_ray_address_is_one_line_before_any_file(tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_kill_9_tears_down_the_local_ray_instance(tmp_path):
     from bqlmj._watchdog import descendants, wait_gone
 
@@ -79,9 +83,10 @@ def test_kill_9_tears_down_the_local_ray_instance(tmp_path):
     while not (tmp_path / "run" / "summary.json").exists():
         assert proc.poll() is None and time.time() - t0 < 300, proc.stderr.read() if proc.poll() else "slow"
         time.sleep(0.2)
-    time.sleep(3.0)
+    while len(descendants(proc.pid)) < 3:  # the watchdog, raylet, GCS, workers...
+        assert proc.poll() is None and time.time() - t0 < 300, "Ray's processes did not start"
+        time.sleep(0.2)
     ray_processes = descendants(proc.pid)
-    assert len(ray_processes) >= 3  # the watchdog, raylet, GCS, workers...
     proc.kill()
     proc.wait(timeout=10)
     left = wait_gone(ray_processes, 5.0)  # a loaded machine takes its time to tear down Ray's processes

@@ -55,6 +55,7 @@ def cartpole_rrd(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_documented_entities_and_row_counts(cartpole_rrd):
     reader, data = read(cartpole_rrd / "episodes.rrd")
     rows = list(csv.DictReader(open(cartpole_rrd / "runs.csv")))
@@ -104,6 +105,7 @@ def test_rerun_verify_accepts_the_file(cartpole_rrd):
     assert p.returncode == 0, p.stderr
 
 
+@pytest.mark.slow
 def test_cliff_and_mountaincar_recordings(tmp_path):
     train(tmp_path / "c", "cliffwalk", "--method", "sarsa", "--episodes", "20")
     _, data = read(tmp_path / "c" / "episodes.rrd")
@@ -128,6 +130,7 @@ def test_no_record(tmp_path):
     assert not (tmp_path / "episodes.rrd").exists()
 
 
+@pytest.mark.slow
 def test_recording_interrupted_by_ctrl_c_is_a_valid_file(tmp_path):
     import signal
     import time
@@ -152,6 +155,7 @@ def test_recording_interrupted_by_ctrl_c_is_a_valid_file(tmp_path):
     assert any(e.startswith("/q/run_0/learn/ep_") for e in data)  # what was logged is readable
 
 
+@pytest.mark.slow
 def test_the_scene_is_the_runs_own_model(tmp_path):
     """--model-file is what the recorder draws, not the packaged model."""
     xml = (Path(__file__).parents[1] / "models" / "cartpole.xml").read_text()
@@ -165,6 +169,7 @@ def test_the_scene_is_the_runs_own_model(tmp_path):
     assert "/q/run_0/learn/ep_00000/scene/cart/marker" in data
 
 
+@pytest.mark.slow
 def test_a_physics_variant_is_drawn_as_its_own_model(tmp_path):
     """A longer pole is drawn longer: the recorder poses the model the run stepped on."""
     lengths = {}
@@ -177,6 +182,7 @@ def test_a_physics_variant_is_drawn_as_its_own_model(tmp_path):
     assert np.ravel(lengths[""])[0] == pytest.approx(1.0) and np.ravel(lengths["pole-length-1.2"])[0] == pytest.approx(1.2)
 
 
+@pytest.mark.slow
 def test_the_degrees_reading_is_posed_in_radians(tmp_path):
     train(tmp_path, "cartpole", "--method", "q", "--episodes", "3", "--max-steps", "200", "--physics", "equations",
           "--angle-unit", "deg", "--integrator", "explicit")
@@ -203,6 +209,7 @@ def blueprint_items(path):
     return items
 
 
+@pytest.mark.slow
 def test_one_blueprint_with_a_labelled_tab_per_method(tmp_path):
     p = train(tmp_path, "cliffwalk", "--method", "sarsa", "bq-sarsa", "--episodes", "20")
     assert "recording: 100%" in p.stderr and "2/2" in p.stderr  # the recording pass has its own progress bar
@@ -250,6 +257,7 @@ def received(path):
         return {ch.entity_path for s in reader.recordings() for ch in reader.stream(store=s)}
 
 
+@pytest.mark.slow
 def test_connect_streams_to_a_running_viewer(tmp_path):
     import signal
 
@@ -268,6 +276,7 @@ def test_connect_streams_to_a_running_viewer(tmp_path):
     assert (tmp_path / "r" / "episodes.rrd").exists()  # and the file as always
 
 
+@pytest.mark.slow
 def test_serve_hosts_a_grpc_server_and_a_web_viewer(tmp_path):
     import signal
     import time

@@ -46,6 +46,7 @@ def rows_without_time(path):
 
 # --- reproducibility ---------------------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("physics", ["equations", "mujoco", "mujoco-native"])
 def test_summary_and_runs_identical_whatever_workers(tmp_path, physics):
     args = ["mountaincar", "--method", "q", "bq-sarsa", "--runs", "3", "--episodes", "8", "--test-episodes", "2",
@@ -83,6 +84,7 @@ def wait_for_rows(out, n, proc, limit=240):
     raise AssertionError("no finished run in time")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig,code,workers", [(signal.SIGINT, 130, "2"), (signal.SIGTERM, 143, "1")])
 def test_interrupt_keeps_finished_runs_and_resume_completes_them(tmp_path, sig, code, workers):
     out = tmp_path / "run"
@@ -235,6 +237,7 @@ def reset0(rng, state):
     state[1] = 0.0  # state[0] counts steps across episodes: the NaN comes at the 7th step overall
 
 
+@pytest.mark.slow
 def test_nan_state_is_reported_with_episode_and_step():
     cfg = default_config("cartpole", "q", max_steps=5)
     learner = Learner(cfg, Task("toy", nan_step, np.zeros(1), observe0, reset0, 1, 5, 2), run_rng(0, 0))

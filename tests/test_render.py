@@ -102,6 +102,7 @@ def _headless(code, **env):
                           env={**clean, **env})
 
 
+@pytest.mark.slow
 def test_headless_rendering_and_check_env_work_with_no_environment_variable():
     code = ("import gymnasium as gym, bqlmj, os\n"
             "from gymnasium.utils.env_checker import check_env\n"

@@ -261,6 +261,7 @@ def test_force_and_observation_noise_have_their_stated_sizes_and_are_per_run():
     assert sense(s, make_task("cartpole", "mujoco-native", "", "rad", "semi-implicit").p) is s
 
 
+@pytest.mark.slow
 def test_noise_and_randomization_runs_are_reproducible_and_differ_from_the_base():
     def row(variant, k=0):
         cfg = default_config("cartpole", "q", physics="mujoco-native", variant=variant, episodes=40)
@@ -331,6 +332,7 @@ def test_task_key_and_config_carry_the_variant():
             default_config("cartpole", "q", **bad)
 
 
+@pytest.mark.slow
 def test_train_runs_a_variant_and_its_summary_records_it(tmp_path):
     out = tmp_path / "r"
     cmd = [sys.executable, "-m", "bqlmj.train", "cartpole", "--physics", "mujoco-native", "--variant", "pole-length-1.2",
@@ -358,6 +360,7 @@ def test_reproduce_takes_a_variant_for_the_tasks_that_have_it(tmp_path):
         assert main([*args, "--out", str(tmp_path)]) == 2
 
 
+@pytest.mark.slow
 def test_robustness_quick_end_to_end(tmp_path):
     out = tmp_path / "rob"
     r = subprocess.run([sys.executable, "-m", "analysis.robustness", "--quick", "--out", str(out)],

@@ -12,22 +12,51 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector.utils import batch_space
-from numba import njit
+from numba import njit, typed
 
 from bqlmj.tasks import get
 from bqlmj.tasks.cartpole import CartPoleEnv, CartPoleParams
 from bqlmj.tasks.mountaincar import MountainCarEnv, MountainCarParams
 
 
-@njit(nogil=True)
-def step_all(step, states, actions, p, resetting, rewards, terminated):
-    """Step every state whose env is not resetting, in place (compiled once per process: a
-    function argument cannot be cached)."""
-    for i in range(states.shape[0]):
-        if resetting[i]:
-            rewards[i], terminated[i] = 0.0, False
-        else:
-            rewards[i], terminated[i] = step(states[i], actions[i], p)
+_COMPILED: dict = {}
+
+
+def compiled(step, reset):
+    """(step_all, reset_all) for one task's step and reset, compiled once per process with
+    both bound as direct calls (a function passed as an argument is an indirect call and
+    costs numba a type check on every call)."""
+    if (step, reset) in _COMPILED:
+        return _COMPILED[step, reset]
+
+    @njit(nogil=True)
+    def step_all(rngs, states, actions, n_actions, p, max_steps, elapsed, resetting, rewards, ended):
+        """One step of every env, in place, with next-step autoreset: an env that ended on the
+        last step starts anew from its own stream instead (reward 0, not ended); the others
+        step and count their steps against ``max_steps`` (0: no limit). ``ended`` receives
+        (terminated, truncated). Returns the index of the first action outside
+        [0, n_actions) (then nothing stepped), else -1."""
+        for i in range(actions.shape[0]):
+            if actions[i] < 0 or actions[i] >= n_actions:
+                return i
+        for i in range(states.shape[0]):
+            if resetting[i]:
+                reset(rngs[i], states[i])
+                rewards[i], ended[0, i], ended[1, i], elapsed[i] = 0.0, False, False, 0
+            else:
+                rewards[i], ended[0, i] = step(states[i], actions[i], p)
+                elapsed[i] += 1
+                ended[1, i] = max_steps > 0 and elapsed[i] >= max_steps
+            resetting[i] = ended[0, i] or ended[1, i]
+        return -1
+
+    @njit(nogil=True)
+    def reset_all(rngs, states):
+        for i in range(states.shape[0]):
+            reset(rngs[i], states[i])
+
+    _COMPILED[step, reset] = step_all, reset_all
+    return step_all, reset_all
 
 
 class PhysicsVectorEnv(gym.vector.VectorEnv):
@@ -45,22 +74,25 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
             raise ValueError(f"integrator must be one of {', '.join(spec.integrators)}, got {integrator!r}")
         self.params = params or spec.params()
         self.physics, self.num_envs, self.max_episode_steps = physics, num_envs, max_episode_steps
-        self._step, self._reset, self._p = spec.steps[integrator], self.single.reset_state, self.params.as_array()
+        self._step_all, self._reset_all = compiled(spec.steps[integrator], self.single.reset_state)
+        self._p = self.params.as_array()
         one = self.single(physics, self.params) if integrator == "explicit" else self.single(physics, self.params,
                                                                                              integrator=integrator)
         self.single_observation_space, self.single_action_space = one.observation_space, one.action_space
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.states = np.zeros((num_envs, self.single_observation_space.shape[0]))
-        self.rngs = [np.random.default_rng() for _ in range(num_envs)]
+        self.rngs = typed.List([np.random.default_rng() for _ in range(num_envs)])
         self.elapsed = np.zeros(num_envs, np.int64)
         self.resetting = np.zeros(num_envs, np.bool_)
 
     def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
+        super().reset(seed=seed if seed is None or isinstance(seed, int) else int(list(seed)[0]))
         if seed is not None:
             seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, int) else list(seed)
-            self.rngs = [gym.utils.seeding.np_random(s)[0] for s in seeds]
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"reset(seed=...) takes one int or {self.num_envs} of them, got {len(seeds)}")
+            self.rngs = typed.List([gym.utils.seeding.np_random(s)[0] for s in seeds])
         unknown = set(options or {}) - {"state"}
         if unknown:
             raise ValueError(f"unknown reset option(s) {', '.join(sorted(map(str, unknown)))}; the vector "
@@ -73,27 +105,22 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
             for i, row in enumerate(rows):
                 self.states[i] = self.single.check_state(list(row), self.params)
         else:
-            for i in range(self.num_envs):
-                self._reset(self.rngs[i], self.states[i])
+            self._reset_all(self.rngs, self.states)
         self.elapsed[:] = 0
         self.resetting[:] = False
         return self.states.copy(), {}
 
     def step(self, actions):
         actions = np.asarray(actions)
-        if actions.shape != (self.num_envs,) or actions.dtype.kind not in "iu" or \
-                actions.min() < 0 or actions.max() >= self.single_action_space.n:
-            raise ValueError(f"actions must be {self.num_envs} integers in [0, {self.single_action_space.n}), "
-                             f"got {actions!r}")
-        rewards, terminated = np.zeros(self.num_envs), np.zeros(self.num_envs, np.bool_)
-        step_all(self._step, self.states, actions.astype(np.int64), self._p, self.resetting, rewards, terminated)
-        for i in np.flatnonzero(self.resetting):  # next-step autoreset: this step starts a new episode
-            self._reset(self.rngs[i], self.states[i])
-        self.elapsed = np.where(self.resetting, 0, self.elapsed + 1)
-        truncated = self.elapsed >= self.max_episode_steps if self.max_episode_steps else np.zeros(self.num_envs, np.bool_)
-        truncated &= ~self.resetting  # (as TimeLimit: truncated at the limit even on the step that terminates)
-        self.resetting = terminated | truncated
-        return self.states.copy(), rewards, terminated, truncated, {}
+        n = self.single_action_space.n
+        if actions.shape != (self.num_envs,) or actions.dtype.kind not in "iu":
+            raise ValueError(f"actions must be {self.num_envs} integers in [0, {n}), got {actions!r}")
+        rewards, ended = np.empty(self.num_envs), np.empty((2, self.num_envs), np.bool_)
+        bad = self._step_all(self.rngs, self.states, actions.astype(np.int64, copy=False), int(n), self._p,
+                             self.max_episode_steps or 0, self.elapsed, self.resetting, rewards, ended)
+        if bad >= 0:
+            raise ValueError(f"actions must be {self.num_envs} integers in [0, {n}), got {actions[bad]!r} for env {bad}")
+        return self.states.copy(), rewards, ended[0], ended[1], {}
 
 
 class CartPoleVectorEnv(PhysicsVectorEnv):

@@ -1,0 +1,190 @@
+"""Hand-written cart-pole learners that share no code with bqlmj: the yardsticks of
+``analysis/bench.py``.
+
+Each is one numba function written for one job, the way one would write it by hand to
+be fast: the state in four local scalars, the model's constants as literals (Example 3:
+g = 9.8 m/s^2, m_c = 1.0 kg, m_p = 0.1 kg, l = 0.5 m, dt = 0.02 s, failure at |x| > 2.4 m
+or |theta| > 12 deg, reward -10 on failure and 0 otherwise), Barto's 162 boxes inline, a
+5-action Boltzmann draw, no fault checks, no traces, no generality. They step the
+semi-implicit reading of Eqs. (13)-(16) (velocities first, the ``paper-calibrated``
+preset's) and write each expression in the same order of operations as the paper's
+equations, so that on the same random stream they give bqlmj's trial lengths to the
+bit (``bench.py`` checks it on every run it times).
+
+This module imports nothing from bqlmj, and must not: it is what bqlmj is measured
+against.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+SIX, ONE, FIFTY, TWELVE = math.radians(6.0), math.radians(1.0), math.radians(50.0), math.radians(12.0)
+FOUR = math.radians(4.0)
+
+
+@njit(inline="always")
+def box(x, xd, th, thd):
+    """pole.c's get_box."""
+    b = 0 if x < -0.8 else (1 if x < 0.8 else 2)
+    if xd < -0.5:
+        pass
+    elif xd < 0.5:
+        b += 3
+    else:
+        b += 6
+    if th < -SIX:
+        pass
+    elif th < -ONE:
+        b += 9
+    elif th < 0.0:
+        b += 18
+    elif th < ONE:
+        b += 27
+    elif th < SIX:
+        b += 36
+    else:
+        b += 45
+    if thd < -FIFTY:
+        pass
+    elif thd < FIFTY:
+        b += 54
+    else:
+        b += 108
+    return b
+
+
+@njit(inline="always")
+def boltzmann(Q, s, inv_t, rng):
+    """Pr(a) proportional to exp((Q[s, a] - max Q[s]) / T) over 5 actions, one uniform draw;
+    a weight under exp(-40) counts as 0."""
+    m = Q[s, 0]
+    for i in range(1, 5):
+        m = max(m, Q[s, i])
+    w0 = w1 = w2 = w3 = w4 = 0.0
+    last = 0
+    z = (Q[s, 0] - m) * inv_t
+    if z > -40.0:
+        w0, last = math.exp(z), 0
+    z = (Q[s, 1] - m) * inv_t
+    if z > -40.0:
+        w1, last = math.exp(z), 1
+    z = (Q[s, 2] - m) * inv_t
+    if z > -40.0:
+        w2, last = math.exp(z), 2
+    z = (Q[s, 3] - m) * inv_t
+    if z > -40.0:
+        w3, last = math.exp(z), 3
+    z = (Q[s, 4] - m) * inv_t
+    if z > -40.0:
+        w4, last = math.exp(z), 4
+    u = rng.random() * ((((w0 + w1) + w2) + w3) + w4)
+    acc = w0
+    if last > 0 and u < acc:
+        return 0
+    acc += w1
+    if last > 1 and u < acc:
+        return 1
+    acc += w2
+    if last > 2 and u < acc:
+        return 2
+    acc += w3
+    if last > 3 and u < acc:
+        return 3
+    return last
+
+
+@njit(inline="always")
+def physics(x, xd, th, thd, a):
+    """One semi-implicit Euler step of Eqs. (14), (16): (x, xd, th, thd, failed)."""
+    force = 5.0 * (a - 2)
+    sin, cos = math.sin(th), math.cos(th)
+    tacc = ((1.0 + 0.1) * 9.8 * sin - cos * (force + 0.1 * 0.5 * thd * thd * sin)) / (
+        (4.0 / 3.0) * (1.0 + 0.1) * 0.5 - 0.1 * 0.5 * cos * cos)
+    xacc = (force + 0.1 * 0.5 * (thd * thd * sin - tacc * cos)) / (1.0 + 0.1)
+    xd += 0.02 * xacc
+    x += 0.02 * xd
+    thd += 0.02 * tacc
+    th += 0.02 * thd
+    return x, xd, th, thd, x < -2.4 or x > 2.4 or th < -TWELVE or th > TWELVE
+
+
+@njit(nogil=True)
+def q_learning(Q, rng, T, alpha, gamma, trials, max_steps, lengths):
+    """Boltzmann Q-learning (Eq. 1) at temperature T, trials from random starts until one
+    balances ``max_steps``. Trial lengths go to ``lengths``; returns the number of trials."""
+    inv_t = 1.0 / T
+    for k in range(trials):
+        x, xd, th, thd = -0.5 + rng.random(), 0.0, 0.0, 0.0
+        th = FOUR * (2.0 * rng.random() - 1.0)
+        s = box(x, xd, th, thd)
+        a = boltzmann(Q, s, inv_t, rng)
+        n, failed = 0, False
+        while n < max_steps:
+            x, xd, th, thd, failed = physics(x, xd, th, thd, a)
+            s2 = box(x, xd, th, thd)
+            if failed:
+                Q[s, a] += alpha * (-10.0 - Q[s, a])
+            else:
+                m = Q[s2, 0]
+                for i in range(1, 5):
+                    m = max(m, Q[s2, i])
+                Q[s, a] += alpha * (0.0 + gamma * m - Q[s, a])
+            n += 1
+            if failed:
+                break
+            a = boltzmann(Q, s2, inv_t, rng)
+            s = s2
+        lengths[k] = n
+        if not failed:
+            return k + 1
+    return trials
+
+
+@njit(nogil=True)
+def backward_sarsa(Q, rng, T, alpha, gamma, alpha_b, gamma_b, trials, max_steps, lengths, ms, ma, mr, ms2):
+    """Backward Sarsa (Algorithm 6): Sarsa's Eq. (3) on-policy, each trial recorded in
+    ``ms, ma, mr, ms2`` (Eq. 10) and, when it fails, replayed last to first by Eq. (11)."""
+    inv_t = 1.0 / T
+    for k in range(trials):
+        x, xd, th, thd = -0.5 + rng.random(), 0.0, 0.0, 0.0
+        th = FOUR * (2.0 * rng.random() - 1.0)
+        s = box(x, xd, th, thd)
+        a = boltzmann(Q, s, inv_t, rng)
+        n, failed = 0, False
+        while n < max_steps:
+            x, xd, th, thd, failed = physics(x, xd, th, thd, a)
+            s2 = box(x, xd, th, thd)
+            r = -10.0 if failed else 0.0
+            a2 = 0
+            if failed:
+                Q[s, a] += alpha * (r + gamma * 0.0 - Q[s, a])
+            else:
+                a2 = boltzmann(Q, s2, inv_t, rng)
+                Q[s, a] += alpha * (r + gamma * Q[s2, a2] - Q[s, a])
+            ms[n], ma[n], mr[n], ms2[n] = s, a, r, s2
+            n += 1
+            if failed:
+                break
+            s, a = s2, a2
+        lengths[k] = n
+        if not failed:
+            return k + 1
+        for j in range(n - 1, -1, -1):  # the last transition failed; the others did not
+            sj, aj = ms[j], ma[j]
+            nxt = 0.0
+            if j < n - 1:
+                nxt = Q[ms2[j], 0]
+                for i in range(1, 5):
+                    nxt = max(nxt, Q[ms2[j], i])
+            Q[sj, aj] += alpha_b * (mr[j] + gamma_b * nxt - Q[sj, aj])
+    return trials
+
+
+def memory(max_steps: int):
+    """The record backward_sarsa takes: (s, a, r, s') arrays of ``max_steps`` rows."""
+    return (np.zeros(max_steps, np.int64), np.zeros(max_steps, np.int64), np.zeros(max_steps),
+            np.zeros(max_steps, np.int64))
