@@ -30,8 +30,17 @@ def _headless_gl() -> None:
 
 _headless_gl()
 
+# Gymnasium's passive env checker is off (disable_env_checker=True): on Gymnasium 1.x a rejected
+# first reset (a bad options["state"]) leaves it unarmed, and every later first step then
+# raises TypeError. The envs pass gymnasium.utils.env_checker.check_env in bqlmj's tests;
+# gym.make(..., disable_env_checker=False) turns the checker back on.
+# reward_threshold: the cart-pole's return is 0 only for a trial that never fails (balanced to
+# the time limit). The mountain car and the cliff walk start anywhere, so no one return
+# means solved; they have none.
 gymnasium.register("bqlmj/CartPole-v0", entry_point="bqlmj.tasks.cartpole:CartPoleEnv",
-                   vector_entry_point="bqlmj.tasks.vector:CartPoleVectorEnv", max_episode_steps=120_000)
+                   vector_entry_point="bqlmj.tasks.vector:CartPoleVectorEnv", max_episode_steps=120_000,
+                   reward_threshold=0.0, disable_env_checker=True)
 gymnasium.register("bqlmj/MountainCar-v0", entry_point="bqlmj.tasks.mountaincar:MountainCarEnv",
-                   vector_entry_point="bqlmj.tasks.vector:MountainCarVectorEnv", max_episode_steps=2500)
-gymnasium.register("bqlmj/CliffWalk-v0", entry_point="bqlmj.tasks.cliffwalk:CliffWalkEnv")
+                   vector_entry_point="bqlmj.tasks.vector:MountainCarVectorEnv", max_episode_steps=2500,
+                   disable_env_checker=True)
+gymnasium.register("bqlmj/CliffWalk-v0", entry_point="bqlmj.tasks.cliffwalk:CliffWalkEnv", disable_env_checker=True)

@@ -122,6 +122,20 @@ def physics_task(spec: TaskSpec, params, physics: str, model_file: str, integrat
                 sense=b.sense)
 
 
+def as_params(params, cls):
+    """``params`` as the task's constants ``cls``: an instance, or a dict of its fields (what
+    an env spec's JSON round trip gives back); ValueError naming an unknown field."""
+    if isinstance(params, cls):
+        return params
+    if isinstance(params, dict):
+        fields = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(params) - fields)
+        if unknown:
+            raise ValueError(f"{cls.__name__} has no field {unknown[0]!r}; its fields: {', '.join(sorted(fields))}")
+        return cls(**params)
+    raise ValueError(f"params must be a {cls.__name__} or a dict of its fields, got {params!r}")
+
+
 def real_vector(state, n: int, what: str) -> np.ndarray:
     """``state`` as n finite float64 numbers; ValueError for anything else (bools, complex
     numbers, strings, objects, wrong shapes, NaN or infinity)."""
@@ -167,20 +181,28 @@ class PhysicsEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array", "human"]}
     task: str
     n_actions: int
-    size = (480, 640)  # rgb_array frames, pixels (height, width); at most the model's offscreen buffer
+    params_type: type  # the task's constants (a dataclass); a dict of its fields is taken too (a spec's JSON)
+    render_fps: float  # frames per second of a video of the steps
 
     def __init__(self, physics: str, params, observation_space: gym.spaces.Box, integrator: str = "explicit",
-                 render_mode: str | None = None, variant: str = ""):
+                 render_mode: str | None = None, variant: str = "", width: int = 640, height: int = 480,
+                 camera: int | str | None = None):
         from bqlmj.physics import backend
 
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
+        for name, v in (("width", width), ("height", height)):
+            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
+                raise ValueError(f"{name} must be a positive number of pixels, got {v!r}")
+        if camera is not None and not isinstance(camera, (int, str)):
+            raise ValueError(f"camera must be a camera's name or index in the model, got {camera!r}")
+        self.width, self.height, self.camera = int(width), int(height), camera
         self._scene = None
         self.params, self.physics, self.variant, self.integrator = params, physics, variant, integrator
         self._run_seed = None  # a per-run variant's draw (reset), so that a copy rebuilds the same physics
         self._physics = self.backend = backend(get(self.task), physics, params, integrator=integrator, variant=variant)
         # "human" is offered only where a display exists (Gymnasium's check_env makes the env in every mode)
         modes = [m for m in self.metadata["render_modes"] if m != "human" or _display()]
-        self.metadata = {**self.metadata, "render_modes": modes, "render_fps": 1.0 / get(self.task).dt}
+        self.metadata = {**self.metadata, "render_modes": modes, "render_fps": self.render_fps}
         self.action_space = gym.spaces.Discrete(self.n_actions)
         self.observation_space = observation_space
         self.state = np.zeros(observation_space.shape)
@@ -205,9 +227,12 @@ class PhysicsEnv(gym.Env):
 
                 self._scene = (model, data, mujoco.viewer.launch_passive(model, data))
             else:
-                height, width = min(self.size[0], model.vis.global_.offheight), min(self.size[1], model.vis.global_.offwidth)
+                buf = (model.vis.global_.offwidth, model.vis.global_.offheight)
+                if self.width > buf[0] or self.height > buf[1]:
+                    raise ValueError(f"a {self.width}x{self.height} frame is larger than the model's offscreen "
+                                     f"buffer ({buf[0]}x{buf[1]}: <visual><global offwidth offheight> in its MJCF)")
                 try:
-                    self._scene = (model, data, mujoco.Renderer(model, height, width))
+                    self._scene = (model, data, mujoco.Renderer(model, self.height, self.width))
                 except Exception as e:  # no OpenGL to render with: one line, not MuJoCo's traceback
                     raise RuntimeError(f"rgb_array rendering needs OpenGL: {str(e).splitlines()[0]} (MUJOCO_GL="
                                        f"{os.environ.get('MUJOCO_GL', 'unset')}; set MUJOCO_GL=egl or osmesa before "
@@ -218,8 +243,26 @@ class PhysicsEnv(gym.Env):
         if self.render_mode == "human":
             out.sync()
             return None
-        out.update_scene(data, camera=0 if model.ncam else -1)
+        camera = self.camera if self.camera is not None else (0 if model.ncam else -1)
+        if isinstance(camera, str) and mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0 or \
+                isinstance(camera, int) and not -1 <= camera < model.ncam:
+            names = [model.camera(i).name for i in range(model.ncam)]
+            raise ValueError(f"the {self.task}'s model has no camera {camera!r}; it has {names} (or -1, free)")
+        out.update_scene(data, camera=camera)
         return out.render().copy()
+
+    @property
+    def model(self):
+        """The ``mujoco.MjModel`` the physics steps (MuJoCo physics), else None."""
+        own = self.backend.keepalive
+        return own[0] if own is not None else None
+
+    @property
+    def data(self):
+        """The ``mujoco.MjData`` the physics steps (MuJoCo physics), else None. The env's state
+        is ``env.state``: the data holds the last step's, written as the task maps it."""
+        own = self.backend.keepalive
+        return own[1] if own is not None else None
 
     def __getstate__(self):
         """A copy or pickle holds what rebuilds the physics, not its MuJoCo model and data: the

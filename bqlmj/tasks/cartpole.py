@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
-from bqlmj.tasks import MEANINGS, MuJoCoMap, PhysicsEnv, TaskSpec, real_vector
+from bqlmj.tasks import MEANINGS, MuJoCoMap, PhysicsEnv, TaskSpec, as_params, real_vector
 from bqlmj.variants import Variant, scale_attr, set_attr
 
 FORCES = (-10.0, -5.0, 0.0, 5.0, 10.0)  # N, action i applies FORCES[i] to the cart
@@ -264,8 +264,12 @@ class CartPoleEnv(PhysicsEnv):
     reset_state = staticmethod(reset)
     bounded = (0, 1, 2, 3)  # as CartPole-v1: every entry
 
+    params_type, render_fps = CartPoleParams, 50.0  # one frame a step of 0.02 s
+
     def __init__(self, physics: str = "equations", params: CartPoleParams = CartPoleParams(),
-                 integrator: str | None = None, render_mode: str | None = None, variant: str = ""):
+                 integrator: str | None = None, render_mode: str | None = None, variant: str = "",
+                 width: int = 640, height: int = 480, camera: int | str | None = None):
+        params = as_params(params, CartPoleParams)
         integrator = integrator or ("semi-implicit" if physics == "mujoco-native" else "explicit")
         if integrator not in INTEGRATORS or (physics == "mujoco-native" and integrator != "semi-implicit"):
             raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)} (mujoco-native: semi-implicit), "
@@ -273,7 +277,7 @@ class CartPoleEnv(PhysicsEnv):
         big = np.finfo(np.float64).max  # as Gymnasium: twice the failure bounds, velocities unbounded
         high = np.array([2 * params.x_limit, big, 2 * params.theta_limit, big])
         super().__init__(physics, params, gym.spaces.Box(-high, high, dtype=np.float64), integrator, render_mode,
-                         variant)
+                         variant, width, height, camera)
 
     def info(self, action: int) -> dict:
         code = failure_code(self.state, self.backend.params)

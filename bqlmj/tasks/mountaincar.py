@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
-from bqlmj.tasks import MEANINGS, MuJoCoMap, PhysicsEnv, TaskSpec, real_vector
+from bqlmj.tasks import MEANINGS, MuJoCoMap, PhysicsEnv, TaskSpec, as_params, real_vector
 from bqlmj.variants import Variant, scale_attr, set_attr
 
 
@@ -147,11 +147,17 @@ class MountainCarEnv(PhysicsEnv):
     reset_state = staticmethod(reset)
     bounded = (0,)  # as MountainCar-v0: the position, at rest
 
+    # CHOICE: a step is one time unit of Eq. (12), not a time in seconds; videos play 30 steps
+    # a second (Gymnasium's MountainCar-v0 does too).
+    params_type, render_fps = MountainCarParams, 30.0
+
     def __init__(self, physics: str = "equations", params: MountainCarParams = MountainCarParams(),
-                 render_mode: str | None = None, variant: str = ""):
+                 render_mode: str | None = None, variant: str = "", width: int = 640, height: int = 480,
+                 camera: int | str | None = None):
+        params = as_params(params, MountainCarParams)
         super().__init__(physics, params, gym.spaces.Box(np.array([params.x_min, -params.v_max]),
                                                          np.array([params.x_goal, params.v_max]), dtype=np.float64),
-                         render_mode=render_mode, variant=variant)
+                         render_mode=render_mode, variant=variant, width=width, height=height, camera=camera)
 
     def info(self, action: int) -> dict:
         return {"force": action - 1}
