@@ -16,9 +16,7 @@
 from __future__ import annotations
 
 import csv
-import errno
 import fcntl
-import hashlib
 import io
 import json
 import math
@@ -75,8 +73,23 @@ def csv_line(row: dict, columns: list[str]) -> str:
     return buf.getvalue()
 
 
-def csv_text(rows: list[dict], columns: list[str]) -> str:
-    return ",".join(columns) + "\n" + "".join(csv_line(r, columns) for r in rows)
+def csv_text(rows: list[dict], columns: list[str], labels: dict | None = None) -> str:
+    return ",".join(columns) + "\n" + "".join(csv_line({**(labels or {}), **r}, columns) for r in rows)
+
+
+# What every row of runs.csv says of its run besides the method (from summary.json), so that
+# rows of several folders can be stacked and still say where they came from.
+LABELS = ("task", "physics", "preset", "variant")
+TEXT_COLUMNS = frozenset(LABELS) | {"method"}
+
+
+def labels(doc: dict) -> dict:
+    """The LABELS of a run described by summary.json's ``doc`` (empty where it has none)."""
+    variant = doc.get("variant") or ""
+    if isinstance(variant, dict):
+        variant = variant.get("name", "")
+    return {"task": doc.get("task") or "", "physics": doc.get("physics") or "", "preset": doc.get("preset") or "",
+            "variant": variant}
 
 
 def _number(text: str):
@@ -93,13 +106,16 @@ def _number(text: str):
 def parse_rows(path: Path) -> list[dict]:
     """Rows of a runs.csv, with the numbers they were written with (no validation)."""
     with open(path) as fh:
-        return [{k: (v if k == "method" else _number(v)) for k, v in r.items()} for r in csv.DictReader(fh)]
+        return [{k: (v if k in TEXT_COLUMNS else _number(v)) for k, v in r.items()} for r in csv.DictReader(fh)]
 
 
-def read_rows(path: Path, columns: list[str], methods: dict, runs: int, seed: int) -> list[dict]:
+def read_rows(path: Path, columns: list[str], methods: dict, runs: int, seed: int, labels: dict | None = None
+              ) -> list[dict]:
     """The rows of ``path``, each validated; BadResults naming the file and line otherwise.
 
-    ``methods`` maps each method to its position (its configuration's order)."""
+    ``methods`` maps each method to its position (its configuration's order); the rows' LABELS
+    must be ``labels`` and are left out of the rows returned."""
+    labels = labels or {}
     if not path.exists():
         return []
     if not path.is_file():
@@ -120,10 +136,14 @@ def read_rows(path: Path, columns: list[str], methods: dict, runs: int, seed: in
         if len(cells) != len(columns):
             raise BadResults(f"{where}: {len(cells)} fields, expected {len(columns)}")
         row = dict(zip(columns, cells))
+        wrong = [k for k, v in labels.items() if row.pop(k) != v]
+        if wrong:
+            raise BadResults(f"{where}: {wrong[0]} {cells[columns.index(wrong[0])]!r} is not this run's "
+                             f"{labels[wrong[0]]!r}")
         if row["method"] not in methods:
             raise BadResults(f"{where}: method {row['method']!r} is not one of this run's ({', '.join(methods)})")
         try:
-            row.update({k: _number(v) for k, v in row.items() if k != "method"})
+            row.update({k: _number(v) for k, v in row.items() if k not in TEXT_COLUMNS})
         except ValueError:
             raise BadResults(f"{where}: a value is not a number") from None
         if not (isinstance(row["run"], int) and 0 <= row["run"] < runs):
@@ -155,8 +175,8 @@ def read_summary(out: Path) -> dict:
 class ResultsFolder:
     """The open results folder of one run: locked, appended to, finished atomically."""
 
-    def __init__(self, out: Path, columns: list[str], order: dict):
-        self.out, self.columns, self.order = out, columns, order
+    def __init__(self, out: Path, columns: list[str], order: dict, labels: dict | None = None):
+        self.out, self.columns, self.order, self.labels = out, columns, order, labels or {}
         self.rows: list[dict] = []
         self._fd = None
         self._fh = None
@@ -179,12 +199,12 @@ class ResultsFolder:
     def start(self, kept: list[dict]) -> None:
         """Begin runs.csv with the rows kept from an interrupted run."""
         self.rows = list(kept)
-        atomic_write(self.out / "runs.csv", csv_text(self.sorted(), self.columns))
+        atomic_write(self.out / "runs.csv", csv_text(self.sorted(), self.columns, self.labels))
         self._fh = open(self.out / "runs.csv", "a")
 
     def append(self, row: dict) -> None:
         """Add a finished run: one write, flushed; a failed write leaves the file as it was."""
-        line = csv_line(row, self.columns)
+        line = csv_line({**self.labels, **row}, self.columns)
         size = self._fh.tell()
         try:
             self._fh.write(line)
@@ -217,7 +237,7 @@ class ResultsFolder:
     def finish(self) -> None:
         """Rewrite runs.csv sorted, atomically (a full disk keeps the appended file, which is whole)."""
         self._close_file()
-        atomic_write(self.out / "runs.csv", csv_text(self.sorted(), self.columns))
+        atomic_write(self.out / "runs.csv", csv_text(self.sorted(), self.columns, self.labels))
 
     def close(self) -> None:
         self._close_file()
@@ -226,35 +246,26 @@ class ResultsFolder:
             self._fd = None
 
 
-def disk_full(e: BaseException) -> bool:
-    return isinstance(e, OSError) and e.errno in (errno.ENOSPC, errno.EDQUOT)
-
-
-def sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def load(folder):
-    """A results folder's runs as a pandas DataFrame: runs.csv's columns (empty cells NaN) and,
-    from summary.json, the run's task, physics, preset and variant on every row."""
+    """A results folder's runs as a pandas DataFrame: runs.csv's columns, the run's task,
+    physics, preset and variant (LABELS) first and empty cells NaN. (A folder written before
+    the labels were columns takes them from its summary.json.)"""
     try:
         import pandas as pd
     except ImportError:
         raise ImportError("bqlmj.results.load needs pandas: pip install pandas") from None
     folder = Path(folder)
-    doc = read_summary(folder)
     frame = pd.DataFrame(parse_rows(folder / "runs.csv"))
-    variant = doc.get("variant") or {}
-    for name, value in (("task", doc.get("task")), ("physics", doc.get("physics")), ("preset", doc.get("preset")),
-                        ("variant", variant.get("name", "") if isinstance(variant, dict) else variant)):
-        frame.insert(0 if name == "task" else len(frame.columns), name, value)
+    for i, (name, value) in enumerate(labels(read_summary(folder)).items()):
+        if name not in frame.columns:
+            frame.insert(i, name, value)
     return frame
 
 
 def result_columns(task: str) -> list[str]:
     from bqlmj import tasks
 
-    return ["method", "run", "seed", *tasks.get(task).metrics]
+    return [*LABELS, "method", "run", "seed", *tasks.get(task).metrics]
 
 
 def summarize(rows: list[dict], metrics: tuple[str, ...]) -> dict:
@@ -295,7 +306,7 @@ def resumed_rows(out: Path, doc: dict) -> list[dict]:
     doc["resume_commands"] = old.get("resume_commands", []) + [doc["command"]]
     doc["command"] = old["command"]  # the command whose results these are
     methods = {m: i for i, m in enumerate(doc["config"])}
-    return read_rows(out / "runs.csv", result_columns(doc["task"]), methods, doc["runs"], doc["seed"])
+    return read_rows(out / "runs.csv", result_columns(doc["task"]), methods, doc["runs"], doc["seed"], labels(doc))
 
 
 def open_folder(out: Path, force: bool, resume: bool) -> ResultsFolder:

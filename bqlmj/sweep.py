@@ -21,7 +21,8 @@ from pathlib import Path
 from bqlmj import tasks
 from bqlmj.config import Config
 from bqlmj.executor import Executor, cpus, run_in_thread
-from bqlmj.results import ResultsFolder, open_folder, result_columns, resumed_rows, same_metrics, write_summary
+from bqlmj.results import (ResultsFolder, labels, open_folder, result_columns, resumed_rows, same_metrics,
+                           write_summary)
 
 EXIT_FAULT, EXIT_SIGINT, EXIT_SIGTERM = 1, 130, 143
 
@@ -183,6 +184,7 @@ def _sweep(opts: Options, out: Path, doc: dict, done: list[dict], folder: Result
 
     metrics = tasks.get(opts.task).metrics
     folder.columns, folder.order = result_columns(opts.task), {c.method: i for i, c in enumerate(opts.configs)}
+    folder.labels = labels(doc)
     runs = doc["runs"]
     finished = {(r["method"], r["run"]) for r in done}
     jobs = ((cfg, k, opts.seed) for cfg in opts.configs for k in range(runs) if (cfg.method, k) not in finished)

@@ -71,10 +71,11 @@ TINY = {
     "mountaincar": ["--episodes", "10", "--test-episodes", "3", "--method", "sarsa", "bq-q"],
     "cartpole": ["--episodes", "30", "--max-steps", "300", "--method", "q", "bq-sa-q"],
 }
+LABELS = ["task", "physics", "preset", "variant"]  # the run's own, on every row
 COLUMNS = {
-    "cliffwalk": ["method", "run", "seed", "LE", "cumulative", "TS", "success", "P_steps", "time_s"],
-    "mountaincar": ["method", "run", "seed", "LE", "cumulative", "TLE", "success", "time_s"],
-    "cartpole": ["method", "run", "seed", "trials", "failed", "steps", "time_s"],
+    "cliffwalk": [*LABELS, "method", "run", "seed", "LE", "cumulative", "TS", "success", "P_steps", "time_s"],
+    "mountaincar": [*LABELS, "method", "run", "seed", "LE", "cumulative", "TLE", "success", "time_s"],
+    "cartpole": [*LABELS, "method", "run", "seed", "trials", "failed", "steps", "time_s"],
 }
 
 

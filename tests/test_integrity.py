@@ -106,14 +106,17 @@ def _with_cell(line, column, value):
 
 CORRUPTIONS = {
     "a duplicated row": (lambda ls: ls + [ls[1]], "appears twice"),
-    "run 50 of 3": (lambda ls: ls[:1] + [_with_cell(ls[1], 1, "50")] + ls[2:], "run 50 is outside 0..2"),
-    "run -1": (lambda ls: ls[:1] + [_with_cell(ls[1], 1, "-1")] + ls[2:], "run -1 is outside"),
-    "a foreign seed": (lambda ls: ls[:1] + [_with_cell(ls[1], 2, "7")] + ls[2:], "seed 7 is not this run's seed 0"),
-    "an unknown method": (lambda ls: ls[:1] + [_with_cell(ls[1], 0, "bq-zzz")] + ls[2:], "method 'bq-zzz'"),
-    "a value that is no number": (lambda ls: ls[:1] + [_with_cell(ls[1], 3, "abc")] + ls[2:], "not a number"),
+    "run 50 of 3": (lambda ls: ls[:1] + [_with_cell(ls[1], 5, "50")] + ls[2:], "run 50 is outside 0..2"),
+    "run -1": (lambda ls: ls[:1] + [_with_cell(ls[1], 5, "-1")] + ls[2:], "run -1 is outside"),
+    "a foreign seed": (lambda ls: ls[:1] + [_with_cell(ls[1], 6, "7")] + ls[2:], "seed 7 is not this run's seed 0"),
+    "an unknown method": (lambda ls: ls[:1] + [_with_cell(ls[1], 4, "bq-zzz")] + ls[2:], "method 'bq-zzz'"),
+    "a value that is no number": (lambda ls: ls[:1] + [_with_cell(ls[1], 7, "abc")] + ls[2:], "not a number"),
     "wrong columns": (lambda ls: ["method,run,seed,LE\n"] + ls[1:], "line 1: columns"),
     "a truncated last line": (lambda ls: ls[:-1] + [ls[-1][:7]], "last line is cut off"),
     "a row with too few fields": (lambda ls: ls + ["q,1\n"], "fields, expected"),
+    "another task's row": (lambda ls: ls[:1] + [_with_cell(ls[1], 0, "cartpole")] + ls[2:],
+                           "task 'cartpole' is not this run's 'cliffwalk'"),
+    "another physics' row": (lambda ls: ls[:1] + [_with_cell(ls[1], 1, "mujoco")] + ls[2:], "physics 'mujoco'"),
 }
 
 

@@ -83,8 +83,12 @@ def test_kill_9_tears_down_the_local_ray_instance(tmp_path):
     while not (tmp_path / "run" / "summary.json").exists():
         assert proc.poll() is None and time.time() - t0 < 300, proc.stderr.read() if proc.poll() else "slow"
         time.sleep(0.2)
-    while len(descendants(proc.pid)) < 3:  # the watchdog, raylet, GCS, workers...
+    seen, since = set(), time.time()  # until Ray is up: the watchdog, raylet, GCS, workers... unchanged for 2 s
+    while len(seen) < 3 or time.time() - since < 2.0:
         assert proc.poll() is None and time.time() - t0 < 300, "Ray's processes did not start"
+        now = set(descendants(proc.pid))
+        if now != seen:
+            seen, since = now, time.time()
         time.sleep(0.2)
     ray_processes = descendants(proc.pid)
     proc.kill()
