@@ -77,6 +77,16 @@ def csv_text(rows: list[dict], columns: list[str], labels: dict | None = None) -
     return ",".join(columns) + "\n" + "".join(csv_line({**(labels or {}), **r}, columns) for r in rows)
 
 
+# Learning curves: one line per learning episode (trial) of every run, in the order runs finish.
+CURVES = "curves.csv"
+CURVE_HEADER = "method,run,episode,steps\n"
+
+
+def _curve_key(line: str):
+    method, run, _ = line.split(",", 2)
+    return method, int(run) if run.isdigit() else run
+
+
 # What every row of runs.csv says of its run besides the method (from summary.json), so that
 # rows of several folders can be stacked and still say where they came from.
 LABELS = ("task", "physics", "preset", "variant")
@@ -179,7 +189,7 @@ class ResultsFolder:
         self.out, self.columns, self.order, self.labels = out, columns, order, labels or {}
         self.rows: list[dict] = []
         self._fd = None
-        self._fh = None
+        self._fh = self._curves = None
         self._synced = 0.0
 
     def lock(self) -> "ResultsFolder":
@@ -197,39 +207,56 @@ class ResultsFolder:
         return self
 
     def start(self, kept: list[dict]) -> None:
-        """Begin runs.csv with the rows kept from an interrupted run."""
+        """Begin runs.csv with the rows kept from an interrupted run, and curves.csv with their
+        curves (a curve whose run did not reach runs.csv is dropped)."""
         self.rows = list(kept)
+        keep = {(r["method"], r["run"]) for r in kept}
+        old = self.out / CURVES
+        lines = [CURVE_HEADER]
+        if keep and old.is_file():
+            with open(old) as fh:
+                lines += [line for line in fh if _curve_key(line) in keep]
+        atomic_write(old, "".join(lines))
         atomic_write(self.out / "runs.csv", csv_text(self.sorted(), self.columns, self.labels))
         self._fh = open(self.out / "runs.csv", "a")
+        self._curves = open(old, "a")
 
     def append(self, row: dict) -> None:
-        """Add a finished run: one write, flushed; a failed write leaves the file as it was."""
+        """Add a finished run: its curve (``row["curve"]``, if any) to curves.csv, then its row
+        to runs.csv, each one write, flushed; a failed write leaves both files as they were."""
+        curve = row.pop("curve", None)
         line = csv_line({**self.labels, **row}, self.columns)
-        size = self._fh.tell()
+        sizes = self._fh.tell(), self._curves.tell()
         try:
+            if curve is not None:
+                self._curves.write("".join(f"{row['method']},{row['run']},{i},{n}\n" for i, n in enumerate(curve)))
+                self._curves.flush()
             self._fh.write(line)
             self._fh.flush()
             if time.monotonic() - self._synced >= FSYNC_EVERY_S:
+                os.fsync(self._curves.fileno())
                 os.fsync(self._fh.fileno())
                 self._synced = time.monotonic()
         except OSError:
-            self._truncate(size)
+            self._truncate(*sizes)
             raise
         self.rows.append(row)
 
     def _close_file(self) -> None:
-        if self._fh is not None:
-            try:
-                self._fh.close()
-            except OSError:  # a full disk: what was written is on disk already
-                pass
-            self._fh = None
+        for name in ("_fh", "_curves"):
+            if getattr(self, name) is not None:
+                try:
+                    getattr(self, name).close()
+                except OSError:  # a full disk: what was written is on disk already
+                    pass
+                setattr(self, name, None)
 
-    def _truncate(self, size: int) -> None:
+    def _truncate(self, size: int, curves_size: int) -> None:
         self._close_file()
-        with open(self.out / "runs.csv", "r+") as fh:
-            fh.truncate(size)
-        self._fh = open(self.out / "runs.csv", "a")
+        for name, at in (("runs.csv", size), (CURVES, curves_size)):
+            with open(self.out / name, "r+") as fh:
+                fh.truncate(at)
+        self._fh, self._curves = open(self.out / "runs.csv", "a"), open(self.out / CURVES, "a")
 
     def sorted(self) -> list[dict]:
         return sorted(self.rows, key=lambda r: (self.order[r["method"]], r["run"]))
@@ -260,6 +287,18 @@ def load(folder):
         if name not in frame.columns:
             frame.insert(i, name, value)
     return frame
+
+
+def load_curves(folder):
+    """A results folder's learning curves (curves.csv) as a pandas DataFrame: method, run,
+    episode (from 0) and its steps, sorted by method, run and episode."""
+    try:
+        import pandas as pd
+    except ImportError:
+        raise ImportError("bqlmj.results.load_curves needs pandas: pip install pandas") from None
+    frame = pd.read_csv(Path(folder) / CURVES, dtype={"method": str, "run": "int64", "episode": "int64",
+                                                       "steps": "int64"})
+    return frame.sort_values(["method", "run", "episode"], kind="stable", ignore_index=True)
 
 
 def result_columns(task: str) -> list[str]:

@@ -187,7 +187,7 @@ def _sweep(opts: Options, out: Path, doc: dict, done: list[dict], folder: Result
     folder.labels = labels(doc)
     runs = doc["runs"]
     finished = {(r["method"], r["run"]) for r in done}
-    jobs = ((cfg, k, opts.seed) for cfg in opts.configs for k in range(runs) if (cfg.method, k) not in finished)
+    jobs = ((cfg, k, opts.seed, True) for cfg in opts.configs for k in range(runs) if (cfg.method, k) not in finished)
     t0 = time.perf_counter()
     status, message = 0, None
     bar = tqdm(total=len(opts.configs) * runs, initial=len(done), desc=f"{opts.task} runs", unit="run", file=sys.stderr)
