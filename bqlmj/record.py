@@ -12,9 +12,13 @@ Entity paths (``P = {method}/run_{k}``, ``E = P/{learn|test}/ep_{e:05d}``):
 - ``P/q_table``: the Q-table (states x actions) at each recorded learning episode.
 - ``P/policy``: the greedy policy at the end (cliff: arrows; mountain car: 11 x 11 map).
 
-Timelines: ``step`` (within the episode), ``sim_time`` (seconds for the cart-pole,
-paper steps otherwise) and ``episode``. Per-step data goes through ``send_columns``;
-a blueprint is stored in the file. Nothing here spawns a viewer.
+Timelines: ``step`` (within the episode), ``episode`` and, for the cart-pole only (a
+step is 0.02 s), ``sim_time``. Every series is named with its unit (``x [m]``). The
+recording's properties (``/__properties/run``) hold the task, physics, preset, variant,
+methods, runs, seed, command, bqlmj's version and commit. Per-step data goes through
+``send_columns``; a blueprint is stored in the file. Nothing here spawns a viewer. Geoms
+are drawn as boxes, capsules, cylinders, spheres and ellipsoids (planes left out); a model
+with any other type is refused by name.
 
 Which episodes: the first learning episode, every ``every``-th, the last (for the
 cart-pole the successful trial), and the first ``tests`` test episodes; each up to
@@ -60,30 +64,40 @@ class Recorder:
 
         path = f"{self.prefix}/{kind}/ep_{episode:05d}"
         n, dim = trace.shape[0], len(self.spec.state_names)
-        indexes = [rr.TimeColumn("step", sequence=np.arange(n)),
-                   rr.TimeColumn("sim_time", duration=np.arange(n) * self.spec.dt),
-                   rr.TimeColumn("episode", sequence=np.full(n, episode))]
-        for i, name in enumerate(self.spec.state_names):
-            self.rec.send_columns(f"{path}/state/{name}", indexes, rr.Scalars.columns(scalars=trace[:, i]))
-        for name, col in (("action", TR_ACTION), ("reward", TR_REWARD), ("temperature", TR_TEMP),
-                          ("td_error", TR_DELTA), ("index", TR_INDEX)):
-            self.rec.send_columns(f"{path}/{name}", indexes, rr.Scalars.columns(scalars=trace[:, dim + col]))
+        indexes = [rr.TimeColumn("step", sequence=np.arange(n)), rr.TimeColumn("episode", sequence=np.full(n, episode))]
+        if self.spec.time_unit == "s":  # simulated seconds only where a step is a span of time
+            indexes.insert(1, rr.TimeColumn("sim_time", duration=np.arange(n) * self.spec.dt))
+        units = self.spec.state_units or ("",) * dim
+        for i, (name, unit) in enumerate(zip(self.spec.state_names, units)):
+            self.series(f"{path}/state/{name}", f"{name} [{unit}]" if unit else name, indexes, trace[:, i])
+        for name, label, col in (("action", "action (index)", TR_ACTION), ("reward", "reward", TR_REWARD),
+                                 ("temperature", "Boltzmann temperature T", TR_TEMP),
+                                 ("td_error", "TD error", TR_DELTA), ("index", "tabular state (index)", TR_INDEX)):
+            self.series(f"{path}/{name}", label, indexes, trace[:, dim + col])
         q = learner.Q[trace[:, dim + TR_INDEX].astype(np.int64)]
         for a in range(q.shape[1]):
-            self.rec.send_columns(f"{path}/q/a{a}", indexes, rr.Scalars.columns(scalars=q[:, a]))
+            self.series(f"{path}/q/a{a}", f"Q(s, a{a})", indexes, q[:, a])
         self.log_scene(f"{path}/scene", indexes, learner.task.to_si(trace[:, :dim]), learner)
         if kind == "learn":
             self.rec.set_time("episode", sequence=episode)
             self.rec.log(f"{self.prefix}/q_table", rr.Tensor(learner.Q, dim_names=("state", "action")))
         self.logged.append(path)
 
+    def series(self, path, name, indexes, values) -> None:
+        """A scalar series named ``name`` (with its unit) in the viewer's legend."""
+        import rerun as rr
+
+        self.rec.log(path, rr.SeriesLines(names=name), static=True)
+        self.rec.send_columns(path, indexes, rr.Scalars.columns(scalars=values))
+
     def phase(self, kind: str, phase, learner) -> None:
         import rerun as rr
 
         idx = [rr.TimeColumn("episode", sequence=np.arange(phase.steps.size))]
-        for name, values in (("length", phase.steps), ("return", phase.returns)):
-            self.rec.send_columns(f"{self.prefix}/metrics/{kind}/{name}", idx,
-                                  rr.Scalars.columns(scalars=values.astype(np.float64)))
+        unit = self.spec.episode_name
+        for name, label, values in (("length", f"{kind} {unit}: length [steps]", phase.steps),
+                                    ("return", f"{kind} {unit}: return", phase.returns)):
+            self.series(f"{self.prefix}/metrics/{kind}/{name}", label, idx, values.astype(np.float64))
         self.spec.draw_policy(self.rec, f"{self.prefix}/policy", learner.Q)
 
     # --- the scene ------------------------------------------------------------------------
@@ -100,7 +114,7 @@ class Recorder:
         model, data, bodies = self.kinematics(learner)
         for b in range(model.nbody):
             for g in range(model.ngeom):
-                if model.geom_bodyid[g] == b and model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE:
+                if model.geom_bodyid[g] == b and model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE:  # (the floor)
                     self.log_geom(f"{path}/{'world' if b == 0 else model.body(b).name}/{model.geom(g).name}",
                                   model, g)
         poses = {b: ([], []) for b in bodies}
@@ -121,15 +135,27 @@ class Recorder:
         import rerun as rr
 
         rgba = (np.asarray(model.geom_rgba[g]) * 255).astype(np.uint8)
-        size, kind = model.geom_size[g], model.geom_type[g]
+        size, kind = model.geom_size[g], int(model.geom_type[g])
+        G = mujoco.mjtGeom
+        drawn = drawn_geoms()
+        if kind not in drawn:
+            raise ValueError(f"geom {model.geom(g).name or g!r} of the {self.task}'s model is a "
+                             f"{G(kind).name.removeprefix('mjGEOM_').lower()}, which the recording cannot draw "
+                             f"(it draws {', '.join(sorted(drawn.values()))})")
         w, x, y, z = model.geom_quat[g]
         self.rec.log(path, rr.Transform3D(translation=model.geom_pos[g], quaternion=(x, y, z, w)), static=True)
-        if kind == mujoco.mjtGeom.mjGEOM_BOX:
+        if kind == int(G.mjGEOM_BOX):
             self.rec.log(path, rr.Boxes3D(half_sizes=[size], colors=[rgba], fill_mode="solid"), static=True)
-        elif kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        elif kind == int(G.mjGEOM_CAPSULE):
             # MuJoCo's capsule runs along its local z from -size[1] to +size[1].
             self.rec.log(path, rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], colors=[rgba],
                                              translations=[[0, 0, -size[1]]]), static=True)
+        elif kind == int(G.mjGEOM_CYLINDER):  # radius size[0], half-length size[1] along z, centred
+            self.rec.log(path, rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], colors=[rgba],
+                                              fill_mode="solid"), static=True)
+        else:  # a sphere (radius size[0]) or an ellipsoid (semi-axes size)
+            half = [size[0]] * 3 if kind == int(G.mjGEOM_SPHERE) else size
+            self.rec.log(path, rr.Ellipsoids3D(half_sizes=[half], colors=[rgba], fill_mode="solid"), static=True)
 
     def kinematics(self, learner):
         import mujoco
@@ -143,6 +169,30 @@ class Recorder:
                 model = load_model(self.spec)
             self._kin = (model, mujoco.MjData(model), list(range(1, model.nbody)))  # a data of its own
         return self._kin
+
+
+def drawn_geoms() -> dict:
+    """The MuJoCo geom types a recording draws, by name (planes, the floor, are left out)."""
+    import mujoco
+
+    G = mujoco.mjtGeom
+    return {int(G.mjGEOM_BOX): "box", int(G.mjGEOM_CAPSULE): "capsule", int(G.mjGEOM_CYLINDER): "cylinder",
+            int(G.mjGEOM_SPHERE): "sphere", int(G.mjGEOM_ELLIPSOID): "ellipsoid"}
+
+
+def properties(rec, doc: dict) -> None:
+    """The recording's properties, shown by the viewer: what made it (task, physics, preset,
+    variant, methods, runs, seed, the command, bqlmj's version and commit)."""
+    import rerun as rr
+
+    variant = doc.get("variant") or ""
+    rec.send_recording_name(f"bqlmj {doc.get('task')} ({doc.get('physics')}), seed {doc.get('seed')}")
+    rec.send_property("run", rr.AnyValues(
+        task=doc.get("task") or "", physics=doc.get("physics") or "", preset=doc.get("preset") or "",
+        variant=variant.get("name", "") if isinstance(variant, dict) else variant, seed=int(doc.get("seed", 0)),
+        runs=int(doc.get("runs", 0)), methods=", ".join(doc.get("config", {})),
+        command=" ".join(doc["command"]) if isinstance(doc.get("command"), list) else str(doc.get("command", "")),
+        version=str((doc.get("versions") or {}).get("bqlmj") or ""), commit=str(doc.get("commit") or "")))
 
 
 DEFAULT_VIEWER = "rerun+http://127.0.0.1:9876/proxy"  # where a local `rerun` viewer listens

@@ -99,7 +99,25 @@ def base_document(opts: Options) -> dict:
         "config": {c.method: c.to_dict() for c in opts.configs},
         "models": model_hashes(opts.configs),
         "versions": versions(),
+        "commit": commit(),
     }
+
+
+def commit() -> str | None:
+    """The git commit of a source checkout of bqlmj (with "+dirty" if it has edits), else None."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+                              timeout=10)
+        if head.returncode != 0 or not (root / ".git").exists():
+            return None
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return head.stdout.strip() + ("+dirty" if dirty else "")
 
 
 def versions() -> dict:
@@ -237,11 +255,12 @@ def record(opts: Options, rows: list[dict], out: Path) -> None:
     checked against the row. Knowing the row first lets the recorder pick the last
     learning episode (the cart-pole's successful trial) in advance.
     """
-    from bqlmj.record import blueprint, open_recording, readable
+    from bqlmj.record import blueprint, open_recording, properties, readable
 
     path = out / "episodes.rrd"
     tmp = out / f".episodes.rrd.tmp{os.getpid()}"
     rec = open_recording(tmp, opts.connect, opts.serve)
+    properties(rec, base_document(opts))
     paths, prefixes = [], []
     try:
         _record_runs(opts, rows, rec, paths, prefixes)

@@ -306,3 +306,49 @@ def test_serve_hosts_a_grpc_server_and_a_web_viewer(tmp_path):
         proc.send_signal(signal.SIGINT)
         proc.wait(timeout=60)
     assert any(e.startswith("/q/run_0/learn/ep_") for e in received(tmp_path / "got.rrd"))
+
+
+# --- Rerun's conventions ------------------------------------------------------------------------
+
+@pytest.mark.slow
+def test_series_are_named_with_units_and_the_recording_says_what_made_it(cartpole_rrd, tmp_path):
+    _, data = read(cartpole_rrd / "episodes.rrd")
+    names = {e.rsplit("/", 1)[1]: data[e]["SeriesLines:names"][0] for e in data
+             if e.startswith("/bq-q/run_0/learn/ep_00000/state/")}
+    assert names == {"x": ["x [m]"], "x_dot": ["x_dot [m/s]"], "theta": ["theta [rad]"],
+                     "theta_dot": ["theta_dot [rad/s]"]}
+    assert data["/bq-q/run_0/learn/ep_00000/temperature"]["SeriesLines:names"][0] == ["Boltzmann temperature T"]
+    run = {k: v[0][0] for k, v in data["/__properties/run"].items() if not k.startswith("rerun.")}
+    assert (run["task"], run["physics"], run["seed"], run["methods"]) == ("cartpole", "mujoco", 0, "bq-q")
+    assert "bqlmj.train cartpole" in run["command"] and "commit" in run
+    assert "sim_time" in data["/bq-q/run_0/learn/ep_00000/state/x"]  # the cart-pole's steps are 0.02 s
+    out = tmp_path / "mc"
+    train(out, "mountaincar", "--method", "q", "--episodes", "3", "--test-episodes", "1")
+    _, mc = read(out / "episodes.rrd")
+    assert "step" in mc["/q/run_0/learn/ep_00000/state/x"] and "sim_time" not in mc["/q/run_0/learn/ep_00000/state/x"]
+
+
+class _Log:
+    def __init__(self):
+        self.logged = {}
+
+    def log(self, path, archetype, static=False):
+        self.logged.setdefault(path, []).append(type(archetype).__name__)
+
+
+def test_every_geom_type_is_drawn_or_refused_by_name():
+    import mujoco
+
+    from bqlmj.record import Recorder
+
+    model = mujoco.MjModel.from_xml_string("""<mujoco><asset><mesh name="m" vertex="0 0 0 1 0 0 0 1 0 0 0 1"/></asset>
+      <worldbody><geom name="s" type="sphere" size=".1"/><geom name="c" type="cylinder" size=".1 .2"/>
+      <geom name="e" type="ellipsoid" size=".1 .2 .3"/><geom name="b" type="box" size=".1 .1 .1"/>
+      <geom name="k" type="capsule" size=".1 .2"/><geom name="mesh" type="mesh" mesh="m"/></worldbody></mujoco>""")
+    rec = _Log()
+    r = Recorder(rec, "cartpole", "q/run_0")
+    for g, kind in enumerate(["Ellipsoids3D", "Cylinders3D", "Ellipsoids3D", "Boxes3D", "Capsules3D"]):
+        r.log_geom(f"g{g}", model, g)
+        assert rec.logged[f"g{g}"] == ["Transform3D", kind]
+    with pytest.raises(ValueError, match="geom 'mesh' of the cartpole's model is a mesh, which the recording cannot"):
+        r.log_geom("g5", model, 5)

@@ -83,6 +83,8 @@ class TaskSpec:
     draw_policy: Callable | None = None  # (rec, path, Q)
     learn_episodes: Callable = field(default=lambda cfg, row: cfg.episodes)  # learning episodes of a finished run
     episode_name: str = "episodes"  # what the task calls a learning episode (the cart-pole: trials)
+    state_units: tuple[str, ...] = ()  # the unit of each state variable ("" for none), for plots
+    time_unit: str = "steps"  # "s" where a step is a span of simulated time (dt seconds)
 
 
 # What the metrics that several tasks report mean (TaskSpec.meanings).

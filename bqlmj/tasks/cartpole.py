@@ -381,6 +381,7 @@ def draw_policy(rec, path, Q):
 
 SPEC = TaskSpec(
     name="cartpole", title="cart-pole balancing (Example 3)", state_names=("x", "x_dot", "theta", "theta_dot"),
+    state_units=("m", "m/s", "rad", "rad/s"), time_unit="s",
     dt=CartPoleParams().dt, n_states=162, n_actions=N_ACTIONS, metrics=("trials", "failed", "steps", "time_s"),
     meanings={"trials": "trials up to the first that balances 120,000 steps (5000: none did)",
               "failed": "share of runs in which no trial balanced", "steps": "all steps of a run",

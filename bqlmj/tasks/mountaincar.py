@@ -266,7 +266,7 @@ def draw_policy(rec, path, Q):
 
 
 SPEC = TaskSpec(
-    name="mountaincar", title="mountain car (Example 2)", state_names=("x", "v"), dt=1.0, n_states=121,
+    name="mountaincar", title="mountain car (Example 2)", state_names=("x", "v"), state_units=("", "per step"), dt=1.0, n_states=121,
     n_actions=N_ACTIONS, metrics=("LE", "cumulative", "TLE", "success", "time_s"), protocol=protocol,
     meanings={**MEANINGS, "TLE": "mean steps of the test episodes that reach the goal",
               "success": "share of the 40 test episodes reaching the goal"},
