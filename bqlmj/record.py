@@ -199,11 +199,10 @@ DEFAULT_VIEWER = "rerun+http://127.0.0.1:9876/proxy"  # where a local `rerun` vi
 _SERVERS: list = []
 
 
-def open_recording(path: Path, connect: str | None = None, serve: tuple[int, int] | None = None):
+def open_recording(path: Path, connect: str | None = None, serve: str | None = None):
     """A RecordingStream (app id ``bqlmj``) that streams to the file ``path`` and also, with
-    ``connect``, to the viewer at that gRPC URL, and, with ``serve`` = (gRPC port, web port),
-    to a gRPC server this process hosts, with a web viewer connected to it (``rr.serve_grpc``,
-    ``rr.serve_web_viewer``): a remote browser watches at http://HOST:WEB_PORT."""
+    ``connect``, to the viewer at that gRPC URL, and, with ``serve`` (``serve()``'s gRPC URL),
+    to this process's gRPC server."""
     import rerun as rr
 
     rec = rr.RecordingStream("bqlmj")
@@ -211,13 +210,38 @@ def open_recording(path: Path, connect: str | None = None, serve: tuple[int, int
     if connect:
         sinks.append(rr.GrpcSink(connect))
     if serve:
-        _SERVERS.append(rr.RecordingStream("bqlmj-server"))  # the server lives as long as its stream
-        url = rr.serve_grpc(grpc_port=serve[0], recording=_SERVERS[-1])
-        rr.serve_web_viewer(web_port=serve[1], open_browser=False, connect_to=url)
-        print(f"bqlmj.train: watch at http://127.0.0.1:{serve[1]} (web viewer) or with: rerun {url}", flush=True)
-        sinks.append(rr.GrpcSink(url))
+        sinks.append(rr.GrpcSink(serve))
     rec.set_sinks(*sinks)
     return rec
+
+
+def _port_free(port: int) -> bool:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        try:
+            s.bind(("0.0.0.0", port))
+        except OSError:
+            return False
+    return True
+
+
+def serve(grpc_port: int, web_port: int) -> tuple[str, str]:
+    """Host a gRPC server (``rr.serve_grpc``) and a web viewer (``rr.serve_web_viewer``) in this
+    process, for as long as it lives: (the server's gRPC URL, the URL that opens the web viewer
+    connected to it, ``http://127.0.0.1:WEB/?url=<gRPC URL>``, Rerun's form). ValueError, before
+    anything starts, if a port is taken."""
+    import urllib.parse
+
+    import rerun as rr
+
+    for name, port in (("--grpc-port", grpc_port), ("--web-port", web_port)):
+        if not _port_free(port):
+            raise ValueError(f"{name} {port} is in use (another viewer or server?); choose a free port")
+    _SERVERS.append(rr.RecordingStream("bqlmj-server"))  # the server lives as long as its stream
+    url = rr.serve_grpc(grpc_port=grpc_port, recording=_SERVERS[-1])
+    rr.serve_web_viewer(web_port=web_port, open_browser=False)  # (connect_to is read only to open a browser)
+    return url, f"http://127.0.0.1:{web_port}/?url={urllib.parse.quote(url, safe='')}"
 
 
 def readable(path: Path) -> bool:

@@ -49,6 +49,7 @@ class Options:
     record_every: int | None = None  # None: the task's default
     connect: str | None = None  # also stream the recording to the viewer at this gRPC URL
     serve: tuple[int, int] | None = None  # also serve it: (gRPC port, web viewer port)
+    serve_for: float | None = None  # after the run, keep serving this long (None: until Ctrl-C)
     preset: str = ""
     command: tuple[str, ...] = ()  # argv, for the summary
 
@@ -70,8 +71,18 @@ def workers_for(opts: Options) -> int:
     return min(opts.workers, cpus(), len(opts.configs) * opts.runs)
 
 
+_SERVED: list[str] = []  # the gRPC URL of this process's --serve server
+
+
 def run(opts: Options) -> Outcome:
     doc = base_document(opts)
+    if opts.serve and opts.record and not _SERVED:  # up before the runs: a busy port is said at once
+        from bqlmj.record import serve
+
+        url, viewer = serve(*opts.serve)
+        _SERVED.append(url)
+        print(f"bqlmj.train: watch at {viewer} (web viewer; the recording streams in after the runs) or with: "
+              f"rerun {url}", flush=True)
     ex = Executor(workers_for(opts), opts.executor, opts.ray_address,
                   chunksize=chunk_size(opts.task, opts.configs, opts.runs, workers_for(opts)))
     ex.__enter__()  # Ray's address is checked here, before any file is written
@@ -88,6 +99,20 @@ def run(opts: Options) -> Outcome:
             folder.close()
     finally:
         ex.__exit__(None, None, None)
+
+
+def hold(opts: Options) -> None:
+    """After the run, keep --serve's viewer up: for --serve-for seconds, or until Ctrl-C."""
+    if not _SERVED:
+        return
+    how = f"for {opts.serve_for:g} s" if opts.serve_for is not None else "until Ctrl-C"
+    print(f"bqlmj.train: serving the recording {how}", file=sys.stderr, flush=True)
+    end = time.monotonic() + (opts.serve_for if opts.serve_for is not None else float("inf"))
+    try:
+        while time.monotonic() < end:
+            time.sleep(min(0.5, max(0.0, end - time.monotonic())))
+    except KeyboardInterrupt:
+        pass
 
 
 def base_document(opts: Options) -> dict:
@@ -259,7 +284,7 @@ def record(opts: Options, rows: list[dict], out: Path) -> None:
 
     path = out / "episodes.rrd"
     tmp = out / f".episodes.rrd.tmp{os.getpid()}"
-    rec = open_recording(tmp, opts.connect, opts.serve)
+    rec = open_recording(tmp, opts.connect, _SERVED[0] if _SERVED else None)
     properties(rec, base_document(opts))
     paths, prefixes = [], []
     try:

@@ -138,7 +138,11 @@ def build_parser(task: str | None = None, chosen: dict | None = None) -> argpars
                          "where `rerun` listens)")
     ap.add_argument("--serve", action="store_true",
                     help="also serve the recording from this process: a gRPC server (--grpc-port) and a web "
-                         "viewer (--web-port) that a remote browser can open while it trains")
+                         "viewer (--web-port), up from the start; the recording streams in once the runs are done "
+                         "(they are recorded after training), and the viewer stays up after the run until Ctrl-C "
+                         "or --serve-for")
+    ap.add_argument("--serve-for", type=_typed(float), default=None, metavar="SECONDS",
+                    help="with --serve: keep serving this long after the run, then exit (default: until Ctrl-C)")
     ap.add_argument("--grpc-port", type=_typed(int), default=9876, help="--serve's gRPC port (default: 9876)")
     ap.add_argument("--web-port", type=_typed(int), default=9090, help="--serve's web viewer port (default: 9090)")
     hyper = ap.add_argument_group(f"hyperparameters and readings (defaults: the paper's and the {DEFAULT_PRESET} "
@@ -196,7 +200,8 @@ def options(args, argv: list[str]) -> sweep.Options:
                          resume=bool(args.resume), force=args.force, workers=args.workers, executor=args.executor,
                          ray_address=args.ray_address, record=not args.no_record, record_runs=args.record_runs,
                          record_every=args.record_every, preset=args.preset, command=tuple(argv),
-                         connect=args.connect, serve=(args.grpc_port, args.web_port) if args.serve else None)
+                         connect=args.connect, serve=(args.grpc_port, args.web_port) if args.serve else None,
+                         serve_for=args.serve_for)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -229,7 +234,9 @@ def main(argv: list[str] | None = None) -> int:
             + "mean ± std over the runs of each method, of\n"
             + "\n".join(f"  {m:<12}{meanings[m]}" for m in outcome.metrics)
             + f"\nresults: {outcome.out / 'runs.csv'}, {outcome.out / 'summary.json'}\n")
-    return _say(text, outcome.out)
+    status = _say(text, outcome.out)
+    sweep.hold(opts)
+    return status
 
 
 def _say(text: str, out) -> int:
@@ -269,6 +276,8 @@ def check_options(args, configs: list[Config], runs: int) -> None:
         require()
     elif args.ray_address:
         raise ValueError("--ray-address goes with --executor ray")
+    if args.serve_for is not None and not (args.serve and 0 <= args.serve_for < float("inf")):
+        raise ValueError(f"--serve-for takes a finite number of seconds >= 0, with --serve; got {args.serve_for}")
     if (args.connect or args.serve) and args.no_record:
         raise ValueError("--connect and --serve stream the recording: they do not go with --no-record")
     if args.connect is not None and not args.connect.startswith(("rerun://", "rerun+http://", "rerun+https://")):

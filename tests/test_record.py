@@ -352,3 +352,44 @@ def test_every_geom_type_is_drawn_or_refused_by_name():
         assert rec.logged[f"g{g}"] == ["Transform3D", kind]
     with pytest.raises(ValueError, match="geom 'mesh' of the cartpole's model is a mesh, which the recording cannot"):
         r.log_geom("g5", model, 5)
+
+
+@pytest.mark.slow
+def test_serve_is_up_from_the_start_and_for_serve_for_after_the_run(tmp_path):
+    import time
+    import urllib.parse
+    import urllib.request
+
+    grpc, web = free_port(), free_port()
+    out = tmp_path / "r"
+    proc = subprocess.Popen([sys.executable, "-m", "bqlmj.train", "cliffwalk", "--method", "q", "--runs", "2",
+                             "--workers", "1", "--serve", "--serve-for", "6", "--grpc-port", str(grpc), "--web-port",
+                             str(web), "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    line = proc.stdout.readline()
+    assert "watch at" in line, line
+    assert not (out / "runs.csv").exists()  # up before the first run
+    url = line.split("watch at ")[1].split()[0]
+    assert url == f"http://127.0.0.1:{web}/?url=" + urllib.parse.quote(f"rerun+http://127.0.0.1:{grpc}/proxy", safe="")
+    text = line
+    while "results:" not in text:
+        more = proc.stdout.readline()
+        assert more, "train ended without its summary"
+        text += more
+    t0 = time.time()
+    assert proc.poll() is None  # the run is over; the viewer stays up
+    assert urllib.request.urlopen(url, timeout=10).status == 200
+    assert proc.wait(timeout=60) == 0 and 3 < time.time() - t0 < 30
+
+
+def test_a_busy_serve_port_is_refused_before_any_run(tmp_path):
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("0.0.0.0", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        p = subprocess.run([sys.executable, "-m", "bqlmj.train", "cliffwalk", "--method", "q", "--runs", "2",
+                            "--serve", "--grpc-port", str(port), "--out", str(tmp_path / "r")], capture_output=True,
+                           text=True, timeout=300)
+    assert p.returncode == 2 and f"--grpc-port {port} is in use" in p.stderr, p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1 and not (tmp_path / "r" / "runs.csv").exists()
