@@ -214,6 +214,11 @@ def main(argv: list[str] | None = None) -> int:
                 os.dup2(os.open(os.devnull, os.O_WRONLY), fd)
             setattr(sys, name, open(fd, "w", closefd=False))
     try:
+        os.getcwd()
+    except FileNotFoundError:  # the workers would fail to start, and relative paths mean nothing
+        print("bqlmj.train: error: the working folder no longer exists; cd into one that does", file=sys.stderr)
+        return 2
+    try:
         helping = bool({"-h", "--help"} & set(argv))  # only --help needs each task's resolved defaults
         opts = options(build_parser(argv[0] if argv and helping else None, _chosen(argv) if helping else None)
                        .parse_args(argv), argv)
@@ -232,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
     meanings = tasks.get(opts.task).meanings
     text = (format_table(summarize(outcome.rows, outcome.metrics), outcome.metrics) + "\n"
             + "mean ± std over the runs of each method, of\n"
-            + "\n".join(f"  {m:<12}{meanings[m]}" for m in outcome.metrics)
+            + "\n".join(f"  {m:<12}{meanings[m].format(**opts.configs[0].to_dict())}" for m in outcome.metrics)
             + f"\nresults: {outcome.out / 'runs.csv'}, {outcome.out / 'summary.json'}\n")
     status = _say(text, outcome.out)
     sweep.hold(opts)

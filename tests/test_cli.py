@@ -135,4 +135,14 @@ def test_the_summary_says_what_each_metric_means(tmp_path):
     p = train("cliffwalk", *TINY["cliffwalk"], "--runs", "1", "--workers", "1", "--out", str(tmp_path))
     assert p.returncode == 0, p.stderr
     for metric, meaning in tasks.get("cliffwalk").meanings.items():
-        assert f"  {metric:<12}{meaning}" in p.stdout
+        assert f"  {metric:<12}{meaning.format(test_max_steps=40)}" in p.stdout
+
+
+@pytest.mark.slow
+def test_the_legend_says_the_runs_own_counts(tmp_path):
+    p = train("mountaincar", "--method", "q", "--runs", "1", "--episodes", "3", "--test-episodes", "2", "--no-record",
+              "--out", str(tmp_path / "mc"))
+    assert "share of the 2 test episodes reaching the goal" in p.stdout and "40 test" not in p.stdout
+    p = train("cartpole", "--method", "q", "--runs", "1", "--episodes", "30", "--max-steps", "500", "--no-record",
+              "--out", str(tmp_path / "cp"))
+    assert "the first that balances 500 steps (30: none did)" in p.stdout

@@ -187,3 +187,11 @@ def test_a_results_folder_loads_as_a_frame_with_empty_cells_for_missing_metrics(
     frame = results.load(out)
     assert list(frame.columns[:1]) == ["task"] and {"physics", "preset", "variant"} <= set(frame.columns)
     assert (frame["task"] == "mountaincar").all() and len(frame) == 2 and math.isnan(frame["TLE"].iloc[0])
+
+
+def test_a_deleted_working_folder_is_one_line(tmp_path):
+    script = (f"mkdir {tmp_path}/gone && cd {tmp_path}/gone && rmdir {tmp_path}/gone && exec {sys.executable} -m "
+              f"bqlmj.train cliffwalk --method q --runs 4 --workers 2 --no-record --out {tmp_path}/r")
+    p = subprocess.run(["sh", "-c", script], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 2 and p.stderr.strip() == ("bqlmj.train: error: the working folder no longer exists; cd "
+                                                      "into one that does"), p.stderr[-1500:]

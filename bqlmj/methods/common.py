@@ -6,6 +6,8 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from numba import njit
+
 from bqlmj._jit import hot
 
 UNDERFLOW = -40.0  # exp(z) for z below this counts as 0 in Eq. (2) (< 5e-18 relative)
@@ -69,14 +71,12 @@ def row_min(Q, s):
     return low
 
 
-@hot
-def boltzmann(q, T, w, rng):
-    """Draw an action with Pr(a) = exp(Q(s,a)/T) / sum_k exp(Q(s,k)/T), Eq. (2).
-
-    Computed as exp((Q - max Q)/T) so it cannot overflow; ``w`` is scratch space of
-    the size of ``q``; one uniform draw from ``rng`` per call.
-    """
-    n = q.shape[0]
+@njit(inline="always", _nrt=False)
+def _boltzmann(q, T, w, rng, n):
+    # The one uniform is drawn first: after it, no call lies between the weights' stores to
+    # ``w`` and their loads, so the compiler keeps them in registers (the same number as
+    # drawing it after the sum: nothing else draws from ``rng`` here).
+    r = rng.random()
     qmax = q[0]
     for i in range(1, n):
         qmax = max(qmax, q[i])
@@ -91,13 +91,32 @@ def boltzmann(q, T, w, rng):
         else:
             w[i] = 0.0
         total += w[i]
-    u = rng.random() * total
+    u = r * total
     acc = 0.0
     for i in range(last):
         acc += w[i]
         if u < acc:
             return i
     return last
+
+
+@hot
+def boltzmann(q, T, w, rng):
+    """Draw an action with Pr(a) = exp(Q(s,a)/T) / sum_k exp(Q(s,k)/T), Eq. (2).
+
+    Computed as exp((Q - max Q)/T) so it cannot overflow; ``w`` is scratch space of
+    the size of ``q``; one uniform draw from ``rng`` per call. The tasks' action counts
+    (3, 4, 5) are passed to the one body as constants, so that its loops are unrolled
+    (7% of a cart-pole step, measured by analysis/bench.py).
+    """
+    n = q.shape[0]
+    if n == 5:
+        return _boltzmann(q, T, w, rng, 5)
+    if n == 4:
+        return _boltzmann(q, T, w, rng, 4)
+    if n == 3:
+        return _boltzmann(q, T, w, rng, 3)
+    return _boltzmann(q, T, w, rng, n)
 
 
 @hot

@@ -383,7 +383,7 @@ SPEC = TaskSpec(
     name="cartpole", title="cart-pole balancing (Example 3)", state_names=("x", "x_dot", "theta", "theta_dot"),
     state_units=("m", "m/s", "rad", "rad/s"), time_unit="s",
     dt=CartPoleParams().dt, n_states=162, n_actions=N_ACTIONS, metrics=("trials", "failed", "steps", "time_s"),
-    meanings={"trials": "trials up to the first that balances 120,000 steps (5000: none did)",
+    meanings={"trials": "trials up to the first that balances {max_steps:,} steps ({episodes}: none did)",
               "failed": "share of runs in which no trial balanced", "steps": "all steps of a run",
               "time_s": MEANINGS["time_s"]},
     protocol=protocol, compiled=compiled,

@@ -227,7 +227,7 @@ def draw_policy(rec, path, Q):
 SPEC = TaskSpec(
     name="cliffwalk", title="cliff walking (Example 1)", state_names=("cell", "start"), dt=1.0, n_states=N_CELLS,
     n_actions=N_ACTIONS, metrics=("LE", "cumulative", "TS", "success", "P_steps", "time_s"), protocol=protocol,
-    meanings={**MEANINGS, "TS": "total steps of the 49 greedy test episodes (a failure counts 40)",
+    meanings={**MEANINGS, "TS": "total steps of the 49 greedy test episodes (a failure counts {test_max_steps})",
               "success": "share of test episodes reaching the goal",
               "P_steps": "test steps from the start P (13: the optimal path)"},
     compiled=compiled,

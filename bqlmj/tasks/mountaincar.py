@@ -269,7 +269,7 @@ SPEC = TaskSpec(
     name="mountaincar", title="mountain car (Example 2)", state_names=("x", "v"), state_units=("", "per step"), dt=1.0, n_states=121,
     n_actions=N_ACTIONS, metrics=("LE", "cumulative", "TLE", "success", "time_s"), protocol=protocol,
     meanings={**MEANINGS, "TLE": "mean steps of the test episodes that reach the goal",
-              "success": "share of the 40 test episodes reaching the goal"},
+              "success": "share of the {test_episodes} test episodes reaching the goal"},
     compiled=compiled,
     paper=dict(gamma=0.99, alpha_b=0.05, gamma_b=0.99,
                alpha={"q": 0.5, "sarsa": 0.5, "adaptive-q": 0.5, "sa-q": 0.7, "eql": 0.5, "esl": 0.5}),
