@@ -47,14 +47,14 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.common import Context, Store, atomic, fmt
+from analysis.common import Context, Store, atomic, execution_arguments, fmt
 from analysis.plan import PLAN
 from analysis.plan import load as load_plan
 from analysis.table1 import TABLE as T1
 from analysis.table3 import TABLE as T3
 from analysis.table5 import TABLE as T5
 from bqlmj.config import PRESET_DIR
-from bqlmj.executor import EXECUTORS, Executor
+from bqlmj.executor import Executor
 from bqlmj.results import check_writable
 
 BASELINES = {"cliffwalk": T1.paper, "mountaincar": T3.paper, "cartpole": T5.paper}
@@ -324,17 +324,14 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     ap = argparse.ArgumentParser(prog="python -m analysis.calibrate", description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="tiny grids, 2-3 runs, small budgets: a smoke test")
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", type=Path, default=None,
                     help="where calibration.md goes (default: analysis/report; with --quick: calibration-quick/)")
     ap.add_argument("--presets", type=Path, default=None,
                     help="where the preset files go (default: the package's bqlmj/presets, which the calibrated "
                          "defaults are read from; with --quick: calibration-quick/)")
     ap.add_argument("--plan", type=Path, default=PLAN, help="the plan whose [calibration] section to run")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--executor", choices=EXECUTORS, default="local")
-    ap.add_argument("--ray-address")
-    ap.add_argument("--runs-scale", type=float, default=1.0, help="multiply the runs per grid point")
+    execution_arguments(ap)
+    ap.add_argument("--runs-scale", type=float, default=1.0, help="multiply the runs per grid point (default: 1)")
     args = ap.parse_args(argv)
     if args.workers < 1 or not (args.runs_scale > 0 and math.isfinite(args.runs_scale)):
         print("analysis.calibrate: error: --workers must be >= 1 and --runs-scale > 0 and finite", file=sys.stderr)

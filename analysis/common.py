@@ -127,26 +127,37 @@ def _cell(obj) -> tuple:
     return task, method, physics, tuple(tuple(kv) for kv in overrides), runs
 
 
+def execution_arguments(ap, seed: bool = True) -> None:
+    """Where the runs execute (--workers, --executor, --ray-address) and, with ``seed``, --seed."""
+    from bqlmj.executor import EXECUTORS
+
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                    help="parallel processes (default: %(default)s, this machine's CPUs)")
+    ap.add_argument("--executor", choices=EXECUTORS, default="local",
+                    help="local processes, or a Ray cluster beyond one machine (default: %(default)s)")
+    ap.add_argument("--ray-address", help="the Ray cluster to join (default: a local one; with --executor ray)")
+    if seed:
+        ap.add_argument("--seed", type=int, default=0, help="base seed of every run (default: %(default)s)")
+
+
 def session_arguments(ap, out: str) -> None:
     """The options every analysis session takes: run counts, workers, executor, seed, output
     folder and its journal, preset."""
     from bqlmj.config import PRESETS
-    from bqlmj.executor import EXECUTORS
 
     ap.add_argument("--quick", action="store_true", help="a few runs and small budgets (for tests)")
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--out", type=Path, default=Path(out))
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--executor", choices=EXECUTORS, default="local")
-    ap.add_argument("--ray-address")
+    ap.add_argument("--out", type=Path, default=Path(out), help="the report's folder (default: %(default)s)")
+    execution_arguments(ap)
     ap.add_argument("--runs-fraction", type=float, default=1.0,
-                    help="run this fraction of the paper's run counts (at least 3 per cell: the report's intervals need them)")
+                    help="run this fraction of the paper's run counts (at least 3 per cell: the report's intervals "
+                         "need them; default: %(default)s)")
     ap.add_argument("--resume", action="store_true",
                     help="keep the runs journaled in --out/runs.jsonl by an interrupted session")
     ap.add_argument("--force", action="store_true",
                     help="start anew in an --out that holds an earlier session's journal (it is deleted)")
     ap.add_argument("--preset", default=DEFAULT_PRESET, choices=PRESETS,
-                    help="the open choices' values (bqlmj/presets/) of the tables, figures and claims")
+                    help="the open choices' values (bqlmj/presets/) of the tables, figures and claims "
+                         "(default: %(default)s)")
 
 
 def check_session(args, prog: str) -> bool:

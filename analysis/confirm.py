@@ -27,7 +27,8 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import norm
 
-from analysis.common import (PAPER_RUNS, QUICK_RUNS, Context, atomic, check_executor, check_out, dump_json, fmt,
+from analysis.common import (PAPER_RUNS, QUICK_RUNS, Context, atomic, check_executor, check_out, dump_json,
+                             execution_arguments, fmt,
                              open_store, write_csv)
 from analysis.fig5 import FIGURE as FIG5
 from analysis.fig13 import FIGURE as FIG13
@@ -40,7 +41,7 @@ from analysis.table3 import TABLE as T3
 from analysis.table4 import TABLE as T4
 from analysis.table5 import TABLE as T5
 from analysis.table6 import TABLE as T6
-from bqlmj.executor import EXECUTORS, Executor
+from bqlmj.executor import Executor
 
 TABLES = (T1, T2, T3, T4, T5, T6)
 GRIDS = {5: FIG5, 13: FIG13}
@@ -288,9 +289,7 @@ def main(argv=None) -> int:
     ap.add_argument("--physics", default=None, help="re-run the plan on another physics (default: the plan's)")
     ap.add_argument("--paper-runs", action="store_true",
                     help="the paper's run counts (100, 100, 50) in place of the plan's: for a costlier physics")
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--executor", choices=EXECUTORS, default="local")
-    ap.add_argument("--ray-address")
+    execution_arguments(ap, seed=False)  # the plan's sha256 is the seed
     ap.add_argument("--resume", action="store_true", help="keep the runs journaled in --out by an interrupted run")
     ap.add_argument("--force", action="store_true", help="start anew in an --out that holds a run")
     ap.add_argument("--ledger", type=Path, default=None,

@@ -45,7 +45,8 @@ def per_physics_cells(ctx):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m analysis.reproduce", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--physics", choices=(*PHYSICS, "all"), default="equations")
+    ap.add_argument("--physics", choices=(*PHYSICS, "all"), default="equations",
+                    help="who computes the dynamics, or all three (default: %(default)s)")
     session_arguments(ap, "reproduction")
     ap.add_argument("--compare-presets", nargs="*", choices=PRESETS, default=None, metavar="PRESET",
                     help="also run the claims under these presets (default: the other two) and show every "

@@ -318,7 +318,8 @@ def cost(ctx: Context, store: Store, workers: int) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m analysis.robustness", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--physics", choices=("mujoco-native", "mujoco"), default="mujoco-native")
+    ap.add_argument("--physics", choices=("mujoco-native", "mujoco"), default="mujoco-native",
+                    help="the MuJoCo physics the variants run on (default: %(default)s)")
     session_arguments(ap, "robustness")
     ap.add_argument("--runs", nargs="*", default=[], metavar="TASK=N",
                     help="runs per cell for a task, over --runs-fraction (e.g. mountaincar=100)")

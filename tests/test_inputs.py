@@ -2,6 +2,7 @@
 mistake (and the nearest valid name), exit status 2, nothing written."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -195,3 +196,14 @@ def test_a_deleted_working_folder_is_one_line(tmp_path):
     p = subprocess.run(["sh", "-c", script], capture_output=True, text=True, timeout=300)
     assert p.returncode == 2 and p.stderr.strip() == ("bqlmj.train: error: the working folder no longer exists; cd "
                                                       "into one that does"), p.stderr[-1500:]
+
+
+@pytest.mark.parametrize("tool", ["reproduce", "confirm"])
+def test_analysis_without_its_extra_says_what_to_install(tmp_path, tool):
+    (tmp_path / "scipy").mkdir()  # a scipy that is not there
+    (tmp_path / "scipy" / "__init__.py").write_text("raise ImportError(\"No module named 'scipy'\", name='scipy')\n")
+    root = Path(__file__).resolve().parents[1]
+    p = subprocess.run([sys.executable, "-m", f"analysis.{tool}", "--help"], capture_output=True, text=True,
+                       timeout=120, cwd=root, env=dict(os.environ, PYTHONPATH=f"{tmp_path}{os.pathsep}{root}"))
+    assert p.returncode == 2 and p.stderr.strip() == ("python -m analysis: error: analysis needs the analysis extra "
+                                                      "(scipy is missing): pip install -e '.[analysis]'"), p.stderr
