@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from analysis.common import fmt, write_csv
+from analysis.common import flat_row, fmt, write_csv
 from analysis.stats import adjust, bootstrap_ci, compare
 from analysis.table1 import TABLE as T1
 from analysis.table2 import TABLE as T2
@@ -174,8 +174,7 @@ VERDICTS = ("replicated", "not replicated", "inconclusive", "not testable here",
 
 def report(ctx, store) -> tuple[str, list[dict]]:
     results = evaluate(ctx, store)
-    write_csv(ctx.out / "claims.csv", [{**r, "ci": list(r["ci"]), "n": list(r["n"]), "nan": list(r["nan"]),
-                                        "preset": ctx.preset} for r in results])
+    write_csv(ctx.out / "claims.csv", [flat_row({**r, "preset": ctx.preset}) for r in results])
     counts = {SMOKE: len(results)} if ctx.quick else {v: sum(r["verdict"] == v for r in results) for v in VERDICTS}
     head = ("### The paper's claims\n\n"
             f"Preset `{ctx.preset}`. Effect = the Hodges-Lehmann shift of A against B (median of the pairwise "

@@ -13,6 +13,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import os
 import sys
 import time
@@ -211,6 +212,22 @@ def open_store(ctx: Context, args) -> Store:
     elif store.journal.exists():
         store.journal.unlink()
     return store
+
+
+def flat_row(r: dict) -> dict:
+    """A row with one value per cell: an interval (a pair under a name ending in ``ci``)
+    becomes ``_lo``, ``_hi``; another pair ``_a``, ``_b`` (the claim's A and B); a longer
+    sequence its items joined by "; "; None and NaN an empty cell."""
+    out = {}
+    for k, v in r.items():
+        if isinstance(v, (tuple, list)) and len(v) == 2:
+            lo, hi = ("_lo", "_hi") if k.endswith("ci") else ("_a", "_b")
+            out[k + lo], out[k + hi] = ("" if x is None else x for x in v)
+        elif isinstance(v, (tuple, list)):
+            out[k] = "; ".join(map(str, v))
+        else:
+            out[k] = "" if v is None or (isinstance(v, float) and math.isnan(v)) else v
+    return out
 
 
 def write_csv(path: Path, rows: list[dict]) -> None:

@@ -28,7 +28,7 @@ import numpy as np
 from scipy.stats import norm
 
 from analysis.common import (PAPER_RUNS, QUICK_RUNS, Context, atomic, check_executor, check_out, dump_json,
-                             execution_arguments, fmt,
+                             execution_arguments, flat_row, fmt,
                              open_store, write_csv)
 from analysis.fig5 import FIGURE as FIG5
 from analysis.fig13 import FIGURE as FIG13
@@ -355,8 +355,8 @@ def main(argv=None) -> int:
     made = json.loads(timing.read_text())
     claims, trends = decide_claims(session, store), decide_trends(session, store)
     dump_json(args.out / "digest.json", digest(store))
-    write_csv(args.out / "claims.csv", _uniform([_flat(r) for r in claims]))
-    write_csv(args.out / "trends.csv", _uniform([_flat(r) for r in trends]))
+    write_csv(args.out / "claims.csv", _uniform([flat_row(r) for r in claims]))
+    write_csv(args.out / "trends.csv", _uniform([flat_row(r) for r in trends]))
     if mode == "exploratory":
         alloc = allocate(claims, trends, plan, plan.test["budget_minutes"] * 60 * 0.6, args.workers)
         write_csv(args.out / "power.csv", [{"id": r["id"], "family": r["family"], "m": r["m"],
@@ -405,16 +405,6 @@ def _uniform(rows: list[dict]) -> list[dict]:
     """Rows with every key any of them has (empty where one has none)."""
     keys = list(dict.fromkeys(k for r in rows for k in r))
     return [{k: r.get(k, "") for k in keys} for r in rows]
-
-
-def _flat(r: dict) -> dict:
-    out = {}
-    for k, v in r.items():
-        if isinstance(v, tuple):
-            out[f"{k}_lo" if k == "ci" else f"{k}_a"], out[f"{k}_hi" if k == "ci" else f"{k}_b"] = v
-        else:
-            out[k] = "" if v is None or (isinstance(v, float) and math.isnan(v)) else v
-    return out
 
 
 EXPLORATORY = Path(__file__).parent / "report" / "exploratory"

@@ -75,6 +75,8 @@ def test_quick_reproduction_figures_and_claims(quick):
     grid = list(csv.DictReader(open(quick / "equations" / "fig5.csv")))
     assert len(grid) == 25 and {float(r["alpha_b"]) for r in grid} == {0.1, 0.3, 0.5, 0.7, 0.9}
     claims = list(csv.DictReader(open(quick / "equations" / "claims.csv")))
+    assert not [v for c in claims for v in c.values() if v.startswith(("[", "("))]  # one value per cell
+    assert all(float(c["ci_lo"]) <= float(c["effect"]) <= float(c["ci_hi"]) for c in claims if c["ci_lo"] and c["effect"])
     # groups 1 (3), 2 (2 x 6 + 3 steps from P), 3 (3 x 6), 4 (3), 5 (5) and BQQ's optimum path
     assert len(claims) == 3 + 2 * 6 + 3 + 3 * 6 + 3 + 5 + 1
     assert {c["verdict"] for c in claims} <= {"replicated", "not replicated", "inconclusive", "not testable here",
