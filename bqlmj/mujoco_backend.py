@@ -35,6 +35,7 @@ from __future__ import annotations
 import ctypes
 import dataclasses
 import glob
+import sys
 import os
 from importlib import resources
 from pathlib import Path
@@ -111,6 +112,9 @@ def _spec(task):
     return spec
 
 
+BIG_MODEL = 20_000_000  # bytes: a model this large takes seconds to compile, and says so
+
+
 def load_model(task, path: str | os.PathLike | None = None, timestep: float | None = None,
                text: str | None = None) -> mujoco.MjModel:
     """The task's MJCF model (``task``: a name or a ``TaskSpec``; ``text``: the MJCF itself,
@@ -122,6 +126,9 @@ def load_model(task, path: str | os.PathLike | None = None, timestep: float | No
     where = "MJCF model " + ("text" if text is not None else str(path))
     if text is None and not path.is_file():
         raise ValueError(f"{where} does not exist")
+    if text is None and path.stat().st_size > BIG_MODEL:
+        print(f"bqlmj: loading {where} ({path.stat().st_size / 1e6:.0f} MB): MuJoCo compiles it in every process "
+              "that steps it", file=sys.stderr, flush=True)
     try:
         model = mujoco.MjModel.from_xml_string(text) if text is not None else mujoco.MjModel.from_xml_path(str(path))
     except ValueError as e:

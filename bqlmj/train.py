@@ -184,9 +184,7 @@ def options(args, argv: list[str]) -> sweep.Options:
     runs = args.runs if args.runs is not None else tasks.get(args.task).train["runs"]
     check_options(args, configs, runs)
     if configs[0].physics != "equations":
-        from bqlmj.mujoco_backend import load_model
-
-        from bqlmj.mujoco_backend import model_timestep, variant_model
+        from bqlmj.mujoco_backend import load_model, model_timestep, variant_model
 
         c = configs[0]
         load_model(args.task, variant_model(c.task, c.model_file, c.variant), model_timestep(tasks.get(c.task), c.variant))
@@ -195,13 +193,28 @@ def options(args, argv: list[str]) -> sweep.Options:
     else:
         stamp = time.strftime("%Y%m%d-%H%M%S")
         label = configs[0].method if len(configs) == 1 else f"{len(configs)}methods"
-        out = args.out or Path("runs") / f"{args.task}__{label}__{args.seed}__{stamp}"
+        out = args.out or _new_folder(Path("runs") / f"{args.task}__{label}__{args.seed}__{stamp}")
     return sweep.Options(task=args.task, configs=tuple(configs), runs=runs, seed=args.seed, out=out,
                          resume=bool(args.resume), force=args.force, workers=args.workers, executor=args.executor,
                          ray_address=args.ray_address, record=not args.no_record, record_runs=args.record_runs,
                          record_every=args.record_every, preset=args.preset, command=tuple(argv),
                          connect=args.connect, serve=(args.grpc_port, args.web_port) if args.serve else None,
                          serve_for=args.serve_for)
+
+
+def _new_folder(base: Path) -> Path:
+    """``base``, or ``base-2``, ``base-3``... : the first that this process creates (two
+    sweeps started in the same second get a folder each)."""
+    for i in range(1, 10_000):
+        out = base if i == 1 else base.with_name(f"{base.name}-{i}")
+        try:
+            out.mkdir(parents=True)
+            return out
+        except FileExistsError:
+            continue
+        except OSError as e:
+            raise ValueError(f"cannot make the output folder {out}: {e.strerror or e}") from None
+    raise ValueError(f"no free output folder next to {base}")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -207,3 +207,25 @@ def test_analysis_without_its_extra_says_what_to_install(tmp_path, tool):
                        timeout=120, cwd=root, env=dict(os.environ, PYTHONPATH=f"{tmp_path}{os.pathsep}{root}"))
     assert p.returncode == 2 and p.stderr.strip() == ("python -m analysis: error: analysis needs the analysis extra "
                                                       "(scipy is missing): pip install -e '.[analysis]'"), p.stderr
+
+
+@pytest.mark.slow
+def test_two_sweeps_started_in_the_same_second_get_a_default_folder_each(tmp_path):
+    args = [sys.executable, "-m", "bqlmj.train", "cliffwalk", "--method", "q", "--runs", "2", "--no-record"]
+    procs = [subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for _ in range(3)]
+    assert [p.wait(timeout=300) for p in procs] == [0, 0, 0], [p.stderr.read()[-500:] for p in procs]
+    folders = sorted((tmp_path / "runs").iterdir())
+    assert len(folders) == 3 and all((f / "runs.csv").is_file() for f in folders)
+
+
+def test_a_large_model_says_it_is_loading(tmp_path, capsys):
+    from bqlmj.mujoco_backend import BIG_MODEL, load_model, model_path
+
+    big = tmp_path / "cartpole.xml"
+    big.write_text(model_path("cartpole.xml").read_text() + "<!--" + "x" * (BIG_MODEL + 1) + "-->\n")
+    load_model("cartpole", big)
+    err = capsys.readouterr().err
+    assert f"bqlmj: loading MJCF model {big} (20 MB): MuJoCo compiles it" in err
+    load_model("cartpole")
+    assert capsys.readouterr().err == ""  # the shipped model says nothing
