@@ -1,0 +1,1 @@
+python3 -m venv .venv-test && . .venv-test/bin/activate && pip install '.[test]' && python -m pytest
