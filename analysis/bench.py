@@ -53,8 +53,19 @@ def python_box(x, x_dot, theta, theta_dot):
     one, six, fifty = math.radians(1), math.radians(6), math.radians(50)
     box = 0 if x < -0.8 else 1 if x < 0.8 else 2
     box += 0 if x_dot < -0.5 else 3 if x_dot < 0.5 else 6
-    box += (0 if theta < -six else 9 if theta < -one else 18 if theta < 0 else 27 if theta < one
-            else 36 if theta < six else 45)
+    box += (
+        0
+        if theta < -six
+        else 9
+        if theta < -one
+        else 18
+        if theta < 0
+        else 27
+        if theta < one
+        else 36
+        if theta < six
+        else 45
+    )
     box += 0 if theta_dot < -fifty else 54 if theta_dot < fifty else 108
     return box
 
@@ -107,8 +118,9 @@ def yardstick(method: str, seconds: float, seed: int = 0) -> tuple[float, float]
         Q = np.zeros((162, 5))
         if method == "q":
             return yardsticks.q_learning(Q, rng, T, cfg.alpha, cfg.gamma, trials, max_steps, lengths)
-        return yardsticks.backward_sarsa(Q, rng, T, cfg.alpha, cfg.gamma, cfg.alpha_b, cfg.gamma_b, trials,
-                                         max_steps, lengths, *mem)
+        return yardsticks.backward_sarsa(
+            Q, rng, T, cfg.alpha, cfg.gamma, cfg.alpha_b, cfg.gamma_b, trials, max_steps, lengths, *mem
+        )
 
     hand(run_rng(seed, 0), 1, 2)  # compile
     run(cfg, 0, seed, task)
@@ -228,11 +240,13 @@ def vector_rates(n: int = 1024, seconds: float = 3.0) -> dict[str, float]:
 
     sync = gym.vector.SyncVectorEnv([lambda: gym.make("bqlmj/CartPole-v0") for _ in range(n)])
     sync.reset(seed=0)
-    envs = {"gymnasium CartPoleVectorEnv": (make("CartPole-v1"), 2),
-            "bqlmj vector cart-pole": (make("bqlmj/CartPole-v0"), 5),
-            "SyncVectorEnv of bqlmj cart-poles": (sync, 5),
-            "numpy mountain cars (bench)": (NumpyMountainCars(n), 3),
-            "bqlmj vector mountain car": (make("bqlmj/MountainCar-v0"), 3)}
+    envs = {
+        "gymnasium CartPoleVectorEnv": (make("CartPole-v1"), 2),
+        "bqlmj vector cart-pole": (make("bqlmj/CartPole-v0"), 5),
+        "SyncVectorEnv of bqlmj cart-poles": (sync, 5),
+        "numpy mountain cars (bench)": (NumpyMountainCars(n), 3),
+        "bqlmj vector mountain car": (make("bqlmj/MountainCar-v0"), 3),
+    }
     rates = dict.fromkeys(envs, 0.0)
     for _ in range(3):  # alternate, keep each one's best
         for name, (env, k) in envs.items():
@@ -246,8 +260,10 @@ def print_vector(seconds):
     for name, rate in r.items():
         print(f"  {name:<40}{rate / 1e6:>8.2f} M")
     cp, mc = r["bqlmj vector cart-pole"], r["bqlmj vector mountain car"]
-    print(f"  cart-pole: {cp / r['gymnasium CartPoleVectorEnv']:.2f}x Gymnasium's CartPoleVectorEnv, "
-          f"{cp / r['SyncVectorEnv of bqlmj cart-poles']:.0f}x SyncVectorEnv (target >= 2x Gymnasium's)")
+    print(
+        f"  cart-pole: {cp / r['gymnasium CartPoleVectorEnv']:.2f}x Gymnasium's CartPoleVectorEnv, "
+        f"{cp / r['SyncVectorEnv of bqlmj cart-poles']:.0f}x SyncVectorEnv (target >= 2x Gymnasium's)"
+    )
     print(f"  mountain car: {mc / r['numpy mountain cars (bench)']:.2f}x the numpy vectorization (target >= 2x)")
 
 
@@ -266,9 +282,28 @@ def row_overhead(sizes=(100, 1000, 10_000), executor="local", workers=2) -> list
         for n in sizes:
             t0 = time.perf_counter()
             with redirect_stdout(StringIO()), redirect_stderr(StringIO()):
-                code = train(["cliffwalk", "--method", "q", "--runs", str(n), "--episodes", "1", "--max-steps", "2",
-                              "--test-max-steps", "1", "--no-record", "--workers", str(workers), "--executor",
-                              executor, "--out", str(Path(tmp) / f"{executor}{n}")])
+                code = train(
+                    [
+                        "cliffwalk",
+                        "--method",
+                        "q",
+                        "--runs",
+                        str(n),
+                        "--episodes",
+                        "1",
+                        "--max-steps",
+                        "2",
+                        "--test-max-steps",
+                        "1",
+                        "--no-record",
+                        "--workers",
+                        str(workers),
+                        "--executor",
+                        executor,
+                        "--out",
+                        str(Path(tmp) / f"{executor}{n}"),
+                    ]
+                )
             assert code == 0, f"train failed on {n} runs"
             out.append((n, time.perf_counter() - t0))
     return out
@@ -278,18 +313,28 @@ def print_row_overhead(executor):
     rows = row_overhead(executor=executor)
     print(f"{executor} executor, 2 workers: wall time of train for N tiny cliff-walk runs")
     for i, (n, wall) in enumerate(rows):
-        marginal = "" if i == 0 else (f"   {(wall - rows[i - 1][1]) / (n - rows[i - 1][0]) * 1e3:.3f} ms per added run "
-                                      f"({rows[i - 1][0]} -> {n})")
+        marginal = (
+            ""
+            if i == 0
+            else (
+                f"   {(wall - rows[i - 1][1]) / (n - rows[i - 1][0]) * 1e3:.3f} ms per added run "
+                f"({rows[i - 1][0]} -> {n})"
+            )
+        )
         print(f"  N = {n:>6}: {wall:7.2f} s{marginal}")
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=5.0, help="time per measurement")
-    ap.add_argument("--vector", action="store_true",
-                    help="instead: the vector cart-pole against SyncVectorEnv at N = 1024")
-    ap.add_argument("--rows", action="store_true",
-                    help="instead: the per-run bookkeeping cost of train at 10^2, 10^3, 10^4 runs (local and Ray)")
+    ap.add_argument(
+        "--vector", action="store_true", help="instead: the vector cart-pole against SyncVectorEnv at N = 1024"
+    )
+    ap.add_argument(
+        "--rows",
+        action="store_true",
+        help="instead: the per-run bookkeeping cost of train at 10^2, 10^3, 10^4 runs (local and Ray)",
+    )
     args = ap.parse_args(argv)
     if args.vector:
         print_vector(args.seconds)
@@ -312,8 +357,10 @@ def main(argv=None):
     for m in ("q", "bq-sarsa"):
         hand, ours = yardstick(m, args.seconds)
         print(f"{'yardstick: hand-written ' + m + ' (analysis/yardsticks.py)':<58}{hand / 1e6:>10.2f} M steps/s   1x")
-        print(f"{'bqlmj ' + m + ' through protocols.run, same runs':<58}{ours / 1e6:>10.2f} M steps/s   "
-              f"{ours / hand:.2f}x the yardstick")
+        print(
+            f"{'bqlmj ' + m + ' through protocols.run, same runs':<58}{ours / 1e6:>10.2f} M steps/s   "
+            f"{ours / hand:.2f}x the yardstick"
+        )
     for m in ("bq-q", "sarsa", "bq-sarsa", "sa-q", "bq-sa-q", "eql", "bq-esl", "adaptive-q"):
         r = bqlmj_rate(m, args.seconds / 2)
         print(f"{'bqlmj ' + m:<58}{r / 1e6:>10.2f} M steps/s   {q / r:.2f}x the time per step of q")
@@ -323,8 +370,10 @@ def main(argv=None):
         r = bqlmj_rate("q", args.seconds, physics=physics)
         print(f"{'bqlmj q, physics=' + physics:<58}{r / 1e6:>10.3f} M steps/s   {r / raw:.2f}x raw mj_step")
     plain, recorded, episodes = recording_cost()
-    print(f"recording (cliffwalk bq-q run 0, {episodes} episodes recorded): unrecorded {plain * 1e3:.1f} ms, "
-          f"recorded {recorded * 1e3:.0f} ms")
+    print(
+        f"recording (cliffwalk bq-q run 0, {episodes} episodes recorded): unrecorded {plain * 1e3:.1f} ms, "
+        f"recorded {recorded * 1e3:.0f} ms"
+    )
 
 
 if __name__ == "__main__":

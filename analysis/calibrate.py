@@ -59,8 +59,17 @@ from bqlmj.results import check_writable
 
 BASELINES = {"cliffwalk": T1.paper, "mountaincar": T3.paper, "cartpole": T5.paper}
 # our column -> the paper's column ("Std." is the spread of LE in Tables 1, 3 and of the trials in 5)
-PAPER_COLUMN = {"LE": "LE", "LE_std": "Std.", "cumulative": "Cumulative", "TS": "TS", "TLE": "TLE",
-                "success": "Success", "P_steps": "P", "trials": "Trial", "trials_std": "Std."}
+PAPER_COLUMN = {
+    "LE": "LE",
+    "LE_std": "Std.",
+    "cumulative": "Cumulative",
+    "TS": "TS",
+    "TLE": "TLE",
+    "success": "Success",
+    "P_steps": "P",
+    "trials": "Trial",
+    "trials_std": "Std.",
+}
 QUICK_RUNS = {"cliffwalk": 3, "mountaincar": 2, "cartpole": 2}
 
 
@@ -114,9 +123,18 @@ def fits(cal: dict) -> list[Fit]:
     for f in cal["fit"]:
         grids = [grid(**_axes(g)) for g in f["grids"]]
         shared = grid(**_axes(cal["readings"][f["task"]])) if f.get("readings") else [{}]
-        out.append(Fit(f["name"], f["task"], tuple(f["rows"]), tuple(cal["columns"][f["task"]]),
-                       [p for g in grids for p in g], shared, stage=f.get("stage", 2),
-                       quick_points=f.get("quick_points", 3)))
+        out.append(
+            Fit(
+                f["name"],
+                f["task"],
+                tuple(f["rows"]),
+                tuple(cal["columns"][f["task"]]),
+                [p for g in grids for p in g],
+                shared,
+                stage=f.get("stage", 2),
+                quick_points=f.get("quick_points", 3),
+            )
+        )
     return out
 
 
@@ -168,8 +186,11 @@ def column_error(cal: dict, metric: str, paper: dict, mine: float) -> float | No
     if value is None:
         return None
     scale = cal["scales"][metric]
-    scale = paper[PAPER_COLUMN[scale]] if isinstance(scale, str) and scale != "paper" else (
-        value if scale == "paper" else scale)
+    scale = (
+        paper[PAPER_COLUMN[scale]]
+        if isinstance(scale, str) and scale != "paper"
+        else (value if scale == "paper" else scale)
+    )
     return (mine - value) / abs(scale)
 
 
@@ -205,8 +226,14 @@ class Calibration:
 
     def run_stage(self, stage: int, fixed_sets=({},)):
         fits = [f for f in self.fits if f.stage == stage]
-        cells = [self.cell(f.task, m, self.values(f, rd, p, fx)) for f in fits for fx in fixed_sets
-                 for rd in f.readings(self.ctx.quick) for p in f.candidates(self.ctx.quick) for m in f.rows]
+        cells = [
+            self.cell(f.task, m, self.values(f, rd, p, fx))
+            for f in fits
+            for fx in fixed_sets
+            for rd in f.readings(self.ctx.quick)
+            for p in f.candidates(self.ctx.quick)
+            for m in f.rows
+        ]
         self.store.ensure(cells, label=f"calibration stage {stage}")
         for f in fits:
             self.results[f.name] = self.score(f)
@@ -216,7 +243,8 @@ class Calibration:
         for i, rd in enumerate(res.readings):
             for m in f.rows:
                 loss = lambda p, m=m, rd=rd: row_loss(  # noqa: E731
-                    self.cal, self.store, self.cell(f.task, m, self.values(f, rd, p, fixed)), m, f.metrics, f.task)
+                    self.cal, self.store, self.cell(f.task, m, self.values(f, rd, p, fixed)), m, f.metrics, f.task
+                )
                 res.scored[m, i] = fit_grid(f.candidates(self.ctx.quick), loss)
         return res
 
@@ -236,36 +264,46 @@ class Calibration:
 
 def report(cal: Calibration, presets: dict, wall: float, argv, plan) -> str:
     ctx, store = cal.ctx, cal.store
-    lines = ["# Calibration of the open choices on the paper's baseline rows\n",
-             f"Command: `python -m analysis.calibrate {' '.join(argv)}`  ",
-             f"Date: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; {platform.machine()}, {os.cpu_count()} cores; "
-             f"workers {ctx.workers}; {len(store.results)} runs in {wall:.0f} s wall ({store.wall:.0f} s running).  ",
-             f"Runs per grid point and row: {cal.runs}; seeds: run k uses SeedSequence({ctx.seed}, spawn_key=(k,)); "
-             f"{'QUICK MODE: a smoke test of the machinery, not a calibration' if ctx.quick else 'full grids'}.\n",
-             f"Plan: `{plan.path.name}` sha256 `{plan.sha256}`"
-             f" ({'frozen in commit ' + plan.frozen_in() if plan.frozen_in() else 'not committed as it is'}): its "
-             "`[calibration]` section holds the grids, readings, columns, scales and weights run here.\n",
-             "Fitted only on Tables 1, 3, 5 (the six methods without backward Q-learning); no backward-Q row, "
-             "figure or claim is read. Objective and search: `analysis/calibrate.py`'s docstring.\n",
-             "## Fitted values\n", "| fit | shared reading [summed loss] | row | its values | its loss |",
-             "|---|---|---|---|---|"]
+    lines = [
+        "# Calibration of the open choices on the paper's baseline rows\n",
+        f"Command: `python -m analysis.calibrate {' '.join(argv)}`  ",
+        f"Date: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; {platform.machine()}, {os.cpu_count()} cores; "
+        f"workers {ctx.workers}; {len(store.results)} runs in {wall:.0f} s wall ({store.wall:.0f} s running).  ",
+        f"Runs per grid point and row: {cal.runs}; seeds: run k uses SeedSequence({ctx.seed}, spawn_key=(k,)); "
+        f"{'QUICK MODE: a smoke test of the machinery, not a calibration' if ctx.quick else 'full grids'}.\n",
+        f"Plan: `{plan.path.name}` sha256 `{plan.sha256}`"
+        f" ({'frozen in commit ' + plan.frozen_in() if plan.frozen_in() else 'not committed as it is'}): its "
+        "`[calibration]` section holds the grids, readings, columns, scales and weights run here.\n",
+        "Fitted only on Tables 1, 3, 5 (the six methods without backward Q-learning); no backward-Q row, "
+        "figure or claim is read. Objective and search: `analysis/calibrate.py`'s docstring.\n",
+        "## Fitted values\n",
+        "| fit | shared reading [summed loss] | row | its values | its loss |",
+        "|---|---|---|---|---|",
+    ]
     for r in cal.results.values():
         f = r.fit
         total, reading = r.best_reading()
         for m in f.rows:
             loss, point = r.best_point(m)
-            lines.append(f"| {f.name} | {_values(reading) or '–'} [{fmt(total, 3)}] | {m} | {_values(point)} | "
-                         f"{fmt(loss, 3)} |")
-        others = [f"{_values(rd)}: {fmt(sum(best(r.scored[m, i])[0] for m in f.rows), 3)}"
-                  for i, rd in enumerate(r.readings) if rd and rd != reading]
+            lines.append(
+                f"| {f.name} | {_values(reading) or '–'} [{fmt(total, 3)}] | {m} | {_values(point)} | {fmt(loss, 3)} |"
+            )
+        others = [
+            f"{_values(rd)}: {fmt(sum(best(r.scored[m, i])[0] for m in f.rows), 3)}"
+            for i, rd in enumerate(r.readings)
+            if rd and rd != reading
+        ]
         if others:
             lines.append(f"| {f.name}: the other readings | {'; '.join(others)} | | | |")
-    lines += ["\n## The fit: ours beside the paper, baseline rows\n",
-              "Each row at its fitted values under the fitted readings (paper-calibrated), the runs of the search "
-              "(the reproduction re-runs them at the paper's run counts). *error* is (ours - paper) / scale, the "
-              "term the objective squares and weighs (scales and weights: the plan's `[calibration]`); a column "
-              "the paper leaves empty for a row is not fitted.\n",
-              "| task | method | column | paper | ours | error (in scales) |", "|---|---|---|---|---|---|"]
+    lines += [
+        "\n## The fit: ours beside the paper, baseline rows\n",
+        "Each row at its fitted values under the fitted readings (paper-calibrated), the runs of the search "
+        "(the reproduction re-runs them at the paper's run counts). *error* is (ours - paper) / scale, the "
+        "term the objective squares and weighs (scales and weights: the plan's `[calibration]`); a column "
+        "the paper leaves empty for a row is not fitted.\n",
+        "| task | method | column | paper | ours | error (in scales) |",
+        "|---|---|---|---|---|---|",
+    ]
     for r in cal.results.values():
         f = r.fit
         reading = r.best_reading()[1]
@@ -275,16 +313,19 @@ def report(cal: Calibration, presets: dict, wall: float, argv, plan) -> str:
                 paper = BASELINES[f.task][m].get(PAPER_COLUMN[metric])
                 mine = ours(store, cell, metric)
                 err = column_error(cal.cal, metric, BASELINES[f.task][m], mine)
-                lines.append(f"| {f.task} | {m} | {metric} | {fmt(paper)} | {fmt(mine)} | "
-                             f"{fmt(err, 2) if err is not None else 'not fitted'} |")
+                lines.append(
+                    f"| {f.task} | {m} | {metric} | {fmt(paper)} | {fmt(mine)} | "
+                    f"{fmt(err, 2) if err is not None else 'not fitted'} |"
+                )
     lines += ["\n## Which columns conflict\n", *conflicts(cal)]
     lines += ["\n## Every point's loss\n"]
     for r in cal.results.values():
         for (m, i), scored in r.scored.items():
             ranked = sorted(scored, key=lambda lp: lp[0])
-            lines.append(f"**{r.fit.name}**, {m}, {_values(r.readings[i]) or 'no shared reading'} (best 5 of "
-                         f"{len(ranked)}): " + "; ".join(f"{_values(p)} → {fmt(loss, 3)}" for loss, p in ranked[:5])
-                         + "\n")
+            lines.append(
+                f"**{r.fit.name}**, {m}, {_values(r.readings[i]) or 'no shared reading'} (best 5 of "
+                f"{len(ranked)}): " + "; ".join(f"{_values(p)} → {fmt(loss, 3)}" for loss, p in ranked[:5]) + "\n"
+            )
     lines.append("\n## Presets written\n\n```json\n" + json.dumps(presets, indent=1) + "\n```\n")
     return "\n".join(lines)
 
@@ -310,9 +351,15 @@ def conflicts(cal: Calibration) -> list[str]:
                 scores.append((total, i))
             per[metric] = r.readings[min(scores)[1]]
         against = [f"{m} (best under {_values(rd)})" for m, rd in per.items() if rd != joint]
-        out.append(f"- **{f.name}**: joint best {_values(joint)}; "
-                   + (f"columns that another reading fits better: {'; '.join(against)}." if against
-                      else "every column is fitted best by the joint reading.") + "\n")
+        out.append(
+            f"- **{f.name}**: joint best {_values(joint)}; "
+            + (
+                f"columns that another reading fits better: {'; '.join(against)}."
+                if against
+                else "every column is fitted best by the joint reading."
+            )
+            + "\n"
+        )
     return out or ["No fit has a shared reading to conflict over.\n"]
 
 
@@ -324,11 +371,19 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     ap = argparse.ArgumentParser(prog="python -m analysis.calibrate", description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="tiny grids, 2-3 runs, small budgets: a smoke test")
-    ap.add_argument("--out", type=Path, default=None,
-                    help="where calibration.md goes (default: analysis/report; with --quick: calibration-quick/)")
-    ap.add_argument("--presets", type=Path, default=None,
-                    help="where the preset files go (default: the package's bqlmj/presets, which the calibrated "
-                         "defaults are read from; with --quick: calibration-quick/)")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="where calibration.md goes (default: analysis/report; with --quick: calibration-quick/)",
+    )
+    ap.add_argument(
+        "--presets",
+        type=Path,
+        default=None,
+        help="where the preset files go (default: the package's bqlmj/presets, which the calibrated "
+        "defaults are read from; with --quick: calibration-quick/)",
+    )
     ap.add_argument("--plan", type=Path, default=PLAN, help="the plan whose [calibration] section to run")
     execution_arguments(ap)
     ap.add_argument("--runs-scale", type=float, default=1.0, help="multiply the runs per grid point (default: 1)")
@@ -352,8 +407,14 @@ def main(argv=None) -> int:
         return 2
     cal_doc = plan.doc["calibration"]
     runs = QUICK_RUNS if args.quick else {t: max(2, round(n * args.runs_scale)) for t, n in cal_doc["runs"].items()}
-    ctx = Context(quick=args.quick, workers=args.workers, out=args.out, seed=args.seed, executor=args.executor,
-                  ray_address=args.ray_address)
+    ctx = Context(
+        quick=args.quick,
+        workers=args.workers,
+        out=args.out,
+        seed=args.seed,
+        executor=args.executor,
+        ray_address=args.ray_address,
+    )
     store = Store(ctx)
     t0 = time.perf_counter()
     cal = Calibration(ctx, store, runs, cal_doc)
@@ -365,12 +426,19 @@ def main(argv=None) -> int:
         print("analysis.calibrate: interrupted; nothing written", file=sys.stderr)
         return 130
     presets = {
-        "paper-calibrated": {"name": "paper-calibrated", "description": "fitted by analysis.calibrate on the "
-                             "baseline rows of Tables 1, 3, 5 (see analysis/report/calibration.md)",
-                             "tasks": cal.preset()},
-        "literal": {"name": "literal", "description": "paper-calibrated, but with what the paper writes where it "
-                    "writes it: the cart-pole integrated as Eqs. (13), (15) (explicit Euler), its temperatures "
-                    "fitted under that reading", "tasks": cal.preset({"integrator": "explicit"})},
+        "paper-calibrated": {
+            "name": "paper-calibrated",
+            "description": "fitted by analysis.calibrate on the "
+            "baseline rows of Tables 1, 3, 5 (see analysis/report/calibration.md)",
+            "tasks": cal.preset(),
+        },
+        "literal": {
+            "name": "literal",
+            "description": "paper-calibrated, but with what the paper writes where it "
+            "writes it: the cart-pole integrated as Eqs. (13), (15) (explicit Euler), its temperatures "
+            "fitted under that reading",
+            "tasks": cal.preset({"integrator": "explicit"}),
+        },
     }
     wall = time.perf_counter() - t0
     for name, doc in presets.items():

@@ -60,18 +60,34 @@ def report(ctx, store) -> str:
     from analysis.stats import bootstrap_ci
 
     rows = []
-    lines = [f"### The cart-pole gap: readings of the paper (preset `{ctx.preset}`)\n",
-             "| reading | method | median trials [95% CI] | mean ± std | failed runs | paper mean ± std |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        f"### The cart-pole gap: readings of the paper (preset `{ctx.preset}`)\n",
+        "| reading | method | median trials [95% CI] | mean ± std | failed runs | paper mean ± std |",
+        "|---|---|---|---|---|---|",
+    ]
 
     def add(name, m, t, failed):
         lo, hi = bootstrap_ci(t, stat=np.median)
-        rows.append({"reading": name, "method": m, "median": float(np.median(t)), "ci_low": lo, "ci_high": hi,
-                     "mean": float(t.mean()), "std": float(t.std(ddof=1)), "failed": failed, "runs": t.size,
-                     "paper": PAPER[m], "paper_std": PAPER_STD[m]})
-        lines.append(f"| {name} | {m} | {fmt(float(np.median(t)))} [{fmt(lo)}, {fmt(hi)}] | {fmt(float(t.mean()))} ± "
-                     f"{fmt(float(t.std(ddof=1)), 3)} | {failed if failed is not None else ''}"
-                     f"{f'/{t.size}' if failed is not None else ''} | {PAPER[m]} ± {PAPER_STD[m]} |")
+        rows.append(
+            {
+                "reading": name,
+                "method": m,
+                "median": float(np.median(t)),
+                "ci_low": lo,
+                "ci_high": hi,
+                "mean": float(t.mean()),
+                "std": float(t.std(ddof=1)),
+                "failed": failed,
+                "runs": t.size,
+                "paper": PAPER[m],
+                "paper_std": PAPER_STD[m],
+            }
+        )
+        lines.append(
+            f"| {name} | {m} | {fmt(float(np.median(t)))} [{fmt(lo)}, {fmt(hi)}] | {fmt(float(t.mean()))} ± "
+            f"{fmt(float(t.std(ddof=1)), 3)} | {failed if failed is not None else ''}"
+            f"{f'/{t.size}' if failed is not None else ''} | {PAPER[m]} ± {PAPER_STD[m]} |"
+        )
 
     for name, o in READINGS:
         for m in METHODS:
@@ -83,7 +99,11 @@ def report(ctx, store) -> str:
                 add("the preset's runs, successful trial not counted", m, store.metric(cell, "trials") - 1, None)
             for m in METHODS:
                 curves = [r["curve"] for r in store.rows(ctx.cell("cartpole", m))]
-                add("the preset's runs, 120,000 cumulative steps", m,
-                    np.array([cumulative_trials(c) for c in curves], dtype=float), None)
+                add(
+                    "the preset's runs, 120,000 cumulative steps",
+                    m,
+                    np.array([cumulative_trials(c) for c in curves], dtype=float),
+                    None,
+                )
     write_csv(ctx.out / "cartpole_gap.csv", rows)
     return "\n".join(lines) + "\n"

@@ -71,21 +71,29 @@ P_CLAIMS = {"bq-q": ("q", 0.9), "bq-sarsa": ("sarsa", 0.9), "bq-esl": ("esl", 0.
 
 
 def claims() -> list[Claim]:
-    out = [Claim(1, "cliffwalk", "LE", "sarsa", "q", "lower"), Claim(1, "cliffwalk", "TS", "q", "sarsa", "lower"),
-           Claim(1, "cliffwalk", "P_steps", "q", "sarsa", "lower")]
+    out = [
+        Claim(1, "cliffwalk", "LE", "sarsa", "q", "lower"),
+        Claim(1, "cliffwalk", "TS", "q", "sarsa", "lower"),
+        Claim(1, "cliffwalk", "P_steps", "q", "sarsa", "lower"),
+    ]
     for base in T1.paper:
         out += [Claim(2, "cliffwalk", m, f"bq-{base}", base, "lower") for m in ("LE", "TS")]
     out += [Claim(2, "cliffwalk", "P_steps", a, b, "lower", {"alpha_b": ab}) for a, (b, ab) in P_CLAIMS.items()]
     for base in T3.paper:
-        out += [Claim(3, "mountaincar", "LE", f"bq-{base}", base, "lower"),
-                Claim(3, "mountaincar", "TLE", f"bq-{base}", base, "lower"),
-                Claim(3, "mountaincar", "success", f"bq-{base}", base, "higher")]
+        out += [
+            Claim(3, "mountaincar", "LE", f"bq-{base}", base, "lower"),
+            Claim(3, "mountaincar", "TLE", f"bq-{base}", base, "lower"),
+            Claim(3, "mountaincar", "success", f"bq-{base}", base, "higher"),
+        ]
     out += [Claim(4, "cartpole", "trials", f"bq-{base}", base, "lower") for base in T5.paper]
     six = tuple(T1.paper)
-    out += [Claim(5, "cliffwalk", "LE", "esl", six, "lower"), Claim(5, "cliffwalk", "TS", "eql", six, "lower"),
-            Claim(5, "mountaincar", "LE", "esl", six, "lower"),
-            Claim(5, "mountaincar", "success", "esl", six, "higher"),
-            Claim(5, "cartpole", "trials", "sa-q", tuple(T5.paper), "lower")]
+    out += [
+        Claim(5, "cliffwalk", "LE", "esl", six, "lower"),
+        Claim(5, "cliffwalk", "TS", "eql", six, "lower"),
+        Claim(5, "mountaincar", "LE", "esl", six, "lower"),
+        Claim(5, "mountaincar", "success", "esl", six, "higher"),
+        Claim(5, "cartpole", "trials", "sa-q", tuple(T5.paper), "lower"),
+    ]
     return out
 
 
@@ -140,11 +148,24 @@ def evaluate(ctx, store, cell_for=None) -> list[dict]:
     hit = (p == OPTIMAL_P).astype(float)
     lo, hi = bootstrap_ci(hit)
     verdict = "replicated" if hit.all() else "not replicated"  # "always": one run off the path refutes it
-    results.append({"group": 2, "claim": f"cliffwalk: bq-q (alpha_b {over['alpha_b']}) always learns the optimum "
-                    f"path from P ({OPTIMAL_P} steps in every run)", "paper_effect": 1.0, "effect": float(hit.mean()),
-                    "ci": (lo, hi), "p": float("nan"), "p_holm": float("nan"), "verdict": verdict,
-                    "held_out_verdict": verdict, "n": (p.size, 0), "nan": (int(np.isnan(p).sum()), 0),
-                    "mean_diff": float("nan"), "baseline_only": False})
+    results.append(
+        {
+            "group": 2,
+            "claim": f"cliffwalk: bq-q (alpha_b {over['alpha_b']}) always learns the optimum "
+            f"path from P ({OPTIMAL_P} steps in every run)",
+            "paper_effect": 1.0,
+            "effect": float(hit.mean()),
+            "ci": (lo, hi),
+            "p": float("nan"),
+            "p_holm": float("nan"),
+            "verdict": verdict,
+            "held_out_verdict": verdict,
+            "n": (p.size, 0),
+            "nan": (int(np.isnan(p).sum()), 0),
+            "mean_diff": float("nan"),
+            "baseline_only": False,
+        }
+    )
     return results
 
 
@@ -152,8 +173,10 @@ SMOKE = "smoke"  # the verdict shown for every claim of a --quick run: too few r
 
 
 def table(results, smoke: bool = False) -> str:
-    lines = ["| # | claim | paper effect | our shift [95% CI] | mean diff | p | p (Holm) | runs (NaN) | verdict |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| # | claim | paper effect | our shift [95% CI] | mean diff | p | p (Holm) | runs (NaN) | verdict |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in results:
         ci = r["ci"]
         n, nan = r["n"], r["nan"]
@@ -163,9 +186,11 @@ def table(results, smoke: bool = False) -> str:
             verdict = f"fitted (held out it would read: {r['held_out_verdict']})"
         elif verdict == "not testable here":
             verdict = f"not testable here (both at {fmt(r['bound'])})"
-        lines.append(f"| {r['group']} | {r['claim']} | {fmt(r['paper_effect'])} | {fmt(r['effect'])} "
-                     f"[{fmt(ci[0])}, {fmt(ci[1])}] | {fmt(r['mean_diff'])} | {fmt(r['p'], 3)} | "
-                     f"{fmt(r.get('p_holm'), 3)} | {runs} | **{verdict}** |")
+        lines.append(
+            f"| {r['group']} | {r['claim']} | {fmt(r['paper_effect'])} | {fmt(r['effect'])} "
+            f"[{fmt(ci[0])}, {fmt(ci[1])}] | {fmt(r['mean_diff'])} | {fmt(r['p'], 3)} | "
+            f"{fmt(r.get('p_holm'), 3)} | {runs} | **{verdict}** |"
+        )
     return "\n".join(lines)
 
 
@@ -176,14 +201,20 @@ def report(ctx, store) -> tuple[str, list[dict]]:
     results = evaluate(ctx, store)
     write_csv(ctx.out / "claims.csv", [flat_row({**r, "preset": ctx.preset}) for r in results])
     counts = {SMOKE: len(results)} if ctx.quick else {v: sum(r["verdict"] == v for r in results) for v in VERDICTS}
-    head = ("### The paper's claims\n\n"
-            f"Preset `{ctx.preset}`. Effect = the Hodges-Lehmann shift of A against B (median of the pairwise "
-            "differences) with its 95% interval; the mean difference beside it; p = two-sided Mann-Whitney, "
-            "Holm-adjusted over the family. Verdict rule in `analysis/stats.py`. For the optimum-path claim: the "
-            "share of runs with 13 steps from P. "
-            + ("Claims between baseline rows only are **fitted** under this preset (the open choices were fitted "
-               "on those rows) and are not evidence. " if ctx.preset in FITTED_PRESETS else "")
-            + f"Totals: {counts}. `claims.csv`.\n\n")
+    head = (
+        "### The paper's claims\n\n"
+        f"Preset `{ctx.preset}`. Effect = the Hodges-Lehmann shift of A against B (median of the pairwise "
+        "differences) with its 95% interval; the mean difference beside it; p = two-sided Mann-Whitney, "
+        "Holm-adjusted over the family. Verdict rule in `analysis/stats.py`. For the optimum-path claim: the "
+        "share of runs with 13 steps from P. "
+        + (
+            "Claims between baseline rows only are **fitted** under this preset (the open choices were fitted "
+            "on those rows) and are not evidence. "
+            if ctx.preset in FITTED_PRESETS
+            else ""
+        )
+        + f"Totals: {counts}. `claims.csv`.\n\n"
+    )
     return head + table(results, smoke=ctx.quick) + "\n", results
 
 
@@ -191,8 +222,12 @@ def across(named_contexts: dict, store, title: str, note: str) -> str:
     """Each claim's verdict under several contexts (physics or presets), side by side."""
     results = {name: evaluate(ctx, store) for name, ctx in named_contexts.items()}
     names = list(results)
-    lines = [f"## {title}\n", note + "\n",
-             "| claim | " + " | ".join(names) + " | depends on the choice? |", "|---|" + "---|" * (len(names) + 1)]
+    lines = [
+        f"## {title}\n",
+        note + "\n",
+        "| claim | " + " | ".join(names) + " | depends on the choice? |",
+        "|---|" + "---|" * (len(names) + 1),
+    ]
     for i, r in enumerate(results[names[0]]):
         cells, seen = [], set()
         for n in names:
@@ -207,7 +242,11 @@ def across(named_contexts: dict, store, title: str, note: str) -> str:
 
 
 def across_physics(contexts, store) -> str:
-    return across({ctx.physics: ctx for ctx in contexts}, store, "The claims across physics",
-                  "Same seeds and run counts under each physics; `mujoco` is `equations` to rounding (identical runs "
-                  "until rounding separates them, see the README), `mujoco-native` integrates differently. "
-                  "\"depends\" compares the verdicts as if held out.")
+    return across(
+        {ctx.physics: ctx for ctx in contexts},
+        store,
+        "The claims across physics",
+        "Same seeds and run counts under each physics; `mujoco` is `equations` to rounding (identical runs "
+        "until rounding separates them, see the README), `mujoco-native` integrates differently. "
+        '"depends" compares the verdicts as if held out.',
+    )

@@ -29,8 +29,11 @@ from bqlmj.results import atomic_write
 
 PAPER_RUNS = {"cliffwalk": 100, "mountaincar": 100, "cartpole": 50}
 QUICK_RUNS = {"cliffwalk": 4, "mountaincar": 3, "cartpole": 3}
-QUICK_BUDGET = {"cliffwalk": {}, "mountaincar": {"episodes": 40, "test_episodes": 10},
-                "cartpole": {"episodes": 60, "max_steps": 3000}}
+QUICK_BUDGET = {
+    "cliffwalk": {},
+    "mountaincar": {"episodes": 40, "test_episodes": 10},
+    "cartpole": {"episodes": 60, "max_steps": 3000},
+}
 
 
 @dataclass
@@ -56,8 +59,13 @@ class Context:
         budget = QUICK_BUDGET[task] if self.quick else {}
         physics = "equations" if task == "cliffwalk" else self.physics
         variant = {"variant": self.variant} if self.variant in tasks.get(task).variants else {}
-        return (task, method, physics, tuple(sorted({**budget, "preset": self.preset, **variant, **overrides}.items())),
-                runs if runs is not None else self.runs(task))
+        return (
+            task,
+            method,
+            physics,
+            tuple(sorted({**budget, "preset": self.preset, **variant, **overrides}.items())),
+            runs if runs is not None else self.runs(task),
+        )
 
 
 @dataclass
@@ -132,10 +140,18 @@ def execution_arguments(ap, seed: bool = True) -> None:
     """Where the runs execute (--workers, --executor, --ray-address) and, with ``seed``, --seed."""
     from bqlmj.executor import EXECUTORS
 
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                    help="parallel processes (default: %(default)s, this machine's CPUs)")
-    ap.add_argument("--executor", choices=EXECUTORS, default="local",
-                    help="local processes, or a Ray cluster beyond one machine (default: %(default)s)")
+    ap.add_argument(
+        "--workers",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="parallel processes (default: %(default)s, this machine's CPUs)",
+    )
+    ap.add_argument(
+        "--executor",
+        choices=EXECUTORS,
+        default="local",
+        help="local processes, or a Ray cluster beyond one machine (default: %(default)s)",
+    )
     ap.add_argument("--ray-address", help="the Ray cluster to join (default: a local one; with --executor ray)")
     if seed:
         ap.add_argument("--seed", type=int, default=0, help="base seed of every run (default: %(default)s)")
@@ -149,16 +165,27 @@ def session_arguments(ap, out: str) -> None:
     ap.add_argument("--quick", action="store_true", help="a few runs and small budgets (for tests)")
     ap.add_argument("--out", type=Path, default=Path(out), help="the report's folder (default: %(default)s)")
     execution_arguments(ap)
-    ap.add_argument("--runs-fraction", type=float, default=1.0,
-                    help="run this fraction of the paper's run counts (at least 3 per cell: the report's intervals "
-                         "need them; default: %(default)s)")
-    ap.add_argument("--resume", action="store_true",
-                    help="keep the runs journaled in --out/runs.jsonl by an interrupted session")
-    ap.add_argument("--force", action="store_true",
-                    help="start anew in an --out that holds an earlier session's journal (it is deleted)")
-    ap.add_argument("--preset", default=DEFAULT_PRESET, choices=PRESETS,
-                    help="the open choices' values (bqlmj/presets/) of the tables, figures and claims "
-                         "(default: %(default)s)")
+    ap.add_argument(
+        "--runs-fraction",
+        type=float,
+        default=1.0,
+        help="run this fraction of the paper's run counts (at least 3 per cell: the report's intervals "
+        "need them; default: %(default)s)",
+    )
+    ap.add_argument(
+        "--resume", action="store_true", help="keep the runs journaled in --out/runs.jsonl by an interrupted session"
+    )
+    ap.add_argument(
+        "--force",
+        action="store_true",
+        help="start anew in an --out that holds an earlier session's journal (it is deleted)",
+    )
+    ap.add_argument(
+        "--preset",
+        default=DEFAULT_PRESET,
+        choices=PRESETS,
+        help="the open choices' values (bqlmj/presets/) of the tables, figures and claims (default: %(default)s)",
+    )
 
 
 def check_session(args, prog: str) -> bool:
@@ -191,8 +218,10 @@ def check_out(args, prog: str) -> bool:
     import signal
 
     if (args.out / "runs.jsonl").exists() and not args.resume and not args.force:
-        print(f"{prog}: error: {args.out} holds an earlier session's runs: --resume it or --force a new one",
-              file=sys.stderr)
+        print(
+            f"{prog}: error: {args.out} holds an earlier session's runs: --resume it or --force a new one",
+            file=sys.stderr,
+        )
         return False
     try:
         args.out.mkdir(parents=True, exist_ok=True)

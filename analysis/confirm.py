@@ -27,9 +27,20 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import norm
 
-from analysis.common import (PAPER_RUNS, QUICK_RUNS, Context, atomic, check_executor, check_out, dump_json,
-                             execution_arguments, flat_row, fmt,
-                             open_store, write_csv)
+from analysis.common import (
+    PAPER_RUNS,
+    QUICK_RUNS,
+    Context,
+    atomic,
+    check_executor,
+    check_out,
+    dump_json,
+    execution_arguments,
+    flat_row,
+    fmt,
+    open_store,
+    write_csv,
+)
 from analysis.fig5 import FIGURE as FIG5
 from analysis.fig13 import FIGURE as FIG13
 from analysis.plan import PLAN, Claim, Plan, Trend
@@ -46,8 +57,21 @@ from bqlmj.executor import Executor
 TABLES = (T1, T2, T3, T4, T5, T6)
 GRIDS = {5: FIG5, 13: FIG13}
 LEDGER = Path(__file__).parent / "report" / "ledger.csv"
-LEDGER_FIELDS = ("date", "plan_sha256", "frozen_in", "seed", "physics", "claims", *SIZED_VERDICTS, "trends",
-                 "trends_replicated", "trends_reversed", "trends_no_effect", "trends_inconclusive", "wall_s")
+LEDGER_FIELDS = (
+    "date",
+    "plan_sha256",
+    "frozen_in",
+    "seed",
+    "physics",
+    "claims",
+    *SIZED_VERDICTS,
+    "trends",
+    "trends_replicated",
+    "trends_reversed",
+    "trends_no_effect",
+    "trends_inconclusive",
+    "wall_s",
+)
 
 
 @dataclass
@@ -74,8 +98,10 @@ class Session:
         axes = {"alpha_b": g.alpha_b, "gamma_b": g.gamma_b}
         other = "gamma_b" if t.axis == "alpha_b" else "alpha_b"
         n = self.runs(t)
-        return [[self.ctx.cell(t.task, g.method, runs=n, **{t.axis: v, other: o}) for v in axes[t.axis]]
-                for o in axes[other]]
+        return [
+            [self.ctx.cell(t.task, g.method, runs=n, **{t.axis: v, other: o}) for v in axes[t.axis]]
+            for o in axes[other]
+        ]
 
     def cells(self) -> list[tuple]:
         out = [x for c in self.plan.claims for x in self.claim_cells(c)]
@@ -92,18 +118,43 @@ def decide_claims(s: Session, store) -> list[dict]:
         best = plan.best[c.metric]
         e_p = -(c.paper_a - c.paper_b) / (c.paper_b - best) if c.paper_b != best else math.nan
         m = plan.family_size(c.family)
-        row = {"id": c.id, "family": c.family, "claim": c.text(), "b": c.b, "m": m, "paper_a": c.paper_a,
-               "paper_b": c.paper_b, "paper_e": e_p}
+        row = {
+            "id": c.id,
+            "family": c.family,
+            "claim": c.text(),
+            "b": c.b,
+            "m": m,
+            "paper_a": c.paper_a,
+            "paper_b": c.paper_b,
+            "paper_e": e_p,
+        }
         secs = float(np.mean([x.get("time_s", 0.0) for x in store.rows(ca) + store.rows(cb)]))
         if c.kind == "always":
             hit_a, hit_b = float(np.mean(a == best)), float(np.mean(b == best))
             # "always": one run off the best refutes it; the share at the best is then smaller than the paper's 1
-            row.update(effect=hit_a, ci=(math.nan, math.nan), n=(a.size, b.size), mean_diff=float(a.mean() - b.mean()),
-                       verdict="replicated" if hit_a == 1.0 else "smaller", control_share=hit_b, seconds_per_run=secs)
+            row.update(
+                effect=hit_a,
+                ci=(math.nan, math.nan),
+                n=(a.size, b.size),
+                mean_diff=float(a.mean() - b.mean()),
+                verdict="replicated" if hit_a == 1.0 else "smaller",
+                control_share=hit_b,
+                seconds_per_run=secs,
+            )
             out.append(row)
             continue
-        r = decide_shift(a, b, best, e_p, test["alpha"], m, rule["margin"], tuple(plan.doc["bounds"].get(c.metric, ())),
-                         rule["at_bound"], test["n_boot"])
+        r = decide_shift(
+            a,
+            b,
+            best,
+            e_p,
+            test["alpha"],
+            m,
+            rule["margin"],
+            tuple(plan.doc["bounds"].get(c.metric, ())),
+            rule["at_bound"],
+            test["n_boot"],
+        )
         if not c.testable:
             r = {**r, "verdict": "not testable here", "reason": c.reason}
         fin_a, fin_b = a[np.isfinite(a)], b[np.isfinite(b)]
@@ -111,11 +162,18 @@ def decide_claims(s: Session, store) -> list[dict]:
         sd_b = float(np.std(fin_b, ddof=1)) if fin_b.size > 1 else math.nan
         gap = float(np.mean(fin_b) - best) if fin_b.size else math.nan
         n = min(r["n"])
-        row.update(r, sd_a=sd_a, sd_b=sd_b, gap_b=gap,
-                   power=power(e_p, sd_a, sd_b, gap, n, test["alpha"], m) if math.isfinite(gap) else math.nan,
-                   mde=mde(sd_a, sd_b, gap, n, test["alpha"], m, test["power"]) if math.isfinite(gap) else math.nan,
-                   runs_needed=runs_for_power(e_p, sd_a, sd_b, gap, test["alpha"], m, test["power"])
-                   if math.isfinite(gap) and np.isfinite(e_p) else math.inf, seconds_per_run=secs)
+        row.update(
+            r,
+            sd_a=sd_a,
+            sd_b=sd_b,
+            gap_b=gap,
+            power=power(e_p, sd_a, sd_b, gap, n, test["alpha"], m) if math.isfinite(gap) else math.nan,
+            mde=mde(sd_a, sd_b, gap, n, test["alpha"], m, test["power"]) if math.isfinite(gap) else math.nan,
+            runs_needed=runs_for_power(e_p, sd_a, sd_b, gap, test["alpha"], m, test["power"])
+            if math.isfinite(gap) and np.isfinite(e_p)
+            else math.inf,
+            seconds_per_run=secs,
+        )
         out.append(row)
     return out
 
@@ -132,8 +190,19 @@ def decide_trends(s: Session, store) -> list[dict]:
         k = (r["z"] + float(norm.ppf(plan.test["power"]))) * r["sd"] / r["tau"] if r["tau"] > 0 else math.inf
         need = math.ceil(n0 * k**2) if math.isfinite(k) else math.inf
         secs = [x.get("time_s", 0.0) for row in s.trend_cells(t) for cell in row for x in store.rows(cell)]
-        out.append({"id": t.id, "family": t.family, "claim": t.text(), "m": m, "n": n0, **r, "runs_needed": need,
-                    "seconds_per_run": float(np.mean(secs)), "cells": len(groups) * len(groups[0])})
+        out.append(
+            {
+                "id": t.id,
+                "family": t.family,
+                "claim": t.text(),
+                "m": m,
+                "n": n0,
+                **r,
+                "runs_needed": need,
+                "seconds_per_run": float(np.mean(secs)),
+                "cells": len(groups) * len(groups[0]),
+            }
+        )
     return out
 
 
@@ -167,8 +236,12 @@ def allocate(claims: list[dict], trends: list[dict], plan: Plan, budget_s: float
     while hi - lo > 1:
         mid = (lo + hi) // 2
         lo, hi = (mid, hi) if cost(mid) <= budget_s else (lo, mid)
-    return {"cap": lo, "seconds": cost(lo), "budget_s": budget_s,
-            "runs": {i: int(max(p, min(n, lo))) for i, p, n, _ in items}}
+    return {
+        "cap": lo,
+        "seconds": cost(lo),
+        "budget_s": budget_s,
+        "runs": {i: int(max(p, min(n, lo))) for i, p, n, _ in items},
+    }
 
 
 def _for_precision(half_width: float, n: int, test: dict) -> float:
@@ -187,10 +260,12 @@ def table_lines(rows: list[dict], families: dict) -> list[str]:
         if not mine:
             continue
         m = mine[0]["m"]
-        out += [f"### Family `{fam}`: {title}\n", f"m = {m} tests; every interval at 1 - 0.05/{m} "
-                f"(z = {fmt(z_of(0.05, m), 3)}).\n",
-                "| id | claim | paper: A / B (e) | ours: e [interval] | mean A - B | runs (NaN) | power | MDE | verdict |",
-                "|---|---|---|---|---|---|---|---|---|"]
+        out += [
+            f"### Family `{fam}`: {title}\n",
+            f"m = {m} tests; every interval at 1 - 0.05/{m} (z = {fmt(z_of(0.05, m), 3)}).\n",
+            "| id | claim | paper: A / B (e) | ours: e [interval] | mean A - B | runs (NaN) | power | MDE | verdict |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
         for r in mine:
             lo, hi = r["ci"]
             nan = r.get("nan", (0, 0))
@@ -200,17 +275,23 @@ def table_lines(rows: list[dict], families: dict) -> list[str]:
                 verdict += f" ({r['reason']})"
             elif verdict == "not testable here" and r.get("bound") is not None:
                 verdict += f" (both at {fmt(r['bound'])})"
-            if verdict == "inconclusive" and np.isfinite(r.get("paper_e", math.nan)) and np.isfinite(lo) and not (
-                    lo <= r["paper_e"] <= hi):
+            if (
+                verdict == "inconclusive"
+                and np.isfinite(r.get("paper_e", math.nan))
+                and np.isfinite(lo)
+                and not (lo <= r["paper_e"] <= hi)
+            ):
                 verdict += " (the paper's e is outside the interval)"
             if "control_share" in r:
                 verdict += f"; {r['b']} reaches it in {fmt(r['control_share'])} of its runs"
                 eff = f"share at best {fmt(r['effect'])}"
             else:
                 eff = f"{fmt(r['effect'], 3)} [{fmt(lo, 3)}, {fmt(hi, 3)}]"
-            out.append(f"| {r['id']} | {r['claim']} | {fmt(r['paper_a'])} / {fmt(r['paper_b'])} "
-                       f"({fmt(r['paper_e'], 3)}) | {eff} | {fmt(r['mean_diff'])} | {runs} | "
-                       f"{fmt(r.get('power'), 2)} | {fmt(r.get('mde'), 3)} | **{verdict}** |")
+            out.append(
+                f"| {r['id']} | {r['claim']} | {fmt(r['paper_a'])} / {fmt(r['paper_b'])} "
+                f"({fmt(r['paper_e'], 3)}) | {eff} | {fmt(r['mean_diff'])} | {runs} | "
+                f"{fmt(r.get('power'), 2)} | {fmt(r.get('mde'), 3)} | **{verdict}** |"
+            )
         out.append("")
     return out
 
@@ -219,8 +300,10 @@ def trend_lines(rows: list[dict]) -> list[str]:
     out = ["| id | claim | tau [interval] | runs per grid cell | verdict |", "|---|---|---|---|---|"]
     for r in rows:
         lo, hi = r["ci"]
-        out.append(f"| {r['id']} | {r['claim']} | {fmt(r['tau'], 3)} [{fmt(lo, 3)}, {fmt(hi, 3)}] | {r['n']} | "
-                   f"**{r['verdict']}** |")
+        out.append(
+            f"| {r['id']} | {r['claim']} | {fmt(r['tau'], 3)} [{fmt(lo, 3)}, {fmt(hi, 3)}] | {r['n']} | "
+            f"**{r['verdict']}** |"
+        )
     return out + [""]
 
 
@@ -266,13 +349,18 @@ def append_ledger(path: Path, row: dict) -> None:
 
 
 def ledger_lines(rows: list[dict]) -> list[str]:
-    out = ["| date | plan sha256 | frozen in | physics | claims | replicated | larger | smaller | no effect | reversed "
-           "| inconclusive | not testable | trends (replicated) |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    out = [
+        "| date | plan sha256 | frozen in | physics | claims | replicated | larger | smaller | no effect | reversed "
+        "| inconclusive | not testable | trends (replicated) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
-        out.append(f"| {r['date']} | `{r['plan_sha256'][:16]}` | `{(r['frozen_in'] or 'not frozen')[:10]}` | "
-                   f"{r['physics']} | {r['claims']} | {r['replicated']} | {r['larger']} | {r['smaller']} | "
-                   f"{r['no effect']} | {r['reversed']} | {r['inconclusive']} | {r['not testable here']} | "
-                   f"{r['trends']} ({r['trends_replicated']}) |")
+        out.append(
+            f"| {r['date']} | `{r['plan_sha256'][:16]}` | `{(r['frozen_in'] or 'not frozen')[:10]}` | "
+            f"{r['physics']} | {r['claims']} | {r['replicated']} | {r['larger']} | {r['smaller']} | "
+            f"{r['no effect']} | {r['reversed']} | {r['inconclusive']} | {r['not testable here']} | "
+            f"{r['trends']} ({r['trends_replicated']}) |"
+        )
     return out + [""]
 
 
@@ -280,26 +368,47 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     ap = argparse.ArgumentParser(prog="python -m analysis.confirm", description=__doc__.split("\n\n")[0])
     ap.add_argument("--plan", type=Path, default=PLAN, help="the plan (default: analysis/plan.toml)")
-    ap.add_argument("--out", type=Path, default=None,
-                    help="where the report goes (default: confirmation/; --exploratory: exploration/; --quick: "
-                         "confirm-quick/)")
-    ap.add_argument("--exploratory", action="store_true",
-                    help="the plan's claims on the exploratory seed at the paper's run counts: power.csv")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="where the report goes (default: confirmation/; --exploratory: exploration/; --quick: confirm-quick/)",
+    )
+    ap.add_argument(
+        "--exploratory",
+        action="store_true",
+        help="the plan's claims on the exploratory seed at the paper's run counts: power.csv",
+    )
     ap.add_argument("--quick", action="store_true", help="a smoke test: a few runs, small budgets, into scratch")
     ap.add_argument("--physics", default=None, help="re-run the plan on another physics (default: the plan's)")
-    ap.add_argument("--paper-runs", action="store_true",
-                    help="the paper's run counts (100, 100, 50) in place of the plan's: for a costlier physics")
+    ap.add_argument(
+        "--paper-runs",
+        action="store_true",
+        help="the paper's run counts (100, 100, 50) in place of the plan's: for a costlier physics",
+    )
     execution_arguments(ap, seed=False)  # the plan's sha256 is the seed
     ap.add_argument("--resume", action="store_true", help="keep the runs journaled in --out by an interrupted run")
     ap.add_argument("--force", action="store_true", help="start anew in an --out that holds a run")
-    ap.add_argument("--ledger", type=Path, default=None,
-                    help="the ledger a confirmatory run appends to (default: analysis/report/ledger.csv; "
-                         "--quick: the --out folder's)")
-    ap.add_argument("--against", type=Path, default=None, metavar="DIR",
-                    help="a folder with another run's claims.csv and trends.csv (e.g. analysis/report, the "
-                         "equations): the report adds where their verdicts agree and where they differ")
-    ap.add_argument("--allow-unfrozen", action="store_true",
-                    help="run a confirmatory run under a plan that is not committed as it is (labelled so)")
+    ap.add_argument(
+        "--ledger",
+        type=Path,
+        default=None,
+        help="the ledger a confirmatory run appends to (default: analysis/report/ledger.csv; "
+        "--quick: the --out folder's)",
+    )
+    ap.add_argument(
+        "--against",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="a folder with another run's claims.csv and trends.csv (e.g. analysis/report, the "
+        "equations): the report adds where their verdicts agree and where they differ",
+    )
+    ap.add_argument(
+        "--allow-unfrozen",
+        action="store_true",
+        help="run a confirmatory run under a plan that is not committed as it is (labelled so)",
+    )
     args = ap.parse_args(argv)
     prog = "analysis.confirm"
     try:
@@ -317,8 +426,11 @@ def main(argv=None) -> int:
         return 2
     frozen = plan.frozen_in()
     if mode == "confirmatory" and not frozen and not args.allow_unfrozen:
-        print(f"{prog}: error: {args.plan} is not committed as it is: freeze the plan in a commit first "
-              "(or --allow-unfrozen)", file=sys.stderr)
+        print(
+            f"{prog}: error: {args.plan} is not committed as it is: freeze the plan in a commit first "
+            "(or --allow-unfrozen)",
+            file=sys.stderr,
+        )
         return 2
     stamp = args.out / "plan.sha256"
     # What the runs depend on: the plan's hash fixes the seed, except for the exploratory runs (its seed).
@@ -326,15 +438,26 @@ def main(argv=None) -> int:
     if args.resume:
         if not stamp.exists() or stamp.read_text().strip() != made_by:
             was = stamp.read_text().strip()[:16] if stamp.exists() else "none"
-            print(f"{prog}: error: --resume: the runs in {args.out} were made under plan {was}, not "
-                  f"{made_by[:16]}: a changed plan starts anew in another --out", file=sys.stderr)
+            print(
+                f"{prog}: error: --resume: the runs in {args.out} were made under plan {was}, not "
+                f"{made_by[:16]}: a changed plan starts anew in another --out",
+                file=sys.stderr,
+            )
             return 2
     if not (check_executor(args, prog) and check_out(args, prog)):
         return 2
     atomic(stamp, made_by + "\n")
     seed = plan.test["exploratory_seed"] if mode == "exploratory" else plan.seed
-    ctx = Context(physics=physics, quick=mode == "quick", workers=args.workers, out=args.out, seed=seed,
-                  executor=args.executor, ray_address=args.ray_address, preset=plan.doc["preset"])
+    ctx = Context(
+        physics=physics,
+        quick=mode == "quick",
+        workers=args.workers,
+        out=args.out,
+        seed=seed,
+        executor=args.executor,
+        ray_address=args.ray_address,
+        preset=plan.doc["preset"],
+    )
     session = Session(plan, ctx, mode, args.paper_runs)
     store = open_store(ctx, args)
 
@@ -343,15 +466,25 @@ def main(argv=None) -> int:
         with Executor(args.workers, args.executor, args.ray_address) as store.executor:
             store.ensure(session.cells(), label=f"{mode} runs")
     except KeyboardInterrupt:
-        print(f"{prog}: interrupted; {len(store.results)} finished runs are in {store.journal}; continue with the "
-              "same options and --resume", file=sys.stderr)
+        print(
+            f"{prog}: interrupted; {len(store.results)} finished runs are in {store.journal}; continue with the "
+            "same options and --resume",
+            file=sys.stderr,
+        )
         return 130
     wall = time.perf_counter() - t0
     ran = store.resumed < len(store.results)
     timing = args.out / "session.json"  # when, how long and at what load the runs were made
     if ran or not timing.exists():
-        dump_json(timing, {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "wall_s": round(wall),
-                           "load": round(os.getloadavg()[0], 1), "runs": len(store.results)})
+        dump_json(
+            timing,
+            {
+                "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+                "wall_s": round(wall),
+                "load": round(os.getloadavg()[0], 1),
+                "runs": len(store.results),
+            },
+        )
     made = json.loads(timing.read_text())
     claims, trends = decide_claims(session, store), decide_trends(session, store)
     dump_json(args.out / "digest.json", digest(store))
@@ -359,24 +492,48 @@ def main(argv=None) -> int:
     write_csv(args.out / "trends.csv", _uniform([flat_row(r) for r in trends]))
     if mode == "exploratory":
         alloc = allocate(claims, trends, plan, plan.test["budget_minutes"] * 60 * 0.6, args.workers)
-        write_csv(args.out / "power.csv", [{"id": r["id"], "family": r["family"], "m": r["m"],
-                                            "paper_e": r.get("paper_e"), "effect": r.get("effect", r.get("tau")),
-                                            "power_at_paper_runs": r.get("power"), "runs_needed": r.get("runs_needed", ""),
-                                            "seconds_per_run": r.get("seconds_per_run", ""), "verdict": r["verdict"],
-                                            "plan_runs": alloc["runs"][r["id"]]} for r in claims + trends])
+        write_csv(
+            args.out / "power.csv",
+            [
+                {
+                    "id": r["id"],
+                    "family": r["family"],
+                    "m": r["m"],
+                    "paper_e": r.get("paper_e"),
+                    "effect": r.get("effect", r.get("tau")),
+                    "power_at_paper_runs": r.get("power"),
+                    "runs_needed": r.get("runs_needed", ""),
+                    "seconds_per_run": r.get("seconds_per_run", ""),
+                    "verdict": r["verdict"],
+                    "plan_runs": alloc["runs"][r["id"]],
+                }
+                for r in claims + trends
+            ],
+        )
         dump_json(args.out / "allocation.json", alloc)
     ledger = args.ledger or (args.out / "ledger.csv" if mode == "quick" else LEDGER)
-    row = {"date": made["date"], "plan_sha256": plan.sha256,
-           "frozen_in": frozen or "", "seed": seed, "physics": physics + (" (paper's runs)" if args.paper_runs else ""), "claims": len(claims), **counts(claims),
-           "trends": len(trends), **{f"trends_{v.replace(' ', '_')}": sum(t["verdict"] == v for t in trends)
-                                     for v in ("replicated", "reversed", "no effect", "inconclusive")},
-           "wall_s": made["wall_s"]}
+    row = {
+        "date": made["date"],
+        "plan_sha256": plan.sha256,
+        "frozen_in": frozen or "",
+        "seed": seed,
+        "physics": physics + (" (paper's runs)" if args.paper_runs else ""),
+        "claims": len(claims),
+        **counts(claims),
+        "trends": len(trends),
+        **{
+            f"trends_{v.replace(' ', '_')}": sum(t["verdict"] == v for t in trends)
+            for v in ("replicated", "reversed", "no effect", "inconclusive")
+        },
+        "wall_s": made["wall_s"],
+    }
     done = args.out / "ledger.done"  # one row per run: a report regenerated from a finished journal adds none
     if mode != "exploratory" and not (done.exists() and not ran):
         append_ledger(ledger, row)
         atomic(done, f"{ledger}\n")
-    text = report(session, store, claims, trends, argv, made, frozen, read_ledger(ledger) if mode != "exploratory"
-                  else [])
+    text = report(
+        session, store, claims, trends, argv, made, frozen, read_ledger(ledger) if mode != "exploratory" else []
+    )
     if args.against is not None:
         text += "\n" + agreement(claims + trends, args.against)
     atomic(args.out / ("EXPLORATORY.md" if mode == "exploratory" else "REPRODUCTION.md"), text)
@@ -407,6 +564,8 @@ def _uniform(rows: list[dict]) -> list[dict]:
     return [{k: r.get(k, "") for k in keys} for r in rows]
 
 
+PAPERS_RUNS = "the paper" + chr(8217) + "s (100, 100, 50)"
+TREND_VERDICTS = ("replicated", "reversed", "no effect", "inconclusive")
 EXPLORATORY = Path(__file__).parent / "report" / "exploratory"
 
 
@@ -428,22 +587,34 @@ def against_exploratory(rows: list[dict]) -> list[str]:
     v1 = {r["id"]: r["verdict"] for r in read(EXPLORATORY.parent / "confirmatory-v1" / "claims.csv")}
     if not old and not power:
         return []
-    lines = ["## Against the exploratory runs\n",
-             "The earlier report (`exploratory/REPRODUCTION.md`: seed 0, the earlier preset, the earlier rule: "
-             "Mann-Whitney, Holm over 44 rows) and the exploratory runs that set this plan's counts "
-             "(`exploratory/plan-power/`: seed 0, this preset and rule, the paper's counts), beside this run"
-             + (" and the confirmatory run of plan version 1 (`confirmatory-v1/`: the same claims and rule, "
-                "its own seeds and counts)" if v1 else "") + ".\n",
-             "| id | earlier report | plan's exploratory runs | " + ("plan version 1 | " if v1 else "")
-             + "this run | differs from the earlier report? |", "|---|---|---|" + ("---|" if v1 else "") + "---|---|"]
+    lines = [
+        "## Against the exploratory runs\n",
+        "The earlier report (`exploratory/REPRODUCTION.md`: seed 0, the earlier preset, the earlier rule: "
+        "Mann-Whitney, Holm over 44 rows) and the exploratory runs that set this plan's counts "
+        "(`exploratory/plan-power/`: seed 0, this preset and rule, the paper's counts), beside this run"
+        + (
+            " and the confirmatory run of plan version 1 (`confirmatory-v1/`: the same claims and rule, "
+            "its own seeds and counts)"
+            if v1
+            else ""
+        )
+        + ".\n",
+        "| id | earlier report | plan's exploratory runs | "
+        + ("plan version 1 | " if v1 else "")
+        + "this run | differs from the earlier report? |",
+        "|---|---|---|" + ("---|" if v1 else "") + "---|---|",
+    ]
     for r in rows:
         if "tau" in r:
             continue
         key = "always" if r["id"].endswith("always-optimal") else r["claim"]
         was = old.get(key, "–") if "eq9" not in r["id"] else "–"
-        lines.append(f"| {r['id']} | {was} | {power.get(r['id'], '–')} | "
-                     + (f"{v1.get(r['id'], '–')} | " if v1 else "") + f"{r['verdict']} | "
-                     f"{'–' if was == '–' else 'yes' if was != r['verdict'] else 'no'} |")
+        lines.append(
+            f"| {r['id']} | {was} | {power.get(r['id'], '–')} | "
+            + (f"{v1.get(r['id'], '–')} | " if v1 else "")
+            + f"{r['verdict']} | "
+            f"{'–' if was == '–' else 'yes' if was != r['verdict'] else 'no'} |"
+        )
     return lines + [""]
 
 
@@ -454,8 +625,7 @@ def agreement(rows: list[dict], other: Path) -> str:
         path = other / name
         if path.exists():
             theirs.update({r["id"]: r for r in csv.DictReader(open(path))})
-    lines = [f"## Verdicts here against `{other}`\n",
-             "| id | claim | here | there | agree? |", "|---|---|---|---|---|"]
+    lines = [f"## Verdicts here against `{other}`\n", "| id | claim | here | there | agree? |", "|---|---|---|---|---|"]
     same = 0
     for r in rows:
         t = theirs.get(r["id"])
@@ -464,56 +634,78 @@ def agreement(rows: list[dict], other: Path) -> str:
         agree = t["verdict"] == r["verdict"]
         same += agree
         lines.append(f"| {r['id']} | {r['claim']} | {r['verdict']} | {t['verdict']} | {'yes' if agree else '**no**'} |")
-    lines.insert(1, f"{same} of {len(lines) - 3} verdicts agree. Where the two runs differ in their run counts as "
-                 "well as their physics, a verdict can differ by power alone: compare the intervals.\n")
+    lines.insert(
+        1,
+        f"{same} of {len(lines) - 3} verdicts agree. Where the two runs differ in their run counts as "
+        "well as their physics, a verdict can differ by power alone: compare the intervals.\n",
+    )
     return "\n".join(lines) + "\n"
 
 
 def report(s: Session, store, claims, trends, argv, made, frozen, ledger) -> str:
     plan, ctx = s.plan, s.ctx
     undecided = [r for r in claims if r["family"] in ("table2", "table4", "table6") and r["verdict"] not in DECIDED]
-    head = {"confirmatory": "**This is the confirmatory run** of the plan below: its claims, families, rule and run "
-                            "counts were committed before these runs were made, on seeds derived from the plan.",
-            "exploratory": "**Exploratory**: the plan's claims on the exploratory seed at the paper's run counts, to "
-                           "set the plan's run counts by power. Not evidence for the claims.",
-            "quick": "**Smoke test (`--quick`)**: a few runs per cell, small budgets. Not evidence."}[s.mode]
+    head = {
+        "confirmatory": "**This is the confirmatory run** of the plan below: its claims, families, rule and run "
+        "counts were committed before these runs were made, on seeds derived from the plan.",
+        "exploratory": "**Exploratory**: the plan's claims on the exploratory seed at the paper's run counts, to "
+        "set the plan's run counts by power. Not evidence for the claims.",
+        "quick": "**Smoke test (`--quick`)**: a few runs per cell, small budgets. Not evidence.",
+    }[s.mode]
     if s.mode == "confirmatory" and s.paper_runs:
-        head = (f"**The confirmatory plan re-run on `{ctx.physics}` at the paper's run counts** (not the plan's): "
-                "the same claims, families, rule and seeds; its power is that of the paper's counts.")
-    lines = [f"# {'Confirmatory reproduction' if s.mode == 'confirmatory' else s.mode.capitalize() + ' run'} of "
-             "Wang, Li & Lin (2013)\n", head + "\n",
-             f"Plan: `{plan.path.name}`, sha256 `{plan.sha256}`, "
-             + (f"frozen in commit `{frozen}`." if frozen else "**not committed as it is** (not frozen).") + "  ",
-             f"Seed {ctx.seed} ({'the first 63 bits of the plan sha256' if s.mode != 'exploratory' else 'exploratory'}); "
-             f"run k of every cell uses SeedSequence(seed, spawn_key=(k,)); preset `{ctx.preset}`; physics "
-             f"`{ctx.physics}` (the cliff walk has no physics: equations); runs per claim: "
-             f"{'the paper' + chr(8217) + 's (100, 100, 50)' if s.paper_runs or s.mode == 'exploratory' else 'the plan' + chr(8217) + 's'}.  ",
-             f"Command: `python -m analysis.confirm {' '.join(argv)}`  ",
-             f"Runs made {made['date']}: {made['runs']} runs in {made['wall_s']} s wall on {platform.machine()}, "
-             f"{os.cpu_count()} cores, Python {platform.python_version()}, load average {made['load']}, workers "
-             f"{ctx.workers}" + (f"; this report regenerated from their journal "
-                                 f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}" if store.resumed else "")
-             + ".\n",
-             "## Verdicts\n",
-             f"Held-out claims (Tables 2, 4, 6, Eq. (3) reading): {counts(claims, ('table2', 'table4', 'table6'))}.  ",
-             f"BQSA read as Eq. (9) (secondary): {counts(claims, ('bqsa-eq9',))}.  ",
-             f"Figs. 5 and 13 (trends): { {v: sum(t['verdict'] == v for t in trends) for v in ('replicated', 'reversed', 'no effect', 'inconclusive')} }.  ",
-             f"Held-out claims left undecided (inconclusive or not testable): {len(undecided)}.\n",
-             "How to read: e is the share of the baseline's gap to the metric's best value that the backward-Q "
-             "method closes (`[rule]` of the plan; 1 = all of it, < 0 = worse); the paper's e comes from its "
-             "own means. The interval is e ± z · bootstrap sd at 1 - 0.05/m. Power: of these runs to detect the "
-             "paper's e at that level (their own spread); MDE: the least e they detect with power 0.9. "
-             "Rule: `analysis/stats.py`.\n"]
+        head = (
+            f"**The confirmatory plan re-run on `{ctx.physics}` at the paper's run counts** (not the plan's): "
+            "the same claims, families, rule and seeds; its power is that of the paper's counts."
+        )
+    trend_counts = {v: sum(t["verdict"] == v for t in trends) for v in TREND_VERDICTS}
+    lines = [
+        f"# {'Confirmatory reproduction' if s.mode == 'confirmatory' else s.mode.capitalize() + ' run'} of "
+        "Wang, Li & Lin (2013)\n",
+        head + "\n",
+        f"Plan: `{plan.path.name}`, sha256 `{plan.sha256}`, "
+        + (f"frozen in commit `{frozen}`." if frozen else "**not committed as it is** (not frozen).")
+        + "  ",
+        f"Seed {ctx.seed} ({'the first 63 bits of the plan sha256' if s.mode != 'exploratory' else 'exploratory'}); "
+        f"run k of every cell uses SeedSequence(seed, spawn_key=(k,)); preset `{ctx.preset}`; physics "
+        f"`{ctx.physics}` (the cliff walk has no physics: equations); runs per claim: "
+        f"{PAPERS_RUNS if s.paper_runs or s.mode == 'exploratory' else 'the plan' + chr(8217) + 's'}.  ",
+        f"Command: `python -m analysis.confirm {' '.join(argv)}`  ",
+        f"Runs made {made['date']}: {made['runs']} runs in {made['wall_s']} s wall on {platform.machine()}, "
+        f"{os.cpu_count()} cores, Python {platform.python_version()}, load average {made['load']}, workers "
+        f"{ctx.workers}"
+        + (
+            f"; this report regenerated from their journal {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}"
+            if store.resumed
+            else ""
+        )
+        + ".\n",
+        "## Verdicts\n",
+        f"Held-out claims (Tables 2, 4, 6, Eq. (3) reading): {counts(claims, ('table2', 'table4', 'table6'))}.  ",
+        f"BQSA read as Eq. (9) (secondary): {counts(claims, ('bqsa-eq9',))}.  ",
+        f"Figs. 5 and 13 (trends): {trend_counts}.  ",
+        f"Held-out claims left undecided (inconclusive or not testable): {len(undecided)}.\n",
+        "How to read: e is the share of the baseline's gap to the metric's best value that the backward-Q "
+        "method closes (`[rule]` of the plan; 1 = all of it, < 0 = worse); the paper's e comes from its "
+        "own means. The interval is e ± z · bootstrap sd at 1 - 0.05/m. Power: of these runs to detect the "
+        "paper's e at that level (their own spread); MDE: the least e they detect with power 0.9. "
+        "Rule: `analysis/stats.py`.\n",
+    ]
     lines += table_lines(claims, {f: t for f, t in plan.families.items() if f != "bqsa-eq9"})
-    lines += ["## BQSA's forward update: Eq. (3) beside Eq. (9)\n",
-              f"Algorithm 6 chooses a_(t+1) first, as Sarsa does, but writes its forward update as Eq. (9). The plan's "
-              f"primary reading is `{plan.doc['primary_bqsa']}`; the other is the secondary family `bqsa-eq9`.\n",
-              *bqsa_lines(claims), *table_lines(claims, {"bqsa-eq9": plan.families["bqsa-eq9"]})]
-    lines += ["## Figs. 5 and 13: do the trends hold?\n",
-              "tau: over every pair of runs at two levels of the axis (the other axis held), the share where the "
-              "metric is better at the level the paper favours, minus the share where it is worse (ties 0); "
-              "the interval is tau ± z · bootstrap sd at 1 - 0.05/8. The paper gives no size for these trends, "
-              "so replicated means the direction.\n", *trend_lines(trends)]
+    lines += [
+        "## BQSA's forward update: Eq. (3) beside Eq. (9)\n",
+        f"Algorithm 6 chooses a_(t+1) first, as Sarsa does, but writes its forward update as Eq. (9). The plan's "
+        f"primary reading is `{plan.doc['primary_bqsa']}`; the other is the secondary family `bqsa-eq9`.\n",
+        *bqsa_lines(claims),
+        *table_lines(claims, {"bqsa-eq9": plan.families["bqsa-eq9"]}),
+    ]
+    lines += [
+        "## Figs. 5 and 13: do the trends hold?\n",
+        "tau: over every pair of runs at two levels of the axis (the other axis held), the share where the "
+        "metric is better at the level the paper favours, minus the share where it is worse (ties 0); "
+        "the interval is tau ± z · bootstrap sd at 1 - 0.05/8. The paper gives no size for these trends, "
+        "so replicated means the direction.\n",
+        *trend_lines(trends),
+    ]
     lines += against_exploratory(claims)
     if ledger:
         lines += ["## Every plan ever run (`analysis/report/ledger.csv`)\n", *ledger_lines(ledger)]

@@ -43,8 +43,11 @@ def report(ctx, store) -> str:
             ax.set_xlabel("trial" if table.task == "cartpole" else "episode")
             ax.legend(fontsize=7)
         axes[0][0].set_ylabel("steps (log)")
-        fig.suptitle(f"{table.task}: steps per learning episode (mean, 25-75% band; shown while >= 10% of "
-                     "the runs are still learning)", fontsize=10)
+        fig.suptitle(
+            f"{table.task}: steps per learning episode (mean, 25-75% band; shown while >= 10% of "
+            "the runs are still learning)",
+            fontsize=10,
+        )
         fig.tight_layout()
         path = ctx.out / f"curves_{table.task}.png"
         fig.savefig(path, dpi=100)

@@ -2,5 +2,11 @@
 
 from analysis.grid_figure import Grid
 
-FIGURE = Grid(13, "mountaincar", alpha_b=(0.01, 0.03, 0.05, 0.07, 0.09), gamma_b=(0.19, 0.39, 0.59, 0.79, 0.99),
-              metrics=("LE", "success"), paper_choice=(0.05, 0.99))
+FIGURE = Grid(
+    13,
+    "mountaincar",
+    alpha_b=(0.01, 0.03, 0.05, 0.07, 0.09),
+    gamma_b=(0.19, 0.39, 0.59, 0.79, 0.99),
+    metrics=("LE", "success"),
+    paper_choice=(0.05, 0.99),
+)

@@ -31,10 +31,17 @@ class Grid:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        means = {m: np.array([[np.nanmean(store.metric(self.cell(ctx, a, g), m)) for g in self.gamma_b]
-                              for a in self.alpha_b]) for m in self.metrics}
-        rows = [{"alpha_b": a, "gamma_b": g, **{m: means[m][i, j] for m in self.metrics}}
-                for i, a in enumerate(self.alpha_b) for j, g in enumerate(self.gamma_b)]
+        means = {
+            m: np.array(
+                [[np.nanmean(store.metric(self.cell(ctx, a, g), m)) for g in self.gamma_b] for a in self.alpha_b]
+            )
+            for m in self.metrics
+        }
+        rows = [
+            {"alpha_b": a, "gamma_b": g, **{m: means[m][i, j] for m in self.metrics}}
+            for i, a in enumerate(self.alpha_b)
+            for j, g in enumerate(self.gamma_b)
+        ]
         write_csv(ctx.out / f"fig{self.figure}.csv", rows)
         fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
         for ax, m in zip(axes, self.metrics):
@@ -58,13 +65,17 @@ class Grid:
             i, j = np.unravel_index(np.nanargmin(grid), grid.shape)
             best[m] = (self.alpha_b[i], self.gamma_b[j], means[m][i, j])
         runs = self.cells(ctx)[0][4]
-        lines = [f"### Fig. {self.figure}: {self.method} on the {self.task}, alpha_b x gamma_b\n",
-                 f"![fig{self.figure}]({ctx.out.name}/fig{self.figure}.png)\n",
-                 f"{runs} runs per cell (`fig{self.figure}.csv`). The paper picks alpha_b = {self.paper_choice[0]}, "
-                 f"gamma_b = {self.paper_choice[1]} (\"better when alpha_b is smaller and gamma_b is bigger\")."]
+        lines = [
+            f"### Fig. {self.figure}: {self.method} on the {self.task}, alpha_b x gamma_b\n",
+            f"![fig{self.figure}]({ctx.out.name}/fig{self.figure}.png)\n",
+            f"{runs} runs per cell (`fig{self.figure}.csv`). The paper picks alpha_b = {self.paper_choice[0]}, "
+            f'gamma_b = {self.paper_choice[1]} ("better when alpha_b is smaller and gamma_b is bigger").',
+        ]
         for m, (a, g, v) in best.items():
             pa, pg = self.paper_choice
             i, j = self.alpha_b.index(pa), self.gamma_b.index(pg)
-            lines.append(f"Best mean {m} here: alpha_b = {a}, gamma_b = {g} ({fmt(v)}); at the paper's choice: "
-                         f"{fmt(means[m][i, j])}.")
+            lines.append(
+                f"Best mean {m} here: alpha_b = {a}, gamma_b = {g} ({fmt(v)}); at the paper's choice: "
+                f"{fmt(means[m][i, j])}."
+            )
         return "\n".join(lines) + "\n"

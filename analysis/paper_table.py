@@ -10,8 +10,14 @@ from analysis.common import fmt, write_csv
 from analysis.stats import bootstrap_ci
 from bqlmj.config import default_config
 
-NAMES = {"q": "Q-learning", "sarsa": "Sarsa algorithm", "adaptive-q": "Adaptive Q-learning", "eql": "EQL",
-         "esl": "ESL", "sa-q": "SA-Q-learning"}
+NAMES = {
+    "q": "Q-learning",
+    "sarsa": "Sarsa algorithm",
+    "adaptive-q": "Adaptive Q-learning",
+    "eql": "EQL",
+    "esl": "ESL",
+    "sa-q": "SA-Q-learning",
+}
 COLUMNS = {  # our metric -> the paper's column
     "cliffwalk": {"LE": "LE", "cumulative": "Cumulative", "TS": "TS", "success": "Success", "P_steps": "P"},
     "mountaincar": {"LE": "LE", "cumulative": "Cumulative", "TLE": "TLE", "success": "Success"},
@@ -58,8 +64,15 @@ class Table:
                 std = float(v.std(ddof=1)) if v.size > 1 else float("nan")
                 lo, hi = bootstrap_ci(v) if v.size > 1 else (float("nan"), float("nan"))
                 paper = self.paper[base].get(theirs) if theirs else None
-                row.update({f"{ours}_paper": paper, f"{ours}_mean": mean, f"{ours}_std": std,
-                            f"{ours}_ci_low": lo, f"{ours}_ci_high": hi})
+                row.update(
+                    {
+                        f"{ours}_paper": paper,
+                        f"{ours}_mean": mean,
+                        f"{ours}_std": std,
+                        f"{ours}_ci_low": lo,
+                        f"{ours}_ci_high": hi,
+                    }
+                )
                 cells.append(f"{fmt(paper)} / **{fmt(mean)}** ± {fmt(std, 3)} [{fmt(lo)}, {fmt(hi)}]")
             spread = self.paper[base].get("Std.")
             cells.append(f"{fmt(spread)} / {fmt(row[f'{SPREAD[self.task]}_std'], 4)}")
@@ -70,6 +83,8 @@ class Table:
             lines.append("| " + " | ".join(cells) + " |")
         write_csv(ctx.out / f"table{self.number}.csv", rows)
         runs = self.cells(ctx)[0][4]
-        text = (f"### Table {self.number}: {self.title}\n\n{runs} runs per method; ours: mean ± std "
-                f"[95% bootstrap CI of the mean]. `table{self.number}.csv`.\n\n" + "\n".join(lines) + "\n")
+        text = (
+            f"### Table {self.number}: {self.title}\n\n{runs} runs per method; ours: mean ± std "
+            f"[95% bootstrap CI of the mean]. `table{self.number}.csv`.\n\n" + "\n".join(lines) + "\n"
+        )
         return text, rows

@@ -98,8 +98,9 @@ class Plan:
 
     def family_size(self, family: str) -> int:
         """The family's count of tests (Bonferroni's m): its testable shift claims and trends."""
-        return (sum(c.family == family and c.testable and c.kind == "shift" for c in self.claims)
-                + sum(t.family == family for t in self.trends))
+        return sum(c.family == family and c.testable and c.kind == "shift" for c in self.claims) + sum(
+            t.family == family for t in self.trends
+        )
 
     def frozen_in(self) -> str | None:
         return frozen_in(self.path)
@@ -167,11 +168,13 @@ def frozen_in(path: Path) -> str | None:
     file is uncommitted, edited since, or not in a git checkout)."""
     path = Path(path).resolve()
     try:
-        top = subprocess.run(["git", "rev-parse", "--show-toplevel"], cwd=path.parent, capture_output=True,
-                             text=True, check=True).stdout.strip()
+        top = subprocess.run(
+            ["git", "rev-parse", "--show-toplevel"], cwd=path.parent, capture_output=True, text=True, check=True
+        ).stdout.strip()
         rel = path.relative_to(Path(top).resolve()).as_posix()
-        log = subprocess.run(["git", "log", "--format=%H", "--", rel], cwd=top, capture_output=True, text=True,
-                             check=True).stdout.split()
+        log = subprocess.run(
+            ["git", "log", "--format=%H", "--", rel], cwd=top, capture_output=True, text=True, check=True
+        ).stdout.split()
         if not log:
             return None
         blob = subprocess.run(["git", "show", f"{log[0]}:{rel}"], cwd=top, capture_output=True, check=True).stdout

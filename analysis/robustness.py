@@ -31,7 +31,17 @@ import numpy as np
 from numba import njit
 
 from analysis import claims
-from analysis.common import PAPER_RUNS, Context, Store, atomic, check_session, fmt, open_store, session_arguments, write_csv
+from analysis.common import (
+    PAPER_RUNS,
+    Context,
+    Store,
+    atomic,
+    check_session,
+    fmt,
+    open_store,
+    session_arguments,
+    write_csv,
+)
 from bqlmj import tasks
 from bqlmj.executor import Executor
 from bqlmj.tasks import cartpole
@@ -46,7 +56,7 @@ def task_claims(task: str) -> list:
 
 
 def variant_names(task: str, physics: str) -> list[str]:
-    """"" (the base model) and every variant of the task that runs under ``physics``."""
+    """ "" (the base model) and every variant of the task that runs under ``physics``."""
     spec = tasks.get(task)
     return [""] + [n for n, v in spec.variants.items() if physics == "mujoco-native" or not v.native_only]
 
@@ -66,8 +76,11 @@ def cells(ctx: Context, task: str, variant: str) -> list:
 
 def evaluate(ctx: Context, store: Store) -> dict:
     """(task, variant) -> the task's claims compared on that variant (one Holm family)."""
-    return {(t, v): claims.compare_all(task_claims(t), store, cell_for(ctx, v))
-            for t in TASKS for v in variant_names(t, ctx.physics)}
+    return {
+        (t, v): claims.compare_all(task_claims(t), store, cell_for(ctx, v))
+        for t in TASKS
+        for v in variant_names(t, ctx.physics)
+    }
 
 
 def label(task: str, variant: str) -> str:
@@ -75,6 +88,7 @@ def label(task: str, variant: str) -> str:
 
 
 # --- drift of the integrations (cart-pole) ------------------------------------------------------
+
 
 @njit(cache=True)
 def ode_step(state, action, p, n):
@@ -106,13 +120,16 @@ def integrators() -> dict:
     p = cartpole.CartPoleParams().as_array()
 
     def native(variant: str):
-        b = backend("cartpole", "mujoco-native", cartpole.CartPoleParams(), integrator="semi-implicit",
-                    variant=variant)
+        b = backend("cartpole", "mujoco-native", cartpole.CartPoleParams(), integrator="semi-implicit", variant=variant)
         return lambda s, a: b.step_fn(s, a, b.p)[1]
 
-    return {"explicit Euler (Eqs. 13-16, the paper)": lambda s, a: cartpole.step(s, a, p)[1],
-            "semi-implicit Euler (mj_step, the base)": native(""), "substeps-10": native("substeps-10"),
-            "rk4": native("rk4"), "reference: RK4, 200 sub-steps": lambda s, a: ode_step(s, a, p, 200)[1]}
+    return {
+        "explicit Euler (Eqs. 13-16, the paper)": lambda s, a: cartpole.step(s, a, p)[1],
+        "semi-implicit Euler (mj_step, the base)": native(""),
+        "substeps-10": native("substeps-10"),
+        "rk4": native("rk4"),
+        "reference: RK4, 200 sub-steps": lambda s, a: ode_step(s, a, p, 200)[1],
+    }
 
 
 def drift(quick: bool, seed: int = 0) -> list[dict]:
@@ -124,8 +141,12 @@ def drift(quick: bool, seed: int = 0) -> list[dict]:
     rng = np.random.default_rng(seed)
     n_states, n_trials = (200, 20) if quick else (5000, 500)
     lim = cartpole.CartPoleParams()
-    states = np.c_[rng.uniform(-lim.x_limit, lim.x_limit, n_states), rng.uniform(-2, 2, n_states),
-                   rng.uniform(-lim.theta_limit, lim.theta_limit, n_states), rng.uniform(-2, 2, n_states)]
+    states = np.c_[
+        rng.uniform(-lim.x_limit, lim.x_limit, n_states),
+        rng.uniform(-2, 2, n_states),
+        rng.uniform(-lim.theta_limit, lim.theta_limit, n_states),
+        rng.uniform(-2, 2, n_states),
+    ]
     actions = rng.integers(0, cartpole.N_ACTIONS, n_states)
     steps = integrators()
     after = {}
@@ -166,6 +187,7 @@ def drift(quick: bool, seed: int = 0) -> list[dict]:
 
 # --- the report -------------------------------------------------------------------------------
 
+
 def matrix(task: str, results: dict, names: list[str], smoke: bool) -> str:
     """Claims x variants: verdict code and the Hodges-Lehmann shift [95% CI]."""
     spec = tasks.get(task)
@@ -198,10 +220,12 @@ def summary(task: str, results: dict, names: list[str], smoke: bool) -> list[str
         changed = [f"`{v}` ({x['verdict']})" for v, x in zip(names[1:], rows) if x["verdict"] != r["verdict"]]
         tail = "the verdict is the same on every variant" if not changed else "it differs on " + ", ".join(changed)
         z, p = pooled(rows, sign)
-        out.append(f"- {r['claim']}: **{r['verdict']}** on the base model (shift {fmt(r['effect'], 3)} "
-                   f"[{fmt(r['ci'][0], 3)}, {fmt(r['ci'][1], 3)}]); on the {len(rows)} variants the shift points the "
-                   f"paper's way on {way}, with its interval clear of 0 on {sure}; pooled over them Z = {fmt(z, 3)}, "
-                   f"one-sided p = {fmt(p, 2)} ({CAVEAT}); {tail}.")
+        out.append(
+            f"- {r['claim']}: **{r['verdict']}** on the base model (shift {fmt(r['effect'], 3)} "
+            f"[{fmt(r['ci'][0], 3)}, {fmt(r['ci'][1], 3)}]); on the {len(rows)} variants the shift points the "
+            f"paper's way on {way}, with its interval clear of 0 on {sure}; pooled over them Z = {fmt(z, 3)}, "
+            f"one-sided p = {fmt(p, 2)} ({CAVEAT}); {tail}."
+        )
     return out
 
 
@@ -217,13 +241,17 @@ def power_section(rows: list[dict], plan) -> str:
     from scipy.stats import norm
 
     paper = {c.text(): c.paper_effect for c in plan.claims if c.family in ("table4", "table6")}
-    out = [POWER_START, "## Power and minimal detectable effect per cell\n",
-           f"Under the plan (`analysis/plan.toml`, sha256 `{plan.sha256[:16]}…`): alpha {plan.test['alpha']} "
-           f"Bonferroni over the task's claims on each variant, power {plan.test['power']}, from each cell's 95% "
-           "interval (se = width / 3.92): an approximation, since these runs were made before the plan. "
-           "MDE: the least shift (raw units) these runs detect with that power; power: against the paper's "
-           "mean difference. `n/a`: a zero-width interval (both at a bound).\n",
-           "| task | variant | claim | paper | MDE | power |", "|---|---|---|---|---|---|"]
+    out = [
+        POWER_START,
+        "## Power and minimal detectable effect per cell\n",
+        f"Under the plan (`analysis/plan.toml`, sha256 `{plan.sha256[:16]}…`): alpha {plan.test['alpha']} "
+        f"Bonferroni over the task's claims on each variant, power {plan.test['power']}, from each cell's 95% "
+        "interval (se = width / 3.92): an approximation, since these runs were made before the plan. "
+        "MDE: the least shift (raw units) these runs detect with that power; power: against the paper's "
+        "mean difference. `n/a`: a zero-width interval (both at a bound).\n",
+        "| task | variant | claim | paper | MDE | power |",
+        "|---|---|---|---|---|---|",
+    ]
     for task in TASKS:
         mine = [r for r in rows if r["task"] == task]
         m = len(task_claims(task))
@@ -271,7 +299,7 @@ def figure(task: str, results: dict, names: list[str], path: Path) -> None:
     cols = min(4, len(axes))
     rows = -(-len(axes) // cols)
     fig, panels = plt.subplots(rows, cols, figsize=(3.4 * cols, 3.0 * rows), sharey=True, squeeze=False)
-    for ax in panels.flat[len(axes):]:
+    for ax in panels.flat[len(axes) :]:
         ax.set_visible(False)
     for ax, axis in zip(panels.flat, axes):
         vs = [""] + [v for v in names if v and spec.variants[v].axis == axis]
@@ -282,8 +310,15 @@ def figure(task: str, results: dict, names: list[str], path: Path) -> None:
             hi = np.array([results[(task, v)][i]["ci"][1] for v in vs], dtype=float)
             order = np.argsort(sizes)
             x = np.array(sizes)[order] + 0.01 * (j - len(picked) / 2) * (max(sizes) - min(sizes) or 1)
-            ax.errorbar(x, eff[order], yerr=[eff[order] - lo[order], hi[order] - eff[order]], marker="o", ms=3,
-                        capsize=2, label=task_claims(task)[i].a)
+            ax.errorbar(
+                x,
+                eff[order],
+                yerr=[eff[order] - lo[order], hi[order] - eff[order]],
+                marker="o",
+                ms=3,
+                capsize=2,
+                label=task_claims(task)[i].a,
+            )
         ax.axhline(0.0, color="k", lw=0.6)
         ax.set_title(axis, fontsize=9)
         ax.set_xticks(sizes, ["paper's"] + vs[1:], fontsize=7, rotation=20)
@@ -299,8 +334,10 @@ def figure(task: str, results: dict, names: list[str], path: Path) -> None:
 def cost(ctx: Context, store: Store, workers: int) -> str:
     """Per task and variant: runs, mean seconds per run, their sum; and the full grid's cost
     (from the runs' own times, so a report regenerated from the journal keeps them)."""
-    lines = ["| task | variant | runs | mean s / run | core-s | full grid at the paper's run counts, core-s |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        "| task | variant | runs | mean s / run | core-s | full grid at the paper's run counts, core-s |",
+        "|---|---|---|---|---|---|",
+    ]
     total = 0.0
     for t in TASKS:
         for v in variant_names(t, ctx.physics):
@@ -308,21 +345,33 @@ def cost(ctx: Context, store: Store, workers: int) -> str:
             times = np.array([r["time_s"] for c in cs for r in store.rows(c)])
             full = times.mean() * PAPER_RUNS[t] * len(cs)
             total += full
-            lines.append(f"| {t} | {label(t, v)} | {times.size} | {fmt(times.mean(), 3)} | {times.sum():.0f} | "
-                         f"{full:.0f} |")
-    return ("\n".join(lines) + f"\n\nThe full grid at the paper's run counts (100 mountain car, 50 cart-pole runs "
-            f"per cell): about **{total:.0f} core-seconds, {total / workers / 3600:.1f} h on {workers} workers** "
-            "of this machine (mean time per run here times the paper's runs; run time grows with the trials a "
-            "run needs).\n")
+            lines.append(
+                f"| {t} | {label(t, v)} | {times.size} | {fmt(times.mean(), 3)} | {times.sum():.0f} | {full:.0f} |"
+            )
+    return (
+        "\n".join(lines) + f"\n\nThe full grid at the paper's run counts (100 mountain car, 50 cart-pole runs "
+        f"per cell): about **{total:.0f} core-seconds, {total / workers / 3600:.1f} h on {workers} workers** "
+        "of this machine (mean time per run here times the paper's runs; run time grows with the trials a "
+        "run needs).\n"
+    )
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m analysis.robustness", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--physics", choices=("mujoco-native", "mujoco"), default="mujoco-native",
-                    help="the MuJoCo physics the variants run on (default: %(default)s)")
+    ap.add_argument(
+        "--physics",
+        choices=("mujoco-native", "mujoco"),
+        default="mujoco-native",
+        help="the MuJoCo physics the variants run on (default: %(default)s)",
+    )
     session_arguments(ap, "robustness")
-    ap.add_argument("--runs", nargs="*", default=[], metavar="TASK=N",
-                    help="runs per cell for a task, over --runs-fraction (e.g. mountaincar=100)")
+    ap.add_argument(
+        "--runs",
+        nargs="*",
+        default=[],
+        metavar="TASK=N",
+        help="runs per cell for a task, over --runs-fraction (e.g. mountaincar=100)",
+    )
     args = ap.parse_args(argv)
     try:
         task_runs = tuple((t, int(n)) for t, n in (item.split("=") for item in args.runs))
@@ -330,14 +379,25 @@ def main(argv=None) -> int:
     except ValueError:
         ok = False
     if not ok:
-        print(f"analysis.robustness: error: --runs takes TASK=N, TASK one of {', '.join(TASKS)} and N in 2..10000",
-              file=sys.stderr)
+        print(
+            f"analysis.robustness: error: --runs takes TASK=N, TASK one of {', '.join(TASKS)} and N in 2..10000",
+            file=sys.stderr,
+        )
         return 2
     if not check_session(args, "analysis.robustness"):
         return 2
-    ctx = Context(physics=args.physics, quick=args.quick, workers=args.workers, out=args.out, seed=args.seed,
-                  executor=args.executor, ray_address=args.ray_address, runs_fraction=args.runs_fraction,
-                  preset=args.preset, task_runs=task_runs)
+    ctx = Context(
+        physics=args.physics,
+        quick=args.quick,
+        workers=args.workers,
+        out=args.out,
+        seed=args.seed,
+        executor=args.executor,
+        ray_address=args.ray_address,
+        runs_fraction=args.runs_fraction,
+        preset=args.preset,
+        task_runs=task_runs,
+    )
     store = open_store(ctx, args)
     t0 = time.perf_counter()
     try:
@@ -346,8 +406,11 @@ def main(argv=None) -> int:
                 for v in variant_names(t, ctx.physics):
                     store.ensure(cells(ctx, t, v), label=f"{t} {label(t, v)}")
     except KeyboardInterrupt:
-        print(f"analysis.robustness: interrupted; {len(store.results)} finished runs are in {store.journal}; "
-              "continue with the same options and --resume", file=sys.stderr)
+        print(
+            f"analysis.robustness: interrupted; {len(store.results)} finished runs are in {store.journal}; "
+            "continue with the same options and --resume",
+            file=sys.stderr,
+        )
         return 130
     results = evaluate(ctx, store)
     drifts = drift(args.quick, args.seed)
@@ -358,57 +421,81 @@ def main(argv=None) -> int:
 
 
 def write(args, argv, ctx, store, results, drifts, wall) -> None:
-    rows = [{"task": t, "variant": label(t, v), **{k: r[k] for k in ("claim", "effect", "mean_diff", "p", "p_holm",
-                                                                      "verdict")},
-             "ci_low": r["ci"][0], "ci_high": r["ci"][1], "runs": r["n"][0]}
-            for (t, v), rs in results.items() for r in rs]
+    rows = [
+        {
+            "task": t,
+            "variant": label(t, v),
+            **{k: r[k] for k in ("claim", "effect", "mean_diff", "p", "p_holm", "verdict")},
+            "ci_low": r["ci"][0],
+            "ci_high": r["ci"][1],
+            "runs": r["n"][0],
+        }
+        for (t, v), rs in results.items()
+        for r in rs
+    ]
     write_csv(args.out / "robustness.csv", rows)
     write_csv(args.out / "drift.csv", drifts)
     runs = {t: ctx.runs(t) for t in TASKS}
-    head = ["# Do the backward-Q claims survive real physics?\n",
-            *([f"**Smoke test (`--quick`): a few runs per cell and small budgets. It shows that every variant and "
-               f"claim runs end to end; it is not evidence, and every verdict reads `{claims.SMOKE}`.**\n"]
-              if args.quick else []),
-            f"Command: `python -m analysis.robustness {' '.join(argv if argv is not None else sys.argv[1:])}`  ",
-            f"Date: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; machine: {platform.machine()}, "
-            f"{os.cpu_count()} cores, Python {platform.python_version()}; workers {args.workers}; wall time "
-            f"{wall:.0f} s ({store.wall:.0f} s running {len(store.results) - store.resumed} runs"
-            f"{f', {store.resumed} more from the journal' if store.resumed else ''}); load average before: "
-            f"{os.getloadavg()[0]:.2f}.  ",
-            f"Physics `{ctx.physics}`; preset `{ctx.preset}`; runs per cell: {runs} (the paper's: "
-            f"{PAPER_RUNS['mountaincar']} and {PAPER_RUNS['cartpole']}); seed {ctx.seed}, run k of every cell uses "
-            "SeedSequence(seed, spawn_key=(k,)) on every variant, so a variant's runs pair with the base's.\n",
-            "Effect: the Hodges-Lehmann shift of the `bq-` method against its base (negative: fewer steps or "
-            "trials), its 95% interval; verdict codes **R** replicated, **N** not replicated, **I** inconclusive, "
-            "**T** not testable here (both at a bound), by the rule of `analysis/stats.py`, Holm-adjusted over "
-            "the task's claims on each variant. Table 2's claims (cliff walking) have no physics, so no variant "
-            "applies to them: their verdicts are those of REPRODUCTION.md.\n"]
+    head = [
+        "# Do the backward-Q claims survive real physics?\n",
+        *(
+            [
+                f"**Smoke test (`--quick`): a few runs per cell and small budgets. It shows that every variant and "
+                f"claim runs end to end; it is not evidence, and every verdict reads `{claims.SMOKE}`.**\n"
+            ]
+            if args.quick
+            else []
+        ),
+        f"Command: `python -m analysis.robustness {' '.join(argv if argv is not None else sys.argv[1:])}`  ",
+        f"Date: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; machine: {platform.machine()}, "
+        f"{os.cpu_count()} cores, Python {platform.python_version()}; workers {args.workers}; wall time "
+        f"{wall:.0f} s ({store.wall:.0f} s running {len(store.results) - store.resumed} runs"
+        f"{f', {store.resumed} more from the journal' if store.resumed else ''}); load average before: "
+        f"{os.getloadavg()[0]:.2f}.  ",
+        f"Physics `{ctx.physics}`; preset `{ctx.preset}`; runs per cell: {runs} (the paper's: "
+        f"{PAPER_RUNS['mountaincar']} and {PAPER_RUNS['cartpole']}); seed {ctx.seed}, run k of every cell uses "
+        "SeedSequence(seed, spawn_key=(k,)) on every variant, so a variant's runs pair with the base's.\n",
+        "Effect: the Hodges-Lehmann shift of the `bq-` method against its base (negative: fewer steps or "
+        "trials), its 95% interval; verdict codes **R** replicated, **N** not replicated, **I** inconclusive, "
+        "**T** not testable here (both at a bound), by the rule of `analysis/stats.py`, Holm-adjusted over "
+        "the task's claims on each variant. Table 2's claims (cliff walking) have no physics, so no variant "
+        "applies to them: their verdicts are those of REPRODUCTION.md.\n",
+    ]
     parts = []
     for t in TASKS:
         names = variant_names(t, ctx.physics)
         figure(t, results, names, args.out / f"robustness_{t}.png")
-        parts += [f"## {tasks.get(t).title}: Table {4 if t == 'mountaincar' else 6}'s claims\n",
-                  "\n".join(summary(t, results, names, args.quick)) + "\n",
-                  matrix(t, results, names, args.quick),
-                  f"![effect against perturbation size](robustness_{t}.png)\n"]
-    dr = ["## How far the finer integrations drift from the paper's Euler (cart-pole)\n",
-          "Per step: from random states within the failure bounds (|x| <= 2.4 m, |theta| <= 12 deg, velocities "
-          "in [-2, 2]) and a random action, |delta theta| (rad) after one 0.02 s step against the paper's explicit "
-          "Euler and against the reference (Eqs. 14, 16 as an ODE, RK4 with 200 sub-steps). Per trial: from "
-          "the same start with the same random actions, the share of trials whose failure step differs. "
-          "`drift.csv`.\n",
-          "| integration | per step vs paper: median, max | per step vs reference: median, max | trials failing "
-          "at another step than the paper's / the reference's | mean failure step |", "|---|---|---|---|---|"]
+        parts += [
+            f"## {tasks.get(t).title}: Table {4 if t == 'mountaincar' else 6}'s claims\n",
+            "\n".join(summary(t, results, names, args.quick)) + "\n",
+            matrix(t, results, names, args.quick),
+            f"![effect against perturbation size](robustness_{t}.png)\n",
+        ]
+    dr = [
+        "## How far the finer integrations drift from the paper's Euler (cart-pole)\n",
+        "Per step: from random states within the failure bounds (|x| <= 2.4 m, |theta| <= 12 deg, velocities "
+        "in [-2, 2]) and a random action, |delta theta| (rad) after one 0.02 s step against the paper's explicit "
+        "Euler and against the reference (Eqs. 14, 16 as an ODE, RK4 with 200 sub-steps). Per trial: from "
+        "the same start with the same random actions, the share of trials whose failure step differs. "
+        "`drift.csv`.\n",
+        "| integration | per step vs paper: median, max | per step vs reference: median, max | trials failing "
+        "at another step than the paper's / the reference's | mean failure step |",
+        "|---|---|---|---|---|",
+    ]
     for r in drifts:
-        dr.append(f"| {r['integration']} | {fmt(r['step_dtheta_paper_median'], 3)}, {fmt(r['step_dtheta_paper_max'], 3)}"
-                  f" | {fmt(r['step_dtheta_ref_median'], 3)}, {fmt(r['step_dtheta_ref_max'], 3)} | "
-                  f"{fmt(r['trial_fail_differs_from_paper'], 3)} / {fmt(r['trial_fail_differs_from_ref'], 3)} | "
-                  f"{fmt(r['trial_mean_fail_step'], 4)} |")
+        dr.append(
+            f"| {r['integration']} | {fmt(r['step_dtheta_paper_median'], 3)}, {fmt(r['step_dtheta_paper_max'], 3)}"
+            f" | {fmt(r['step_dtheta_ref_median'], 3)}, {fmt(r['step_dtheta_ref_max'], 3)} | "
+            f"{fmt(r['trial_fail_differs_from_paper'], 3)} / {fmt(r['trial_fail_differs_from_ref'], 3)} | "
+            f"{fmt(r['trial_mean_fail_step'], 4)} |"
+        )
     cost_text = ["## Cost\n", cost(ctx, store, args.workers)]
     from analysis.plan import load as load_plan
 
-    power = [power_section([{**r, "ci_low": str(r["ci_low"]), "ci_high": str(r["ci_high"])} for r in rows],
-                           load_plan()), ""]
+    power = [
+        power_section([{**r, "ci_low": str(r["ci_low"]), "ci_high": str(r["ci_high"])} for r in rows], load_plan()),
+        "",
+    ]
     atomic(args.out / "robustness.md", "\n".join(head + parts + power + dr + [""] + cost_text))
 
 

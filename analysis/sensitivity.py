@@ -16,22 +16,35 @@ from analysis import claims as C
 ALL = ("q", "sarsa", "adaptive-q", "sa-q", "eql", "esl")
 SCHEDULED = ("q", "sarsa", "sa-q")
 ALTERNATIVES = [  # (name, overrides per task, the base methods it concerns)
-    ("temperature decays faster (t_decay 0.95)",
-     {"cliffwalk": {"t_decay": 0.95}, "mountaincar": {"t_decay": 0.95}},
-     SCHEDULED),
-    ("temperature decays slower (t_decay 0.995)",
-     {"cliffwalk": {"t_decay": 0.995}, "mountaincar": {"t_decay": 0.995}},
-     SCHEDULED),
-    ("initial Q = 1 (optimistic) instead of 0",
-     {"cliffwalk": {"q_init": 1.0}, "mountaincar": {"q_init": 1.0}}, ALL),
-    ("fuzzy balancer: narrower memberships (qtilde_high / 2, dv_width / 2)",
-     {"cliffwalk": {"qtilde_high": 5.0, "dv_width": 0.5}, "mountaincar": {"qtilde_high": 5.0, "dv_width": 0.5}},
-     ("eql", "esl")),
-    ("fuzzy balancer: consequents T 0.2 / 0.02 instead of 0.5 / 0.05",
-     {"cliffwalk": {"t_low": 0.2, "t_vlow": 0.02}, "mountaincar": {"t_low": 0.2, "t_vlow": 0.02}}, ("eql", "esl")),
-    ("adaptive-q: TH_P 10, TH_N -10, C 10, beta 2, k 2",
-     {"cliffwalk": dict(th_p=10.0, th_n=-10.0, adaptive_c=10.0, beta=2.0, k=2.0),
-      "mountaincar": dict(th_p=10.0, th_n=-10.0, adaptive_c=10.0, beta=2.0, k=2.0)}, ("adaptive-q",)),
+    (
+        "temperature decays faster (t_decay 0.95)",
+        {"cliffwalk": {"t_decay": 0.95}, "mountaincar": {"t_decay": 0.95}},
+        SCHEDULED,
+    ),
+    (
+        "temperature decays slower (t_decay 0.995)",
+        {"cliffwalk": {"t_decay": 0.995}, "mountaincar": {"t_decay": 0.995}},
+        SCHEDULED,
+    ),
+    ("initial Q = 1 (optimistic) instead of 0", {"cliffwalk": {"q_init": 1.0}, "mountaincar": {"q_init": 1.0}}, ALL),
+    (
+        "fuzzy balancer: narrower memberships (qtilde_high / 2, dv_width / 2)",
+        {"cliffwalk": {"qtilde_high": 5.0, "dv_width": 0.5}, "mountaincar": {"qtilde_high": 5.0, "dv_width": 0.5}},
+        ("eql", "esl"),
+    ),
+    (
+        "fuzzy balancer: consequents T 0.2 / 0.02 instead of 0.5 / 0.05",
+        {"cliffwalk": {"t_low": 0.2, "t_vlow": 0.02}, "mountaincar": {"t_low": 0.2, "t_vlow": 0.02}},
+        ("eql", "esl"),
+    ),
+    (
+        "adaptive-q: TH_P 10, TH_N -10, C 10, beta 2, k 2",
+        {
+            "cliffwalk": dict(th_p=10.0, th_n=-10.0, adaptive_c=10.0, beta=2.0, k=2.0),
+            "mountaincar": dict(th_p=10.0, th_n=-10.0, adaptive_c=10.0, beta=2.0, k=2.0),
+        },
+        ("adaptive-q",),
+    ),
 ]
 
 
@@ -41,6 +54,7 @@ def _cell_for(ctx, overrides, concerned):
         if o and method.removeprefix("bq-") in concerned:
             return ctx.cell(task, method, **{**o, **over})
         return ctx.cell(task, method, **over)
+
     return cell_for
 
 
@@ -59,10 +73,13 @@ def cells(ctx):
 def report(ctx, store) -> str:
     ctx = _ctx(ctx)
     base = {r["claim"].split(" than ")[0]: r for r in C.evaluate(ctx, store)}
-    lines = ["### Sensitivity to the paper's open choices (equations physics)\n",
-             f"Each alternative changes one choice of the preset `{ctx.preset}` for the methods it concerns; "
-             "verdicts compared as if every claim were held out.\n",
-             "| alternative | verdicts changed (claim: default -> alternative) |", "|---|---|"]
+    lines = [
+        "### Sensitivity to the paper's open choices (equations physics)\n",
+        f"Each alternative changes one choice of the preset `{ctx.preset}` for the methods it concerns; "
+        "verdicts compared as if every claim were held out.\n",
+        "| alternative | verdicts changed (claim: default -> alternative) |",
+        "|---|---|",
+    ]
     for name, overrides, concerned in ALTERNATIVES:
         changed = []
         for r in C.evaluate(ctx, store, _cell_for(ctx, overrides, concerned)):

@@ -101,10 +101,19 @@ def compare(a, b, direction: str, paper_effect: float | None = None, bounds: tup
     a, b = np.asarray(a, float), np.asarray(b, float)
     nan = (int(np.sum(~np.isfinite(a))), int(np.sum(~np.isfinite(b))))
     a, b = a[np.isfinite(a)], b[np.isfinite(b)]
-    out = {"n": (a.size, b.size), "nan": nan, "paper_effect": paper_effect,
-           "mean_diff": float(a.mean() - b.mean()) if a.size and b.size else math.nan,
-           "effect": math.nan, "ci": (math.nan, math.nan), "mean_ci": (math.nan, math.nan), "p": math.nan,
-           "side": 0, "bound": None, "direction": direction}
+    out = {
+        "n": (a.size, b.size),
+        "nan": nan,
+        "paper_effect": paper_effect,
+        "mean_diff": float(a.mean() - b.mean()) if a.size and b.size else math.nan,
+        "effect": math.nan,
+        "ci": (math.nan, math.nan),
+        "mean_ci": (math.nan, math.nan),
+        "p": math.nan,
+        "side": 0,
+        "bound": None,
+        "direction": direction,
+    }
     if a.size < 2 or b.size < 2:
         return decide(out)
     out["bound"] = at_bound(a, b, bounds)
@@ -142,8 +151,10 @@ def decide(r: dict, p: float | None = None) -> dict:
 def adjust(results: list[dict]) -> list[dict]:
     """Holm-adjust the family's p-values and re-decide every verdict on them."""
     adjusted = holm([r["p"] for r in results])
-    return [decide({**r, "p_holm": q}, q) if "p" in r and r.get("side") is not None else r
-            for r, q in zip(results, adjusted)]
+    return [
+        decide({**r, "p_holm": q}, q) if "p" in r and r.get("side") is not None else r
+        for r, q in zip(results, adjusted)
+    ]
 
 
 # --- The confirmatory rule (analysis/plan.toml): effects on the baseline's gap, sized verdicts ---
@@ -227,8 +238,9 @@ def power(e: float, sd_a: float, sd_b: float, gap_b: float, n: int, alpha: float
     return 1.0 if se == 0 else float(norm.cdf(e / se - z_of(alpha, m)))
 
 
-def runs_for_power(e: float, sd_a: float, sd_b: float, gap_b: float, alpha: float, m: int,
-                   target: float = 0.9) -> float:
+def runs_for_power(
+    e: float, sd_a: float, sd_b: float, gap_b: float, alpha: float, m: int, target: float = 0.9
+) -> float:
     """The least n per arm with ``power`` >= target (closed form; inf when e <= 0)."""
     if not (e > 0 and gap_b != 0):
         return math.inf
@@ -249,21 +261,39 @@ def mde(sd_a: float, sd_b: float, gap_b: float, n: int, alpha: float, m: int, ta
     return float(e) if e <= 1 else math.inf  # e cannot pass 1 (A at the best value): not detectable
 
 
-def decide_shift(a, b, best: float, paper: float | None, alpha: float, m: int, margin: float,
-                 bounds: tuple = (), at: float = AT_BOUND, n_boot: int = N_BOOT, seed: int = 0) -> dict:
+def decide_shift(
+    a,
+    b,
+    best: float,
+    paper: float | None,
+    alpha: float,
+    m: int,
+    margin: float,
+    bounds: tuple = (),
+    at: float = AT_BOUND,
+    n_boot: int = N_BOOT,
+    seed: int = 0,
+) -> dict:
     """The sized comparison of one claim: e, its interval at 1 - alpha/m, the verdict. ``bounds``:
     the values the metric cannot pass (its best first); at one of them in >= ``at`` of both
     samples, the claim is not testable here."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     nan = (int(np.sum(~np.isfinite(a))), int(np.sum(~np.isfinite(b))))
     a, b = a[np.isfinite(a)], b[np.isfinite(b)]
-    out = {"n": (a.size, b.size), "nan": nan, "paper_effect": paper, "effect": math.nan, "sd": math.nan,
-           "ci": (math.nan, math.nan), "z": z_of(alpha, m), "bound": None,
-           "mean_diff": float(a.mean() - b.mean()) if a.size and b.size else math.nan}
+    out = {
+        "n": (a.size, b.size),
+        "nan": nan,
+        "paper_effect": paper,
+        "effect": math.nan,
+        "sd": math.nan,
+        "ci": (math.nan, math.nan),
+        "z": z_of(alpha, m),
+        "bound": None,
+        "mean_diff": float(a.mean() - b.mean()) if a.size and b.size else math.nan,
+    }
     if a.size < 2 or b.size < 2:
         return {**out, "verdict": "inconclusive"}
-    out["bound"] = bound = next((v for v in (best, *bounds) if np.mean(a == v) >= at and np.mean(b == v) >= at),
-                                None)
+    out["bound"] = bound = next((v for v in (best, *bounds) if np.mean(a == v) >= at and np.mean(b == v) >= at), None)
     if bound is not None or np.mean(b) == best:
         return {**out, "bound": best if bound is None else bound, "verdict": "not testable here"}
     e = gap_effect(a, b, best)
@@ -272,8 +302,9 @@ def decide_shift(a, b, best: float, paper: float | None, alpha: float, m: int, m
     return {**out, "effect": e, "sd": sd, "ci": (lo, hi), "verdict": sized_verdict(lo, hi, paper, margin)}
 
 
-def simulated_power(draw_a, draw_b, best: float, n: int, alpha: float, m: int, sims: int = 400,
-                    n_boot: int = 400, seed: int = 0) -> float:
+def simulated_power(
+    draw_a, draw_b, best: float, n: int, alpha: float, m: int, sims: int = 400, n_boot: int = 400, seed: int = 0
+) -> float:
     """Pr(lo > 0) by simulation: ``draw_a(rng, n)``, ``draw_b(rng, n)`` give one experiment's runs,
     decided by the same interval as ``decide_shift``."""
     rng = np.random.default_rng(seed)
@@ -287,6 +318,7 @@ def simulated_power(draw_a, draw_b, best: float, n: int, alpha: float, m: int, s
 
 
 # --- Trends over a grid (Figs. 5 and 13): a stratified Jonckheere-Terpstra statistic ---
+
 
 def trend_tau(groups: list[list[np.ndarray]]) -> float:
     """Kendall-type trend of a grid: ``groups[s][k]`` are the runs at level k (increasing) of
@@ -306,16 +338,18 @@ def trend_tau(groups: list[list[np.ndarray]]) -> float:
     return float(num / den) if den else math.nan
 
 
-def trend_test(groups: list[list[np.ndarray]], alpha: float, m: int, margin: float, n_boot: int = 1000,
-               seed: int = 0) -> dict:
+def trend_test(
+    groups: list[list[np.ndarray]], alpha: float, m: int, margin: float, n_boot: int = 1000, seed: int = 0
+) -> dict:
     """tau, its interval tau +- z sd_boot at 1 - alpha/m (runs resampled within each grid cell),
     and ``sized_verdict`` without a paper's size (the paper gives none for its trends): replicated
     (lo > 0, the direction), reversed (hi < 0), no effect (inside +-margin), else inconclusive."""
     groups = [[np.asarray(g, float)[np.isfinite(g)] for g in strata] for strata in groups]
     tau = trend_tau(groups)
     rng = np.random.default_rng(seed)
-    boots = [trend_tau([[g[rng.integers(0, g.size, g.size)] for g in strata] for strata in groups])
-             for _ in range(n_boot)]
+    boots = [
+        trend_tau([[g[rng.integers(0, g.size, g.size)] for g in strata] for strata in groups]) for _ in range(n_boot)
+    ]
     sd = float(np.std(boots, ddof=1))
     z = z_of(alpha, m)
     lo, hi = tau - z * sd, tau + z * sd

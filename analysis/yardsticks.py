@@ -103,7 +103,8 @@ def physics(x, xd, th, thd, a):
     force = 5.0 * (a - 2)
     sin, cos = math.sin(th), math.cos(th)
     tacc = ((1.0 + 0.1) * 9.8 * sin - cos * (force + 0.1 * 0.5 * thd * thd * sin)) / (
-        (4.0 / 3.0) * (1.0 + 0.1) * 0.5 - 0.1 * 0.5 * cos * cos)
+        (4.0 / 3.0) * (1.0 + 0.1) * 0.5 - 0.1 * 0.5 * cos * cos
+    )
     xacc = (force + 0.1 * 0.5 * (thd * thd * sin - tacc * cos)) / (1.0 + 0.1)
     xd += 0.02 * xacc
     x += 0.02 * xd
@@ -186,5 +187,9 @@ def backward_sarsa(Q, rng, T, alpha, gamma, alpha_b, gamma_b, trials, max_steps,
 
 def memory(max_steps: int):
     """The record backward_sarsa takes: (s, a, r, s') arrays of ``max_steps`` rows."""
-    return (np.zeros(max_steps, np.int64), np.zeros(max_steps, np.int64), np.zeros(max_steps),
-            np.zeros(max_steps, np.int64))
+    return (
+        np.zeros(max_steps, np.int64),
+        np.zeros(max_steps, np.int64),
+        np.zeros(max_steps),
+        np.zeros(max_steps, np.int64),
+    )

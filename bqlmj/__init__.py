@@ -17,8 +17,13 @@ def _headless_gl() -> None:
     """With no display and no ``MUJOCO_GL``, pick EGL (or OSMesa) before MuJoCo loads, so that
     ``render_mode="rgb_array"`` works headless instead of failing on GLFW (and aborting the
     next env). Left alone when the user chose, a display exists, or MuJoCo is loaded already."""
-    if (os.environ.get("MUJOCO_GL") or not sys.platform.startswith("linux") or os.environ.get("DISPLAY")
-            or os.environ.get("WAYLAND_DISPLAY") or "mujoco" in sys.modules):
+    if (
+        os.environ.get("MUJOCO_GL")
+        or not sys.platform.startswith("linux")
+        or os.environ.get("DISPLAY")
+        or os.environ.get("WAYLAND_DISPLAY")
+        or "mujoco" in sys.modules
+    ):
         return
     from ctypes.util import find_library
 
@@ -37,10 +42,19 @@ _headless_gl()
 # reward_threshold: the cart-pole's return is 0 only for a trial that never fails (balanced to
 # the time limit). The mountain car and the cliff walk start anywhere, so no one return
 # means solved; they have none.
-gymnasium.register("bqlmj/CartPole-v0", entry_point="bqlmj.tasks.cartpole:CartPoleEnv",
-                   vector_entry_point="bqlmj.tasks.vector:CartPoleVectorEnv", max_episode_steps=120_000,
-                   reward_threshold=0.0, disable_env_checker=True)
-gymnasium.register("bqlmj/MountainCar-v0", entry_point="bqlmj.tasks.mountaincar:MountainCarEnv",
-                   vector_entry_point="bqlmj.tasks.vector:MountainCarVectorEnv", max_episode_steps=2500,
-                   disable_env_checker=True)
+gymnasium.register(
+    "bqlmj/CartPole-v0",
+    entry_point="bqlmj.tasks.cartpole:CartPoleEnv",
+    vector_entry_point="bqlmj.tasks.vector:CartPoleVectorEnv",
+    max_episode_steps=120_000,
+    reward_threshold=0.0,
+    disable_env_checker=True,
+)
+gymnasium.register(
+    "bqlmj/MountainCar-v0",
+    entry_point="bqlmj.tasks.mountaincar:MountainCarEnv",
+    vector_entry_point="bqlmj.tasks.vector:MountainCarVectorEnv",
+    max_episode_steps=2500,
+    disable_env_checker=True,
+)
 gymnasium.register("bqlmj/CliffWalk-v0", entry_point="bqlmj.tasks.cliffwalk:CliffWalkEnv", disable_env_checker=True)

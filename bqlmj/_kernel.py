@@ -13,8 +13,22 @@
 # path. It is never imported as it stands.
 import math
 
-from bqlmj.loop import (FAULT, FAULT_Q, FAULT_STATE, FAULT_STOPPED, FAULT_TEMPERATURE, POLL_MASK, TR_ACTION,
-                        TR_DELTA, TR_INDEX, TR_REWARD, TR_TEMP, fault, finite_state, phase_over)
+from bqlmj.loop import (
+    FAULT,
+    FAULT_Q,
+    FAULT_STATE,
+    FAULT_STOPPED,
+    FAULT_TEMPERATURE,
+    POLL_MASK,
+    TR_ACTION,
+    TR_DELTA,
+    TR_INDEX,
+    TR_REWARD,
+    TR_TEMP,
+    fault,
+    finite_state,
+    phase_over,
+)
 from bqlmj.methods.backward import replay
 from bqlmj.methods.common import greedy
 

@@ -12,8 +12,10 @@ USAGE = "usage: bqlmj {train,variants} ... | bqlmj --version | bqlmj --help"
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if not argv or argv[0] in ("-h", "--help"):
-        print(USAGE + "\n\n  train     learn a task under the paper's protocol (python -m bqlmj.train)\n"
-              "  variants  write the physics variants' models (python -m bqlmj.variants)")
+        print(
+            USAGE + "\n\n  train     learn a task under the paper's protocol (python -m bqlmj.train)\n"
+            "  variants  write the physics variants' models (python -m bqlmj.variants)"
+        )
         return 0 if argv else 2
     if argv[0] == "--version":
         from bqlmj import __version__

@@ -20,6 +20,7 @@ from bqlmj.physics import PHYSICS
 
 TASKS = tasks.names()  # the paper's three; tasks.names() also lists any registered since
 from bqlmj.tasks.cartpole import INTEGRATORS  # noqa: E402 (the readings of Eqs. 13, 15)
+
 TEST_POLICIES = ("greedy", "boltzmann")
 SARSA_FORWARD = ("eq3", "eq9")  # readings of Algorithm 6's forward update
 TEST_STARTS = ("drawn", "rest")  # readings of the mountain car's test starts
@@ -35,14 +36,25 @@ def _f(default, help: str, choices: tuple | None = None):
 class Config:
     task: str
     method: str
-    physics: str = _f("equations", "who computes the dynamics: the paper's closed forms, MuJoCo's accelerations "
-                      "with the paper's integration, or MuJoCo's mj_step", PHYSICS)
+    physics: str = _f(
+        "equations",
+        "who computes the dynamics: the paper's closed forms, MuJoCo's accelerations "
+        "with the paper's integration, or MuJoCo's mj_step",
+        PHYSICS,
+    )
     model_file: str = _f("", "MJCF model for the mujoco physics (default: the packaged models/<task>.xml)")
-    variant: str = _f("", "a MuJoCo physics variant (bqlmj.variants): friction, sub-steps, masses, noise, ... "
-                      "(default: none, the paper's physics)")
+    variant: str = _f(
+        "",
+        "a MuJoCo physics variant (bqlmj.variants): friction, sub-steps, masses, noise, ... "
+        "(default: none, the paper's physics)",
+    )
     angle_unit: str = _f("rad", "cart-pole: deg is the reading with degrees inside Eqs. (13)-(16)", ("rad", "deg"))
-    integrator: str = _f("explicit", "CHOICE (cart-pole): explicit as Eqs. (13), (15) are written, or semi-implicit "
-                         "(velocities first, as MuJoCo's Euler; mujoco-native always is)", INTEGRATORS)
+    integrator: str = _f(
+        "explicit",
+        "CHOICE (cart-pole): explicit as Eqs. (13), (15) are written, or semi-implicit "
+        "(velocities first, as MuJoCo's Euler; mujoco-native always is)",
+        INTEGRATORS,
+    )
     preset: str = _f("uncalibrated", "the named set of open choices these defaults came from (bqlmj/presets/)")
     alpha: float = _f(0.5, "learning rate, Eqs. (1), (3); adaptive-q's initial alpha")
     gamma: float = _f(0.95, "discount, Eqs. (1), (3); adaptive-q's initial gamma")
@@ -64,23 +76,36 @@ class Config:
     nu: float = _f(0.9, "eql/esl: weighting factor nu of Eq. (7), 0 < nu < 1")
     t_low: float = _f(0.5, "CHOICE, eql/esl: T of the fuzzy consequent Low")
     t_vlow: float = _f(0.05, "CHOICE, eql/esl: T of the fuzzy consequent VLow")
-    qtilde_high: float = _f(10.0, "CHOICE, eql/esl: Q~ at which \"Q~ is Low\" reaches 0")
+    qtilde_high: float = _f(10.0, 'CHOICE, eql/esl: Q~ at which "Q~ is Low" reaches 0')
     dv_width: float = _f(1.0, "CHOICE, eql/esl: Delta V from -width (fully Neg) to +width (fully Pos)")
-    replay_cutoff: bool = _f(False, "CHOICE: replay also after an episode cut off by its step limit "
-                             "(the paper: not in the mountain car)")
+    replay_cutoff: bool = _f(
+        False, "CHOICE: replay also after an episode cut off by its step limit (the paper: not in the mountain car)"
+    )
     episodes: int = _f(300, "cliff: goal arrivals; mountain car: learning episodes; cart-pole: most trials")
     max_steps: int = _f(100_000, "step limit of a learning episode (cart-pole: the success length)")
     test_max_steps: int = _f(40, "step limit of a test episode")
     test_episodes: int = _f(40, "mountain car: test starts")
-    test_policy: str = _f("greedy", "CHOICE: how test episodes act: greedy, or boltzmann (the method's own "
-                          "selection at the last learning episode's temperature, no updates)", TEST_POLICIES)
+    test_policy: str = _f(
+        "greedy",
+        "CHOICE: how test episodes act: greedy, or boltzmann (the method's own "
+        "selection at the last learning episode's temperature, no updates)",
+        TEST_POLICIES,
+    )
     protocol_seed: int = _f(2013, "mountain car: seed of the shared learning and test starts")
-    sarsa_forward: str = _f("eq3", "CHOICE (bq-sarsa): the forward update of Algorithm 6, Sarsa's Eq. (3), or "
-                            "Eq. (9) (Q-learning's max) as the algorithm writes it", SARSA_FORWARD)
-    test_starts: str = _f("drawn", "CHOICE (mountain car): test from the drawn starts, or from rest (their x, "
-                          "v = 0)", TEST_STARTS)
-    starts: str = _f("full", "CHOICE (mountain car): random starts over the full state space, or valley "
-                     "(x ~ U(-0.6, -0.4), v = 0)", ("full", "valley"))
+    sarsa_forward: str = _f(
+        "eq3",
+        "CHOICE (bq-sarsa): the forward update of Algorithm 6, Sarsa's Eq. (3), or "
+        "Eq. (9) (Q-learning's max) as the algorithm writes it",
+        SARSA_FORWARD,
+    )
+    test_starts: str = _f(
+        "drawn", "CHOICE (mountain car): test from the drawn starts, or from rest (their x, v = 0)", TEST_STARTS
+    )
+    starts: str = _f(
+        "full",
+        "CHOICE (mountain car): random starts over the full state space, or valley (x ~ U(-0.6, -0.4), v = 0)",
+        ("full", "valley"),
+    )
 
     @property
     def base_method(self) -> str:
@@ -135,7 +160,7 @@ def load_preset(name: str) -> dict:
     except RecursionError:
         raise ValueError(f"preset {name!r}: {path} is nested too deeply to be a preset") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("tasks", {}), dict):
-        raise ValueError(f"preset {name!r}: {path} must be a JSON object with a \"tasks\" object")
+        raise ValueError(f'preset {name!r}: {path} must be a JSON object with a "tasks" object')
     check_preset(doc, f"preset {name!r}")
     return doc
 
@@ -146,8 +171,10 @@ def _known(what: str, key, allowed, where: str) -> None:
 
     if key not in allowed:
         near = difflib.get_close_matches(str(key), [str(a) for a in allowed], n=1, cutoff=0.5)
-        raise ValueError(f"{where}: unknown {what} {key!r}" + (f" (did you mean {near[0]!r}?)" if near else
-                                                               f"; choose from {', '.join(map(str, allowed))}"))
+        raise ValueError(
+            f"{where}: unknown {what} {key!r}"
+            + (f" (did you mean {near[0]!r}?)" if near else f"; choose from {', '.join(map(str, allowed))}")
+        )
 
 
 def check_preset(doc: dict, where: str) -> None:
@@ -160,7 +187,7 @@ def check_preset(doc: dict, where: str) -> None:
     for task, entry in doc.get("tasks", {}).items():
         _known("task", task, tasks.names(), where)
         if not isinstance(entry, dict):
-            raise ValueError(f"{where}: tasks.{task} must be an object with \"all\" and \"methods\"")
+            raise ValueError(f'{where}: tasks.{task} must be an object with "all" and "methods"')
         for key in entry:
             _known("key", key, ("all", "methods"), f"{where}: tasks.{task}")
         groups = [("all", entry.get("all", {}))] + [(f"methods.{m}", v) for m, v in entry.get("methods", {}).items()]
@@ -188,8 +215,16 @@ def default_config(task: str, method: str, preset: str = DEFAULT_PRESET, **overr
         raise ValueError(f"unknown method {method!r}; choose from {', '.join(methods.names())} or all")
     paper = spec.paper
     base = method.removeprefix("bq-")
-    cfg = Config(task=task, method=method, alpha=paper["alpha"].get(base, Config.alpha), gamma=paper["gamma"],
-                 alpha_b=paper["alpha_b"], gamma_b=paper["gamma_b"], preset=preset, **spec.defaults)
+    cfg = Config(
+        task=task,
+        method=method,
+        alpha=paper["alpha"].get(base, Config.alpha),
+        gamma=paper["gamma"],
+        alpha_b=paper["alpha_b"],
+        gamma_b=paper["gamma_b"],
+        preset=preset,
+        **spec.defaults,
+    )
     unknown = set(overrides) - {f.name for f in dataclasses.fields(Config)}
     if unknown:
         raise ValueError(f"unknown configuration field(s): {', '.join(sorted(unknown))}")
@@ -222,29 +257,46 @@ def validate(cfg: Config) -> None:
     spec = tasks.get(cfg.task)
     _check(cfg.method in methods.names(), f"unknown method {cfg.method!r}; choose from {', '.join(methods.names())}")
     _check(cfg.physics in PHYSICS, f"unknown physics {cfg.physics!r}; choose from {', '.join(PHYSICS)}")
-    _check(cfg.physics in spec.physics, f"the {cfg.task} has no physics {cfg.physics}: use --physics "
-           f"{' or '.join(spec.physics)}")
+    _check(
+        cfg.physics in spec.physics,
+        f"the {cfg.task} has no physics {cfg.physics}: use --physics {' or '.join(spec.physics)}",
+    )
     _check(cfg.angle_unit in ("rad", "deg"), f"angle_unit must be rad or deg, got {cfg.angle_unit!r}")
-    _check(cfg.angle_unit == "rad" or (cfg.task == "cartpole" and cfg.physics == "equations"),
-           "angle_unit deg is a reading of Eqs. (13)-(16): cart-pole with --physics equations only")
+    _check(
+        cfg.angle_unit == "rad" or (cfg.task == "cartpole" and cfg.physics == "equations"),
+        "angle_unit deg is a reading of Eqs. (13)-(16): cart-pole with --physics equations only",
+    )
     _check(cfg.integrator in INTEGRATORS, f"integrator must be one of {', '.join(INTEGRATORS)}, got {cfg.integrator!r}")
-    _check(cfg.integrator in spec.integrators,
-           "integrator is a reading of the cart-pole's Eqs. (13), (15); Eq. (12) fixes the mountain car's")
-    _check(cfg.task != "cartpole" or cfg.physics != "mujoco-native" or cfg.integrator == "semi-implicit",
-           "mujoco-native integrates with mj_step (semi-implicit): use --physics mujoco for --integrator explicit")
+    _check(
+        cfg.integrator in spec.integrators,
+        "integrator is a reading of the cart-pole's Eqs. (13), (15); Eq. (12) fixes the mountain car's",
+    )
+    _check(
+        cfg.task != "cartpole" or cfg.physics != "mujoco-native" or cfg.integrator == "semi-implicit",
+        "mujoco-native integrates with mj_step (semi-implicit): use --physics mujoco for --integrator explicit",
+    )
     _check(cfg.angle_unit == "rad" or cfg.integrator == "explicit", "angle_unit deg goes with integrator explicit")
     _check(cfg.starts in ("full", "valley"), f"starts must be full or valley, got {cfg.starts!r}")
     _check(cfg.starts == "full" or cfg.task == "mountaincar", "starts valley is a reading of the mountain car's starts")
-    _check(cfg.sarsa_forward in SARSA_FORWARD,
-           f"sarsa_forward must be one of {', '.join(SARSA_FORWARD)}, got {cfg.sarsa_forward!r}")
-    _check(cfg.sarsa_forward == "eq3" or cfg.method == "bq-sarsa",
-           "sarsa_forward eq9 is a reading of Algorithm 6: method bq-sarsa only")
-    _check(cfg.test_starts in TEST_STARTS, f"test_starts must be one of {', '.join(TEST_STARTS)}, got {cfg.test_starts!r}")
-    _check(cfg.test_starts == "drawn" or cfg.task == "mountaincar", "test_starts rest is a reading of the mountain car's")
-    _check(cfg.test_policy in TEST_POLICIES,
-           f"test_policy must be one of {', '.join(TEST_POLICIES)}, got {cfg.test_policy!r}")
-    _check(not cfg.model_file or cfg.physics != "equations",
-           "--model-file needs --physics mujoco or mujoco-native")
+    _check(
+        cfg.sarsa_forward in SARSA_FORWARD,
+        f"sarsa_forward must be one of {', '.join(SARSA_FORWARD)}, got {cfg.sarsa_forward!r}",
+    )
+    _check(
+        cfg.sarsa_forward == "eq3" or cfg.method == "bq-sarsa",
+        "sarsa_forward eq9 is a reading of Algorithm 6: method bq-sarsa only",
+    )
+    _check(
+        cfg.test_starts in TEST_STARTS, f"test_starts must be one of {', '.join(TEST_STARTS)}, got {cfg.test_starts!r}"
+    )
+    _check(
+        cfg.test_starts == "drawn" or cfg.task == "mountaincar", "test_starts rest is a reading of the mountain car's"
+    )
+    _check(
+        cfg.test_policy in TEST_POLICIES,
+        f"test_policy must be one of {', '.join(TEST_POLICIES)}, got {cfg.test_policy!r}",
+    )
+    _check(not cfg.model_file or cfg.physics != "equations", "--model-file needs --physics mujoco or mujoco-native")
     if cfg.variant:
         from bqlmj import variants
 
@@ -262,16 +314,22 @@ def validate(cfg: Config) -> None:
     _check(cfg.t_vlow < cfg.t_low, f"t_vlow must be below t_low, got {cfg.t_vlow!r} >= {cfg.t_low!r}")
     _check(0.0 < cfg.nu < 1.0, f"nu must be in (0, 1), got {cfg.nu!r}")
     _check(cfg.beta >= 1.0 and cfg.k >= 1.0, f"beta and k must be >= 1 (Algorithm 3), got {cfg.beta!r}, {cfg.k!r}")
-    _check(math.isfinite(cfg.q_init) and math.isfinite(cfg.th_p) and math.isfinite(cfg.th_n),
-           "q_init, th_p and th_n must be finite")
+    _check(
+        math.isfinite(cfg.q_init) and math.isfinite(cfg.th_p) and math.isfinite(cfg.th_n),
+        "q_init, th_p and th_n must be finite",
+    )
     _check(cfg.th_n < cfg.th_p, f"th_n must be below th_p, got {cfg.th_n!r} >= {cfg.th_p!r}")
     # Upper bounds keep every array a run allocates (per-episode results, the replay record of
     # 40 bytes a step) within a few hundred MB, and every count within int64.
     for name, high in (("episodes", MAX_EPISODES), ("max_steps", MAX_STEPS)):
         v = getattr(cfg, name)
         _check(isinstance(v, int) and 1 <= v <= high, f"{name} must be an integer in 1..{high:,}, got {v!r}")
-    _check(isinstance(cfg.test_max_steps, int) and 0 <= cfg.test_max_steps <= MAX_TEST_STEPS,
-           f"test_max_steps must be in 0..{MAX_TEST_STEPS:,}, got {cfg.test_max_steps!r}")
-    _check(isinstance(cfg.test_episodes, int) and 0 <= cfg.test_episodes <= MAX_EPISODES,
-           f"test_episodes must be in 0..{MAX_EPISODES:,}, got {cfg.test_episodes!r}")
+    _check(
+        isinstance(cfg.test_max_steps, int) and 0 <= cfg.test_max_steps <= MAX_TEST_STEPS,
+        f"test_max_steps must be in 0..{MAX_TEST_STEPS:,}, got {cfg.test_max_steps!r}",
+    )
+    _check(
+        isinstance(cfg.test_episodes, int) and 0 <= cfg.test_episodes <= MAX_EPISODES,
+        f"test_episodes must be in 0..{MAX_EPISODES:,}, got {cfg.test_episodes!r}",
+    )
     _check(0 <= cfg.protocol_seed < 2**63, f"protocol_seed must be in 0..2**63-1, got {cfg.protocol_seed!r}")

@@ -105,8 +105,10 @@ class _Quantize(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
         gym.utils.RecordConstructorArgs.__init__(self)
         gym.ObservationWrapper.__init__(self, env)
         if not isinstance(env.observation_space, gym.spaces.Box) or env.observation_space.shape != (self.dim,):
-            raise ValueError(f"{type(self).__name__} quantizes the {self.task}'s {self.dim}-dimensional state; "
-                             f"got {env.unwrapped} with observations {env.observation_space}")
+            raise ValueError(
+                f"{type(self).__name__} quantizes the {self.task}'s {self.dim}-dimensional state; "
+                f"got {env.unwrapped} with observations {env.observation_space}"
+            )
         self._fn = fn
         self.observation_space = gym.spaces.Discrete(n)
 

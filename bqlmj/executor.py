@@ -136,8 +136,7 @@ class Executor:
     Leaving the block (normally, or by Ctrl-C / SIGTERM / an error) stops every worker.
     """
 
-    def __init__(self, workers: int = 1, kind: str = "local", ray_address: str | None = None,
-                 chunksize: int = 1):
+    def __init__(self, workers: int = 1, kind: str = "local", ray_address: str | None = None, chunksize: int = 1):
         if kind not in EXECUTORS:
             raise ValueError(f"unknown executor {kind!r}; choose from {', '.join(EXECUTORS)}")
         self.workers, self.kind, self.ray_address, self.chunksize = workers, kind, ray_address, max(1, chunksize)

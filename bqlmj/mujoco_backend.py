@@ -59,17 +59,21 @@ _ADDRESSES = [ctypes.cast(_LIB.mj_forward, ctypes.c_void_p).value, ctypes.cast(_
 
 
 if numba.config.DISABLE_JIT:  # plain Python: through ctypes
+
     def _call(fn, model, data):
         """Call the C function ``void fn(const mjModel*, mjData*)`` at address ``fn``."""
         ctypes.CFUNCTYPE(None, ctypes.c_size_t, ctypes.c_size_t)(int(fn))(int(model), int(data))
 else:
+
     @intrinsic
     def _call(typingctx, fn, model, data):
         """Call the C function ``void fn(const mjModel*, mjData*)`` at address ``fn``."""
+
         def codegen(context, builder, signature, args):
             fnty = ir.FunctionType(ir.VoidType(), [ir.IntType(64), ir.IntType(64)])
             builder.call(builder.inttoptr(args[0], fnty.as_pointer()), [args[1], args[2]])
             return context.get_dummy_value()
+
         return types.void(fn, model, data), codegen
 
 
@@ -83,6 +87,7 @@ def mj_forward(ptr):
 @njit
 def mj_step(ptr):
     _call(ptr[STEP], ptr[MODEL], ptr[DATA])
+
 
 _WARNINGS: list[str] = []
 mujoco.set_mju_user_warning(_WARNINGS.append)  # instead of stderr and MUJOCO_LOG.TXT
@@ -115,8 +120,9 @@ def _spec(task):
 BIG_MODEL = 20_000_000  # bytes: a model this large takes seconds to compile, and says so
 
 
-def load_model(task, path: str | os.PathLike | None = None, timestep: float | None = None,
-               text: str | None = None) -> mujoco.MjModel:
+def load_model(
+    task, path: str | os.PathLike | None = None, timestep: float | None = None, text: str | None = None
+) -> mujoco.MjModel:
     """The task's MJCF model (``task``: a name or a ``TaskSpec``; ``text``: the MJCF itself,
     instead of a file); ValueError naming the problem if it is missing or unfit
     (``timestep``: the one the task needs, by default its spec's)."""
@@ -127,8 +133,12 @@ def load_model(task, path: str | os.PathLike | None = None, timestep: float | No
     if text is None and not path.is_file():
         raise ValueError(f"{where} does not exist")
     if text is None and path.stat().st_size > BIG_MODEL:
-        print(f"bqlmj: loading {where} ({path.stat().st_size / 1e6:.0f} MB): MuJoCo compiles it in every process "
-              "that steps it", file=sys.stderr, flush=True)
+        print(
+            f"bqlmj: loading {where} ({path.stat().st_size / 1e6:.0f} MB): MuJoCo compiles it in every process "
+            "that steps it",
+            file=sys.stderr,
+            flush=True,
+        )
     try:
         model = mujoco.MjModel.from_xml_string(text) if text is not None else mujoco.MjModel.from_xml_path(str(path))
     except ValueError as e:
@@ -184,8 +194,10 @@ def model_digest(task, path: str | os.PathLike | None = None, variant: str = "")
     buf = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
     mujoco.mj_saveModel(model, None, buf)
     files = [f for f in model_files(path) if f.is_file()]
-    return {"files": {str(f.relative_to(path.parent)): hashlib.sha256(f.read_bytes()).hexdigest() for f in files},
-            "compiled": hashlib.sha256(buf.tobytes()).hexdigest()}
+    return {
+        "files": {str(f.relative_to(path.parent)): hashlib.sha256(f.read_bytes()).hexdigest() for f in files},
+        "compiled": hashlib.sha256(buf.tobytes()).hexdigest(),
+    }
 
 
 class Extras(NamedTuple):
@@ -210,6 +222,7 @@ def _mujoco_step(name, set_state, mj, finish):
     could carry the same symbol for different tasks' steps: loaded into one process, the
     second kernel then called the first one's step (a cart-pole run after a mountain-car run
     stepped the mountain car's physics)."""
+
     def step(state, action, p):
         params, qpos, qvel, qacc, ctrl, ptr, extras = p
         set_state(state, action, params, qpos, qvel, ctrl)
@@ -250,8 +263,11 @@ def step_function(spec, physics: str, integrator: str, variant: bool = False):
     m = _spec(spec).mujoco
     name = "_".join(("step", spec.name, physics, integrator) + (("variant",) if variant else ())).replace("-", "_")
     if name not in globals():
-        globals()[name] = (_mujoco_step(name, m.set, mj_forward, m.advance[integrator]) if physics == "mujoco"
-                           else _mujoco_step(name, m.set, mj_step, m.read))
+        globals()[name] = (
+            _mujoco_step(name, m.set, mj_forward, m.advance[integrator])
+            if physics == "mujoco"
+            else _mujoco_step(name, m.set, mj_step, m.read)
+        )
     return globals()[name]
 
 
@@ -259,8 +275,11 @@ class MuJoCoBackend(Backend):
     def check(self) -> None:
         """Raise MuJoCoWarning if MuJoCo warned since the last check."""
         data = self.keepalive[1]
-        counts = {mujoco.mjtWarning(i).name: data.warning[i].number for i in range(len(data.warning))
-                  if data.warning[i].number}
+        counts = {
+            mujoco.mjtWarning(i).name: data.warning[i].number
+            for i in range(len(data.warning))
+            if data.warning[i].number
+        }
         if counts or _WARNINGS:
             messages = "; ".join(dict.fromkeys(_WARNINGS)) or "no message"
             _WARNINGS.clear()
@@ -289,12 +308,25 @@ def model_timestep(spec, variant: str = "", params=None) -> float:
 def _extras(spec, v, rng=None) -> Extras:
     n = len(spec.state_names)
     obs_sd = np.array(v.obs_sd if v else (), dtype=np.float64)
-    return Extras(v.substeps if v else 1, float(v.force_sd) if v else 0.0, obs_sd, np.zeros(n),
-                  rng if rng is not None else np.random.default_rng(0))
+    return Extras(
+        v.substeps if v else 1,
+        float(v.force_sd) if v else 0.0,
+        obs_sd,
+        np.zeros(n),
+        rng if rng is not None else np.random.default_rng(0),
+    )
 
 
-def make(spec, physics: str, params, model_file=None, integrator: str = "explicit", variant: str = "",
-         text: str | None = None, rng=None) -> MuJoCoBackend:
+def make(
+    spec,
+    physics: str,
+    params,
+    model_file=None,
+    integrator: str = "explicit",
+    variant: str = "",
+    text: str | None = None,
+    rng=None,
+) -> MuJoCoBackend:
     """The backend of ``spec`` under ``physics``, on ``model_file`` or the physics
     variant's model (``text``: the MJCF itself, a randomized variant's draw); the variant
     has been checked against them by ``physics.backend``."""
@@ -306,10 +338,14 @@ def make(spec, physics: str, params, model_file=None, integrator: str = "explici
     p = (arr, data.qpos, data.qvel, data.qacc, data.ctrl, ptr, _extras(spec, v, rng))
     extras = p[-1]
     step = step_function(spec, physics, integrator, variant=extras.force_sd > 0.0 or extras.substeps != 1)
-    b = MuJoCoBackend(spec.name, physics, step, p, arr, keepalive=(model, data),
-                      sense=sense if extras.obs_sd.shape[0] else exact)
-    b.remake = (lambda seed, run: _for_run(b, spec, physics, params, model_file, integrator, v, seed, run)) \
-        if v is not None and v.per_run else None
+    b = MuJoCoBackend(
+        spec.name, physics, step, p, arr, keepalive=(model, data), sense=sense if extras.obs_sd.shape[0] else exact
+    )
+    b.remake = (
+        (lambda seed, run: _for_run(b, spec, physics, params, model_file, integrator, v, seed, run))
+        if v is not None and v.per_run
+        else None
+    )
     return b
 
 

@@ -59,8 +59,9 @@ class Backend:
         """Raise if the physics reported a fault since the last check (MuJoCo's warnings)."""
 
 
-def backend(spec, physics: str, params, model_file: str | None = None, integrator: str = "explicit",
-            variant: str = "") -> Backend:
+def backend(
+    spec, physics: str, params, model_file: str | None = None, integrator: str = "explicit", variant: str = ""
+) -> Backend:
     """The step function of task ``spec`` (a ``tasks.TaskSpec`` or its name) under ``physics``
     (and physics ``variant``, ``bqlmj.variants``)."""
     if isinstance(spec, str):

@@ -18,15 +18,33 @@ import numpy as np
 
 from bqlmj import methods, tasks
 from bqlmj.config import Config
-from bqlmj.loop import ALL_EPISODES, FAULT, FAULT_STEP, FAULT_STOPPED, FAULTS, STOP, TRACE_EXTRA, Phase, PhaseSpec, Run, kernel
+from bqlmj.loop import (
+    ALL_EPISODES,
+    FAULT,
+    FAULT_STEP,
+    FAULT_STOPPED,
+    FAULTS,
+    STOP,
+    TRACE_EXTRA,
+    Phase,
+    PhaseSpec,
+    Run,
+    kernel,
+)
 from bqlmj.methods.backward import Replay, memory
 from bqlmj.tasks import Task
 
 CHUNK = 64  # episodes per compiled call: ~0.2 s of MuJoCo cart-pole at most between checks
 
 
-def make_task(name: str, physics: str = "equations", model_file: str = "", angle_unit: str = "rad",
-              integrator: str = "explicit", variant: str = "") -> Task:
+def make_task(
+    name: str,
+    physics: str = "equations",
+    model_file: str = "",
+    angle_unit: str = "rad",
+    integrator: str = "explicit",
+    variant: str = "",
+) -> Task:
     """The task's compiled functions under one physics (``TaskSpec.compiled``)."""
     extra = (variant,) if variant else ()  # a task without physics variants need not take one
     return tasks.get(name).compiled(physics, model_file, angle_unit, integrator, *extra)
@@ -48,10 +66,18 @@ class Learner:
         self.cfg, self.task, self.recorder, self.progress = cfg, task, recorder, progress
         self.method, backward = methods.get(cfg.method)
         hp = self.method.params(cfg)
-        self.run = Run(state=np.zeros(task.state_dim), Q=np.full((task.n_states, task.n_actions), cfg.q_init), hp=hp,
-                       ms=self.method.new_state(hp, task.n_states), M=memory(cfg.max_steps if backward else 0),
-                       replay=Replay(cfg.alpha_b, cfg.gamma_b, cfg.replay_cutoff), rng=rng,
-                       w=np.empty(task.n_actions), status=np.zeros(2, np.int64), stop=STOP)
+        self.run = Run(
+            state=np.zeros(task.state_dim),
+            Q=np.full((task.n_states, task.n_actions), cfg.q_init),
+            hp=hp,
+            ms=self.method.new_state(hp, task.n_states),
+            M=memory(cfg.max_steps if backward else 0),
+            replay=Replay(cfg.alpha_b, cfg.gamma_b, cfg.replay_cutoff),
+            rng=rng,
+            w=np.empty(task.n_actions),
+            status=np.zeros(2, np.int64),
+            stop=STOP,
+        )
         self.kernel = kernel(task.step, task.observe, task.reset, self.method, backward, task.sense)
         self.backward = backward
         self.no_trace = np.zeros((0, task.state_dim + TRACE_EXTRA))
@@ -61,20 +87,20 @@ class Learner:
     def Q(self) -> np.ndarray:
         return self.run.Q
 
-    def phase(self, kind: str, n: int, starts=None, learn=True, max_steps=None, rule=ALL_EPISODES,
-              target=0) -> Phase:
+    def phase(self, kind: str, n: int, starts=None, learn=True, max_steps=None, rule=ALL_EPISODES, target=0) -> Phase:
         """Up to n episodes (see ``_kernel.run_phase``), compiled in chunks of at most CHUNK
         episodes so that Python (Ctrl-C, SIGTERM) gets control back often; recorded episodes
         are traced one at a time. Raises NumericalFault, Stopped or the physics' fault."""
         t, max_steps = self.task, max_steps or self.cfg.max_steps
         if learn and self.backward and self.run.M.s.shape[0] < max_steps:  # Eq. (10)'s record holds an episode
             self.run = self.run._replace(M=memory(max_steps))
-        starts = self.no_trace[:, :t.state_dim] if starts is None else starts
+        starts = self.no_trace[:, : t.state_dim] if starts is None else starts
         out = Phase(np.zeros(n, np.int64), np.zeros(n), np.zeros(n, np.bool_))
         wanted = sorted(e for e in set(self.recorder.wants(kind, n)) if e < n) if self.recorder else []
         explore = learn or self.cfg.test_policy == "boltzmann"
-        ph = PhaseSpec(learn, explore, max_steps, rule, target,
-                       self.method.temperature(self.run.hp, max(self.learned - 1, 0)))
+        ph = PhaseSpec(
+            learn, explore, max_steps, rule, target, self.method.temperature(self.run.hp, max(self.learned - 1, 0))
+        )
         k, count, over = 0, 0, False
         while k < n and not over:
             traced = bool(wanted) and wanted[0] == k
@@ -86,8 +112,9 @@ class Learner:
             if status[FAULT] == FAULT_STOPPED:
                 raise Stopped(f"stopped in {kind} episode {k - 1}")
             if status[FAULT]:
-                raise NumericalFault(f"non-finite {FAULTS[int(status[FAULT])]} in {kind} episode {k - 1}, "
-                                     f"step {int(status[FAULT_STEP])}")
+                raise NumericalFault(
+                    f"non-finite {FAULTS[int(status[FAULT])]} in {kind} episode {k - 1}, step {int(status[FAULT_STEP])}"
+                )
             if t.backend is not None:
                 t.backend.check()
             if learn and self.progress is not None:
@@ -111,8 +138,9 @@ class Stopped(Exception):
     """The run was stopped from outside (``loop.STOP``): Ctrl-C or SIGTERM."""
 
 
-def run(cfg: Config, run_index: int, seed: int, task: Task | None = None, recorder=None, curve=False,
-        progress=None) -> dict:
+def run(
+    cfg: Config, run_index: int, seed: int, task: Task | None = None, recorder=None, curve=False, progress=None
+) -> dict:
     """One run of ``cfg`` under its task's protocol; returns the task's metrics.
 
     With ``curve`` the result also holds ``curve``: the length of every learning episode

@@ -89,9 +89,10 @@ class RayRunner:
                 except self.ray.exceptions.RayError as e:
                     cfg, run, seed = job[:3]
                     cause = e.cause if isinstance(e, self.ray.exceptions.RayTaskError) and e.cause else e
-                    raise RuntimeError(f"{cfg.method} run {run} (seed {seed}) failed twice on Ray: "
-                                       f"{str(cause).splitlines()[-1] if str(cause) else type(cause).__name__}") \
-                        from None
+                    raise RuntimeError(
+                        f"{cfg.method} run {run} (seed {seed}) failed twice on Ray: "
+                        f"{str(cause).splitlines()[-1] if str(cause) else type(cause).__name__}"
+                    ) from None
                 yield row
 
     def close(self):
@@ -124,11 +125,17 @@ def _probe(address: str, timeout: float = 3.0) -> None:
     try:
         socket.create_connection((host, int(port)), timeout=timeout).close()
     except (OSError, ValueError) as e:
-        raise ValueError(f"cannot start or join the Ray cluster at {address}: nothing answers there "
-                         f"({getattr(e, 'strerror', None) or e})") from None
+        raise ValueError(
+            f"cannot start or join the Ray cluster at {address}: nothing answers there "
+            f"({getattr(e, 'strerror', None) or e})"
+        ) from None
 
 
 def _watchdog():
     """A process that kills Ray's local instance if this driver dies without closing it."""
-    return subprocess.Popen([sys.executable, "-m", "bqlmj._watchdog", str(os.getpid())], stdin=subprocess.PIPE,
-                            text=True, start_new_session=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "bqlmj._watchdog", str(os.getpid())],
+        stdin=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )

@@ -39,8 +39,16 @@ from bqlmj.loop import TR_ACTION, TR_DELTA, TR_INDEX, TR_REWARD, TR_TEMP
 class Recorder:
     """Collects traces of chosen episodes of one run and logs them to a RecordingStream."""
 
-    def __init__(self, rec, task: str, prefix: str, every: int = 50, last: int | None = None,
-                 tests: int = 3, max_rows: int = 3000):
+    def __init__(
+        self,
+        rec,
+        task: str,
+        prefix: str,
+        every: int = 50,
+        last: int | None = None,
+        tests: int = 3,
+        max_rows: int = 3000,
+    ):
         self.rec, self.task, self.prefix = rec, task, prefix
         self.spec = tasks.get(task)
         self.every, self.last, self.tests, self.max_rows = every, last, tests, max_rows
@@ -70,9 +78,13 @@ class Recorder:
         units = self.spec.state_units or ("",) * dim
         for i, (name, unit) in enumerate(zip(self.spec.state_names, units)):
             self.series(f"{path}/state/{name}", f"{name} [{unit}]" if unit else name, indexes, trace[:, i])
-        for name, label, col in (("action", "action (index)", TR_ACTION), ("reward", "reward", TR_REWARD),
-                                 ("temperature", "Boltzmann temperature T", TR_TEMP),
-                                 ("td_error", "TD error", TR_DELTA), ("index", "tabular state (index)", TR_INDEX)):
+        for name, label, col in (
+            ("action", "action (index)", TR_ACTION),
+            ("reward", "reward", TR_REWARD),
+            ("temperature", "Boltzmann temperature T", TR_TEMP),
+            ("td_error", "TD error", TR_DELTA),
+            ("index", "tabular state (index)", TR_INDEX),
+        ):
             self.series(f"{path}/{name}", label, indexes, trace[:, dim + col])
         q = learner.Q[trace[:, dim + TR_INDEX].astype(np.int64)]
         for a in range(q.shape[1]):
@@ -95,8 +107,10 @@ class Recorder:
 
         idx = [rr.TimeColumn("episode", sequence=np.arange(phase.steps.size))]
         unit = self.spec.episode_name
-        for name, label, values in (("length", f"{kind} {unit}: length [steps]", phase.steps),
-                                    ("return", f"{kind} {unit}: return", phase.returns)):
+        for name, label, values in (
+            ("length", f"{kind} {unit}: length [steps]", phase.steps),
+            ("return", f"{kind} {unit}: return", phase.returns),
+        ):
             self.series(f"{self.prefix}/metrics/{kind}/{name}", label, idx, values.astype(np.float64))
         self.spec.draw_policy(self.rec, f"{self.prefix}/policy", learner.Q)
 
@@ -115,8 +129,7 @@ class Recorder:
         for b in range(model.nbody):
             for g in range(model.ngeom):
                 if model.geom_bodyid[g] == b and model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE:  # (the floor)
-                    self.log_geom(f"{path}/{'world' if b == 0 else model.body(b).name}/{model.geom(g).name}",
-                                  model, g)
+                    self.log_geom(f"{path}/{'world' if b == 0 else model.body(b).name}/{model.geom(g).name}", model, g)
         poses = {b: ([], []) for b in bodies}
         params = self.spec.params().as_array()
         for s in states:
@@ -127,8 +140,11 @@ class Recorder:
                 w, x, y, z = data.xquat[b]
                 poses[b][1].append((x, y, z, w))
         for b, (pos, quat) in poses.items():
-            self.rec.send_columns(f"{path}/{model.body(b).name}", indexes,
-                                  rr.Transform3D.columns(translation=np.array(pos), quaternion=np.array(quat)))
+            self.rec.send_columns(
+                f"{path}/{model.body(b).name}",
+                indexes,
+                rr.Transform3D.columns(translation=np.array(pos), quaternion=np.array(quat)),
+            )
 
     def log_geom(self, path, model, g):
         import mujoco
@@ -139,20 +155,28 @@ class Recorder:
         G = mujoco.mjtGeom
         drawn = drawn_geoms()
         if kind not in drawn:
-            raise ValueError(f"geom {model.geom(g).name or g!r} of the {self.task}'s model is a "
-                             f"{G(kind).name.removeprefix('mjGEOM_').lower()}, which the recording cannot draw "
-                             f"(it draws {', '.join(sorted(drawn.values()))})")
+            raise ValueError(
+                f"geom {model.geom(g).name or g!r} of the {self.task}'s model is a "
+                f"{G(kind).name.removeprefix('mjGEOM_').lower()}, which the recording cannot draw "
+                f"(it draws {', '.join(sorted(drawn.values()))})"
+            )
         w, x, y, z = model.geom_quat[g]
         self.rec.log(path, rr.Transform3D(translation=model.geom_pos[g], quaternion=(x, y, z, w)), static=True)
         if kind == int(G.mjGEOM_BOX):
             self.rec.log(path, rr.Boxes3D(half_sizes=[size], colors=[rgba], fill_mode="solid"), static=True)
         elif kind == int(G.mjGEOM_CAPSULE):
             # MuJoCo's capsule runs along its local z from -size[1] to +size[1].
-            self.rec.log(path, rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], colors=[rgba],
-                                             translations=[[0, 0, -size[1]]]), static=True)
+            self.rec.log(
+                path,
+                rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], colors=[rgba], translations=[[0, 0, -size[1]]]),
+                static=True,
+            )
         elif kind == int(G.mjGEOM_CYLINDER):  # radius size[0], half-length size[1] along z, centred
-            self.rec.log(path, rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], colors=[rgba],
-                                              fill_mode="solid"), static=True)
+            self.rec.log(
+                path,
+                rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], colors=[rgba], fill_mode="solid"),
+                static=True,
+            )
         else:  # a sphere (radius size[0]) or an ellipsoid (semi-axes size)
             half = [size[0]] * 3 if kind == int(G.mjGEOM_SPHERE) else size
             self.rec.log(path, rr.Ellipsoids3D(half_sizes=[half], colors=[rgba], fill_mode="solid"), static=True)
@@ -176,8 +200,13 @@ def drawn_geoms() -> dict:
     import mujoco
 
     G = mujoco.mjtGeom
-    return {int(G.mjGEOM_BOX): "box", int(G.mjGEOM_CAPSULE): "capsule", int(G.mjGEOM_CYLINDER): "cylinder",
-            int(G.mjGEOM_SPHERE): "sphere", int(G.mjGEOM_ELLIPSOID): "ellipsoid"}
+    return {
+        int(G.mjGEOM_BOX): "box",
+        int(G.mjGEOM_CAPSULE): "capsule",
+        int(G.mjGEOM_CYLINDER): "cylinder",
+        int(G.mjGEOM_SPHERE): "sphere",
+        int(G.mjGEOM_ELLIPSOID): "ellipsoid",
+    }
 
 
 def properties(rec, doc: dict) -> None:
@@ -187,12 +216,21 @@ def properties(rec, doc: dict) -> None:
 
     variant = doc.get("variant") or ""
     rec.send_recording_name(f"bqlmj {doc.get('task')} ({doc.get('physics')}), seed {doc.get('seed')}")
-    rec.send_property("run", rr.AnyValues(
-        task=doc.get("task") or "", physics=doc.get("physics") or "", preset=doc.get("preset") or "",
-        variant=variant.get("name", "") if isinstance(variant, dict) else variant, seed=int(doc.get("seed", 0)),
-        runs=int(doc.get("runs", 0)), methods=", ".join(doc.get("config", {})),
-        command=" ".join(doc["command"]) if isinstance(doc.get("command"), list) else str(doc.get("command", "")),
-        version=str((doc.get("versions") or {}).get("bqlmj") or ""), commit=str(doc.get("commit") or "")))
+    rec.send_property(
+        "run",
+        rr.AnyValues(
+            task=doc.get("task") or "",
+            physics=doc.get("physics") or "",
+            preset=doc.get("preset") or "",
+            variant=variant.get("name", "") if isinstance(variant, dict) else variant,
+            seed=int(doc.get("seed", 0)),
+            runs=int(doc.get("runs", 0)),
+            methods=", ".join(doc.get("config", {})),
+            command=" ".join(doc["command"]) if isinstance(doc.get("command"), list) else str(doc.get("command", "")),
+            version=str((doc.get("versions") or {}).get("bqlmj") or ""),
+            commit=str(doc.get("commit") or ""),
+        ),
+    )
 
 
 DEFAULT_VIEWER = "rerun+http://127.0.0.1:9876/proxy"  # where a local `rerun` viewer listens
@@ -281,20 +319,29 @@ def blueprint(task: str, paths: list[str], prefixes: list[str]):
         own = [p for p in paths if p.startswith(f"{method}/")]
         learn = [p for p in own if "/learn/" in p]
         shown = list(dict.fromkeys([learn[0], learn[-1]])) if learn else own[:1]
-        episodes = [rrb.Horizontal(view(origin=f"{p}/scene", name=f"{method} scene"),
-                                   rrb.Vertical(rrb.TimeSeriesView(origin=f"{p}/state", name=f"{method} state"),
-                                                rrb.TimeSeriesView(origin=p, contents=[f"{p}/action", f"{p}/reward",
-                                                                                      f"{p}/td_error"],
-                                                                   name=f"{method} action, reward, TD")),
-                                   name=f"{method} {which} {p.split('/', 2)[-1]}")
-                    for which, p in zip(("first", "last"), shown)]
-        run_view = rrb.Horizontal(rrb.TimeSeriesView(origin=f"{run}/metrics", name=f"{method} per-episode metrics"),
-                                  rrb.TensorView(origin=f"{run}/q_table", name=f"{method} Q-table"),
-                                  rrb.TensorView(origin=f"{run}/policy", name=f"{method} greedy policy")
-                                  if mujoco_scene else rrb.Spatial2DView(origin=f"{run}/policy",
-                                                                         name=f"{method} policy"),
-                                  name=f"{method} {run.split('/')[1]}")
+        episodes = [
+            rrb.Horizontal(
+                view(origin=f"{p}/scene", name=f"{method} scene"),
+                rrb.Vertical(
+                    rrb.TimeSeriesView(origin=f"{p}/state", name=f"{method} state"),
+                    rrb.TimeSeriesView(
+                        origin=p,
+                        contents=[f"{p}/action", f"{p}/reward", f"{p}/td_error"],
+                        name=f"{method} action, reward, TD",
+                    ),
+                ),
+                name=f"{method} {which} {p.split('/', 2)[-1]}",
+            )
+            for which, p in zip(("first", "last"), shown)
+        ]
+        run_view = rrb.Horizontal(
+            rrb.TimeSeriesView(origin=f"{run}/metrics", name=f"{method} per-episode metrics"),
+            rrb.TensorView(origin=f"{run}/q_table", name=f"{method} Q-table"),
+            rrb.TensorView(origin=f"{run}/policy", name=f"{method} greedy policy")
+            if mujoco_scene
+            else rrb.Spatial2DView(origin=f"{run}/policy", name=f"{method} policy"),
+            name=f"{method} {run.split('/')[1]}",
+        )
         tabs.append(rrb.Tabs(*episodes, run_view, name=method))
     # Open on the `step` timeline, paused at its end, so the series show whole episodes.
-    return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline="step", play_state="paused"),
-                         collapse_panels=True)
+    return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline="step", play_state="paused"), collapse_panels=True)

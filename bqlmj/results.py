@@ -69,7 +69,8 @@ def check_writable(folder: Path) -> None:
 def csv_line(row: dict, columns: list[str]) -> str:
     buf = io.StringIO()
     csv.DictWriter(buf, columns, lineterminator="\n").writerow(
-        {k: ("" if math.isnan(v) else repr(v)) if isinstance(v, float) else v for k, v in row.items()})
+        {k: ("" if math.isnan(v) else repr(v)) if isinstance(v, float) else v for k, v in row.items()}
+    )
     return buf.getvalue()
 
 
@@ -98,8 +99,12 @@ def labels(doc: dict) -> dict:
     variant = doc.get("variant") or ""
     if isinstance(variant, dict):
         variant = variant.get("name", "")
-    return {"task": doc.get("task") or "", "physics": doc.get("physics") or "", "preset": doc.get("preset") or "",
-            "variant": variant}
+    return {
+        "task": doc.get("task") or "",
+        "physics": doc.get("physics") or "",
+        "preset": doc.get("preset") or "",
+        "variant": variant,
+    }
 
 
 def _number(text: str):
@@ -119,8 +124,9 @@ def parse_rows(path: Path) -> list[dict]:
         return [{k: (v if k in TEXT_COLUMNS else _number(v)) for k, v in r.items()} for r in csv.DictReader(fh)]
 
 
-def read_rows(path: Path, columns: list[str], methods: dict, runs: int, seed: int, labels: dict | None = None
-              ) -> list[dict]:
+def read_rows(
+    path: Path, columns: list[str], methods: dict, runs: int, seed: int, labels: dict | None = None
+) -> list[dict]:
     """The rows of ``path``, each validated; BadResults naming the file and line otherwise.
 
     ``methods`` maps each method to its position (its configuration's order); the rows' LABELS
@@ -148,8 +154,9 @@ def read_rows(path: Path, columns: list[str], methods: dict, runs: int, seed: in
         row = dict(zip(columns, cells))
         wrong = [k for k, v in labels.items() if row.pop(k) != v]
         if wrong:
-            raise BadResults(f"{where}: {wrong[0]} {cells[columns.index(wrong[0])]!r} is not this run's "
-                             f"{labels[wrong[0]]!r}")
+            raise BadResults(
+                f"{where}: {wrong[0]} {cells[columns.index(wrong[0])]!r} is not this run's {labels[wrong[0]]!r}"
+            )
         if row["method"] not in methods:
             raise BadResults(f"{where}: method {row['method']!r} is not one of this run's ({', '.join(methods)})")
         try:
@@ -200,8 +207,9 @@ class ResultsFolder:
         except BlockingIOError:
             os.close(self._fd)
             self._fd = None
-            raise FolderBusy(f"{self.out} is being written by another bqlmj.train; wait for it or choose "
-                             "another --out") from None
+            raise FolderBusy(
+                f"{self.out} is being written by another bqlmj.train; wait for it or choose another --out"
+            ) from None
         for stale in self.out.glob(".*.tmp*"):
             stale.unlink(missing_ok=True)
         return self
@@ -296,8 +304,9 @@ def load_curves(folder):
         import pandas as pd
     except ImportError:
         raise ImportError("bqlmj.results.load_curves needs pandas: pip install pandas") from None
-    frame = pd.read_csv(Path(folder) / CURVES, dtype={"method": str, "run": "int64", "episode": "int64",
-                                                       "steps": "int64"})
+    frame = pd.read_csv(
+        Path(folder) / CURVES, dtype={"method": str, "run": "int64", "episode": "int64", "steps": "int64"}
+    )
     return frame.sort_values(["method", "run", "episode"], kind="stable", ignore_index=True)
 
 
@@ -315,14 +324,21 @@ def summarize(rows: list[dict], metrics: tuple[str, ...]) -> dict:
         for m in metrics:
             v = np.array([r[m] for r in sel], dtype=float)
             v = v[np.isfinite(v)]
-            out[method][m] = {"mean": float(v.mean()) if v.size else None,
-                              "std": float(v.std(ddof=1)) if v.size > 1 else None}
+            out[method][m] = {
+                "mean": float(v.mean()) if v.size else None,
+                "std": float(v.std(ddof=1)) if v.size > 1 else None,
+            }
     return out
 
 
 def write_summary(out: Path, doc: dict, rows: list[dict], metrics, partial: bool, wall: float) -> None:
-    full = {**doc, "partial": partial, "finished_runs": len(rows), "methods": summarize(rows, metrics),
-            "wall_time_s": wall}
+    full = {
+        **doc,
+        "partial": partial,
+        "finished_runs": len(rows),
+        "methods": summarize(rows, metrics),
+        "wall_time_s": wall,
+    }
     atomic_write(out / "summary.json", json.dumps(full, indent=2) + "\n")
 
 

@@ -21,8 +21,7 @@ from pathlib import Path
 from bqlmj import tasks
 from bqlmj.config import Config
 from bqlmj.executor import Executor, cpus, run_in_thread
-from bqlmj.results import (ResultsFolder, labels, open_folder, result_columns, resumed_rows, same_metrics,
-                           write_summary)
+from bqlmj.results import ResultsFolder, labels, open_folder, result_columns, resumed_rows, same_metrics, write_summary
 
 EXIT_FAULT, EXIT_SIGINT, EXIT_SIGTERM = 1, 130, 143
 
@@ -81,10 +80,17 @@ def run(opts: Options) -> Outcome:
 
         url, viewer = serve(*opts.serve)
         _SERVED.append(url)
-        print(f"bqlmj.train: watch at {viewer} (web viewer; the recording streams in after the runs) or with: "
-              f"rerun {url}", flush=True)
-    ex = Executor(workers_for(opts), opts.executor, opts.ray_address,
-                  chunksize=chunk_size(opts.task, opts.configs, opts.runs, workers_for(opts)))
+        print(
+            f"bqlmj.train: watch at {viewer} (web viewer; the recording streams in after the runs) or with: "
+            f"rerun {url}",
+            flush=True,
+        )
+    ex = Executor(
+        workers_for(opts),
+        opts.executor,
+        opts.ray_address,
+        chunksize=chunk_size(opts.task, opts.configs, opts.runs, workers_for(opts)),
+    )
     ex.__enter__()  # Ray's address is checked here, before any file is written
     try:
         folder = open_folder(opts.out, opts.force, opts.resume)
@@ -117,8 +123,12 @@ def hold(opts: Options) -> None:
 
 def base_document(opts: Options) -> dict:
     return {
-        "task": opts.task, "runs": opts.runs, "seed": opts.seed, "physics": opts.configs[0].physics,
-        "preset": opts.preset, "variant": variant_document(opts.configs[0]),
+        "task": opts.task,
+        "runs": opts.runs,
+        "seed": opts.seed,
+        "physics": opts.configs[0].physics,
+        "preset": opts.preset,
+        "variant": variant_document(opts.configs[0]),
         "command": ["python", "-m", "bqlmj.train", *opts.command],
         "seeds": "run k of every method: numpy SeedSequence(seed, spawn_key=(k,))",
         "config": {c.method: c.to_dict() for c in opts.configs},
@@ -134,12 +144,15 @@ def commit() -> str | None:
 
     root = Path(__file__).resolve().parents[1]
     try:
-        head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
-                              timeout=10)
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10)
         if head.returncode != 0 or not (root / ".git").exists():
             return None
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return None
     return head.stdout.strip() + ("+dirty" if dirty else "")
@@ -163,18 +176,27 @@ def variant_document(cfg: Config) -> dict | None:
     if not cfg.variant:
         return None
     v = tasks.get(cfg.task).variants[cfg.variant]
-    return {"name": v.name, "title": v.title, "model": cfg.model_file or v.file(cfg.task) or tasks.get(cfg.task).mujoco.model,
-            "substeps": v.substeps, "force_sd": v.force_sd, "obs_sd": list(v.obs_sd),
-            "randomize": {e.__name__: w for e, w in v.randomize},
-            "draws": "per run k: bqlmj.variants.draw(variant, seed, k)" if v.randomize else None}
+    return {
+        "name": v.name,
+        "title": v.title,
+        "model": cfg.model_file or v.file(cfg.task) or tasks.get(cfg.task).mujoco.model,
+        "substeps": v.substeps,
+        "force_sd": v.force_sd,
+        "obs_sd": list(v.obs_sd),
+        "randomize": {e.__name__: w for e, w in v.randomize},
+        "draws": "per run k: bqlmj.variants.draw(variant, seed, k)" if v.randomize else None,
+    }
 
 
 def model_hashes(configs: list[Config]) -> dict:
     """sha256 of every MJCF file the runs read (includes too) and of the compiled model."""
     from bqlmj.mujoco_backend import model_digest
 
-    return {c.model_file or c.variant or c.task: model_digest(c.task, c.model_file or None, c.variant)
-            for c in configs if c.physics != "equations"}
+    return {
+        c.model_file or c.variant or c.task: model_digest(c.task, c.model_file or None, c.variant)
+        for c in configs
+        if c.physics != "equations"
+    }
 
 
 def chunk_size(task: str, configs: list[Config], runs: int, workers: int) -> int:
@@ -246,8 +268,9 @@ def _sweep(opts: Options, out: Path, doc: dict, done: list[dict], folder: Result
                     done_text = f"done: {row['method']} run {row['run']}"
                 if time.monotonic() - last > 0.5:  # and what the running runs have done so far
                     running = ex.running_episodes()
-                    bar.set_postfix_str(" | ".join(filter(None, (
-                        done_text, f"running: {running:,} {unit} so far" if running else ""))))
+                    bar.set_postfix_str(
+                        " | ".join(filter(None, (done_text, f"running: {running:,} {unit} so far" if running else "")))
+                    )
                     last = time.monotonic()
                 signals.check()
             if opts.record:
@@ -268,8 +291,10 @@ def _sweep(opts: Options, out: Path, doc: dict, done: list[dict], folder: Result
             write_summary(out, doc, folder.sorted(), metrics, partial=status != 0, wall=time.perf_counter() - t0)
         except OSError as e:
             status = status or EXIT_FAULT
-            message = (f"error: cannot write the results in {out}: {e.strerror or e}; runs.csv holds every "
-                       "finished run, summary.json may be behind")
+            message = (
+                f"error: cannot write the results in {out}: {e.strerror or e}; runs.csv holds every "
+                "finished run, summary.json may be behind"
+            )
     return Outcome(status, message, out, folder.sorted(), len(opts.configs) * runs, metrics)
 
 
@@ -296,8 +321,11 @@ def record(opts: Options, rows: list[dict], out: Path) -> None:
             try:  # a viewer that never answers must not hold the run: the file sink is flushed by now
                 rec.flush(timeout_sec=FLUSH_TIMEOUT if (opts.connect or opts.serve) else 1e38)
             except Exception:  # noqa: BLE001 -- Rerun raises on the timeout
-                print(f"bqlmj.train: the viewer did not take the recording within {FLUSH_TIMEOUT:.0f} s; "
-                      f"the file is kept", file=sys.stderr)
+                print(
+                    f"bqlmj.train: the viewer did not take the recording within {FLUSH_TIMEOUT:.0f} s; "
+                    f"the file is kept",
+                    file=sys.stderr,
+                )
             rec.disconnect()  # writes the footer: the file is valid even after Ctrl-C
         except Exception:  # noqa: BLE001 -- a sink that failed: the check below decides
             pass
@@ -334,5 +362,3 @@ def _record_runs(opts: Options, rows: list[dict], rec, paths: list[str], prefixe
             bar.set_postfix_str(f"done: {prefix}", refresh=False)
             bar.update()
     bar.close()
-
-

@@ -55,6 +55,7 @@ def _typed(kind):
         if kind is float and not math.isfinite(value):
             raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
         return value
+
     parse.__name__ = kind.__name__
     return parse
 
@@ -75,8 +76,10 @@ def _defaults(task: str | None, name: str, chosen: dict | None = None) -> str:
     methods = list(method_names()) if "all" in methods else methods
     kw = {"physics": chosen["physics"]} if chosen.get("physics") else {}
     try:
-        values = {m: getattr(default_config(task, m, preset=chosen.get("preset") or DEFAULT_PRESET, **kw), name)
-                  for m in methods}
+        values = {
+            m: getattr(default_config(task, m, preset=chosen.get("preset") or DEFAULT_PRESET, **kw), name)
+            for m in methods
+        }
     except ValueError:  # a method, preset or physics the run itself will refuse, with its own message
         if not chosen:
             raise
@@ -99,54 +102,107 @@ def build_parser(task: str | None = None, chosen: dict | None = None) -> argpars
     """The parser; with ``task`` (the first argument, if it names one) --help shows that
     task's defaults, resolved for the methods, preset and physics in ``chosen``."""
     spec = tasks.get(task) if task in tasks.names() else None
-    per_task = lambda key, show=str: (show(spec.train[key]) if spec else "; ".join(  # noqa: E731
-        f"{t} {show(tasks.get(t).train[key])}" for t in tasks.names()))
-    methods = lambda ms: " ".join(ms) if ms else "all"  # noqa: E731
+
+    def per_task(key, show=str):
+        if spec:
+            return show(spec.train[key])
+        return "; ".join(f"{t} {show(tasks.get(t).train[key])}" for t in tasks.names())
+
+    def methods(ms):
+        return " ".join(ms) if ms else "all"
+
     ap = _Parser(prog="python -m bqlmj.train", description=__doc__.split("\n\n")[0])
     ap.add_argument("task", choices=tasks.names(), help="the paper's task")
-    ap.add_argument("--method", nargs="+", metavar="M",
-                    help=f"methods to run, or all: {', '.join(method_names())} (default: {per_task('methods', methods)})")
+    ap.add_argument(
+        "--method",
+        nargs="+",
+        metavar="M",
+        help=f"methods to run, or all: {', '.join(method_names())} (default: {per_task('methods', methods)})",
+    )
     ap.add_argument("--runs", type=_typed(int), help=f"runs per method (default: {per_task('runs')})")
     ap.add_argument("--seed", type=_typed(int), default=0, help="base seed of every run (default: 0)")
-    ap.add_argument("--out", type=_folder,
-                    help="output folder (default: runs/TASK__METHOD__SEED__YYYYmmdd-HHMMSS, METHOD being "
-                         "the method's name or Nmethods)")
-    ap.add_argument("--workers", type=_typed(int), default=os.cpu_count() or 1,
-                    help=f"parallel processes (default: {os.cpu_count() or 1}, this machine's CPUs)")
-    ap.add_argument("--physics", choices=PHYSICS,
-                    help="who computes the dynamics: equations (the paper's closed forms), mujoco "
-                         "(MuJoCo's accelerations, the paper's integration) or mujoco-native (mj_step) "
-                         f"(default: {per_task('physics')})")
-    ap.add_argument("--preset", default=DEFAULT_PRESET, metavar="NAME",
-                    help=f"the open choices' values: {', '.join(PRESETS)} (bqlmj/presets/; see README), "
-                         f"or a preset .json file; every field below still overrides it (default: {DEFAULT_PRESET})")
+    ap.add_argument(
+        "--out",
+        type=_folder,
+        help="output folder (default: runs/TASK__METHOD__SEED__YYYYmmdd-HHMMSS, METHOD being "
+        "the method's name or Nmethods)",
+    )
+    ap.add_argument(
+        "--workers",
+        type=_typed(int),
+        default=os.cpu_count() or 1,
+        help=f"parallel processes (default: {os.cpu_count() or 1}, this machine's CPUs)",
+    )
+    ap.add_argument(
+        "--physics",
+        choices=PHYSICS,
+        help="who computes the dynamics: equations (the paper's closed forms), mujoco "
+        "(MuJoCo's accelerations, the paper's integration) or mujoco-native (mj_step) "
+        f"(default: {per_task('physics')})",
+    )
+    ap.add_argument(
+        "--preset",
+        default=DEFAULT_PRESET,
+        metavar="NAME",
+        help=f"the open choices' values: {', '.join(PRESETS)} (bqlmj/presets/; see README), "
+        f"or a preset .json file; every field below still overrides it (default: {DEFAULT_PRESET})",
+    )
     ap.add_argument("--force", action="store_true", help="overwrite results already in --out")
-    ap.add_argument("--executor", choices=EXECUTORS, default="local",
-                    help="where runs execute: local processes, or Ray (pip install 'bqlmj[ray]') (default: local)")
-    ap.add_argument("--ray-address", metavar="ADDR",
-                    help="join this Ray cluster (e.g. ray://head:10001 or auto) (default: start a local Ray)")
-    ap.add_argument("--resume", type=_folder, metavar="DIR",
-                    help="continue an interrupted run in DIR: same command, finished runs are kept")
+    ap.add_argument(
+        "--executor",
+        choices=EXECUTORS,
+        default="local",
+        help="where runs execute: local processes, or Ray (pip install 'bqlmj[ray]') (default: local)",
+    )
+    ap.add_argument(
+        "--ray-address",
+        metavar="ADDR",
+        help="join this Ray cluster (e.g. ray://head:10001 or auto) (default: start a local Ray)",
+    )
+    ap.add_argument(
+        "--resume",
+        type=_folder,
+        metavar="DIR",
+        help="continue an interrupted run in DIR: same command, finished runs are kept",
+    )
     ap.add_argument("--no-record", action="store_true", help="do not write the Rerun recording episodes.rrd")
-    ap.add_argument("--record-runs", type=_typed(int), default=1,
-                    help="record runs 0..K-1 of each method (default: 1)")
-    ap.add_argument("--record-every", type=_typed(int), default=None,
-                    help="record every N-th learning episode, besides the first and the last "
-                         f"(default: {per_task('record_every')})")
-    ap.add_argument("--connect", nargs="?", const=DEFAULT_VIEWER, metavar="URL",
-                    help=f"also stream the recording to a running Rerun viewer (default URL: {DEFAULT_VIEWER}, "
-                         "where `rerun` listens)")
-    ap.add_argument("--serve", action="store_true",
-                    help="also serve the recording from this process: a gRPC server (--grpc-port) and a web "
-                         "viewer (--web-port), up from the start; the recording streams in once the runs are done "
-                         "(they are recorded after training), and the viewer stays up after the run until Ctrl-C "
-                         "or --serve-for")
-    ap.add_argument("--serve-for", type=_typed(float), default=None, metavar="SECONDS",
-                    help="with --serve: keep serving this long after the run, then exit (default: until Ctrl-C)")
+    ap.add_argument("--record-runs", type=_typed(int), default=1, help="record runs 0..K-1 of each method (default: 1)")
+    ap.add_argument(
+        "--record-every",
+        type=_typed(int),
+        default=None,
+        help="record every N-th learning episode, besides the first and the last "
+        f"(default: {per_task('record_every')})",
+    )
+    ap.add_argument(
+        "--connect",
+        nargs="?",
+        const=DEFAULT_VIEWER,
+        metavar="URL",
+        help=f"also stream the recording to a running Rerun viewer (default URL: {DEFAULT_VIEWER}, "
+        "where `rerun` listens)",
+    )
+    ap.add_argument(
+        "--serve",
+        action="store_true",
+        help="also serve the recording from this process: a gRPC server (--grpc-port) and a web "
+        "viewer (--web-port), up from the start; the recording streams in once the runs are done "
+        "(they are recorded after training), and the viewer stays up after the run until Ctrl-C "
+        "or --serve-for",
+    )
+    ap.add_argument(
+        "--serve-for",
+        type=_typed(float),
+        default=None,
+        metavar="SECONDS",
+        help="with --serve: keep serving this long after the run, then exit (default: until Ctrl-C)",
+    )
     ap.add_argument("--grpc-port", type=_typed(int), default=9876, help="--serve's gRPC port (default: 9876)")
     ap.add_argument("--web-port", type=_typed(int), default=9090, help="--serve's web viewer port (default: 9090)")
-    hyper = ap.add_argument_group(f"hyperparameters and readings (defaults: the paper's and the {DEFAULT_PRESET} "
-                                  "preset's, per task and method; see README)")
+    hyper = ap.add_argument_group(
+        f"hyperparameters and readings (defaults: the paper's and the {DEFAULT_PRESET} "
+        "preset's, per task and method; see README)"
+    )
     for f in dataclasses.fields(Config):
         if f.name in FIXED:
             continue
@@ -154,11 +210,21 @@ def build_parser(task: str | None = None, chosen: dict | None = None) -> argpars
             kind = str
         else:
             kind = _parse_bool if f.type in ("bool", bool) else _typed(int if f.type in ("int", int) else float)
-        hyper.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=kind, default=None,
-                           choices=f.metadata["choices"], metavar=None if f.metadata["choices"] else f.name.upper(),
-                           help=f.metadata["help"] + ("" if "(default:" in f.metadata["help"] else
-                                                      f" (default: {_defaults(spec and spec.name, f.name, chosen)})")
-                           + (f"; the {spec.name}'s: {', '.join(spec.variants)}" if f.name == "variant" and spec else ""))
+        hyper.add_argument(
+            "--" + f.name.replace("_", "-"),
+            dest=f.name,
+            type=kind,
+            default=None,
+            choices=f.metadata["choices"],
+            metavar=None if f.metadata["choices"] else f.name.upper(),
+            help=f.metadata["help"]
+            + (
+                ""
+                if "(default:" in f.metadata["help"]
+                else f" (default: {_defaults(spec and spec.name, f.name, chosen)})"
+            )
+            + (f"; the {spec.name}'s: {', '.join(spec.variants)}" if f.name == "variant" and spec else ""),
+        )
     return ap
 
 
@@ -172,8 +238,11 @@ def resolve(args) -> list[Config]:
         raise ValueError(f"unknown method {unknown[0]!r}; choose from {', '.join(method_names())} or all")
     if len(set(methods)) != len(methods):
         raise ValueError("a method is named twice in --method")
-    overrides = {f.name: getattr(args, f.name) for f in dataclasses.fields(Config)
-                 if f.name not in FIXED and getattr(args, f.name) is not None}
+    overrides = {
+        f.name: getattr(args, f.name)
+        for f in dataclasses.fields(Config)
+        if f.name not in FIXED and getattr(args, f.name) is not None
+    }
     physics = args.physics or tasks.get(args.task).train["physics"]
     return [default_config(args.task, m, preset=args.preset, physics=physics, **overrides) for m in methods]
 
@@ -187,19 +256,35 @@ def options(args, argv: list[str]) -> sweep.Options:
         from bqlmj.mujoco_backend import load_model, model_timestep, variant_model
 
         c = configs[0]
-        load_model(args.task, variant_model(c.task, c.model_file, c.variant), model_timestep(tasks.get(c.task), c.variant))
+        load_model(
+            args.task, variant_model(c.task, c.model_file, c.variant), model_timestep(tasks.get(c.task), c.variant)
+        )
     if args.resume:
         out = args.resume
     else:
         stamp = time.strftime("%Y%m%d-%H%M%S")
         label = configs[0].method if len(configs) == 1 else f"{len(configs)}methods"
         out = args.out or _new_folder(Path("runs") / f"{args.task}__{label}__{args.seed}__{stamp}")
-    return sweep.Options(task=args.task, configs=tuple(configs), runs=runs, seed=args.seed, out=out,
-                         resume=bool(args.resume), force=args.force, workers=args.workers, executor=args.executor,
-                         ray_address=args.ray_address, record=not args.no_record, record_runs=args.record_runs,
-                         record_every=args.record_every, preset=args.preset, command=tuple(argv),
-                         connect=args.connect, serve=(args.grpc_port, args.web_port) if args.serve else None,
-                         serve_for=args.serve_for)
+    return sweep.Options(
+        task=args.task,
+        configs=tuple(configs),
+        runs=runs,
+        seed=args.seed,
+        out=out,
+        resume=bool(args.resume),
+        force=args.force,
+        workers=args.workers,
+        executor=args.executor,
+        ray_address=args.ray_address,
+        record=not args.no_record,
+        record_runs=args.record_runs,
+        record_every=args.record_every,
+        preset=args.preset,
+        command=tuple(argv),
+        connect=args.connect,
+        serve=(args.grpc_port, args.web_port) if args.serve else None,
+        serve_for=args.serve_for,
+    )
 
 
 def _new_folder(base: Path) -> Path:
@@ -233,25 +318,35 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         helping = bool({"-h", "--help"} & set(argv))  # only --help needs each task's resolved defaults
-        opts = options(build_parser(argv[0] if argv and helping else None, _chosen(argv) if helping else None)
-                       .parse_args(argv), argv)
+        opts = options(
+            build_parser(argv[0] if argv and helping else None, _chosen(argv) if helping else None).parse_args(argv),
+            argv,
+        )
         if sweep.workers_for(opts) < opts.workers and opts.workers > cpus():
-            print(f"bqlmj.train: --workers {opts.workers} capped at {sweep.workers_for(opts)}: the CPUs this "
-                  "process may use", file=sys.stderr)
+            print(
+                f"bqlmj.train: --workers {opts.workers} capped at {sweep.workers_for(opts)}: the CPUs this "
+                "process may use",
+                file=sys.stderr,
+            )
         outcome = sweep.run(opts)
     except (UsageError, ValueError) as e:
         print(f"bqlmj.train: error: {e}", file=sys.stderr)
         return 2
     if outcome.status:
-        print(f"bqlmj.train: {outcome.message}; {len(outcome.rows)} of {outcome.total} runs finished in "
-              f"{outcome.out}; continue with the same options and --resume {outcome.out} in place of --out",
-              file=sys.stderr)
+        print(
+            f"bqlmj.train: {outcome.message}; {len(outcome.rows)} of {outcome.total} runs finished in "
+            f"{outcome.out}; continue with the same options and --resume {outcome.out} in place of --out",
+            file=sys.stderr,
+        )
         return outcome.status
     meanings = tasks.get(opts.task).meanings
-    text = (format_table(summarize(outcome.rows, outcome.metrics), outcome.metrics) + "\n"
-            + "mean ± std over the runs of each method, of\n"
-            + "\n".join(f"  {m:<12}{meanings[m].format(**opts.configs[0].to_dict())}" for m in outcome.metrics)
-            + f"\nresults: {outcome.out / 'runs.csv'}, {outcome.out / 'summary.json'}\n")
+    text = (
+        format_table(summarize(outcome.rows, outcome.metrics), outcome.metrics)
+        + "\n"
+        + "mean ± std over the runs of each method, of\n"
+        + "\n".join(f"  {m:<12}{meanings[m].format(**opts.configs[0].to_dict())}" for m in outcome.metrics)
+        + f"\nresults: {outcome.out / 'runs.csv'}, {outcome.out / 'summary.json'}\n"
+    )
     status = _say(text, outcome.out)
     sweep.hold(opts)
     return status
@@ -269,8 +364,10 @@ def _say(text: str, out) -> int:
         return 0
     except OSError as e:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        print(f"bqlmj.train: the summary could not be written to stdout ({e.strerror or e}); the results are in "
-              f"{out}", file=sys.stderr)
+        print(
+            f"bqlmj.train: the summary could not be written to stdout ({e.strerror or e}); the results are in {out}",
+            file=sys.stderr,
+        )
         return 1
     return 0
 
@@ -278,8 +375,10 @@ def _say(text: str, out) -> int:
 def check_options(args, configs: list[Config], runs: int) -> None:
     """Every option that the configuration does not check; ValueError naming it."""
     if not 1 <= runs <= MAX_RUNS // len(configs):
-        raise ValueError(f"--runs must be in 1..{MAX_RUNS // len(configs)} for {len(configs)} method(s) "
-                         f"(at most {MAX_RUNS:,} runs in one call), got {runs}")
+        raise ValueError(
+            f"--runs must be in 1..{MAX_RUNS // len(configs)} for {len(configs)} method(s) "
+            f"(at most {MAX_RUNS:,} runs in one call), got {runs}"
+        )
     if not 0 <= args.seed < 2**63:
         raise ValueError(f"--seed must be in 0..2**63-1, got {args.seed}")
     if args.workers < 1:
@@ -307,7 +406,6 @@ def check_options(args, configs: list[Config], runs: int) -> None:
         raise ValueError("--resume DIR names the folder: it goes with neither --out nor --force")
 
 
-
 def format_table(summary: dict, metrics: tuple[str, ...]) -> str:
     head = f"{'method':<15}" + "".join(f"{m:>22}" for m in metrics)
     lines = [head, "-" * len(head)]
@@ -318,7 +416,6 @@ def format_table(summary: dict, metrics: tuple[str, ...]) -> str:
             cells.append(f"{'n/a' if mean is None else f'{mean:.4g}'} ± {'n/a' if std is None else f'{std:.3g}'}")
         lines.append(f"{method:<15}" + "".join(f"{c:>22}" for c in cells))
     return "\n".join(lines)
-
 
 
 if __name__ == "__main__":

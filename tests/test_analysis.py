@@ -37,8 +37,12 @@ def test_bootstrap_ci_covers_the_true_mean_at_its_level():
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("repro")
-    p = subprocess.run([sys.executable, "-m", "analysis.reproduce", "--quick", "--out", str(out), "--workers", "2"],
-                       capture_output=True, text=True, timeout=600)
+    p = subprocess.run(
+        [sys.executable, "-m", "analysis.reproduce", "--quick", "--out", str(out), "--workers", "2"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert p.returncode == 0, p.stderr[-2000:]
     return out
 
@@ -59,13 +63,20 @@ def test_quick_reproduction_has_every_table_row(quick):
     report = (quick / "REPRODUCTION.md").read_text()
     for n in range(1, 7):
         assert f"### Table {n}:" in report
-    for part in ("### Fig. 5", "### Fig. 13", "### The paper's claims", "### Sensitivity", "### The cart-pole gap",
-                 "wall time"):
+    for part in (
+        "### Fig. 5",
+        "### Fig. 13",
+        "### The paper's claims",
+        "### Sensitivity",
+        "### The cart-pole gap",
+        "wall time",
+    ):
         assert part in report
     # A smoke test, and it says so: at the top, and in place of every verdict.
     assert report.splitlines()[2].startswith("**Smoke test (`--quick`)")
-    assert "| **smoke** |" in report and not any(f"| **{v}" in report for v in ("replicated", "not replicated",
-                                                                                "inconclusive", "fitted"))
+    assert "| **smoke** |" in report and not any(
+        f"| **{v}" in report for v in ("replicated", "not replicated", "inconclusive", "fitted")
+    )
 
 
 def test_quick_reproduction_figures_and_claims(quick):
@@ -76,18 +87,28 @@ def test_quick_reproduction_figures_and_claims(quick):
     assert len(grid) == 25 and {float(r["alpha_b"]) for r in grid} == {0.1, 0.3, 0.5, 0.7, 0.9}
     claims = list(csv.DictReader(open(quick / "equations" / "claims.csv")))
     assert not [v for c in claims for v in c.values() if v.startswith(("[", "("))]  # one value per cell
-    assert all(float(c["ci_lo"]) <= float(c["effect"]) <= float(c["ci_hi"]) for c in claims if c["ci_lo"] and c["effect"])
+    assert all(
+        float(c["ci_lo"]) <= float(c["effect"]) <= float(c["ci_hi"]) for c in claims if c["ci_lo"] and c["effect"]
+    )
     # groups 1 (3), 2 (2 x 6 + 3 steps from P), 3 (3 x 6), 4 (3), 5 (5) and BQQ's optimum path
     assert len(claims) == 3 + 2 * 6 + 3 + 3 * 6 + 3 + 5 + 1
-    assert {c["verdict"] for c in claims} <= {"replicated", "not replicated", "inconclusive", "not testable here",
-                                              "fitted"}
+    assert {c["verdict"] for c in claims} <= {
+        "replicated",
+        "not replicated",
+        "inconclusive",
+        "not testable here",
+        "fitted",
+    }
     # Under the fitted default preset, the claims between baseline rows only are marked, never "replicated".
     for c in claims:
         assert (c["verdict"] == "fitted") == (c["baseline_only"] == "True")
     gap = list(csv.DictReader(open(quick / "equations" / "cartpole_gap.csv")))
-    assert {r["reading"] for r in gap} >= {"angle in degrees inside the equations (explicit Euler)", "constant T 1e-2",
-                                          "semi-implicit Euler (MuJoCo's order)",
-                                          "the preset's runs, 120,000 cumulative steps"}
+    assert {r["reading"] for r in gap} >= {
+        "angle in degrees inside the equations (explicit Euler)",
+        "constant T 1e-2",
+        "semi-implicit Euler (MuJoCo's order)",
+        "the preset's runs, 120,000 cumulative steps",
+    }
 
 
 @pytest.mark.slow
@@ -96,8 +117,19 @@ def test_reproduce_interrupt_and_resume(tmp_path):
     import time
 
     out = tmp_path / "r"
-    args = [sys.executable, "-m", "analysis.reproduce", "--quick", "--out", str(out), "--workers", "2",
-            "--skip", "sensitivity", "gap"]
+    args = [
+        sys.executable,
+        "-m",
+        "analysis.reproduce",
+        "--quick",
+        "--out",
+        str(out),
+        "--workers",
+        "2",
+        "--skip",
+        "sensitivity",
+        "gap",
+    ]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     journal = out / "runs.jsonl"
     t0 = time.time()

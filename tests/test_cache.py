@@ -35,12 +35,26 @@ def test_an_edit_to_train_compiles_nothing_and_an_edit_to_a_dependency_compiles_
     shutil.copytree(ROOT, tmp_path / "bqlmj", ignore=shutil.ignore_patterns("__pycache__"))
     cache = tmp_path / "kernels"
     env = dict(os.environ, PYTHONPATH=str(tmp_path), BQLMJ_CACHE_DIR=str(cache))
-    cmd = [sys.executable, "-m", "bqlmj.train", "cliffwalk", "--method", "q", "--runs", "1", "--episodes", "20",
-           "--workers", "1", "--no-record"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "bqlmj.train",
+        "cliffwalk",
+        "--method",
+        "q",
+        "--runs",
+        "1",
+        "--episodes",
+        "20",
+        "--workers",
+        "1",
+        "--no-record",
+    ]
 
     def train(n):
-        out = subprocess.run(cmd + ["--out", str(tmp_path / f"r{n}")], env=env, cwd=tmp_path, capture_output=True, text=True,
-                             timeout=600)
+        out = subprocess.run(
+            cmd + ["--out", str(tmp_path / f"r{n}")], env=env, cwd=tmp_path, capture_output=True, text=True, timeout=600
+        )
         assert out.returncode == 0, out.stderr[-2000:]
         return _compiled([cache, tmp_path / "bqlmj"]), {p.name for p in cache.glob("k*.py")}
 
@@ -62,8 +76,11 @@ def _kernel_files(folder, names, ages):
     (folder / "__pycache__").mkdir(parents=True)
     now = time.time()
     for name, age in zip(names, ages):
-        for f in (folder / f"{name}.py", folder / "__pycache__" / f"{name}.run_phase-1.py311.nbi",
-                  folder / "__pycache__" / f"{name}.run_phase-1.py311.1.nbc"):
+        for f in (
+            folder / f"{name}.py",
+            folder / "__pycache__" / f"{name}.run_phase-1.py311.nbi",
+            folder / "__pycache__" / f"{name}.run_phase-1.py311.1.nbc",
+        ):
             f.write_text("x")
             os.utime(f, (now - age, now - age))
 
@@ -102,8 +119,10 @@ def test_a_truncated_machine_code_file_compiles_anew(tmp_path):
     """A kill -9 or a full disk can leave a cache file cut short: numba's own cache then
     raises from pickle on every later load; ours compiles anew and rewrites it."""
     (tmp_path / "hotmod.py").write_text("from bqlmj._jit import hot\n\n@hot\ndef f(x):\n    return x + 1.0\n")
-    run = lambda: subprocess.run([sys.executable, "-c", HOT, str(tmp_path)], capture_output=True, text=True,
-                                 timeout=300)
+
+    def run():
+        return subprocess.run([sys.executable, "-c", HOT, str(tmp_path)], capture_output=True, text=True, timeout=300)
+
     assert run().stdout.strip() == "3.0"
     [nbc] = (tmp_path / "__pycache__").glob("*.nbc")
     nbc.write_bytes(nbc.read_bytes()[:40])

@@ -23,6 +23,7 @@ N, E, S, W = range(4)
 
 # --- the search ------------------------------------------------------------------------------
 
+
 def test_grid_search_recovers_a_known_optimum():
     points = grid(x=[0.0, 1.0, 2.0, 3.0], **{"y,z": [(-1.0, 5.0), (0.0, 6.0), (1.0, 7.0)]})
     assert len(points) == 12 and points[0] == {"x": 0.0, "y": -1.0, "z": 5.0}
@@ -38,8 +39,13 @@ def test_shared_reading_minimizes_the_summed_best_losses():
     optimum = {("a", 0): 0.0, ("a", 1): 1.0, ("b", 0): 2.0, ("b", 1): 1.0}
     penalty = {("a", 0): 0.0, ("a", 1): 0.5, ("b", 0): 3.0, ("b", 1): 0.0}
     readings = [{"integrator": "explicit"}, {"integrator": "semi-implicit"}]
-    r = Result(fit=None, readings=readings, scored={
-        key: fit_grid(points, lambda p, key=key: (p["x"] - optimum[key]) ** 2 + penalty[key]) for key in optimum})
+    r = Result(
+        fit=None,
+        readings=readings,
+        scored={
+            key: fit_grid(points, lambda p, key=key: (p["x"] - optimum[key]) ** 2 + penalty[key]) for key in optimum
+        },
+    )
     assert r.best_reading() == (0.5, readings[1])
     assert r.best_point("a") == (0.5, {"x": 1.0}) and r.best_point("b") == (0.0, {"x": 1.0})
     # Conditioned (how "literal" keeps explicit Euler): the best among the agreeing readings.
@@ -48,6 +54,7 @@ def test_shared_reading_minimizes_the_summed_best_losses():
 
 
 # --- presets as data -------------------------------------------------------------------------
+
 
 def _write_preset(folder, name, tasks):
     folder.mkdir(exist_ok=True)
@@ -58,8 +65,11 @@ def test_a_changed_preset_file_changes_trains_defaults(tmp_path, monkeypatch):
     from bqlmj.train import main
 
     presets = tmp_path / "presets"
-    _write_preset(presets, "paper-calibrated", {"cliffwalk": {"all": {"t0": 3.25, "test_policy": "greedy"},
-                                                              "methods": {"sarsa": {"t_decay": 0.9}}}})
+    _write_preset(
+        presets,
+        "paper-calibrated",
+        {"cliffwalk": {"all": {"t0": 3.25, "test_policy": "greedy"}, "methods": {"sarsa": {"t_decay": 0.9}}}},
+    )
     monkeypatch.setattr(config, "PRESET_DIR", presets)
     q, bq_sarsa = default_config("cliffwalk", "q"), default_config("cliffwalk", "bq-sarsa")
     assert q.t0 == 3.25 and q.t_decay == 0.98 and q.preset == "paper-calibrated"
@@ -67,8 +77,26 @@ def test_a_changed_preset_file_changes_trains_defaults(tmp_path, monkeypatch):
     assert default_config("cliffwalk", "q", t0=0.5).t0 == 0.5  # every field still overrides
     assert default_config("cliffwalk", "q", preset="uncalibrated").t0 == 1.0
     out = tmp_path / "run"
-    assert main(["cliffwalk", "--method", "q", "sarsa", "--runs", "1", "--episodes", "5", "--workers", "1",
-                 "--no-record", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "cliffwalk",
+                "--method",
+                "q",
+                "sarsa",
+                "--runs",
+                "1",
+                "--episodes",
+                "5",
+                "--workers",
+                "1",
+                "--no-record",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     doc = json.loads((out / "summary.json").read_text())
     assert doc["preset"] == "paper-calibrated" and doc["config"]["q"]["t0"] == 3.25
     assert doc["config"]["sarsa"]["t_decay"] == 0.9 and doc["config"]["q"]["preset"] == "paper-calibrated"
@@ -120,6 +148,7 @@ def test_integrator_validation_and_mujoco_native():
 
 # --- steps from P ----------------------------------------------------------------------------
 
+
 def _policy_q(moves: dict) -> np.ndarray:
     """A Q table whose greedy action in cell (row, col) is moves[(row, col)] (default north)."""
     Q = np.zeros((cliffwalk.N_CELLS, cliffwalk.N_ACTIONS))
@@ -153,9 +182,11 @@ def test_p_steps_is_a_column_of_every_cliff_run():
 
 # --- test phase readings ---------------------------------------------------------------------
 
+
 def test_boltzmann_test_phase_changes_only_the_test():
-    base = default_config("mountaincar", "q", preset="uncalibrated", episodes=30, test_episodes=10, t_min=0.2,
-                          t_decay=0.99)
+    base = default_config(
+        "mountaincar", "q", preset="uncalibrated", episodes=30, test_episodes=10, t_min=0.2, t_decay=0.99
+    )
     greedy, boltz = run(base, 0, 0), run(dataclasses.replace(base, test_policy="boltzmann"), 0, 0)
     assert greedy["LE"] == boltz["LE"] and greedy["cumulative"] == boltz["cumulative"]  # learning is the same
     assert (greedy["TLE"], greedy["success"]) != (boltz["TLE"], boltz["success"])
@@ -168,6 +199,7 @@ def test_cumulative_steps_reading():
 
 
 # --- the verdict rule ------------------------------------------------------------------------
+
 
 def test_direction_and_p_agree_where_mean_and_median_disagree():
     rng = np.random.default_rng(0)
@@ -205,11 +237,27 @@ def test_ceiling_is_not_testable_and_nans_are_counted():
 
 # --- end to end ------------------------------------------------------------------------------
 
+
 @pytest.mark.slow
 def test_calibrate_quick_end_to_end(tmp_path):
     out, presets = tmp_path / "report", tmp_path / "presets"
-    p = subprocess.run([sys.executable, "-m", "analysis.calibrate", "--quick", "--out", str(out), "--presets",
-                        str(presets), "--workers", "2"], capture_output=True, text=True, timeout=600)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "analysis.calibrate",
+            "--quick",
+            "--out",
+            str(out),
+            "--presets",
+            str(presets),
+            "--workers",
+            "2",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert p.returncode == 0, p.stderr[-2000:]
     text = (out / "calibration.md").read_text()
     assert "QUICK MODE" in text and "## Fitted values" in text and "ours beside the paper" in text
@@ -226,6 +274,10 @@ def test_calibrate_quick_end_to_end(tmp_path):
 
 
 def test_calibrate_refuses_an_unwritable_folder_before_searching():
-    p = subprocess.run([sys.executable, "-m", "analysis.calibrate", "--quick", "--out", "/proc/forbidden"],
-                       capture_output=True, text=True, timeout=120)
+    p = subprocess.run(
+        [sys.executable, "-m", "analysis.calibrate", "--quick", "--out", "/proc/forbidden"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert p.returncode == 2 and "cannot be written" in p.stderr and len(p.stderr.strip().splitlines()) == 1

@@ -11,46 +11,60 @@ from bqlmj.train import main
 
 
 def train(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "bqlmj.train", *args], capture_output=True, text=True,
-                          timeout=600, cwd=cwd)
+    return subprocess.run(
+        [sys.executable, "-m", "bqlmj.train", *args], capture_output=True, text=True, timeout=600, cwd=cwd
+    )
 
 
 def test_help_documents_options():
     p = train("--help")
     assert p.returncode == 0
-    for opt in ("--method", "--runs", "--seed", "--out", "--workers", "--physics", "--alpha", "--gamma-b",
-                "--t-decay", "--q-init"):
+    for opt in (
+        "--method",
+        "--runs",
+        "--seed",
+        "--out",
+        "--workers",
+        "--physics",
+        "--alpha",
+        "--gamma-b",
+        "--t-decay",
+        "--q-init",
+    ):
         assert opt in p.stdout
 
 
-@pytest.mark.parametrize("args,fragment", [
-    (["cartpol"], "invalid choice"),
-    (["cartpole", "--method", "foo"], "unknown method 'foo'"),
-    (["cartpole", "--alpha", "0"], "alpha must be in (0, 1]"),
-    (["cartpole", "--alpha", "1.5"], "alpha must be in (0, 1]"),
-    (["cartpole", "--gamma", "-0.1"], "gamma must be in [0, 1]"),
-    (["cartpole", "--gamma-b", "2"], "gamma_b must be in [0, 1]"),
-    (["cartpole", "--t0", "0"], "t0 must be > 0"),
-    (["cartpole", "--t-min", "-1"], "t_min must be > 0"),
-    (["cartpole", "--runs", "0"], "--runs must be in 1.."),
-    (["cliffwalk", "--runs", str(10**9)], "at most 1,000,000 runs"),
-    (["cartpole", "--seed", "-1"], "--seed must be in 0..2**63-1"),
-    (["cartpole", "--episodes", str(10**30)], "episodes must be an integer in 1..10,000,000"),
-    (["cartpole", "--max-steps", str(10**30)], "max_steps must be an integer in 1..10,000,000"),
-    (["cartpole", "--test-max-steps", "-1"], "test_max_steps must be in 0.."),
-    (["cartpole", "--out", ""], "--out: must name a folder"),
-    (["cartpole", "--record-every", "0"], "--record-every must be >= 1"),
-    (["cartpole", "--record-every", "-1"], "--record-every must be >= 1"),
-    (["cartpole", "--record-runs", "-1"], "--record-runs must be >= 0"),
-    (["cartpole", "--out", "x" * 300], "cannot be written: File name too long"),
-    (["mountaincar", "--integrator", "semi-implicit"], "Eq. (12) fixes"),
-    (["cliffwalk", "--test-policy", "random"], "--test-policy: invalid choice"),
-    (["cartpole", "--alpha", "abc"], "expected float"),
-    (["cartpole", "--alpha", "nan"], "finite"),
-    (["cliffwalk", "--physics", "mujoco"], "no physics"),
-    (["cartpole", "--physics", "bullet"], "invalid choice"),
-    (["cartpole", "--out", "/proc/forbidden"], "cannot be written"),
-])
+@pytest.mark.parametrize(
+    "args,fragment",
+    [
+        (["cartpol"], "invalid choice"),
+        (["cartpole", "--method", "foo"], "unknown method 'foo'"),
+        (["cartpole", "--alpha", "0"], "alpha must be in (0, 1]"),
+        (["cartpole", "--alpha", "1.5"], "alpha must be in (0, 1]"),
+        (["cartpole", "--gamma", "-0.1"], "gamma must be in [0, 1]"),
+        (["cartpole", "--gamma-b", "2"], "gamma_b must be in [0, 1]"),
+        (["cartpole", "--t0", "0"], "t0 must be > 0"),
+        (["cartpole", "--t-min", "-1"], "t_min must be > 0"),
+        (["cartpole", "--runs", "0"], "--runs must be in 1.."),
+        (["cliffwalk", "--runs", str(10**9)], "at most 1,000,000 runs"),
+        (["cartpole", "--seed", "-1"], "--seed must be in 0..2**63-1"),
+        (["cartpole", "--episodes", str(10**30)], "episodes must be an integer in 1..10,000,000"),
+        (["cartpole", "--max-steps", str(10**30)], "max_steps must be an integer in 1..10,000,000"),
+        (["cartpole", "--test-max-steps", "-1"], "test_max_steps must be in 0.."),
+        (["cartpole", "--out", ""], "--out: must name a folder"),
+        (["cartpole", "--record-every", "0"], "--record-every must be >= 1"),
+        (["cartpole", "--record-every", "-1"], "--record-every must be >= 1"),
+        (["cartpole", "--record-runs", "-1"], "--record-runs must be >= 0"),
+        (["cartpole", "--out", "x" * 300], "cannot be written: File name too long"),
+        (["mountaincar", "--integrator", "semi-implicit"], "Eq. (12) fixes"),
+        (["cliffwalk", "--test-policy", "random"], "--test-policy: invalid choice"),
+        (["cartpole", "--alpha", "abc"], "expected float"),
+        (["cartpole", "--alpha", "nan"], "finite"),
+        (["cliffwalk", "--physics", "mujoco"], "no physics"),
+        (["cartpole", "--physics", "bullet"], "invalid choice"),
+        (["cartpole", "--out", "/proc/forbidden"], "cannot be written"),
+    ],
+)
 def test_bad_input_one_line_exit_2(args, fragment, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert main(args) == 2
@@ -95,7 +109,7 @@ def test_tiny_run_writes_both_files_same_for_any_workers(task, tmp_path):
         with open(out / "runs.csv") as fh:
             assert next(csv.reader(fh)) == COLUMNS[task]
         summary = json.loads((out / "summary.json").read_text())
-        assert set(summary["methods"]) == set(TINY[task][TINY[task].index("--method") + 1:])
+        assert set(summary["methods"]) == set(TINY[task][TINY[task].index("--method") + 1 :])
         assert all(c["task"] == task for c in summary["config"].values())
         assert all(summary["methods"][m]["runs"] == 3 for m in summary["methods"])
         assert "mean" in p.stdout or "±" in p.stdout
@@ -140,9 +154,33 @@ def test_the_summary_says_what_each_metric_means(tmp_path):
 
 @pytest.mark.slow
 def test_the_legend_says_the_runs_own_counts(tmp_path):
-    p = train("mountaincar", "--method", "q", "--runs", "1", "--episodes", "3", "--test-episodes", "2", "--no-record",
-              "--out", str(tmp_path / "mc"))
+    p = train(
+        "mountaincar",
+        "--method",
+        "q",
+        "--runs",
+        "1",
+        "--episodes",
+        "3",
+        "--test-episodes",
+        "2",
+        "--no-record",
+        "--out",
+        str(tmp_path / "mc"),
+    )
     assert "share of the 2 test episodes reaching the goal" in p.stdout and "40 test" not in p.stdout
-    p = train("cartpole", "--method", "q", "--runs", "1", "--episodes", "30", "--max-steps", "500", "--no-record",
-              "--out", str(tmp_path / "cp"))
+    p = train(
+        "cartpole",
+        "--method",
+        "q",
+        "--runs",
+        "1",
+        "--episodes",
+        "30",
+        "--max-steps",
+        "500",
+        "--no-record",
+        "--out",
+        str(tmp_path / "cp"),
+    )
     assert "the first that balances 500 steps (30: none did)" in p.stdout

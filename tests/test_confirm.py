@@ -13,8 +13,16 @@ import pytest
 from scipy.stats import norm
 
 from analysis import plan as planmod
-from analysis.stats import (decide_shift, gap_effect, mde, power, runs_for_power, simulated_power, sized_verdict,
-                            trend_test)
+from analysis.stats import (
+    decide_shift,
+    gap_effect,
+    mde,
+    power,
+    runs_for_power,
+    simulated_power,
+    sized_verdict,
+    trend_test,
+)
 from bqlmj.config import default_config
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -22,20 +30,24 @@ ROOT = Path(__file__).resolve().parent.parent
 
 # --- the verdict rule ------------------------------------------------------------------------
 
-@pytest.mark.parametrize("lo, hi, paper, verdict", [
-    (0.2, 0.6, 0.4, "replicated"),
-    (0.4, 0.6, 0.4, "replicated"),     # the paper's e on the lower edge is inside
-    (0.2, 0.4, 0.4, "replicated"),     # and on the upper edge
-    (0.5, 0.9, 0.4, "larger"),
-    (0.05, 0.3, 0.4, "smaller"),       # excludes 0 and the paper's size
-    (0.01, 0.05, 0.4, "smaller"),      # inside the margin but off 0: a small effect is still an effect
-    (-0.6, -0.2, 0.4, "reversed"),
-    (-0.1, 0.1, 0.4, "no effect"),     # the margin's edges count as inside
-    (-0.05, 0.11, 0.4, "inconclusive"),  # just past the margin
-    (-0.05, 0.08, 0.06, "inconclusive"),  # inside the margin, but so is the paper's size
-    (-0.3, 0.5, 0.4, "inconclusive"),
-    (0.0, 0.5, 0.4, "inconclusive"),   # lo = 0 does not exclude 0
-])
+
+@pytest.mark.parametrize(
+    "lo, hi, paper, verdict",
+    [
+        (0.2, 0.6, 0.4, "replicated"),
+        (0.4, 0.6, 0.4, "replicated"),  # the paper's e on the lower edge is inside
+        (0.2, 0.4, 0.4, "replicated"),  # and on the upper edge
+        (0.5, 0.9, 0.4, "larger"),
+        (0.05, 0.3, 0.4, "smaller"),  # excludes 0 and the paper's size
+        (0.01, 0.05, 0.4, "smaller"),  # inside the margin but off 0: a small effect is still an effect
+        (-0.6, -0.2, 0.4, "reversed"),
+        (-0.1, 0.1, 0.4, "no effect"),  # the margin's edges count as inside
+        (-0.05, 0.11, 0.4, "inconclusive"),  # just past the margin
+        (-0.05, 0.08, 0.06, "inconclusive"),  # inside the margin, but so is the paper's size
+        (-0.3, 0.5, 0.4, "inconclusive"),
+        (0.0, 0.5, 0.4, "inconclusive"),  # lo = 0 does not exclude 0
+    ],
+)
 def test_sized_verdict_and_its_boundaries(lo, hi, paper, verdict):
     assert sized_verdict(lo, hi, paper, margin=0.1) == verdict
 
@@ -64,11 +76,14 @@ def test_decide_shift_ceiling_and_its_share():
     assert decide_shift(ones, at_89, **args)["verdict"] != "not testable here"
     # Both at another bound (the cart-pole's 5000-trial cap) is a ceiling too.
     cap = np.full(100, 5000.0)
-    assert decide_shift(cap, cap, best=0.0, paper=0.2, alpha=0.05, m=3, margin=0.1,
-                        bounds=(5000.0,))["verdict"] == "not testable here"
+    assert (
+        decide_shift(cap, cap, best=0.0, paper=0.2, alpha=0.05, m=3, margin=0.1, bounds=(5000.0,))["verdict"]
+        == "not testable here"
+    )
 
 
 # --- power -----------------------------------------------------------------------------------
+
 
 def test_power_matches_the_normal_closed_form():
     # A tiny effect makes the ratio's delta term vanish: the two-sample z-test's textbook power.
@@ -89,12 +104,22 @@ def test_power_matches_simulation_of_the_rule():
     n, gap, sigma, e = 30, 100.0, 25.0, 0.17
     closed = power(e, sigma, sigma, gap, n, 0.05, 3)
     assert 0.4 < closed < 0.8
-    sim = simulated_power(lambda r, k: r.normal(gap * (1 - e), sigma, k), lambda r, k: r.normal(gap, sigma, k),
-                          0.0, n, 0.05, 3, sims=400, n_boot=300, seed=1)
+    sim = simulated_power(
+        lambda r, k: r.normal(gap * (1 - e), sigma, k),
+        lambda r, k: r.normal(gap, sigma, k),
+        0.0,
+        n,
+        0.05,
+        3,
+        sims=400,
+        n_boot=300,
+        seed=1,
+    )
     assert sim == pytest.approx(closed, abs=0.08)  # 400 simulations: sd about 0.025
 
 
 # --- the trend test --------------------------------------------------------------------------
+
 
 def _grid(rng, slope, n=60):
     return [[rng.normal(slope * k + s, 1.0, n) for k in range(5)] for s in range(5)]
@@ -112,6 +137,7 @@ def test_trend_on_a_monotone_a_reversed_and_a_flat_grid():
 
 
 # --- the plan: hash, seeds, freezing, resume, ledger -----------------------------------------
+
 
 def test_the_plan_loads_and_its_paper_means_are_the_tables():
     from analysis.confirm import TABLES
@@ -149,8 +175,14 @@ def test_bad_plans_are_one_line_errors(tmp_path):
 
 
 def _confirm(cwd, *args):
-    return subprocess.run([sys.executable, "-m", "analysis.confirm", *args], capture_output=True, text=True,
-                          timeout=600, cwd=cwd, env={**__import__("os").environ, "PYTHONPATH": str(ROOT)})
+    return subprocess.run(
+        [sys.executable, "-m", "analysis.confirm", *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=cwd,
+        env={**__import__("os").environ, "PYTHONPATH": str(ROOT)},
+    )
 
 
 @pytest.mark.slow
@@ -193,6 +225,7 @@ def test_the_committed_report_is_the_confirmatory_run_of_the_committed_plan():
 
 # --- the readings the plan adds --------------------------------------------------------------
 
+
 def test_bqsa_forward_update_by_eq3_and_by_eq9_on_a_hand_built_table():
     from bqlmj.methods import sarsa
 
@@ -228,9 +261,14 @@ def test_mountain_car_test_from_rest_keeps_the_drawn_positions():
 def test_calibrate_quick_writes_only_to_scratch(tmp_path):
     presets = ROOT / "bqlmj" / "presets"
     before = {f.name: f.read_bytes() for f in presets.iterdir()}
-    p = subprocess.run([sys.executable, "-m", "analysis.calibrate", "--quick", "--workers", "2"], cwd=tmp_path,
-                       capture_output=True, text=True, timeout=600,
-                       env={**__import__("os").environ, "PYTHONPATH": str(ROOT)})
+    p = subprocess.run(
+        [sys.executable, "-m", "analysis.calibrate", "--quick", "--workers", "2"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**__import__("os").environ, "PYTHONPATH": str(ROOT)},
+    )
     assert p.returncode == 0, p.stderr[-1000:]
     assert {f.name: f.read_bytes() for f in presets.iterdir()} == before
     assert (tmp_path / "calibration-quick" / "paper-calibrated.json").exists()
@@ -259,8 +297,13 @@ def test_robustness_power_section_from_an_interval():
 @pytest.mark.parametrize("tool", ["analysis.reproduce", "analysis.robustness"])
 def test_a_second_session_into_a_folder_with_runs_is_refused(tmp_path, tool):
     (tmp_path / "runs.jsonl").write_text('{"cell": [], "run": 0, "row": {}}\n')
-    p = subprocess.run([sys.executable, "-m", tool, "--quick", "--out", str(tmp_path)], capture_output=True,
-                       text=True, timeout=120, cwd=ROOT)
+    p = subprocess.run(
+        [sys.executable, "-m", tool, "--quick", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+    )
     assert p.returncode == 2 and "--resume it or --force" in p.stderr and len(p.stderr.splitlines()) == 1
     assert (tmp_path / "runs.jsonl").read_text().startswith('{"cell"')  # the earlier journal is kept
 

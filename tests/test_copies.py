@@ -12,10 +12,16 @@ import pytest
 
 import bqlmj  # noqa: F401 (registers the ids)
 
-CASES = [(gid, ph, "") for gid in ("bqlmj/CartPole-v0", "bqlmj/MountainCar-v0")
-         for ph in ("equations", "mujoco", "mujoco-native")]
-CASES += [("bqlmj/CartPole-v0", "mujoco-native", "force-noise-2"), ("bqlmj/CartPole-v0", "mujoco-native", "obs-noise"),
-          ("bqlmj/CartPole-v0", "mujoco-native", "random-0.2")]
+CASES = [
+    (gid, ph, "")
+    for gid in ("bqlmj/CartPole-v0", "bqlmj/MountainCar-v0")
+    for ph in ("equations", "mujoco", "mujoco-native")
+]
+CASES += [
+    ("bqlmj/CartPole-v0", "mujoco-native", "force-noise-2"),
+    ("bqlmj/CartPole-v0", "mujoco-native", "obs-noise"),
+    ("bqlmj/CartPole-v0", "mujoco-native", "random-0.2"),
+]
 
 
 def _walk(env, actions):
@@ -46,11 +52,17 @@ def test_a_pickle_steps_the_same_in_a_fresh_process(gid, physics, variant, tmp_p
     (tmp_path / "env.pkl").write_bytes(pickle.dumps(env))
     actions = np.random.default_rng(1).integers(env.action_space.n, size=25)
     want = _walk(env, actions)
-    code = ("import pickle, sys, numpy as np; env = pickle.load(open(sys.argv[1], 'rb')); "
-            "a = [int(x) for x in sys.argv[2].split(',')]; "
-            "np.save(sys.argv[3], np.array([env.step(x)[0] for x in a]))")
-    p = subprocess.run([sys.executable, "-c", code, str(tmp_path / "env.pkl"), ",".join(map(str, actions)),
-                        str(tmp_path / "out.npy")], capture_output=True, text=True, timeout=300)
+    code = (
+        "import pickle, sys, numpy as np; env = pickle.load(open(sys.argv[1], 'rb')); "
+        "a = [int(x) for x in sys.argv[2].split(',')]; "
+        "np.save(sys.argv[3], np.array([env.step(x)[0] for x in a]))"
+    )
+    p = subprocess.run(
+        [sys.executable, "-c", code, str(tmp_path / "env.pkl"), ",".join(map(str, actions)), str(tmp_path / "out.npy")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert p.returncode == 0, p.stderr[-1000:]
     assert np.array_equal(np.load(tmp_path / "out.npy"), want)
 

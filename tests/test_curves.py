@@ -21,10 +21,14 @@ def test_curves_agree_with_the_runs_and_survive_a_resume(tmp_path):
     whole = tmp_path / "whole"
     train(*ARGS, "--out", str(whole))
     runs, curves = load(whole), load_curves(whole)
-    per_run = curves.groupby(["method", "run"]).steps.agg(["size", "sum"]).reset_index().merge(runs, on=["method", "run"])
+    per_run = (
+        curves.groupby(["method", "run"]).steps.agg(["size", "sum"]).reset_index().merge(runs, on=["method", "run"])
+    )
     assert len(per_run) == 6 and (per_run["size"] == per_run.trials).all() and (per_run["sum"] == per_run.steps).all()
-    assert (curves.groupby(["method", "run"]).episode.apply(list) == curves.groupby(["method", "run"]).episode.apply(
-        lambda e: list(range(len(e))))).all()
+    assert (
+        curves.groupby(["method", "run"]).episode.apply(list)
+        == curves.groupby(["method", "run"]).episode.apply(lambda e: list(range(len(e))))
+    ).all()
     # an interrupted folder: the last run's row never reached runs.csv, its curve did
     cut = tmp_path / "cut"
     cut.mkdir()

@@ -97,8 +97,9 @@ def test_wrappers():
     assert obs == 0
 
 
-@pytest.mark.parametrize("env_id,wrapper,n", [("bqlmj/CartPole-v0", BoxDiscretizer, 162),
-                                              ("bqlmj/MountainCar-v0", GridDiscretizer, 121)])
+@pytest.mark.parametrize(
+    "env_id,wrapper,n", [("bqlmj/CartPole-v0", BoxDiscretizer, 162), ("bqlmj/MountainCar-v0", GridDiscretizer, 121)]
+)
 def test_wrapped_envs_fit_the_ecosystem(env_id, wrapper, n):
     import warnings
 
@@ -114,9 +115,14 @@ def test_wrapped_envs_fit_the_ecosystem(env_id, wrapper, n):
     assert 0 <= obs < n
 
 
-@pytest.mark.parametrize("wrapper,env_id", [(GridDiscretizer, "bqlmj/CartPole-v0"),
-                                            (BoxDiscretizer, "bqlmj/MountainCar-v0"),
-                                            (BoxDiscretizer, "bqlmj/CliffWalk-v0")])
+@pytest.mark.parametrize(
+    "wrapper,env_id",
+    [
+        (GridDiscretizer, "bqlmj/CartPole-v0"),
+        (BoxDiscretizer, "bqlmj/MountainCar-v0"),
+        (BoxDiscretizer, "bqlmj/CliffWalk-v0"),
+    ],
+)
 def test_a_discretizer_on_the_wrong_env_is_a_clear_error(wrapper, env_id):
     with pytest.raises(ValueError, match="quantizes the"):
         wrapper(gym.make(env_id))

@@ -73,8 +73,11 @@ def test_the_cart_poles_threshold_is_a_trial_that_never_fails():
 def test_a_rejected_first_reset_does_not_break_the_first_step(env_id):
     env = gym.make(env_id)
     with pytest.raises(ValueError):
-        env.reset(options={"state": [float("nan")] * 4 if "Cart" in env_id else [float("nan")] * 2}
-                  if "Cliff" not in env_id else {"state": -3})
+        env.reset(
+            options={"state": [float("nan")] * 4 if "Cart" in env_id else [float("nan")] * 2}
+            if "Cliff" not in env_id
+            else {"state": -3}
+        )
     env.reset(seed=0)
     assert len(env.step(0)) == 5  # Gymnasium's passive checker raised TypeError here
 

@@ -14,14 +14,20 @@ from bqlmj.config import load_preset
 ROOT = Path(__file__).resolve().parent.parent
 
 
-@pytest.mark.parametrize("doc, message", [
-    ({"name": "x", "tasks": {"cliff-walk": {"all": {}}}}, "unknown task 'cliff-walk' (did you mean 'cliffwalk'?)"),
-    ({"name": "x", "Tasks": {}}, "unknown key 'Tasks' (did you mean 'tasks'?)"),
-    ({"name": "x", "tasks": {"cliffwalk": {"methods": {"q": {"al": 0.5}}}}}, "unknown field 'al' (did you mean 'alpha'?)"),
-    ({"name": "x", "tasks": {"cliffwalk": {"methods": {"bq-q": {"t0": 1.0}}}}}, "unknown method 'bq-q'"),
-    ({"name": "x", "tasks": {"cartpole": {"every": {}}}}, "unknown key 'every'"),
-    ({"preset": "paper-calibrated", "config": {}}, "unknown key 'preset'"),  # a summary.json passed as a preset
-])
+@pytest.mark.parametrize(
+    "doc, message",
+    [
+        ({"name": "x", "tasks": {"cliff-walk": {"all": {}}}}, "unknown task 'cliff-walk' (did you mean 'cliffwalk'?)"),
+        ({"name": "x", "Tasks": {}}, "unknown key 'Tasks' (did you mean 'tasks'?)"),
+        (
+            {"name": "x", "tasks": {"cliffwalk": {"methods": {"q": {"al": 0.5}}}}},
+            "unknown field 'al' (did you mean 'alpha'?)",
+        ),
+        ({"name": "x", "tasks": {"cliffwalk": {"methods": {"bq-q": {"t0": 1.0}}}}}, "unknown method 'bq-q'"),
+        ({"name": "x", "tasks": {"cartpole": {"every": {}}}}, "unknown key 'every'"),
+        ({"preset": "paper-calibrated", "config": {}}, "unknown key 'preset'"),  # a summary.json passed as a preset
+    ],
+)
 def test_a_preset_with_an_unknown_key_names_it(tmp_path, doc, message):
     path = tmp_path / "p.json"
     path.write_text(json.dumps(doc))
@@ -39,8 +45,23 @@ def test_a_deeply_nested_preset_is_an_error_not_a_traceback(tmp_path):
 def test_train_refuses_a_misspelt_preset_in_one_line(tmp_path):
     path = tmp_path / "p.json"
     path.write_text(json.dumps({"name": "x", "tasks": {"cliffwalk": {"methods": {"q": {"t_0": 1.0}}}}}))
-    p = subprocess.run([sys.executable, "-m", "bqlmj.train", "cliffwalk", "--preset", str(path), "--no-record",
-                        "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "bqlmj.train",
+            "cliffwalk",
+            "--preset",
+            str(path),
+            "--no-record",
+            "--out",
+            str(tmp_path / "out"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
     assert p.returncode == 2 and "unknown field 't_0' (did you mean 't0'?)" in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
 
@@ -50,13 +71,18 @@ def test_the_shipped_presets_pass_the_schema():
         assert load_preset(name)["tasks"]
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--seed", "-1"], "--seed must be in 0..2**63-1"),
-    (["--workers", "0"], "--workers must be >= 1"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [(["--seed", "-1"], "--seed must be in 0..2**63-1"), (["--workers", "0"], "--workers must be >= 1")],
+)
 def test_reproduce_refuses_bad_options_in_one_line(tmp_path, args, message):
-    p = subprocess.run([sys.executable, "-m", "analysis.reproduce", "--quick", "--out", str(tmp_path / "o"), *args],
-                       capture_output=True, text=True, timeout=120, cwd=ROOT)
+    p = subprocess.run(
+        [sys.executable, "-m", "analysis.reproduce", "--quick", "--out", str(tmp_path / "o"), *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+    )
     assert p.returncode == 2 and message in p.stderr and len(p.stderr.strip().splitlines()) == 1
 
 
@@ -79,7 +105,9 @@ def test_the_console_script_front_door():
 def test_train_through_the_console_script(tmp_path):
     from bqlmj.cli import main
 
-    assert main(["train", "cliffwalk", "--method", "q", "--runs", "2", "--no-record", "--out", str(tmp_path / "o")]) == 0
+    assert (
+        main(["train", "cliffwalk", "--method", "q", "--runs", "2", "--no-record", "--out", str(tmp_path / "o")]) == 0
+    )
     assert (tmp_path / "o" / "summary.json").exists()
 
 
@@ -118,8 +146,7 @@ def test_the_vector_env_takes_a_start_state():
 
 
 def _train_sh(tmp_path, redirect):
-    cmd = (f"{sys.executable} -m bqlmj.train cliffwalk --method q --runs 2 --no-record --out {tmp_path / 'o'} "
-           f"{redirect}")
+    cmd = f"{sys.executable} -m bqlmj.train cliffwalk --method q --runs 2 --no-record --out {tmp_path / 'o'} {redirect}"
     return subprocess.run(["bash", "-c", cmd], capture_output=True, text=True, timeout=300, cwd=ROOT)
 
 
@@ -144,9 +171,26 @@ def test_connect_with_no_viewer_listening_ends_and_keeps_the_file(tmp_path):
     import time
 
     t0 = time.time()
-    p = subprocess.run([sys.executable, "-m", "bqlmj.train", "cliffwalk", "--method", "q", "--runs", "1",
-                        "--connect", "rerun+http://127.0.0.1:9/proxy", "--out", str(tmp_path / "o")],
-                       capture_output=True, text=True, timeout=240, cwd=ROOT)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "bqlmj.train",
+            "cliffwalk",
+            "--method",
+            "q",
+            "--runs",
+            "1",
+            "--connect",
+            "rerun+http://127.0.0.1:9/proxy",
+            "--out",
+            str(tmp_path / "o"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=240,
+        cwd=ROOT,
+    )
     assert p.returncode == 0, p.stderr[-1000:]
     assert time.time() - t0 < 200
     files = sorted(f.name for f in (tmp_path / "o").iterdir())
@@ -157,14 +201,21 @@ def test_help_shows_the_values_of_the_methods_and_preset_named():
     from bqlmj.config import default_config
 
     def help_of(*args):
-        return subprocess.run([sys.executable, "-m", "bqlmj.train", "cartpole", *args, "--help"], capture_output=True,
-                              text=True, timeout=120, cwd=ROOT).stdout
+        return subprocess.run(
+            [sys.executable, "-m", "bqlmj.train", "cartpole", *args, "--help"],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            cwd=ROOT,
+        ).stdout
 
     def t0_line(text):
         return " ".join(text.split("\n  --t0 T0", 1)[1].split("--t-decay", 1)[0].split())
 
-    for args, method, preset in ((("--method", "q"), "q", "paper-calibrated"),
-                                 (("--method", "q", "--preset", "uncalibrated"), "q", "uncalibrated")):
+    for args, method, preset in (
+        (("--method", "q"), "q", "paper-calibrated"),
+        (("--method", "q", "--preset", "uncalibrated"), "q", "uncalibrated"),
+    ):
         want = default_config("cartpole", method, preset=preset).t0
         assert f"(default: {want!r})" in t0_line(help_of(*args)), args
     text = help_of()
@@ -179,9 +230,31 @@ def test_a_results_folder_loads_as_a_frame_with_empty_cells_for_missing_metrics(
     from bqlmj import results
 
     out = tmp_path / "o"
-    p = subprocess.run([sys.executable, "-m", "bqlmj.train", "mountaincar", "--method", "q", "--runs", "2",
-                        "--episodes", "3", "--test-episodes", "2", "--test-max-steps", "5", "--no-record",
-                        "--out", str(out)], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "bqlmj.train",
+            "mountaincar",
+            "--method",
+            "q",
+            "--runs",
+            "2",
+            "--episodes",
+            "3",
+            "--test-episodes",
+            "2",
+            "--test-max-steps",
+            "5",
+            "--no-record",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
     assert p.returncode == 0, p.stderr[-1000:]
     lines = (out / "runs.csv").read_text().splitlines()
     assert "nan" not in ",".join(lines) and lines[1].split(",")[lines[0].split(",").index("TLE")] == ""
@@ -191,11 +264,14 @@ def test_a_results_folder_loads_as_a_frame_with_empty_cells_for_missing_metrics(
 
 
 def test_a_deleted_working_folder_is_one_line(tmp_path):
-    script = (f"mkdir {tmp_path}/gone && cd {tmp_path}/gone && rmdir {tmp_path}/gone && exec {sys.executable} -m "
-              f"bqlmj.train cliffwalk --method q --runs 4 --workers 2 --no-record --out {tmp_path}/r")
+    script = (
+        f"mkdir {tmp_path}/gone && cd {tmp_path}/gone && rmdir {tmp_path}/gone && exec {sys.executable} -m "
+        f"bqlmj.train cliffwalk --method q --runs 4 --workers 2 --no-record --out {tmp_path}/r"
+    )
     p = subprocess.run(["sh", "-c", script], capture_output=True, text=True, timeout=300)
-    assert p.returncode == 2 and p.stderr.strip() == ("bqlmj.train: error: the working folder no longer exists; cd "
-                                                      "into one that does"), p.stderr[-1500:]
+    assert p.returncode == 2 and p.stderr.strip() == (
+        "bqlmj.train: error: the working folder no longer exists; cd into one that does"
+    ), p.stderr[-1500:]
 
 
 @pytest.mark.parametrize("tool", ["reproduce", "confirm"])
@@ -203,17 +279,26 @@ def test_analysis_without_its_extra_says_what_to_install(tmp_path, tool):
     (tmp_path / "scipy").mkdir()  # a scipy that is not there
     (tmp_path / "scipy" / "__init__.py").write_text("raise ImportError(\"No module named 'scipy'\", name='scipy')\n")
     root = Path(__file__).resolve().parents[1]
-    p = subprocess.run([sys.executable, "-m", f"analysis.{tool}", "--help"], capture_output=True, text=True,
-                       timeout=120, cwd=root, env=dict(os.environ, PYTHONPATH=f"{tmp_path}{os.pathsep}{root}"))
-    assert p.returncode == 2 and p.stderr.strip() == ("python -m analysis: error: analysis needs the analysis extra "
-                                                      "(scipy is missing): pip install -e '.[analysis]'"), p.stderr
+    p = subprocess.run(
+        [sys.executable, "-m", f"analysis.{tool}", "--help"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=root,
+        env=dict(os.environ, PYTHONPATH=f"{tmp_path}{os.pathsep}{root}"),
+    )
+    assert p.returncode == 2 and p.stderr.strip() == (
+        "python -m analysis: error: analysis needs the analysis extra (scipy is missing): pip install -e '.[analysis]'"
+    ), p.stderr
 
 
 @pytest.mark.slow
 def test_two_sweeps_started_in_the_same_second_get_a_default_folder_each(tmp_path):
     args = [sys.executable, "-m", "bqlmj.train", "cliffwalk", "--method", "q", "--runs", "2", "--no-record"]
-    procs = [subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-             for _ in range(3)]
+    procs = [
+        subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for _ in range(3)
+    ]
     assert [p.wait(timeout=300) for p in procs] == [0, 0, 0], [p.stderr.read()[-500:] for p in procs]
     folders = sorted((tmp_path / "runs").iterdir())
     assert len(folders) == 3 and all((f / "runs.csv").is_file() for f in folders)

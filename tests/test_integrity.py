@@ -17,13 +17,15 @@ from bqlmj.train import main
 
 
 def train(*args, **kw):
-    return subprocess.run([sys.executable, "-m", "bqlmj.train", *args], capture_output=True, text=True,
-                          timeout=600, **kw)
+    return subprocess.run(
+        [sys.executable, "-m", "bqlmj.train", *args], capture_output=True, text=True, timeout=600, **kw
+    )
 
 
 def start(*args):
-    return subprocess.Popen([sys.executable, "-m", "bqlmj.train", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "bqlmj.train", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
 
 
 def wait_until(predicate, proc, limit=120.0, what="the condition"):
@@ -44,11 +46,22 @@ def leftovers(out: Path) -> list[str]:
 
 
 FAST = ["cliffwalk", "--method", "q", "sarsa", "--episodes", "20", "--no-record"]
-SLOW = ["cartpole", "--method", "q", "--physics", "equations", "--episodes", "400", "--max-steps", "100000",
-        "--no-record"]
+SLOW = [
+    "cartpole",
+    "--method",
+    "q",
+    "--physics",
+    "equations",
+    "--episodes",
+    "400",
+    "--max-steps",
+    "100000",
+    "--no-record",
+]
 
 
 # --- 1. one writer per folder --------------------------------------------------------------
+
 
 @pytest.mark.slow
 def test_two_processes_on_one_folder(tmp_path):
@@ -114,8 +127,10 @@ CORRUPTIONS = {
     "wrong columns": (lambda ls: ["method,run,seed,LE\n"] + ls[1:], "line 1: columns"),
     "a truncated last line": (lambda ls: ls[:-1] + [ls[-1][:7]], "last line is cut off"),
     "a row with too few fields": (lambda ls: ls + ["q,1\n"], "fields, expected"),
-    "another task's row": (lambda ls: ls[:1] + [_with_cell(ls[1], 0, "cartpole")] + ls[2:],
-                           "task 'cartpole' is not this run's 'cliffwalk'"),
+    "another task's row": (
+        lambda ls: ls[:1] + [_with_cell(ls[1], 0, "cartpole")] + ls[2:],
+        "task 'cartpole' is not this run's 'cliffwalk'",
+    ),
     "another physics' row": (lambda ls: ls[:1] + [_with_cell(ls[1], 1, "mujoco")] + ls[2:], "physics 'mujoco'"),
 }
 
@@ -130,8 +145,9 @@ def test_resume_refuses_corrupt_rows(finished, name, capsys):
     assert fragment in err and "runs.csv" in err and len(err.splitlines()) == 1, err
 
 
-@pytest.mark.parametrize("content,fragment", [("[]", "holds list"), ("null", "holds NoneType"),
-                                              ("{", "not valid JSON")])
+@pytest.mark.parametrize(
+    "content,fragment", [("[]", "holds list"), ("null", "holds NoneType"), ("{", "not valid JSON")]
+)
 def test_resume_refuses_a_bad_summary(finished, content, fragment, capsys):
     (finished / "summary.json").write_text(content)
     capsys.readouterr()
@@ -151,11 +167,18 @@ def test_resume_refuses_runs_csv_as_a_folder(finished, capsys):
 def test_valid_rows_are_kept(finished):
     columns = (finished / "runs.csv").read_text().splitlines()[0].split(",")
     rows = read_rows(finished / "runs.csv", columns, {"q": 0, "sarsa": 1}, 3, 0)
-    assert [(r["method"], r["run"]) for r in rows] == [("q", 0), ("q", 1), ("q", 2), ("sarsa", 0), ("sarsa", 1),
-                                                        ("sarsa", 2)]
+    assert [(r["method"], r["run"]) for r in rows] == [
+        ("q", 0),
+        ("q", 1),
+        ("q", 2),
+        ("sarsa", 0),
+        ("sarsa", 1),
+        ("sarsa", 2),
+    ]
 
 
 # --- 3. no finished run lost, no temporary file left -----------------------------------------
+
 
 @pytest.mark.slow
 def test_sigint_while_fast_runs_finish_loses_nothing(tmp_path):
@@ -183,6 +206,7 @@ def test_sigint_while_fast_runs_finish_loses_nothing(tmp_path):
 
 # --- 4. the model as MuJoCo read it ----------------------------------------------------------
 
+
 @pytest.mark.slow
 def test_an_included_file_changed_under_resume_is_refused(tmp_path, capsys):
     from bqlmj.mujoco_backend import model_path
@@ -192,20 +216,41 @@ def test_an_included_file_changed_under_resume_is_refused(tmp_path, capsys):
     end_tag = text.index("</option>") + len("</option>")
     (tmp_path / "option.xml").write_text(f"<mujoco>{text[start_tag:end_tag]}</mujoco>")
     (tmp_path / "main.xml").write_text(text[:start_tag] + '<include file="option.xml"/>' + text[end_tag:])
-    args = ["mountaincar", "--method", "q", "--runs", "1", "--episodes", "3", "--test-episodes", "1",
-            "--physics", "mujoco", "--model-file", str(tmp_path / "main.xml"), "--workers", "1", "--no-record"]
+    args = [
+        "mountaincar",
+        "--method",
+        "q",
+        "--runs",
+        "1",
+        "--episodes",
+        "3",
+        "--test-episodes",
+        "1",
+        "--physics",
+        "mujoco",
+        "--model-file",
+        str(tmp_path / "main.xml"),
+        "--workers",
+        "1",
+        "--no-record",
+    ]
     out = tmp_path / "run"
     assert main([*args, "--out", str(out)]) == 0
     digest = json.loads((out / "summary.json").read_text())["models"][str(tmp_path / "main.xml")]
     assert set(digest["files"]) == {"main.xml", "option.xml"} and len(digest["compiled"]) == 64
-    (tmp_path / "option.xml").write_text((tmp_path / "option.xml").read_text().replace(
-        "<option", '<option gravity="0 0 -0.0026"', 1).replace('gravity="0 0 -0.0025"', "", 1))
+    (tmp_path / "option.xml").write_text(
+        (tmp_path / "option.xml")
+        .read_text()
+        .replace("<option", '<option gravity="0 0 -0.0026"', 1)
+        .replace('gravity="0 0 -0.0025"', "", 1)
+    )
     capsys.readouterr()
     assert main([*args, "--resume", str(out)]) == 2
     assert "configuration differs from the one there (models)" in capsys.readouterr().err
 
 
 # --- 5. a full disk ----------------------------------------------------------------------------
+
 
 @pytest.fixture
 def tiny_disk(tmp_path):
@@ -229,15 +274,30 @@ def test_a_disk_full_at_start_is_one_line_and_leaves_nothing(tiny_disk):
             pass
     p = train(*FAST, "--runs", "2", "--out", str(tiny_disk / "run"))
     assert p.returncode == 2 and "No space left" in p.stderr and len(p.stderr.strip().splitlines()) == 1
-    assert not (tiny_disk / "run").exists() or leftovers(tiny_disk / "run") == [] and \
-        not (tiny_disk / "run" / "runs.csv").exists()
+    assert (
+        not (tiny_disk / "run").exists()
+        or leftovers(tiny_disk / "run") == []
+        and not (tiny_disk / "run" / "runs.csv").exists()
+    )
 
 
 @pytest.mark.slow
 def test_a_disk_filling_mid_run_keeps_every_finished_row(tiny_disk):
     out = tiny_disk / "run"
-    p = train("cliffwalk", "--method", "all", "--runs", "2000", "--episodes", "5", "--workers", "2", "--no-record",
-              "--out", str(out))
+    p = train(
+        "cliffwalk",
+        "--method",
+        "all",
+        "--runs",
+        "2000",
+        "--episodes",
+        "5",
+        "--workers",
+        "2",
+        "--no-record",
+        "--out",
+        str(out),
+    )
     assert p.returncode == 1, p.stderr[-500:]
     last = p.stderr.strip().splitlines()[-1]
     assert "No space left" in last and "Traceback" not in p.stderr and "--resume" in last
@@ -249,14 +309,28 @@ def test_a_disk_filling_mid_run_keeps_every_finished_row(tiny_disk):
 @pytest.mark.slow
 def test_a_disk_filling_during_the_recording_leaves_no_half_file(tiny_disk):
     out = tiny_disk / "run"
-    p = train("mountaincar", "--method", "q", "--runs", "1", "--episodes", "300", "--physics", "equations",
-              "--workers", "1", "--out", str(out))
+    p = train(
+        "mountaincar",
+        "--method",
+        "q",
+        "--runs",
+        "1",
+        "--episodes",
+        "300",
+        "--physics",
+        "equations",
+        "--workers",
+        "1",
+        "--out",
+        str(out),
+    )
     assert p.returncode == 1 and "recording could not be written whole" in p.stderr
     assert not (out / "episodes.rrd").exists() and leftovers(out) == []
     assert len(parse_rows(out / "runs.csv")) == 1
 
 
 # --- 6.-8. hangs and exhaustion --------------------------------------------------------------
+
 
 @pytest.mark.slow
 def test_ctrl_c_ends_a_never_ending_episode_within_a_second(tmp_path):
@@ -265,10 +339,33 @@ def test_ctrl_c_ends_a_never_ending_episode_within_a_second(tmp_path):
     # numba cannot be interrupted while it compiles: wait until the loop's machine code is
     # saved (a cache folder of its own, so it is compiled here), then for the loop to run.
     out, cache = tmp_path / "run", tmp_path / "kernels"
-    proc = subprocess.Popen([sys.executable, "-m", "bqlmj.train", "cliffwalk", "--method", "q", "--runs", "1",
-                             "--episodes", "1", "--max-steps", "2", "--test-max-steps", str(10**12), "--workers", "1",
-                             "--no-record", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=dict(os.environ, BQLMJ_CACHE_DIR=str(cache)))
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "bqlmj.train",
+            "cliffwalk",
+            "--method",
+            "q",
+            "--runs",
+            "1",
+            "--episodes",
+            "1",
+            "--max-steps",
+            "2",
+            "--test-max-steps",
+            str(10**12),
+            "--workers",
+            "1",
+            "--no-record",
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ, BQLMJ_CACHE_DIR=str(cache)),
+    )
     wait_until(lambda: list(cache.glob("__pycache__/*.run_phase-*.nbc")), proc, limit=300, what="the compiled loop")
     time.sleep(0.5)
     assert proc.poll() is None

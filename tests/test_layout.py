@@ -30,8 +30,16 @@ def toy_select(hp, Q, s, s_prev, T, ms, w, rng):
     return greedy(Q[s]), T
 
 
-TOY = Method("toy-eps", "epsilon-greedy Q-learning", on_policy=False, params=scheduled_params, new_state=no_state,
-             temperature=scheduled_temperature, select=toy_select, update=q.update)  # Eq. (1), reused
+TOY = Method(
+    "toy-eps",
+    "epsilon-greedy Q-learning",
+    on_policy=False,
+    params=scheduled_params,
+    new_state=no_state,
+    temperature=scheduled_temperature,
+    select=toy_select,
+    update=q.update,
+)  # Eq. (1), reused
 
 
 @pytest.fixture
@@ -45,10 +53,21 @@ def toy():
 @pytest.mark.parametrize("name", ["toy-eps", "bq-toy-eps"])
 def test_a_method_registered_from_outside_learns_q_star(toy, name):
     assert name in methods.names()
-    cfg = default_config("cliffwalk", name, alpha=0.5, gamma=0.9, alpha_b=0.5, gamma_b=0.9, t0=0.5, t_decay=1.0,
-                         t_min=0.5, max_steps=1000)
-    learner = Learner(cfg, Task("chain", chain_step, np.zeros(1), chain_observe, chain_reset, N_CHAIN, 2, 1),
-                      np.random.default_rng(1))
+    cfg = default_config(
+        "cliffwalk",
+        name,
+        alpha=0.5,
+        gamma=0.9,
+        alpha_b=0.5,
+        gamma_b=0.9,
+        t0=0.5,
+        t_decay=1.0,
+        t_min=0.5,
+        max_steps=1000,
+    )
+    learner = Learner(
+        cfg, Task("chain", chain_step, np.zeros(1), chain_observe, chain_reset, N_CHAIN, 2, 1), np.random.default_rng(1)
+    )
     learner.phase("learn", 4000, rule=UNTIL_TERMINATIONS, target=4000)
     np.testing.assert_allclose(learner.Q, q_star(0.9), atol=1e-9)
     result = run(default_config("cliffwalk", name), 0, 3)  # and the paper's protocol takes it
@@ -82,9 +101,19 @@ def test_a_second_process_loads_the_kernel_from_disk(tmp_path, task, physics):
     import json
 
     env = dict(os.environ, BQLMJ_CACHE_DIR=str(tmp_path / "k"))
-    first, second = (json.loads(subprocess.run([sys.executable, "-c", PROBE, task, physics], env=env, text=True,
-                                               capture_output=True, check=True, timeout=300).stdout)
-                     for _ in range(2))
+    first, second = (
+        json.loads(
+            subprocess.run(
+                [sys.executable, "-c", PROBE, task, physics],
+                env=env,
+                text=True,
+                capture_output=True,
+                check=True,
+                timeout=300,
+            ).stdout
+        )
+        for _ in range(2)
+    )
     assert first["misses"] == 1 and first["hits"] == 0  # compiled, then saved
     assert second["hits"] == 1 and second["misses"] == 0  # loaded: MuJoCo's addresses are not in it
     assert first["LE"] == second["LE"]
@@ -113,10 +142,23 @@ def test_cached_kernels_of_two_tasks_compiled_apart_keep_their_own_steps(tmp_pat
     env = dict(os.environ, BQLMJ_CACHE_DIR=str(tmp_path / "k"))
     alone = {}
     for task in ("cartpole", "mountaincar"):
-        alone.update(json.loads(subprocess.run([sys.executable, "-c", RUNS, task], env=env, text=True,
-                                               capture_output=True, check=True, timeout=300).stdout))
-    both = json.loads(subprocess.run([sys.executable, "-c", RUNS, "mountaincar", "cartpole"], env=env, text=True,
-                                     capture_output=True, check=True, timeout=300).stdout)
+        alone.update(
+            json.loads(
+                subprocess.run(
+                    [sys.executable, "-c", RUNS, task], env=env, text=True, capture_output=True, check=True, timeout=300
+                ).stdout
+            )
+        )
+    both = json.loads(
+        subprocess.run(
+            [sys.executable, "-c", RUNS, "mountaincar", "cartpole"],
+            env=env,
+            text=True,
+            capture_output=True,
+            check=True,
+            timeout=300,
+        ).stdout
+    )
     assert both == alone and max(alone["cartpole"]) > 1
 
 
@@ -180,13 +222,15 @@ print("ok")
 
 @pytest.mark.slow
 def test_replay_record_is_sized_from_the_phase_cap(tmp_path):
-    env = dict(os.environ, NUMBA_BOUNDSCHECK="1", BQLMJ_CACHE_DIR=str(tmp_path / "k"),
-               NUMBA_CACHE_DIR=str(tmp_path / "n"))
+    env = dict(
+        os.environ, NUMBA_BOUNDSCHECK="1", BQLMJ_CACHE_DIR=str(tmp_path / "k"), NUMBA_CACHE_DIR=str(tmp_path / "n")
+    )
     out = subprocess.run([sys.executable, "-c", BOUNDS], capture_output=True, text=True, timeout=600, env=env)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-2000:]
 
 
 # --- a task registered from outside the package ------------------------------------------------
+
 
 def chain_protocol(cfg, learner):
     learn = learner.phase("learn", cfg.episodes)
@@ -199,13 +243,22 @@ def chain_compiled(physics, model_file, angle_unit, integrator):
 
 
 CHAIN = tasks.TaskSpec(
-    name="chain", title="a 5-cell chain", state_names=("cell",), dt=1.0, n_states=N_CHAIN, n_actions=2,
-    metrics=("LE", "TS", "time_s"), meanings={"LE": "mean steps", "TS": "test steps", "time_s": "s"},
-    protocol=chain_protocol, compiled=chain_compiled,
-    paper=dict(gamma=0.9, alpha_b=0.5, gamma_b=0.9, alpha={}), defaults=dict(episodes=200, max_steps=100,
-                                                                              test_max_steps=20, t0=0.5, t_decay=1.0),
+    name="chain",
+    title="a 5-cell chain",
+    state_names=("cell",),
+    dt=1.0,
+    n_states=N_CHAIN,
+    n_actions=2,
+    metrics=("LE", "TS", "time_s"),
+    meanings={"LE": "mean steps", "TS": "test steps", "time_s": "s"},
+    protocol=chain_protocol,
+    compiled=chain_compiled,
+    paper=dict(gamma=0.9, alpha_b=0.5, gamma_b=0.9, alpha={}),
+    defaults=dict(episodes=200, max_steps=100, test_max_steps=20, t0=0.5, t_decay=1.0),
     train=dict(methods=["q", "bq-q"], runs=3, record_every=50, physics="equations"),
-    draw_scene=lambda rec, path, indexes, states: None, draw_policy=lambda rec, path, Q: None)
+    draw_scene=lambda rec, path, indexes, states: None,
+    draw_policy=lambda rec, path, Q: None,
+)
 
 
 @pytest.mark.slow

@@ -93,8 +93,13 @@ def test_backward_replay_eq11_runs_last_to_first():
     cfg = default_config("cliffwalk", "bq-q")
     rp = Replay(cfg.alpha_b, cfg.gamma_b, False)  # alpha_b 0.5, gamma_b 0.95
     Q = np.zeros((3, 2))
-    M = Memory(np.array([0, 1, 2]), np.array([1, 0, 1]), np.array([-1.0, -1.0, 10.0]), np.array([1, 2, 2]),
-               np.array([False, False, True]))
+    M = Memory(
+        np.array([0, 1, 2]),
+        np.array([1, 0, 1]),
+        np.array([-1.0, -1.0, 10.0]),
+        np.array([1, 2, 2]),
+        np.array([False, False, True]),
+    )
     replay(rp, Q, M, 3)
     assert Q[2, 1] == pytest.approx(5.0)  # j = 3: 0.5 * 10
     assert Q[1, 0] == pytest.approx(0.5 * (-1 + 0.95 * 5.0))  # j = 2 sees the updated Q(s3)
@@ -178,8 +183,18 @@ def q_star(gamma):
 
 @pytest.mark.parametrize("method", ["q", "bq-q"])
 def test_q_learning_converges_to_q_star(method):
-    cfg = default_config("cliffwalk", method, alpha=0.5, gamma=0.9, alpha_b=0.5, gamma_b=0.9, t0=5.0,
-                         t_decay=1.0, t_min=5.0, max_steps=1000)
+    cfg = default_config(
+        "cliffwalk",
+        method,
+        alpha=0.5,
+        gamma=0.9,
+        alpha_b=0.5,
+        gamma_b=0.9,
+        t0=5.0,
+        t_decay=1.0,
+        t_min=5.0,
+        max_steps=1000,
+    )
     task = Task("chain", chain_step, np.zeros(1), chain_observe, chain_reset, N_CHAIN, 2, 1)
     learner = Learner(cfg, task, np.random.default_rng(3))
     learner.phase("learn", 3000, rule=UNTIL_TERMINATIONS, target=3000)
@@ -214,8 +229,15 @@ CASES = [
 @pytest.mark.slow
 def test_compiled_equals_pure_python_reference():
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-    pure = subprocess.run([sys.executable, "-c", REFERENCE, json.dumps(CASES)], env=env, capture_output=True,
-                          text=True, timeout=600, check=True)
-    compiled = subprocess.run([sys.executable, "-c", REFERENCE, json.dumps(CASES)], capture_output=True,
-                              text=True, timeout=600, check=True)
+    pure = subprocess.run(
+        [sys.executable, "-c", REFERENCE, json.dumps(CASES)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=True,
+    )
+    compiled = subprocess.run(
+        [sys.executable, "-c", REFERENCE, json.dumps(CASES)], capture_output=True, text=True, timeout=600, check=True
+    )
     assert json.loads(pure.stdout) == json.loads(compiled.stdout)

@@ -33,8 +33,14 @@ def random_cartpole_states(rng, n):
 @pytest.mark.parametrize("task", ["cartpole", "mountaincar"])
 def test_every_element_is_named(task):
     m = load_model(task)
-    for kind, count in [("body", m.nbody), ("joint", m.njnt), ("geom", m.ngeom), ("actuator", m.nu),
-                        ("light", m.nlight), ("camera", m.ncam)]:
+    for kind, count in [
+        ("body", m.nbody),
+        ("joint", m.njnt),
+        ("geom", m.ngeom),
+        ("actuator", m.nu),
+        ("light", m.nlight),
+        ("camera", m.ncam),
+    ]:
         objtype = getattr(mujoco.mjtObj, f"mjOBJ_{kind.upper()}")
         for i in range(1 if kind == "body" else 0, count):  # body 0 is the world
             assert mujoco.mj_id2name(m, objtype, i), f"unnamed {kind} {i} in {task}"
@@ -94,10 +100,13 @@ def test_mountain_track_is_drawn_on_the_circle():
     assert max(ends) == pytest.approx(3 * 0.5 + math.pi / 2, abs=1e-4)  # goal
 
 
-@pytest.mark.parametrize("task,params,states", [
-    ("cartpole", CPP, lambda rng: random_cartpole_states(rng, 1000)),
-    ("mountaincar", MCP, lambda rng: rng.uniform([-1.2, -0.07], [0.5, 0.07], size=(1000, 2))),
-])
+@pytest.mark.parametrize(
+    "task,params,states",
+    [
+        ("cartpole", CPP, lambda rng: random_cartpole_states(rng, 1000)),
+        ("mountaincar", MCP, lambda rng: rng.uniform([-1.2, -0.07], [0.5, 0.07], size=(1000, 2))),
+    ],
+)
 def test_one_step_mujoco_equals_equations(task, params, states):
     eq, mj = backend(task, "equations", params), backend(task, "mujoco", params)
     rng = np.random.default_rng(2)
@@ -192,8 +201,10 @@ def test_learning_on_mujoco_equals_equations_until_rounding_diverges():
     # Same seed: identical per-run results on the small budget below. Over millions of
     # steps rounding-level differences (1e-16) eventually flip one Boltzmann draw or box,
     # after which the runs differ; see the README.
-    for task, kw in [("mountaincar", dict(episodes=20, test_episodes=5)),
-                     ("cartpole", dict(episodes=60, max_steps=2000, integrator="explicit"))]:
+    for task, kw in [
+        ("mountaincar", dict(episodes=20, test_episodes=5)),
+        ("cartpole", dict(episodes=60, max_steps=2000, integrator="explicit")),
+    ]:
         a = run(default_config(task, "bq-sarsa", physics="equations", **kw), 0, 1)
         b = run(default_config(task, "bq-sarsa", physics="mujoco", **kw), 0, 1)
         a.pop("time_s"), b.pop("time_s")
@@ -230,11 +241,17 @@ def test_mujoco_bad_state_is_an_error_not_a_silent_reset(tmp_path, monkeypatch):
     nat.step(s, 4)  # after the report, the backend works again
 
 
-@pytest.mark.parametrize("xml,fragment", [
-    ("<mujoco><worldbody><body name='cart'><joint name='slider' type='slide'/>"
-     "<inertial pos='0 0 0' mass='1' diaginertia='1 1 1'/></body></worldbody></mujoco>", "no joint named 'hinge'"),
-    ("<mujoco><worldbody><bogus/></worldbody></mujoco>", "does not load"),
-])
+@pytest.mark.parametrize(
+    "xml,fragment",
+    [
+        (
+            "<mujoco><worldbody><body name='cart'><joint name='slider' type='slide'/>"
+            "<inertial pos='0 0 0' mass='1' diaginertia='1 1 1'/></body></worldbody></mujoco>",
+            "no joint named 'hinge'",
+        ),
+        ("<mujoco><worldbody><bogus/></worldbody></mujoco>", "does not load"),
+    ],
+)
 def test_wrong_or_malformed_model_is_a_clear_error(tmp_path, xml, fragment):
     f = tmp_path / "m.xml"
     f.write_text(xml)

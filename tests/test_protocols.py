@@ -3,14 +3,14 @@
 import numpy as np
 import pytest
 
+from bqlmj import tasks
 from bqlmj.config import default_config
 from bqlmj.methods import names
+from bqlmj.protocols import Learner, make_task, run, run_rng
+from bqlmj.tasks import cliffwalk
+from bqlmj.tasks.mountaincar import starts as mountaincar_starts
 
 METHODS = names()
-from bqlmj import tasks
-from bqlmj.protocols import Learner, make_task, run, run_rng
-from bqlmj.tasks.mountaincar import starts as mountaincar_starts
-from bqlmj.tasks import cliffwalk
 
 
 def no_time(r):
@@ -115,8 +115,31 @@ def test_the_progress_bar_shows_the_running_runs_trials(tmp_path):
     import subprocess
     import sys
 
-    p = subprocess.run([sys.executable, "-m", "bqlmj.train", "cartpole", "--method", "q", "--runs", "2", "--workers",
-                        "2", "--physics", "equations", "--integrator", "explicit", "--episodes", "3000", "--no-record",
-                        "--out", str(tmp_path)], capture_output=True, text=True, timeout=600)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "bqlmj.train",
+            "cartpole",
+            "--method",
+            "q",
+            "--runs",
+            "2",
+            "--workers",
+            "2",
+            "--physics",
+            "equations",
+            "--integrator",
+            "explicit",
+            "--episodes",
+            "3000",
+            "--no-record",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert p.returncode == 0, p.stderr
     assert "trials so far" in p.stderr

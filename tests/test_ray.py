@@ -29,8 +29,28 @@ def test_ray_sweep_equals_local(tmp_path):
 
 @pytest.mark.slow
 def test_ray_failing_task_is_reported_with_run_and_seed(tmp_path, capsys):
-    code = main(["cliffwalk", "--method", "sarsa", "--runs", "2", "--workers", "2", "--executor", "ray",
-                 "--t0", "1e-320", "--t-min", "1e-320", "--seed", "7", "--no-record", "--out", str(tmp_path)])
+    code = main(
+        [
+            "cliffwalk",
+            "--method",
+            "sarsa",
+            "--runs",
+            "2",
+            "--workers",
+            "2",
+            "--executor",
+            "ray",
+            "--t0",
+            "1e-320",
+            "--t-min",
+            "1e-320",
+            "--seed",
+            "7",
+            "--no-record",
+            "--out",
+            str(tmp_path),
+        ]
+    )
     assert code == 1
     err = capsys.readouterr().err
     assert "failed twice on Ray" in err and "(seed 7)" in err and "non-finite temperature" in err
@@ -38,11 +58,31 @@ def test_ray_failing_task_is_reported_with_run_and_seed(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_ray_sigint_keeps_finished_runs_and_resume_completes(tmp_path):
-    args = ["cartpole", "--method", "q", "--runs", "30", "--physics", "mujoco", "--episodes", "200",
-            "--max-steps", "5000", "--executor", "ray", "--workers", "2", "--no-record"]
+    args = [
+        "cartpole",
+        "--method",
+        "q",
+        "--runs",
+        "30",
+        "--physics",
+        "mujoco",
+        "--episodes",
+        "200",
+        "--max-steps",
+        "5000",
+        "--executor",
+        "ray",
+        "--workers",
+        "2",
+        "--no-record",
+    ]
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "bqlmj.train", *args, "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "bqlmj.train", *args, "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     t0 = time.time()
     while not ((out / "runs.csv").exists() and len((out / "runs.csv").read_text().splitlines()) > 2):
         assert proc.poll() is None and time.time() - t0 < 300, proc.stderr.read() if proc.poll() else "slow"
@@ -64,8 +104,9 @@ def test_ray_address_needs_ray_executor(capsys, tmp_path):
 
 def test_unreachable_ray_address_is_one_line_before_any_file(tmp_path, capsys):
     out = tmp_path / "o"
-    assert main(["cliffwalk", "--executor", "ray", "--ray-address", "127.0.0.1:1", "--runs", "1",
-                 "--out", str(out)]) == 2
+    assert (
+        main(["cliffwalk", "--executor", "ray", "--ray-address", "127.0.0.1:1", "--runs", "1", "--out", str(out)]) == 2
+    )
     err = capsys.readouterr().err.strip()
     assert "cannot start or join the Ray cluster at 127.0.0.1:1" in err and len(err.splitlines()) == 1
     assert not out.exists()
@@ -75,10 +116,27 @@ def test_unreachable_ray_address_is_one_line_before_any_file(tmp_path, capsys):
 def test_kill_9_tears_down_the_local_ray_instance(tmp_path):
     from bqlmj._watchdog import descendants, wait_gone
 
-    args = ["cartpole", "--method", "q", "--runs", "200", "--physics", "equations", "--episodes", "400",
-            "--executor", "ray", "--workers", "2", "--no-record", "--out", str(tmp_path / "run")]
-    proc = subprocess.Popen([sys.executable, "-m", "bqlmj.train", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    args = [
+        "cartpole",
+        "--method",
+        "q",
+        "--runs",
+        "200",
+        "--physics",
+        "equations",
+        "--episodes",
+        "400",
+        "--executor",
+        "ray",
+        "--workers",
+        "2",
+        "--no-record",
+        "--out",
+        str(tmp_path / "run"),
+    ]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "bqlmj.train", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     t0 = time.time()
     while not (tmp_path / "run" / "summary.json").exists():
         assert proc.poll() is None and time.time() - t0 < 300, proc.stderr.read() if proc.poll() else "slow"

@@ -19,8 +19,12 @@ import bqlmj  # noqa: F401
 
 
 def train(out, *args):
-    p = subprocess.run([sys.executable, "-m", "bqlmj.train", *args, "--runs", "2", "--workers", "1",
-                        "--out", str(out)], capture_output=True, text=True, timeout=600)
+    p = subprocess.run(
+        [sys.executable, "-m", "bqlmj.train", *args, "--runs", "2", "--workers", "1", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert p.returncode == 0, p.stderr
     return p
 
@@ -50,8 +54,20 @@ def scalars(data, entity):
 @pytest.fixture(scope="module")
 def cartpole_rrd(tmp_path_factory):
     out = tmp_path_factory.mktemp("cp")
-    train(out, "cartpole", "--method", "bq-q", "--episodes", "30", "--max-steps", "400",
-          "--record-every", "10", "--physics", "mujoco")
+    train(
+        out,
+        "cartpole",
+        "--method",
+        "bq-q",
+        "--episodes",
+        "30",
+        "--max-steps",
+        "400",
+        "--record-every",
+        "10",
+        "--physics",
+        "mujoco",
+    )
     return out
 
 
@@ -67,8 +83,20 @@ def test_documented_entities_and_row_counts(cartpole_rrd):
         p = f"/bq-q/run_0/learn/{ep}"
         n = len(data[f"{p}/state/x"]["step"])
         assert n >= 1 and data[f"{p}/state/x"]["step"] == list(range(n))
-        for leaf in ("state/x_dot", "state/theta", "state/theta_dot", "action", "reward", "temperature",
-                     "td_error", "index", "q/a0", "q/a4", "scene/cart", "scene/pole"):
+        for leaf in (
+            "state/x_dot",
+            "state/theta",
+            "state/theta_dot",
+            "action",
+            "reward",
+            "temperature",
+            "td_error",
+            "index",
+            "q/a0",
+            "q/a4",
+            "scene/cart",
+            "scene/pole",
+        ):
             assert len(data[f"{p}/{leaf}"]["step"]) == n, leaf
         assert f"{p}/scene/world/rail" in data and f"{p}/scene/pole/pole" in data
     assert len(scalars(data, "/bq-q/run_0/metrics/learn/length")) == trials
@@ -100,8 +128,9 @@ def test_logged_states_are_the_environment_trajectory(cartpole_rrd):
 
 def test_rerun_verify_accepts_the_file(cartpole_rrd):
     exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
-    p = subprocess.run([exe, "rrd", "verify", str(cartpole_rrd / "episodes.rrd")], capture_output=True, text=True,
-                       timeout=120)
+    p = subprocess.run(
+        [exe, "rrd", "verify", str(cartpole_rrd / "episodes.rrd")], capture_output=True, text=True, timeout=120
+    )
     assert p.returncode == 0, p.stderr
 
 
@@ -115,8 +144,18 @@ def test_cliff_and_mountaincar_recordings(tmp_path):
     np.testing.assert_array_equal(xy[:, 0] + 12 * xy[:, 1], cells)
     assert f"{p}/scene/grid" in data and "/sarsa/run_0/policy" in data
     assert "/sarsa/run_0/test/ep_00000/state/cell" in data
-    train(tmp_path / "m", "mountaincar", "--method", "bq-q", "--episodes", "5", "--test-episodes", "2",
-          "--physics", "equations")
+    train(
+        tmp_path / "m",
+        "mountaincar",
+        "--method",
+        "bq-q",
+        "--episodes",
+        "5",
+        "--test-episodes",
+        "2",
+        "--physics",
+        "equations",
+    )
     _, data = read(tmp_path / "m" / "episodes.rrd")
     p = "/bq-q/run_0/learn/ep_00004"
     x = scalars(data, f"{p}/state/x")
@@ -136,9 +175,30 @@ def test_recording_interrupted_by_ctrl_c_is_a_valid_file(tmp_path):
     import time
 
     out = tmp_path / "r"
-    proc = subprocess.Popen([sys.executable, "-m", "bqlmj.train", "cliffwalk", "--method", "q", "sarsa", "--runs", "60",
-                             "--record-runs", "60", "--record-every", "5", "--workers", "1", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "bqlmj.train",
+            "cliffwalk",
+            "--method",
+            "q",
+            "sarsa",
+            "--runs",
+            "60",
+            "--record-runs",
+            "60",
+            "--record-every",
+            "5",
+            "--workers",
+            "1",
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     rrd = out / "episodes.rrd"
     t0 = time.time()
     growing = lambda: [p for p in out.glob(".episodes.rrd.tmp*") if p.stat().st_size > 200_000]  # noqa: E731
@@ -159,12 +219,28 @@ def test_recording_interrupted_by_ctrl_c_is_a_valid_file(tmp_path):
 def test_the_scene_is_the_runs_own_model(tmp_path):
     """--model-file is what the recorder draws, not the packaged model."""
     xml = (Path(__file__).parents[1] / "models" / "cartpole.xml").read_text()
-    marked = xml.replace('<geom name="cart" type="box"', '<geom name="marker" type="box" size="0.05 0.05 0.05" '
-                         'pos="0 0 0.2" rgba="1 0 0 1"/>\n      <geom name="cart" type="box"', 1)
+    marked = xml.replace(
+        '<geom name="cart" type="box"',
+        '<geom name="marker" type="box" size="0.05 0.05 0.05" '
+        'pos="0 0 0.2" rgba="1 0 0 1"/>\n      <geom name="cart" type="box"',
+        1,
+    )
     assert marked != xml
     (tmp_path / "marked.xml").write_text(marked)
-    train(tmp_path / "r", "cartpole", "--method", "q", "--episodes", "3", "--max-steps", "50", "--physics", "mujoco",
-          "--model-file", str(tmp_path / "marked.xml"))
+    train(
+        tmp_path / "r",
+        "cartpole",
+        "--method",
+        "q",
+        "--episodes",
+        "3",
+        "--max-steps",
+        "50",
+        "--physics",
+        "mujoco",
+        "--model-file",
+        str(tmp_path / "marked.xml"),
+    )
     _, data = read(tmp_path / "r" / "episodes.rrd")
     assert "/q/run_0/learn/ep_00000/scene/cart/marker" in data
 
@@ -175,17 +251,44 @@ def test_a_physics_variant_is_drawn_as_its_own_model(tmp_path):
     lengths = {}
     for variant in ("", "pole-length-1.2"):
         out = tmp_path / (variant or "base")
-        train(out, "cartpole", "--method", "q", "--episodes", "3", "--max-steps", "50", "--physics", "mujoco-native",
-              *(["--variant", variant] if variant else []))
+        train(
+            out,
+            "cartpole",
+            "--method",
+            "q",
+            "--episodes",
+            "3",
+            "--max-steps",
+            "50",
+            "--physics",
+            "mujoco-native",
+            *(["--variant", variant] if variant else []),
+        )
         _, data = read(out / "episodes.rrd")
         lengths[variant] = data["/q/run_0/learn/ep_00000/scene/pole/pole"]["Capsules3D:lengths"]
-    assert np.ravel(lengths[""])[0] == pytest.approx(1.0) and np.ravel(lengths["pole-length-1.2"])[0] == pytest.approx(1.2)
+    assert np.ravel(lengths[""])[0] == pytest.approx(1.0) and np.ravel(lengths["pole-length-1.2"])[0] == pytest.approx(
+        1.2
+    )
 
 
 @pytest.mark.slow
 def test_the_degrees_reading_is_posed_in_radians(tmp_path):
-    train(tmp_path, "cartpole", "--method", "q", "--episodes", "3", "--max-steps", "200", "--physics", "equations",
-          "--angle-unit", "deg", "--integrator", "explicit")
+    train(
+        tmp_path,
+        "cartpole",
+        "--method",
+        "q",
+        "--episodes",
+        "3",
+        "--max-steps",
+        "200",
+        "--physics",
+        "equations",
+        "--angle-unit",
+        "deg",
+        "--integrator",
+        "explicit",
+    )
     _, data = read(tmp_path / "episodes.rrd")
     p = "/q/run_0/learn/ep_00000"
     theta_deg = scalars(data, f"{p}/state/theta")
@@ -215,11 +318,14 @@ def test_one_blueprint_with_a_labelled_tab_per_method(tmp_path):
     assert "recording: 100%" in p.stderr and "2/2" in p.stderr  # the recording pass has its own progress bar
     items = blueprint_items(tmp_path / "episodes.rrd")
     containers = sorted(n for k, n, _ in items if k == "ContainerBlueprint")
-    expected = sorted(f"{m} {tab}" for m in ("sarsa", "bq-sarsa")
-                      for tab in ("first learn/ep_00000", "last learn/ep_00019", "run_0")) + ["bq-sarsa", "sarsa"]
+    expected = sorted(
+        f"{m} {tab}" for m in ("sarsa", "bq-sarsa") for tab in ("first learn/ep_00000", "last learn/ep_00019", "run_0")
+    ) + ["bq-sarsa", "sarsa"]
     assert containers == sorted(expected)  # one blueprint: every tab once, each named by its method
     views = [(n, o) for k, n, o in items if k == "ViewBlueprint"]
-    assert views and all(o.lstrip("/").startswith(f"{n.split()[0]}/run_0") for n, o in views)  # no method shows another's data
+    assert views and all(
+        o.lstrip("/").startswith(f"{n.split()[0]}/run_0") for n, o in views
+    )  # no method shows another's data
 
 
 def free_port():
@@ -262,12 +368,23 @@ def test_connect_streams_to_a_running_viewer(tmp_path):
     import signal
 
     port = free_port()
-    server = subprocess.Popen([rerun_exe(), "--port", str(port), "--save", str(tmp_path / "got.rrd")],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    server = subprocess.Popen(
+        [rerun_exe(), "--port", str(port), "--save", str(tmp_path / "got.rrd")],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         wait_listening(port, server)
-        train(tmp_path / "r", "cliffwalk", "--method", "q", "--episodes", "10",
-              "--connect", f"rerun+http://127.0.0.1:{port}/proxy")
+        train(
+            tmp_path / "r",
+            "cliffwalk",
+            "--method",
+            "q",
+            "--episodes",
+            "10",
+            "--connect",
+            f"rerun+http://127.0.0.1:{port}/proxy",
+        )
     finally:
         server.send_signal(signal.SIGINT)
         server.wait(timeout=120)  # the viewer writes its --save file on the way out; slow under load
@@ -283,10 +400,34 @@ def test_serve_hosts_a_grpc_server_and_a_web_viewer(tmp_path):
     import urllib.request
 
     grpc, web = free_port(), free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "bqlmj.train", "cliffwalk", "--method", "q", "--runs", "60",
-                             "--record-runs", "60", "--record-every", "5", "--workers", "1", "--serve",
-                             "--grpc-port", str(grpc), "--web-port", str(web), "--out", str(tmp_path / "r")],
-                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "bqlmj.train",
+            "cliffwalk",
+            "--method",
+            "q",
+            "--runs",
+            "60",
+            "--record-runs",
+            "60",
+            "--record-every",
+            "5",
+            "--workers",
+            "1",
+            "--serve",
+            "--grpc-port",
+            str(grpc),
+            "--web-port",
+            str(web),
+            "--out",
+            str(tmp_path / "r"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
     try:
         line = proc.stdout.readline()
         while "watch at" not in line:
@@ -297,8 +438,11 @@ def test_serve_hosts_a_grpc_server_and_a_web_viewer(tmp_path):
         while not [p for p in (tmp_path / "r").glob(".episodes.rrd.tmp*") if p.stat().st_size > 100_000]:
             assert proc.poll() is None and time.time() - t0 < 300
             time.sleep(0.1)
-        viewer = subprocess.Popen([rerun_exe(), f"rerun+http://127.0.0.1:{grpc}/proxy", "--save",
-                                   str(tmp_path / "got.rrd")], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        viewer = subprocess.Popen(
+            [rerun_exe(), f"rerun+http://127.0.0.1:{grpc}/proxy", "--save", str(tmp_path / "got.rrd")],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         time.sleep(5)
         viewer.terminate()
         viewer.wait(timeout=30)
@@ -310,13 +454,21 @@ def test_serve_hosts_a_grpc_server_and_a_web_viewer(tmp_path):
 
 # --- Rerun's conventions ------------------------------------------------------------------------
 
+
 @pytest.mark.slow
 def test_series_are_named_with_units_and_the_recording_says_what_made_it(cartpole_rrd, tmp_path):
     _, data = read(cartpole_rrd / "episodes.rrd")
-    names = {e.rsplit("/", 1)[1]: data[e]["SeriesLines:names"][0] for e in data
-             if e.startswith("/bq-q/run_0/learn/ep_00000/state/")}
-    assert names == {"x": ["x [m]"], "x_dot": ["x_dot [m/s]"], "theta": ["theta [rad]"],
-                     "theta_dot": ["theta_dot [rad/s]"]}
+    names = {
+        e.rsplit("/", 1)[1]: data[e]["SeriesLines:names"][0]
+        for e in data
+        if e.startswith("/bq-q/run_0/learn/ep_00000/state/")
+    }
+    assert names == {
+        "x": ["x [m]"],
+        "x_dot": ["x_dot [m/s]"],
+        "theta": ["theta [rad]"],
+        "theta_dot": ["theta_dot [rad/s]"],
+    }
     assert data["/bq-q/run_0/learn/ep_00000/temperature"]["SeriesLines:names"][0] == ["Boltzmann temperature T"]
     run = {k: v[0][0] for k, v in data["/__properties/run"].items() if not k.startswith("rerun.")}
     assert (run["task"], run["physics"], run["seed"], run["methods"]) == ("cartpole", "mujoco", 0, "bq-q")
@@ -362,9 +514,32 @@ def test_serve_is_up_from_the_start_and_for_serve_for_after_the_run(tmp_path):
 
     grpc, web = free_port(), free_port()
     out = tmp_path / "r"
-    proc = subprocess.Popen([sys.executable, "-m", "bqlmj.train", "cliffwalk", "--method", "q", "--runs", "2",
-                             "--workers", "1", "--serve", "--serve-for", "6", "--grpc-port", str(grpc), "--web-port",
-                             str(web), "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "bqlmj.train",
+            "cliffwalk",
+            "--method",
+            "q",
+            "--runs",
+            "2",
+            "--workers",
+            "1",
+            "--serve",
+            "--serve-for",
+            "6",
+            "--grpc-port",
+            str(grpc),
+            "--web-port",
+            str(web),
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
     line = proc.stdout.readline()
     assert "watch at" in line, line
     assert not (out / "runs.csv").exists()  # up before the first run
@@ -388,8 +563,25 @@ def test_a_busy_serve_port_is_refused_before_any_run(tmp_path):
         s.bind(("0.0.0.0", 0))
         s.listen()
         port = s.getsockname()[1]
-        p = subprocess.run([sys.executable, "-m", "bqlmj.train", "cliffwalk", "--method", "q", "--runs", "2",
-                            "--serve", "--grpc-port", str(port), "--out", str(tmp_path / "r")], capture_output=True,
-                           text=True, timeout=300)
+        p = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "bqlmj.train",
+                "cliffwalk",
+                "--method",
+                "q",
+                "--runs",
+                "2",
+                "--serve",
+                "--grpc-port",
+                str(port),
+                "--out",
+                str(tmp_path / "r"),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
     assert p.returncode == 2 and f"--grpc-port {port} is in use" in p.stderr, p.stderr
     assert len(p.stderr.strip().splitlines()) == 1 and not (tmp_path / "r" / "runs.csv").exists()

@@ -2,7 +2,6 @@
 
 import json
 import math
-import os
 import signal
 import subprocess
 import sys
@@ -17,18 +16,19 @@ from numba import njit
 import bqlmj  # noqa: F401
 from bqlmj.config import Config, default_config
 from bqlmj.methods import names
-
-METHODS = names()
 from bqlmj.protocols import Learner, NumericalFault, Task, make_task, run, run_rng
 from bqlmj.results import parse_rows
 from bqlmj.train import main
+
+METHODS = names()
 
 TIMING = {"time_s", "wall_time_s"}
 
 
 def train(*args, **kw):
-    return subprocess.run([sys.executable, "-m", "bqlmj.train", *args], capture_output=True, text=True,
-                          timeout=600, **kw)
+    return subprocess.run(
+        [sys.executable, "-m", "bqlmj.train", *args], capture_output=True, text=True, timeout=600, **kw
+    )
 
 
 def strip_timings(obj):
@@ -40,17 +40,33 @@ def strip_timings(obj):
 def rows_without_time(path):
     """The rows without their timings; a NaN (a mountain-car run with no test success has no
     TLE) as the string "nan", so that equal rows compare equal."""
-    return [{k: "nan" if isinstance(v, float) and v != v else v for k, v in r.items() if k != "time_s"}
-            for r in parse_rows(path)]
+    return [
+        {k: "nan" if isinstance(v, float) and v != v else v for k, v in r.items() if k != "time_s"}
+        for r in parse_rows(path)
+    ]
 
 
 # --- reproducibility ---------------------------------------------------------------------
 
+
 @pytest.mark.slow
 @pytest.mark.parametrize("physics", ["equations", "mujoco", "mujoco-native"])
 def test_summary_and_runs_identical_whatever_workers(tmp_path, physics):
-    args = ["mountaincar", "--method", "q", "bq-sarsa", "--runs", "3", "--episodes", "8", "--test-episodes", "2",
-            "--physics", physics, "--no-record"]
+    args = [
+        "mountaincar",
+        "--method",
+        "q",
+        "bq-sarsa",
+        "--runs",
+        "3",
+        "--episodes",
+        "8",
+        "--test-episodes",
+        "2",
+        "--physics",
+        physics,
+        "--no-record",
+    ]
     for w in ("1", "2"):
         assert train(*args, "--workers", w, "--out", str(tmp_path / w)).returncode == 0
     a, b = (json.loads((tmp_path / w / "summary.json").read_text()) for w in ("1", "2"))
@@ -70,8 +86,22 @@ def test_summary_and_runs_identical_whatever_workers(tmp_path, physics):
 
 # --- interruption and resume ----------------------------------------------------------
 
-SLOW = ["cartpole", "--method", "q", "bq-q", "--runs", "40", "--physics", "mujoco", "--seed", "3", "--episodes", "200",
-        "--max-steps", "5000"]
+SLOW = [
+    "cartpole",
+    "--method",
+    "q",
+    "bq-q",
+    "--runs",
+    "40",
+    "--physics",
+    "mujoco",
+    "--seed",
+    "3",
+    "--episodes",
+    "200",
+    "--max-steps",
+    "5000",
+]
 
 
 def wait_for_rows(out, n, proc, limit=240):
@@ -88,8 +118,12 @@ def wait_for_rows(out, n, proc, limit=240):
 @pytest.mark.parametrize("sig,code,workers", [(signal.SIGINT, 130, "2"), (signal.SIGTERM, 143, "1")])
 def test_interrupt_keeps_finished_runs_and_resume_completes_them(tmp_path, sig, code, workers):
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "bqlmj.train", *SLOW, "--workers", workers, "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "bqlmj.train", *SLOW, "--workers", workers, "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     wait_for_rows(out, 2, proc)
     t0 = time.time()
     proc.send_signal(sig)
@@ -111,8 +145,9 @@ def test_interrupt_keeps_finished_runs_and_resume_completes_them(tmp_path, sig, 
     resumed = parse_rows(out / "runs.csv")
     assert [r for r in resumed if (r["method"], r["run"]) in {(k["method"], k["run"]) for k in kept}] == kept
     a, b = (json.loads((d / "summary.json").read_text()) for d in (out, whole))
-    assert a["resume_commands"] and strip_timings({**a, "resume_commands": None, "command": None}) == \
-        strip_timings({**b, "resume_commands": None, "command": None})
+    assert a["resume_commands"] and strip_timings({**a, "resume_commands": None, "command": None}) == strip_timings(
+        {**b, "resume_commands": None, "command": None}
+    )
 
 
 def test_resume_refuses_another_configuration(tmp_path, capsys):
@@ -129,13 +164,20 @@ def test_resume_refuses_another_configuration(tmp_path, capsys):
 
 # --- bad input ---------------------------------------------------------------------------
 
-@pytest.mark.parametrize("content,fragment", [
-    (None, "does not exist"),
-    ("<mujoco><worldbody>", "does not load"),
-    ("<mujoco><worldbody><body name='arm'><joint name='slide' type='slide'/>"
-     "<inertial pos='0 0 0' mass='1' diaginertia='1 1 1'/></body></worldbody></mujoco>", "no joint named 'hinge'"),
-    ("WRONG_TIMESTEP", "has timestep 0.5; the mountaincar needs 1.0"),
-])
+
+@pytest.mark.parametrize(
+    "content,fragment",
+    [
+        (None, "does not exist"),
+        ("<mujoco><worldbody>", "does not load"),
+        (
+            "<mujoco><worldbody><body name='arm'><joint name='slide' type='slide'/>"
+            "<inertial pos='0 0 0' mass='1' diaginertia='1 1 1'/></body></worldbody></mujoco>",
+            "no joint named 'hinge'",
+        ),
+        ("WRONG_TIMESTEP", "has timestep 0.5; the mountaincar needs 1.0"),
+    ],
+)
 def test_bad_model_file(tmp_path, capsys, content, fragment):
     if content == "WRONG_TIMESTEP":
         from bqlmj.mujoco_backend import model_path
@@ -160,9 +202,12 @@ FIELDS = {f: t for f, t in Config.__annotations__.items() if f not in ("task", "
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(task=st.sampled_from(["cliffwalk", "mountaincar", "cartpole"]), method=st.sampled_from(METHODS),
-       field=st.sampled_from(sorted(FIELDS)), value=st.one_of(st.floats(allow_nan=True, allow_infinity=True),
-                                                            st.integers(-10, 10**6), st.booleans()))
+@given(
+    task=st.sampled_from(["cliffwalk", "mountaincar", "cartpole"]),
+    method=st.sampled_from(METHODS),
+    field=st.sampled_from(sorted(FIELDS)),
+    value=st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10, 10**6), st.booleans()),
+)
 def test_configurations_are_rejected_or_run(task, method, field, value):
     small = dict(episodes=3, max_steps=60, test_max_steps=20, test_episodes=2)
     small.pop(field, None)
@@ -198,8 +243,9 @@ def test_env_states_are_accepted_or_rejected(state):
         assert np.all(np.isfinite(obs)) and math.isfinite(r)
 
 
-@pytest.mark.parametrize("state", [[0j, 0, 0, 0], ["0", "0", "0", "0"], [True, 0.0, 0.0, 0.0], [False] * 4,
-                                   [None, 0, 0, 0]])
+@pytest.mark.parametrize(
+    "state", [[0j, 0, 0, 0], ["0", "0", "0", "0"], [True, 0.0, 0.0, 0.0], [False] * 4, [None, 0, 0, 0]]
+)
 def test_env_rejects_non_real_states(state):
     env = gym.make("bqlmj/CartPole-v0")
     with pytest.raises(ValueError, match="finite real numbers"):
@@ -218,6 +264,7 @@ def test_env_rejects_bool_actions_and_says_when_the_state_overflows():
 
 
 # --- numerical faults ------------------------------------------------------------------
+
 
 @njit
 def nan_step(state, action, p):
@@ -255,8 +302,27 @@ def test_nan_q_value_is_reported():
 
 def test_temperature_fault_from_the_command_line(tmp_path, capsys):
     # 1e-320 is a positive temperature, but 1/T overflows: detected where it arises.
-    assert main(["cliffwalk", "--method", "sarsa", "--runs", "1", "--workers", "1", "--t0", "1e-320",
-                 "--t-min", "1e-320", "--out", str(tmp_path), "--no-record"]) == 1
+    assert (
+        main(
+            [
+                "cliffwalk",
+                "--method",
+                "sarsa",
+                "--runs",
+                "1",
+                "--workers",
+                "1",
+                "--t0",
+                "1e-320",
+                "--t-min",
+                "1e-320",
+                "--out",
+                str(tmp_path),
+                "--no-record",
+            ]
+        )
+        == 1
+    )
     err = capsys.readouterr().err
     assert "sarsa run 0 (seed 0): non-finite temperature in learn episode 0, step 0" in err
     assert json.loads((tmp_path / "summary.json").read_text())["partial"] is True

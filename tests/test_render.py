@@ -98,29 +98,34 @@ def _headless(code, **env):
     import sys
 
     clean = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY")}
-    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
-                          env={**clean, **env})
+    return subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env={**clean, **env}
+    )
 
 
 @pytest.mark.slow
 def test_headless_rendering_and_check_env_work_with_no_environment_variable():
-    code = ("import gymnasium as gym, bqlmj, os\n"
-            "from gymnasium.utils.env_checker import check_env\n"
-            "for gid, kw in (('bqlmj/CartPole-v0', {'physics': 'mujoco-native'}), ('bqlmj/MountainCar-v0', {}),"
-            " ('bqlmj/CliffWalk-v0', {})):\n"
-            "    env = gym.make(gid, render_mode='rgb_array', **kw); env.reset(seed=0)\n"
-            "    assert env.render().ndim == 3\n"
-            "    check_env(env.unwrapped); check_env(gym.make(gid, **kw).unwrapped)\n"
-            "print(os.environ['MUJOCO_GL'])\n")
+    code = (
+        "import gymnasium as gym, bqlmj, os\n"
+        "from gymnasium.utils.env_checker import check_env\n"
+        "for gid, kw in (('bqlmj/CartPole-v0', {'physics': 'mujoco-native'}), ('bqlmj/MountainCar-v0', {}),"
+        " ('bqlmj/CliffWalk-v0', {})):\n"
+        "    env = gym.make(gid, render_mode='rgb_array', **kw); env.reset(seed=0)\n"
+        "    assert env.render().ndim == 3\n"
+        "    check_env(env.unwrapped); check_env(gym.make(gid, **kw).unwrapped)\n"
+        "print(os.environ['MUJOCO_GL'])\n"
+    )
     p = _headless(code)
     assert p.returncode == 0, p.stderr[-1500:]
     assert p.stdout.strip() in ("egl", "osmesa")
 
 
 def test_rendering_without_gl_is_a_one_line_error():
-    code = ("import gymnasium as gym, bqlmj\n"
-            "env = gym.make('bqlmj/CartPole-v0', render_mode='rgb_array'); env.reset(seed=0)\n"
-            "try:\n    env.render()\nexcept RuntimeError as e:\n    print(e)\n")
+    code = (
+        "import gymnasium as gym, bqlmj\n"
+        "env = gym.make('bqlmj/CartPole-v0', render_mode='rgb_array'); env.reset(seed=0)\n"
+        "try:\n    env.render()\nexcept RuntimeError as e:\n    print(e)\n"
+    )
     p = _headless(code, MUJOCO_GL="disable")
     assert p.returncode == 0, p.stderr[-1500:]
     assert p.stdout.startswith("rgb_array rendering needs OpenGL") and len(p.stdout.strip().splitlines()) == 1

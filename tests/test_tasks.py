@@ -16,6 +16,7 @@ MC = mountaincar.MountainCarParams().as_array()
 
 # --- cart-pole, Eqs. (13)-(16) ---------------------------------------------------------
 
+
 def test_cartpole_accelerations_hand_computed_at_rest():
     # theta = theta_dot = 0, F = 10 N: theta_acc = -10 / ((4/3)(1.1)(0.5) - 0.05) = -600/41,
     # x_acc = (10 + 0.05 * 600/41) / 1.1 = 400/41.
@@ -125,6 +126,7 @@ def test_cartpole_reset_distribution():
 
 # --- mountain car, Eq. (12) ------------------------------------------------------------
 
+
 def test_mountaincar_hand_computed():
     state = np.array([-0.5, 0.0])
     reward, terminated = mountaincar.step(state, 2, MC)  # F = +1
@@ -169,6 +171,7 @@ def test_mountaincar_matches_gymnasium_where_bounds_agree():
 
 
 # --- cliff walking ----------------------------------------------------------------------
+
 
 def test_cliff_layout():
     assert cliffwalk.GOAL == 4 * 12 + 11
@@ -254,16 +257,19 @@ def test_reset_from_given_state_and_info():
     assert (r, term, info["fell"]) == (-10.0, False, True)
 
 
-@pytest.mark.parametrize("env_id,bad", [
-    ("bqlmj/CartPole-v0", [0.0, 0.0, 0.3, 0.0]),  # beyond 12 deg
-    ("bqlmj/CartPole-v0", [0.0, 0.0, 0.0]),
-    ("bqlmj/CartPole-v0", [np.nan, 0, 0, 0]),
-    ("bqlmj/MountainCar-v0", (0.5, 0.0)),  # at the goal
-    ("bqlmj/MountainCar-v0", (0.0, 0.08)),
-    ("bqlmj/CliffWalk-v0", 50),  # in the cliff
-    ("bqlmj/CliffWalk-v0", 59),  # the goal
-    ("bqlmj/CliffWalk-v0", 2.0),
-])
+@pytest.mark.parametrize(
+    "env_id,bad",
+    [
+        ("bqlmj/CartPole-v0", [0.0, 0.0, 0.3, 0.0]),  # beyond 12 deg
+        ("bqlmj/CartPole-v0", [0.0, 0.0, 0.0]),
+        ("bqlmj/CartPole-v0", [np.nan, 0, 0, 0]),
+        ("bqlmj/MountainCar-v0", (0.5, 0.0)),  # at the goal
+        ("bqlmj/MountainCar-v0", (0.0, 0.08)),
+        ("bqlmj/CliffWalk-v0", 50),  # in the cliff
+        ("bqlmj/CliffWalk-v0", 59),  # the goal
+        ("bqlmj/CliffWalk-v0", 2.0),
+    ],
+)
 def test_reset_rejects_invalid_state(env_id, bad):
     with pytest.raises(ValueError, match="state|start"):
         gym.make(env_id).reset(options={"state": bad})

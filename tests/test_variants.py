@@ -69,10 +69,17 @@ def test_a_stale_variant_file_is_reported(tmp_path, monkeypatch):
     assert variants.write_all(check_only=True) == [str(tmp_path / "variants/cartpole-rk4.xml")]
 
 
-@pytest.mark.parametrize("name, field, factor", [("pole-mass-0.8", "mass_pole", 0.8), ("pole-mass-1.2", "mass_pole", 1.2),
-                                                 ("pole-length-0.8", "half_length", 0.8),
-                                                 ("pole-length-1.2", "half_length", 1.2),
-                                                 ("cart-mass-0.8", "mass_cart", 0.8), ("cart-mass-1.2", "mass_cart", 1.2)])
+@pytest.mark.parametrize(
+    "name, field, factor",
+    [
+        ("pole-mass-0.8", "mass_pole", 0.8),
+        ("pole-mass-1.2", "mass_pole", 1.2),
+        ("pole-length-0.8", "half_length", 0.8),
+        ("pole-length-1.2", "half_length", 1.2),
+        ("cart-mass-0.8", "mass_cart", 0.8),
+        ("cart-mass-1.2", "mass_cart", 1.2),
+    ],
+)
 def test_parameter_variants_are_eqs_14_16_at_their_parameters(name, field, factor):
     m, d = model_of("cartpole", name)
     p = CPP.as_array()
@@ -102,12 +109,13 @@ def barto(state, force, p, mu_c, mu_p, sign=None):
     """Barto, Sutton & Anderson (1983), Eqs. (1)-(2) with friction: Coulomb mu_c sgn(x_dot)
     on the cart, viscous mu_p theta_dot at the pivot (``sign`` replaces sgn(x_dot))."""
     _, x_dot, th, th_dot = state
-    g, m_c, m_p, l = p[cp.G], p[cp.MC], p[cp.MP], p[cp.L]
+    g, m_c, m_p, l = p[cp.G], p[cp.MC], p[cp.MP], p[cp.L]  # noqa: E741 (the paper's l)
     m = m_c + m_p
     sgn = np.sign(x_dot) if sign is None else sign
     s, c = math.sin(th), math.cos(th)
     th_acc = (g * s + c * (-force - m_p * l * th_dot**2 * s + mu_c * sgn) / m - mu_p * th_dot / (m_p * l)) / (
-        l * (4.0 / 3.0 - m_p * c * c / m))
+        l * (4.0 / 3.0 - m_p * c * c / m)
+    )
     x_acc = (force + m_p * l * (th_dot**2 * s - th_acc * c) - mu_c * sgn) / m
     return np.array([x_acc, th_acc])
 
@@ -166,8 +174,12 @@ def test_friction_is_barto_where_the_cart_slides_and_mujoco_constraint_elsewhere
     s = np.array([0.0, 0.0, 0.0, 0.0])
     acc = forward(m, d, s, 4, p)
     np.testing.assert_allclose(d.efc_force[0], -MU_C, rtol=1e-9)
-    np.testing.assert_allclose(acc - barto(s, 10.0, p, MU_C, MU_P), barto(s, 10.0, p, MU_C, 0.0, sign=1.0)
-                               - barto(s, 10.0, p, 0.0, 0.0), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        acc - barto(s, 10.0, p, MU_C, MU_P),
+        barto(s, 10.0, p, MU_C, 0.0, sign=1.0) - barto(s, 10.0, p, 0.0, 0.0),
+        rtol=0,
+        atol=1e-12,
+    )
     # ... and at rest with no force both have none.
     forward(m, d, s, 2, p)
     assert abs(d.efc_force[0]) < 1e-15
@@ -182,8 +194,9 @@ def test_damping_is_explicit_in_mj_forward_and_implicit_in_mj_step_unless_eulerd
     s = np.array([0.0, 0.3, 0.05, 1.5])
     out = {}
     for flag in ("enable", "disable"):
-        m = mujoco.MjModel.from_xml_string(text.replace('<flag contact="disable" />',
-                                                        f'<flag contact="disable" eulerdamp="{flag}" />'))
+        m = mujoco.MjModel.from_xml_string(
+            text.replace('<flag contact="disable" />', f'<flag contact="disable" eulerdamp="{flag}" />')
+        )
         d = mujoco.MjData(m)
         acc = forward(m, d, s, 4, p)
         np.testing.assert_allclose(d.qfrc_passive, [0.0, -0.05 * s[3]], rtol=1e-12)  # explicit in qacc
@@ -201,8 +214,10 @@ def test_finer_integrations_come_closer_to_the_ode():
     from analysis.robustness import ode_step
 
     p = CPP.as_array()
-    b = {n: backend("cartpole", "mujoco-native", CPP, integrator="semi-implicit", variant=n)
-         for n in ("", "substeps-10", "rk4")}
+    b = {
+        n: backend("cartpole", "mujoco-native", CPP, integrator="semi-implicit", variant=n)
+        for n in ("", "substeps-10", "rk4")
+    }
     rng = np.random.default_rng(4)
     err = {n: 0.0 for n in b}
     for _ in range(200):
@@ -221,8 +236,12 @@ def test_finer_integrations_come_closer_to_the_ode():
 def test_mountain_car_variants_change_eq_12_as_their_physics_says():
     p = mc.MountainCarParams().as_array()
     rng = np.random.default_rng(5)
-    for name, kind, size in (("rolling-0.001", "rolling", 0.001), ("rolling-0.003", "rolling", 0.003),
-                             ("car-mass-1.2", "mass", 1.2), ("car-mass-1.5", "mass", 1.5)):
+    for name, kind, size in (
+        ("rolling-0.001", "rolling", 0.001),
+        ("rolling-0.003", "rolling", 0.003),
+        ("car-mass-1.2", "mass", 1.2),
+        ("car-mass-1.5", "mass", 1.5),
+    ):
         m, d = model_of("mountaincar", name)
         for _ in range(50):
             s = np.array([rng.uniform(-1.2, 0.5), rng.uniform(-0.07, 0.07)])
@@ -281,11 +300,13 @@ def test_randomized_variant_draws_each_run_from_its_seed():
     assert all(0.8 <= f <= 1.2 for f in (*d0.values(), *d1.values()))
     task = make_task("cartpole", "mujoco-native", "", "rad", "semi-implicit", "random-0.2").for_run(0, 1)
     m, d = task.backend.keepalive
-    q = dataclasses.replace(CPP, mass_pole=0.1 * d1["pole_mass"], half_length=0.5 * d1["pole_length"],
-                            mass_cart=1.0 * d1["cart_mass"]).as_array()
+    q = dataclasses.replace(
+        CPP, mass_pole=0.1 * d1["pole_mass"], half_length=0.5 * d1["pole_length"], mass_cart=1.0 * d1["cart_mass"]
+    ).as_array()
     s = np.array([0.0, 0.3, 0.1, -0.5])
-    np.testing.assert_allclose(forward(m, d, s, 3, CPP.as_array()), cp.accelerations(0.1, -0.5, 5.0, q),
-                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        forward(m, d, s, 3, CPP.as_array()), cp.accelerations(0.1, -0.5, 5.0, q), rtol=0, atol=1e-12
+    )
 
 
 def test_gymnasium_envs_take_a_variant():
@@ -324,10 +345,12 @@ def test_gymnasium_envs_take_a_variant():
 def test_task_key_and_config_carry_the_variant():
     cfg = default_config("cartpole", "q", physics="mujoco", variant="friction")
     assert task_key(cfg)[-1] == "friction" and cfg.to_dict()["variant"] == "friction"
-    for bad, msg in (({"physics": "equations", "variant": "friction"}, "changes MuJoCo's physics"),
-                     ({"physics": "mujoco", "variant": "rk4"}, "mujoco-native"),
-                     ({"physics": "mujoco", "variant": "nope"}, "no physics variant 'nope'"),
-                     ({"physics": "mujoco", "variant": "friction", "model_file": "x.xml"}, "leave out --model-file")):
+    for bad, msg in (
+        ({"physics": "equations", "variant": "friction"}, "changes MuJoCo's physics"),
+        ({"physics": "mujoco", "variant": "rk4"}, "mujoco-native"),
+        ({"physics": "mujoco", "variant": "nope"}, "no physics variant 'nope'"),
+        ({"physics": "mujoco", "variant": "friction", "model_file": "x.xml"}, "leave out --model-file"),
+    ):
         with pytest.raises(ValueError, match=msg):
             default_config("cartpole", "q", **bad)
 
@@ -335,17 +358,52 @@ def test_task_key_and_config_carry_the_variant():
 @pytest.mark.slow
 def test_train_runs_a_variant_and_its_summary_records_it(tmp_path):
     out = tmp_path / "r"
-    cmd = [sys.executable, "-m", "bqlmj.train", "cartpole", "--physics", "mujoco-native", "--variant", "pole-length-1.2",
-           "--method", "q", "--runs", "2", "--episodes", "20", "--no-record", "--workers", "1", "--out", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "bqlmj.train",
+        "cartpole",
+        "--physics",
+        "mujoco-native",
+        "--variant",
+        "pole-length-1.2",
+        "--method",
+        "q",
+        "--runs",
+        "2",
+        "--episodes",
+        "20",
+        "--no-record",
+        "--workers",
+        "1",
+        "--out",
+        str(out),
+    ]
     subprocess.run(cmd, check=True, capture_output=True)
     doc = json.loads((out / "summary.json").read_text())
     assert doc["variant"]["name"] == "pole-length-1.2" and doc["config"]["q"]["variant"] == "pole-length-1.2"
     f = model_path("variants/cartpole-pole-length-1.2.xml")
     assert doc["models"]["pole-length-1.2"]["files"] == {f.name: hashlib.sha256(f.read_bytes()).hexdigest()}
-    for args, msg in ((["--variant", "nope"], "no physics variant"), (["--physics", "equations", "--variant", "friction"],
-                                                                     "changes MuJoCo's physics")):
-        r = subprocess.run([sys.executable, "-m", "bqlmj.train", "cartpole", *args, "--runs", "1", "--no-record",
-                            "--out", str(tmp_path / "bad")], capture_output=True, text=True)
+    for args, msg in (
+        (["--variant", "nope"], "no physics variant"),
+        (["--physics", "equations", "--variant", "friction"], "changes MuJoCo's physics"),
+    ):
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "bqlmj.train",
+                "cartpole",
+                *args,
+                "--runs",
+                "1",
+                "--no-record",
+                "--out",
+                str(tmp_path / "bad"),
+            ],
+            capture_output=True,
+            text=True,
+        )
         assert r.returncode == 2 and msg in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
@@ -363,8 +421,12 @@ def test_reproduce_takes_a_variant_for_the_tasks_that_have_it(tmp_path):
 @pytest.mark.slow
 def test_robustness_quick_end_to_end(tmp_path):
     out = tmp_path / "rob"
-    r = subprocess.run([sys.executable, "-m", "analysis.robustness", "--quick", "--out", str(out)],
-                       capture_output=True, text=True, timeout=900)
+    r = subprocess.run(
+        [sys.executable, "-m", "analysis.robustness", "--quick", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert r.returncode == 0, r.stderr[-2000:]
     text = (out / "robustness.md").read_text()
     assert "Smoke test" in text

@@ -7,9 +7,14 @@ import pytest
 import bqlmj  # noqa: F401
 
 
-@pytest.mark.parametrize("env_id,limit,kw", [("bqlmj/CartPole-v0", 40, {}),
-                                             ("bqlmj/CartPole-v0", 40, {"integrator": "semi-implicit"}),
-                                             ("bqlmj/MountainCar-v0", 25, {})])
+@pytest.mark.parametrize(
+    "env_id,limit,kw",
+    [
+        ("bqlmj/CartPole-v0", 40, {}),
+        ("bqlmj/CartPole-v0", 40, {"integrator": "semi-implicit"}),
+        ("bqlmj/MountainCar-v0", 25, {}),
+    ],
+)
 def test_vector_env_equals_n_single_envs(env_id, limit, kw):
     n = 16
     vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=limit, **kw)

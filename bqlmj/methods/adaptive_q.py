@@ -58,5 +58,13 @@ def update(hp, Q, s, a, r, s2, a2, terminal, t, ms):
     return delta
 
 
-METHOD = Method("adaptive-q", "Adaptive Q-learning", on_policy=False, params=params, new_state=new_state,
-                temperature=temperature, select=boltzmann_select, update=update)
+METHOD = Method(
+    "adaptive-q",
+    "Adaptive Q-learning",
+    on_policy=False,
+    params=params,
+    new_state=new_state,
+    temperature=temperature,
+    select=boltzmann_select,
+    update=update,
+)

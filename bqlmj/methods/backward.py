@@ -28,8 +28,13 @@ class Memory(NamedTuple):
 
 
 def memory(capacity: int) -> Memory:
-    return Memory(np.zeros(capacity, np.int64), np.zeros(capacity, np.int64), np.zeros(capacity),
-                  np.zeros(capacity, np.int64), np.zeros(capacity, np.bool_))
+    return Memory(
+        np.zeros(capacity, np.int64),
+        np.zeros(capacity, np.int64),
+        np.zeros(capacity),
+        np.zeros(capacity, np.int64),
+        np.zeros(capacity, np.bool_),
+    )
 
 
 class Replay(NamedTuple):

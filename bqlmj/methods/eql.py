@@ -32,8 +32,19 @@ class State(NamedTuple):
 
 
 def params(cfg) -> Params:
-    return Params(cfg.alpha_max, cfg.gamma, cfg.c, cfg.nu, math.log(cfg.t_low), math.log(cfg.t_vlow),
-                  cfg.qtilde_high, cfg.dv_width, cfg.t0, cfg.t_decay, cfg.t_min)
+    return Params(
+        cfg.alpha_max,
+        cfg.gamma,
+        cfg.c,
+        cfg.nu,
+        math.log(cfg.t_low),
+        math.log(cfg.t_vlow),
+        cfg.qtilde_high,
+        cfg.dv_width,
+        cfg.t0,
+        cfg.t_decay,
+        cfg.t_min,
+    )
 
 
 def new_state(hp: Params, n_states: int) -> State:
@@ -103,5 +114,13 @@ def update(hp, Q, s, a, r, s2, a2, terminal, t, ms):
     return update_toward(hp, Q, s, a, r, 0.0 if terminal else row_max(Q, s2), ms)
 
 
-METHOD = Method("eql", "enhanced Q-learning", on_policy=False, params=params, new_state=new_state,
-                temperature=scheduled_temperature, select=select, update=update)
+METHOD = Method(
+    "eql",
+    "enhanced Q-learning",
+    on_policy=False,
+    params=params,
+    new_state=new_state,
+    temperature=scheduled_temperature,
+    select=select,
+    update=update,
+)

@@ -13,5 +13,13 @@ def update(hp, Q, s, a, r, s2, a2, terminal, t, ms):
     return update_toward(hp, Q, s, a, r, 0.0 if terminal else Q[s2, a2], ms)
 
 
-METHOD = Method("esl", "enhanced Sarsa learning", on_policy=True, params=params, new_state=new_state,
-                temperature=scheduled_temperature, select=select, update=update)
+METHOD = Method(
+    "esl",
+    "enhanced Sarsa learning",
+    on_policy=True,
+    params=params,
+    new_state=new_state,
+    temperature=scheduled_temperature,
+    select=select,
+    update=update,
+)

@@ -18,5 +18,13 @@ def update(hp, Q, s, a, r, s2, a2, terminal, t, ms):
     return delta
 
 
-METHOD = Method("q", "Q-learning", on_policy=False, params=scheduled_params, new_state=no_state,
-                temperature=scheduled_temperature, select=boltzmann_select, update=update)
+METHOD = Method(
+    "q",
+    "Q-learning",
+    on_policy=False,
+    params=scheduled_params,
+    new_state=no_state,
+    temperature=scheduled_temperature,
+    select=boltzmann_select,
+    update=update,
+)

@@ -19,5 +19,13 @@ def select(hp, Q, s, s_prev, T, ms, w, rng):
     return a_p, T
 
 
-METHOD = Method("sa-q", "SA-Q-learning", on_policy=False, params=scheduled_params, new_state=no_state,
-                temperature=scheduled_temperature, select=select, update=update)
+METHOD = Method(
+    "sa-q",
+    "SA-Q-learning",
+    on_policy=False,
+    params=scheduled_params,
+    new_state=no_state,
+    temperature=scheduled_temperature,
+    select=select,
+    update=update,
+)

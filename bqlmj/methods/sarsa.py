@@ -42,5 +42,13 @@ def update(hp, Q, s, a, r, s2, a2, terminal, t, ms):
     return delta
 
 
-METHOD = Method("sarsa", "Sarsa", on_policy=True, params=params, new_state=no_state,
-                temperature=scheduled_temperature, select=boltzmann_select, update=update)
+METHOD = Method(
+    "sarsa",
+    "Sarsa",
+    on_policy=True,
+    params=params,
+    new_state=no_state,
+    temperature=scheduled_temperature,
+    select=boltzmann_select,
+    update=update,
+)

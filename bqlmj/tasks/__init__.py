@@ -88,11 +88,17 @@ class TaskSpec:
 
 
 # What the metrics that several tasks report mean (TaskSpec.meanings).
-MEANINGS = {"LE": "mean steps per learning episode", "cumulative": "mean return per learning episode",
-            "time_s": "wall time of one run, s"}
+MEANINGS = {
+    "LE": "mean steps per learning episode",
+    "cumulative": "mean return per learning episode",
+    "time_s": "wall time of one run, s",
+}
 
-REGISTRY: dict[str, Any] = {"cliffwalk": "bqlmj.tasks.cliffwalk", "mountaincar": "bqlmj.tasks.mountaincar",
-                            "cartpole": "bqlmj.tasks.cartpole"}
+REGISTRY: dict[str, Any] = {
+    "cliffwalk": "bqlmj.tasks.cliffwalk",
+    "mountaincar": "bqlmj.tasks.mountaincar",
+    "cartpole": "bqlmj.tasks.cartpole",
+}
 
 
 def get(name: str) -> TaskSpec:
@@ -114,14 +120,24 @@ def register(spec: TaskSpec) -> TaskSpec:
     return spec
 
 
-def physics_task(spec: TaskSpec, params, physics: str, model_file: str, integrator: str, observe, reset,
-                 n_states: int, variant: str = "") -> Task:
+def physics_task(
+    spec: TaskSpec,
+    params,
+    physics: str,
+    model_file: str,
+    integrator: str,
+    observe,
+    reset,
+    n_states: int,
+    variant: str = "",
+) -> Task:
     """The compiled bundle of a task with physics backends (``bqlmj.physics``)."""
     from bqlmj.physics import backend
 
     b = backend(spec, physics, params, model_file, integrator, variant)
-    return Task(spec.name, b.step_fn, b.p, observe, reset, n_states, spec.n_actions, len(spec.state_names), b,
-                sense=b.sense)
+    return Task(
+        spec.name, b.step_fn, b.p, observe, reset, n_states, spec.n_actions, len(spec.state_names), b, sense=b.sense
+    )
 
 
 def as_params(params, cls):
@@ -142,7 +158,9 @@ def real_vector(state, n: int, what: str) -> np.ndarray:
     """``state`` as n finite float64 numbers; ValueError for anything else (bools, complex
     numbers, strings, objects, wrong shapes, NaN or infinity)."""
     raw = np.asarray(state)
-    bools = any(isinstance(v, (bool, np.bool_)) for v in np.asarray(state, dtype=object).ravel())  # True in a list of floats
+    bools = any(
+        isinstance(v, (bool, np.bool_)) for v in np.asarray(state, dtype=object).ravel()
+    )  # True in a list of floats
     if bools or raw.dtype.kind not in "iuf" or raw.shape != (n,) or not np.all(np.isfinite(raw)):
         raise ValueError(f"{what} must be {n} finite real numbers, got {state!r}")
     return raw.astype(np.float64)
@@ -164,8 +182,10 @@ def check_render_mode(render_mode, modes) -> str | None:
     if render_mode is not None and render_mode not in modes:
         raise ValueError(f"render_mode must be one of {', '.join(modes)} or None, got {render_mode!r}")
     if render_mode == "human" and not _display():
-        raise ValueError("render_mode='human' needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); "
-                         "use render_mode='rgb_array' (headless with MUJOCO_GL=egl or osmesa)")
+        raise ValueError(
+            "render_mode='human' needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); "
+            "use render_mode='rgb_array' (headless with MUJOCO_GL=egl or osmesa)"
+        )
     return render_mode
 
 
@@ -186,9 +206,18 @@ class PhysicsEnv(gym.Env):
     params_type: type  # the task's constants (a dataclass); a dict of its fields is taken too (a spec's JSON)
     render_fps: float  # frames per second of a video of the steps
 
-    def __init__(self, physics: str, params, observation_space: gym.spaces.Box, integrator: str = "explicit",
-                 render_mode: str | None = None, variant: str = "", width: int = 640, height: int = 480,
-                 camera: int | str | None = None):
+    def __init__(
+        self,
+        physics: str,
+        params,
+        observation_space: gym.spaces.Box,
+        integrator: str = "explicit",
+        render_mode: str | None = None,
+        variant: str = "",
+        width: int = 640,
+        height: int = 480,
+        camera: int | str | None = None,
+    ):
         from bqlmj.physics import backend
 
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
@@ -231,14 +260,18 @@ class PhysicsEnv(gym.Env):
             else:
                 buf = (model.vis.global_.offwidth, model.vis.global_.offheight)
                 if self.width > buf[0] or self.height > buf[1]:
-                    raise ValueError(f"a {self.width}x{self.height} frame is larger than the model's offscreen "
-                                     f"buffer ({buf[0]}x{buf[1]}: <visual><global offwidth offheight> in its MJCF)")
+                    raise ValueError(
+                        f"a {self.width}x{self.height} frame is larger than the model's offscreen "
+                        f"buffer ({buf[0]}x{buf[1]}: <visual><global offwidth offheight> in its MJCF)"
+                    )
                 try:
                     self._scene = (model, data, mujoco.Renderer(model, self.height, self.width))
                 except Exception as e:  # no OpenGL to render with: one line, not MuJoCo's traceback
-                    raise RuntimeError(f"rgb_array rendering needs OpenGL: {str(e).splitlines()[0]} (MUJOCO_GL="
-                                       f"{os.environ.get('MUJOCO_GL', 'unset')}; set MUJOCO_GL=egl or osmesa before "
-                                       "MuJoCo is imported)") from None
+                    raise RuntimeError(
+                        f"rgb_array rendering needs OpenGL: {str(e).splitlines()[0]} (MUJOCO_GL="
+                        f"{os.environ.get('MUJOCO_GL', 'unset')}; set MUJOCO_GL=egl or osmesa before "
+                        "MuJoCo is imported)"
+                    ) from None
         model, data, out = self._scene
         spec.mujoco.set(self.state, 0, self.params.as_array(), data.qpos, data.qvel, data.ctrl)
         mujoco.mj_forward(model, data)  # poses and cameras (a data of its own: the physics' is untouched)
@@ -246,8 +279,12 @@ class PhysicsEnv(gym.Env):
             out.sync()
             return None
         camera = self.camera if self.camera is not None else (0 if model.ncam else -1)
-        if isinstance(camera, str) and mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0 or \
-                isinstance(camera, int) and not -1 <= camera < model.ncam:
+        if (
+            isinstance(camera, str)
+            and mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0
+            or isinstance(camera, int)
+            and not -1 <= camera < model.ncam
+        ):
             names = [model.camera(i).name for i in range(model.ncam)]
             raise ValueError(f"the {self.task}'s model has no camera {camera!r}; it has {names} (or -1, free)")
         out.update_scene(data, camera=camera)
@@ -282,8 +319,9 @@ class PhysicsEnv(gym.Env):
         noise, drawn = state.pop("_noise_state"), state.pop("_drawn")
         self.__dict__.update(state)
         self._scene = None
-        self._physics = self.backend = backend(get(self.task), self.physics, self.params, integrator=self.integrator,
-                                               variant=self.variant)
+        self._physics = self.backend = backend(
+            get(self.task), self.physics, self.params, integrator=self.integrator, variant=self.variant
+        )
         if drawn:
             self.backend = self._physics.for_run(self._run_seed, 0)
         rng = _noise_rng(self.backend)
@@ -309,11 +347,14 @@ class PhysicsEnv(gym.Env):
         """A start drawn as Gymnasium's classic-control envs draw it from ``options["low"]`` and
         ``["high"]``: the ``bounded`` entries uniform in [low, high], the others 0."""
         low, high = options.get("low"), options.get("high")
-        ok = all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) and np.isfinite(v)
-                 for v in (low, high))
+        ok = all(
+            isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) and np.isfinite(v)
+            for v in (low, high)
+        )
         if not ok or low > high:
-            raise ValueError(f"reset options low and high must be finite numbers with low <= high, got {low!r}, "
-                             f"{high!r}")
+            raise ValueError(
+                f"reset options low and high must be finite numbers with low <= high, got {low!r}, {high!r}"
+            )
         state = np.zeros(self.observation_space.shape)
         state[list(self.bounded)] = self.np_random.uniform(low, high, size=len(self.bounded))
         return state
@@ -345,6 +386,8 @@ class PhysicsEnv(gym.Env):
         action = valid_action(action, self.n_actions)
         reward, terminated = self.backend.step(self.state, action)
         if not np.all(np.isfinite(self.state)):
-            raise ValueError(f"the {self.task} state became non-finite ({self.state.tolist()}) in this step: "
-                             "the state it started from is beyond what the dynamics can take")
+            raise ValueError(
+                f"the {self.task} state became non-finite ({self.state.tolist()}) in this step: "
+                "the state it started from is beyond what the dynamics can take"
+            )
         return self.observation(), float(reward), bool(terminated), False, self.info(action)

@@ -56,9 +56,18 @@ class CartPoleParams:
         """The float64 vector the compiled functions read (indices below); with
         ``angle_unit="deg"`` the failure bound is in degrees (the "degrees" reading)."""
         return np.array(
-            [self.gravity, self.mass_cart, self.mass_pole, self.half_length, self.dt, self.x_limit,
-             self.theta_limit if angle_unit == "rad" else self.theta_limit_deg, self.reward_failure,
-             self.reward_step, *FORCES],
+            [
+                self.gravity,
+                self.mass_cart,
+                self.mass_pole,
+                self.half_length,
+                self.dt,
+                self.x_limit,
+                self.theta_limit if angle_unit == "rad" else self.theta_limit_deg,
+                self.reward_failure,
+                self.reward_step,
+                *FORCES,
+            ],
             dtype=np.float64,
         )
 
@@ -71,7 +80,7 @@ N_ACTIONS = len(FORCES)
 @hot
 def accelerations(theta, theta_dot, force, p):
     """(x_acc, theta_acc) in m/s^2 and rad/s^2 from Eqs. (16) and (14)."""
-    g, m_p, l = p[G], p[MP], p[L]
+    g, m_p, l = p[G], p[MP], p[L]  # noqa: E741 (the paper's l)
     m = p[MC] + m_p
     sin, cos = math.sin(theta), math.cos(theta)
     theta_acc = (m * g * sin - cos * (force + m_p * l * theta_dot * theta_dot * sin)) / (
@@ -185,6 +194,7 @@ def degrees_to_si(states: np.ndarray) -> np.ndarray:
 
 # --- the MuJoCo mapping (models/cartpole.xml): slider = x, hinge = theta, one force actuator -----
 
+
 @hot
 def mj_set(state, action, p, qpos, qvel, ctrl):
     """Write (x, x_dot, theta, theta_dot) into qpos, qvel and the action's force into ctrl."""
@@ -216,7 +226,9 @@ def failure_name(code: int) -> str | None:
 def check_state(state, params: CartPoleParams) -> np.ndarray:
     s = real_vector(state, 4, "cart-pole state (x, x_dot, theta, theta_dot)")
     if failure_code(s, params.as_array()):
-        raise ValueError(f"cart-pole state {s.tolist()} is outside the failure bounds (|x| <= 2.4 m, |theta| <= 12 deg)")
+        raise ValueError(
+            f"cart-pole state {s.tolist()} is outside the failure bounds (|x| <= 2.4 m, |theta| <= 12 deg)"
+        )
     return s.copy()
 
 
@@ -266,18 +278,36 @@ class CartPoleEnv(PhysicsEnv):
 
     params_type, render_fps = CartPoleParams, 50.0  # one frame a step of 0.02 s
 
-    def __init__(self, physics: str = "equations", params: CartPoleParams = CartPoleParams(),
-                 integrator: str | None = None, render_mode: str | None = None, variant: str = "",
-                 width: int = 640, height: int = 480, camera: int | str | None = None):
+    def __init__(
+        self,
+        physics: str = "equations",
+        params: CartPoleParams = CartPoleParams(),
+        integrator: str | None = None,
+        render_mode: str | None = None,
+        variant: str = "",
+        width: int = 640,
+        height: int = 480,
+        camera: int | str | None = None,
+    ):
         params = as_params(params, CartPoleParams)
         integrator = integrator or ("semi-implicit" if physics == "mujoco-native" else "explicit")
         if integrator not in INTEGRATORS or (physics == "mujoco-native" and integrator != "semi-implicit"):
-            raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)} (mujoco-native: semi-implicit), "
-                             f"got {integrator!r}")
+            raise ValueError(
+                f"integrator must be one of {', '.join(INTEGRATORS)} (mujoco-native: semi-implicit), got {integrator!r}"
+            )
         big = np.finfo(np.float64).max  # as Gymnasium: twice the failure bounds, velocities unbounded
         high = np.array([2 * params.x_limit, big, 2 * params.theta_limit, big])
-        super().__init__(physics, params, gym.spaces.Box(-high, high, dtype=np.float64), integrator, render_mode,
-                         variant, width, height, camera)
+        super().__init__(
+            physics,
+            params,
+            gym.spaces.Box(-high, high, dtype=np.float64),
+            integrator,
+            render_mode,
+            variant,
+            width,
+            height,
+            camera,
+        )
 
     def info(self, action: int) -> dict:
         code = failure_code(self.state, self.backend.params)
@@ -285,6 +315,7 @@ class CartPoleEnv(PhysicsEnv):
 
 
 # --- the task: Example 3's protocol and everything the package asks of it --------------------
+
 
 def protocol(cfg, learner):
     """Up to ``episodes`` (5000) trials from random starts; the run succeeds on the first
@@ -302,8 +333,17 @@ def compiled(physics: str, model_file: str, angle_unit: str, integrator: str, va
     from bqlmj.tasks import Task, physics_task
 
     if angle_unit == "deg":
-        return Task("cartpole", step_degrees, CartPoleParams().as_array("deg"), box162_degrees, reset_degrees,
-                    N_BOXES, N_ACTIONS, 4, to_si=degrees_to_si)
+        return Task(
+            "cartpole",
+            step_degrees,
+            CartPoleParams().as_array("deg"),
+            box162_degrees,
+            reset_degrees,
+            N_BOXES,
+            N_ACTIONS,
+            4,
+            to_si=degrees_to_si,
+        )
     return physics_task(SPEC, CartPoleParams(), physics, model_file, integrator, box162, reset, N_BOXES, variant)
 
 
@@ -353,23 +393,60 @@ SUBSTEPS = 10
 OBS_SD = (0.02, 0.02, math.radians(0.5), math.radians(5.0))  # m, m/s, rad, rad/s
 FORCE_SD = 2.0  # N
 VARIANTS = (
-    Variant("friction", f"Barto et al.'s friction: cart mu_c = {BARTO_FRICTION[0]} N (frictionloss), pole pivot "
-            f"mu_p = {BARTO_FRICTION[1]} N m s (damping)", ((friction, BARTO_FRICTION),), axis="friction", size=1.0),
-    Variant(f"substeps-{SUBSTEPS}", f"mj_step {SUBSTEPS} x {CartPoleParams().dt / SUBSTEPS:g} s per 0.02 s control step",
-            ((timestep, CartPoleParams().dt / SUBSTEPS),), substeps=SUBSTEPS, native_only=True, axis="integration",
-            size=1.0),
+    Variant(
+        "friction",
+        f"Barto et al.'s friction: cart mu_c = {BARTO_FRICTION[0]} N (frictionloss), pole pivot "
+        f"mu_p = {BARTO_FRICTION[1]} N m s (damping)",
+        ((friction, BARTO_FRICTION),),
+        axis="friction",
+        size=1.0,
+    ),
+    Variant(
+        f"substeps-{SUBSTEPS}",
+        f"mj_step {SUBSTEPS} x {CartPoleParams().dt / SUBSTEPS:g} s per 0.02 s control step",
+        ((timestep, CartPoleParams().dt / SUBSTEPS),),
+        substeps=SUBSTEPS,
+        native_only=True,
+        axis="integration",
+        size=1.0,
+    ),
     Variant("rk4", "MuJoCo's RK4 at 0.02 s", ((integrator, "RK4"),), native_only=True, axis="integration", size=2.0),
-    *(Variant(f"{name.replace('_', '-')}-{f:g}", f"{what} x {f:g}", ((edit, f),), axis=name.replace("_", " "),
-              size=round(f - 1.0, 12))
-      for name, edit, what in (("pole_mass", pole_mass, "pole mass"), ("pole_length", pole_length, "pole length"),
-                               ("cart_mass", cart_mass, "cart mass"))
-      for f in (0.8, 1.2)),
-    Variant("random-0.2", "pole mass, pole length and cart mass each x U(0.8, 1.2), drawn per run from its seed",
-            randomize=((pole_mass, 0.2), (pole_length, 0.2), (cart_mass, 0.2)), axis="randomized", size=0.2),
-    Variant(f"force-noise-{FORCE_SD:g}", f"Gaussian force noise, sd {FORCE_SD:g} N per step", force_sd=FORCE_SD,
-            axis="force noise", size=FORCE_SD),
-    Variant("obs-noise", "Gaussian observation noise before the boxes, sd 0.02 m, 0.02 m/s, 0.5 deg, 5 deg/s",
-            obs_sd=OBS_SD, axis="observation noise", size=1.0),
+    *(
+        Variant(
+            f"{name.replace('_', '-')}-{f:g}",
+            f"{what} x {f:g}",
+            ((edit, f),),
+            axis=name.replace("_", " "),
+            size=round(f - 1.0, 12),
+        )
+        for name, edit, what in (
+            ("pole_mass", pole_mass, "pole mass"),
+            ("pole_length", pole_length, "pole length"),
+            ("cart_mass", cart_mass, "cart mass"),
+        )
+        for f in (0.8, 1.2)
+    ),
+    Variant(
+        "random-0.2",
+        "pole mass, pole length and cart mass each x U(0.8, 1.2), drawn per run from its seed",
+        randomize=((pole_mass, 0.2), (pole_length, 0.2), (cart_mass, 0.2)),
+        axis="randomized",
+        size=0.2,
+    ),
+    Variant(
+        f"force-noise-{FORCE_SD:g}",
+        f"Gaussian force noise, sd {FORCE_SD:g} N per step",
+        force_sd=FORCE_SD,
+        axis="force noise",
+        size=FORCE_SD,
+    ),
+    Variant(
+        "obs-noise",
+        "Gaussian observation noise before the boxes, sd 0.02 m, 0.02 m/s, 0.5 deg, 5 deg/s",
+        obs_sd=OBS_SD,
+        axis="observation noise",
+        size=1.0,
+    ),
 )
 
 
@@ -380,25 +457,58 @@ def draw_policy(rec, path, Q):
 
 
 SPEC = TaskSpec(
-    name="cartpole", title="cart-pole balancing (Example 3)", state_names=("x", "x_dot", "theta", "theta_dot"),
-    state_units=("m", "m/s", "rad", "rad/s"), time_unit="s",
-    dt=CartPoleParams().dt, n_states=162, n_actions=N_ACTIONS, metrics=("trials", "failed", "steps", "time_s"),
-    meanings={"trials": "trials up to the first that balances {max_steps:,} steps ({episodes}: none did)",
-              "failed": "share of runs in which no trial balanced", "steps": "all steps of a run",
-              "time_s": MEANINGS["time_s"]},
-    protocol=protocol, compiled=compiled,
+    name="cartpole",
+    title="cart-pole balancing (Example 3)",
+    state_names=("x", "x_dot", "theta", "theta_dot"),
+    state_units=("m", "m/s", "rad", "rad/s"),
+    time_unit="s",
+    dt=CartPoleParams().dt,
+    n_states=162,
+    n_actions=N_ACTIONS,
+    metrics=("trials", "failed", "steps", "time_s"),
+    meanings={
+        "trials": "trials up to the first that balances {max_steps:,} steps ({episodes}: none did)",
+        "failed": "share of runs in which no trial balanced",
+        "steps": "all steps of a run",
+        "time_s": MEANINGS["time_s"],
+    },
+    protocol=protocol,
+    compiled=compiled,
     # The paper's rows the cart-pole does not run (adaptive-q, eql, esl) take its common alpha 0.1, gamma 0.99.
-    paper=dict(gamma=0.99, alpha_b=0.01, gamma_b=0.99,
-               alpha={"q": 0.1, "sarsa": 0.1, "adaptive-q": 0.1, "sa-q": 0.1, "eql": 0.1, "esl": 0.1}),
-    defaults=dict(t0=0.001, t_decay=1.0, t_min=0.001, t_low=0.01, t_vlow=0.001, qtilde_high=1.0,
-                  dv_width=0.1, alpha_max=0.1, episodes=5000, max_steps=120_000, test_max_steps=0),
+    paper=dict(
+        gamma=0.99,
+        alpha_b=0.01,
+        gamma_b=0.99,
+        alpha={"q": 0.1, "sarsa": 0.1, "adaptive-q": 0.1, "sa-q": 0.1, "eql": 0.1, "esl": 0.1},
+    ),
+    defaults=dict(
+        t0=0.001,
+        t_decay=1.0,
+        t_min=0.001,
+        t_low=0.01,
+        t_vlow=0.001,
+        qtilde_high=1.0,
+        dv_width=0.1,
+        alpha_max=0.1,
+        episodes=5000,
+        max_steps=120_000,
+        test_max_steps=0,
+    ),
     train=dict(methods=["sarsa", "bq-sarsa"], runs=8, record_every=100, physics="mujoco"),
-    physics=("equations", "mujoco", "mujoco-native"), integrators=INTEGRATORS,
-    steps={"explicit": step, "semi-implicit": step_semi_implicit}, params=CartPoleParams,
-    mujoco=MuJoCoMap(model="cartpole.xml", required={"joint": ("slider", "hinge"), "actuator": ("force",),
-                                                     "body": ("cart", "pole")},
-                     timestep=CartPoleParams().dt, set=mj_set, read=mj_read,
-                     advance={"explicit": mj_advance_explicit, "semi-implicit": mj_advance_semi_implicit}),
+    physics=("equations", "mujoco", "mujoco-native"),
+    integrators=INTEGRATORS,
+    steps={"explicit": step, "semi-implicit": step_semi_implicit},
+    params=CartPoleParams,
+    mujoco=MuJoCoMap(
+        model="cartpole.xml",
+        required={"joint": ("slider", "hinge"), "actuator": ("force",), "body": ("cart", "pole")},
+        timestep=CartPoleParams().dt,
+        set=mj_set,
+        read=mj_read,
+        advance={"explicit": mj_advance_explicit, "semi-implicit": mj_advance_semi_implicit},
+    ),
     variants={v.name: v for v in VARIANTS},
-    draw_policy=draw_policy, learn_episodes=lambda cfg, row: row["trials"], episode_name="trials",
+    draw_policy=draw_policy,
+    learn_episodes=lambda cfg, row: row["trials"],
+    episode_name="trials",
 )

@@ -141,7 +141,9 @@ class CliffWalkEnv(gym.Env):
         if options and "state" in options:
             cell = options["state"]
             if isinstance(cell, bool) or not isinstance(cell, (int, np.integer)) or cell not in START_CELLS:
-                raise ValueError(f"cliff-walk start must be a cell index in 0..59 that is neither cliff nor goal, got {cell!r}")
+                raise ValueError(
+                    f"cliff-walk start must be a cell index in 0..59 that is neither cliff nor goal, got {cell!r}"
+                )
             self.state = np.array([cell, cell], dtype=np.float64)
         else:
             reset(self.np_random, self.state)
@@ -170,6 +172,7 @@ class CliffWalkEnv(gym.Env):
 
 
 # --- the task: Example 1's protocol and everything the package asks of it --------------------
+
 
 def protocol(cfg, learner):
     """Learn until ``episodes`` (300) arrivals at the goal, each episode from a random start
@@ -208,8 +211,11 @@ def draw_scene(rec, path, indexes, states):
 
     cells = np.arange(N_CELLS)
     colors = [(200, 40, 40) if c in CLIFF else (40, 160, 60) if c == GOAL else (225, 225, 225) for c in cells]
-    rec.log(f"{path}/grid", rr.Boxes2D(centers=np.c_[cells % N_COLS, cells // N_COLS], sizes=[0.95, 0.95],
-                                       colors=colors), static=True)
+    rec.log(
+        f"{path}/grid",
+        rr.Boxes2D(centers=np.c_[cells % N_COLS, cells // N_COLS], sizes=[0.95, 0.95], colors=colors),
+        static=True,
+    )
     xy = np.c_[states[:, 0] % N_COLS, states[:, 0] // N_COLS].astype(np.float32)
     rec.send_columns(f"{path}/agent", indexes, rr.Points2D.columns(positions=xy, radii=[0.3] * len(xy)))
     rec.log(f"{path}/path", rr.LineStrips2D([xy], colors=[(30, 80, 200)]), static=True)
@@ -225,16 +231,41 @@ def draw_policy(rec, path, Q):
 
 
 SPEC = TaskSpec(
-    name="cliffwalk", title="cliff walking (Example 1)", state_names=("cell", "start"), dt=1.0, n_states=N_CELLS,
-    n_actions=N_ACTIONS, metrics=("LE", "cumulative", "TS", "success", "P_steps", "time_s"), protocol=protocol,
-    meanings={**MEANINGS, "TS": "total steps of the 49 greedy test episodes (a failure counts {test_max_steps})",
-              "success": "share of test episodes reaching the goal",
-              "P_steps": "test steps from the start P (13: the optimal path)"},
+    name="cliffwalk",
+    title="cliff walking (Example 1)",
+    state_names=("cell", "start"),
+    dt=1.0,
+    n_states=N_CELLS,
+    n_actions=N_ACTIONS,
+    metrics=("LE", "cumulative", "TS", "success", "P_steps", "time_s"),
+    protocol=protocol,
+    meanings={
+        **MEANINGS,
+        "TS": "total steps of the 49 greedy test episodes (a failure counts {test_max_steps})",
+        "success": "share of test episodes reaching the goal",
+        "P_steps": "test steps from the start P (13: the optimal path)",
+    },
     compiled=compiled,
-    paper=dict(gamma=0.95, alpha_b=0.5, gamma_b=0.95,
-               alpha={"q": 0.9, "sarsa": 0.5, "adaptive-q": 0.9, "sa-q": 0.5, "eql": 0.9, "esl": 0.9}),
-    defaults=dict(t0=1.0, t_decay=0.98, t_min=0.01, t_low=0.5, t_vlow=0.05, qtilde_high=10.0, dv_width=1.0,
-                  alpha_max=0.9, episodes=300, max_steps=100_000, test_max_steps=40),
+    paper=dict(
+        gamma=0.95,
+        alpha_b=0.5,
+        gamma_b=0.95,
+        alpha={"q": 0.9, "sarsa": 0.5, "adaptive-q": 0.9, "sa-q": 0.5, "eql": 0.9, "esl": 0.9},
+    ),
+    defaults=dict(
+        t0=1.0,
+        t_decay=0.98,
+        t_min=0.01,
+        t_low=0.5,
+        t_vlow=0.05,
+        qtilde_high=10.0,
+        dv_width=1.0,
+        alpha_max=0.9,
+        episodes=300,
+        max_steps=100_000,
+        test_max_steps=40,
+    ),
     train=dict(methods=None, runs=100, record_every=50, physics="equations"),
-    draw_scene=draw_scene, draw_policy=draw_policy,
+    draw_scene=draw_scene,
+    draw_policy=draw_policy,
 )

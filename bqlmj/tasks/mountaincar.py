@@ -38,8 +38,18 @@ class MountainCarParams:
     reward_step: float = -1.0
 
     def as_array(self) -> np.ndarray:
-        return np.array([self.engine, self.gravity, self.hill_frequency, self.x_min,
-                         self.x_goal, self.v_max, self.reward_goal, self.reward_step])
+        return np.array(
+            [
+                self.engine,
+                self.gravity,
+                self.hill_frequency,
+                self.x_min,
+                self.x_goal,
+                self.v_max,
+                self.reward_goal,
+                self.reward_step,
+            ]
+        )
 
 
 ENGINE, GRAV, FREQ, XMIN, XGOAL, VMAX, R_GOAL, R_STEP = range(8)
@@ -151,13 +161,29 @@ class MountainCarEnv(PhysicsEnv):
     # a second (Gymnasium's MountainCar-v0 does too).
     params_type, render_fps = MountainCarParams, 30.0
 
-    def __init__(self, physics: str = "equations", params: MountainCarParams = MountainCarParams(),
-                 render_mode: str | None = None, variant: str = "", width: int = 640, height: int = 480,
-                 camera: int | str | None = None):
+    def __init__(
+        self,
+        physics: str = "equations",
+        params: MountainCarParams = MountainCarParams(),
+        render_mode: str | None = None,
+        variant: str = "",
+        width: int = 640,
+        height: int = 480,
+        camera: int | str | None = None,
+    ):
         params = as_params(params, MountainCarParams)
-        super().__init__(physics, params, gym.spaces.Box(np.array([params.x_min, -params.v_max]),
-                                                         np.array([params.x_goal, params.v_max]), dtype=np.float64),
-                         render_mode=render_mode, variant=variant, width=width, height=height, camera=camera)
+        super().__init__(
+            physics,
+            params,
+            gym.spaces.Box(
+                np.array([params.x_min, -params.v_max]), np.array([params.x_goal, params.v_max]), dtype=np.float64
+            ),
+            render_mode=render_mode,
+            variant=variant,
+            width=width,
+            height=height,
+            camera=camera,
+        )
 
     def info(self, action: int) -> dict:
         return {"force": action - 1}
@@ -166,6 +192,7 @@ class MountainCarEnv(PhysicsEnv):
 # --- the MuJoCo mapping (models/mountain_car.xml): the track is a circle of radius R = 1/3 ------
 # around a hinge, so hinge angle phi = k x + pi/2 with k = 3 (= 1/R) and x'' = phi'' / k; the
 # model's timestep is one of the paper's steps.
+
 
 @hot
 def hinge_angle(x, k):
@@ -196,6 +223,7 @@ def mj_read(state, qpos, qvel, qacc, p):
 
 # --- the task: Example 2's protocol and everything the package asks of it --------------------
 
+
 def starts(cfg) -> tuple[np.ndarray, np.ndarray]:
     """The shared learning and test starts, drawn once from ``protocol_seed``."""
     rng = np.random.default_rng(cfg.protocol_seed)
@@ -203,7 +231,7 @@ def starts(cfg) -> tuple[np.ndarray, np.ndarray]:
     draw = STARTS[cfg.starts]
     for row in out:
         draw(rng, row)
-    test = out[cfg.episodes:]
+    test = out[cfg.episodes :]
     if cfg.test_starts == "rest":  # CHOICE: the other reading of the test starts, at rest
         test[:, 1] = 0.0
     return out[: cfg.episodes], test
@@ -218,9 +246,12 @@ def protocol(cfg, learner):
     learn = learner.phase("learn", cfg.episodes, starts=learn_starts)
     test = learner.phase("test", cfg.test_episodes, starts=test_starts, learn=False, max_steps=cfg.test_max_steps)
     reached = test.steps[test.terminated]
-    return {"LE": float(learn.steps.mean()), "cumulative": float(learn.returns.mean()),
-            "TLE": float(reached.mean()) if reached.size else float("nan"),
-            "success": float(test.terminated.mean()) if test.steps.size else float("nan")}, learn
+    return {
+        "LE": float(learn.steps.mean()),
+        "cumulative": float(learn.returns.mean()),
+        "TLE": float(reached.mean()) if reached.size else float("nan"),
+        "success": float(test.terminated.mean()) if test.steps.size else float("nan"),
+    }, learn
 
 
 def compiled(physics: str, model_file: str, angle_unit: str, integrator: str, variant: str = ""):
@@ -250,10 +281,26 @@ def car_mass(root, f):
 
 
 VARIANTS = (
-    *(Variant(f"rolling-{c:g}", f"rolling resistance: x'' - {c:g} x' (joint damping)", ((rolling, c),),
-              axis="rolling resistance", size=c) for c in (0.001, 0.003)),
-    *(Variant(f"car-mass-{f:g}", f"car mass x {f:g} (the engine's acceleration / {f:g})", ((car_mass, f),),
-              axis="car mass", size=round(f - 1.0, 12)) for f in (1.2, 1.5)),
+    *(
+        Variant(
+            f"rolling-{c:g}",
+            f"rolling resistance: x'' - {c:g} x' (joint damping)",
+            ((rolling, c),),
+            axis="rolling resistance",
+            size=c,
+        )
+        for c in (0.001, 0.003)
+    ),
+    *(
+        Variant(
+            f"car-mass-{f:g}",
+            f"car mass x {f:g} (the engine's acceleration / {f:g})",
+            ((car_mass, f),),
+            axis="car mass",
+            size=round(f - 1.0, 12),
+        )
+        for f in (1.2, 1.5)
+    ),
 )
 
 
@@ -266,19 +313,53 @@ def draw_policy(rec, path, Q):
 
 
 SPEC = TaskSpec(
-    name="mountaincar", title="mountain car (Example 2)", state_names=("x", "v"), state_units=("", "per step"), dt=1.0, n_states=121,
-    n_actions=N_ACTIONS, metrics=("LE", "cumulative", "TLE", "success", "time_s"), protocol=protocol,
-    meanings={**MEANINGS, "TLE": "mean steps of the test episodes that reach the goal",
-              "success": "share of the {test_episodes} test episodes reaching the goal"},
+    name="mountaincar",
+    title="mountain car (Example 2)",
+    state_names=("x", "v"),
+    state_units=("", "per step"),
+    dt=1.0,
+    n_states=121,
+    n_actions=N_ACTIONS,
+    metrics=("LE", "cumulative", "TLE", "success", "time_s"),
+    protocol=protocol,
+    meanings={
+        **MEANINGS,
+        "TLE": "mean steps of the test episodes that reach the goal",
+        "success": "share of the {test_episodes} test episodes reaching the goal",
+    },
     compiled=compiled,
-    paper=dict(gamma=0.99, alpha_b=0.05, gamma_b=0.99,
-               alpha={"q": 0.5, "sarsa": 0.5, "adaptive-q": 0.5, "sa-q": 0.7, "eql": 0.5, "esl": 0.5}),
-    defaults=dict(t0=1.0, t_decay=0.98, t_min=0.01, t_low=0.5, t_vlow=0.05, qtilde_high=10.0, dv_width=1.0,
-                  alpha_max=0.5, episodes=300, max_steps=2500, test_max_steps=2500, test_episodes=40),
+    paper=dict(
+        gamma=0.99,
+        alpha_b=0.05,
+        gamma_b=0.99,
+        alpha={"q": 0.5, "sarsa": 0.5, "adaptive-q": 0.5, "sa-q": 0.7, "eql": 0.5, "esl": 0.5},
+    ),
+    defaults=dict(
+        t0=1.0,
+        t_decay=0.98,
+        t_min=0.01,
+        t_low=0.5,
+        t_vlow=0.05,
+        qtilde_high=10.0,
+        dv_width=1.0,
+        alpha_max=0.5,
+        episodes=300,
+        max_steps=2500,
+        test_max_steps=2500,
+        test_episodes=40,
+    ),
     train=dict(methods=None, runs=100, record_every=50, physics="mujoco"),
-    physics=("equations", "mujoco", "mujoco-native"), steps={"explicit": step}, params=MountainCarParams,
-    mujoco=MuJoCoMap(model="mountain_car.xml", required={"joint": ("hinge",), "actuator": ("engine",),
-                                                         "body": ("arm",)},
-                     timestep=1.0, set=mj_set, read=mj_read, advance={"explicit": mj_advance}),
-    variants={v.name: v for v in VARIANTS}, draw_policy=draw_policy,
+    physics=("equations", "mujoco", "mujoco-native"),
+    steps={"explicit": step},
+    params=MountainCarParams,
+    mujoco=MuJoCoMap(
+        model="mountain_car.xml",
+        required={"joint": ("hinge",), "actuator": ("engine",), "body": ("arm",)},
+        timestep=1.0,
+        set=mj_set,
+        read=mj_read,
+        advance={"explicit": mj_advance},
+    ),
+    variants={v.name: v for v in VARIANTS},
+    draw_policy=draw_policy,
 )

@@ -63,8 +63,14 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
     metadata = {"autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP, "render_modes": []}
     single: type  # the single env this vectorizes
 
-    def __init__(self, num_envs: int, physics: str = "equations", params=None, max_episode_steps: int | None = None,
-                 integrator: str = "explicit"):
+    def __init__(
+        self,
+        num_envs: int,
+        physics: str = "equations",
+        params=None,
+        max_episode_steps: int | None = None,
+        integrator: str = "explicit",
+    ):
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         if physics != "equations":
@@ -76,8 +82,11 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
         self.physics, self.num_envs, self.max_episode_steps = physics, num_envs, max_episode_steps
         self._step_all, self._reset_all = compiled(spec.steps[integrator], self.single.reset_state)
         self._p = self.params.as_array()
-        one = self.single(physics, self.params) if integrator == "explicit" else self.single(physics, self.params,
-                                                                                             integrator=integrator)
+        one = (
+            self.single(physics, self.params)
+            if integrator == "explicit"
+            else self.single(physics, self.params, integrator=integrator)
+        )
         self.single_observation_space, self.single_action_space = one.observation_space, one.action_space
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
@@ -95,8 +104,10 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
             self.rngs = typed.List([gym.utils.seeding.np_random(s)[0] for s in seeds])
         unknown = set(options or {}) - {"state"}
         if unknown:
-            raise ValueError(f"unknown reset option(s) {', '.join(sorted(map(str, unknown)))}; the vector "
-                             f"{self.single.task} takes {{'state': one state or one per env}}")
+            raise ValueError(
+                f"unknown reset option(s) {', '.join(sorted(map(str, unknown)))}; the vector "
+                f"{self.single.task} takes {{'state': one state or one per env}}"
+            )
         if options and "state" in options:  # one start for every env, or a row each
             given = np.asarray(options["state"], dtype=object)
             rows = [given] * self.num_envs if given.ndim == 1 else list(given)
@@ -116,10 +127,22 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
         if actions.shape != (self.num_envs,) or actions.dtype.kind not in "iu":
             raise ValueError(f"actions must be {self.num_envs} integers in [0, {n}), got {actions!r}")
         rewards, ended = np.empty(self.num_envs), np.empty((2, self.num_envs), np.bool_)
-        bad = self._step_all(self.rngs, self.states, actions.astype(np.int64, copy=False), int(n), self._p,
-                             self.max_episode_steps or 0, self.elapsed, self.resetting, rewards, ended)
+        bad = self._step_all(
+            self.rngs,
+            self.states,
+            actions.astype(np.int64, copy=False),
+            int(n),
+            self._p,
+            self.max_episode_steps or 0,
+            self.elapsed,
+            self.resetting,
+            rewards,
+            ended,
+        )
         if bad >= 0:
-            raise ValueError(f"actions must be {self.num_envs} integers in [0, {n}), got {actions[bad]!r} for env {bad}")
+            raise ValueError(
+                f"actions must be {self.num_envs} integers in [0, {n}), got {actions[bad]!r} for env {bad}"
+            )
         return self.states.copy(), rewards, ended[0], ended[1], {}
 
 
@@ -128,8 +151,14 @@ class CartPoleVectorEnv(PhysicsVectorEnv):
 
     single = CartPoleEnv
 
-    def __init__(self, num_envs: int, physics: str = "equations", params: CartPoleParams | None = None,
-                 max_episode_steps: int | None = None, integrator: str = "explicit"):
+    def __init__(
+        self,
+        num_envs: int,
+        physics: str = "equations",
+        params: CartPoleParams | None = None,
+        max_episode_steps: int | None = None,
+        integrator: str = "explicit",
+    ):
         super().__init__(num_envs, physics, params, max_episode_steps, integrator)
 
 
@@ -138,6 +167,11 @@ class MountainCarVectorEnv(PhysicsVectorEnv):
 
     single = MountainCarEnv
 
-    def __init__(self, num_envs: int, physics: str = "equations", params: MountainCarParams | None = None,
-                 max_episode_steps: int | None = None):
+    def __init__(
+        self,
+        num_envs: int,
+        physics: str = "equations",
+        params: MountainCarParams | None = None,
+        max_episode_steps: int | None = None,
+    ):
         super().__init__(num_envs, physics, params, max_episode_steps)
