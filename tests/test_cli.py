@@ -2,6 +2,7 @@
 
 import csv
 import json
+from pathlib import Path
 import subprocess
 import sys
 
@@ -184,3 +185,11 @@ def test_the_legend_says_the_runs_own_counts(tmp_path):
         str(tmp_path / "cp"),
     )
     assert "the first that balances 500 steps (30: none did)" in p.stdout
+
+
+def test_the_readme_shows_the_line_ci_runs():
+    root = Path(__file__).resolve().parents[1]
+    ci = (root / ".ci" / "test.sh").read_text().strip()
+    readme = (root / "README.md").read_text().split("```")[1].strip().splitlines()
+    assert readme[1] == ci and readme[0].endswith("python -m bqlmj.train cartpole")
+    assert "test.sh" in (root / ".ci" / "run").read_text()
