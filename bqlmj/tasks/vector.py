@@ -39,15 +39,18 @@ def compiled(step, reset):
         for i in range(actions.shape[0]):
             if actions[i] < 0 or actions[i] >= n_actions:
                 return i
+        terminated, truncated = ended[0], ended[1]
         for i in range(states.shape[0]):
             if resetting[i]:
                 reset(rngs[i], states[i])
-                rewards[i], ended[0, i], ended[1, i], elapsed[i] = 0.0, False, False, 0
+                rewards[i], terminated[i], truncated[i], elapsed[i] = 0.0, False, False, 0
+                resetting[i] = False
             else:
-                rewards[i], ended[0, i] = step(states[i], actions[i], p)
-                elapsed[i] += 1
-                ended[1, i] = max_steps > 0 and elapsed[i] >= max_steps
-            resetting[i] = ended[0, i] or ended[1, i]
+                r, term = step(states[i], actions[i], p)
+                n = elapsed[i] + 1
+                trunc = max_steps > 0 and n >= max_steps
+                rewards[i], terminated[i], truncated[i], elapsed[i] = r, term, trunc, n
+                resetting[i] = term or trunc
         return -1
 
     @njit(nogil=True)
