@@ -194,7 +194,7 @@ def test_connect_with_no_viewer_listening_ends_and_keeps_the_file(tmp_path):
     assert p.returncode == 0, p.stderr[-1000:]
     assert time.time() - t0 < 200
     files = sorted(f.name for f in (tmp_path / "o").iterdir())
-    assert files == ["episodes.rrd", "runs.csv", "summary.json"]  # no .episodes.rrd.tmp<pid> left behind
+    assert files == ["curves.csv", "episodes.rrd", "runs.csv", "summary.json"]  # no .episodes.rrd.tmp<pid> left
 
 
 def test_help_shows_the_values_of_the_methods_and_preset_named():

@@ -90,8 +90,9 @@ def test_lock_is_released_when_the_holder_is_killed(tmp_path):
     wait_until(lambda: (out / "summary.json").exists(), first, what="the summary")
     first.kill()
     first.wait(timeout=10)
-    p = train(*SLOW, "--runs", "2000", "--workers", "1", "--resume", str(out), "--episodes", "400")
-    assert "being written by another" not in p.stderr
+    from bqlmj.results import open_folder
+
+    open_folder(out, force=False, resume=True).close()  # FolderBusy if the dead holder's lock were kept
 
 
 # --- 2. resume trusts nothing ----------------------------------------------------------------
