@@ -121,7 +121,9 @@ class Learner:
                 self.progress(self.learned + k)
             if traced:
                 wanted.pop(0)
-                self.recorder.episode(kind, start, trace[: min(out.steps[start], trace.shape[0])], self)
+                self.recorder.episode(
+                    kind, start, trace[: min(out.steps[start], trace.shape[0])], self, int(out.steps[:start].sum())
+                )
         result = Phase(out.steps[:k], out.returns[:k], out.terminated[:k])
         if learn:
             self.learned += k

@@ -1,6 +1,7 @@
 """Rerun recordings of learning runs, for headless review: ``rerun episodes.rrd``.
 
-Entity paths (``P = {method}/run_{k}``, ``E = P/{learn|test}/ep_{e:05d}``):
+Entity paths (``P = {method}/run_{k}``, ``E = P/{learn|test}``: one subtree per phase, its
+recorded episodes on the ``episode`` timeline):
 
 - ``E/scene/...``: the 3D scene from the MJCF geometry, posed per step by MuJoCo's own
   kinematics (cart-pole: rail, cart, pole; mountain car: track arc, wall, flag, car);
@@ -12,8 +13,9 @@ Entity paths (``P = {method}/run_{k}``, ``E = P/{learn|test}/ep_{e:05d}``):
 - ``P/q_table``: the Q-table (states x actions) at each recorded learning episode.
 - ``P/policy``: the greedy policy at the end (cliff: arrows; mountain car: 11 x 11 map).
 
-Timelines: ``step`` (within the episode), ``episode`` and, for the cart-pole only (a
-step is 0.02 s), ``sim_time``. Every series is named with its unit (``x [m]``). The
+Timelines: ``step`` (the phase's step count from its first episode, so recorded episodes
+follow one another), ``episode`` and, for the cart-pole only (a step is 0.02 s),
+``sim_time``. Every series is named with its unit (``x [m]``). The
 recording's properties (``/__properties/run``) hold the task, physics, preset, variant,
 methods, runs, seed, command, bqlmj's version and commit. Per-step data goes through
 ``send_columns``; a blueprint is stored in the file. Nothing here spawns a viewer. Geoms
@@ -52,7 +54,8 @@ class Recorder:
         self.rec, self.task, self.prefix = rec, task, prefix
         self.spec = tasks.get(task)
         self.every, self.last, self.tests, self.max_rows = every, last, tests, max_rows
-        self.logged: list[str] = []
+        self.logged: list[str] = []  # the recorded episodes, as P/{learn|test}/ep_NNNNN
+        self._static: set[str] = set()  # entities whose static parts (series names, geoms) are logged
         self._kin = None
 
     # --- the protocol's hooks --------------------------------------------------------
@@ -67,14 +70,16 @@ class Recorder:
     def rows(self, max_steps: int) -> int:
         return min(self.max_rows, max_steps)
 
-    def episode(self, kind: str, episode: int, trace: np.ndarray, learner) -> None:
+    def episode(self, kind: str, episode: int, trace: np.ndarray, learner, first_step: int = 0) -> None:
+        """Episode ``episode`` of phase ``kind``, whose first step is the phase's ``first_step``-th."""
         import rerun as rr
 
-        path = f"{self.prefix}/{kind}/ep_{episode:05d}"
+        path = f"{self.prefix}/{kind}"
         n, dim = trace.shape[0], len(self.spec.state_names)
-        indexes = [rr.TimeColumn("step", sequence=np.arange(n)), rr.TimeColumn("episode", sequence=np.full(n, episode))]
+        steps = first_step + np.arange(n)
+        indexes = [rr.TimeColumn("step", sequence=steps), rr.TimeColumn("episode", sequence=np.full(n, episode))]
         if self.spec.time_unit == "s":  # simulated seconds only where a step is a span of time
-            indexes.insert(1, rr.TimeColumn("sim_time", duration=np.arange(n) * self.spec.dt))
+            indexes.insert(1, rr.TimeColumn("sim_time", duration=steps * self.spec.dt))
         units = self.spec.state_units or ("",) * dim
         for i, (name, unit) in enumerate(zip(self.spec.state_names, units)):
             self.series(f"{path}/state/{name}", f"{name} [{unit}]" if unit else name, indexes, trace[:, i])
@@ -89,17 +94,21 @@ class Recorder:
         q = learner.Q[trace[:, dim + TR_INDEX].astype(np.int64)]
         for a in range(q.shape[1]):
             self.series(f"{path}/q/a{a}", f"Q(s, a{a})", indexes, q[:, a])
+        self.rec.set_time("step", sequence=first_step)  # what a scene logs once an episode: at its start
+        self.rec.set_time("episode", sequence=episode)
         self.log_scene(f"{path}/scene", indexes, learner.task.to_si(trace[:, :dim]), learner)
         if kind == "learn":
             self.rec.set_time("episode", sequence=episode)
             self.rec.log(f"{self.prefix}/q_table", rr.Tensor(learner.Q, dim_names=("state", "action")))
-        self.logged.append(path)
+        self.logged.append(f"{path}/ep_{episode:05d}")  # a name of the episode, not an entity
 
     def series(self, path, name, indexes, values) -> None:
         """A scalar series named ``name`` (with its unit) in the viewer's legend."""
         import rerun as rr
 
-        self.rec.log(path, rr.SeriesLines(names=name), static=True)
+        if path not in self._static:
+            self._static.add(path)
+            self.rec.log(path, rr.SeriesLines(names=name), static=True)
         self.rec.send_columns(path, indexes, rr.Scalars.columns(scalars=values))
 
     def phase(self, kind: str, phase, learner) -> None:
@@ -126,10 +135,11 @@ class Recorder:
         import rerun as rr
 
         model, data, bodies = self.kinematics(learner)
-        for b in range(model.nbody):
+        for b in range(model.nbody) if path not in self._static else ():
             for g in range(model.ngeom):
                 if model.geom_bodyid[g] == b and model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE:  # (the floor)
                     self.log_geom(f"{path}/{'world' if b == 0 else model.body(b).name}/{model.geom(g).name}", model, g)
+        self._static.add(path)
         poses = {b: ([], []) for b in bodies}
         params = self.spec.params().as_array()
         for s in states:
@@ -300,39 +310,33 @@ def readable(path: Path) -> bool:
 
 
 def blueprint(task: str, paths: list[str], prefixes: list[str]):
-    """One tab per recorded method, each with the scene, state series and action, reward
-    and TD error of its first and last recorded learning episodes, and its first recorded
-    run's per-episode metrics, Q-table and greedy policy; every tab names its method."""
+    """One tab per recorded method, each with a tab per recorded phase of its first recorded
+    run (the scene, state series and action, reward and TD error of its recorded episodes,
+    one after another on the ``step`` timeline) and one with the run's per-episode metrics,
+    Q-table and greedy policy; every tab names its method. ``paths``: the recorded episodes
+    (``Recorder.logged``), ``prefixes``: the runs."""
     import rerun.blueprint as rrb
 
     mujoco_scene = tasks.get(task).draw_scene is None
     view = rrb.Spatial3DView if mujoco_scene else rrb.Spatial2DView
-    methods = []
-    for prefix in prefixes:
-        method = prefix.split("/")[0]
-        if method in methods:
-            continue
-        methods.append(method)
     tabs = []
-    for method in methods:
+    for method in dict.fromkeys(p.split("/")[0] for p in prefixes):
         run = next(p for p in prefixes if p.split("/")[0] == method)
-        own = [p for p in paths if p.startswith(f"{method}/")]
-        learn = [p for p in own if "/learn/" in p]
-        shown = list(dict.fromkeys([learn[0], learn[-1]])) if learn else own[:1]
-        episodes = [
+        kinds = [k for k in ("learn", "test") if any(p.startswith(f"{run}/{k}/") for p in paths)]
+        phases = [
             rrb.Horizontal(
-                view(origin=f"{p}/scene", name=f"{method} scene"),
+                view(origin=f"{run}/{k}/scene", name=f"{method} scene"),
                 rrb.Vertical(
-                    rrb.TimeSeriesView(origin=f"{p}/state", name=f"{method} state"),
+                    rrb.TimeSeriesView(origin=f"{run}/{k}/state", name=f"{method} state"),
                     rrb.TimeSeriesView(
-                        origin=p,
-                        contents=[f"{p}/action", f"{p}/reward", f"{p}/td_error"],
+                        origin=f"{run}/{k}",
+                        contents=[f"{run}/{k}/action", f"{run}/{k}/reward", f"{run}/{k}/td_error"],
                         name=f"{method} action, reward, TD",
                     ),
                 ),
-                name=f"{method} {which} {p.split('/', 2)[-1]}",
+                name=f"{method} {k} episodes",
             )
-            for which, p in zip(("first", "last"), shown)
+            for k in kinds
         ]
         run_view = rrb.Horizontal(
             rrb.TimeSeriesView(origin=f"{run}/metrics", name=f"{method} per-episode metrics"),
@@ -342,6 +346,6 @@ def blueprint(task: str, paths: list[str], prefixes: list[str]):
             else rrb.Spatial2DView(origin=f"{run}/policy", name=f"{method} policy"),
             name=f"{method} {run.split('/')[1]}",
         )
-        tabs.append(rrb.Tabs(*episodes, run_view, name=method))
-    # Open on the `step` timeline, paused at its end, so the series show whole episodes.
+        tabs.append(rrb.Tabs(*phases, run_view, name=method))
+    # Open on the `step` timeline, paused at its end, so the series show the recorded episodes.
     return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline="step", play_state="paused"), collapse_panels=True)

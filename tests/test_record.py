@@ -51,6 +51,18 @@ def scalars(data, entity):
     return np.array([v[0] for v in data[entity]["Scalars:scalars"]])
 
 
+def episode(data, entity, e):
+    """The rows of ``entity`` that belong to recorded episode ``e`` (a phase's recorded
+    episodes share its entities, told apart by the ``episode`` timeline)."""
+    cols = data[entity]
+    rows = [i for i, v in enumerate(cols["episode"]) if v == e]
+    return {k: [v[i] for i in rows] for k, v in cols.items() if len(v) == len(cols["episode"])}
+
+
+def ep_scalars(data, entity, e):
+    return np.array([v[0] for v in episode(data, entity, e)["Scalars:scalars"]])
+
+
 @pytest.fixture(scope="module")
 def cartpole_rrd(tmp_path_factory):
     out = tmp_path_factory.mktemp("cp")
@@ -76,13 +88,15 @@ def test_documented_entities_and_row_counts(cartpole_rrd):
     reader, data = read(cartpole_rrd / "episodes.rrd")
     rows = list(csv.DictReader(open(cartpole_rrd / "runs.csv")))
     trials = int(rows[0]["trials"])
-    eps = sorted({e.split("/")[4] for e in data if e.startswith("/bq-q/run_0/learn/ep_")})
-    expected = sorted({f"ep_{k:05d}" for k in range(0, trials, 10)} | {f"ep_{trials - 1:05d}"})
-    assert eps == expected  # first, every 10th, and the last (successful or 30th) trial
+    p = "/bq-q/run_0/learn"
+    eps = sorted(set(data[f"{p}/state/x"]["episode"]))
+    assert eps == sorted(set(range(0, trials, 10)) | {trials - 1})  # first, every 10th, the last (success or 30th)
+    lengths = scalars(data, "/bq-q/run_0/metrics/learn/length").astype(int)
+    assert len({e for e in data if e.startswith("/bq-q/")}) < 40  # one subtree per phase, not one per episode
     for ep in eps:
-        p = f"/bq-q/run_0/learn/{ep}"
-        n = len(data[f"{p}/state/x"]["step"])
-        assert n >= 1 and data[f"{p}/state/x"]["step"] == list(range(n))
+        steps = episode(data, f"{p}/state/x", ep)["step"]
+        n, first = len(steps), int(lengths[:ep].sum())  # the phase's step count: episodes follow one another
+        assert n >= 1 and steps == list(range(first, first + n))
         for leaf in (
             "state/x_dot",
             "state/theta",
@@ -97,20 +111,20 @@ def test_documented_entities_and_row_counts(cartpole_rrd):
             "scene/cart",
             "scene/pole",
         ):
-            assert len(data[f"{p}/{leaf}"]["step"]) == n, leaf
+            assert len(episode(data, f"{p}/{leaf}", ep)["step"]) == n, leaf
         assert f"{p}/scene/world/rail" in data and f"{p}/scene/pole/pole" in data
     assert len(scalars(data, "/bq-q/run_0/metrics/learn/length")) == trials
     assert "/bq-q/run_0/q_table" in data and "/bq-q/run_0/policy" in data
-    assert "/bq-q/run_1/learn/ep_00000/state/x" not in data  # only run 0 is recorded by default
+    assert "/bq-q/run_1/learn/state/x" not in data  # only run 0 is recorded by default
     assert reader.blueprints()
 
 
 def test_logged_states_are_the_environment_trajectory(cartpole_rrd):
     _, data = read(cartpole_rrd / "episodes.rrd")
-    p = "/bq-q/run_0/learn/ep_00010"
-    states = np.stack([scalars(data, f"{p}/state/{v}") for v in ("x", "x_dot", "theta", "theta_dot")], axis=1)
-    actions = scalars(data, f"{p}/action").astype(int)
-    rewards = scalars(data, f"{p}/reward")
+    p = "/bq-q/run_0/learn"
+    states = np.stack([ep_scalars(data, f"{p}/state/{v}", 10) for v in ("x", "x_dot", "theta", "theta_dot")], axis=1)
+    actions = ep_scalars(data, f"{p}/action", 10).astype(int)
+    rewards = ep_scalars(data, f"{p}/reward", 10)
     integrator = json.loads((cartpole_rrd / "summary.json").read_text())["config"]["bq-q"]["integrator"]
     env = gym.make("bqlmj/CartPole-v0", integrator=integrator)  # the run's reading of Eqs. (13)-(16)
     obs, _ = env.reset(options={"state": states[0]})
@@ -120,9 +134,9 @@ def test_logged_states_are_the_environment_trajectory(cartpole_rrd):
         assert r == rewards[i]
     assert term  # a recorded failed trial ends in failure
     # The scene's cart follows x, and the pole's hinge angle is theta (MuJoCo's kinematics).
-    cart = np.array(data[f"{p}/scene/cart"]["Transform3D:translation"]).reshape(-1, 3)[:, 0]
+    cart = np.array(episode(data, f"{p}/scene/cart", 10)["Transform3D:translation"]).reshape(-1, 3)[:, 0]
     np.testing.assert_allclose(cart, states[:, 0], atol=1e-12)
-    quat = np.array(data[f"{p}/scene/pole"]["Transform3D:quaternion"]).reshape(-1, 4)  # x y z w
+    quat = np.array(episode(data, f"{p}/scene/pole", 10)["Transform3D:quaternion"]).reshape(-1, 4)  # x y z w
     np.testing.assert_allclose(2 * np.arctan2(quat[:, 1], quat[:, 3]), states[:, 2], atol=1e-9)
 
 
@@ -138,12 +152,12 @@ def test_rerun_verify_accepts_the_file(cartpole_rrd):
 def test_cliff_and_mountaincar_recordings(tmp_path):
     train(tmp_path / "c", "cliffwalk", "--method", "sarsa", "--episodes", "20")
     _, data = read(tmp_path / "c" / "episodes.rrd")
-    p = "/sarsa/run_0/learn/ep_00000"
-    cells = scalars(data, f"{p}/state/cell")
-    xy = np.array(data[f"{p}/scene/agent"]["Points2D:positions"]).reshape(-1, 2)
+    p = "/sarsa/run_0/learn"
+    cells = ep_scalars(data, f"{p}/state/cell", 0)
+    xy = np.array(episode(data, f"{p}/scene/agent", 0)["Points2D:positions"]).reshape(-1, 2)
     np.testing.assert_array_equal(xy[:, 0] + 12 * xy[:, 1], cells)
     assert f"{p}/scene/grid" in data and "/sarsa/run_0/policy" in data
-    assert "/sarsa/run_0/test/ep_00000/state/cell" in data
+    assert 0 in data["/sarsa/run_0/test/state/cell"]["episode"]
     train(
         tmp_path / "m",
         "mountaincar",
@@ -157,9 +171,9 @@ def test_cliff_and_mountaincar_recordings(tmp_path):
         "equations",
     )
     _, data = read(tmp_path / "m" / "episodes.rrd")
-    p = "/bq-q/run_0/learn/ep_00004"
-    x = scalars(data, f"{p}/state/x")
-    car = np.array(data[f"{p}/scene/arm"]["Transform3D:quaternion"]).reshape(-1, 4)
+    p = "/bq-q/run_0/learn"
+    x = ep_scalars(data, f"{p}/state/x", 4)
+    car = np.array(episode(data, f"{p}/scene/arm", 4)["Transform3D:quaternion"]).reshape(-1, 4)
     phi = 2 * np.arctan2(-car[:, 1], car[:, 3])  # hinge about -y
     np.testing.assert_allclose(np.unwrap(phi), 3 * x + math.pi / 2, atol=1e-9)
 
@@ -212,7 +226,7 @@ def test_recording_interrupted_by_ctrl_c_is_a_valid_file(tmp_path):
     assert subprocess.run([exe, "rrd", "verify", str(rrd)], capture_output=True, timeout=120).returncode == 0
     assert not list(out.glob(".*"))  # the finished part was renamed into place, nothing else left
     _, data = read(rrd)
-    assert any(e.startswith("/q/run_0/learn/ep_") for e in data)  # what was logged is readable
+    assert any(e.startswith("/q/run_0/learn/") for e in data)  # what was logged is readable
 
 
 @pytest.mark.slow
@@ -242,7 +256,7 @@ def test_the_scene_is_the_runs_own_model(tmp_path):
         str(tmp_path / "marked.xml"),
     )
     _, data = read(tmp_path / "r" / "episodes.rrd")
-    assert "/q/run_0/learn/ep_00000/scene/cart/marker" in data
+    assert "/q/run_0/learn/scene/cart/marker" in data
 
 
 @pytest.mark.slow
@@ -265,7 +279,7 @@ def test_a_physics_variant_is_drawn_as_its_own_model(tmp_path):
             *(["--variant", variant] if variant else []),
         )
         _, data = read(out / "episodes.rrd")
-        lengths[variant] = data["/q/run_0/learn/ep_00000/scene/pole/pole"]["Capsules3D:lengths"]
+        lengths[variant] = data["/q/run_0/learn/scene/pole/pole"]["Capsules3D:lengths"]
     assert np.ravel(lengths[""])[0] == pytest.approx(1.0) and np.ravel(lengths["pole-length-1.2"])[0] == pytest.approx(
         1.2
     )
@@ -290,9 +304,9 @@ def test_the_degrees_reading_is_posed_in_radians(tmp_path):
         "explicit",
     )
     _, data = read(tmp_path / "episodes.rrd")
-    p = "/q/run_0/learn/ep_00000"
-    theta_deg = scalars(data, f"{p}/state/theta")
-    quat = np.array(data[f"{p}/scene/pole"]["Transform3D:quaternion"]).reshape(-1, 4)
+    p = "/q/run_0/learn"
+    theta_deg = ep_scalars(data, f"{p}/state/theta", 0)
+    quat = np.array(episode(data, f"{p}/scene/pole", 0)["Transform3D:quaternion"]).reshape(-1, 4)
     assert np.abs(theta_deg).max() > 1.0  # a swing of degrees, where radians and degrees differ
     np.testing.assert_allclose(2 * np.arctan2(quat[:, 1], quat[:, 3]), np.radians(theta_deg), atol=1e-9)
 
@@ -319,7 +333,7 @@ def test_one_blueprint_with_a_labelled_tab_per_method(tmp_path):
     items = blueprint_items(tmp_path / "episodes.rrd")
     containers = sorted(n for k, n, _ in items if k == "ContainerBlueprint")
     expected = sorted(
-        f"{m} {tab}" for m in ("sarsa", "bq-sarsa") for tab in ("first learn/ep_00000", "last learn/ep_00019", "run_0")
+        f"{m} {tab}" for m in ("sarsa", "bq-sarsa") for tab in ("learn episodes", "test episodes", "run_0")
     ) + ["bq-sarsa", "sarsa"]
     assert containers == sorted(expected)  # one blueprint: every tab once, each named by its method
     views = [(n, o) for k, n, o in items if k == "ViewBlueprint"]
@@ -389,7 +403,7 @@ def test_connect_streams_to_a_running_viewer(tmp_path):
         server.send_signal(signal.SIGINT)
         server.wait(timeout=120)  # the viewer writes its --save file on the way out; slow under load
     got = received(tmp_path / "got.rrd")
-    assert "/q/run_0/learn/ep_00000/state/cell" in got and "/q/run_0/policy" in got
+    assert "/q/run_0/learn/state/cell" in got and "/q/run_0/policy" in got
     assert (tmp_path / "r" / "episodes.rrd").exists()  # and the file as always
 
 
@@ -449,7 +463,7 @@ def test_serve_hosts_a_grpc_server_and_a_web_viewer(tmp_path):
     finally:
         proc.send_signal(signal.SIGINT)
         proc.wait(timeout=60)
-    assert any(e.startswith("/q/run_0/learn/ep_") for e in received(tmp_path / "got.rrd"))
+    assert any(e.startswith("/q/run_0/learn/") for e in received(tmp_path / "got.rrd"))
 
 
 # --- Rerun's conventions ------------------------------------------------------------------------
@@ -459,9 +473,7 @@ def test_serve_hosts_a_grpc_server_and_a_web_viewer(tmp_path):
 def test_series_are_named_with_units_and_the_recording_says_what_made_it(cartpole_rrd, tmp_path):
     _, data = read(cartpole_rrd / "episodes.rrd")
     names = {
-        e.rsplit("/", 1)[1]: data[e]["SeriesLines:names"][0]
-        for e in data
-        if e.startswith("/bq-q/run_0/learn/ep_00000/state/")
+        e.rsplit("/", 1)[1]: data[e]["SeriesLines:names"][0] for e in data if e.startswith("/bq-q/run_0/learn/state/")
     }
     assert names == {
         "x": ["x [m]"],
@@ -469,15 +481,15 @@ def test_series_are_named_with_units_and_the_recording_says_what_made_it(cartpol
         "theta": ["theta [rad]"],
         "theta_dot": ["theta_dot [rad/s]"],
     }
-    assert data["/bq-q/run_0/learn/ep_00000/temperature"]["SeriesLines:names"][0] == ["Boltzmann temperature T"]
+    assert data["/bq-q/run_0/learn/temperature"]["SeriesLines:names"][0] == ["Boltzmann temperature T"]
     run = {k: v[0][0] for k, v in data["/__properties/run"].items() if not k.startswith("rerun.")}
     assert (run["task"], run["physics"], run["seed"], run["methods"]) == ("cartpole", "mujoco", 0, "bq-q")
     assert "bqlmj.train cartpole" in run["command"] and "commit" in run
-    assert "sim_time" in data["/bq-q/run_0/learn/ep_00000/state/x"]  # the cart-pole's steps are 0.02 s
+    assert "sim_time" in data["/bq-q/run_0/learn/state/x"]  # the cart-pole's steps are 0.02 s
     out = tmp_path / "mc"
     train(out, "mountaincar", "--method", "q", "--episodes", "3", "--test-episodes", "1")
     _, mc = read(out / "episodes.rrd")
-    assert "step" in mc["/q/run_0/learn/ep_00000/state/x"] and "sim_time" not in mc["/q/run_0/learn/ep_00000/state/x"]
+    assert "step" in mc["/q/run_0/learn/state/x"] and "sim_time" not in mc["/q/run_0/learn/state/x"]
 
 
 class _Log:
