@@ -38,6 +38,7 @@ import time
 import gymnasium as gym
 import numpy as np
 
+from bqlmj import tasks
 from bqlmj.config import default_config
 from bqlmj.protocols import make_task, run, run_rng, task_key
 from bqlmj.tasks.cartpole import FORCES
@@ -156,7 +157,7 @@ def raw_mj_step_rate(seconds: float) -> float:
 
     from bqlmj.mujoco_backend import load_model
 
-    m = load_model("cartpole")
+    m = load_model(tasks.get("cartpole"))
     d = mujoco.MjData(m)
     state0 = np.zeros((1, mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS)))
     n = 100_000

@@ -115,7 +115,7 @@ def ode_step(state, action, p, n):
 
 def integrators() -> dict:
     """name -> (step(state, action) -> terminated), for the drift table."""
-    from bqlmj.physics import backend
+    from bqlmj.tasks import backend
 
     p = cartpole.CartPoleParams().as_array()
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import sys
 
-COMMANDS = {"train": "bqlmj.train", "variants": "bqlmj.variants"}
+COMMANDS = {"train": "bqlmj.train", "variants": "bqlmj.variants.__main__"}
 USAGE = "usage: bqlmj {train,variants} ... | bqlmj --version | bqlmj --help"
 
 

@@ -21,6 +21,7 @@ timing any run.
 from __future__ import annotations
 
 import ctypes
+import importlib
 import dataclasses
 import os
 import queue
@@ -31,7 +32,11 @@ from multiprocessing import get_context
 
 from bqlmj.config import Config
 
-EXECUTORS = ("local", "ray")
+# Executors beyond this machine are plug-ins, named here by the module and class that run jobs
+# there (``RayRunner(workers, address)`` with ``imap``, ``close``), loaded when chosen: they import
+# this module's ``run_one``, never the other way.
+REMOTE = {"ray": "bqlmj.ray_executor:RayRunner"}
+EXECUTORS = ("local", *REMOTE)
 POLL_S = 0.1
 _TASKS: dict = {}
 _WARM: set = set()
@@ -146,10 +151,9 @@ class Executor:
         self.thread = None
 
     def __enter__(self):
-        if self.kind == "ray":
-            from bqlmj import ray_executor
-
-            self.ray = ray_executor.RayRunner(self.workers, self.ray_address)
+        if self.kind in REMOTE:
+            module, name = REMOTE[self.kind].split(":")
+            self.ray = getattr(importlib.import_module(module), name)(self.workers, self.ray_address)
         elif self.workers > 1:
             ctx = get_context("spawn")
             self.progress_slots = ctx.Array("q", self.workers, lock=False)  # shared memory, no lock to leak

@@ -37,7 +37,6 @@ import dataclasses
 import glob
 import sys
 import os
-from importlib import resources
 from pathlib import Path
 from typing import NamedTuple
 
@@ -49,7 +48,7 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 from bqlmj._jit import cached
-from bqlmj.physics import Backend, exact
+from bqlmj.physics import Backend, exact, model_path  # noqa: F401 (model_path: where models are)
 
 _LIB = ctypes.CDLL(sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")))[0])
 # mj_forward and mj_step are called through their addresses, carried in ``p`` at run time
@@ -97,21 +96,11 @@ class MuJoCoWarning(RuntimeError):
     """MuJoCo reported a warning (bad qpos/qvel/qacc, after which it resets the state)."""
 
 
-def model_path(name: str) -> Path:
-    """Path of ``models/<name>``: installed with the package, or in a source checkout."""
-    try:
-        p = resources.files("bqlmj.models") / name
-        if p.is_file():
-            return Path(str(p))
-    except ModuleNotFoundError:
-        pass
-    return Path(__file__).resolve().parents[1] / "models" / name
-
-
-def _spec(task):
-    from bqlmj.tasks import get
-
-    spec = get(task) if isinstance(task, str) else task
+def _spec(spec):
+    """``spec`` (a ``tasks.TaskSpec``: a name is resolved at the edge, by the caller), which
+    must have a MuJoCo model."""
+    if isinstance(spec, str):
+        raise TypeError(f"pass the task's spec (bqlmj.tasks.get({spec!r})), not its name")
     if spec.mujoco is None:
         raise ValueError(f"the {spec.name} has no MuJoCo model")
     return spec
@@ -329,7 +318,7 @@ def make(
 ) -> MuJoCoBackend:
     """The backend of ``spec`` under ``physics``, on ``model_file`` or the physics
     variant's model (``text``: the MJCF itself, a randomized variant's draw); the variant
-    has been checked against them by ``physics.backend``."""
+    has been checked against them by ``tasks.backend``."""
     v = spec.variants[variant] if variant else None
     arr = params.as_array()
     model = load_model(spec, variant_model(spec, model_file, variant), model_timestep(spec, variant, params), text)

@@ -18,6 +18,8 @@ per run (noise streams, randomized parameters), makes each run's own (``for_run`
 from __future__ import annotations
 
 from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
@@ -59,26 +61,12 @@ class Backend:
         """Raise if the physics reported a fault since the last check (MuJoCo's warnings)."""
 
 
-def backend(
-    spec, physics: str, params, model_file: str | None = None, integrator: str = "explicit", variant: str = ""
-) -> Backend:
-    """The step function of task ``spec`` (a ``tasks.TaskSpec`` or its name) under ``physics``
-    (and physics ``variant``, ``bqlmj.variants``)."""
-    if isinstance(spec, str):
-        from bqlmj.tasks import get
-
-        spec = get(spec)
-    if physics not in spec.physics:
-        raise ValueError(f"unknown physics {physics!r} for the {spec.name}; choose from {', '.join(spec.physics)}")
-    if integrator not in spec.integrators:
-        raise ValueError(f"integrator {integrator!r} is not one of the {spec.name}'s: {', '.join(spec.integrators)}")
-    arr = params.as_array()
-    if variant:
-        from bqlmj import variants
-
-        variants.check(spec, variant, physics, model_file or "")
-    if physics == "equations":
-        return Backend(spec.name, physics, spec.steps[integrator], arr, arr)
-    from bqlmj import mujoco_backend
-
-    return mujoco_backend.make(spec, physics, params, model_file or None, integrator, variant)
+def model_path(name: str) -> Path:
+    """Path of ``models/<name>``: installed with the package, or in a source checkout."""
+    try:
+        p = resources.files("bqlmj.models") / name
+        if p.is_file():
+            return Path(str(p))
+    except ModuleNotFoundError:
+        pass
+    return Path(__file__).resolve().parents[1] / "models" / name

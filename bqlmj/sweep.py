@@ -193,7 +193,7 @@ def model_hashes(configs: list[Config]) -> dict:
     from bqlmj.mujoco_backend import model_digest
 
     return {
-        c.model_file or c.variant or c.task: model_digest(c.task, c.model_file or None, c.variant)
+        c.model_file or c.variant or c.task: model_digest(tasks.get(c.task), c.model_file or None, c.variant)
         for c in configs
         if c.physics != "equations"
     }

@@ -256,9 +256,8 @@ def options(args, argv: list[str]) -> sweep.Options:
         from bqlmj.mujoco_backend import load_model, model_timestep, variant_model
 
         c = configs[0]
-        load_model(
-            args.task, variant_model(c.task, c.model_file, c.variant), model_timestep(tasks.get(c.task), c.variant)
-        )
+        spec = tasks.get(c.task)
+        load_model(spec, variant_model(spec, c.model_file, c.variant), model_timestep(spec, c.variant))
     if args.resume:
         out = args.resume
     else:

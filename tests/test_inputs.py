@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from bqlmj import tasks
 from bqlmj.config import load_preset
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -309,8 +310,8 @@ def test_a_large_model_says_it_is_loading(tmp_path, capsys):
 
     big = tmp_path / "cartpole.xml"
     big.write_text(model_path("cartpole.xml").read_text() + "<!--" + "x" * (BIG_MODEL + 1) + "-->\n")
-    load_model("cartpole", big)
+    load_model(tasks.get("cartpole"), big)
     err = capsys.readouterr().err
     assert f"bqlmj: loading MJCF model {big} (20 MB): MuJoCo compiles it" in err
-    load_model("cartpole")
+    load_model(tasks.get("cartpole"))
     assert capsys.readouterr().err == ""  # the shipped model says nothing

@@ -184,7 +184,7 @@ OWNER = """
 import gc
 import numpy as np
 import mujoco
-from bqlmj.physics import backend
+from bqlmj.tasks import backend
 from bqlmj.tasks.cartpole import CartPoleParams
 b = backend("cartpole", "mujoco-native", CartPoleParams())
 step, p = b.step_fn, b.p

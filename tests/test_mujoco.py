@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 import bqlmj  # noqa: F401
-from bqlmj import discretize
+from bqlmj import discretize, tasks
 from bqlmj.config import default_config
 from bqlmj.mujoco_backend import MuJoCoWarning, load_model, model_path
-from bqlmj.physics import backend
+from bqlmj.tasks import backend
 from bqlmj.protocols import run
 from bqlmj.tasks import cartpole, mountaincar
 
@@ -32,7 +32,7 @@ def random_cartpole_states(rng, n):
 
 @pytest.mark.parametrize("task", ["cartpole", "mountaincar"])
 def test_every_element_is_named(task):
-    m = load_model(task)
+    m = load_model(tasks.get(task))
     for kind, count in [
         ("body", m.nbody),
         ("joint", m.njnt),
@@ -47,7 +47,7 @@ def test_every_element_is_named(task):
 
 
 def test_cartpole_model_constants():
-    m = load_model("cartpole")
+    m = load_model(tasks.get("cartpole"))
     cart, pole = m.body("cart"), m.body("pole")
     assert cart.mass[0] == CPP.mass_cart and pole.mass[0] == CPP.mass_pole
     assert pole.ipos[2] == CPP.half_length
@@ -58,7 +58,7 @@ def test_cartpole_model_constants():
 
 
 def test_cartpole_accelerations_equal_eqs_14_16():
-    m = load_model("cartpole")
+    m = load_model(tasks.get("cartpole"))
     d = mujoco.MjData(m)
     rng = np.random.default_rng(0)
     for s in random_cartpole_states(rng, 1000):
@@ -73,7 +73,7 @@ def test_cartpole_accelerations_equal_eqs_14_16():
 
 
 def test_mountaincar_hill_acceleration_equals_eq_12():
-    m = load_model("mountaincar")
+    m = load_model(tasks.get("mountaincar"))
     d = mujoco.MjData(m)
     rng = np.random.default_rng(1)
     for x, v in rng.uniform([-1.2, -0.07], [0.5, 0.07], size=(1000, 2)):
@@ -85,7 +85,7 @@ def test_mountaincar_hill_acceleration_equals_eq_12():
 
 
 def test_mountain_track_is_drawn_on_the_circle():
-    m = load_model("mountaincar")
+    m = load_model(tasks.get("mountaincar"))
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
     ends = []
@@ -256,9 +256,9 @@ def test_wrong_or_malformed_model_is_a_clear_error(tmp_path, xml, fragment):
     f = tmp_path / "m.xml"
     f.write_text(xml)
     with pytest.raises(ValueError, match=fragment):
-        load_model("cartpole", f)
+        load_model(tasks.get("cartpole"), f)
     with pytest.raises(ValueError, match="does not exist"):
-        load_model("cartpole", tmp_path / "missing.xml")
+        load_model(tasks.get("cartpole"), tmp_path / "missing.xml")
 
 
 def test_models_ship_with_the_package():
@@ -269,9 +269,9 @@ def test_models_render_offscreen(tmp_path):
     # A picture of each model, as a check that it draws (run with MUJOCO_GL=egl).
     code = (
         "import mujoco, numpy as np, sys\n"
-        "from bqlmj.mujoco_backend import load_model\n"
+        "from bqlmj import tasks\nfrom bqlmj.mujoco_backend import load_model\n"
         "for task, cam in [('cartpole', 'side'), ('mountaincar', 'front')]:\n"
-        "    m = load_model(task); d = mujoco.MjData(m)\n"
+        "    m = load_model(tasks.get(task)); d = mujoco.MjData(m)\n"
         "    d.qpos[-1] = 0.3; mujoco.mj_forward(m, d)\n"
         "    r = mujoco.Renderer(m, 240, 320); r.update_scene(d, camera=cam); img = r.render()\n"
         "    assert img.shape == (240, 320, 3) and img.std() > 5, task\n"

@@ -16,9 +16,10 @@ import numpy as np
 import pytest
 
 from bqlmj import tasks, variants
+from bqlmj.variants.__main__ import write_all
 from bqlmj.config import default_config
 from bqlmj.mujoco_backend import load_model, model_path, model_timestep, variant_model
-from bqlmj.physics import backend
+from bqlmj.tasks import backend
 from bqlmj.protocols import make_task, run, task_key
 from bqlmj.tasks import cartpole as cp
 from bqlmj.tasks import mountaincar as mc
@@ -40,7 +41,7 @@ def forward(m, d, state, action, p, task=cp):
 
 
 def test_every_variant_loads_is_named_and_its_file_is_what_its_edits_make():
-    assert variants.write_all(check_only=True) == []  # the committed files are the edits' output
+    assert write_all(check_only=True) == []  # the committed files are the edits' output
     for task in ("cartpole", "mountaincar"):
         spec = tasks.get(task)
         assert spec.variants
@@ -57,16 +58,16 @@ def test_every_variant_loads_is_named_and_its_file_is_what_its_edits_make():
 
 
 def test_a_stale_variant_file_is_reported(tmp_path, monkeypatch):
-    import bqlmj.mujoco_backend as mb
+    import bqlmj.variants.__main__ as cli
 
-    real = mb.model_path
+    real = cli.model_path
     copy = tmp_path / "variants"
     copy.mkdir()
     for f in real("variants/cartpole-friction.xml").parent.iterdir():
         (copy / f.name).write_text(f.read_text())
     (copy / "cartpole-rk4.xml").write_text((copy / "cartpole-rk4.xml").read_text().replace("RK4", "Euler"))
-    monkeypatch.setattr(mb, "model_path", lambda name: tmp_path / name if name.startswith("variants/") else real(name))
-    assert variants.write_all(check_only=True) == [str(tmp_path / "variants/cartpole-rk4.xml")]
+    monkeypatch.setattr(cli, "model_path", lambda name: tmp_path / name if name.startswith("variants/") else real(name))
+    assert cli.write_all(check_only=True) == [str(tmp_path / "variants/cartpole-rk4.xml")]
 
 
 @pytest.mark.parametrize(

@@ -32,23 +32,10 @@ Adding a method: a module defining these and ``METHOD = Method(...)``, and a lin
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Callable
+from bqlmj.methods import adaptive_q, eql, esl, q, sa_q, sarsa
+from bqlmj.methods.common import Method
 
-
-@dataclass(frozen=True)
-class Method:
-    name: str
-    title: str
-    on_policy: bool
-    params: Callable  # Config -> the method's parameters (a NamedTuple)
-    new_state: Callable  # (params, n_states) -> the method's per-run state (a NamedTuple)
-    temperature: Callable
-    select: Callable
-    update: Callable
-
-
-from bqlmj.methods import adaptive_q, eql, esl, q, sa_q, sarsa  # noqa: E402 (they import Method)
+__all__ = ["Method", "REGISTRY", "PAPER_METHODS", "register", "names", "get"]
 
 REGISTRY: dict[str, Method] = {}
 

@@ -9,8 +9,7 @@ from typing import NamedTuple
 import numpy as np
 
 from bqlmj._jit import hot
-from bqlmj.methods import Method
-from bqlmj.methods.common import boltzmann_select, row_max
+from bqlmj.methods.common import Method, boltzmann_select, row_max
 
 
 class Params(NamedTuple):

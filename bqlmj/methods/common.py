@@ -4,11 +4,28 @@ temperature schedule, and the parameters of the scheduled methods."""
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from dataclasses import dataclass
+from typing import Callable, NamedTuple
 
 from numba import njit
 
 from bqlmj._jit import hot
+
+
+@dataclass(frozen=True)
+class Method:
+    """A method: its parameters and per-run state (NamedTuples built from a ``Config``) and
+    its three compiled functions (``bqlmj.methods`` gives their signatures)."""
+
+    name: str
+    title: str
+    on_policy: bool
+    params: Callable  # Config -> the method's parameters (a NamedTuple)
+    new_state: Callable  # (params, n_states) -> the method's per-run state (a NamedTuple)
+    temperature: Callable
+    select: Callable
+    update: Callable
+
 
 UNDERFLOW = -40.0  # exp(z) for z below this counts as 0 in Eq. (2) (< 5e-18 relative)
 

@@ -8,8 +8,7 @@ from typing import NamedTuple
 import numpy as np
 
 from bqlmj._jit import hot
-from bqlmj.methods import Method
-from bqlmj.methods.common import boltzmann, row_max, row_min, scheduled_temperature
+from bqlmj.methods.common import Method, boltzmann, row_max, row_min, scheduled_temperature
 
 
 class Params(NamedTuple):

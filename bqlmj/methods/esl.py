@@ -2,8 +2,7 @@
 learning rate with the Sarsa update, Eq. (3)."""
 
 from bqlmj._jit import hot
-from bqlmj.methods import Method
-from bqlmj.methods.common import scheduled_temperature
+from bqlmj.methods.common import Method, scheduled_temperature
 from bqlmj.methods.eql import new_state, params, select, update_toward
 
 

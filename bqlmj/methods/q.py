@@ -5,8 +5,7 @@
 off-policy: Q is updated before the next action is chosen (Algorithm 1)."""
 
 from bqlmj._jit import hot
-from bqlmj.methods import Method
-from bqlmj.methods.common import boltzmann_select, no_state, row_max, scheduled_params, scheduled_temperature
+from bqlmj.methods.common import Method, boltzmann_select, no_state, row_max, scheduled_params, scheduled_temperature
 
 
 @hot

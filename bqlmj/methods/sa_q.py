@@ -4,8 +4,7 @@ random and the greedy action at the scheduled temperature; update Eq. (1)."""
 import math
 
 from bqlmj._jit import hot
-from bqlmj.methods import Method
-from bqlmj.methods.common import greedy, no_state, scheduled_params, scheduled_temperature
+from bqlmj.methods.common import Method, greedy, no_state, scheduled_params, scheduled_temperature
 from bqlmj.methods.q import update
 
 

@@ -12,8 +12,7 @@ still chosen before the update); "eq9" is accepted for bq-sarsa only."""
 from typing import NamedTuple
 
 from bqlmj._jit import hot
-from bqlmj.methods import Method
-from bqlmj.methods.common import boltzmann_select, no_state, row_max, scheduled_temperature
+from bqlmj.methods.common import Method, boltzmann_select, no_state, row_max, scheduled_temperature
 
 
 class Params(NamedTuple):

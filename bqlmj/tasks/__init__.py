@@ -132,12 +132,29 @@ def physics_task(
     variant: str = "",
 ) -> Task:
     """The compiled bundle of a task with physics backends (``bqlmj.physics``)."""
-    from bqlmj.physics import backend
-
     b = backend(spec, physics, params, model_file, integrator, variant)
     return Task(
         spec.name, b.step_fn, b.p, observe, reset, n_states, spec.n_actions, len(spec.state_names), b, sense=b.sense
     )
+
+
+def backend(spec, physics: str, params, model_file: str | None = None, integrator: str = "explicit", variant: str = ""):
+    """The physics backend (``bqlmj.physics.Backend``) of task ``spec`` (a ``TaskSpec`` or its
+    name) under ``physics`` and physics ``variant`` (``bqlmj.variants``)."""
+    from bqlmj import mujoco_backend, variants
+    from bqlmj.physics import Backend
+
+    spec = get(spec) if isinstance(spec, str) else spec
+    if physics not in spec.physics:
+        raise ValueError(f"unknown physics {physics!r} for the {spec.name}; choose from {', '.join(spec.physics)}")
+    if integrator not in spec.integrators:
+        raise ValueError(f"integrator {integrator!r} is not one of the {spec.name}'s: {', '.join(spec.integrators)}")
+    arr = params.as_array()
+    if variant:
+        variants.check(spec, variant, physics, model_file or "")
+    if physics == "equations":
+        return Backend(spec.name, physics, spec.steps[integrator], arr, arr)
+    return mujoco_backend.make(spec, physics, params, model_file or None, integrator, variant)
 
 
 def as_params(params, cls):
@@ -218,8 +235,6 @@ class PhysicsEnv(gym.Env):
         height: int = 480,
         camera: int | str | None = None,
     ):
-        from bqlmj.physics import backend
-
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
         for name, v in (("width", width), ("height", height)):
             if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
@@ -314,8 +329,6 @@ class PhysicsEnv(gym.Env):
         return state
 
     def __setstate__(self, state):
-        from bqlmj.physics import backend
-
         noise, drawn = state.pop("_noise_state"), state.pop("_drawn")
         self.__dict__.update(state)
         self._scene = None

@@ -20,12 +20,13 @@ task's MuJoCo physics; the paper's rules (forces, failure bounds, clips, goal) s
 
 from __future__ import annotations
 
-import argparse
-import sys
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
+
 import numpy as np
+
+from bqlmj.physics import model_path
 
 NOISE, RANDOMIZE = 1, 2  # the second spawn_key entry of a run's noise and randomization streams
 FOLDER = "variants"  # under models/
@@ -95,8 +96,6 @@ def _parse(path: Path) -> ET.Element:
 def model_text(spec, variant: Variant, factors: dict | None = None) -> str:
     """The variant's MJCF: the task's model with the variant's edits (and, for a randomized
     variant, ``factors``: edit name -> factor) applied."""
-    from bqlmj.mujoco_backend import model_path
-
     root = _parse(model_path(spec.mujoco.model))
     for edit, value in variant.edits:
         edit(root, value)
@@ -138,42 +137,3 @@ def check(spec, name: str, physics: str, model_file: str = "") -> Variant:
     if model_file and v.edits:
         raise ValueError(f"variant {name!r} has its own model ({v.file(spec.name)}); leave out --model-file")
     return v
-
-
-def write_all(check_only: bool = False) -> list[str]:
-    """Write every task's variant models under models/variants/ (or, ``check_only``, list
-    those that are missing or differ from what their edits make)."""
-    from bqlmj import tasks
-    from bqlmj.mujoco_backend import model_path
-
-    stale = []
-    for name in tasks.names():
-        spec = tasks.get(name)
-        for v in spec.variants.values():
-            if not v.edits:
-                continue
-            path, text = model_path(v.file(name)), model_text(spec, v)
-            if not path.is_file() or path.read_text() != text:
-                stale.append(str(path))
-                if not check_only:
-                    path.parent.mkdir(parents=True, exist_ok=True)
-                    path.write_text(text)
-    return stale
-
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m bqlmj.variants", description=write_all.__doc__.split("\n")[0])
-    ap.add_argument("--check", action="store_true", help="only list the files that are stale; exit 1 if any")
-    args = ap.parse_args(argv)
-    try:
-        stale = write_all(args.check)
-    except OSError as e:
-        print(f"bqlmj.variants: error: {e.filename}: {e.strerror}", file=sys.stderr)
-        return 2
-    for s in stale:
-        print(("stale: " if args.check else "wrote: ") + s)
-    return 1 if args.check and stale else 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
