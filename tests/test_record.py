@@ -365,7 +365,13 @@ def wait_listening(port, proc, seconds=60):
 
 
 def rerun_exe():
-    return shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+    """The viewer's own binary: the ``rerun`` script is a Python wrapper that does not pass a
+    SIGINT or SIGTERM on to it, so a viewer stopped through the wrapper could be left running
+    without writing its --save file."""
+    import rerun_cli
+
+    binary = Path(rerun_cli.__file__).with_name("rerun")
+    return str(binary) if binary.is_file() else shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
 
 
 def received(path):
