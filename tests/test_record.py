@@ -392,6 +392,9 @@ def test_connect_streams_to_a_running_viewer(tmp_path):
         [rerun_exe(), "--port", str(port), "--save", str(tmp_path / "got.rrd")],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
+        # A shell that starts the suite in the background makes it ignore SIGINT, and the viewer
+        # would inherit that and never stop on the Ctrl-C below: it gets the default back.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         wait_listening(port, server)
