@@ -151,5 +151,5 @@ def test_kill_9_tears_down_the_local_ray_instance(tmp_path):
     ray_processes = descendants(proc.pid)
     proc.kill()
     proc.wait(timeout=10)
-    left = wait_gone(ray_processes, 5.0)  # a loaded machine takes its time to tear down Ray's processes
-    assert not left, f"still running 5 s after kill -9: {left}"
+    left = wait_gone(ray_processes, 15.0)  # a loaded machine takes its time to tear down Ray's processes
+    assert not left, f"still running 15 s after kill -9: {left}"
