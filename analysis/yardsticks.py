@@ -113,14 +113,20 @@ def physics(x, xd, th, thd, a):
     return x, xd, th, thd, x < -2.4 or x > 2.4 or th < -TWELVE or th > TWELVE
 
 
+@njit(inline="always")
+def start(rng):
+    """A trial's start: x ~ U(-0.5, 0.5) m, theta ~ U(-4, 4) deg, velocities 0 (x drawn first)."""
+    x = -0.5 + rng.random()
+    return x, 0.0, FOUR * (2.0 * rng.random() - 1.0), 0.0
+
+
 @njit(nogil=True)
 def q_learning(Q, rng, T, alpha, gamma, trials, max_steps, lengths):
     """Boltzmann Q-learning (Eq. 1) at temperature T, trials from random starts until one
     balances ``max_steps``. Trial lengths go to ``lengths``; returns the number of trials."""
     inv_t = 1.0 / T
     for k in range(trials):
-        x, xd, th, thd = -0.5 + rng.random(), 0.0, 0.0, 0.0
-        th = FOUR * (2.0 * rng.random() - 1.0)
+        x, xd, th, thd = start(rng)
         s = box(x, xd, th, thd)
         a = boltzmann(Q, s, inv_t, rng)
         n, failed = 0, False
@@ -151,8 +157,7 @@ def backward_sarsa(Q, rng, T, alpha, gamma, alpha_b, gamma_b, trials, max_steps,
     ``ms, ma, mr, ms2`` (Eq. 10) and, when it fails, replayed last to first by Eq. (11)."""
     inv_t = 1.0 / T
     for k in range(trials):
-        x, xd, th, thd = -0.5 + rng.random(), 0.0, 0.0, 0.0
-        th = FOUR * (2.0 * rng.random() - 1.0)
+        x, xd, th, thd = start(rng)
         s = box(x, xd, th, thd)
         a = boltzmann(Q, s, inv_t, rng)
         n, failed = 0, False

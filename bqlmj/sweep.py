@@ -274,7 +274,7 @@ def _sweep(opts: Options, out: Path, doc: dict, done: list[dict], folder: Result
                     last = time.monotonic()
                 signals.check()
             if opts.record:
-                run_in_thread(record, signals.check, opts, folder.sorted(), out)
+                run_in_thread(record, signals.check, opts, folder.sorted(), out, doc)
         except KeyboardInterrupt:
             status, message = EXIT_SIGINT, "interrupted (Ctrl-C)"
         except _Terminated:
@@ -298,7 +298,7 @@ def _sweep(opts: Options, out: Path, doc: dict, done: list[dict], folder: Result
     return Outcome(status, message, out, folder.sorted(), len(opts.configs) * runs, metrics)
 
 
-def record(opts: Options, rows: list[dict], out: Path) -> None:
+def record(opts: Options, rows: list[dict], out: Path, doc: dict) -> None:
     """Re-run the first --record-runs runs of each method with a recorder into episodes.rrd.
 
     Runs are deterministic, so the recorded run is the run of runs.csv; its metrics are
@@ -310,7 +310,7 @@ def record(opts: Options, rows: list[dict], out: Path) -> None:
     path = out / "episodes.rrd"
     tmp = out / f".episodes.rrd.tmp{os.getpid()}"
     rec = open_recording(tmp, opts.connect, _SERVED[0] if _SERVED else None)
-    properties(rec, base_document(opts))
+    properties(rec, doc)  # summary.json's document: what made the recording
     paths, prefixes = [], []
     try:
         _record_runs(opts, rows, rec, paths, prefixes)
