@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import ctypes
 import importlib
-import dataclasses
 import os
 import queue
 import signal
@@ -61,7 +60,7 @@ def run_one(cfg: Config, run: int, seed: int, curve: bool = False, tag=None) -> 
     if key not in _TASKS:
         _TASKS[key] = make_task(*key)
     if (key, cfg.method) not in _WARM:  # compile (or load) the method's kernel before any run is timed
-        run_protocol(dataclasses.replace(cfg, episodes=1, max_steps=2, test_episodes=1), 0, 0, _TASKS[key])
+        run_protocol(cfg.replace(episodes=1, max_steps=2, test_episodes=1), 0, 0, _TASKS[key])
         _WARM.add((key, cfg.method))
     try:
         result = run_protocol(cfg, run, seed, _TASKS[key], curve=curve, progress=_report)

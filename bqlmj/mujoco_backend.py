@@ -2,8 +2,9 @@
 
 The compiled step functions are built from the task's MuJoCo mapping (``TaskSpec.mujoco``:
 ``set``, ``advance``, ``read``, in the task's module); they call libmujoco's ``mj_forward`` /
-``mj_step`` on the model's and data's addresses, and read and write ``qpos``, ``qvel``,
-``qacc`` and ``ctrl`` through numpy views of the ``MjData`` memory. The state vector of
+``mj_step`` on the model's and data's addresses, and read and write each joint's ``qpos``,
+``qvel``, ``qacc`` and each actuator's ``ctrl`` through numpy views of the ``MjData`` memory,
+found once by name (``views``) and carried, typed, in an ``MjStep``. The state vector of
 the task stays the source of truth: each step writes it into MuJoCo and reads it back.
 
 - ``mujoco``: MuJoCo computes the accelerations (``mj_forward``); the state advances in
@@ -48,7 +49,7 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 from bqlmj._jit import cached
-from bqlmj.physics import Backend, exact, model_path  # noqa: F401 (model_path: where models are)
+from bqlmj.physics import Backend, Joint, exact, model_path  # noqa: F401 (model_path: where models are)
 
 _LIB = ctypes.CDLL(sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")))[0])
 # mj_forward and mj_step are called through their addresses, carried in ``p`` at run time
@@ -189,6 +190,14 @@ def model_digest(task, path: str | os.PathLike | None = None, variant: str = "")
     }
 
 
+def views(spec, data: mujoco.MjData) -> tuple:
+    """The task's joints and actuators in ``data``, by name (``MuJoCoMap.joints`` and
+    ``.actuators`` filled with views of their slots), whatever order the model declares them in."""
+    m = spec.mujoco
+    joints = m.joints(*(Joint(data.joint(n).qpos, data.joint(n).qvel, data.joint(n).qacc) for n in m.joints._fields))
+    return joints, m.actuators(*(data.actuator(n).ctrl for n in m.actuators._fields))
+
+
 class Extras(NamedTuple):
     """What a physics variant adds to a MuJoCo step (``bqlmj.variants``), the last item of ``p``."""
 
@@ -199,11 +208,22 @@ class Extras(NamedTuple):
     rng: np.random.Generator  # the run's noise stream (variants.noise_rng)
 
 
+class MjStep(NamedTuple):
+    """What a compiled MuJoCo step carries (a MuJoCo backend's ``p``)."""
+
+    params: np.ndarray  # the task's constants (its params' ``as_array()``)
+    joints: tuple  # the task's MuJoCoMap.joints, filled by ``views``
+    actuators: tuple  # the task's MuJoCoMap.actuators, filled by ``views``
+    ctrl: np.ndarray  # all of MjData's ctrl (one actuator): where a variant's force noise goes
+    ptr: np.ndarray  # the model's, the data's, mj_forward's and mj_step's addresses (MODEL, ...)
+    extras: Extras
+
+
 def _mujoco_step(name, set_state, mj, finish):
     """A step named ``name``: the state and action into MuJoCo (and a variant's force noise into
     ctrl), ``mj`` (``mj_forward`` for physics ``mujoco``; ``mj_step``, ``substeps`` times, for
-    ``mujoco-native``), then the task's ``finish(state, qpos, qvel, qacc, params)``: its
-    advance from MuJoCo's accelerations, or its read-back of mj_step's state.
+    ``mujoco-native``), then the task's ``finish(state, joints, params)``: its advance from
+    MuJoCo's accelerations, or its read-back of mj_step's state. ``p`` is an ``MjStep``.
 
     The name matters: numba names a function's machine code by its qualified name and a
     counter of the process that compiled it. Every step made here would otherwise be
@@ -213,19 +233,18 @@ def _mujoco_step(name, set_state, mj, finish):
     stepped the mountain car's physics)."""
 
     def step(state, action, p):
-        params, qpos, qvel, qacc, ctrl, ptr, extras = p
-        set_state(state, action, params, qpos, qvel, ctrl)
+        set_state(state, action, p.params, p.joints, p.actuators)
+        extras = p.extras
         if extras.force_sd > 0.0:
-            ctrl[0] += extras.force_sd * extras.rng.standard_normal()
+            p.ctrl[0] += extras.force_sd * extras.rng.standard_normal()
         for _ in range(extras.substeps):
-            mj(ptr)
-        return finish(state, qpos, qvel, qacc, params)
+            mj(p.ptr)
+        return finish(state, p.joints, p.params)
 
     def plain(state, action, p):  # no variant's noise or sub-steps: nothing of Extras is read
-        params, qpos, qvel, qacc, ctrl, ptr, _ = p
-        set_state(state, action, params, qpos, qvel, ctrl)
-        mj(ptr)
-        return finish(state, qpos, qvel, qacc, params)
+        set_state(state, action, p.params, p.joints, p.actuators)
+        mj(p.ptr)
+        return finish(state, p.joints, p.params)
 
     fn = step if name.endswith("_variant") else plain
     fn.__name__ = fn.__qualname__ = name
@@ -237,7 +256,7 @@ def _mujoco_step(name, set_state, mj, finish):
 def sense(state, p):
     """What the learner observes of ``state``: the state itself, or with a variant's
     observation noise (``Extras.obs_sd``) added; the state is not changed."""
-    extras = p[6]
+    extras = p.extras
     if extras.obs_sd.shape[0] == 0:
         return state
     for i in range(state.shape[0]):
@@ -324,8 +343,8 @@ def make(
     model = load_model(spec, variant_model(spec, model_file, variant), model_timestep(spec, variant, params), text)
     data = mujoco.MjData(model)
     ptr = np.asarray(_Owner(model, data))
-    p = (arr, data.qpos, data.qvel, data.qacc, data.ctrl, ptr, _extras(spec, v, rng))
-    extras = p[-1]
+    p = MjStep(arr, *views(spec, data), data.ctrl, ptr, _extras(spec, v, rng))
+    extras = p.extras
     step = step_function(spec, physics, integrator, variant=extras.force_sd > 0.0 or extras.substeps != 1)
     b = MuJoCoBackend(
         spec.name, physics, step, p, arr, keepalive=(model, data), sense=sense if extras.obs_sd.shape[0] else exact
@@ -346,8 +365,8 @@ def _for_run(base, spec, physics, params, model_file, integrator, v, seed: int, 
 
     rng = variants.noise_rng(seed, run)
     if not v.randomize:
-        extras = base.p[-1]
-        p = (*base.p[:-1], extras._replace(obs=np.zeros_like(extras.obs), rng=rng))
+        extras = base.p.extras
+        p = base.p._replace(extras=extras._replace(obs=np.zeros_like(extras.obs), rng=rng))
         return dataclasses.replace(base, p=p, remake=None)
     text = variants.model_text(spec, v, variants.draw(v, seed, run))
     return make(spec, physics, params, model_file, integrator, v.name, text, rng)

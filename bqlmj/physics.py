@@ -20,7 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -35,6 +35,15 @@ PHYSICS = ("equations", "mujoco", "mujoco-native")
 def exact(state, p):
     """What the learner observes: the state itself."""
     return state
+
+
+class Joint(NamedTuple):
+    """A hinge or slide joint's slots of MuJoCo's MjData, found by the joint's name: views of
+    length 1 (``tasks.MuJoCoMap.joints``)."""
+
+    qpos: np.ndarray
+    qvel: np.ndarray
+    qacc: np.ndarray
 
 
 @dataclass

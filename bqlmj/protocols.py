@@ -31,7 +31,7 @@ from bqlmj.loop import (
     Run,
     kernel,
 )
-from bqlmj.methods.backward import Replay, memory
+from bqlmj.methods.backward import memory, replay_params
 from bqlmj.tasks import Task
 
 CHUNK = 64  # episodes per compiled call: ~0.2 s of MuJoCo cart-pole at most between checks
@@ -72,7 +72,7 @@ class Learner:
             hp=hp,
             ms=self.method.new_state(hp, task.n_states),
             M=memory(cfg.max_steps if backward else 0),
-            replay=Replay(cfg.alpha_b, cfg.gamma_b, cfg.replay_cutoff),
+            replay=replay_params(cfg),
             rng=rng,
             w=np.empty(task.n_actions),
             status=np.zeros(2, np.int64),

@@ -141,9 +141,12 @@ class Recorder:
                     self.log_geom(f"{path}/{'world' if b == 0 else model.body(b).name}/{model.geom(g).name}", model, g)
         self._static.add(path)
         poses = {b: ([], []) for b in bodies}
+        from bqlmj.mujoco_backend import views
+
         params = self.spec.params().as_array()
+        joints, actuators = views(self.spec, data)
         for s in states:
-            self.spec.mujoco.set(s, 0, params, data.qpos, data.qvel, data.ctrl)
+            self.spec.mujoco.set(s, 0, params, joints, actuators)
             mujoco.mj_kinematics(model, data)
             for b in bodies:
                 poses[b][0].append(data.xpos[b].copy())

@@ -10,7 +10,6 @@ is an option (``--alpha``, ``--t-decay``, ...), applied to every chosen method.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 import os
 import sys
@@ -18,7 +17,7 @@ import time
 from pathlib import Path
 
 from bqlmj import sweep, tasks
-from bqlmj.config import DEFAULT_PRESET, PRESETS, Config, default_config
+from bqlmj.config import DEFAULT_PRESET, PRESETS, Config, default_config, settings
 from bqlmj.executor import EXECUTORS, cpus
 from bqlmj.methods import names as method_names
 from bqlmj.physics import PHYSICS
@@ -203,27 +202,21 @@ def build_parser(task: str | None = None, chosen: dict | None = None) -> argpars
         f"hyperparameters and readings (defaults: the paper's and the {DEFAULT_PRESET} "
         "preset's, per task and method; see README)"
     )
-    for f in dataclasses.fields(Config):
-        if f.name in FIXED:
+    for s in settings().values():
+        if s.name in FIXED:
             continue
-        if f.type in ("str", str):
-            kind = str
-        else:
-            kind = _parse_bool if f.type in ("bool", bool) else _typed(int if f.type in ("int", int) else float)
+        kind = {str: str, bool: _parse_bool}.get(s.kind) or _typed(s.kind)
+        help = s.describe()
         hyper.add_argument(
-            "--" + f.name.replace("_", "-"),
-            dest=f.name,
+            "--" + s.name.replace("_", "-"),
+            dest=s.name,
             type=kind,
             default=None,
-            choices=f.metadata["choices"],
-            metavar=None if f.metadata["choices"] else f.name.upper(),
-            help=f.metadata["help"]
-            + (
-                ""
-                if "(default:" in f.metadata["help"]
-                else f" (default: {_defaults(spec and spec.name, f.name, chosen)})"
-            )
-            + (f"; the {spec.name}'s: {', '.join(spec.variants)}" if f.name == "variant" and spec else ""),
+            choices=s.choices,
+            metavar=None if s.choices else s.name.upper(),
+            help=help
+            + ("" if "(default:" in help else f" (default: {_defaults(spec and spec.name, s.name, chosen)})")
+            + (f"; the {spec.name}'s: {', '.join(spec.variants)}" if s.name == "variant" and spec else ""),
         )
     return ap
 
@@ -238,11 +231,7 @@ def resolve(args) -> list[Config]:
         raise ValueError(f"unknown method {unknown[0]!r}; choose from {', '.join(method_names())} or all")
     if len(set(methods)) != len(methods):
         raise ValueError("a method is named twice in --method")
-    overrides = {
-        f.name: getattr(args, f.name)
-        for f in dataclasses.fields(Config)
-        if f.name not in FIXED and getattr(args, f.name) is not None
-    }
+    overrides = {n: getattr(args, n) for n in settings() if n not in FIXED and getattr(args, n) is not None}
     physics = args.physics or tasks.get(args.task).train["physics"]
     return [default_config(args.task, m, preset=args.preset, physics=physics, **overrides) for m in methods]
 

@@ -1,6 +1,5 @@
 """Issue 11: presets as data, the calibration search, the steps-from-P metric, the verdict rule."""
 
-import dataclasses
 import json
 import math
 import subprocess
@@ -12,7 +11,7 @@ import pytest
 from analysis.calibrate import Result, best, fit_grid, grid
 from analysis.cartpole_gap import cumulative_trials
 from analysis.stats import compare, holm, hodges_lehmann
-from bqlmj import config
+from bqlmj import config, tasks
 from bqlmj.config import default_config
 from bqlmj.protocols import Learner, make_task, run, run_rng
 from bqlmj.tasks.cliffwalk import test as cliffwalk_test
@@ -121,9 +120,9 @@ def test_bad_presets_are_one_line_errors(tmp_path, monkeypatch, capsys):
 
 
 def test_the_shipped_presets_load_and_differ_where_documented():
-    cal = {t: {m: default_config(t, m) for m in ("q", "sarsa", "sa-q", "eql", "adaptive-q")} for t in config.TASKS}
-    lit = {t: {m: default_config(t, m, preset="literal") for m in cal[t]} for t in config.TASKS}
-    for t in config.TASKS:
+    cal = {t: {m: default_config(t, m) for m in ("q", "sarsa", "sa-q", "eql", "adaptive-q")} for t in tasks.names()}
+    lit = {t: {m: default_config(t, m, preset="literal") for m in cal[t]} for t in tasks.names()}
+    for t in tasks.names():
         for m in cal[t]:
             assert cal[t][m].preset == "paper-calibrated" and lit[t][m].integrator == "explicit"
             if t != "cartpole":  # literal differs from the calibrated preset in the cart-pole's integration only
@@ -138,7 +137,7 @@ def test_integrator_validation_and_mujoco_native():
     assert default_config("cartpole", "q", physics="mujoco-native").integrator == "semi-implicit"
     with pytest.raises(ValueError, match="mujoco-native integrates with mj_step"):
         default_config("cartpole", "q", physics="mujoco-native", integrator="explicit")
-    with pytest.raises(ValueError, match="Eq. \\(12\\) fixes"):
+    with pytest.raises(ValueError, match="integrates explicit only"):
         default_config("mountaincar", "q", integrator="semi-implicit")
     with pytest.raises(ValueError, match="integrator must be one of"):
         default_config("cartpole", "q", integrator="rk4")
@@ -187,7 +186,7 @@ def test_boltzmann_test_phase_changes_only_the_test():
     base = default_config(
         "mountaincar", "q", preset="uncalibrated", episodes=30, test_episodes=10, t_min=0.2, t_decay=0.99
     )
-    greedy, boltz = run(base, 0, 0), run(dataclasses.replace(base, test_policy="boltzmann"), 0, 0)
+    greedy, boltz = run(base, 0, 0), run(base.replace(test_policy="boltzmann"), 0, 0)
     assert greedy["LE"] == boltz["LE"] and greedy["cumulative"] == boltz["cumulative"]  # learning is the same
     assert (greedy["TLE"], greedy["success"]) != (boltz["TLE"], boltz["success"])
 

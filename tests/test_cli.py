@@ -57,7 +57,7 @@ def test_help_documents_options():
         (["cartpole", "--record-every", "-1"], "--record-every must be >= 1"),
         (["cartpole", "--record-runs", "-1"], "--record-runs must be >= 0"),
         (["cartpole", "--out", "x" * 300], "cannot be written: File name too long"),
-        (["mountaincar", "--integrator", "semi-implicit"], "Eq. (12) fixes"),
+        (["mountaincar", "--integrator", "semi-implicit"], "integrates explicit only"),
         (["cliffwalk", "--test-policy", "random"], "--test-policy: invalid choice"),
         (["cartpole", "--alpha", "abc"], "expected float"),
         (["cartpole", "--alpha", "nan"], "finite"),
@@ -128,18 +128,16 @@ def test_existing_results_are_refused_without_force(tmp_path):
 
 
 def test_help_names_every_option_with_its_real_default():
-    import dataclasses
-
-    from bqlmj.config import Config, default_config
+    from bqlmj.config import default_config, settings
 
     p = train("cartpole", "--help")
     assert p.returncode == 0
     text = " ".join(p.stdout.split())
     assert "(default: None)" not in text
     assert "--runs RUNS runs per method (default: 8)" in text  # what a bare `train cartpole` runs
-    for f in dataclasses.fields(Config):
-        if f.name not in ("task", "method", "physics", "preset"):
-            assert f"--{f.name.replace('_', '-')}" in text and f.metadata["help"].split()[0] in text, f.name
+    for s in settings().values():
+        if s.name not in ("physics", "preset"):
+            assert f"--{s.name.replace('_', '-')}" in text and " ".join(s.describe().split()) in text, s.name
     t0 = default_config("cartpole", "sarsa").t0, default_config("cartpole", "bq-sarsa").t0
     assert f"(default: {t0[0]!r})" in text and t0[0] == t0[1]
 

@@ -2,6 +2,8 @@
 compiled once per machine, MuJoCo's memory is owned by what steps on it, and the replay
 record cannot be overrun."""
 
+import dataclasses
+import json
 import os
 import subprocess
 import sys
@@ -9,62 +11,30 @@ import sys
 import numpy as np
 import pytest
 
+import outside_method
+import outside_task
 from bqlmj import methods, tasks
-from bqlmj._jit import hot
 from bqlmj.config import default_config
 from bqlmj.loop import UNTIL_TERMINATIONS
 from bqlmj.methods import Method
-from bqlmj.methods import q
-from bqlmj.methods.common import greedy, no_state, scheduled_params, scheduled_temperature
 from bqlmj.protocols import Learner, Task, make_task, run
 from test_learners import N_CHAIN, chain_observe, chain_reset, chain_step, q_star
 
-# --- a toy method, registered from outside the package -------------------------------------
-
-
-@hot
-def toy_select(hp, Q, s, s_prev, T, ms, w, rng):
-    """epsilon-greedy with epsilon = T."""
-    if rng.random() < T:
-        return int(rng.random() * Q.shape[1]), T
-    return greedy(Q[s]), T
-
-
-TOY = Method(
-    "toy-eps",
-    "epsilon-greedy Q-learning",
-    on_policy=False,
-    params=scheduled_params,
-    new_state=no_state,
-    temperature=scheduled_temperature,
-    select=toy_select,
-    update=q.update,
-)  # Eq. (1), reused
+# --- a method with a hyperparameter of its own, registered from outside (outside_method.py) ------
 
 
 @pytest.fixture
-def toy():
-    methods.register(TOY)
-    yield TOY
-    del methods.REGISTRY[TOY.name]
+def eps_q():
+    methods.register(outside_method.METHOD)
+    yield outside_method.METHOD
+    del methods.REGISTRY[outside_method.METHOD.name]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["toy-eps", "bq-toy-eps"])
-def test_a_method_registered_from_outside_learns_q_star(toy, name):
+@pytest.mark.parametrize("name", ["eps-q", "bq-eps-q"])
+def test_a_method_registered_from_outside_learns_q_star(eps_q, name):
     assert name in methods.names()
-    cfg = default_config(
-        "cliffwalk",
-        name,
-        alpha=0.5,
-        gamma=0.9,
-        alpha_b=0.5,
-        gamma_b=0.9,
-        t0=0.5,
-        t_decay=1.0,
-        t_min=0.5,
-        max_steps=1000,
-    )
+    cfg = default_config("cliffwalk", name, alpha=0.5, gamma=0.9, alpha_b=0.5, gamma_b=0.9, epsilon=0.5, max_steps=1000)
     learner = Learner(
         cfg, Task("chain", chain_step, np.zeros(1), chain_observe, chain_reset, N_CHAIN, 2, 1), np.random.default_rng(1)
     )
@@ -74,11 +44,37 @@ def test_a_method_registered_from_outside_learns_q_star(toy, name):
     assert result["TS"] >= 49
 
 
+def test_a_methods_own_hyperparameter_reaches_config_cli_presets_and_summary(eps_q, tmp_path, capsys):
+    from bqlmj.config import check_preset
+    from bqlmj.train import build_parser, main
+
+    assert default_config("cliffwalk", "eps-q").epsilon == 0.1  # its declared default
+    assert default_config("cliffwalk", "eps-q", epsilon=0.0).epsilon == 0.0
+    with pytest.raises(ValueError, match=r"epsilon must be in \[0, 1\], got 2"):
+        default_config("cliffwalk", "eps-q", epsilon=2)
+    assert "--epsilon EPSILON probability of a uniformly random action" in " ".join(
+        build_parser("cliffwalk").format_help().split()
+    )
+    check_preset({"tasks": {"cliffwalk": {"methods": {"eps-q": {"epsilon": 0.2}}}}}, "a preset")
+    out = tmp_path / "r"
+    args = ["cliffwalk", "--method", "eps-q", "--runs", "1", "--workers", "1", "--no-record", "--out", str(out)]
+    assert main([*args, "--epsilon", "0.5", "--episodes", "3"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["config"]["eps-q"]["epsilon"] == 0.5
+    capsys.readouterr()
+
+
 def test_an_unknown_method_is_refused():
-    with pytest.raises(ValueError, match="unknown method 'toy-eps'"):
-        default_config("cliffwalk", "toy-eps")
+    with pytest.raises(ValueError, match="unknown method 'eps-q'"):
+        default_config("cliffwalk", "eps-q")
     with pytest.raises(ValueError, match="cannot be named"):
         methods.register(Method("bq-x", "", False, None, None, None, None, None))
+    clash = dataclasses.replace(
+        outside_method.METHOD, name="eps-q2", settings=(dataclasses.replace(outside_method.EPSILON, name="alpha"),)
+    )
+    with pytest.raises(ValueError, match="'alpha' is declared twice, differently"):
+        methods.register(clash)
+    assert "eps-q2" not in methods.REGISTRY
 
 
 # --- compiled once per machine -------------------------------------------------------------
@@ -229,49 +225,34 @@ def test_replay_record_is_sized_from_the_phase_cap(tmp_path):
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-2000:]
 
 
-# --- a task registered from outside the package ------------------------------------------------
+# --- a task with its own defaults and setting, registered from outside (outside_task.py) ------
 
 
-def chain_protocol(cfg, learner):
-    learn = learner.phase("learn", cfg.episodes)
-    test = learner.phase("test", 1, starts=np.zeros((1, 1)), learn=False, max_steps=cfg.test_max_steps)
-    return {"LE": float(learn.steps.mean()), "TS": int(test.steps[0])}, learn
+@pytest.fixture
+def chain():
+    tasks.register(outside_task.SPEC)
+    yield outside_task.SPEC
+    del tasks.REGISTRY["chain"]
 
 
-def chain_compiled(physics, model_file, angle_unit, integrator):
-    return Task("chain", chain_step, np.zeros(1), chain_observe, chain_reset, N_CHAIN, 2, 1)
-
-
-CHAIN = tasks.TaskSpec(
-    name="chain",
-    title="a 5-cell chain",
-    state_names=("cell",),
-    dt=1.0,
-    n_states=N_CHAIN,
-    n_actions=2,
-    metrics=("LE", "TS", "time_s"),
-    meanings={"LE": "mean steps", "TS": "test steps", "time_s": "s"},
-    protocol=chain_protocol,
-    compiled=chain_compiled,
-    paper=dict(gamma=0.9, alpha_b=0.5, gamma_b=0.9, alpha={}),
-    defaults=dict(episodes=200, max_steps=100, test_max_steps=20, t0=0.5, t_decay=1.0),
-    train=dict(methods=["q", "bq-q"], runs=3, record_every=50, physics="equations"),
-    draw_scene=lambda rec, path, indexes, states: None,
-    draw_policy=lambda rec, path, Q: None,
-)
+def test_a_tasks_own_defaults_and_setting_are_its_own(chain):
+    assert default_config("chain", "q").episodes == 200 and default_config("cliffwalk", "q").episodes == 300
+    assert default_config("chain", "q", chain_start=3).chain_start == 3
+    with pytest.raises(ValueError, match="chain_start must be an integer in 0..4|chain_start must be in 0..4"):
+        default_config("chain", "q", chain_start=5)
+    with pytest.raises(ValueError, match="chain_start is a setting of the a 5-cell chain, not of the cliff walking"):
+        default_config("cliffwalk", "q", chain_start=2)
 
 
 @pytest.mark.slow
-def test_a_task_registered_from_outside_runs_under_train(tmp_path, capsys):
+def test_a_task_registered_from_outside_runs_under_train(chain, tmp_path, capsys):
     from bqlmj.results import parse_rows
     from bqlmj.train import main
 
-    tasks.register(CHAIN)
-    try:
-        assert main(["chain", "--workers", "1", "--out", str(tmp_path / "r"), "--no-record"]) == 0
-    finally:
-        del tasks.REGISTRY["chain"]
+    assert main(["chain", "--workers", "1", "--out", str(tmp_path / "r"), "--no-record"]) == 0
     rows = parse_rows(tmp_path / "r" / "runs.csv")
     assert [(r["method"], r["run"]) for r in rows] == [(m, k) for m in ("q", "bq-q") for k in range(3)]
     assert all(r["TS"] == N_CHAIN for r in rows)  # the greedy policy walks the chain: 4 moves, then the exit
+    assert main(["chain", "--workers", "1", "--out", str(tmp_path / "s"), "--no-record", "--chain-start", "3"]) == 0
+    assert all(r["TS"] == N_CHAIN - 3 for r in parse_rows(tmp_path / "s" / "runs.csv"))  # 1 move, then the exit
     assert "LE" in capsys.readouterr().out

@@ -46,6 +46,28 @@ def test_every_element_is_named(task):
             assert mujoco.mj_id2name(m, objtype, i), f"unnamed {kind} {i} in {task}"
 
 
+def test_the_task_writes_and_reads_mujoco_by_joint_and_actuator_name():
+    """The cart-pole's mapping writes each state component into the joint of its name: in a
+    model whose slide joint is named "hinge" and hinge "slider", x lands in the pole's hinge
+    (an index into qpos would have put it in the slide joint whatever the names)."""
+    from bqlmj.mujoco_backend import views
+
+    spec = tasks.get("cartpole")
+    xml = model_path("cartpole.xml").read_text()
+    swapped = xml.replace('name="slider"', 'name="TMP"').replace('name="hinge"', 'name="slider"')
+    swapped = swapped.replace('name="TMP"', 'name="hinge"').replace('joint="slider"', 'joint="hinge"')
+    for text, x_slot in ((xml, 0), (swapped, 1)):
+        m = mujoco.MjModel.from_xml_string(text)
+        d = mujoco.MjData(m)
+        state = np.array([0.1, 0.2, 0.3, 0.4])
+        cartpole.mj_set(state, 4, CPP.as_array(), *views(spec, d))
+        assert d.qpos[x_slot] == 0.1 and d.qvel[x_slot] == 0.2 and d.qpos[1 - x_slot] == 0.3
+        assert d.ctrl[0] == 10.0
+        back = np.zeros(4)
+        cartpole.mj_read(back, views(spec, d)[0], CPP.as_array())
+        np.testing.assert_array_equal(back, state)
+
+
 def test_cartpole_model_constants():
     m = load_model(tasks.get("cartpole"))
     cart, pole = m.body("cart"), m.body("pole")

@@ -14,7 +14,8 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from numba import njit
 
 import bqlmj  # noqa: F401
-from bqlmj.config import Config, default_config
+from bqlmj import config
+from bqlmj.config import default_config
 from bqlmj.methods import names
 from bqlmj.protocols import Learner, NumericalFault, Task, make_task, run, run_rng
 from bqlmj.results import parse_rows
@@ -198,7 +199,7 @@ def test_model_file_needs_mujoco(capsys, tmp_path):
     assert "needs --physics mujoco" in capsys.readouterr().err
 
 
-FIELDS = {f: t for f, t in Config.__annotations__.items() if f not in ("task", "method", "physics", "model_file")}
+FIELDS = [n for n in config.settings() if n not in ("physics", "model_file")]
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -18,7 +18,7 @@ import pytest
 from bqlmj import tasks, variants
 from bqlmj.variants.__main__ import write_all
 from bqlmj.config import default_config
-from bqlmj.mujoco_backend import load_model, model_path, model_timestep, variant_model
+from bqlmj.mujoco_backend import load_model, model_path, model_timestep, variant_model, views
 from bqlmj.tasks import backend
 from bqlmj.protocols import make_task, run, task_key
 from bqlmj.tasks import cartpole as cp
@@ -35,7 +35,7 @@ def model_of(task, name):
 
 
 def forward(m, d, state, action, p, task=cp):
-    task.mj_set(state, action, p, d.qpos, d.qvel, d.ctrl)
+    task.mj_set(state, action, p, *views(task.SPEC, d))
     mujoco.mj_forward(m, d)
     return d.qacc.copy()
 
@@ -49,7 +49,7 @@ def test_every_variant_loads_is_named_and_its_file_is_what_its_edits_make():
             assert v.name == name and v.title and v.axis
             physics = "mujoco-native" if v.native_only else "mujoco"
             b = backend(spec, physics, spec.params(), variant=name)
-            assert b.p[6].substeps == v.substeps
+            assert b.p.extras.substeps == v.substeps
             if v.edits:
                 m = b.keepalive[0]
                 assert mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, 0) == "world"
@@ -256,14 +256,14 @@ def test_mountain_car_variants_change_eq_12_as_their_physics_says():
 def test_force_and_observation_noise_have_their_stated_sizes_and_are_per_run():
     task = make_task("cartpole", "mujoco-native", "", "rad", "semi-implicit", "force-noise-2")
     mine, again, other = task.for_run(0, 3), task.for_run(0, 3), task.for_run(0, 4)
-    assert mine.p[6].rng is not again.p[6].rng
+    assert mine.p.extras.rng is not again.p.extras.rng
 
     def forces(t, n=4000):
         out = np.empty(n)
         for i in range(n):
             s = np.array([0.0, 0.0, 0.01, 0.0])
             t.step(s, 4, t.p)
-            out[i] = t.p[4][0]  # ctrl after the step: 10 N plus the noise
+            out[i] = t.p.ctrl[0]  # ctrl after the step: 10 N plus the noise
         return out - 10.0
 
     f = forces(mine)

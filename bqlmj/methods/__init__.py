@@ -13,7 +13,8 @@ method          action selection                               update
 
 ``bq-<method>`` is any of them with backward Q-learning (``backward.py``, Eqs. 9-11).
 
-A method is a :class:`Method`: its parameters and per-run state (NamedTuples built from a
+A method is a :class:`Method`: the settings it reads (``bqlmj.settings.Setting``: name,
+default, range, help, equation), its parameters and per-run state (NamedTuples built from a
 ``Config``) and three compiled functions with fixed signatures, which the compiled loop
 (``bqlmj/_kernel.py``) calls:
 
@@ -27,15 +28,17 @@ Off-policy methods update Q and then choose the next action from the updated tab
 terminal state is 0; greedy choices break ties by the lowest index.
 
 Adding a method: a module defining these and ``METHOD = Method(...)``, and a line in
-``REGISTRY`` below (or ``register(METHOD)`` from outside the package).
+``REGISTRY`` below (or ``register(METHOD)`` from outside the package). Its settings then reach
+the configuration, the command line, the presets and ``summary.json``.
 """
 
 from __future__ import annotations
 
-from bqlmj.methods import adaptive_q, eql, esl, q, sa_q, sarsa
-from bqlmj.methods.common import Method
+from bqlmj.methods import adaptive_q, backward, eql, esl, q, sa_q, sarsa
+from bqlmj.methods.common import LEARNER, Method
+from bqlmj.settings import Setting, union
 
-__all__ = ["Method", "REGISTRY", "PAPER_METHODS", "register", "names", "get"]
+__all__ = ["Method", "REGISTRY", "PAPER_METHODS", "register", "names", "get", "settings"]
 
 REGISTRY: dict[str, Method] = {}
 
@@ -44,8 +47,14 @@ def register(method: Method) -> Method:
     """Add a method (and its bq- form) to every registry-driven list: config, train, analysis."""
     if method.name.startswith("bq-") or method.name == "all":
         raise ValueError(f"a method cannot be named {method.name!r}")
+    union([settings().values(), method.settings], f" (by method {method.name!r})")
     REGISTRY[method.name] = method
     return method
+
+
+def settings() -> dict[str, Setting]:
+    """Every learner's settings, backward Q-learning's, and every registered method's."""
+    return union([LEARNER, backward.SETTINGS, *(m.settings for m in REGISTRY.values())])
 
 
 for _m in (q, sarsa, adaptive_q, sa_q, eql, esl):

@@ -9,7 +9,23 @@ from typing import NamedTuple
 import numpy as np
 
 from bqlmj._jit import hot
-from bqlmj.methods.common import Method, boltzmann_select, row_max
+from bqlmj.methods.common import ALPHA, GAMMA, Method, boltzmann_select, row_max
+from bqlmj.settings import Setting
+
+SETTINGS = (
+    ALPHA,
+    GAMMA,
+    Setting("th_p", 1.0, "CHOICE: TH_P", "Algorithm 3", within="finite"),
+    Setting("th_n", -1.0, "CHOICE: TH_N (below TH_P)", "Algorithm 3", within="finite"),
+    Setting("adaptive_c", 1.0, "CHOICE: C of T(t) = C / t", "Algorithm 3", within="(0, inf)"),
+    Setting("beta", 1.0, "CHOICE: beta", "Algorithm 3", within="[1, inf)"),
+    Setting("k", 1.0, "CHOICE: k", "Algorithm 3", within="[1, inf)"),
+)
+
+
+def check(cfg) -> None:
+    if not cfg.th_n < cfg.th_p:
+        raise ValueError(f"th_n must be below th_p, got {cfg.th_n!r} >= {cfg.th_p!r}")
 
 
 class Params(NamedTuple):
@@ -66,4 +82,6 @@ METHOD = Method(
     temperature=temperature,
     select=boltzmann_select,
     update=update,
+    settings=SETTINGS,
+    check=check,
 )

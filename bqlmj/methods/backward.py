@@ -15,6 +15,17 @@ import numpy as np
 
 from bqlmj._jit import hot
 from bqlmj.methods.common import row_max
+from bqlmj.settings import Setting
+
+SETTINGS = (
+    Setting("alpha_b", 0.5, "backward learning rate", "Eq. 11", within="(0, 1]"),
+    Setting("gamma_b", 0.95, "backward discount", "Eq. 11", within="[0, 1]"),
+    Setting(
+        "replay_cutoff",
+        False,
+        "CHOICE: replay also after an episode cut off by its step limit (the paper: not in the mountain car)",
+    ),
+)
 
 
 class Memory(NamedTuple):
@@ -41,6 +52,10 @@ class Replay(NamedTuple):
     alpha_b: float  # Eq. (11)
     gamma_b: float
     cutoff: bool  # CHOICE: also replay an episode cut off by its step limit
+
+
+def replay_params(cfg) -> Replay:
+    return Replay(cfg.alpha_b, cfg.gamma_b, cfg.replay_cutoff)
 
 
 @hot

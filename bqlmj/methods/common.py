@@ -10,6 +10,7 @@ from typing import Callable, NamedTuple
 from numba import njit
 
 from bqlmj._jit import hot
+from bqlmj.settings import Setting
 
 
 @dataclass(frozen=True)
@@ -25,6 +26,33 @@ class Method:
     temperature: Callable
     select: Callable
     update: Callable
+    settings: tuple = ()  # the Settings its params read (bqlmj.settings), beyond every learner's
+    check: Callable | None = None  # (cfg) -> None: ValueError if its settings do not go together
+
+
+# What every learner reads (the table's start, how a test phase acts), and the settings the
+# methods share, each declared once here and listed by the methods that read it.
+LEARNER = (
+    Setting("q_init", 0.0, "CHOICE: initial value of every Q(s, a)", within="finite"),
+    Setting(
+        "test_policy",
+        "greedy",
+        "CHOICE: how test episodes act: greedy, or boltzmann (the method's own "
+        "selection at the last learning episode's temperature, no updates)",
+        choices=("greedy", "boltzmann"),
+    ),
+)
+ALPHA = Setting("alpha", 0.5, "learning rate; adaptive-q's initial alpha", "Eqs. 1, 3", within="(0, 1]")
+GAMMA = Setting("gamma", 0.95, "discount; adaptive-q's initial gamma", "Eqs. 1, 3", within="[0, 1]")
+# CHOICE: the "temperature-dropping criterion", T_k = max(t_min, t0 * t_decay**k) for episode
+# (trial) k = 0, 1, ...
+SCHEDULE = (
+    Setting(
+        "t0", 1.0, "CHOICE: temperature of the first episode, T_k = max(t_min, t0 * t_decay**k)", within="(0, inf)"
+    ),
+    Setting("t_decay", 0.98, "CHOICE: temperature decay per episode (1: constant)", within="(0, 1]"),
+    Setting("t_min", 0.01, "CHOICE: temperature floor", within="(0, inf)"),
+)
 
 
 UNDERFLOW = -40.0  # exp(z) for z below this counts as 0 in Eq. (2) (< 5e-18 relative)

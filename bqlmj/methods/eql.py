@@ -8,7 +8,28 @@ from typing import NamedTuple
 import numpy as np
 
 from bqlmj._jit import hot
-from bqlmj.methods.common import Method, boltzmann, row_max, row_min, scheduled_temperature
+from bqlmj.methods.common import GAMMA, SCHEDULE, Method, boltzmann, row_max, row_min, scheduled_temperature
+from bqlmj.settings import Setting
+
+# Read by eql and esl alike.
+SETTINGS = (
+    GAMMA,
+    Setting("c", 1.0, "CHOICE: c of alpha_t = min(c / VN(s), alpha_max)", "Eq. 4", within="(0, inf)"),
+    Setting("alpha_max", 0.9, "CHOICE: alpha_max", "Eq. 4", within="(0, 1]"),
+    Setting("nu", 0.9, "weighting factor nu, 0 < nu < 1", "Eq. 7", within="(0, 1)"),
+    Setting("t_low", 0.5, "CHOICE: T of the fuzzy consequent Low", "Eq. 8", within="(0, inf)"),
+    Setting("t_vlow", 0.05, "CHOICE: T of the fuzzy consequent VLow (below Low's)", "Eq. 8", within="(0, inf)"),
+    Setting("qtilde_high", 10.0, 'CHOICE: Q~ at which "Q~ is Low" reaches 0', "Eq. 5", within="(0, inf)"),
+    Setting(
+        "dv_width", 1.0, "CHOICE: Delta V from -width (fully Neg) to +width (fully Pos)", "Eq. 6", within="(0, inf)"
+    ),
+    *SCHEDULE,  # a test phase at Boltzmann reads the schedule
+)
+
+
+def check(cfg) -> None:
+    if not cfg.t_vlow < cfg.t_low:
+        raise ValueError(f"t_vlow must be below t_low, got {cfg.t_vlow!r} >= {cfg.t_low!r}")
 
 
 class Params(NamedTuple):
@@ -122,4 +143,6 @@ METHOD = Method(
     temperature=scheduled_temperature,
     select=select,
     update=update,
+    settings=SETTINGS,
+    check=check,
 )

@@ -3,7 +3,7 @@ learning rate with the Sarsa update, Eq. (3)."""
 
 from bqlmj._jit import hot
 from bqlmj.methods.common import Method, scheduled_temperature
-from bqlmj.methods.eql import new_state, params, select, update_toward
+from bqlmj.methods.eql import SETTINGS, check, new_state, params, select, update_toward
 
 
 @hot
@@ -21,4 +21,6 @@ METHOD = Method(
     temperature=scheduled_temperature,
     select=select,
     update=update,
+    settings=SETTINGS,
+    check=check,
 )

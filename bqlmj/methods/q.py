@@ -5,7 +5,17 @@
 off-policy: Q is updated before the next action is chosen (Algorithm 1)."""
 
 from bqlmj._jit import hot
-from bqlmj.methods.common import Method, boltzmann_select, no_state, row_max, scheduled_params, scheduled_temperature
+from bqlmj.methods.common import (
+    ALPHA,
+    GAMMA,
+    SCHEDULE,
+    Method,
+    boltzmann_select,
+    no_state,
+    row_max,
+    scheduled_params,
+    scheduled_temperature,
+)
 
 
 @hot
@@ -26,4 +36,5 @@ METHOD = Method(
     temperature=scheduled_temperature,
     select=boltzmann_select,
     update=update,
+    settings=(ALPHA, GAMMA, *SCHEDULE),
 )

@@ -4,7 +4,16 @@ random and the greedy action at the scheduled temperature; update Eq. (1)."""
 import math
 
 from bqlmj._jit import hot
-from bqlmj.methods.common import Method, greedy, no_state, scheduled_params, scheduled_temperature
+from bqlmj.methods.common import (
+    ALPHA,
+    GAMMA,
+    SCHEDULE,
+    Method,
+    greedy,
+    no_state,
+    scheduled_params,
+    scheduled_temperature,
+)
 from bqlmj.methods.q import update
 
 
@@ -27,4 +36,5 @@ METHOD = Method(
     temperature=scheduled_temperature,
     select=select,
     update=update,
+    settings=(ALPHA, GAMMA, *SCHEDULE),
 )

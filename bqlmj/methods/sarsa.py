@@ -12,7 +12,25 @@ still chosen before the update); "eq9" is accepted for bq-sarsa only."""
 from typing import NamedTuple
 
 from bqlmj._jit import hot
-from bqlmj.methods.common import Method, boltzmann_select, no_state, row_max, scheduled_temperature
+from bqlmj.methods.common import (
+    ALPHA,
+    GAMMA,
+    SCHEDULE,
+    Method,
+    boltzmann_select,
+    no_state,
+    row_max,
+    scheduled_temperature,
+)
+from bqlmj.settings import Setting
+
+FORWARD = Setting(
+    "sarsa_forward",
+    "eq3",
+    "CHOICE (bq-sarsa): the forward update of Algorithm 6, Sarsa's Eq. (3), or "
+    "Eq. (9) (Q-learning's max) as the algorithm writes it",
+    choices=("eq3", "eq9"),
+)
 
 
 class Params(NamedTuple):
@@ -29,6 +47,11 @@ class Params(NamedTuple):
 
 def params(cfg) -> Params:
     return Params(cfg.alpha, cfg.gamma, cfg.t0, cfg.t_decay, cfg.t_min, cfg.sarsa_forward == "eq9")
+
+
+def check(cfg) -> None:
+    if cfg.sarsa_forward == "eq9" and not cfg.backward:
+        raise ValueError("sarsa_forward eq9 is a reading of Algorithm 6: method bq-sarsa only")
 
 
 @hot
@@ -50,4 +73,6 @@ METHOD = Method(
     temperature=scheduled_temperature,
     select=boltzmann_select,
     update=update,
+    settings=(ALPHA, GAMMA, *SCHEDULE, FORWARD),
+    check=check,
 )

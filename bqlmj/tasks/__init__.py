@@ -20,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 from bqlmj.physics import exact
+from bqlmj.settings import Setting
 
 
 @dataclass
@@ -47,15 +48,27 @@ class Task:
 
 @dataclass(frozen=True)
 class MuJoCoMap:
-    """How a task's state maps onto its MJCF model (``bqlmj.mujoco_backend``)."""
+    """How a task's state maps onto its MJCF model (``bqlmj.mujoco_backend``), by name.
+
+    ``joints`` and ``actuators`` are NamedTuple classes whose fields are the model's joint
+    and actuator names; the backend fills them, once, at load, with each joint's ``Joint``
+    and each actuator's ``ctrl`` view, so that the task's functions write
+    ``j.slider.qpos[0]``, never an index into qpos."""
 
     model: str  # file name under models/
-    required: dict  # kind -> names the task reads ("joint", "actuator", "body")
+    joints: type  # NamedTuple: joint name -> Joint
+    actuators: type  # NamedTuple: actuator name -> its ctrl (a view of length 1)
+    bodies: tuple  # the bodies the recorder poses
     timestep: float  # the model's timestep the task needs, s
-    set: Callable  # (state, action, params, qpos, qvel, ctrl): write the state and action into MuJoCo
-    # Both take (state, qpos, qvel, qacc, params) and return (reward, terminated):
-    advance: dict  # integrator -> the state advanced from MuJoCo's qacc (physics "mujoco")
+    set: Callable  # (state, action, params, joints, actuators): write the state and action into MuJoCo
+    # Both take (state, joints, params) and return (reward, terminated):
+    advance: dict  # integrator -> the state advanced from the joints' qacc (physics "mujoco")
     read: Callable  # the state read back after mj_step (physics "mujoco-native")
+
+    @property
+    def required(self) -> dict:
+        """kind -> the names the task reads ("joint", "actuator", "body")."""
+        return {"joint": self.joints._fields, "actuator": self.actuators._fields, "body": self.bodies}
 
 
 @dataclass(frozen=True)
@@ -70,8 +83,8 @@ class TaskSpec:
     meanings: dict  # metric -> what it means, in a few words (train's summary legend)
     protocol: Callable  # (cfg, learner) -> (metrics dict, learning Phase)
     compiled: Callable  # (physics, model_file, angle_unit, integrator[, variant]) -> Task
-    paper: dict  # the paper's gamma, alpha_b, gamma_b and alpha per method (its Tables)
-    defaults: dict  # bqlmj's CHOICES for the task (Config fields)
+    paper: dict  # setting -> the paper's value, or method -> value (its Tables: alpha per method)
+    defaults: dict  # setting -> bqlmj's CHOICE for the task
     train: dict  # train's defaults: methods, runs, record_every, physics
     physics: tuple[str, ...] = ("equations",)
     integrators: tuple[str, ...] = ("explicit",)
@@ -85,6 +98,35 @@ class TaskSpec:
     episode_name: str = "episodes"  # what the task calls a learning episode (the cart-pole: trials)
     state_units: tuple[str, ...] = ()  # the unit of each state variable ("" for none), for plots
     time_unit: str = "steps"  # "s" where a step is a span of simulated time (dt seconds)
+    settings: tuple = ()  # the task's own Settings (bqlmj.settings), beyond PROTOCOL
+    check: Callable | None = None  # (cfg) -> None: ValueError if its settings do not go together
+
+
+# The settings every task's protocol reads (their defaults: each TaskSpec.defaults).
+MAX_EPISODES, MAX_STEPS, MAX_TEST_STEPS = 10**7, 10**7, 10**15
+PROTOCOL = (
+    Setting(
+        "episodes",
+        300,
+        "cliff: goal arrivals; mountain car: learning episodes; cart-pole: most trials",
+        within=f"1..{MAX_EPISODES}",
+    ),
+    Setting(
+        "max_steps",
+        100_000,
+        "step limit of a learning episode (cart-pole: the success length)",
+        within=f"1..{MAX_STEPS}",
+    ),
+    Setting("test_max_steps", 40, "step limit of a test episode", within=f"0..{MAX_TEST_STEPS}"),
+    Setting("test_episodes", 40, "mountain car: test starts", within=f"0..{MAX_EPISODES}"),
+    Setting(
+        "integrator",
+        "explicit",
+        "CHOICE (cart-pole): explicit as Eqs. (13), (15) are written, or semi-implicit "
+        "(velocities first, as MuJoCo's Euler; mujoco-native always is)",
+        choices=("explicit", "semi-implicit"),
+    ),
+)
 
 
 # What the metrics that several tasks report mean (TaskSpec.meanings).
@@ -116,8 +158,21 @@ def names() -> tuple[str, ...]:
 
 
 def register(spec: TaskSpec) -> TaskSpec:
+    """Add a task; ValueError if one of its settings is declared unlike another task's."""
+    from bqlmj.settings import union
+
+    union([*(get(n).settings for n in names() if n != spec.name), spec.settings], f" (by task {spec.name!r})")
     REGISTRY[spec.name] = spec
     return spec
+
+
+def own_settings() -> dict[str, tuple[Setting, tuple[str, ...]]]:
+    """Every registered task's own setting -> (the setting, the tasks that declare it)."""
+    out: dict = {}
+    for name in names():
+        for s in get(name).settings:
+            out[s.name] = (s, out.get(s.name, (s, ()))[1] + (name,))
+    return out
 
 
 def physics_task(
@@ -208,8 +263,7 @@ def check_render_mode(render_mode, modes) -> str | None:
 
 def _noise_rng(b):
     """The noise stream a MuJoCo backend's step draws from (its ``Extras``), if any."""
-    extras = b.p[-1] if isinstance(b.p, tuple) and b.p else None
-    return getattr(extras, "rng", None)
+    return getattr(getattr(b.p, "extras", None), "rng", None)
 
 
 class PhysicsEnv(gym.Env):
@@ -288,7 +342,9 @@ class PhysicsEnv(gym.Env):
                         "MuJoCo is imported)"
                     ) from None
         model, data, out = self._scene
-        spec.mujoco.set(self.state, 0, self.params.as_array(), data.qpos, data.qvel, data.ctrl)
+        from bqlmj.mujoco_backend import views
+
+        spec.mujoco.set(self.state, 0, self.params.as_array(), *views(spec, data))
         mujoco.mj_forward(model, data)  # poses and cameras (a data of its own: the physics' is untouched)
         if self.render_mode == "human":
             out.sync()

@@ -20,11 +20,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
+from bqlmj.physics import Joint
 from bqlmj.tasks import MEANINGS, MuJoCoMap, PhysicsEnv, TaskSpec, as_params, real_vector
+from bqlmj.settings import Setting
 from bqlmj.variants import Variant, scale_attr, set_attr
 
 FORCES = (-10.0, -5.0, 0.0, 5.0, 10.0)  # N, action i applies FORCES[i] to the cart
@@ -195,27 +198,38 @@ def degrees_to_si(states: np.ndarray) -> np.ndarray:
 # --- the MuJoCo mapping (models/cartpole.xml): slider = x, hinge = theta, one force actuator -----
 
 
-@hot
-def mj_set(state, action, p, qpos, qvel, ctrl):
-    """Write (x, x_dot, theta, theta_dot) into qpos, qvel and the action's force into ctrl."""
-    qpos[0], qvel[0], ctrl[0] = state[0], state[1], p[F0 + action]
-    qpos[1], qvel[1] = state[2], state[3]
+class Joints(NamedTuple):
+    slider: Joint  # the cart on the track: x, x_dot
+    hinge: Joint  # the pole on the cart: theta, theta_dot
+
+
+class Actuators(NamedTuple):
+    force: np.ndarray  # on the cart, N (gear 1)
 
 
 @hot
-def mj_advance_explicit(state, qpos, qvel, qacc, p):
-    return advance_explicit(state, qacc[0], qacc[1], p)
+def mj_set(state, action, p, j, u):
+    """Write (x, x_dot, theta, theta_dot) into the slider and the hinge, the action's force
+    into the actuator."""
+    j.slider.qpos[0], j.slider.qvel[0], u.force[0] = state[0], state[1], p[F0 + action]
+    j.hinge.qpos[0], j.hinge.qvel[0] = state[2], state[3]
 
 
 @hot
-def mj_advance_semi_implicit(state, qpos, qvel, qacc, p):
-    return advance_semi_implicit(state, qacc[0], qacc[1], p)
+def mj_advance_explicit(state, j, p):
+    return advance_explicit(state, j.slider.qacc[0], j.hinge.qacc[0], p)
 
 
 @hot
-def mj_read(state, qpos, qvel, qacc, p):
+def mj_advance_semi_implicit(state, j, p):
+    return advance_semi_implicit(state, j.slider.qacc[0], j.hinge.qacc[0], p)
+
+
+@hot
+def mj_read(state, j, p):
     """The state after ``mj_step``, then the failure bounds."""
-    state[0], state[1], state[2], state[3] = qpos[0], qvel[0], qpos[1], qvel[1]
+    state[0], state[1] = j.slider.qpos[0], j.slider.qvel[0]
+    state[2], state[3] = j.hinge.qpos[0], j.hinge.qvel[0]
     return reward_of(failure_code(state, p), p)
 
 
@@ -456,6 +470,27 @@ def draw_policy(rec, path, Q):
     rec.log(path, rr.Tensor(Q.argmax(axis=1).reshape(1, -1), dim_names=("_", "box")))
 
 
+ANGLE_UNIT = Setting(
+    "angle_unit",
+    "rad",
+    "deg is the reading with degrees inside Eqs. (13)-(16) (with --physics equations, --integrator explicit)",
+    choices=("rad", "deg"),
+)
+
+
+def check(cfg) -> None:
+    """The readings that go together: degrees only inside the equations as written, and
+    mj_step's own (semi-implicit) integration."""
+    if cfg.angle_unit == "deg" and cfg.physics != "equations":
+        raise ValueError("angle_unit deg is a reading of Eqs. (13)-(16): cart-pole with --physics equations only")
+    if cfg.physics == "mujoco-native" and cfg.integrator != "semi-implicit":
+        raise ValueError(
+            "mujoco-native integrates with mj_step (semi-implicit): use --physics mujoco for --integrator explicit"
+        )
+    if cfg.angle_unit == "deg" and cfg.integrator != "explicit":
+        raise ValueError("angle_unit deg goes with integrator explicit")
+
+
 SPEC = TaskSpec(
     name="cartpole",
     title="cart-pole balancing (Example 3)",
@@ -501,7 +536,9 @@ SPEC = TaskSpec(
     params=CartPoleParams,
     mujoco=MuJoCoMap(
         model="cartpole.xml",
-        required={"joint": ("slider", "hinge"), "actuator": ("force",), "body": ("cart", "pole")},
+        joints=Joints,
+        actuators=Actuators,
+        bodies=("cart", "pole"),
         timestep=CartPoleParams().dt,
         set=mj_set,
         read=mj_read,
@@ -511,4 +548,6 @@ SPEC = TaskSpec(
     draw_policy=draw_policy,
     learn_episodes=lambda cfg, row: row["trials"],
     episode_name="trials",
+    settings=(ANGLE_UNIT,),
+    check=check,
 )

@@ -16,11 +16,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
+from bqlmj.physics import Joint
 from bqlmj.tasks import MEANINGS, MuJoCoMap, PhysicsEnv, TaskSpec, as_params, real_vector
+from bqlmj.settings import Setting
 from bqlmj.variants import Variant, scale_attr, set_attr
 
 
@@ -200,24 +203,32 @@ def hinge_angle(x, k):
     return k * x + 0.5 * math.pi
 
 
+class Joints(NamedTuple):
+    hinge: Joint  # the arm's angle from the bottom, phi = 3x + pi/2
+
+
+class Actuators(NamedTuple):
+    engine: np.ndarray  # F in {-1, 0, 1} (gear: the model's)
+
+
 @hot
-def mj_set(state, action, p, qpos, qvel, ctrl):
+def mj_set(state, action, p, j, u):
     k = p[FREQ]
-    qpos[0], qvel[0], ctrl[0] = hinge_angle(state[0], k), k * state[1], action - 1.0
+    j.hinge.qpos[0], j.hinge.qvel[0], u.engine[0] = hinge_angle(state[0], k), k * state[1], action - 1.0
 
 
 @hot
-def mj_advance(state, qpos, qvel, qacc, p):
+def mj_advance(state, j, p):
     """Eq. (12) with MuJoCo's acceleration: timestep 1, so dv = x'' = phi'' / k."""
-    return advance(state, qacc[0] / p[FREQ], p)
+    return advance(state, j.hinge.qacc[0] / p[FREQ], p)
 
 
 @hot
-def mj_read(state, qpos, qvel, qacc, p):
+def mj_read(state, j, p):
     """The state after ``mj_step`` (position already moved), then Eq. (12)'s clip and rules."""
     k = p[FREQ]
-    state[0] = (qpos[0] - 0.5 * math.pi) / k
-    state[1] = clip_velocity(qvel[0] / k, p)
+    state[0] = (j.hinge.qpos[0] - 0.5 * math.pi) / k
+    state[1] = clip_velocity(j.hinge.qvel[0] / k, p)
     return finish(state, p)
 
 
@@ -312,6 +323,23 @@ def draw_policy(rec, path, Q):
     rec.log(path, rr.Tensor(Q.argmax(axis=1).reshape(11, 11).T, dim_names=("v", "x")))
 
 
+SETTINGS = (
+    Setting("protocol_seed", 2013, "seed of the shared learning and test starts", within="0..9223372036854775807"),
+    Setting(
+        "test_starts",
+        "drawn",
+        "CHOICE: test from the drawn starts, or from rest (their x, v = 0)",
+        choices=("drawn", "rest"),
+    ),
+    Setting(
+        "starts",
+        "full",
+        "CHOICE: random starts over the full state space, or valley (x ~ U(-0.6, -0.4), v = 0)",
+        choices=("full", "valley"),
+    ),
+)
+
+
 SPEC = TaskSpec(
     name="mountaincar",
     title="mountain car (Example 2)",
@@ -354,7 +382,9 @@ SPEC = TaskSpec(
     params=MountainCarParams,
     mujoco=MuJoCoMap(
         model="mountain_car.xml",
-        required={"joint": ("hinge",), "actuator": ("engine",), "body": ("arm",)},
+        joints=Joints,
+        actuators=Actuators,
+        bodies=("arm",),
         timestep=1.0,
         set=mj_set,
         read=mj_read,
@@ -362,4 +392,5 @@ SPEC = TaskSpec(
     ),
     variants={v.name: v for v in VARIANTS},
     draw_policy=draw_policy,
+    settings=SETTINGS,
 )
