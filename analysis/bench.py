@@ -8,7 +8,7 @@ temperature (printed). Reports steps/s of:
 2b. the yardsticks: hand-written single-purpose numba loops of Q-learning and of backward
    Sarsa on the cart-pole (``analysis/yardsticks.py``: nothing imported from bqlmj, the
    state in locals, the constants as literals, no generality, no fault checks, no traces),
-   and bqlmj's ``q`` and ``bq-sarsa`` through ``protocols.run`` as a ratio to each (target
+   and bqlmj's ``q`` and ``bq-sarsa`` through ``learner.run`` as a ratio to each (target
    >= 0.9x). Both take the same random streams and must give the same trial lengths, checked;
 3. bqlmj's backward and enhanced methods, as a ratio to (2) (target: no more than 2x slower);
 4. raw ``mj_step`` on ``models/cartpole.xml`` (C, ``mujoco.rollout``, random forces) and
@@ -40,7 +40,7 @@ import numpy as np
 
 from bqlmj import tasks
 from bqlmj.config import default_config
-from bqlmj.protocols import make_task, run, run_rng, task_key
+from bqlmj.learner import make_task, run, run_rng, task_key
 from bqlmj.tasks.cartpole import FORCES
 
 try:
@@ -106,7 +106,7 @@ def python_baseline(seconds: float, T: float, alpha=0.1, gamma=0.99, seed=0) -> 
 
 def yardstick(method: str, seconds: float, seed: int = 0) -> tuple[float, float]:
     """(steps/s of the hand-written loop of ``method`` in ``analysis/yardsticks.py``, steps/s of
-    bqlmj's ``method`` through ``protocols.run``), on the same runs (same random streams),
+    bqlmj's ``method`` through ``learner.run``), on the same runs (same random streams),
     alternating; every run's trial lengths must agree to the trial."""
     cfg = default_config("cartpole", method, physics="equations", integrator="semi-implicit")
     assert cfg.t_decay == 1.0 or cfg.t0 == cfg.t_min, "the yardsticks hold T constant"
@@ -359,7 +359,7 @@ def main(argv=None):
         hand, ours = yardstick(m, args.seconds)
         print(f"{'yardstick: hand-written ' + m + ' (analysis/yardsticks.py)':<58}{hand / 1e6:>10.2f} M steps/s   1x")
         print(
-            f"{'bqlmj ' + m + ' through protocols.run, same runs':<58}{ours / 1e6:>10.2f} M steps/s   "
+            f"{'bqlmj ' + m + ' through learner.run, same runs':<58}{ours / 1e6:>10.2f} M steps/s   "
             f"{ours / hand:.2f}x the yardstick"
         )
     for m in ("bq-q", "sarsa", "bq-sarsa", "sa-q", "bq-sa-q", "eql", "bq-esl", "adaptive-q"):

@@ -13,15 +13,15 @@ copies of the jitted functions it calls from other modules, so an edit to
 ``methods/common.py`` would leave ``methods/q.py``'s cached update stale. ``cached``
 keys a function instead on ``sources_digest`` of its file: that file and every bqlmj
 module it imports, transitively (``imports``). The learning loop's kernels
-(``loop.kernel``) are named by the same digest. An edit to a module that no compiled
+(``kernel.build``) are named by the same digest. An edit to a module that no compiled
 function depends on (the CLI, the recorder, the results, analysis) recompiles nothing.
 
-The learning loop that calls them (``_kernel.py``) is compiled per (task step, method,
-backward) by ``loop.kernel``, with the functions bound as globals rather than passed as
+The learning loop that calls them (``_loop.py``) is compiled per (task step, method,
+backward) by ``kernel.build``, with the functions bound as globals rather than passed as
 arguments: numba's cache keys a function argument on its object's identity in the
 process, so a loop taking its step as an argument can never be loaded from disk again.
 The kernels release the GIL (``nogil``), so a run executing in a thread leaves the main
-thread free to take Ctrl-C and set the stop flag the loops poll (``loop.STOP``).
+thread free to take Ctrl-C and set the stop flag the loops poll (``kernel.STOP``).
 """
 
 from __future__ import annotations
@@ -143,5 +143,5 @@ def hot(fn):
 
 
 def kernel_jit(fn):
-    """How ``loop.kernel`` compiles the loop: releasing the GIL, cached like ``hot``."""
+    """How ``kernel.build`` compiles the loop: releasing the GIL, cached like ``hot``."""
     return cached(njit(nogil=True)(fn))

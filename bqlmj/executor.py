@@ -54,7 +54,7 @@ def _report(episodes: int) -> None:
 def run_one(cfg: Config, run: int, seed: int, curve: bool = False, tag=None) -> dict:
     """One run with the process's cached task; the row of runs.csv (with the learning
     curve if asked, and ``tag`` if given: the caller's name for the job)."""
-    from bqlmj.protocols import make_task, run as run_protocol, task_key
+    from bqlmj.learner import make_task, run as run_protocol, task_key
 
     key = task_key(cfg)
     if key not in _TASKS:
@@ -247,7 +247,7 @@ def _stop_thread(thread: threading.Thread, owner=None, wait: float = 0.2) -> Non
     """Stop the runs of ``thread``: a compiled loop ends at its next poll (milliseconds);
     a thread still compiling (numba cannot be interrupted) is left to stop at its first
     poll, and the stop flag stays up until then."""
-    from bqlmj.loop import STOP
+    from bqlmj.kernel import STOP
 
     if owner is not None:
         owner.stopping = True
@@ -260,7 +260,7 @@ def _stop_thread(thread: threading.Thread, owner=None, wait: float = 0.2) -> Non
 
 
 def _clear_stop() -> None:
-    from bqlmj.loop import STOP
+    from bqlmj.kernel import STOP
 
     STOP[0] = 1
     while _STALE:

@@ -49,7 +49,7 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 from bqlmj._jit import cached
-from bqlmj.physics import Backend, Joint, exact, model_path  # noqa: F401 (model_path: where models are)
+from bqlmj.physics import Backend, Joint, true_state, model_path  # noqa: F401 (model_path: where models are)
 
 _LIB = ctypes.CDLL(sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")))[0])
 # mj_forward and mj_step are called through their addresses, carried in ``p`` at run time
@@ -282,7 +282,7 @@ def step_function(spec, physics: str, integrator: str, variant: bool = False):
 class MuJoCoBackend(Backend):
     def check(self) -> None:
         """Raise MuJoCoWarning if MuJoCo warned since the last check."""
-        data = self.keepalive[1]
+        data = self.model_data[1]
         counts = {
             mujoco.mjtWarning(i).name: data.warning[i].number
             for i in range(len(data.warning))
@@ -347,7 +347,13 @@ def make(
     extras = p.extras
     step = step_function(spec, physics, integrator, variant=extras.force_sd > 0.0 or extras.substeps != 1)
     b = MuJoCoBackend(
-        spec.name, physics, step, p, arr, keepalive=(model, data), sense=sense if extras.obs_sd.shape[0] else exact
+        spec.name,
+        physics,
+        step,
+        p,
+        arr,
+        model_data=(model, data),
+        sense=sense if extras.obs_sd.shape[0] else true_state,
     )
     b.remake = (
         (lambda seed, run: _for_run(b, spec, physics, params, model_file, integrator, v, seed, run))

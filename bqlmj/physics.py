@@ -32,8 +32,8 @@ PHYSICS = ("equations", "mujoco", "mujoco-native")
 
 @cached
 @njit
-def exact(state, p):
-    """What the learner observes: the state itself."""
+def true_state(state, p):
+    """What the learner observes without observation noise: the state itself."""
     return state
 
 
@@ -53,8 +53,8 @@ class Backend:
     step_fn: Callable  # numba dispatcher: (state, action, p) -> (reward, terminated)
     p: Any  # what step_fn takes as its third argument
     params: np.ndarray  # the task's constants, as the task module's as_array()
-    keepalive: Any = None  # MuJoCo's model and data (p owns them too): check() reads the data's warnings
-    sense: Callable = exact  # (state, p) -> what the learner observes
+    model_data: Any = None  # MuJoCo's (model, data) (p owns them too): check() reads the data's warnings
+    sense: Callable = true_state  # (state, p) -> what the learner observes
     remake: Callable | None = None  # (seed, run) -> that run's own backend, for a per-run variant
 
     def for_run(self, seed: int, run: int) -> "Backend":

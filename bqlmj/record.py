@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from bqlmj import tasks
-from bqlmj.loop import TR_ACTION, TR_DELTA, TR_INDEX, TR_REWARD, TR_TEMP
+from bqlmj.kernel import TR_ACTION, TR_DELTA, TR_INDEX, TR_REWARD, TR_TEMP
 
 
 class Recorder:
@@ -198,7 +198,7 @@ class Recorder:
         import mujoco
 
         backend = learner.task.backend
-        model = backend.keepalive[0] if backend is not None and backend.keepalive is not None else None
+        model = backend.model_data[0] if backend is not None and backend.model_data is not None else None
         if self._kin is None or (model is not None and self._kin[0] is not model):
             if model is None:  # equations physics: the task's own model (model files and variants need MuJoCo)
                 from bqlmj.mujoco_backend import load_model

@@ -341,7 +341,7 @@ def _record_runs(opts: Options, rows: list[dict], rec, paths: list[str], prefixe
     """Record the runs, adding the episodes' entity paths and the runs' prefixes to the lists."""
     from tqdm import tqdm
 
-    from bqlmj.protocols import make_task, run as run_protocol, task_key
+    from bqlmj.learner import make_task, run as run_protocol, task_key
     from bqlmj.record import Recorder
 
     spec = tasks.get(opts.task)

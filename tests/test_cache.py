@@ -9,16 +9,16 @@ from pathlib import Path
 
 import pytest
 
-from bqlmj import loop
+from bqlmj import kernel
 from bqlmj._jit import ROOT, closure
 
 
 def test_a_method_and_its_imports_are_its_closure_and_the_cli_is_not():
     names = {str(p.relative_to(ROOT)) for p in closure([ROOT / "methods" / "q.py"])}
     assert {"methods/q.py", "methods/common.py", "_jit.py"} <= names
-    kernel = {str(p.relative_to(ROOT)) for p in closure([loop.TEMPLATE, ROOT / "tasks" / "cliffwalk.py"])}
-    assert {"_kernel.py", "loop.py", "methods/backward.py", "tasks/cliffwalk.py"} <= kernel
-    assert not kernel & {"train.py", "sweep.py", "record.py", "results.py", "cli.py", "config.py", "executor.py"}
+    made_of = {str(p.relative_to(ROOT)) for p in closure([kernel.TEMPLATE, ROOT / "tasks" / "cliffwalk.py"])}
+    assert {"_loop.py", "kernel.py", "methods/backward.py", "tasks/cliffwalk.py"} <= made_of
+    assert not made_of & {"train.py", "sweep.py", "record.py", "results.py", "cli.py", "config.py", "executor.py"}
 
 
 def _compiled(folders):
@@ -88,22 +88,22 @@ def _kernel_files(folder, names, ages):
 def test_pruning_keeps_the_most_recent_and_never_one_in_use(tmp_path, monkeypatch):
     names = [f"k{i:024d}" for i in range(6)]
     _kernel_files(tmp_path, names, [10_000 * (i + 1) for i in range(6)])  # k0 the most recent
-    monkeypatch.setattr(loop, "_LOADED", {names[5]: object()})  # the oldest, but loaded in this process
-    assert loop.prune(tmp_path, keep=2) == names[2:5]
+    monkeypatch.setattr(kernel, "_LOADED", {names[5]: object()})  # the oldest, but loaded in this process
+    assert kernel.prune(tmp_path, keep=2) == names[2:5]
     left = sorted(p.name.split(".")[0] for p in tmp_path.rglob("k*"))
     assert left == sorted([names[0]] * 3 + [names[1]] * 3 + [names[5]] * 3)
     # used within the grace period: kept even beyond the cap
     _kernel_files(tmp_path / "b", names[:3], [5, 6, 7])
-    assert loop.prune(tmp_path / "b", keep=1) == []
-    assert loop.prune(tmp_path / "b", keep=1, grace=0) == names[1:3]
+    assert kernel.prune(tmp_path / "b", keep=1) == []
+    assert kernel.prune(tmp_path / "b", keep=1, grace=0) == names[1:3]
 
 
 def test_the_cap_is_read_from_the_environment(monkeypatch):
     monkeypatch.setenv("BQLMJ_CACHE_KERNELS", "12")
-    assert loop.keep_kernels() == 12
+    assert kernel.keep_kernels() == 12
     monkeypatch.setenv("BQLMJ_CACHE_KERNELS", "lots")
     with pytest.raises(ValueError, match="BQLMJ_CACHE_KERNELS must be a whole number"):
-        loop.keep_kernels()
+        kernel.keep_kernels()
 
 
 HOT = """
@@ -133,3 +133,48 @@ def test_a_truncated_machine_code_file_compiles_anew(tmp_path):
     nbi.write_bytes(nbi.read_bytes()[:10])
     out = run()
     assert out.returncode == 0 and out.stdout.strip() == "3.0", out.stderr[-1500:]
+
+
+PROBE = """
+import json, linecache, sys, traceback
+import numpy as np
+from bqlmj._jit import hot
+from bqlmj.config import default_config
+from bqlmj import methods
+from bqlmj.methods import q
+from bqlmj.learner import Learner, make_task
+
+
+@hot
+def broken_update(hp, Q, s, a, r, s2, a2, terminal, t, ms):
+    return 1.0 / 0.0 if s >= 0 else 0.0
+
+
+methods.register(q.METHOD.__class__(**{**vars(q.METHOD), "name": "broken", "update": broken_update}))
+learner = Learner(default_config("cliffwalk", "broken"), make_task("cliffwalk"), np.random.default_rng(0))
+try:
+    learner.phase("learn", 1)
+except ZeroDivisionError as e:
+    frames = [(f.filename, f.lineno, linecache.getline(f.filename, f.lineno).strip())
+              for f in traceback.extract_tb(e.__traceback__)]
+    print(json.dumps(frames))
+"""
+
+
+def test_a_kernels_traceback_names_the_templates_lines(tmp_path):
+    """Run as plain Python (NUMBA_DISABLE_JIT), a fault inside the loop is reported at a line
+    of the kernel's cached copy; that line's number is the template's line of the same text
+    (before, a header of 13 lines shifted every line)."""
+    import json
+
+    probe = tmp_path / "probe.py"
+    probe.write_text(PROBE)
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1", BQLMJ_CACHE_DIR=str(tmp_path / "k"))
+    p = subprocess.run([sys.executable, str(probe)], env=env, text=True, capture_output=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    frames = [f for f in json.loads(p.stdout) if f[0].startswith(str(tmp_path / "k"))]
+    template = kernel.TEMPLATE.read_text().split("\n")
+    assert len(frames) >= 2
+    for _, line, text in frames:
+        assert text and template[line - 1].strip() == text
+    assert any("UPDATE(" in text for _, _, text in frames)

@@ -13,7 +13,7 @@ from analysis.cartpole_gap import cumulative_trials
 from analysis.stats import compare, holm, hodges_lehmann
 from bqlmj import config, tasks
 from bqlmj.config import default_config
-from bqlmj.protocols import Learner, make_task, run, run_rng
+from bqlmj.learner import Learner, make_task, run, run_rng
 from bqlmj.tasks.cliffwalk import test as cliffwalk_test
 from bqlmj.tasks import cliffwalk
 

@@ -15,9 +15,9 @@ import outside_method
 import outside_task
 from bqlmj import methods, tasks
 from bqlmj.config import default_config
-from bqlmj.loop import UNTIL_TERMINATIONS
+from bqlmj.kernel import UNTIL_TERMINATIONS
 from bqlmj.methods import Method
-from bqlmj.protocols import Learner, Task, make_task, run
+from bqlmj.learner import Learner, Task, make_task, run
 from test_learners import N_CHAIN, chain_observe, chain_reset, chain_step, q_star
 
 # --- a method with a hyperparameter of its own, registered from outside (outside_method.py) ------
@@ -82,7 +82,7 @@ def test_an_unknown_method_is_refused():
 PROBE = """
 import json, sys
 from bqlmj.config import default_config
-from bqlmj.protocols import Learner, make_task, run, task_key
+from bqlmj.learner import Learner, make_task, run, task_key
 cfg = default_config(sys.argv[1], "bq-sarsa", physics=sys.argv[2], episodes=5)
 r = run(cfg, 0, 1)
 k = Learner(cfg, make_task(*task_key(cfg)), None).kernel
@@ -118,7 +118,7 @@ def test_a_second_process_loads_the_kernel_from_disk(tmp_path, task, physics):
 RUNS = """
 import json, sys
 from bqlmj.config import default_config
-from bqlmj.protocols import run
+from bqlmj.learner import run
 out = {}
 for task in sys.argv[1:]:
     r = run(default_config(task, "q", physics="mujoco-native", episodes=20, test_episodes=2), 0, 0, curve=True)
@@ -159,18 +159,18 @@ def test_cached_kernels_of_two_tasks_compiled_apart_keep_their_own_steps(tmp_pat
 
 
 def test_a_corrupted_kernel_file_is_rewritten(tmp_path, monkeypatch):
-    from bqlmj import loop
+    from bqlmj import kernel
 
     monkeypatch.setenv("BQLMJ_CACHE_DIR", str(tmp_path))
-    monkeypatch.setattr(loop, "_LOADED", {})
+    monkeypatch.setattr(kernel, "_LOADED", {})
     task = make_task("cliffwalk")
     m, _ = methods.get("q")
-    k = loop.kernel(task.step, task.observe, task.reset, m, False)
+    k = kernel.build(task.step, task.observe, task.reset, m, False)
     path = k.__file__
     text = open(path).read()
     open(path, "w").write(text[: len(text) // 2])  # a torn write
-    loop._LOADED.clear()
-    k2 = loop.kernel(task.step, task.observe, task.reset, m, False)
+    kernel._LOADED.clear()
+    k2 = kernel.build(task.step, task.observe, task.reset, m, False)
     assert open(k2.__file__).read() == text
 
 
@@ -207,7 +207,7 @@ def test_mujoco_step_outlives_its_backend():
 BOUNDS = """
 import numpy as np
 from bqlmj.config import default_config
-from bqlmj.protocols import Learner, make_task
+from bqlmj.learner import Learner, make_task
 cfg = default_config("cliffwalk", "bq-q", max_steps=5, preset="uncalibrated")
 learner = Learner(cfg, make_task("cliffwalk"), np.random.default_rng(0))
 out = learner.phase("learn", 20, max_steps=400)  # longer episodes than the run's own cap

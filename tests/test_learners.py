@@ -12,11 +12,11 @@ from numba import njit
 
 from bqlmj import methods
 from bqlmj.config import default_config
-from bqlmj.loop import UNTIL_TERMINATIONS
+from bqlmj.kernel import UNTIL_TERMINATIONS
 from bqlmj.methods.backward import Memory, Replay, replay
 from bqlmj.methods.common import boltzmann
 from bqlmj.methods.eql import fuzzy_log_t
-from bqlmj.protocols import Learner, Task
+from bqlmj.learner import Learner, Task
 
 
 def hyper(method, **kw):
@@ -206,7 +206,7 @@ def test_q_learning_converges_to_q_star(method):
 REFERENCE = """
 import json, sys
 from bqlmj.config import default_config
-from bqlmj.protocols import run
+from bqlmj.learner import run
 cases = json.loads(sys.argv[1])
 out = []
 for task, method, kw in cases:

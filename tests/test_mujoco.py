@@ -16,7 +16,7 @@ from bqlmj import discretize, tasks
 from bqlmj.config import default_config
 from bqlmj.mujoco_backend import MuJoCoWarning, load_model, model_path
 from bqlmj.tasks import backend
-from bqlmj.protocols import run
+from bqlmj.learner import run
 from bqlmj.tasks import cartpole, mountaincar
 
 CPP, MCP = cartpole.CartPoleParams(), mountaincar.MountainCarParams()

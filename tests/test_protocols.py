@@ -6,7 +6,7 @@ import pytest
 from bqlmj import tasks
 from bqlmj.config import default_config
 from bqlmj.methods import names
-from bqlmj.protocols import Learner, make_task, run, run_rng
+from bqlmj.learner import Learner, make_task, run, run_rng
 from bqlmj.tasks import cliffwalk
 from bqlmj.tasks.mountaincar import starts as mountaincar_starts
 

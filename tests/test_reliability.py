@@ -17,7 +17,7 @@ import bqlmj  # noqa: F401
 from bqlmj import config
 from bqlmj.config import default_config
 from bqlmj.methods import names
-from bqlmj.protocols import Learner, NumericalFault, Task, make_task, run, run_rng
+from bqlmj.learner import Learner, NumericalFault, Task, make_task, run, run_rng
 from bqlmj.results import parse_rows
 from bqlmj.train import main
 

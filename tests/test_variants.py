@@ -20,7 +20,7 @@ from bqlmj.variants.__main__ import write_all
 from bqlmj.config import default_config
 from bqlmj.mujoco_backend import load_model, model_path, model_timestep, variant_model, views
 from bqlmj.tasks import backend
-from bqlmj.protocols import make_task, run, task_key
+from bqlmj.learner import make_task, run, task_key
 from bqlmj.tasks import cartpole as cp
 from bqlmj.tasks import mountaincar as mc
 
@@ -51,7 +51,7 @@ def test_every_variant_loads_is_named_and_its_file_is_what_its_edits_make():
             b = backend(spec, physics, spec.params(), variant=name)
             assert b.p.extras.substeps == v.substeps
             if v.edits:
-                m = b.keepalive[0]
+                m = b.model_data[0]
                 assert mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, 0) == "world"
                 assert model_path(v.file(task)).read_text().count(f"Variant {name!r}") == 1
     assert tasks.get("cliffwalk").variants == {}
@@ -300,7 +300,7 @@ def test_randomized_variant_draws_each_run_from_its_seed():
     assert d0 == d0b != d1 and set(d0) == {"pole_mass", "pole_length", "cart_mass"}
     assert all(0.8 <= f <= 1.2 for f in (*d0.values(), *d1.values()))
     task = make_task("cartpole", "mujoco-native", "", "rad", "semi-implicit", "random-0.2").for_run(0, 1)
-    m, d = task.backend.keepalive
+    m, d = task.backend.model_data
     q = dataclasses.replace(
         CPP, mass_pole=0.1 * d1["pole_mass"], half_length=0.5 * d1["pole_length"], mass_cart=1.0 * d1["cart_mass"]
     ).as_array()

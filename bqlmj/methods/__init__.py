@@ -16,7 +16,7 @@ method          action selection                               update
 A method is a :class:`Method`: the settings it reads (``bqlmj.settings.Setting``: name,
 default, range, help, equation), its parameters and per-run state (NamedTuples built from a
 ``Config``) and three compiled functions with fixed signatures, which the compiled loop
-(``bqlmj/_kernel.py``) calls:
+(``bqlmj/_loop.py``) calls:
 
 - ``temperature(hp, episode) -> T`` for learning episode ``episode`` (from 0);
 - ``select(hp, Q, s, s_prev, T, ms, w, rng) -> (action, T used)`` (``w``: scratch, one

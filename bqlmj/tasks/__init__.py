@@ -19,7 +19,7 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 
-from bqlmj.physics import exact
+from bqlmj.physics import true_state
 from bqlmj.settings import Setting
 
 
@@ -37,7 +37,7 @@ class Task:
     state_dim: int
     backend: Any = None  # the physics backend p came from (its faults are checked after each chunk)
     to_si: Callable = staticmethod(lambda states: states)  # trace states -> SI units (the recorder's poses)
-    sense: Callable = exact  # (state, p) -> what the learner observes (a physics variant may add noise)
+    sense: Callable = true_state  # (state, p) -> what the learner observes (a physics variant may add noise)
 
     def for_run(self, seed: int, run: int) -> "Task":
         """The task run ``run`` of seed ``seed`` learns on: this one, or (a physics variant
@@ -319,7 +319,7 @@ class PhysicsEnv(gym.Env):
         if self._scene is None:
             from bqlmj.mujoco_backend import load_model
 
-            own = self.backend.keepalive  # MuJoCo physics: the model it steps (a variant's own)
+            own = self.backend.model_data  # MuJoCo physics: the model it steps (a variant's own)
             model = own[0] if own is not None else load_model(spec, None, getattr(self.params, "dt", None))
             data = mujoco.MjData(model)
             if self.render_mode == "human":
@@ -364,14 +364,14 @@ class PhysicsEnv(gym.Env):
     @property
     def model(self):
         """The ``mujoco.MjModel`` the physics steps (MuJoCo physics), else None."""
-        own = self.backend.keepalive
+        own = self.backend.model_data
         return own[0] if own is not None else None
 
     @property
     def data(self):
         """The ``mujoco.MjData`` the physics steps (MuJoCo physics), else None. The env's state
         is ``env.state``: the data holds the last step's, written as the task maps it."""
-        own = self.backend.keepalive
+        own = self.backend.model_data
         return own[1] if own is not None else None
 
     def __getstate__(self):

@@ -335,7 +335,7 @@ def protocol(cfg, learner):
     """Up to ``episodes`` (5000) trials from random starts; the run succeeds on the first
     trial that balances ``max_steps`` (120,000). Metrics: trials (up to and including the
     successful one; 5000 for a failed run), failed, steps (all steps of the run)."""
-    from bqlmj.loop import UNTIL_SURVIVAL
+    from bqlmj.kernel import UNTIL_SURVIVAL
 
     trials = learner.phase("learn", cfg.episodes, rule=UNTIL_SURVIVAL)
     failed = bool(trials.terminated[-1])

@@ -179,7 +179,7 @@ def protocol(cfg, learner):
     cell (an episode cut off by ``max_steps`` is not an arrival; at most 10x as many
     episodes as arrivals are run); then ``test``. Metrics: LE (mean steps per learning
     episode), cumulative (mean return per learning episode), and ``test``'s."""
-    from bqlmj.loop import UNTIL_TERMINATIONS
+    from bqlmj.kernel import UNTIL_TERMINATIONS
 
     learn = learner.phase("learn", 10 * cfg.episodes, rule=UNTIL_TERMINATIONS, target=cfg.episodes)
     return {"LE": float(learn.steps.mean()), "cumulative": float(learn.returns.mean()), **test(cfg, learner)}, learn

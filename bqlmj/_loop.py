@@ -1,5 +1,5 @@
-# The compiled learning loop, as a template: bqlmj.loop.kernel() copies this file under a
-# header that binds, for one (task step, method, backward) combination,
+# The compiled learning loop, as a template: bqlmj.kernel.build() copies this file with its
+# BINDINGS line replaced by one that binds, for one (task step, method, backward) combination,
 #
 #   STEP(state, action, p) -> (reward, terminated)   the task's dynamics under one physics
 #   OBSERVE(state) -> tabular index                   the task's discretizer
@@ -9,11 +9,12 @@
 #   BACKWARD                                          backward Q-learning's replay (Eq. 11)
 #   JIT                                               numba.njit, cached on disk when it can be
 #
-# so that numba compiles each combination with direct calls and caches it by this file's
-# path. It is never imported as it stands.
+# so that numba compiles each combination with direct calls and caches it by that copy's
+# path. Line k of every copy is line k of this file: a traceback or a numba error that names
+# a line of a kernel in the cache names this file's line. It is never imported as it stands.
 import math
 
-from bqlmj.loop import (
+from bqlmj.kernel import (
     FAULT,
     FAULT_Q,
     FAULT_STATE,
@@ -32,8 +33,10 @@ from bqlmj.loop import (
 from bqlmj.methods.backward import replay
 from bqlmj.methods.common import greedy
 
+STEP = OBSERVE = SENSE = RESET = TEMPERATURE = SELECT = UPDATE = ON_POLICY = BACKWARD = JIT = None  # BINDINGS
 
-@JIT  # noqa: F821 (bound by the header)
+
+@JIT
 def run_episode(run, p, ph, T, t, trace):
     """Run one episode from ``run.state`` (changed in place); returns (steps, return, terminated).
 
@@ -42,16 +45,16 @@ def run_episode(run, p, ph, T, t, trace):
     nothing changes and the greedy policy acts (or, with ``ph.explore``, the method's own
     selection at temperature ``T``). Row i of ``trace`` (when it has that many rows)
     receives the state before step i, then the action, reward, temperature, TD error
-    and tabular index of that step (``loop.TR_*``). A non-finite state, reward, Q-value or
+    and tabular index of that step (``kernel.TR_*``). A non-finite state, reward, Q-value or
     temperature stops the episode and is recorded in ``run.status`` (FAULT and its step);
     so does ``run.stop[0]`` set by another thread (FAULT_STOPPED).
     """
     state, Q, hp, ms, rng, w, M = run.state, run.Q, run.hp, run.ms, run.rng, run.w, run.M
     learn, explore = ph.learn, ph.explore
     dim = state.shape[0]
-    s = OBSERVE(SENSE(state, p))  # noqa: F821
+    s = OBSERVE(SENSE(state, p))
     if explore:
-        a, T_used = SELECT(hp, Q, s, s, T, ms, w, rng)  # noqa: F821
+        a, T_used = SELECT(hp, Q, s, s, T, ms, w, rng)
     else:
         a, T_used = greedy(Q[s]), 0.0
     n = 0
@@ -67,31 +70,31 @@ def run_episode(run, p, ph, T, t, trace):
         if n < trace.shape[0]:
             for i in range(dim):
                 trace[n, i] = state[i]
-        r, terminal = STEP(state, a, p)  # noqa: F821
+        r, terminal = STEP(state, a, p)
         if not finite_state(state, r):
             fault(run.status, FAULT_STATE, n)
             return n + 1, ret, terminal
-        s2 = OBSERVE(SENSE(state, p))  # noqa: F821
+        s2 = OBSERVE(SENSE(state, p))
         ret += r
         delta = 0.0
         a2, T_next = 0, T_used
         if learn:
-            if ON_POLICY:  # noqa: F821 (Algorithm 2: choose a_{t+1}, then update)
+            if ON_POLICY:  # Algorithm 2: choose a_{t+1}, then update
                 if not terminal:
-                    a2, T_next = SELECT(hp, Q, s2, s, T, ms, w, rng)  # noqa: F821
-                delta = UPDATE(hp, Q, s, a, r, s2, a2, terminal, t, ms)  # noqa: F821
+                    a2, T_next = SELECT(hp, Q, s2, s, T, ms, w, rng)
+                delta = UPDATE(hp, Q, s, a, r, s2, a2, terminal, t, ms)
             else:  # Algorithm 1: update, then choose from the updated table
-                delta = UPDATE(hp, Q, s, a, r, s2, a2, terminal, t, ms)  # noqa: F821
+                delta = UPDATE(hp, Q, s, a, r, s2, a2, terminal, t, ms)
                 if not terminal:
-                    a2, T_next = SELECT(hp, Q, s2, s, T, ms, w, rng)  # noqa: F821
+                    a2, T_next = SELECT(hp, Q, s2, s, T, ms, w, rng)
             if not math.isfinite(Q[s, a]):
                 fault(run.status, FAULT_Q, n)
                 return n + 1, ret, terminal
-            if BACKWARD:  # noqa: F821 (Eq. 10)
+            if BACKWARD:  # Eq. 10
                 M.s[n], M.a[n], M.r[n], M.s2[n], M.terminal[n] = s, a, r, s2, terminal
         elif explore:
             if not terminal:
-                a2, T_next = SELECT(hp, Q, s2, s, T, ms, w, rng)  # noqa: F821
+                a2, T_next = SELECT(hp, Q, s2, s, T, ms, w, rng)
         else:
             a2 = greedy(Q[s2])
         if n < trace.shape[0]:
@@ -104,28 +107,28 @@ def run_episode(run, p, ph, T, t, trace):
         if terminal:
             break
         s, a, T_used = s2, a2, T_next
-    if BACKWARD and learn and (terminal or run.replay.cutoff):  # noqa: F821
+    if BACKWARD and learn and (terminal or run.replay.cutoff):
         replay(run.replay, Q, M, n)
     return n, ret, terminal
 
 
-@JIT  # noqa: F821
+@JIT
 def run_phase(run, p, ph, starts, ep0, ep1, count, out, trace):
-    """Episodes ep0 .. ep1-1 of a learning or test phase ``ph`` (a ``loop.PhaseSpec``).
+    """Episodes ep0 .. ep1-1 of a learning or test phase ``ph`` (a ``kernel.PhaseSpec``).
 
     Episode k starts from ``starts[k]`` if ``starts`` has rows, else from RESET; it runs at
     TEMPERATURE(hp, k) (a test phase at ``ph.test_t``) and writes out.steps[k],
     out.returns[k], out.terminated[k]; ``count`` (carried in and out) counts terminated
     episodes. ``trace`` goes to episode ep0 only. Returns (next episode, count, whether
-    the phase is over: its stopping rule ``loop.phase_over`` or a fault ended it).
+    the phase is over: its stopping rule ``kernel.phase_over`` or a fault ended it).
     """
     no_trace = trace[:0]
     for k in range(ep0, ep1):
         if starts.shape[0] > 0:
             run.state[:] = starts[k]
         else:
-            RESET(run.rng, run.state)  # noqa: F821
-        T = TEMPERATURE(run.hp, k) if ph.learn else ph.test_t  # noqa: F821
+            RESET(run.rng, run.state)
+        T = TEMPERATURE(run.hp, k) if ph.learn else ph.test_t
         n, ret, term = run_episode(run, p, ph, T, k + 1, trace if k == ep0 else no_trace)
         out.steps[k], out.returns[k], out.terminated[k] = n, ret, term
         if run.status[FAULT] != 0:

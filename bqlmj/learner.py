@@ -18,7 +18,7 @@ import numpy as np
 
 from bqlmj import methods, tasks
 from bqlmj.config import Config
-from bqlmj.loop import (
+from bqlmj.kernel import (
     ALL_EPISODES,
     FAULT,
     FAULT_STEP,
@@ -29,7 +29,7 @@ from bqlmj.loop import (
     Phase,
     PhaseSpec,
     Run,
-    kernel,
+    build,
 )
 from bqlmj.methods.backward import memory, replay_params
 from bqlmj.tasks import Task
@@ -78,7 +78,7 @@ class Learner:
             status=np.zeros(2, np.int64),
             stop=STOP,
         )
-        self.kernel = kernel(task.step, task.observe, task.reset, self.method, backward, task.sense)
+        self.kernel = build(task.step, task.observe, task.reset, self.method, backward, task.sense)
         self.backward = backward
         self.no_trace = np.zeros((0, task.state_dim + TRACE_EXTRA))
         self.learned = 0  # learning episodes run so far: the test phase acts at the last one's T
@@ -88,7 +88,7 @@ class Learner:
         return self.run.Q
 
     def phase(self, kind: str, n: int, starts=None, learn=True, max_steps=None, rule=ALL_EPISODES, target=0) -> Phase:
-        """Up to n episodes (see ``_kernel.run_phase``), compiled in chunks of at most CHUNK
+        """Up to n episodes (see ``_loop.run_phase``), compiled in chunks of at most CHUNK
         episodes so that Python (Ctrl-C, SIGTERM) gets control back often; recorded episodes
         are traced one at a time. Raises NumericalFault, Stopped or the physics' fault."""
         t, max_steps = self.task, max_steps or self.cfg.max_steps
@@ -137,7 +137,7 @@ class NumericalFault(ArithmeticError):
 
 
 class Stopped(Exception):
-    """The run was stopped from outside (``loop.STOP``): Ctrl-C or SIGTERM."""
+    """The run was stopped from outside (``kernel.STOP``): Ctrl-C or SIGTERM."""
 
 
 def run(
