@@ -111,18 +111,20 @@ def test_boltzmann_frequencies_match_eq2():
     q = np.array([0.0, 0.5, 1.0, -1.0, 2.0])
     T = 0.7
     rng = np.random.default_rng(11)
-    w = np.empty(5)
     n = 40_000
-    counts = np.bincount([boltzmann(q, T, w, rng) for _ in range(n)], minlength=5)
-    p = np.exp(q / T) / np.exp(q / T).sum()
-    chi2 = float(((counts - n * p) ** 2 / (n * p)).sum())
-    assert chi2 < 18.47  # chi-square, 4 degrees of freedom, p = 0.001
+    for k, bound in ((5, 18.47), (4, 16.27), (3, 13.82), (2, 10.83)):  # chi-square, k - 1 dof, p = 0.001
+        counts = np.bincount([boltzmann(q[:k], T, rng) for _ in range(n)], minlength=k)
+        p = np.exp(q[:k] / T) / np.exp(q[:k] / T).sum()
+        chi2 = float(((counts - n * p) ** 2 / (n * p)).sum())
+        assert chi2 < bound, k
+    with pytest.raises(ValueError, match="at most 5 actions"):
+        boltzmann(np.zeros(6), T, rng)
 
 
 def test_boltzmann_cannot_overflow():
-    rng, w = np.random.default_rng(0), np.empty(3)
-    assert {boltzmann(np.array([1e3, 0.0, -1e3]), 1e-4, w, rng) for _ in range(100)} == {0}
-    assert {boltzmann(np.array([1e300, 1e300, -1e300]), 1e-3, w, rng) for _ in range(200)} == {0, 1}
+    rng = np.random.default_rng(0)
+    assert {boltzmann(np.array([1e3, 0.0, -1e3]), 1e-4, rng) for _ in range(100)} == {0}
+    assert {boltzmann(np.array([1e300, 1e300, -1e300]), 1e-3, rng) for _ in range(200)} == {0, 1}
 
 
 def test_sa_q_metropolis_choice():

@@ -116,55 +116,79 @@ def row_min(Q, s):
     return low
 
 
+MAX_ACTIONS = 5  # the most actions Eq. (2)'s draw takes (the tasks have 2 to 5)
+
+
 @njit(inline="always", _nrt=False)
-def _boltzmann(q, T, w, rng, n):
-    # The one uniform is drawn first: after it, no call lies between the weights' stores to
-    # ``w`` and their loads, so the compiler keeps them in registers (the same number as
-    # drawing it after the sum: nothing else draws from ``rng`` here).
+def _boltzmann(q, T, rng, n):
+    # The weights are five locals, written out, not an array or a helper's tuples: so the
+    # compiler keeps them in registers, and with n a constant the guards fold away (a scratch
+    # array made a cart-pole step 0.72x of analysis/yardsticks.py's). The zeros past n change
+    # no bit of the sum. One uniform, drawn first.
     r = rng.random()
     qmax = q[0]
     for i in range(1, n):
         qmax = max(qmax, q[i])
     inv_t = 1.0 / T
-    total = 0.0
-    last = 0
-    for i in range(n):
-        z = (q[i] - qmax) * inv_t
+    w0 = w1 = w2 = w3 = w4 = 0.0
+    last = 0  # the last action with a weight
+    z = (q[0] - qmax) * inv_t
+    if z > UNDERFLOW:
+        w0 = math.exp(z)
+    if n > 1:
+        z = (q[1] - qmax) * inv_t
         if z > UNDERFLOW:
-            w[i] = math.exp(z)
-            last = i
-        else:
-            w[i] = 0.0
-        total += w[i]
-    u = r * total
-    acc = 0.0
-    for i in range(last):
-        acc += w[i]
-        if u < acc:
-            return i
+            w1, last = math.exp(z), 1
+    if n > 2:
+        z = (q[2] - qmax) * inv_t
+        if z > UNDERFLOW:
+            w2, last = math.exp(z), 2
+    if n > 3:
+        z = (q[3] - qmax) * inv_t
+        if z > UNDERFLOW:
+            w3, last = math.exp(z), 3
+    if n > 4:
+        z = (q[4] - qmax) * inv_t
+        if z > UNDERFLOW:
+            w4, last = math.exp(z), 4
+    u = r * ((((w0 + w1) + w2) + w3) + w4)
+    acc = w0  # the first action, before the last, whose cumulative weight passes u
+    if last > 0 and u < acc:
+        return 0
+    acc += w1
+    if last > 1 and u < acc:
+        return 1
+    acc += w2
+    if last > 2 and u < acc:
+        return 2
+    acc += w3
+    if last > 3 and u < acc:
+        return 3
     return last
 
 
 @hot
-def boltzmann(q, T, w, rng):
-    """Draw an action with Pr(a) = exp(Q(s,a)/T) / sum_k exp(Q(s,k)/T), Eq. (2).
+def boltzmann(q, T, rng):
+    """Draw an action with Pr(a) = exp(Q(s,a)/T) / sum_k exp(Q(s,k)/T), Eq. (2), for up to
+    ``MAX_ACTIONS`` actions.
 
-    Computed as exp((Q - max Q)/T) so it cannot overflow; ``w`` is scratch space of
-    the size of ``q``; one uniform draw from ``rng`` per call. The tasks' action counts
-    (3, 4, 5) are passed to the one body as constants, so that its loops are unrolled
-    (7% of a cart-pole step, measured by analysis/bench.py).
+    Computed as exp((Q - max Q)/T) so it cannot overflow; one uniform draw from ``rng`` per
+    call. The action counts 3, 4 and 5 reach the one body as constants, so that its loops
+    unroll and its guards fold away.
     """
     n = q.shape[0]
     if n == 5:
-        return _boltzmann(q, T, w, rng, 5)
+        return _boltzmann(q, T, rng, 5)
     if n == 4:
-        return _boltzmann(q, T, w, rng, 4)
+        return _boltzmann(q, T, rng, 4)
     if n == 3:
-        return _boltzmann(q, T, w, rng, 3)
-    return _boltzmann(q, T, w, rng, n)
+        return _boltzmann(q, T, rng, 3)
+    if n > MAX_ACTIONS:
+        raise ValueError("Eq. (2)'s draw takes at most 5 actions")
+    return _boltzmann(q, T, rng, n)
 
 
 @hot
 def boltzmann_select(hp, Q, s, s_prev, T, ms, w, rng):
     """Eq. (2) at the episode's temperature T: (action, T)."""
-    return boltzmann(Q[s], T, w, rng), T
+    return boltzmann(Q[s], T, rng), T

@@ -114,7 +114,7 @@ def select(hp, Q, s, s_prev, T, ms, w, rng):
     b[E] = e
     b[LOG_T] = log_t
     T = math.exp(log_t)
-    return boltzmann(Q[s], T, w, rng), T
+    return boltzmann(Q[s], T, rng), T
 
 
 @hot
