@@ -131,8 +131,17 @@ def test_the_progress_bar_shows_the_running_runs_trials(tmp_path):
             "equations",
             "--integrator",
             "explicit",
+            # T = 1 throughout: nearly random actions, so no trial balances and each run lasts
+            # its 300,000 trials (~2 s), well past the bar's 0.5 s refresh, however fast the
+            # loop (3,000 trials of the default T became too fast to be seen running).
             "--episodes",
-            "3000",
+            "300000",
+            "--t0",
+            "1",
+            "--t-min",
+            "1",
+            "--t-decay",
+            "1",
             "--no-record",
             "--out",
             str(tmp_path),
