@@ -9,6 +9,7 @@ setting by hand.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Callable
@@ -46,36 +47,33 @@ class Setting:
             raise ValueError(f"{self.name} must be {KINDS[kind]}, got {value!r}")
         if self.choices is not None and value not in self.choices:
             raise ValueError(f"{self.name} must be one of {', '.join(map(str, self.choices))}, got {value!r}")
+        if not self.within:
+            return
+        inside, words = _interval(self.within)
         try:
-            inside = not self.within or _inside(self.within)(value)
+            ok = inside(value)
         except OverflowError:  # an integer beyond any float
-            inside = False
-        if not inside:
-            raise ValueError(f"{self.name} must be {_say(self.within)}, got {value!r}")
+            ok = False
+        if not ok:
+            raise ValueError(f"{self.name} must be {words}, got {value!r}")
 
 
-def _say(within: str) -> str:
+@functools.cache
+def _interval(within: str) -> tuple[Callable[[Any], bool], str]:
+    """The test of an interval written as in ``Setting.within``, and its words for an error
+    ("in (0, 1]", "> 0 and finite", "an integer in 1..10,000,000"), read once per interval."""
     if within == "finite":
-        return "finite"
-    if ".." in within:
-        low, high = within.split("..")
-        return f"an integer in {int(low):,}..{int(high):,}" if int(low) >= 1 else f"in {int(low):,}..{int(high):,}"
-    if within.endswith("inf)"):
-        return f"{'>' if within[0] == '(' else '>='} {within[1:].split(',')[0].strip()} and finite"
-    return f"in {within}"
-
-
-def _inside(within: str) -> Callable[[Any], bool]:
-    """The test of an interval written as in ``Setting.within``."""
-    if within == "finite":
-        return math.isfinite
+        return math.isfinite, "finite"
     if ".." in within:
         low, high = (int(x) for x in within.split(".."))
-        return lambda v: low <= v <= high
-    low, high = (float(x) for x in within[1:-1].split(","))
+        words = f"{'an integer in' if low >= 1 else 'in'} {low:,}..{high:,}"
+        return (lambda v: low <= v <= high), words
+    left, right = (x.strip() for x in within[1:-1].split(","))
+    low, high = float(left), float(right)
     above = (lambda v: v > low) if within[0] == "(" else (lambda v: v >= low)
     below = (lambda v: v < high) if within[-1] == ")" else (lambda v: v <= high)
-    return lambda v: math.isfinite(v) and above(v) and below(v)
+    words = f"{'>' if within[0] == '(' else '>='} {left} and finite" if right == "inf" else f"in {within}"
+    return (lambda v: math.isfinite(v) and above(v) and below(v)), words
 
 
 def union(groups, where: str = "") -> dict[str, Setting]:

@@ -117,6 +117,7 @@ def row_min(Q, s):
 
 
 MAX_ACTIONS = 5  # the most actions Eq. (2)'s draw takes (the tasks have 2 to 5)
+_TOO_MANY_ACTIONS = f"Eq. (2)'s draw takes at most {MAX_ACTIONS} actions"
 
 
 @njit(inline="always", _nrt=False)
@@ -184,7 +185,7 @@ def boltzmann(q, T, rng):
     if n == 3:
         return _boltzmann(q, T, rng, 3)
     if n > MAX_ACTIONS:
-        raise ValueError("Eq. (2)'s draw takes at most 5 actions")
+        raise ValueError(_TOO_MANY_ACTIONS)
     return _boltzmann(q, T, rng, n)
 
 
