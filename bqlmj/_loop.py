@@ -7,6 +7,8 @@
 #   RESET(rng, state)                                 a random start, in place
 #   TEMPERATURE, SELECT, UPDATE, ON_POLICY            the method (bqlmj.methods)
 #   BACKWARD                                          backward Q-learning's replay (Eq. 11)
+#   DIM                                               the task's state dimension (a constant,
+#                                                     so the loops over the state unroll)
 #   JIT                                               numba.njit, cached on disk when it can be
 #
 # so that numba compiles each combination with direct calls and caches it by that copy's
@@ -33,7 +35,7 @@ from bqlmj.kernel import (
 from bqlmj.methods.backward import replay
 from bqlmj.methods.common import greedy
 
-STEP = OBSERVE = SENSE = RESET = TEMPERATURE = SELECT = UPDATE = ON_POLICY = BACKWARD = JIT = None  # BINDINGS
+STEP = OBSERVE = SENSE = RESET = TEMPERATURE = SELECT = UPDATE = ON_POLICY = BACKWARD = DIM = JIT = None  # BINDINGS
 
 
 @JIT
@@ -49,12 +51,11 @@ def run_episode(run, p, ph, T, t, trace):
     temperature stops the episode and is recorded in ``run.status`` (FAULT and its step);
     so does ``run.stop[0]`` set by another thread (FAULT_STOPPED).
     """
-    state, Q, hp, ms, rng, w, M = run.state, run.Q, run.hp, run.ms, run.rng, run.w, run.M
+    state, Q, hp, ms, rng, M = run.state, run.Q, run.hp, run.ms, run.rng, run.M
     learn, explore = ph.learn, ph.explore
-    dim = state.shape[0]
     s = OBSERVE(SENSE(state, p))
     if explore:
-        a, T_used = SELECT(hp, Q, s, s, T, ms, w, rng)
+        a, T_used = SELECT(hp, Q, s, s, T, ms, rng)
     else:
         a, T_used = greedy(Q[s]), 0.0
     n = 0
@@ -68,10 +69,10 @@ def run_episode(run, p, ph, T, t, trace):
             fault(run.status, FAULT_TEMPERATURE, n)
             return n, ret, terminal
         if n < trace.shape[0]:
-            for i in range(dim):
+            for i in range(DIM):
                 trace[n, i] = state[i]
         r, terminal = STEP(state, a, p)
-        if not finite_state(state, r):
+        if not finite_state(state, r, DIM):
             fault(run.status, FAULT_STATE, n)
             return n + 1, ret, terminal
         s2 = OBSERVE(SENSE(state, p))
@@ -81,34 +82,34 @@ def run_episode(run, p, ph, T, t, trace):
         if learn:
             if ON_POLICY:  # Algorithm 2: choose a_{t+1}, then update
                 if not terminal:
-                    a2, T_next = SELECT(hp, Q, s2, s, T, ms, w, rng)
+                    a2, T_next = SELECT(hp, Q, s2, s, T, ms, rng)
                 delta = UPDATE(hp, Q, s, a, r, s2, a2, terminal, t, ms)
             else:  # Algorithm 1: update, then choose from the updated table
                 delta = UPDATE(hp, Q, s, a, r, s2, a2, terminal, t, ms)
                 if not terminal:
-                    a2, T_next = SELECT(hp, Q, s2, s, T, ms, w, rng)
+                    a2, T_next = SELECT(hp, Q, s2, s, T, ms, rng)
             if not math.isfinite(Q[s, a]):
                 fault(run.status, FAULT_Q, n)
                 return n + 1, ret, terminal
             if BACKWARD:  # Eq. 10
-                M.s[n], M.a[n], M.r[n], M.s2[n], M.terminal[n] = s, a, r, s2, terminal
+                M.s[n], M.a[n], M.r[n], M.s2[n] = s, a, r, s2
         elif explore:
             if not terminal:
-                a2, T_next = SELECT(hp, Q, s2, s, T, ms, w, rng)
+                a2, T_next = SELECT(hp, Q, s2, s, T, ms, rng)
         else:
             a2 = greedy(Q[s2])
         if n < trace.shape[0]:
-            trace[n, dim + TR_ACTION] = a
-            trace[n, dim + TR_REWARD] = r
-            trace[n, dim + TR_TEMP] = T_used
-            trace[n, dim + TR_DELTA] = delta
-            trace[n, dim + TR_INDEX] = s
+            trace[n, DIM + TR_ACTION] = a
+            trace[n, DIM + TR_REWARD] = r
+            trace[n, DIM + TR_TEMP] = T_used
+            trace[n, DIM + TR_DELTA] = delta
+            trace[n, DIM + TR_INDEX] = s
         n += 1
         if terminal:
             break
         s, a, T_used = s2, a2, T_next
     if BACKWARD and learn and (terminal or run.replay.cutoff):
-        replay(run.replay, Q, M, n)
+        replay(run.replay, Q, M, n, terminal)
     return n, ret, terminal
 
 
@@ -122,6 +123,8 @@ def run_phase(run, p, ph, starts, ep0, ep1, count, out, trace):
     episodes. ``trace`` goes to episode ep0 only. Returns (next episode, count, whether
     the phase is over: its stopping rule ``kernel.phase_over`` or a fault ended it).
     """
+    if run.state.shape[0] != DIM:
+        raise ValueError("run.state does not have the DIM entries this kernel was built for")
     no_trace = trace[:0]
     for k in range(ep0, ep1):
         if starts.shape[0] > 0:

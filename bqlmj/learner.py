@@ -74,11 +74,10 @@ class Learner:
             M=memory(cfg.max_steps if backward else 0),
             replay=replay_params(cfg),
             rng=rng,
-            w=np.empty(task.n_actions),
             status=np.zeros(2, np.int64),
             stop=STOP,
         )
-        self.kernel = build(task.step, task.observe, task.reset, self.method, backward, task.sense)
+        self.kernel = build(task.step, task.observe, task.reset, self.method, backward, task.state_dim, task.sense)
         self.backward = backward
         self.no_trace = np.zeros((0, task.state_dim + TRACE_EXTRA))
         self.learned = 0  # learning episodes run so far: the test phase acts at the last one's T

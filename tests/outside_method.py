@@ -33,7 +33,7 @@ def temperature(hp, episode):
 
 
 @hot
-def select(hp, Q, s, s_prev, T, ms, w, rng):
+def select(hp, Q, s, s_prev, T, ms, rng):
     """A uniformly random action with probability epsilon, else the greedy one."""
     if rng.random() < hp.epsilon:
         return int(rng.random() * Q.shape[1]), T

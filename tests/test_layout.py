@@ -165,13 +165,22 @@ def test_a_corrupted_kernel_file_is_rewritten(tmp_path, monkeypatch):
     monkeypatch.setattr(kernel, "_LOADED", {})
     task = make_task("cliffwalk")
     m, _ = methods.get("q")
-    k = kernel.build(task.step, task.observe, task.reset, m, False)
+    k = kernel.build(task.step, task.observe, task.reset, m, False, task.state_dim)
     path = k.__file__
     text = open(path).read()
     open(path, "w").write(text[: len(text) // 2])  # a torn write
     kernel._LOADED.clear()
-    k2 = kernel.build(task.step, task.observe, task.reset, m, False)
+    k2 = kernel.build(task.step, task.observe, task.reset, m, False, task.state_dim)
     assert open(k2.__file__).read() == text
+
+
+def test_a_kernel_refuses_a_state_of_another_dimension():
+    # The kernel unrolls its loops over the state to the task's DIM; a run whose state has
+    # other entries would be read past its end, so run_phase refuses it before stepping.
+    learner = Learner(default_config("cartpole", "q", episodes=1), make_task("cartpole"), np.random.default_rng(0))
+    learner.run = learner.run._replace(state=np.zeros(2))
+    with pytest.raises(ValueError, match="DIM entries"):
+        learner.phase("learn", 1)
 
 
 # --- safety by construction ----------------------------------------------------------------

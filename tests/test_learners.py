@@ -93,18 +93,17 @@ def test_backward_replay_eq11_runs_last_to_first():
     cfg = default_config("cliffwalk", "bq-q")
     rp = Replay(cfg.alpha_b, cfg.gamma_b, False)  # alpha_b 0.5, gamma_b 0.95
     Q = np.zeros((3, 2))
-    M = Memory(
-        np.array([0, 1, 2]),
-        np.array([1, 0, 1]),
-        np.array([-1.0, -1.0, 10.0]),
-        np.array([1, 2, 2]),
-        np.array([False, False, True]),
-    )
-    replay(rp, Q, M, 3)
+    M = Memory(np.array([0, 1, 2]), np.array([1, 0, 1]), np.array([-1.0, -1.0, 10.0]), np.array([1, 2, 2]))
+    replay(rp, Q, M, 3, True)
     assert Q[2, 1] == pytest.approx(5.0)  # j = 3: 0.5 * 10
     assert Q[1, 0] == pytest.approx(0.5 * (-1 + 0.95 * 5.0))  # j = 2 sees the updated Q(s3)
     assert Q[0, 1] == pytest.approx(0.5 * (-1 + 0.95 * 1.875))  # j = 1
     # Forward order would have given Q[0, 1] = -0.5: the order is what makes it backward.
+    for terminated, last in ((True, 5.0), (False, 0.5 * (10.0 + 0.95 * 4.0))):
+        Q = np.zeros((3, 2))
+        Q[2, 0] = 4.0  # max_a Q(s_3, a): bootstrapped only when the episode was cut off
+        replay(rp, Q, M, 3, terminated)
+        assert Q[2, 1] == pytest.approx(last), terminated
 
 
 def test_boltzmann_frequencies_match_eq2():
@@ -130,9 +129,9 @@ def test_boltzmann_cannot_overflow():
 def test_sa_q_metropolis_choice():
     m, hp = hyper("sa-q")
     Q = np.array([[1.0, 0.0]])
-    rng, w, ms = np.random.default_rng(5), np.empty(2), m.new_state(hp, 1)
+    rng, ms = np.random.default_rng(5), m.new_state(hp, 1)
     n = 20_000
-    picks = np.array([m.select(hp, Q, 0, 0, 1.0, ms, w, rng)[0] for _ in range(n)])
+    picks = np.array([m.select(hp, Q, 0, 0, 1.0, ms, rng)[0] for _ in range(n)])
     # a_p = 0 (greedy); a_r = 1 with prob 1/2 and is kept with prob exp((0 - 1) / T).
     p = 0.5 * math.exp(-1.0)
     assert abs(picks.mean() - p) < 4 * math.sqrt(p * (1 - p) / n)

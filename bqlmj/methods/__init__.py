@@ -19,8 +19,7 @@ default, range, help, equation), its parameters and per-run state (NamedTuples b
 (``bqlmj/_loop.py``) calls:
 
 - ``temperature(hp, episode) -> T`` for learning episode ``episode`` (from 0);
-- ``select(hp, Q, s, s_prev, T, ms, w, rng) -> (action, T used)`` (``w``: scratch, one
-  float per action, for a method that needs it; ``ms``: the method's state);
+- ``select(hp, Q, s, s_prev, T, ms, rng) -> (action, T used)`` (``ms``: the method's state);
 - ``update(hp, Q, s, a, r, s2, a2, terminal, t, ms) -> TD error`` (``t``: the episode from 1).
 
 Off-policy methods update Q and then choose the next action from the updated table

@@ -29,22 +29,18 @@ SETTINGS = (
 
 
 class Memory(NamedTuple):
-    """Preallocated record M of Eq. (10): one row per step of an episode."""
+    """Preallocated record M of Eq. (10): (s_t, a_t, r_t, s_{t+1}), one row per step of an
+    episode. Only an episode's last transition can be terminal, so the record needs no flag."""
 
     s: np.ndarray
     a: np.ndarray
     r: np.ndarray
     s2: np.ndarray
-    terminal: np.ndarray
 
 
 def memory(capacity: int) -> Memory:
     return Memory(
-        np.zeros(capacity, np.int64),
-        np.zeros(capacity, np.int64),
-        np.zeros(capacity),
-        np.zeros(capacity, np.int64),
-        np.zeros(capacity, np.bool_),
+        np.zeros(capacity, np.int64), np.zeros(capacity, np.int64), np.zeros(capacity), np.zeros(capacity, np.int64)
     )
 
 
@@ -59,9 +55,10 @@ def replay_params(cfg) -> Replay:
 
 
 @hot
-def replay(rp, Q, M, n):
-    """Eq. (11) over the episode's n transitions, last to first."""
+def replay(rp, Q, M, n, terminated):
+    """Eq. (11) over the episode's n transitions, last to first; with ``terminated`` the
+    last one reached a terminal state (its max_a Q(s_{j+1}, a) is 0)."""
     for j in range(n - 1, -1, -1):
         s, a = M.s[j], M.a[j]
-        nxt = 0.0 if M.terminal[j] else row_max(Q, M.s2[j])
+        nxt = 0.0 if terminated and j == n - 1 else row_max(Q, M.s2[j])
         Q[s, a] += rp.alpha_b * (M.r[j] + rp.gamma_b * nxt - Q[s, a])

@@ -190,6 +190,6 @@ def boltzmann(q, T, rng):
 
 
 @hot
-def boltzmann_select(hp, Q, s, s_prev, T, ms, w, rng):
+def boltzmann_select(hp, Q, s, s_prev, T, ms, rng):
     """Eq. (2) at the episode's temperature T: (action, T)."""
     return boltzmann(Q[s], T, rng), T

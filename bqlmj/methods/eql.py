@@ -102,7 +102,7 @@ def fuzzy_log_t(qtilde, dv, e, hp):
 
 
 @hot
-def select(hp, Q, s, s_prev, T, ms, w, rng):
+def select(hp, Q, s, s_prev, T, ms, rng):
     """Eq. (2) at the fuzzy balancer's T for state s (s_prev: the state before it);
     advances E (Eq. 7) and log T. The episode's T is not used."""
     b = ms.balancer

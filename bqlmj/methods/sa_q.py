@@ -18,7 +18,7 @@ from bqlmj.methods.q import update
 
 
 @hot
-def select(hp, Q, s, s_prev, T, ms, w, rng):
+def select(hp, Q, s, s_prev, T, ms, rng):
     """Algorithm 4: a_r uniform, a_p greedy; a_r if U < exp((Q(s,a_r) - Q(s,a_p)) / T)."""
     a_r = int(rng.random() * Q.shape[1])
     a_p = greedy(Q[s])
