@@ -255,6 +255,41 @@ def vector_rates(n: int = 1024, seconds: float = 3.0) -> dict[str, float]:
     return rates
 
 
+def cos_costs(n: int = 1024, seconds: float = 1.0) -> dict[str, float]:
+    """Nanoseconds per ``cos(3 x)``, x ~ U(-0.7, 0.5) (where the vector mountain cars are),
+    over n arguments at a time: compiled (libm) on the same n each call, on 64 fresh sets
+    in turn, and on fresh sets sorted; numpy's ``np.cos`` on fresh sets. What bounds the
+    vector mountain car: libm's cos branches on its argument's range, and the branches
+    mispredict when the arguments change."""
+    from numba import njit
+
+    @njit
+    def cos3(x, out):
+        for i in range(x.shape[0]):
+            out[i] = math.cos(3.0 * x[i])
+
+    rng = np.random.default_rng(0)
+    fresh = [rng.uniform(-0.7, 0.5, n) for _ in range(64)]
+    ordered = [np.sort(x) for x in fresh]
+    out = np.empty(n)
+    ways = {
+        "compiled, the same arguments": lambda k: cos3(fresh[0], out),
+        "compiled, fresh arguments": lambda k: cos3(fresh[k % 64], out),
+        "compiled, fresh arguments sorted": lambda k: cos3(ordered[k % 64], out),
+        "numpy np.cos, fresh arguments": lambda k: np.cos(3.0 * fresh[k % 64], out=out),
+    }
+    best = dict.fromkeys(ways, math.inf)
+    for _ in range(3):
+        for name, f in ways.items():
+            f(0)
+            k, t0 = 0, time.perf_counter()
+            while time.perf_counter() - t0 < seconds / 3:
+                f(k)
+                k += 1
+            best[name] = min(best[name], (time.perf_counter() - t0) / (k * n) * 1e9)
+    return best
+
+
 def print_vector(seconds):
     r = vector_rates(seconds=seconds)
     print("N = 1024 envs, random actions, env steps/s (best of 3 alternating)")
@@ -266,6 +301,9 @@ def print_vector(seconds):
         f"{cp / r['SyncVectorEnv of bqlmj cart-poles']:.0f}x SyncVectorEnv (target >= 2x Gymnasium's)"
     )
     print(f"  mountain car: {mc / r['numpy mountain cars (bench)']:.2f}x the numpy vectorization (target >= 2x)")
+    print("cos(3 x) over 1024 arguments at a time, ns each (best of 3 alternating):")
+    for name, ns in cos_costs().items():
+        print(f"  {name:<40}{ns:>8.1f} ns")
 
 
 def row_overhead(sizes=(100, 1000, 10_000), executor="local", workers=2) -> list[tuple[int, float]]:
