@@ -39,8 +39,9 @@ STEP = OBSERVE = SENSE = RESET = TEMPERATURE = SELECT = UPDATE = ON_POLICY = BAC
 
 
 @JIT
-def run_episode(run, p, ph, T, t, trace):
-    """Run one episode from ``run.state`` (changed in place); returns (steps, return, terminated).
+def run_episode(run, rng, p, ph, T, t, trace):
+    """Run one episode from ``run.state`` (changed in place), drawing from ``rng``; returns
+    (steps, return, terminated).
 
     With ``ph.learn`` the method acts and updates (and, BACKWARD, records the episode and
     replays it if it terminated -- or was cut off, with ``run.replay.cutoff``); without it
@@ -51,7 +52,7 @@ def run_episode(run, p, ph, T, t, trace):
     temperature stops the episode and is recorded in ``run.status`` (FAULT and its step);
     so does ``run.stop[0]`` set by another thread (FAULT_STOPPED).
     """
-    state, Q, hp, ms, rng, M = run.state, run.Q, run.hp, run.ms, run.rng, run.M
+    state, Q, hp, ms, M = run.state, run.Q, run.hp, run.ms, run.M
     learn, explore = ph.learn, ph.explore
     s = OBSERVE(SENSE(state, p))
     if explore:
@@ -114,7 +115,7 @@ def run_episode(run, p, ph, T, t, trace):
 
 
 @JIT
-def run_phase(run, p, ph, starts, ep0, ep1, count, out, trace):
+def run_phase(run, rng, p, ph, starts, ep0, ep1, count, out, trace):
     """Episodes ep0 .. ep1-1 of a learning or test phase ``ph`` (a ``kernel.PhaseSpec``).
 
     Episode k starts from ``starts[k]`` if ``starts`` has rows, else from RESET; it runs at
@@ -130,9 +131,9 @@ def run_phase(run, p, ph, starts, ep0, ep1, count, out, trace):
         if starts.shape[0] > 0:
             run.state[:] = starts[k]
         else:
-            RESET(run.rng, run.state)
+            RESET(rng, run.state)
         T = TEMPERATURE(run.hp, k) if ph.learn else ph.test_t
-        n, ret, term = run_episode(run, p, ph, T, k + 1, trace if k == ep0 else no_trace)
+        n, ret, term = run_episode(run, rng, p, ph, T, k + 1, trace if k == ep0 else no_trace)
         out.steps[k], out.returns[k], out.terminated[k] = n, ret, term
         if run.status[FAULT] != 0:
             return k + 1, count, True

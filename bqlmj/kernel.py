@@ -57,7 +57,9 @@ ALL_EPISODES, UNTIL_TERMINATIONS, UNTIL_SURVIVAL = range(3)
 
 
 class Run(NamedTuple):
-    """Everything one run carries through its phases (the compiled loop reads it)."""
+    """Everything one run carries through its phases (the compiled loop reads it). Its
+    random generator travels apart, as an argument of its own: a Generator inside this tuple
+    would send numba's dispatcher to its slow path, ~0.1 ms on every compiled call."""
 
     state: np.ndarray  # the task's state, advanced in place
     Q: np.ndarray  # (n_states, n_actions)
@@ -65,7 +67,6 @@ class Run(NamedTuple):
     ms: Any  # the method's own state
     M: Memory  # backward Q-learning's record, Eq. (10): at least max_steps rows when it learns
     replay: Replay
-    rng: np.random.Generator
     status: np.ndarray  # int64 [fault code, fault step]
     stop: np.ndarray  # STOP
 

@@ -63,7 +63,7 @@ class Learner:
     """A method's tables and scratch memory for one run; runs its phases."""
 
     def __init__(self, cfg: Config, task: Task, rng: np.random.Generator, recorder=None, progress=None):
-        self.cfg, self.task, self.recorder, self.progress = cfg, task, recorder, progress
+        self.cfg, self.task, self.rng, self.recorder, self.progress = cfg, task, rng, recorder, progress
         self.method, backward = methods.get(cfg.method)
         hp = self.method.params(cfg)
         self.run = Run(
@@ -73,7 +73,6 @@ class Learner:
             ms=self.method.new_state(hp, task.n_states),
             M=memory(cfg.max_steps if backward else 0),
             replay=replay_params(cfg),
-            rng=rng,
             status=np.zeros(2, np.int64),
             stop=STOP,
         )
@@ -106,7 +105,7 @@ class Learner:
             end = k + 1 if traced else min(n, k + CHUNK, wanted[0] if wanted else n)
             trace = np.zeros((self.recorder.rows(max_steps), t.state_dim + TRACE_EXTRA)) if traced else self.no_trace
             start = k
-            k, count, over = self.kernel.run_phase(self.run, t.p, ph, starts, k, end, count, out, trace)
+            k, count, over = self.kernel.run_phase(self.run, self.rng, t.p, ph, starts, k, end, count, out, trace)
             status = self.run.status
             if status[FAULT] == FAULT_STOPPED:
                 raise Stopped(f"stopped in {kind} episode {k - 1}")

@@ -183,6 +183,22 @@ def test_a_kernel_refuses_a_state_of_another_dimension():
         learner.phase("learn", 1)
 
 
+
+def test_every_compiled_call_is_typed_by_numbas_fast_path():
+    # numba types an argument in C from its fingerprint; an argument it cannot fingerprint
+    # (as when the Run tuple held the run's Generator) is typed in Python, ~0.1 ms on every
+    # compiled call: half of a cliff-walk run's time. The generator travels on its own.
+    from numba._dispatcher import compute_fingerprint
+
+    for task in tasks.names():
+        learner = Learner(default_config(task, "bq-q"), make_task(task), np.random.default_rng(0))
+        compute_fingerprint(learner.run)  # raises NotImplementedError on the slow path
+        compute_fingerprint(learner.task.p)
+    for name in methods.names():
+        method, _ = methods.get(name)
+        hp = method.params(default_config("cliffwalk", name))
+        compute_fingerprint((hp, method.new_state(hp, 48)))
+
 # --- safety by construction ----------------------------------------------------------------
 
 OWNER = """
