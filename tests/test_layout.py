@@ -183,7 +183,6 @@ def test_a_kernel_refuses_a_state_of_another_dimension():
         learner.phase("learn", 1)
 
 
-
 def test_every_compiled_call_is_typed_by_numbas_fast_path():
     # numba types an argument in C from its fingerprint; an argument it cannot fingerprint
     # (as when the Run tuple held the run's Generator) is typed in Python, ~0.1 ms on every
@@ -198,6 +197,7 @@ def test_every_compiled_call_is_typed_by_numbas_fast_path():
         method, _ = methods.get(name)
         hp = method.params(default_config("cliffwalk", name))
         compute_fingerprint((hp, method.new_state(hp, 48)))
+
 
 # --- safety by construction ----------------------------------------------------------------
 
