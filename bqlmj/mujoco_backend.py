@@ -22,7 +22,7 @@ wall and goal) are applied after MuJoCo by the same functions as for ``equations
 
 A physics variant (``bqlmj.variants``) is the variant's model file (or, randomized, the
 MJCF drawn for the run) and ``Extras`` at the end of ``p``: ``substeps`` mj_step calls
-per control step, force noise added to ``ctrl`` and observation noise for ``sense``, from
+per control step, force noise added to the first actuator and observation noise for ``sense``, from
 the run's own noise stream (``for_run``).
 
 The compiled code holds no address: the model's, the data's and libmujoco's ``mj_forward``
@@ -194,7 +194,8 @@ def views(spec, data: mujoco.MjData) -> tuple:
     """The task's joints and actuators in ``data``, by name (``MuJoCoMap.joints`` and
     ``.actuators`` filled with views of their slots), whatever order the model declares them in."""
     m = spec.mujoco
-    joints = m.joints(*(Joint(data.joint(n).qpos, data.joint(n).qvel, data.joint(n).qacc) for n in m.joints._fields))
+    slots = (data.joint(n) for n in m.joints._fields)
+    joints = m.joints(*(Joint(j.qpos, j.qvel, j.qacc) for j in slots))
     return joints, m.actuators(*(data.actuator(n).ctrl for n in m.actuators._fields))
 
 
@@ -202,7 +203,7 @@ class Extras(NamedTuple):
     """What a physics variant adds to a MuJoCo step (``bqlmj.variants``), the last item of ``p``."""
 
     substeps: int  # mj_step calls per control step
-    force_sd: float  # std of the noise added to ctrl[0] each step (0: none)
+    force_sd: float  # std of the noise added to the task's first actuator each step (0: none)
     obs_sd: np.ndarray  # std of the observation noise per state component (empty: none)
     obs: np.ndarray  # scratch: the observed state
     rng: np.random.Generator  # the run's noise stream (variants.noise_rng)
@@ -214,14 +215,13 @@ class MjStep(NamedTuple):
     params: np.ndarray  # the task's constants (its params' ``as_array()``)
     joints: tuple  # the task's MuJoCoMap.joints, filled by ``views``
     actuators: tuple  # the task's MuJoCoMap.actuators, filled by ``views``
-    ctrl: np.ndarray  # all of MjData's ctrl (one actuator): where a variant's force noise goes
     ptr: np.ndarray  # the model's, the data's, mj_forward's and mj_step's addresses (MODEL, ...)
     extras: Extras
 
 
 def _mujoco_step(name, set_state, mj, finish):
     """A step named ``name``: the state and action into MuJoCo (and a variant's force noise into
-    ctrl), ``mj`` (``mj_forward`` for physics ``mujoco``; ``mj_step``, ``substeps`` times, for
+    the first actuator), ``mj`` (``mj_forward`` for physics ``mujoco``; ``mj_step``, ``substeps`` times, for
     ``mujoco-native``), then the task's ``finish(state, joints, params)``: its advance from
     MuJoCo's accelerations, or its read-back of mj_step's state. ``p`` is an ``MjStep``.
 
@@ -236,7 +236,7 @@ def _mujoco_step(name, set_state, mj, finish):
         set_state(state, action, p.params, p.joints, p.actuators)
         extras = p.extras
         if extras.force_sd > 0.0:
-            p.ctrl[0] += extras.force_sd * extras.rng.standard_normal()
+            p.actuators[0][0] += extras.force_sd * extras.rng.standard_normal()
         for _ in range(extras.substeps):
             mj(p.ptr)
         return finish(state, p.joints, p.params)
@@ -343,7 +343,7 @@ def make(
     model = load_model(spec, variant_model(spec, model_file, variant), model_timestep(spec, variant, params), text)
     data = mujoco.MjData(model)
     ptr = np.asarray(_Owner(model, data))
-    p = MjStep(arr, *views(spec, data), data.ctrl, ptr, _extras(spec, v, rng))
+    p = MjStep(arr, *views(spec, data), ptr, _extras(spec, v, rng))
     extras = p.extras
     step = step_function(spec, physics, integrator, variant=extras.force_sd > 0.0 or extras.substeps != 1)
     b = MuJoCoBackend(

@@ -263,7 +263,7 @@ def test_force_and_observation_noise_have_their_stated_sizes_and_are_per_run():
         for i in range(n):
             s = np.array([0.0, 0.0, 0.01, 0.0])
             t.step(s, 4, t.p)
-            out[i] = t.p.ctrl[0]  # ctrl after the step: 10 N plus the noise
+            out[i] = t.p.actuators.force[0]  # the force after the step: 10 N plus the noise
         return out - 10.0
 
     f = forces(mine)
