@@ -142,14 +142,12 @@ def _where(obj) -> tuple[str, str]:
     raise ValueError(f"{fn.__qualname__} is not a global of module {fn.__module__}: a kernel cannot bind it")
 
 
-def build(step, observe, reset, method, backward: bool, dim: int, sense=None):
-    """The loop compiled for one task step (with its observe, reset and sense, on states of
-    ``dim`` entries), method and backward flag: a module with ``run_phase`` and
-    ``run_episode``. Built once per process for the same bindings (every run of a sweep asks
-    again)."""
-    from bqlmj.physics import true_state
-
-    sense = sense or true_state
+def build(task, method, backward: bool):
+    """The loop compiled for one task (a ``tasks.Task``: its step, observe, reset and sense, on
+    states of its ``state_dim`` entries), method and backward flag: a module with
+    ``run_phase`` and ``run_episode``. Built once per process for the same bindings (every
+    run of a sweep asks again)."""
+    step, observe, reset, sense, dim = task.step, task.observe, task.reset, task.sense, task.state_dim
     key = (step, observe, reset, sense, method, backward, dim)
     known = _LOADED.get(key)
     if known is not None:

@@ -76,7 +76,7 @@ class Learner:
             status=np.zeros(2, np.int64),
             stop=STOP,
         )
-        self.kernel = build(task.step, task.observe, task.reset, self.method, backward, task.state_dim, task.sense)
+        self.kernel = build(task, self.method, backward)
         self.backward = backward
         self.no_trace = np.zeros((0, task.state_dim + TRACE_EXTRA))
         self.learned = 0  # learning episodes run so far: the test phase acts at the last one's T

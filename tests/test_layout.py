@@ -165,12 +165,12 @@ def test_a_corrupted_kernel_file_is_rewritten(tmp_path, monkeypatch):
     monkeypatch.setattr(kernel, "_LOADED", {})
     task = make_task("cliffwalk")
     m, _ = methods.get("q")
-    k = kernel.build(task.step, task.observe, task.reset, m, False, task.state_dim)
+    k = kernel.build(task, m, False)
     path = k.__file__
     text = open(path).read()
     open(path, "w").write(text[: len(text) // 2])  # a torn write
     kernel._LOADED.clear()
-    k2 = kernel.build(task.step, task.observe, task.reset, m, False, task.state_dim)
+    k2 = kernel.build(task, m, False)
     assert open(k2.__file__).read() == text
 
 
