@@ -1,18 +1,20 @@
 """MuJoCo physics for the cart-pole and the mountain car (``physics="mujoco"`` and ``"mujoco-native"``).
 
 The compiled step functions are built from the task's MuJoCo mapping (``TaskSpec.mujoco``:
-``set``, ``advance``, ``read``, in the task's module); they call libmujoco's ``mj_forward`` /
-``mj_step`` on the model's and data's addresses, and read and write each joint's ``qpos``,
+``set``, ``advance``, ``read``, in the task's module); they advance the data by its ``Plan``
+(``plan_for``: the stages of mj_forward that the model needs, ``STAGES``, and mj_Euler's step, or
+MuJoCo's whole ``mj_forward`` / ``mj_step`` for a model that needs more), called through
+libmujoco's addresses on the model's and data's, and read and write each joint's ``qpos``,
 ``qvel``, ``qacc`` and each actuator's ``ctrl`` through numpy views of the ``MjData`` memory,
 found once by name (``views``) and carried, typed, in an ``MjStep``. The state vector of
 the task stays the source of truth: each step writes it into MuJoCo and reads it back.
 
-- ``mujoco``: MuJoCo computes the accelerations (``mj_forward``); the state advances in
+- ``mujoco``: MuJoCo computes the accelerations (mj_forward's work); the state advances in
   the paper's order. Cart-pole: explicit Euler, Eqs. (13) and (15), the same
   ``explicit_euler`` as the equations backend. Mountain car: ``advance`` of Eq. (12)
   with MuJoCo's acceleration; hinge angle phi = 3x + pi/2, so x'' = phi'' / 3. With
   ``integrator="semi-implicit"`` the cart-pole advances with ``semi_implicit_euler``.
-- ``mujoco-native``: ``mj_step`` with the model's integrator (Euler, which in MuJoCo is
+- ``mujoco-native``: mj_step's work with the model's integrator (Euler, which in MuJoCo is
   semi-implicit: positions move with the new velocities). Cart-pole: a different
   discrete system than Eqs. (13)-(16). Mountain car: Eq. (12)'s order, except that the
   position moves with the velocity before the paper's clip.
@@ -25,9 +27,11 @@ MJCF drawn for the run) and ``Extras`` at the end of ``p``: ``substeps`` mj_step
 per control step, force noise added to the first actuator and observation noise for ``sense``, from
 the run's own noise stream (``for_run``).
 
-The compiled code holds no address: the model's, the data's and libmujoco's ``mj_forward``
-and ``mj_step`` are in ``p`` at run time, so the learning loops that call these steps are
-cached on disk like the others. MuJoCo's warnings (and its silent reset of a bad state) are raised
+Either plan gives MuJoCo's bits: a stage plan is checked against the whole call when the model
+loads (and over 10^5-step trajectories in tests/test_stages.py). The compiled code holds no
+address: the model's, the data's and libmujoco's functions' are in ``p`` at run time, so the
+learning loops that call these steps are cached on disk like the others. MuJoCo's warnings (and
+its silent reset of a bad state), and a bad value in the data after a stage plan's step, are raised
 as ``MuJoCoWarning`` by ``check``; nothing is written to ``MUJOCO_LOG.TXT``.
 """
 
@@ -48,14 +52,34 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-from bqlmj._jit import cached
+from bqlmj._jit import cached, hot
 from bqlmj.physics import Backend, Joint, true_state, model_path  # noqa: F401 (model_path: where models are)
 
 _LIB = ctypes.CDLL(sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")))[0])
-# mj_forward and mj_step are called through their addresses, carried in ``p`` at run time
-# (slots of ``ptr``): compiled code that holds no address of this process can be cached.
-MODEL, DATA, FORWARD, STEP = range(4)
-_ADDRESSES = [ctypes.cast(_LIB.mj_forward, ctypes.c_void_p).value, ctypes.cast(_LIB.mj_step, ctypes.c_void_p).value]
+# The model's and the data's addresses are carried in ``p`` at run time (``MjStep.ptr``), as are the
+# C functions' (``Plan.calls``): compiled code that holds no address of this process can be cached.
+MODEL, DATA = range(2)
+
+# The stages of mj_forward that a step of a model without constraints, tendons, flexes, sensors
+# or plugins needs, in MuJoCo's order (mj_forwardSkip), and why each is needed. What they leave
+# out: mj_camlight (cameras and lights: drawing only), mj_flex and mj_tendon (none),
+# mj_collision, mj_makeConstraint, mj_island, mj_projectConstraint and mj_fwdConstraint (no
+# constraint can exist, so qacc = qacc_smooth), sensors and energy (none), and mj_step's
+# checkPos, checkVel, checkAcc (the compiled loop checks the state after every step).
+STAGES = (
+    ("mj_kinematics", "the bodies' frames from qpos"),
+    ("mj_comPos", "the centre-of-mass frames, cinert and cdof, which M and the bias forces are built of"),
+    ("mj_makeM", "the joint-space inertia M (composite rigid bodies)"),
+    ("mj_factorM", "M's sparse LDL' factor, which mj_fwdAcceleration solves with"),
+    ("mj_transmission", "the actuators' moment arms: how ctrl becomes a joint force"),
+    ("mj_fwdVelocity", "the bias forces (Coriolis, centrifugal, gravity: mj_rne) and passive ones (damping)"),
+    ("mj_fwdActuation", "the actuators' forces from ctrl"),
+    ("mj_fwdAcceleration", "qacc_smooth = M^-1 (passive - bias + actuator forces)"),
+)
+_C = {
+    name: ctypes.cast(getattr(_LIB, name), ctypes.c_void_p).value
+    for name in ("mj_forward", "mj_step", "mj_fwdConstraint", "mj_Euler", *(n for n, _ in STAGES))
+}
 
 
 if numba.config.DISABLE_JIT:  # plain Python: through ctypes
@@ -77,16 +101,37 @@ else:
         return types.void(fn, model, data), codegen
 
 
-@cached
-@njit
-def mj_forward(ptr):
-    _call(ptr[FORWARD], ptr[MODEL], ptr[DATA])
+class Plan(NamedTuple):
+    """How a MuJoCo step advances the data (``MjStep.plan``, chosen at load by ``plan_for``)."""
+
+    calls: np.ndarray  # addresses of ``void f(const mjModel*, mjData*)``, called in order (int64)
+    smooth: bool  # then qacc = qacc_smooth: what mj_fwdConstraint does where no constraint exists
+    euler: bool  # then mj_Euler's step: qvel += h qacc, qpos += h qvel, time += h (slide and hinge joints, no damping)
+    h: float  # the model's timestep
+    qpos: np.ndarray  # the data's own arrays (views)
+    qvel: np.ndarray
+    qacc: np.ndarray
+    qacc_smooth: np.ndarray
+    time: np.ndarray  # the data's time (``time_slot``)
 
 
-@cached
-@njit
-def mj_step(ptr):
-    _call(ptr[STEP], ptr[MODEL], ptr[DATA])
+@hot
+def advance_data(plan, ptr):
+    """One physics step of the data at ``ptr`` by ``plan``: its C calls, then (``smooth``) qacc
+    from qacc_smooth and (``euler``) MuJoCo's Euler integration in mj_Euler's order and
+    arithmetic: the velocities first, then the positions with the new velocities."""
+    for k in range(plan.calls.shape[0]):
+        _call(plan.calls[k], ptr[MODEL], ptr[DATA])
+    if plan.smooth:
+        for i in range(plan.qacc.shape[0]):
+            plan.qacc[i] = plan.qacc_smooth[i]
+    if plan.euler:
+        h = plan.h
+        for i in range(plan.qvel.shape[0]):
+            plan.qvel[i] += h * plan.qacc[i]
+        for i in range(plan.qpos.shape[0]):
+            plan.qpos[i] += h * plan.qvel[i]
+        plan.time[0] += h
 
 
 _WARNINGS: list[str] = []
@@ -215,15 +260,17 @@ class MjStep(NamedTuple):
     params: np.ndarray  # the task's constants (its params' ``as_array()``)
     joints: tuple  # the task's MuJoCoMap.joints, filled by ``views``
     actuators: tuple  # the task's MuJoCoMap.actuators, filled by ``views``
-    ptr: np.ndarray  # the model's, the data's, mj_forward's and mj_step's addresses (MODEL, ...)
+    ptr: np.ndarray  # the model's and the data's addresses (MODEL, DATA)
+    plan: Plan  # how the data advances: mj_forward's or mj_step's work (``plan_for``)
     extras: Extras
 
 
-def _mujoco_step(name, set_state, mj, finish):
+def _mujoco_step(name, set_state, finish):
     """A step named ``name``: the state and action into MuJoCo (and a variant's force noise into
-    the first actuator), ``mj`` (``mj_forward`` for physics ``mujoco``; ``mj_step``, ``substeps`` times, for
-    ``mujoco-native``), then the task's ``finish(state, joints, params)``: its advance from
-    MuJoCo's accelerations, or its read-back of mj_step's state. ``p`` is an ``MjStep``.
+    the first actuator), the plan's physics step (``advance_data``: mj_forward's work for physics
+    ``mujoco``; mj_step's, ``substeps`` times, for ``mujoco-native``), then the task's
+    ``finish(state, joints, params)``: its advance from MuJoCo's accelerations, or its read-back
+    of mj_step's state. ``p`` is an ``MjStep``.
 
     The name matters: numba names a function's machine code by its qualified name and a
     counter of the process that compiled it. Every step made here would otherwise be
@@ -238,12 +285,12 @@ def _mujoco_step(name, set_state, mj, finish):
         if extras.force_sd > 0.0:
             p.actuators[0][0] += extras.force_sd * extras.rng.standard_normal()
         for _ in range(extras.substeps):
-            mj(p.ptr)
+            advance_data(p.plan, p.ptr)
         return finish(state, p.joints, p.params)
 
     def plain(state, action, p):  # no variant's noise or sub-steps: nothing of Extras is read
         set_state(state, action, p.params, p.joints, p.actuators)
-        mj(p.ptr)
+        advance_data(p.plan, p.ptr)
         return finish(state, p.joints, p.params)
 
     fn = step if name.endswith("_variant") else plain
@@ -271,18 +318,20 @@ def step_function(spec, physics: str, integrator: str, variant: bool = False):
     m = _spec(spec).mujoco
     name = "_".join(("step", spec.name, physics, integrator) + (("variant",) if variant else ())).replace("-", "_")
     if name not in globals():
-        globals()[name] = (
-            _mujoco_step(name, m.set, mj_forward, m.advance[integrator])
-            if physics == "mujoco"
-            else _mujoco_step(name, m.set, mj_step, m.read)
-        )
+        globals()[name] = _mujoco_step(name, m.set, m.advance[integrator] if physics == "mujoco" else m.read)
     return globals()[name]
 
 
 class MuJoCoBackend(Backend):
     def check(self) -> None:
-        """Raise MuJoCoWarning if MuJoCo warned since the last check."""
+        """Raise MuJoCoWarning if MuJoCo warned since the last check, or if the data holds a bad
+        value (NaN, or beyond mjMAXVAL): what mj_step's checkPos, checkVel and checkAcc warn of
+        (and reset), which a stage plan does not call."""
         data = self.model_data[1]
+        for field in ("qpos", "qvel", "qacc"):
+            values = getattr(data, field)
+            if not np.all(np.abs(values) <= mujoco.mjMAXVAL):  # NaN compares False
+                raise MuJoCoWarning(f"MuJoCo's {field} is bad (NaN, or beyond {mujoco.mjMAXVAL:g}): {values.tolist()}")
         counts = {
             mujoco.mjtWarning(i).name: data.warning[i].number
             for i in range(len(data.warning))
@@ -303,7 +352,7 @@ class _Owner:
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData):
         self.model, self.data = model, data
-        self.values = np.array([model._address, data._address, *_ADDRESSES], dtype=np.uint64)
+        self.values = np.array([model._address, data._address], dtype=np.uint64)
         self.__array_interface__ = self.values.__array_interface__
 
 
@@ -325,6 +374,126 @@ def _extras(spec, v, rng=None) -> Extras:
     )
 
 
+def blockers(model: mujoco.MjModel, physics: str) -> list[str]:
+    """What in ``model`` needs more than ``STAGES`` (a stage they leave out, or an integrator
+    other than Euler for ``mujoco-native``): empty when the stages give mj_forward's qacc."""
+    off, on, D = model.opt.disableflags, model.opt.enableflags, mujoco.mjtDisableBit
+    found = []
+    if not off & D.mjDSBL_CONSTRAINT:
+        if not off & D.mjDSBL_CONTACT and (model.npair or np.any(model.geom_contype | model.geom_conaffinity)):
+            found.append("contacts")
+        if model.neq:
+            found.append("equality constraints")
+        if not off & D.mjDSBL_LIMIT and np.any(model.jnt_limited):
+            found.append("joint limits")
+        if not off & D.mjDSBL_FRICTIONLOSS and np.any(model.dof_frictionloss > 0):
+            found.append("friction loss (a constraint)")
+    for n, what in ((model.ntendon, "tendons"), (model.nflex, "flexes"), (model.nsensor, "sensors")):
+        if n:
+            found.append(what)
+    if model.nplugin or model.nhistory:
+        found.append("plugins or delays")
+    if on & mujoco.mjtEnableBit.mjENBL_SLEEP:
+        found.append("sleeping")
+    callbacks = ("control", "passive", "act_dyn", "act_gain", "act_bias")
+    if any(getattr(mujoco, f"get_mjcb_{c}")() is not None for c in callbacks):
+        found.append("a MuJoCo callback")
+    integrator = mujoco.mjtIntegrator(model.opt.integrator)
+    if integrator == mujoco.mjtIntegrator.mjINT_DISCRETE or (
+        physics == "mujoco-native" and integrator != mujoco.mjtIntegrator.mjINT_EULER
+    ):
+        found.append(f"integrator {integrator.name.removeprefix('mjINT_')}")
+    return found
+
+
+def _by_hand(model: mujoco.MjModel) -> bool:
+    """Whether mj_Euler's step is qvel += h qacc, qpos += h qvel: slide and hinge joints only, no
+    activations, no damping (which mj_Euler integrates implicitly)."""
+    J = mujoco.mjtJoint
+    return (
+        all(int(t) in (int(J.mjJNT_SLIDE), int(J.mjJNT_HINGE)) for t in model.jnt_type)
+        and model.na == 0
+        and not np.any(model.dof_damping)
+        and not np.any(model.dof_dampingpoly)
+        and np.all(model.jnt_actuatorid == -1)
+    )
+
+
+def time_slot(data: mujoco.MjData) -> np.ndarray | None:
+    """``data.time`` as a view of its slot in the mjData struct (the bindings give it as a number), or
+    None: the one double that follows two sentinel values written to it, among the struct's words
+    before its pointer to qpos (a scan that stays inside the struct)."""
+    target, words = data.qpos.ctypes.data, None
+    raw = (ctypes.c_uint64 * 1).from_address
+    for n in range(1 << 16):
+        if raw(data._address + 8 * n)[0] == target:
+            words = n
+            break
+    if not words:
+        return None
+    view = np.ctypeslib.as_array((ctypes.c_double * words).from_address(data._address))
+    saved, hits = data.time, None
+    for sentinel in (1.2345678901234567e89, -2.5e-71):
+        data.time = sentinel
+        found = set(np.flatnonzero(view == sentinel))
+        hits = found if hits is None else hits & found
+    data.time = saved
+    return view[min(hits) : min(hits) + 1] if len(hits) == 1 else None
+
+
+def _plan(model, data, physics: str, stages: bool) -> Plan:
+    full = "mj_forward" if physics == "mujoco" else "mj_step"
+    names = [n for n, _ in STAGES] if stages else [full]
+    time = time_slot(data) if stages and physics == "mujoco-native" else None
+    by_hand = time is not None and _by_hand(model)
+    if stages and physics == "mujoco-native" and not by_hand:
+        names += ["mj_fwdConstraint", "mj_Euler"]  # MuJoCo's own Euler (damping, activations, quaternions)
+    calls = np.array([_C[n] for n in names], dtype=np.int64)
+    views = (data.qpos, data.qvel, data.qacc, data.qacc_smooth, time if time is not None else np.zeros(1))
+    return Plan(calls, stages and names[-1] != "mj_Euler", by_hand, model.opt.timestep, *views)
+
+
+VERIFY_STATES = 64  # random states each stage plan is checked on against MuJoCo's whole step, at load
+_SAID: set = set()  # (model, reason) already said in this process
+
+
+def plan_for(model: mujoco.MjModel, data: mujoco.MjData, physics: str, where: str = "the model") -> Plan:
+    """How ``data`` advances under ``physics``: the ``STAGES`` (and, for ``mujoco-native``, mj_Euler's
+    step by hand where ``_by_hand``, else MuJoCo's mj_fwdConstraint and mj_Euler) where ``blockers``
+    finds nothing, else MuJoCo's whole mj_forward or mj_step. A stage plan is checked at load, bit for
+    bit, against the whole call on ``VERIFY_STATES`` random states of a scratch copy; a model it does
+    not reproduce takes the whole call too. Either fallback is said once per process."""
+    found = blockers(model, physics)
+    if not found and not _reproduces(model, physics):
+        found = [f"a MuJoCo ({mujoco.__version__}) whose stages differ from its whole step"]
+    if found:
+        key = (where, physics, tuple(found))
+        if key not in _SAID:
+            _SAID.add(key)
+            full = "mj_forward" if physics == "mujoco" else "mj_step"
+            print(
+                f"bqlmj: {where} has {', '.join(found)}: physics {physics} calls MuJoCo's whole {full}", file=sys.stderr
+            )
+    return _plan(model, data, physics, stages=not found)
+
+
+def _reproduces(model, physics: str) -> bool:
+    """Whether the stage plan's step equals the whole call's, bit for bit, on random states."""
+    ours, whole = mujoco.MjData(model), mujoco.MjData(model)
+    mine, full = _plan(model, ours, physics, True), _plan(model, whole, physics, False)
+    rng = np.random.default_rng(0)
+    for _ in range(VERIFY_STATES):
+        q, v, u = rng.uniform(-1, 1, model.nq), rng.uniform(-1, 1, model.nv), rng.uniform(-1, 1, model.nu)
+        for d in (ours, whole):
+            d.qpos[:], d.qvel[:], d.ctrl[:] = q, v, u
+        advance_data(mine, np.array([model._address, ours._address], np.uint64))
+        advance_data(full, np.array([model._address, whole._address], np.uint64))
+        fields = ("qacc",) if physics == "mujoco" else ("qpos", "qvel", "qacc", "time")
+        if any(not np.array_equal(getattr(ours, f), getattr(whole, f)) for f in fields):
+            return False
+    return True
+
+
 def make(
     spec,
     physics: str,
@@ -343,7 +512,8 @@ def make(
     model = load_model(spec, variant_model(spec, model_file, variant), model_timestep(spec, variant, params), text)
     data = mujoco.MjData(model)
     ptr = np.asarray(_Owner(model, data))
-    p = MjStep(arr, *views(spec, data), ptr, _extras(spec, v, rng))
+    plan = plan_for(model, data, physics, str(variant_model(spec, model_file, variant)) if text is None else variant)
+    p = MjStep(arr, *views(spec, data), ptr, plan, _extras(spec, v, rng))
     extras = p.extras
     step = step_function(spec, physics, integrator, variant=extras.force_sd > 0.0 or extras.substeps != 1)
     b = MuJoCoBackend(

@@ -256,7 +256,7 @@ def test_mujoco_bad_state_is_an_error_not_a_silent_reset(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     nat = backend("cartpole", "mujoco-native", CPP)
     s = np.array([0.0, 1e12, 0.0, np.nan])
-    with pytest.raises(MuJoCoWarning, match="MuJoCo warned"):
+    with pytest.raises(MuJoCoWarning, match="MuJoCo's qpos is bad"):  # the stage plan has no mj_checkPos
         nat.step(s, 0)
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
     s = np.zeros(4)

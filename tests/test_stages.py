@@ -1,0 +1,163 @@
+"""MuJoCo's steps by the stages a model needs (bqlmj.mujoco_backend.plan_for), against MuJoCo's
+whole mj_step and mj_forward, bit for bit; and the models that must take the whole call."""
+
+import numpy as np
+import pytest
+from numba import njit
+
+from bqlmj import mujoco_backend as mb
+from bqlmj import tasks, variants
+from bqlmj.physics import model_path
+
+SEED = 7
+
+
+def combos():
+    """(task, physics, variant) of every MuJoCo model and variant a run can step."""
+    out = []
+    for name in ("cartpole", "mountaincar"):
+        spec = tasks.get(name)
+        for physics in ("mujoco", "mujoco-native"):
+            for v in ("", *spec.variants):
+                try:
+                    if v:
+                        variants.check(spec, v, physics)
+                except ValueError:
+                    continue
+                out.append((name, physics, v))
+    return out
+
+
+def twins(task, physics, variant):
+    """Two backends of the same physics on their own model and data (and the same noise stream):
+    the first with the plan it loads with, the second with MuJoCo's whole call."""
+    spec = tasks.get(task)
+    b, c = (
+        tasks.backend(spec, physics, spec.params(), integrator="explicit", variant=variant).for_run(SEED, 0)
+        for _ in range(2)
+    )
+    model, data = c.model_data
+    c.p = c.p._replace(plan=mb._plan(model, data, physics, stages=False))
+    return b, c
+
+
+@njit
+def _diverge(step, sense, reset, p_a, p_b, s_a, s_b, actions, rng):
+    """The first step at which the twins' states differ in a bit (-1: none), from random starts
+    under random actions, restarted on termination."""
+    for i in range(actions.shape[0]):
+        _, t_a = step(s_a, actions[i], p_a)
+        _, t_b = step(s_b, actions[i], p_b)
+        o_a, o_b = sense(s_a, p_a), sense(s_b, p_b)
+        for j in range(s_a.shape[0]):
+            if s_a.view(np.int64)[j] != s_b.view(np.int64)[j] or o_a[j] != o_b[j]:
+                return i
+        if t_a != t_b:
+            return i
+        if t_a:
+            reset(rng, s_a)
+            s_b[:] = s_a
+    return -1
+
+
+def diverge_at(task, physics, variant, steps):
+    spec = tasks.get(task)
+    b, c = twins(task, physics, variant)
+    t = spec.compiled("equations", "", "rad", "explicit")  # the task's reset
+    rng = np.random.default_rng(SEED)
+    s_a = np.zeros(len(spec.state_names))
+    t.reset(rng, s_a)
+    s_b = s_a.copy()
+    actions = rng.integers(0, spec.n_actions, steps)
+    assert b.step_fn is c.step_fn and b.sense is c.sense
+    at = _diverge(b.step_fn, b.sense, t.reset, b.p, c.p, s_a, s_b, actions, rng)
+    b.check(), c.check()
+    (_, d_b), (_, d_c) = b.model_data, c.model_data
+    assert d_b.time == d_c.time and (d_b.time > 0) == (physics == "mujoco-native")  # mj_step's clock too
+    return at, b
+
+
+@pytest.mark.parametrize("task,physics,variant", [c for c in combos() if not c[2]])
+def test_the_stage_plan_steps_the_models_bit_for_bit_as_mujoco_does(task, physics, variant):
+    at, b = diverge_at(task, physics, variant, 100_000)
+    assert b.p.plan.calls.shape[0] >= len(mb.STAGES)  # the stages, not the whole call
+    assert at == -1, f"the states differ at step {at}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task,physics,variant", [c for c in combos() if c[2]])
+def test_every_variant_steps_bit_for_bit_as_mujoco_does(task, physics, variant):
+    at, _ = diverge_at(task, physics, variant, 100_000)
+    assert at == -1, f"the states differ at step {at}"
+
+
+def _calls(b):
+    names = {v: k for k, v in mb._C.items()}
+    return [names[int(a)] for a in b.p.plan.calls]
+
+
+STAGES = [n for n, _ in mb.STAGES]
+
+
+@pytest.mark.parametrize(
+    "task,physics,variant,calls,euler",
+    [
+        ("cartpole", "mujoco", "", STAGES, False),
+        ("cartpole", "mujoco-native", "", STAGES, True),  # Euler by hand: slide and hinge, no damping
+        ("mountaincar", "mujoco-native", "", STAGES, True),
+        ("cartpole", "mujoco-native", "force-noise-2", STAGES, True),
+        ("cartpole", "mujoco-native", "substeps-10", STAGES, True),
+        ("mountaincar", "mujoco-native", "rolling-0.001", STAGES + ["mj_fwdConstraint", "mj_Euler"], False),
+        ("mountaincar", "mujoco", "rolling-0.001", STAGES, False),  # damping is a passive force there
+        ("cartpole", "mujoco-native", "friction", ["mj_step"], False),  # friction loss is a constraint
+        ("cartpole", "mujoco", "friction", ["mj_forward"], False),
+        ("cartpole", "mujoco-native", "rk4", ["mj_step"], False),
+    ],
+)
+def test_each_model_gets_the_calls_its_step_needs(task, physics, variant, calls, euler):
+    spec = tasks.get(task)
+    b = tasks.backend(spec, physics, spec.params(), integrator="explicit", variant=variant)
+    assert _calls(b) == calls and b.p.plan.euler == euler
+
+
+SENSOR = "<sensor><jointpos name='angle' joint='hinge'/></sensor></mujoco>"
+
+
+@pytest.mark.parametrize(
+    "edit,reason",
+    [
+        (lambda x: x.replace("</mujoco>", SENSOR), "sensors"),
+        (lambda x: x.replace('<flag contact="disable"/>', "").replace('contype="0" conaffinity="0"', ""), "contacts"),
+        (
+            lambda x: x.replace(
+                '<joint name="hinge" type="hinge" axis="0 1 0"/>',
+                '<joint name="hinge" type="hinge" axis="0 1 0" limited="true" range="-1 1"/>',
+            ),
+            "joint limits",
+        ),
+    ],
+)
+@pytest.mark.parametrize("physics,whole", [("mujoco-native", "mj_step"), ("mujoco", "mj_forward")])
+def test_a_model_with_a_stage_the_path_skips_takes_the_whole_call_and_says_so_once(
+    tmp_path, capsys, edit, reason, physics, whole
+):
+    text = edit(model_path("cartpole.xml").read_text())
+    path = tmp_path / "edited.xml"
+    path.write_text(text)
+    spec = tasks.get("cartpole")
+    for _ in range(2):
+        b = tasks.backend(spec, physics, spec.params(), model_file=str(path), integrator="explicit")
+        assert _calls(b) == [whole]
+    err = capsys.readouterr().err
+    assert err.count(f"{path} has {reason}") == 1 and f"calls MuJoCo's whole {whole}" in err
+
+
+def test_a_stage_list_that_misses_mujocos_bits_is_refused_at_load(monkeypatch, capsys):
+    """The load-time check catches stages that do not reproduce the whole step (here, without
+    the actuators' forces), whatever blockers() says."""
+    monkeypatch.setattr(mb, "STAGES", tuple(s for s in mb.STAGES if s[0] != "mj_fwdActuation"))
+    monkeypatch.setattr(mb, "_SAID", set())
+    spec = tasks.get("cartpole")
+    b = tasks.backend(spec, "mujoco-native", spec.params(), integrator="explicit")
+    assert _calls(b) == ["mj_step"]
+    assert "whose stages differ from its whole step" in capsys.readouterr().err
