@@ -76,6 +76,18 @@ STAGES = (
     ("mj_fwdActuation", "the actuators' forces from ctrl"),
     ("mj_fwdAcceleration", "qacc_smooth = M^-1 (passive - bias + actuator forces)"),
 )
+# The Python bindings set MuJoCo's timer callback (mjcb_time) to a clock when mujoco is imported;
+# every stage then reads the clock twice (TM_START, TM_END) to fill data.timer for a profiler:
+# ~20 clock_gettime calls and ~11% of a cart-pole step on this machine kind (perf). bqlmj reads no
+# timer, so a MuJoCo backend turns the callback off (``timer_off``): data.timer stays 0.
+_TIMER = ctypes.c_void_p.in_dll(_LIB, "mjcb_time")
+
+
+def timer_off() -> None:
+    """No clock in MuJoCo's steps (``mujoco.set_mjcb_time(None)`` puts the bindings' clock back)."""
+    _TIMER.value = None
+
+
 _C = {
     name: ctypes.cast(getattr(_LIB, name), ctypes.c_void_p).value
     for name in ("mj_forward", "mj_step", "mj_fwdConstraint", "mj_Euler", *(n for n, _ in STAGES))
@@ -509,6 +521,7 @@ def make(
     has been checked against them by ``tasks.backend``."""
     v = spec.variants[variant] if variant else None
     arr = params.as_array()
+    timer_off()
     model = load_model(spec, variant_model(spec, model_file, variant), model_timestep(spec, variant, params), text)
     data = mujoco.MjData(model)
     ptr = np.asarray(_Owner(model, data))

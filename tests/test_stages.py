@@ -161,3 +161,11 @@ def test_a_stage_list_that_misses_mujocos_bits_is_refused_at_load(monkeypatch, c
     b = tasks.backend(spec, "mujoco-native", spec.params(), integrator="explicit")
     assert _calls(b) == ["mj_step"]
     assert "whose stages differ from its whole step" in capsys.readouterr().err
+
+
+def test_mujocos_timer_callback_is_off_while_bqlmj_steps():
+    import ctypes
+
+    spec = tasks.get("mountaincar")
+    tasks.backend(spec, "mujoco-native", spec.params())
+    assert ctypes.c_void_p.in_dll(mb._LIB, "mjcb_time").value is None
