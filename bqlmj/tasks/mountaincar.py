@@ -14,6 +14,7 @@ The velocity clip, the left wall and the goal are rules of the task, not physics
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -236,16 +237,22 @@ def mj_read(state, j, p):
 
 
 def starts(cfg) -> tuple[np.ndarray, np.ndarray]:
-    """The shared learning and test starts, drawn once from ``protocol_seed``."""
-    rng = np.random.default_rng(cfg.protocol_seed)
-    out = np.zeros((cfg.episodes + cfg.test_episodes, 2))
-    draw = STARTS[cfg.starts]
+    """The shared learning and test starts, drawn once from ``protocol_seed`` (read-only arrays)."""
+    return _starts(cfg.protocol_seed, cfg.episodes, cfg.test_episodes, cfg.starts, cfg.test_starts)
+
+
+@functools.lru_cache(maxsize=16)  # every run of a sweep shares them: drawn once per process
+def _starts(seed: int, episodes: int, test_episodes: int, reading: str, test_reading: str):
+    rng = np.random.default_rng(seed)
+    out = np.zeros((episodes + test_episodes, 2))
+    draw = STARTS[reading]
     for row in out:
         draw(rng, row)
-    test = out[cfg.episodes :]
-    if cfg.test_starts == "rest":  # CHOICE: the other reading of the test starts, at rest
+    test = out[episodes:]
+    if test_reading == "rest":  # CHOICE: the other reading of the test starts, at rest
         test[:, 1] = 0.0
-    return out[: cfg.episodes], test
+    out.flags.writeable = False
+    return out[:episodes], test
 
 
 def protocol(cfg, learner):
