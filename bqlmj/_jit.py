@@ -49,6 +49,15 @@ def module_file(name: str) -> Path | None:
     return None
 
 
+def _statements(node):
+    """Every statement under ``node``, nested ones too (imports are statements: no expression is
+    visited, a tenth of ast.walk's nodes)."""
+    for field in ("body", "orelse", "finalbody", "handlers", "cases"):
+        for child in getattr(node, field, None) or ():
+            yield child
+            yield from _statements(child)
+
+
 @functools.cache
 def imports(path: Path) -> frozenset[Path]:
     """The bqlmj source files that the module at ``path`` imports anywhere in its text
@@ -59,7 +68,7 @@ def imports(path: Path) -> frozenset[Path]:
     if path.is_relative_to(ROOT):
         package = ".".join(("bqlmj",) + path.relative_to(ROOT).parts[:-1])
     names = []
-    for node in ast.walk(tree):
+    for node in _statements(tree):
         if isinstance(node, ast.Import):
             names += [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom):
@@ -86,13 +95,21 @@ def closure(paths) -> list[Path]:
     return sorted(seen)
 
 
+@functools.cache
+def _file_digest(path: Path) -> bytes:
+    """sha256 of one source under its name (read once per process: sources do not change under it)."""
+    name = str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path.name)
+    return hashlib.sha256(name.encode() + b"\0" + path.read_bytes() + b"\0").digest()
+
+
 def sources_digest(paths) -> bytes:
     """sha256 of the sources of ``closure(paths)``, each under its name."""
-    h = hashlib.sha256()
-    for p in closure(paths):
-        h.update(str(p.relative_to(ROOT) if p.is_relative_to(ROOT) else p.name).encode() + b"\0")
-        h.update(p.read_bytes() + b"\0")
-    return h.digest()
+    return _closure_digest(tuple(Path(p).resolve() for p in paths))
+
+
+@functools.cache
+def _closure_digest(paths: tuple) -> bytes:
+    return hashlib.sha256(b"".join(_file_digest(p) for p in closure(paths))).digest()
 
 
 class _ByDependencies:
@@ -131,10 +148,24 @@ class DependencyCache(FunctionCache):
             super().save_overload(sig, data)
 
 
+class _Deferred:
+    """A ``DependencyCache`` made when the dispatcher first uses it (to load or save machine code),
+    not when its module is imported: making one digests the function's sources and finds its
+    folder, ~6 ms, and a process imports ~90 such functions but calls a few."""
+
+    def __init__(self, py_func):
+        self._py_func, self._made = py_func, None
+
+    def __getattr__(self, name):
+        if self._made is None:
+            self._made = DependencyCache(self._py_func)
+        return getattr(self._made, name)
+
+
 def cached(dispatcher):
     """``dispatcher`` (a numba function) with its disk cache keyed on its dependencies."""
     if hasattr(dispatcher, "py_func"):  # not under NUMBA_DISABLE_JIT, where it is the function itself
-        dispatcher._cache = DependencyCache(dispatcher.py_func)
+        dispatcher._cache = _Deferred(dispatcher.py_func)
     return dispatcher
 
 
