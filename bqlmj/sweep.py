@@ -190,12 +190,14 @@ def variant_document(cfg: Config) -> dict | None:
 
 def model_hashes(configs: list[Config]) -> dict:
     """sha256 of every MJCF file the runs read (includes too) and of the compiled model."""
+    mujoco = [c for c in configs if c.physics != "equations"]
+    if not mujoco:  # no MuJoCo to import
+        return {}
     from bqlmj.mujoco_backend import model_digest
 
     return {
         c.model_file or c.variant or c.task: model_digest(tasks.get(c.task), c.model_file or None, c.variant)
-        for c in configs
-        if c.physics != "equations"
+        for c in mujoco
     }
 
 
