@@ -12,6 +12,11 @@ timing any run.
   the inter-process traffic stays small beside the run.
 - ``imap(jobs, idle=True)`` also yields ``None`` whenever no row came for 0.1 s, so the
   caller's loop never blocks long (its signal checks stay prompt).
+- Local workers start only when the work is worth them: the first runs execute in this
+  process, and the pool is started for the rest once ``SOLO_S`` (1 s) has passed since the
+  first finished (which loaded the kernels) and jobs remain. Starting a worker costs about
+  as much (it imports bqlmj and loads its kernels), so a sweep of a second ends sooner
+  without one.
 - Local workers die with the process that started them (``PR_SET_PDEATHSIG``), even
   after ``kill -9``; in-process runs (one worker) execute in a thread, and leaving the
   block sets the stop flag that the compiled loops poll, so they end within
@@ -22,10 +27,13 @@ from __future__ import annotations
 
 import ctypes
 import importlib
+import itertools
+import math
 import os
 import queue
 import signal
 import threading
+import time
 from multiprocessing import TimeoutError as PoolTimeout
 from multiprocessing import get_context
 
@@ -37,7 +45,9 @@ from bqlmj.config import Config
 REMOTE = {"ray": "bqlmj.ray_executor:RayRunner"}
 EXECUTORS = ("local", *REMOTE)
 POLL_S = 0.1
+SOLO_S = 1.0  # s of runs in this process before local workers are started for the rest
 _TASKS: dict = {}
+_END = object()
 _WARM: set = set()
 _PR_SET_PDEATHSIG = 1
 # Learning episodes done so far by the run each worker is executing, one slot per worker
@@ -153,11 +163,12 @@ class Executor:
         if self.kind in REMOTE:
             module, name = REMOTE[self.kind].split(":")
             self.ray = getattr(importlib.import_module(module), name)(self.workers, self.ray_address)
-        elif self.workers > 1:
-            ctx = get_context("spawn")
-            self.progress_slots = ctx.Array("q", self.workers, lock=False)  # shared memory, no lock to leak
-            self.pool = ctx.Pool(self.workers, initializer=_worker_init, initargs=(os.getpid(), self.progress_slots))
         return self
+
+    def _start_pool(self):
+        ctx = get_context("spawn")
+        self.progress_slots = ctx.Array("q", self.workers, lock=False)  # shared memory, no lock to leak
+        self.pool = ctx.Pool(self.workers, initializer=_worker_init, initargs=(os.getpid(), self.progress_slots))
 
     def running_episodes(self) -> int:
         """Learning episodes done so far by the runs executing now (0 on Ray: not reported)."""
@@ -169,11 +180,35 @@ class Executor:
         """Rows as runs finish; with ``idle``, ``None`` whenever none came for POLL_S seconds."""
         if self.ray is not None:
             rows = self.ray.imap(jobs, window=4 * self.workers)
-        elif self.pool is not None:
-            rows = self._pool_rows(jobs)
+        elif self.workers > 1:
+            rows = self._solo_then_pool(jobs)
         else:
             rows = self._thread_rows(jobs)
         return rows if idle else (r for r in rows if r is not None)
+
+    def _solo_then_pool(self, jobs):
+        """The jobs in this process until SOLO_S has passed since the first finished (which
+        loaded the kernels), then the rest on the pool."""
+        jobs = iter(jobs)
+        end = [math.inf]
+
+        def solo():  # the clock is read before a job is taken, so none is lost at the hand-over
+            while time.monotonic() < end[0]:
+                job = next(jobs, _END)
+                if job is _END:
+                    return
+                yield job
+
+        for row in self._thread_rows(solo()):
+            if row is not None and end[0] == math.inf:
+                end[0] = time.monotonic() + SOLO_S
+            yield row
+        first = next(jobs, _END)
+        if first is _END:
+            return
+        if self.pool is None:
+            self._start_pool()
+        yield from self._pool_rows(itertools.chain([first], jobs))
 
     def _pool_rows(self, jobs):
         self.window = _Window(_chunks(jobs, self.chunksize), 4 * self.workers)

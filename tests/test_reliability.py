@@ -327,3 +327,21 @@ def test_temperature_fault_from_the_command_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "sarsa run 0 (seed 0): non-finite temperature in learn episode 0, step 0" in err
     assert json.loads((tmp_path / "summary.json").read_text())["partial"] is True
+
+
+def _executor_rows(monkeypatch, solo_s):
+    from bqlmj import executor
+
+    monkeypatch.setattr(executor, "SOLO_S", solo_s)
+    jobs = [(default_config("cliffwalk", m, episodes=20), k, 3) for m in ("q", "bq-q") for k in range(4)]
+    with executor.Executor(2) as ex:
+        rows = list(ex.imap(jobs))
+        pooled = ex.pool is not None
+    return pooled, sorted((r["method"], r["run"], r["LE"], r["TS"]) for r in rows)
+
+
+def test_a_sweep_of_a_second_runs_in_process_and_a_longer_one_hands_the_rest_to_workers(monkeypatch):
+    solo, solo_rows = _executor_rows(monkeypatch, 60.0)
+    pool, pool_rows = _executor_rows(monkeypatch, 0.0)
+    assert not solo and pool  # no worker started for 8 runs of milliseconds; at SOLO_S = 0 the pool took the rest
+    assert solo_rows == pool_rows and len(pool_rows) == 8  # no job lost or doubled at the hand-over
