@@ -11,9 +11,10 @@ temperature (printed). Reports steps/s of:
    and bqlmj's ``q`` and ``bq-sarsa`` through ``learner.run`` as a ratio to each (target
    >= 0.9x). Both take the same random streams and must give the same trial lengths, checked;
 3. bqlmj's backward and enhanced methods, as a ratio to (2) (target: no more than 2x slower);
-4. raw ``mj_step`` on ``models/cartpole.xml`` (C, ``mujoco.rollout``, random forces) and
-   bqlmj's Q-learning on ``physics=mujoco`` and ``mujoco-native``, as a ratio to it
-   (target >= 0.9x);
+4. the MuJoCo floor on each task's model: a numba loop of only the calls a step needs (the
+   stages of mj_forward and Euler by hand, ``analysis/yardsticks.py``), a bare ``mj_step`` loop, and
+   bqlmj's Q-learning on ``physics=mujoco`` and ``mujoco-native``, alternating, as ratios to the
+   floor (target >= 0.8x);
 5. a recorded run against the same run unrecorded (the recording's cost).
 
 ``--vector`` instead measures the vector envs (``gym.make_vec(...,
@@ -22,10 +23,12 @@ against Gymnasium's own ``CartPoleVectorEnv`` (numpy; target >= 2x) and a
 ``SyncVectorEnv`` of the single envs, the mountain car against a numpy vectorization of
 Eq. (12) written here (target >= 2x).
 
+``--mujoco`` measures (4) alone.
+
 ``--rows`` instead measures ``train``'s bookkeeping per run at 10^2, 10^3 and 10^4 tiny
 runs, on the local executor and on Ray.
 
-Run: ``python analysis/bench.py [--seconds S]``. Timings move 15-35% between runs on a
+Run: ``python -m analysis.bench [--seconds S]``. Timings move 15-35% between runs on a
 shared 2-core machine: compare ratios, not absolute figures.
 """
 
@@ -38,7 +41,6 @@ import time
 import gymnasium as gym
 import numpy as np
 
-from bqlmj import tasks
 from bqlmj.config import default_config
 from bqlmj.learner import make_task, run, run_rng, task_key
 from bqlmj.tasks.cartpole import FORCES
@@ -138,36 +140,88 @@ def yardstick(method: str, seconds: float, seed: int = 0) -> tuple[float, float]
     return steps / hand_t, steps / ours_t
 
 
-def bqlmj_rate(method: str, seconds: float, physics="equations", **kw) -> float:
-    """steps/s of bqlmj's cart-pole runs of ``method`` (compile excluded)."""
-    cfg = default_config("cartpole", method, physics=physics, **kw)
-    task = make_task(*task_key(cfg))
-    run(default_config("cartpole", method, physics=physics, episodes=1, max_steps=2), 0, 0, task)  # compile
+def run_steps(cfg, r: dict) -> int:
+    """All steps of a finished run (its learning and test phases), from its metrics."""
+    if cfg.task == "cartpole":
+        return r["steps"]
+    reached = r["success"] * (r["TLE"] if r["success"] else 0.0)
+    test = cfg.test_episodes * (reached + (1.0 - r["success"]) * cfg.test_max_steps)
+    return int(round(r["LE"] * cfg.episodes + test))
+
+
+def bqlmj_rate(method: str, seconds: float, physics="equations", task="cartpole", **kw) -> float:
+    """steps/s of bqlmj's runs of ``method`` on ``task`` (compile excluded; runs 0, 1, ... until
+    ``seconds`` are spent)."""
+    cfg = default_config(task, method, physics=physics, **kw)
+    t = make_task(*task_key(cfg))
+    run(cfg.replace(episodes=1, max_steps=2), 0, 0, t)  # compile
     steps, spent, k = 0, 0.0, 0
     while spent < seconds:
-        r = run(cfg, k, 0, task)
-        steps, spent, k = steps + r["steps"], spent + r["time_s"], k + 1
+        r = run(cfg, k, 0, t)
+        steps, spent, k = steps + run_steps(cfg, r), spent + r["time_s"], k + 1
     return steps / spent
 
 
-def raw_mj_step_rate(seconds: float) -> float:
-    """steps/s of mujoco.rollout on the cart-pole model (C loop, fixed random controls)."""
+# model, forces, the |qpos| past which the floor loops restart (the cart-pole's x limit; the mountain car's
+# track is phi in [-2.03, 3.07]: unbounded, the arm winds up and libm's sin/cos of huge angles slow it 2x)
+FLOOR_MODELS = {"cartpole": ("cartpole.xml", FORCES, 2.4), "mountaincar": ("mountain_car.xml", (-1.0, 0.0, 1.0), 3.2)}
+
+
+def mujoco_floor_rates(task: str, seconds: float, rounds: int = 3) -> dict[str, list[float]]:
+    """steps/s per round, alternating in this process: the floor (``yardsticks.mujoco_floor``: the
+    stages a step of the task's model needs and Euler by hand, random forces), a bare mj_step loop,
+    and bqlmj's Q-learning on ``mujoco`` and on ``mujoco-native``."""
     import mujoco
-    from mujoco import rollout
 
-    from bqlmj.mujoco_backend import load_model
+    from bqlmj.physics import model_path
 
-    m = load_model(tasks.get("cartpole"))
+    name, forces, limit = FLOOR_MODELS[task]
+    m = mujoco.MjModel.from_xml_path(str(model_path(name)))
     d = mujoco.MjData(m)
-    state0 = np.zeros((1, mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS)))
-    n = 100_000
-    ctrl = np.random.default_rng(0).choice(FORCES, size=(1, n, 1))
-    rollout.rollout(m, d, state0, ctrl[:, :100])
-    steps, t0 = 0, time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
-        rollout.rollout(m, d, state0, ctrl)
-        steps += n
-    return steps / (time.perf_counter() - t0)
+    yardsticks.mujoco_timer_off()
+    stages = yardsticks.mujoco_addresses(yardsticks.FLOOR_STAGES)
+    step = int(yardsticks.mujoco_addresses(["mj_step"])[0])
+    f = np.random.default_rng(0).choice(np.array(forces), 1024)
+    n, h = 100_000, m.opt.timestep
+
+    def floor():
+        yardsticks.mujoco_floor(stages, m._address, d._address, d.ctrl, d.qpos, d.qvel, d.qacc_smooth, h, f, n, limit)
+
+    def bare():
+        yardsticks.bare_mj_step(step, m._address, d._address, d.ctrl, d.qpos, d.qvel, f, n, limit)
+
+    def timed(fn):
+        fn()  # compile, warm
+        k, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds / rounds:
+            fn()
+            k += 1
+        return k * n / (time.perf_counter() - t0)
+
+    ways = {
+        "floor: the stages and Euler by hand (yardsticks.mujoco_floor)": lambda: timed(floor),
+        "bare mj_step loop (yardsticks.bare_mj_step)": lambda: timed(bare),
+        "bqlmj q, physics=mujoco": lambda: bqlmj_rate("q", seconds / rounds, "mujoco", task),
+        "bqlmj q, physics=mujoco-native": lambda: bqlmj_rate("q", seconds / rounds, "mujoco-native", task),
+    }
+    rates = {k: [] for k in ways}
+    for _ in range(rounds):
+        for k, way in ways.items():
+            rates[k].append(way())
+    return rates
+
+
+def print_mujoco(seconds: float, rounds: int = 3) -> None:
+    for task in FLOOR_MODELS:
+        rates = mujoco_floor_rates(task, seconds, rounds)
+        floor = rates[next(iter(rates))]
+        print(
+            f"{task} ({FLOOR_MODELS[task][0]}), {rounds} rounds alternating: the best round's steps/s, x the best "
+            "floor; in brackets each round's ratio to that round's floor"
+        )
+        for k, r in rates.items():
+            ratios = ", ".join(f"{x / y:.2f}" for x, y in zip(r, floor))
+            print(f"  {k:<64}{max(r) / 1e3:>7.0f} k   {max(r) / max(floor):.2f}x   ({ratios})")
 
 
 def recording_cost(task="cliffwalk", method="bq-q"):
@@ -369,6 +423,7 @@ def main(argv=None):
     ap.add_argument(
         "--vector", action="store_true", help="instead: the vector cart-pole against SyncVectorEnv at N = 1024"
     )
+    ap.add_argument("--mujoco", action="store_true", help="instead: the MuJoCo floor against bqlmj's MuJoCo physics")
     ap.add_argument(
         "--rows",
         action="store_true",
@@ -377,6 +432,9 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.vector:
         print_vector(args.seconds)
+        return
+    if args.mujoco:
+        print_mujoco(args.seconds)
         return
     if args.rows:
         print_row_overhead("local")
@@ -403,11 +461,7 @@ def main(argv=None):
     for m in ("bq-q", "sarsa", "bq-sarsa", "sa-q", "bq-sa-q", "eql", "bq-esl", "adaptive-q"):
         r = bqlmj_rate(m, args.seconds / 2)
         print(f"{'bqlmj ' + m:<58}{r / 1e6:>10.2f} M steps/s   {q / r:.2f}x the time per step of q")
-    raw = raw_mj_step_rate(args.seconds)
-    print(f"{'raw mj_step, mujoco.rollout on models/cartpole.xml':<58}{raw / 1e6:>10.3f} M steps/s   1x")
-    for physics in ("mujoco", "mujoco-native"):
-        r = bqlmj_rate("q", args.seconds, physics=physics)
-        print(f"{'bqlmj q, physics=' + physics:<58}{r / 1e6:>10.3f} M steps/s   {r / raw:.2f}x raw mj_step")
+    print_mujoco(args.seconds)
     plain, recorded, episodes = recording_cost()
     print(
         f"recording (cliffwalk bq-q run 0, {episodes} episodes recorded): unrecorded {plain * 1e3:.1f} ms, "

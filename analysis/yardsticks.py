@@ -1,5 +1,5 @@
-"""Hand-written cart-pole learners that share no code with bqlmj: the yardsticks of
-``analysis/bench.py``.
+"""Hand-written cart-pole learners and MuJoCo loops that share no code with bqlmj: the
+yardsticks of ``analysis/bench.py``.
 
 Each is one numba function written for one job, the way one would write it by hand to
 be fast: the state in four local scalars, the model's constants as literals (Example 3:
@@ -17,10 +17,15 @@ against.
 
 from __future__ import annotations
 
+import ctypes
+import glob
 import math
+import os
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 SIX, ONE, FIFTY, TWELVE = math.radians(6.0), math.radians(1.0), math.radians(50.0), math.radians(12.0)
 FOUR = math.radians(4.0)
@@ -198,3 +203,83 @@ def memory(max_steps: int):
         np.zeros(max_steps),
         np.zeros(max_steps, np.int64),
     )
+
+
+# --- The MuJoCo floor: only the calls a step of a constraint-free model needs -----------------
+#
+# MuJoCo's own work per step, nothing else: a numba loop that writes a random force into the
+# actuator, calls the stages of mj_forward such a model needs (through their addresses, found
+# here in libmujoco), and integrates as mj_Euler does for slide and hinge joints without damping
+# (velocities first, then positions with the new velocities). ``bare_mj_step`` is the same loop
+# around the whole mj_step. Both restart the state at rest when a position passes ``limit``. Both
+# run with MuJoCo's timer callback off (``mujoco_timer_off``), as bqlmj's MuJoCo physics does.
+
+FLOOR_STAGES = (
+    "mj_kinematics",
+    "mj_comPos",
+    "mj_makeM",
+    "mj_factorM",
+    "mj_transmission",
+    "mj_fwdVelocity",
+    "mj_fwdActuation",
+    "mj_fwdAcceleration",
+)
+
+
+def _libmujoco():
+    import mujoco
+
+    return ctypes.CDLL(sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")))[0])
+
+
+def mujoco_addresses(names) -> np.ndarray:
+    """The addresses of libmujoco's functions ``names`` (int64)."""
+    lib = _libmujoco()
+    return np.array([ctypes.cast(getattr(lib, n), ctypes.c_void_p).value for n in names], dtype=np.int64)
+
+
+def mujoco_timer_off() -> None:
+    """MuJoCo's timer callback off: the clock the Python bindings install as mjcb_time is read twice
+    by every stage (a profiler's timings, no part of the physics)."""
+    ctypes.c_void_p.in_dll(_libmujoco(), "mjcb_time").value = None
+
+
+@intrinsic
+def _c_call(typingctx, fn, m, d):
+    def codegen(context, builder, signature, args):
+        fnty = ir.FunctionType(ir.VoidType(), [ir.IntType(64), ir.IntType(64)])
+        builder.call(builder.inttoptr(args[0], fnty.as_pointer()), [args[1], args[2]])
+        return context.get_dummy_value()
+
+    return types.void(fn, m, d), codegen
+
+
+@njit(nogil=True)
+def mujoco_floor(fns, m, d, ctrl, qpos, qvel, qacc_smooth, h, forces, n, limit):
+    """n steps of the stages ``fns`` and Euler by hand under random ``forces``."""
+    for i in range(n):
+        ctrl[0] = forces[i & 1023]
+        for k in range(fns.shape[0]):
+            _c_call(fns[k], m, d)
+        for j in range(qvel.shape[0]):
+            qvel[j] += h * qacc_smooth[j]
+        for j in range(qpos.shape[0]):
+            qpos[j] += h * qvel[j]
+        for j in range(qpos.shape[0]):
+            if abs(qpos[j]) > limit:
+                qpos[:] = 0.0
+                qvel[:] = 0.0
+                break
+
+
+@njit(nogil=True)
+def bare_mj_step(fn, m, d, ctrl, qpos, qvel, forces, n, limit):
+    """n calls of mj_step (at address ``fn``) under random ``forces``."""
+    for i in range(n):
+        ctrl[0] = forces[i & 1023]
+        _c_call(fn, m, d)
+        for j in range(qpos.shape[0]):
+            if abs(qpos[j]) > limit:
+                qpos[:] = 0.0
+                qvel[:] = 0.0
+                break
