@@ -152,3 +152,31 @@ def test_the_progress_bar_shows_the_running_runs_trials(tmp_path):
     )
     assert p.returncode == 0, p.stderr
     assert "trials so far" in p.stderr
+
+
+def test_cliff_learn_starts_per_run_starts_every_learning_episode_at_one_drawn_cell():
+    from bqlmj.kernel import Phase
+    from bqlmj.learner import run_rng
+    from bqlmj.tasks import cliffwalk
+
+    class Stub:
+        rng = run_rng(0, 3)
+        calls = []
+
+        def phase(self, kind, n, starts=None, **kw):
+            self.calls.append((kind, starts))
+            return Phase(np.ones(n, np.int64), np.zeros(n), np.ones(n, bool))
+
+    for reading in ("random", "per-run"):
+        stub = Stub()
+        stub.calls = []
+        cliffwalk.protocol(default_config("cliffwalk", "q", learn_starts=reading), stub)
+        (kind, starts), _test = stub.calls
+        assert kind == "learn"
+        if reading == "random":
+            assert starts is None  # each episode from RESET: the run's stream is not drawn from first
+        else:
+            first = run_rng(0, 3)
+            s = np.zeros(2)
+            cliffwalk.reset(first, s)
+            assert starts.shape == (3000, 2) and (starts == s).all() and int(s[0]) in cliffwalk.START_CELLS

@@ -18,6 +18,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
+from bqlmj.settings import Setting
 from bqlmj.tasks import MEANINGS, TaskSpec, valid_action
 
 N_COLS, N_ROWS = 12, 5
@@ -176,12 +177,19 @@ class CliffWalkEnv(gym.Env):
 
 def protocol(cfg, learner):
     """Learn until ``episodes`` (300) arrivals at the goal, each episode from a random start
-    cell (an episode cut off by ``max_steps`` is not an arrival; at most 10x as many
-    episodes as arrivals are run); then ``test``. Metrics: LE (mean steps per learning
-    episode), cumulative (mean return per learning episode), and ``test``'s."""
+    cell (``learn_starts`` "per-run": every episode from one cell S drawn for the run) (an
+    episode cut off by ``max_steps`` is not an arrival; at most 10x as many episodes as arrivals
+    are run); then ``test``. Metrics: LE (mean steps per learning episode), cumulative (mean
+    return per learning episode), and ``test``'s."""
     from bqlmj.kernel import UNTIL_TERMINATIONS
 
-    learn = learner.phase("learn", 10 * cfg.episodes, rule=UNTIL_TERMINATIONS, target=cfg.episodes)
+    n = 10 * cfg.episodes
+    starts = None
+    if cfg.learn_starts == "per-run":  # S drawn from the run's own stream, before its first episode
+        s = np.zeros(2)
+        reset(learner.rng, s)
+        starts = np.tile(s, (n, 1))
+    learn = learner.phase("learn", n, starts=starts, rule=UNTIL_TERMINATIONS, target=cfg.episodes)
     return {"LE": float(learn.steps.mean()), "cumulative": float(learn.returns.mean()), **test(cfg, learner)}, learn
 
 
@@ -269,4 +277,13 @@ SPEC = TaskSpec(
     train=dict(methods=None, runs=100, record_every=50, physics="equations"),
     draw_scene=draw_scene,
     draw_policy=draw_policy,
+    settings=(
+        Setting(
+            "learn_starts",
+            "random",
+            'CHOICE: the learning episodes\' "random starting state S": a random cell every episode, or '
+            "per-run: one random cell S for all of a run's episodes (the cliff sends the agent back to it)",
+            choices=("random", "per-run"),
+        ),
+    ),
 )
