@@ -9,21 +9,25 @@ The search, its columns, scales and weights are the plan's ``[calibration]`` sec
 (``analysis/plan.toml``), fixed with the rest of the confirmatory plan. Every grid point is
 run ``runs`` times (with the seeds of the reproduction), and each row is scored by
 
-    loss(row) = sum over the row's columns of weight * ((ours - paper) / scale)^2
+    loss(row) = sum over the row's columns of weight * rho((ours - paper) / scale)
 
 over every column the paper reports for that row: LE, its Std., cumulative reward, TS and
 steps from P (cliff), TLE (mountain car), success, the cart-pole's trials and their Std.
-``scale`` is the paper's own value (a relative error), another column of the row (the
-cumulative reward's is LE: it moves one for one with LE and can be near 0), or a number in
-the column's units (TS 10 steps, success 0.05, P 1 step: near their bounds a relative error
-would weigh nothing). The paper tuned "the best parameters possibly for different RL
-algorithms" (Example 1), so each method gets the grid point that is best on its own row
-(ties: the first in grid order). A *reading* that every method of a task shares (the
-mountain car's test policy, starts and test starts, the cart-pole's integration) is the
-one whose rows' best losses sum lowest; the report says which columns another reading
-would fit better. Fits run in two stages: the fits that hold the shared readings (with the
-scheduled methods Q, Sarsa and SA-Q) first, then the other methods' fits (EQL, ESL,
-Adaptive Q) under the readings chosen.
+``scale`` is the paper's standard error of the row ("se": its Std. over the root of its run
+count, for LE, the cumulative reward, which moves one for one with LE, and the trials), a
+share of the paper's own value ("10%"; "paper": all of it), another column of the row, or a
+number in the column's units (TS 10 steps, success 0.05, P 1 step: near their bounds a
+relative error would weigh nothing). rho is the plan's ``loss``: "square" (plans v1-v2), or
+"cauchy", log(1 + e^2) (v3), which grows with log |e| past one scale, so that a column no grid
+point reaches (the cliff walk's Std. of LE, plan v2's dominant term) cannot dominate the
+columns that can be met; the spreads also weigh a tenth of a mean. The paper tuned "the best
+parameters possibly for different RL algorithms" (Example 1), so each method gets the grid
+point that is best on its own row (ties: the first in grid order). A *reading* that every
+method of a task shares (the mountain car's test policy, starts and test starts, the
+cart-pole's integration) is the one whose rows' best losses sum lowest; the report says which
+columns another reading would fit better. Fits run in two stages: the fits that hold the
+shared readings (with the scheduled methods Q, Sarsa and SA-Q) first, then the other
+methods' fits (EQL, ESL, Adaptive Q) under the readings chosen.
 
 Writes ``bqlmj/presets/paper-calibrated.json`` (the fitted values), ``literal.json``
 (the same, but the cart-pole integrated as Eqs. 13 and 15 are written, with its
@@ -47,7 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.common import Context, Store, atomic, execution_arguments, fmt
+from analysis.common import PAPER_RUNS, Context, Store, atomic, execution_arguments, fmt
 from analysis.plan import PLAN
 from analysis.plan import load as load_plan
 from analysis.table1 import TABLE as T1
@@ -180,28 +184,44 @@ def ours(store, cell, metric) -> float:
     return float(v.mean()) if v.size else float("nan")
 
 
-def column_error(cal: dict, metric: str, paper: dict, mine: float) -> float | None:
+def scale_of(cal: dict, metric: str, paper: dict, task: str) -> float:
+    """A column's scale (the plan's ``scales``): "paper" (its own value: a relative error), "se"
+    (the paper's standard error of the row, its Std. over the root of its runs), "10%" (a
+    share of its own value), another column's name (that column's value), or a number."""
+    scale, value = cal["scales"][metric], paper[PAPER_COLUMN[metric]]
+    if scale == "paper":
+        return abs(value)
+    if scale == "se":
+        return paper["Std."] / math.sqrt(PAPER_RUNS[task])
+    if isinstance(scale, str) and scale.endswith("%"):
+        return abs(value) * float(scale[:-1]) / 100
+    if isinstance(scale, str):
+        return abs(paper[PAPER_COLUMN[scale]])
+    return float(scale)
+
+
+def column_error(cal: dict, metric: str, paper: dict, mine: float, task: str) -> float | None:
     """(ours - paper) / scale for one column, or None where the paper gives no value."""
-    value = paper.get(PAPER_COLUMN[metric])
-    if value is None:
+    if paper.get(PAPER_COLUMN[metric]) is None:
         return None
-    scale = cal["scales"][metric]
-    scale = (
-        paper[PAPER_COLUMN[scale]]
-        if isinstance(scale, str) and scale != "paper"
-        else (value if scale == "paper" else scale)
-    )
-    return (mine - value) / abs(scale)
+    return (mine - paper[PAPER_COLUMN[metric]]) / scale_of(cal, metric, paper, task)
+
+
+LOSSES = {
+    "square": lambda e: e * e,  # plan v1-v2: a column far off dominates the sum
+    "cauchy": lambda e: math.log1p(e * e),  # v3: grows as log |e| past 1, so no column dominates
+}
 
 
 def row_loss(cal: dict, store, cell, method, metrics, task) -> float:
-    """sum over the row's columns of weight * ((ours - paper) / scale)^2 (the plan's objective)."""
-    paper = BASELINES[task][method]
+    """sum over the row's columns of weight * loss((ours - paper) / scale) (the plan's objective:
+    ``loss`` "square" or "cauchy")."""
+    paper, loss = BASELINES[task][method], LOSSES[cal.get("loss", "square")]
     total = 0.0
     for m in metrics:
-        err = column_error(cal, m, paper, ours(store, cell, m))
+        err = column_error(cal, m, paper, ours(store, cell, m), task)
         if err is not None:
-            total += cal["weights"][m] * err**2
+            total += cal["weights"][m] * loss(err)
     return total
 
 
@@ -299,10 +319,11 @@ def report(cal: Calibration, presets: dict, wall: float, argv, plan) -> str:
         "\n## The fit: ours beside the paper, baseline rows\n",
         "Each row at its fitted values under the fitted readings (paper-calibrated), the runs of the search "
         "(the reproduction re-runs them at the paper's run counts). *error* is (ours - paper) / scale, the "
-        "term the objective squares and weighs (scales and weights: the plan's `[calibration]`); a column "
-        "the paper leaves empty for a row is not fitted.\n",
-        "| task | method | column | paper | ours | error (in scales) |",
-        "|---|---|---|---|---|---|",
+        f"term the objective takes ({cal.cal.get('loss', 'square')}) and weighs (scales and weights: the plan's "
+        "`[calibration]`); within: |error| <= 1, the paper's own standard error where it prints a Std. "
+        "(scale se), else the scale; a column the paper leaves empty for a row is not fitted.\n",
+        "| task | method | column | paper | ours | error (in scales) | within |",
+        "|---|---|---|---|---|---|---|",
     ]
     for r in cal.results.values():
         f = r.fit
@@ -312,10 +333,11 @@ def report(cal: Calibration, presets: dict, wall: float, argv, plan) -> str:
             for metric in f.metrics:
                 paper = BASELINES[f.task][m].get(PAPER_COLUMN[metric])
                 mine = ours(store, cell, metric)
-                err = column_error(cal.cal, metric, BASELINES[f.task][m], mine)
+                err = column_error(cal.cal, metric, BASELINES[f.task][m], mine, f.task)
+                within = "–" if err is None else "yes" if abs(err) <= 1 else "**no**"
                 lines.append(
                     f"| {f.task} | {m} | {metric} | {fmt(paper)} | {fmt(mine)} | "
-                    f"{fmt(err, 2) if err is not None else 'not fitted'} |"
+                    f"{fmt(err, 2) if err is not None else 'not fitted'} | {within} |"
                 )
     lines += ["\n## Which columns conflict\n", *conflicts(cal)]
     lines += ["\n## Every point's loss\n"]
@@ -346,8 +368,8 @@ def conflicts(cal: Calibration) -> list[str]:
                 total = 0.0
                 for m in f.rows:
                     cell = cal.cell(f.task, m, cal.values(f, rd, best(r.scored[m, i])[1]))
-                    err = column_error(cal.cal, metric, BASELINES[f.task][m], ours(cal.store, cell, metric))
-                    total += err**2 if err is not None else 0.0
+                    err = column_error(cal.cal, metric, BASELINES[f.task][m], ours(cal.store, cell, metric), f.task)
+                    total += LOSSES[cal.cal.get("loss", "square")](err) if err is not None else 0.0
                 scores.append((total, i))
             per[metric] = r.readings[min(scores)[1]]
         against = [f"{m} (best under {_values(rd)})" for m, rd in per.items() if rd != joint]

@@ -8,9 +8,11 @@ import sys
 import numpy as np
 import pytest
 
+from analysis import calibrate as cal
+from analysis import plan as planmod
 from analysis.calibrate import Result, best, fit_grid, grid
 from analysis.cartpole_gap import cumulative_trials
-from analysis.stats import compare, holm, hodges_lehmann
+from analysis.stats.exploratory import compare, holm, hodges_lehmann
 from bqlmj import config, tasks
 from bqlmj.config import default_config
 from bqlmj.learner import Learner, make_task, run, run_rng
@@ -280,3 +282,40 @@ def test_calibrate_refuses_an_unwritable_folder_before_searching():
         timeout=120,
     )
     assert p.returncode == 2 and "cannot be written" in p.stderr and len(p.stderr.strip().splitlines()) == 1
+
+
+class _Store:
+    """A store whose cells hold given columns (the calibration's loss reads only means and spreads)."""
+
+    def __init__(self, values):
+        self.values = values
+
+    def metric(self, cell, name):
+        return np.asarray(self.values[name], float)
+
+
+def test_the_v3_loss_lets_no_unreachable_column_dominate():
+    """Cliff Q's row (the paper: LE 35.767, Std. 10.868 over 100 runs): a point that meets every
+    column but LE, which it misses by 15 of the paper's standard errors (1.0868), against a point
+    that misses every column by 2 scales. Under v2's square loss the LE miss decides (the second
+    wins); under v3's cauchy loss the first point, right on five columns of six, wins."""
+    from analysis.calibrate import LOSSES, row_loss, scale_of
+
+    paper = cal.BASELINES["cliffwalk"]["q"]
+    plan = planmod.load().doc["calibration"]
+    assert scale_of(plan, "LE", paper, "cliffwalk") == pytest.approx(10.868 / 10)
+    assert scale_of(plan, "TLE", cal.BASELINES["mountaincar"]["q"], "mountaincar") == pytest.approx(11.8804)
+    se = 10.868 / 10
+    metrics = ("LE", "cumulative", "TS", "P_steps")
+    near_but_le = _Store(
+        {"LE": [35.767 - 15 * se] * 2, "cumulative": [-35.492] * 2, "TS": [405.22] * 2, "P_steps": [13.74] * 2}
+    )
+    off_by_two = _Store(
+        {"LE": [35.767 + 2 * se] * 2, "cumulative": [-35.492 + 2 * se] * 2, "TS": [425.22] * 2, "P_steps": [15.74] * 2}
+    )
+    for loss, first_wins in (("square", False), ("cauchy", True)):
+        c = {**plan, "loss": loss}
+        a = row_loss(c, near_but_le, None, "q", metrics, "cliffwalk")
+        b = row_loss(c, off_by_two, None, "q", metrics, "cliffwalk")
+        assert (a < b) == first_wins, (loss, a, b)
+    assert LOSSES["cauchy"](1.0) == pytest.approx(math.log(2))
