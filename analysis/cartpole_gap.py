@@ -57,7 +57,7 @@ def cells(ctx):
 
 def report(ctx, store) -> str:
     ctx = _ctx(ctx)
-    from analysis.stats import bootstrap_ci
+    from analysis.stats.exploratory import bootstrap_ci
 
     rows = []
     lines = [

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from analysis.common import flat_row, fmt, write_csv
-from analysis.stats import adjust, bootstrap_ci, compare
+from analysis.stats.exploratory import adjust, bootstrap_ci, compare
 from analysis.table1 import TABLE as T1
 from analysis.table2 import TABLE as T2
 from analysis.table3 import TABLE as T3

@@ -11,11 +11,13 @@ pair runs across methods (the mountain car's starts are shared by all of them).
 from __future__ import annotations
 
 import csv
+import gzip
 import io
 import json
 import math
 import os
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -68,6 +70,14 @@ class Context:
         )
 
 
+COMPACT_S = 300.0  # s between rewrites of the compact journal while runs are made
+
+
+def compact_path(journal: Path) -> Path:
+    """The compact journal beside a working one: runs.jsonl -> runs.jsonl.gz."""
+    return journal.with_name(journal.name + ".gz")
+
+
 @dataclass
 class Store:
     ctx: Context
@@ -76,18 +86,47 @@ class Store:
     executor: Executor | None = None  # the session's, set by its owner: workers compile once
     journal: Path | None = None  # every finished run is appended here (one JSON line)
     resumed: int = 0  # runs taken from the journal of an earlier session
+    curves: bool = True  # rows keep their learning curves (the confirmatory run reads none)
+    compact: bool = False  # also keep the compact journal, journal + ".gz" (``write_compact``)
 
     def load(self) -> int:
-        """Take the finished runs of an interrupted session from the journal; returns how many."""
-        if self.journal is None or not self.journal.exists():
+        """Take the finished runs of an earlier session from its journals, the compact one (a
+        fresh clone has only it) and then the working one; returns how many."""
+        if self.journal is None:
             return 0
-        for line in self.journal.read_text().splitlines():
+        texts = []
+        if compact_path(self.journal).exists():
+            texts.append(gzip.decompress(compact_path(self.journal).read_bytes()).decode())
+        if self.journal.exists():
+            texts.append(self.journal.read_text())
+        for line in "\n".join(texts).splitlines():
             try:
                 entry = json.loads(line)
             except json.JSONDecodeError:  # a line cut by the interruption
                 continue
             self.results[key(_cell(entry["cell"]), entry["run"])] = entry["row"]
         return len(self.results)
+
+    def write_compact(self) -> None:
+        """Every run of the store, one JSON line each in a fixed order, gzip-compressed (no time
+        stamp in the header: the same runs give the same bytes), written atomically: what a
+        long session commits so that a fresh clone can resume it."""
+        if self.journal is None or not self.compact:
+            return
+        entries = ({"cell": c, "run": k, "row": r} for (c, k), r in self.results.items())  # cells without counts
+        lines = sorted(json.dumps(e, sort_keys=True) for e in entries)
+        data = gzip.compress(("\n".join(lines) + "\n").encode(), mtime=0)
+        path = compact_path(self.journal)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
 
     def ensure(self, cells, label="runs"):
         """Run every (cell, run) not yet in the store, in parallel; rows come back tagged."""
@@ -99,23 +138,29 @@ class Store:
             cfg = default_config(task, method, physics=physics, **dict(overrides))
             for k in range(runs):
                 if key(cell, k) not in self.results:
-                    jobs.append((cfg, k, self.ctx.seed, True, len(keys)))
+                    jobs.append((cfg, k, self.ctx.seed, self.curves, len(keys)))
                     keys.append((cell, k))
         if not jobs:
             return
-        t0 = time.perf_counter()
+        t0 = last = time.perf_counter()
         journal = open(self.journal, "a") if self.journal else None
-        with tqdm(total=len(jobs), desc=label, unit="run", file=sys.stderr) as bar:
-            for row in self.executor.imap(jobs):
-                cell, k = keys[row.pop("tag")]
-                self.results[key(cell, k)] = row
-                if journal:  # one write per line: an interruption cuts at most the last line
-                    journal.write(json.dumps({"cell": cell, "run": k, "row": row}) + "\n")
-                    journal.flush()
-                bar.update()
-        if journal:
-            journal.close()
-        self.wall += time.perf_counter() - t0
+        try:
+            with tqdm(total=len(jobs), desc=label, unit="run", file=sys.stderr) as bar:
+                for row in self.executor.imap(jobs):
+                    cell, k = keys[row.pop("tag")]
+                    self.results[key(cell, k)] = row
+                    if journal:  # one write per line: an interruption cuts at most the last line
+                        journal.write(json.dumps({"cell": cell, "run": k, "row": row}) + "\n")
+                        journal.flush()
+                    bar.update()
+                    if self.compact and time.perf_counter() - last > COMPACT_S:
+                        self.write_compact()
+                        last = time.perf_counter()
+        finally:  # an interruption too leaves the compact journal of every finished run
+            if journal:
+                journal.close()
+            self.write_compact()
+            self.wall += time.perf_counter() - t0
 
     def rows(self, cell) -> list[dict]:
         return [self.results[key(cell, k)] for k in range(cell[4])]
@@ -131,9 +176,10 @@ def key(cell, k: int) -> tuple:
 
 
 def _cell(obj) -> tuple:
-    """A cell read back from JSON: lists become the tuples it was made of."""
-    task, method, physics, overrides, runs = obj
-    return task, method, physics, tuple(tuple(kv) for kv in overrides), runs
+    """A cell read back from JSON (with its run count, or without it: a compact journal's): lists
+    become the tuples it was made of."""
+    task, method, physics, overrides, *runs = obj
+    return task, method, physics, tuple(tuple(kv) for kv in overrides), (runs[0] if runs else 0)
 
 
 def execution_arguments(ap, seed: bool = True) -> None:
@@ -217,7 +263,8 @@ def check_out(args, prog: str) -> bool:
     (the journal keeps the finished runs)."""
     import signal
 
-    if (args.out / "runs.jsonl").exists() and not args.resume and not args.force:
+    journals = [args.out / "runs.jsonl", compact_path(args.out / "runs.jsonl")]
+    if any(j.exists() for j in journals) and not args.resume and not args.force:
         print(
             f"{prog}: error: {args.out} holds an earlier session's runs: --resume it or --force a new one",
             file=sys.stderr,
@@ -237,9 +284,10 @@ def open_store(ctx: Context, args) -> Store:
     store = Store(ctx, journal=args.out / "runs.jsonl")
     if args.resume:
         store.resumed = store.load()
-        print(f"resuming: {store.resumed} finished runs from {store.journal}", file=sys.stderr)
-    elif store.journal.exists():
-        store.journal.unlink()
+        print(f"resuming: {store.resumed} finished runs from {store.journal}(.gz)", file=sys.stderr)
+    else:
+        store.journal.unlink(missing_ok=True)
+        compact_path(store.journal).unlink(missing_ok=True)
     return store
 
 

@@ -45,13 +45,28 @@ from analysis.fig5 import FIGURE as FIG5
 from analysis.fig13 import FIGURE as FIG13
 from analysis.plan import PLAN, Claim, Plan, Trend
 from analysis.plan import load as load_plan
-from analysis.stats import DECIDED, SIZED_VERDICTS, decide_shift, mde, power, runs_for_power, trend_test, z_of
+from analysis.stats.confirmatory import (
+    DECIDED,
+    SIZED_VERDICTS,
+    decide_always,
+    decide_shift,
+    look_runs,
+    mde,
+    obf_bounds,
+    paper_effect,
+    paper_se,
+    power,
+    runs_for_power,
+    trend_test,
+    z_of,
+)
 from analysis.table1 import TABLE as T1
 from analysis.table2 import TABLE as T2
 from analysis.table3 import TABLE as T3
 from analysis.table4 import TABLE as T4
 from analysis.table5 import TABLE as T5
 from analysis.table6 import TABLE as T6
+from bqlmj import tasks
 from bqlmj.executor import Executor
 
 TABLES = (T1, T2, T3, T4, T5, T6)
@@ -88,8 +103,26 @@ class Session:
             return PAPER_RUNS[item.task]
         return item.runs
 
-    def claim_cells(self, c: Claim) -> tuple[tuple, tuple]:
-        n = self.runs(c)
+    def looks(self) -> int:
+        """Looks per claim (the plan's; one for the exploratory runs, which decide nothing)."""
+        return 1 if self.mode == "exploratory" else self.plan.looks
+
+    def here(self, task: str) -> bool:
+        """Whether the task has this session's physics: a MuJoCo session leaves out the cliff walk
+        (no physics), whose claims the equations' session decides once for both."""
+        return self.ctx.physics in tasks.get(task).physics
+
+    def claims(self) -> list[Claim]:
+        return [c for c in self.plan.claims if self.here(c.task)]
+
+    def trends(self) -> list[Trend]:
+        return [t for t in self.plan.trends if self.here(t.task)]
+
+    def tables(self):
+        return [t for t in TABLES if self.here(t.task)]
+
+    def claim_cells(self, c: Claim, n: int | None = None) -> tuple[tuple, tuple]:
+        n = self.runs(c) if n is None else n
         return (self.ctx.cell(c.task, c.a, runs=n, **c.a_over), self.ctx.cell(c.task, c.b, runs=n, **c.b_over))
 
     def trend_cells(self, t: Trend) -> list[list[tuple]]:
@@ -103,85 +136,115 @@ class Session:
             for o in axes[other]
         ]
 
-    def cells(self) -> list[tuple]:
-        out = [x for c in self.plan.claims for x in self.claim_cells(c)]
-        out += [x for t in self.plan.trends for row in self.trend_cells(t) for x in row]
-        return out + [c for t in TABLES for c in t.cells(self.ctx)]
+    def cells(self, look: int | None = None, pending=None) -> list[tuple]:
+        """The cells of look ``look`` (1-based; None: the last) for the claims ``pending`` (default
+        all): their runs at that look's share; at the last look, the trends' and tables' too."""
+        K = self.looks()
+        look = K if look is None else look
+        pending = self.claims() if pending is None else pending
+        out = [x for c in pending if c.kind == "shift" or look == K for x in self.claim_cells(c, self.look_n(c, look))]
+        if look == K:
+            out += [x for t in self.trends() for row in self.trend_cells(t) for x in row]
+            out += [c for t in self.tables() for c in t.cells(self.ctx)]
+        return out
+
+    def look_n(self, c: Claim, look: int) -> int:
+        return look_runs(self.runs(c), self.looks())[look - 1]
 
 
-def decide_claims(s: Session, store) -> list[dict]:
+def decide_claim(s: Session, store, c: Claim, look: int) -> dict:
+    """Claim ``c`` decided on its runs at look ``look`` (of ``s.looks()``), with that look's
+    critical value: O'Brien-Fleming's for the family's alpha / m."""
     plan, rule, test = s.plan, s.plan.rule, s.plan.test
-    out = []
-    for c in plan.claims:
-        ca, cb = s.claim_cells(c)
-        a, b = store.metric(ca, c.metric), store.metric(cb, c.metric)
-        best = plan.best[c.metric]
-        e_p = -(c.paper_a - c.paper_b) / (c.paper_b - best) if c.paper_b != best else math.nan
-        m = plan.family_size(c.family)
-        row = {
-            "id": c.id,
-            "family": c.family,
-            "claim": c.text(),
-            "b": c.b,
-            "m": m,
-            "paper_a": c.paper_a,
-            "paper_b": c.paper_b,
-            "paper_e": e_p,
-        }
-        secs = float(np.mean([x.get("time_s", 0.0) for x in store.rows(ca) + store.rows(cb)]))
-        if c.kind == "always":
-            hit_a, hit_b = float(np.mean(a == best)), float(np.mean(b == best))
-            # "always": one run off the best refutes it; the share at the best is then smaller than the paper's 1
-            row.update(
-                effect=hit_a,
-                ci=(math.nan, math.nan),
-                n=(a.size, b.size),
-                mean_diff=float(a.mean() - b.mean()),
-                verdict="replicated" if hit_a == 1.0 else "smaller",
-                control_share=hit_b,
-                seconds_per_run=secs,
-            )
-            out.append(row)
-            continue
-        r = decide_shift(
-            a,
-            b,
-            best,
-            e_p,
-            test["alpha"],
-            m,
-            rule["margin"],
-            tuple(plan.doc["bounds"].get(c.metric, ())),
-            rule["at_bound"],
-            test["n_boot"],
-        )
-        if not c.testable:
-            r = {**r, "verdict": "not testable here", "reason": c.reason}
-        fin_a, fin_b = a[np.isfinite(a)], b[np.isfinite(b)]
-        sd_a = float(np.std(fin_a, ddof=1)) if fin_a.size > 1 else math.nan
-        sd_b = float(np.std(fin_b, ddof=1)) if fin_b.size > 1 else math.nan
-        gap = float(np.mean(fin_b) - best) if fin_b.size else math.nan
-        n = min(r["n"])
-        row.update(
-            r,
-            sd_a=sd_a,
-            sd_b=sd_b,
-            gap_b=gap,
-            power=power(e_p, sd_a, sd_b, gap, n, test["alpha"], m) if math.isfinite(gap) else math.nan,
-            mde=mde(sd_a, sd_b, gap, n, test["alpha"], m, test["power"]) if math.isfinite(gap) else math.nan,
-            runs_needed=runs_for_power(e_p, sd_a, sd_b, gap, test["alpha"], m, test["power"])
-            if math.isfinite(gap) and np.isfinite(e_p)
-            else math.inf,
-            seconds_per_run=secs,
-        )
-        out.append(row)
-    return out
+    n = s.look_n(c, look)
+    ca, cb = s.claim_cells(c, n)
+    a, b = store.metric(ca, c.metric), store.metric(cb, c.metric)
+    best = plan.best[c.metric]
+    e_p = paper_effect(c.paper_a, c.paper_b, best)
+    m = plan.family_size(c.family)
+    row = {
+        "id": c.id,
+        "family": c.family,
+        "claim": c.text(),
+        "b": c.b,
+        "m": m,
+        "paper_a": c.paper_a,
+        "paper_b": c.paper_b,
+        "paper_e": e_p,
+        "look": look,
+        "looks": s.looks(),
+    }
+    secs = float(np.mean([x.get("time_s", 0.0) for x in store.rows(ca) + store.rows(cb)]))
+    if c.kind == "always":
+        hit_a, hit_b = int(np.sum(a == best)), float(np.mean(b == best))
+        r = decide_always(hit_a, a.size, PAPER_RUNS[c.task], PAPER_RUNS[c.task], test["alpha"], m)
+        row.update(r, mean_diff=float(a.mean() - b.mean()), control_share=hit_b, seconds_per_run=secs)
+        return row
+    fin_a, fin_b = a[np.isfinite(a)], b[np.isfinite(b)]
+    sd_a = float(np.std(fin_a, ddof=1)) if fin_a.size > 1 else math.nan
+    sd_b = float(np.std(fin_b, ddof=1)) if fin_b.size > 1 else math.nan
+    # The paper's e carries its own error: from its Std. where it prints one, else (the plan's
+    # declared proxy, test.paper_sd = "ours") from our runs' spread of that arm.
+    p_sd_a = c.paper_sd_a if math.isfinite(c.paper_sd_a) else sd_a
+    p_sd_b = c.paper_sd_b if math.isfinite(c.paper_sd_b) else sd_b
+    se_p = paper_se(c.paper_a, c.paper_b, best, p_sd_a, p_sd_b, PAPER_RUNS[c.task])
+    z = obf_bounds(test["alpha"] / m, s.looks())[look - 1]
+    r = decide_shift(
+        a,
+        b,
+        best,
+        e_p,
+        test["alpha"],
+        m,
+        rule["margin"],
+        tuple(plan.doc["bounds"].get(c.metric, ())),
+        rule["at_bound"],
+        test["n_boot"],
+        paper_sd=se_p if math.isfinite(se_p) else 0.0,
+        z=z,
+    )
+    if not c.testable:
+        r = {**r, "verdict": "not testable here", "reason": c.reason}
+    gap = float(np.mean(fin_b) - best) if fin_b.size else math.nan
+    n_min = min(r["n"])
+    row.update(
+        r,
+        paper_sd_source="the paper's Std." if math.isfinite(c.paper_sd_a) else "our runs' sd (proxy)",
+        sd_a=sd_a,
+        sd_b=sd_b,
+        gap_b=gap,
+        power=power(e_p, sd_a, sd_b, gap, n_min, test["alpha"], m) if math.isfinite(gap) else math.nan,
+        mde=mde(sd_a, sd_b, gap, n_min, test["alpha"], m, test["power"]) if math.isfinite(gap) else math.nan,
+        runs_needed=runs_for_power(e_p, sd_a, sd_b, gap, test["alpha"], m, test["power"])
+        if math.isfinite(gap) and np.isfinite(e_p)
+        else math.inf,
+        seconds_per_run=secs,
+    )
+    return row
+
+
+def decide_claims(s: Session, store, label: str = "runs") -> list[dict]:
+    """Every claim of the session, looked at after each equal share of its runs: a claim decided at
+    a look (a verdict in DECIDED) keeps that verdict and draws no more runs; the last look decides
+    the rest. Runs the cells each look needs first."""
+    final: dict[str, dict] = {}
+    K = s.looks()
+    for look in range(1, K + 1):
+        pending = [c for c in s.claims() if c.id not in final]
+        store.ensure(s.cells(look, pending), label=f"{label}, look {look} of {K}" if K > 1 else label)
+        for c in pending:
+            if c.kind == "always" and look < K:
+                continue
+            row = decide_claim(s, store, c, look)
+            if look == K or row["verdict"] in DECIDED:
+                final[c.id] = row
+    return [final[c.id] for c in s.claims()]
 
 
 def decide_trends(s: Session, store) -> list[dict]:
     plan = s.plan
     out = []
-    for t in plan.trends:
+    for t in s.trends():
         sign = 1.0 if (t.better == "smaller") == (t.direction == "lower") else -1.0  # metric rises with the axis
         groups = [[sign * store.metric(cell, t.metric) for cell in row] for row in s.trend_cells(t)]
         m = plan.family_size(t.family)
@@ -253,6 +316,11 @@ def _for_precision(half_width: float, n: int, test: dict) -> float:
     return math.ceil(n * (half_width / target) ** 2)
 
 
+def _interval(ci) -> str:
+    lo, hi = ci
+    return f"[{fmt(lo, 3)}, {fmt(hi, 3)}]"
+
+
 def table_lines(rows: list[dict], families: dict) -> list[str]:
     out = []
     for fam, title in families.items():
@@ -260,39 +328,52 @@ def table_lines(rows: list[dict], families: dict) -> list[str]:
         if not mine:
             continue
         m = mine[0]["m"]
+        looks = mine[0].get("looks", 1)
         out += [
             f"### Family `{fam}`: {title}\n",
-            f"m = {m} tests; every interval at 1 - 0.05/{m} (z = {fmt(z_of(0.05, m), 3)}).\n",
-            "| id | claim | paper: A / B (e) | ours: e [interval] | mean A - B | runs (NaN) | power | MDE | verdict |",
-            "|---|---|---|---|---|---|---|---|---|",
+            f"m = {m} tests; every interval at 1 - 0.05/{m}"
+            + (
+                f", repeated at {looks} looks (O'Brien-Fleming z "
+                + ", ".join(fmt(z, 3) for z in obf_bounds(0.05 / m, looks))
+                + ")"
+                if looks > 1
+                else f" (z = {fmt(z_of(0.05, m), 3)})"
+            )
+            + ". † the paper's own e lies inside the no-effect margin.\n",
+            "| id | claim | paper: A / B, e ± se | ours: e [interval] | ours - paper [interval] | mean A - B | "
+            "runs (NaN), look | power | MDE | verdict |",
+            "|---|---|---|---|---|---|---|---|---|---|",
         ]
         for r in mine:
-            lo, hi = r["ci"]
             nan = r.get("nan", (0, 0))
             runs = f"{r['n'][0]}, {r['n'][1]}" + (f" ({nan[0]}, {nan[1]})" if any(nan) else "")
+            runs += f"; {r.get('look', 1)} of {r.get('looks', 1)}"
             verdict = r["verdict"]
             if r.get("reason"):
                 verdict += f" ({r['reason']})"
             elif verdict == "not testable here" and r.get("bound") is not None:
                 verdict += f" (both at {fmt(r['bound'])})"
-            if (
-                verdict == "inconclusive"
-                and np.isfinite(r.get("paper_e", math.nan))
-                and np.isfinite(lo)
-                and not (lo <= r["paper_e"] <= hi)
-            ):
-                verdict += " (the paper's e is outside the interval)"
-            if "control_share" in r:
+            if r.get("paper_small"):
+                verdict += " †"
+            paper = f"{fmt(r['paper_a'])} / {fmt(r['paper_b'])}, {fmt(r['paper_e'], 3)}"
+            if "control_share" in r:  # "always": a share with its exact interval, Fisher's test against the paper's
+                paper = f"{fmt(r['paper_a'])} / {fmt(r['paper_b'])}, every run of 100"
+                eff = f"share at best {fmt(r['effect'], 3)} {_interval(r['ci'])} (Clopper-Pearson)"
+                diff = f"Fisher p {fmt(r['p'], 3)}"
                 verdict += f"; {r['b']} reaches it in {fmt(r['control_share'])} of its runs"
-                eff = f"share at best {fmt(r['effect'])}"
             else:
-                eff = f"{fmt(r['effect'], 3)} [{fmt(lo, 3)}, {fmt(hi, 3)}]"
+                paper += f" ± {fmt(r.get('paper_sd'), 2)}" + (
+                    "" if r.get("paper_sd_source", "").startswith("the") else "*"
+                )
+                eff = f"{fmt(r['effect'], 3)} {_interval(r['ci'])}"
+                diff = _interval(r.get("diff_ci", (math.nan, math.nan)))
             out.append(
-                f"| {r['id']} | {r['claim']} | {fmt(r['paper_a'])} / {fmt(r['paper_b'])} "
-                f"({fmt(r['paper_e'], 3)}) | {eff} | {fmt(r['mean_diff'])} | {runs} | "
+                f"| {r['id']} | {r['claim']} | {paper} | {eff} | {diff} | {fmt(r['mean_diff'])} | {runs} | "
                 f"{fmt(r.get('power'), 2)} | {fmt(r.get('mde'), 3)} | **{verdict}** |"
             )
-        out.append("")
+        out.append(
+            "\n\\* the paper prints no Std. for this column: its se takes our runs' spread (the plan's proxy).\n"
+        )
     return out
 
 
@@ -418,7 +499,7 @@ def main(argv=None) -> int:
         return 2
     mode = "quick" if args.quick else "exploratory" if args.exploratory else "confirmatory"
     args.out = args.out or Path({"quick": "confirm-quick", "exploratory": "exploration"}.get(mode, "confirmation"))
-    physics = args.physics or plan.doc["physics"]
+    physics = args.physics or plan.physics[0]
     from bqlmj.physics import PHYSICS
 
     if physics not in PHYSICS or args.workers < 1:
@@ -460,33 +541,45 @@ def main(argv=None) -> int:
     )
     session = Session(plan, ctx, mode, args.paper_runs)
     store = open_store(ctx, args)
+    store.curves, store.compact = False, True  # the claims read no curve; the compact journal is committed
 
-    t0 = time.perf_counter()
+    timing = args.out / "session.json"  # every part of the campaign: when, how long, at what load
+    parts = json.loads(timing.read_text())["parts"] if args.resume and timing.exists() else []
+    start, t0, before = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), time.perf_counter(), len(store.results)
+
+    def part(ended: str) -> dict:
+        made = len(store.results) - before
+        if made or not parts:
+            parts.append(
+                {
+                    "start": start,
+                    "end": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+                    "ended": ended,
+                    "wall_s": round(time.perf_counter() - t0),
+                    "runs_made": made,
+                    "load": round(os.getloadavg()[0], 1),
+                    "workers": args.workers,
+                }
+            )
+        doc = {"parts": parts, "runs": len(store.results), "wall_s": sum(p["wall_s"] for p in parts)}
+        dump_json(timing, doc)
+        return doc
+
     try:
         with Executor(args.workers, args.executor, args.ray_address) as store.executor:
-            store.ensure(session.cells(), label=f"{mode} runs")
+            claims = decide_claims(session, store, label=f"{mode} runs")
     except KeyboardInterrupt:
+        part("interrupted")
         print(
-            f"{prog}: interrupted; {len(store.results)} finished runs are in {store.journal}; continue with the "
-            "same options and --resume",
+            f"{prog}: interrupted; {len(store.results)} finished runs are in {store.journal}(.gz); continue with "
+            "the same options and --resume",
             file=sys.stderr,
         )
         return 130
     wall = time.perf_counter() - t0
     ran = store.resumed < len(store.results)
-    timing = args.out / "session.json"  # when, how long and at what load the runs were made
-    if ran or not timing.exists():
-        dump_json(
-            timing,
-            {
-                "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-                "wall_s": round(wall),
-                "load": round(os.getloadavg()[0], 1),
-                "runs": len(store.results),
-            },
-        )
-    made = json.loads(timing.read_text())
-    claims, trends = decide_claims(session, store), decide_trends(session, store)
+    made = part("finished")
+    trends = decide_trends(session, store)
     dump_json(args.out / "digest.json", digest(store))
     write_csv(args.out / "claims.csv", _uniform([flat_row(r) for r in claims]))
     write_csv(args.out / "trends.csv", _uniform([flat_row(r) for r in trends]))
@@ -513,7 +606,7 @@ def main(argv=None) -> int:
         dump_json(args.out / "allocation.json", alloc)
     ledger = args.ledger or (args.out / "ledger.csv" if mode == "quick" else LEDGER)
     row = {
-        "date": made["date"],
+        "date": made["parts"][0]["start"],
         "plan_sha256": plan.sha256,
         "frozen_in": frozen or "",
         "seed": seed,
@@ -670,9 +763,12 @@ def report(s: Session, store, claims, trends, argv, made, frozen, ledger) -> str
         f"`{ctx.physics}` (the cliff walk has no physics: equations); runs per claim: "
         f"{PAPERS_RUNS if s.paper_runs or s.mode == 'exploratory' else 'the plan' + chr(8217) + 's'}.  ",
         f"Command: `python -m analysis.confirm {' '.join(argv)}`  ",
-        f"Runs made {made['date']}: {made['runs']} runs in {made['wall_s']} s wall on {platform.machine()}, "
-        f"{os.cpu_count()} cores, Python {platform.python_version()}, load average {made['load']}, workers "
-        f"{ctx.workers}"
+        f"Runs made {made['parts'][0]['start']} to {made['parts'][-1]['end']}: {made['runs']} runs in "
+        f"{made['wall_s']} s wall over {len(made['parts'])} part(s) of the campaign "
+        f"({sum(p['ended'] == 'interrupted' for p in made['parts'])} interrupted and resumed), on "
+        f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, load average "
+        f"{', '.join(str(p['load']) for p in made['parts'])} at the parts' ends, workers "
+        f"{', '.join(str(p['workers']) for p in made['parts'])}"
         + (
             f"; this report regenerated from their journal {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}"
             if store.resumed
@@ -685,10 +781,14 @@ def report(s: Session, store, claims, trends, argv, made, frozen, ledger) -> str
         f"Figs. 5 and 13 (trends): {trend_counts}.  ",
         f"Held-out claims left undecided (inconclusive or not testable): {len(undecided)}.\n",
         "How to read: e is the share of the baseline's gap to the metric's best value that the backward-Q "
-        "method closes (`[rule]` of the plan; 1 = all of it, < 0 = worse); the paper's e comes from its "
-        "own means. The interval is e ± z · bootstrap sd at 1 - 0.05/m. Power: of these runs to detect the "
-        "paper's e at that level (their own spread); MDE: the least e they detect with power 0.9. "
-        "Rule: `analysis/stats.py`.\n",
+        "method closes (`[rule]` of the plan; 1 = all of it, < 0 = worse, never above 1); the paper's e comes "
+        "from its own means, with its standard error from its Std. and run counts (the delta method). Our "
+        "interval is e ± z · bootstrap sd at 1 - 0.05/m; the difference's, (ours - paper's) ± z · sqrt(sd² + "
+        "se²). Replicated: ours excludes 0 and the difference holds it; larger, smaller: the difference "
+        "excludes 0; no effect: ours inside ±margin. A claim is looked at after each third of its runs, with "
+        "O'Brien-Fleming's z for that look (repeated intervals, the family's error rate kept), and stops "
+        "drawing runs once decided. Power: of these runs to detect the paper's e at the final level (their "
+        "own spread); MDE: the least e they detect with power 0.9. Rule: `analysis/stats/confirmatory.py`.\n",
     ]
     lines += table_lines(claims, {f: t for f, t in plan.families.items() if f != "bqsa-eq9"})
     lines += [
@@ -711,7 +811,7 @@ def report(s: Session, store, claims, trends, argv, made, frozen, ledger) -> str
         lines += ["## Every plan ever run (`analysis/report/ledger.csv`)\n", *ledger_lines(ledger)]
     lines += ["## Tables 1-6 from these runs\n"]
     paper_ctx = ctx
-    for t in TABLES:
+    for t in s.tables():
         lines.append(t.report(paper_ctx, store)[0])
     return "\n".join(lines)
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from analysis.common import fmt, write_csv
-from analysis.stats import bootstrap_ci
+from analysis.stats.exploratory import bootstrap_ci
 from bqlmj.config import default_config
 
 NAMES = {

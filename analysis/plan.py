@@ -11,6 +11,7 @@ holds the file as it is (none while it is edited or uncommitted).
 from __future__ import annotations
 
 import hashlib
+import math
 import subprocess
 import tomllib
 from dataclasses import dataclass, field
@@ -34,6 +35,8 @@ class Claim:
     paper_a: float
     paper_b: float
     runs: int
+    paper_sd_a: float = math.nan  # the paper's Std. of a's and b's metric, where it prints one (LE, trials)
+    paper_sd_b: float = math.nan
     a_over: dict = field(default_factory=dict)  # overrides of a's configuration the claim states
     b_over: dict = field(default_factory=dict)
     kind: str = "shift"  # "always": every run of a at the metric's best value
@@ -96,9 +99,20 @@ class Plan:
     def families(self) -> dict:
         return self.doc["families"]
 
+    @property
+    def physics(self) -> tuple[str, ...]:
+        """The primary physics, each run at the plan's counts (v3: equations and mujoco-native)."""
+        p = self.doc["physics"]
+        return (p,) if isinstance(p, str) else tuple(p)
+
+    @property
+    def looks(self) -> int:
+        """Looks per claim at equal shares of its runs (O'Brien-Fleming repeated intervals)."""
+        return int(self.test.get("looks", 1))
+
     def family_size(self, family: str) -> int:
-        """The family's count of tests (Bonferroni's m): its testable shift claims and trends."""
-        return sum(c.family == family and c.testable and c.kind == "shift" for c in self.claims) + sum(
+        """The family's count of tests (Bonferroni's m): its testable claims ("always" too, v3) and trends."""
+        return sum(c.family == family and c.testable for c in self.claims) + sum(
             t.family == family for t in self.trends
         )
 
@@ -129,12 +143,26 @@ def load(path: Path = PLAN) -> Plan:
     for section in ("test", "rule", "best", "families", "calibration"):
         if not isinstance(doc.get(section), dict):
             raise ValueError(f"plan {path}: missing section [{section}]")
+    _values(doc, path)
     claims = tuple(_make(Claim, c, path) for c in doc.get("claim", []))
     trends = tuple(_make(Trend, t, path) for t in doc.get("trend", []))
     ids = [x.id for x in (*claims, *trends)]
     if len(set(ids)) != len(ids):
         raise ValueError(f"plan {path}: claim ids repeat")
+    from bqlmj import methods, tasks
+
     for c in claims:
+        _check(c.task in tasks.names(), path, c.id, f"task {c.task!r} is not one of {', '.join(tasks.names())}")
+        for m in (c.a, c.b):
+            _check(m in methods.names(), path, c.id, f"method {m!r} is not one of bqlmj's")
+        for name in ("paper_a", "paper_b", "paper_sd_a", "paper_sd_b"):
+            v = getattr(c, name)
+            ok = (
+                isinstance(v, (int, float))
+                and not isinstance(v, bool)
+                and (math.isfinite(v) or name.startswith("paper_sd"))
+            )
+            _check(ok, path, c.id, f"{name} must be a number, got {v!r}")
         _check(c.family in doc["families"], path, c.id, f"family {c.family!r} is not declared")
         _check(c.direction in DIRECTIONS and c.kind in KINDS, path, c.id, "bad direction or kind")
         _check(c.metric in doc["best"], path, c.id, f"metric {c.metric!r} has no [best] value")
@@ -145,6 +173,58 @@ def load(path: Path = PLAN) -> Plan:
         _check(t.axis in ("alpha_b", "gamma_b") and t.better in ("smaller", "bigger"), path, t.id, "bad axis")
         _check(isinstance(t.runs, int) and t.runs >= 3, path, t.id, "runs must be an integer >= 3")
     return Plan(path, hashlib.sha256(raw).hexdigest(), doc, claims, trends)
+
+
+# [section] key -> (what it must be, test): checked before any run, so that a bad value fails in a
+# line, not as a traceback after hours of runs.
+def _number(lo, hi, integer=False, closed=(False, False)):
+    def ok(v):
+        if isinstance(v, bool) or not isinstance(v, int if integer else (int, float)) or not math.isfinite(v):
+            return False
+        return (lo <= v if closed[0] else lo < v) and (v <= hi if closed[1] else v < hi)
+
+    return ok
+
+
+SCHEMA = {
+    ("test", "alpha"): ("a number in (0, 1)", _number(0, 1)),
+    ("test", "n_boot"): ("a whole number >= 100", _number(100, math.inf, True, (True, False))),
+    ("test", "power"): ("a number in (0, 1)", _number(0, 1)),
+    ("test", "safety"): ("a number >= 1", _number(1, math.inf, closed=(True, False))),
+    ("test", "budget_minutes"): ("a positive number", _number(0, math.inf)),
+    ("test", "exploratory_seed"): ("a whole number >= 0", _number(0, 2**63, True, (True, False))),
+    ("rule", "margin"): ("a number in (0, 1)", _number(0, 1)),
+    ("rule", "trend_margin"): ("a number in (0, 1)", _number(0, 1)),
+    ("rule", "at_bound"): ("a number in (0, 1]", _number(0, 1, closed=(False, True))),
+}
+OPTIONAL = {
+    ("test", "looks"): ("a whole number in 1..10", _number(1, 10, True, (True, True))),
+    ("test", "precision"): ("a positive number", _number(0, math.inf)),
+    ("test", "mujoco_budget_cpu_hours"): ("a positive number", _number(0, math.inf)),
+}
+
+
+def _values(doc: dict, path: Path) -> None:
+    """ValueError naming the first value of [test], [rule], [best] or [bounds] that is missing or
+    out of its range, or a primary physics that bqlmj has not."""
+    from bqlmj.physics import PHYSICS
+
+    for (section, name), (what, ok) in {**SCHEMA, **OPTIONAL}.items():
+        if name not in doc[section]:
+            if (section, name) in SCHEMA:
+                raise ValueError(f"plan {path}: [{section}] {name} is missing ({what})")
+            continue
+        if not ok(doc[section][name]):
+            raise ValueError(f"plan {path}: [{section}] {name} must be {what}, got {doc[section][name]!r}")
+    for section in ("best", "bounds"):
+        for name, v in doc.get(section, {}).items():
+            values = v if isinstance(v, list) else [v]
+            if not all(_number(-math.inf, math.inf)(x) for x in values) or not values:
+                raise ValueError(f"plan {path}: [{section}] {name} must be finite numbers, got {v!r}")
+    physics = doc.get("physics", "equations")
+    for p in [physics] if isinstance(physics, str) else physics:
+        if p not in PHYSICS:
+            raise ValueError(f"plan {path}: physics {p!r} is not one of {', '.join(PHYSICS)}")
 
 
 def _make(cls, entry: dict, path: Path):

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from analysis.stats import bootstrap_ci, compare
+from analysis.stats.exploratory import bootstrap_ci, compare
 
 
 def test_verdicts_on_synthetic_samples():

@@ -13,7 +13,7 @@ import pytest
 from scipy.stats import norm
 
 from analysis import plan as planmod
-from analysis.stats import (
+from analysis.stats.confirmatory import (
     decide_shift,
     gap_effect,
     mde,
@@ -31,41 +31,120 @@ ROOT = Path(__file__).resolve().parent.parent
 # --- the verdict rule ------------------------------------------------------------------------
 
 
+NAN = math.nan
+
+
 @pytest.mark.parametrize(
-    "lo, hi, paper, verdict",
+    "lo, hi, d_lo, d_hi, verdict",
     [
-        (0.2, 0.6, 0.4, "replicated"),
-        (0.4, 0.6, 0.4, "replicated"),  # the paper's e on the lower edge is inside
-        (0.2, 0.4, 0.4, "replicated"),  # and on the upper edge
-        (0.5, 0.9, 0.4, "larger"),
-        (0.05, 0.3, 0.4, "smaller"),  # excludes 0 and the paper's size
-        (0.01, 0.05, 0.4, "smaller"),  # inside the margin but off 0: a small effect is still an effect
-        (-0.6, -0.2, 0.4, "reversed"),
-        (-0.1, 0.1, 0.4, "no effect"),  # the margin's edges count as inside
-        (-0.05, 0.11, 0.4, "inconclusive"),  # just past the margin
-        (-0.05, 0.08, 0.06, "inconclusive"),  # inside the margin, but so is the paper's size
-        (-0.3, 0.5, 0.4, "inconclusive"),
-        (0.0, 0.5, 0.4, "inconclusive"),  # lo = 0 does not exclude 0
+        (0.2, 0.6, -0.2, 0.3, "replicated"),  # an effect, and the difference from the paper's holds 0
+        (0.2, 0.6, 0.0, 0.3, "replicated"),  # d_lo = 0 does not exclude 0
+        (0.2, 0.6, -0.3, 0.0, "replicated"),  # nor does d_hi = 0
+        (0.5, 0.9, 0.01, 0.4, "larger"),
+        (0.05, 0.3, -0.5, -0.01, "smaller"),
+        (0.01, 0.05, -0.5, -0.3, "smaller"),  # inside the margin but off 0: a small effect is still an effect
+        (-0.6, -0.2, -1.0, -0.6, "reversed"),
+        (-0.1, 0.1, -0.5, -0.3, "no effect"),  # the margin's edges count as inside
+        (-0.1, 0.1, -0.1, 0.1, "no effect"),  # and so is a paper's effect below the margin: flagged apart
+        (-0.05, 0.11, -0.2, 0.1, "inconclusive"),  # just past the margin, the paper's size not ruled out
+        (-0.05, 0.11, -0.5, -0.01, "smaller"),  # no effect shown, and the paper's size ruled out
+        (-0.3, 0.5, -0.7, 0.1, "inconclusive"),
+        (0.0, 0.5, -0.2, 0.3, "inconclusive"),  # lo = 0 does not exclude 0
+        (0.2, 0.6, NAN, NAN, "replicated"),  # no paper's e: the direction alone
     ],
 )
-def test_sized_verdict_and_its_boundaries(lo, hi, paper, verdict):
-    assert sized_verdict(lo, hi, paper, margin=0.1) == verdict
+def test_sized_verdict_and_its_boundaries(lo, hi, d_lo, d_hi, verdict):
+    assert sized_verdict(lo, hi, d_lo, d_hi, margin=0.1) == verdict
 
 
-def test_decide_shift_on_synthetic_samples_for_each_outcome():
+def test_decide_shift_with_the_papers_own_error_on_synthetic_samples():
     rng = np.random.default_rng(3)
     base = rng.normal(100, 10, 400)  # B: gap 100 to best 0
     args = dict(best=0.0, alpha=0.05, m=10, margin=0.1, n_boot=1000)
-    halved = rng.normal(50, 10, 400)
+    halved = rng.normal(50, 10, 400)  # e = 0.5, interval about +-0.02
     assert decide_shift(halved, base, paper=0.5, **args)["verdict"] == "replicated"
-    assert decide_shift(halved, base, paper=0.2, **args)["verdict"] == "larger"
-    assert decide_shift(rng.normal(80, 10, 400), base, paper=0.5, **args)["verdict"] == "smaller"
+    assert decide_shift(halved, base, paper=0.3, **args)["verdict"] == "larger"
+    assert decide_shift(halved, base, paper=0.7, **args)["verdict"] == "smaller"
+    # The paper's own error widens the difference: 0.7 with a standard error 0.1 is consistent with 0.5.
+    r = decide_shift(halved, base, paper=0.7, paper_sd=0.1, **args)
+    assert r["verdict"] == "replicated" and r["diff_ci"][0] < 0 < r["diff_ci"][1]
     assert decide_shift(rng.normal(120, 10, 400), base, paper=0.5, **args)["verdict"] == "reversed"
-    assert decide_shift(rng.normal(100, 10, 400), base, paper=0.5, **args)["verdict"] == "no effect"
-    assert decide_shift(rng.normal(100, 10, 5), base[:5], paper=0.5, **args)["verdict"] == "inconclusive"
+    flat = decide_shift(rng.normal(100, 10, 400), base, paper=0.05, **args)
+    assert flat["verdict"] == "no effect" and flat["paper_small"]  # the paper's 0.05 is below the margin too
+    few = decide_shift(rng.normal(100, 10, 5), base[:5], paper=0.15, **args)  # 5 runs: wide both ways
+    assert few["verdict"] == "inconclusive" and few["ci"][0] < 0 < few["ci"][1] and few["diff_ci"][0] < 0
     r = decide_shift(halved, base, paper=0.5, **args)
     assert r["effect"] == pytest.approx(gap_effect(halved, base, 0.0)) == pytest.approx(0.5, abs=0.02)
     assert r["ci"][0] < r["effect"] < r["ci"][1] and r["z"] == pytest.approx(norm.ppf(1 - 0.05 / 20))
+    assert not r["paper_small"]
+
+
+def test_an_interval_never_passes_e_1():
+    """e = 1 - (mean A - best) / (mean B - best) <= 1: A cannot do better than the best value."""
+    b = np.r_[np.full(50, 397.0), np.full(50, 420.0)]
+    a = np.r_[np.full(99, 397.0), 398.0]
+    r = decide_shift(a, b, best=397.0, paper=0.75, alpha=0.05, m=16, margin=0.1)
+    assert r["ci"][1] == 1.0 and r["effect"] + r["z"] * r["sd"] > 1.0
+
+
+def test_the_papers_standard_error_is_the_delta_method_on_its_means():
+    from analysis.stats.confirmatory import paper_se
+
+    # Table 4 against 3, bq-q's LE: 267.300 (Std. 37.850) against 298.405 (Std. 56.638), 100 runs each.
+    se = paper_se(267.300, 298.405, 0.0, 37.850, 56.638, 100)
+    ratio = 267.300 / 298.405
+    assert se == pytest.approx(math.sqrt(37.850**2 / 100 + ratio**2 * 56.638**2 / 100) / 298.405)
+    draws = [  # the same by simulation: e of two means of 100 normal runs
+        1 - rng.normal(267.300, 37.850, 100).mean() / rng.normal(298.405, 56.638, 100).mean()
+        for rng in [np.random.default_rng(9)]
+        for _ in range(20000)
+    ]
+    assert np.std(draws) == pytest.approx(se, rel=0.03)
+
+
+def test_obrien_fleming_bounds_are_the_published_ones():
+    from analysis.stats.confirmatory import look_runs, obf_bounds
+
+    # Jennison & Turnbull (2000), Table 2.3: C_B(K, 0.05) = 1.977, 2.004, 2.024, 2.040 for K = 2..5.
+    for k, c in ((2, 1.977), (3, 2.004), (4, 2.024), (5, 2.040)):
+        bounds = obf_bounds(0.05, k)
+        assert bounds[-1] == pytest.approx(c, abs=1e-3) and bounds[0] == pytest.approx(c * math.sqrt(k), abs=3e-3)
+    assert obf_bounds(0.01, 1) == [pytest.approx(norm.ppf(0.995))]
+    assert look_runs(100, 3) == [34, 67, 100] and look_runs(5, 3) == [2, 4, 5]
+
+
+def test_the_sequential_rule_keeps_its_error_rate_under_the_null():
+    """A claim of no true effect, looked at after 1/3, 2/3 and all of its runs with the plan's
+    repeated intervals (O'Brien-Fleming z at each look), is called an effect (lo > 0 or hi < 0 at
+    some look) at most alpha of the time; naive looks at the fixed z would err more."""
+    from analysis.stats.confirmatory import boot_sd, look_runs, obf_bounds
+
+    alpha, n, sims = 0.1, 60, 1500
+    zs, fixed = obf_bounds(alpha, 3), norm.ppf(1 - alpha / 2)
+    rng = np.random.default_rng(11)
+    wrong = naive = 0
+    for i in range(sims):
+        a, b = rng.normal(100, 20, n), rng.normal(100, 20, n)
+        hit = hit_naive = False
+        for z, k in zip(zs, look_runs(n, 3)):
+            e, sd = gap_effect(a[:k], b[:k], 0.0), boot_sd(a[:k], b[:k], 0.0, 200, i)
+            hit = hit or abs(e) > z * sd
+            hit_naive = hit_naive or abs(e) > fixed * sd
+        wrong, naive = wrong + hit, naive + hit_naive
+    se = math.sqrt(alpha * (1 - alpha) / sims)
+    assert wrong / sims <= alpha + 2.5 * se  # 0.1 + 0.019
+    assert naive / sims > alpha + 2.5 * se  # the looks would cost the error rate without the bounds
+
+
+def test_always_is_an_exact_test_against_the_papers_count():
+    from analysis.stats.confirmatory import clopper_pearson, decide_always
+
+    assert decide_always(125, 125, 100, 100, 0.05, 16)["verdict"] == "replicated"
+    assert decide_always(123, 125, 100, 100, 0.05, 16)["verdict"] == "replicated"  # two misses are within its error
+    r = decide_always(110, 125, 100, 100, 0.05, 16)
+    assert r["verdict"] == "smaller" and r["p"] < 0.05 / 16
+    lo, hi = clopper_pearson(125, 125, 0.95)
+    assert hi == 1.0 and lo == pytest.approx(0.025 ** (1 / 125))  # the exact lower bound of 125 of 125
 
 
 def test_decide_shift_ceiling_and_its_share():
@@ -153,6 +232,11 @@ def test_the_plan_loads_and_its_paper_means_are_the_tables():
         assert c.paper_b == tables[baseline].paper[base][col[c.metric]], c.id
         want = text_p[c.a] if c.metric == "P_steps" else tables[c.table].paper[c.a.removeprefix("bq-")][col[c.metric]]
         assert c.paper_a == want, c.id
+        if c.metric in ("LE", "trials") and c.kind == "shift":  # the Std. the paper prints beside them
+            assert c.paper_sd_b == tables[baseline].paper[base]["Std."], c.id
+            assert c.paper_sd_a == tables[c.table].paper[c.a.removeprefix("bq-")]["Std."], c.id
+        else:
+            assert math.isnan(c.paper_sd_a) and math.isnan(c.paper_sd_b), c.id
     assert {c.family for c in plan.claims} <= set(plan.families) and len(plan.trends) == 8
 
 
@@ -330,3 +414,75 @@ def test_the_code_still_gives_the_confirmatory_runs_bit_identical(task):
     mine = {c: d for c, d in digest.items() if c.startswith(f"('{task}',")}
     cell = min(mine, key=lambda c: mine[c]["runs"])
     assert _rerun_digest(cell, mine[cell]["runs"], planmod.load().seed) == mine[cell]["sha256"], cell
+
+
+def test_the_physics_table_finds_a_known_shift_and_its_absence():
+    from analysis.stats.confirmatory import delta_effect
+
+    rng = np.random.default_rng(4)
+    n, z = 400, norm.ppf(1 - 0.05 / 42)
+    b_eq, b_mj = rng.normal(100, 10, n), rng.normal(100, 10, n)
+    a_eq = rng.normal(80, 10, n)  # e = 0.2 on the equations
+    same = delta_effect(a_eq, b_eq, a_eq + rng.normal(0, 1, n), b_mj, 0.0, z, 0.1)
+    assert same["verdict"] == "physics-invariant" and abs(same["delta"]) < 0.05
+    shifted = delta_effect(a_eq, b_eq, rng.normal(50, 10, n), b_mj, 0.0, z, 0.1)  # e = 0.5 on MuJoCo
+    assert shifted["verdict"] == "differs" and shifted["ci"][0] < 0.3 < shifted["ci"][1]
+    assert shifted["e_eq"] == pytest.approx(gap_effect(a_eq, b_eq, 0.0))
+    few = delta_effect(a_eq[:6], b_eq[:6], a_eq[:6] + 30, b_mj[:6], 0.0, z, 0.1)
+    assert few["verdict"] in ("inconclusive", "differs") and few["n"] == (6, 6)
+    # The pairing: run k of an arm is run k on both physics; the shorter physics sets n.
+    assert delta_effect(a_eq, b_eq, a_eq[:50], b_mj[:70], 0.0, z, 0.1)["n"] == (50, 70)
+
+
+class _SyntheticStore:
+    """Runs made up per (method, metric): a backward-Q method closes 90% of its baseline's gap.
+    Records the most runs each cell is asked for."""
+
+    def __init__(self, plan):
+        self.plan, self.asked = plan, {}
+
+    def ensure(self, cells, label=""):
+        for cell in cells:
+            self.asked[cell[:4]] = max(self.asked.get(cell[:4], 0), cell[4])
+
+    def metric(self, cell, name):
+        task, method, *_ = cell
+        best = self.plan.best[name]
+        gap = 1.0 if method.startswith("bq-") else 10.0
+        rng = np.random.default_rng(abs(hash((task, method, name))) % 2**32)
+        side = -1.0 if name == "success" else 1.0
+        return best + side * (gap + rng.normal(0, 0.1, cell[4]) ** 2)
+
+    def rows(self, cell):
+        return [{"time_s": 0.0}] * cell[4]
+
+
+def test_a_claim_decided_at_an_interim_look_draws_no_more_runs(tmp_path):
+    from analysis.common import Context
+    from analysis.confirm import Session, decide_claims
+    from analysis.stats.confirmatory import look_runs
+
+    text = planmod.PLAN.read_text()
+    if "looks = " not in text:
+        text = text.replace("[test]\n", "[test]\nlooks = 3\n", 1)
+    path = tmp_path / "plan.toml"
+    path.write_text(text.replace("looks = 1", "looks = 3"))
+    plan = planmod.load(path)
+    assert plan.looks == 3
+    s = Session(plan, Context(physics="mujoco-native", seed=0), "confirmatory")
+    store = _SyntheticStore(plan)
+    rows = decide_claims(s, store)
+    assert {r["id"] for r in rows} == {c.id for c in plan.claims if c.task != "cliffwalk"}  # MuJoCo: no cliff walk
+    for c in s.claims():
+        row = next(r for r in rows if r["id"] == c.id)
+        assert row["look"] == 1 and row["verdict"] in ("replicated", "larger", "smaller"), row
+        for cell in s.claim_cells(c):
+            assert (
+                store.asked[cell[:4]] == look_runs(c.runs, 3)[0]
+                or any(  # no more than the first look's share,
+                    o is not c and cell[:4] in {x[:4] for x in s.claim_cells(o)}
+                    for o in s.claims()  # or a sharing claim's
+                )
+            )
+    biggest = max(s.claims(), key=lambda c: c.runs)
+    assert max(store.asked.values()) == look_runs(biggest.runs, 3)[0] < biggest.runs

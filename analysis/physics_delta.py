@@ -1,0 +1,123 @@
+"""Physics compared claim by claim: ``python -m analysis.physics_delta [EQUATIONS_DIR MUJOCO_DIR]``.
+
+For every physics-dependent shift claim of the plan (the mountain car's and the cart-pole's; the
+cliff walk has no physics): e on the equations, e on MuJoCo (``mujoco-native``), and the interval
+of Delta e = e_MuJoCo - e_equations (``stats.confirmatory.delta_effect``), read from the two
+confirmatory runs' journals (their compact ``runs.jsonl.gz``). Each claim takes the first n runs of
+each arm on both physics, n the fewer the two runs drew for it (a claim decided at an early look
+on one physics drew fewer there); run k of an arm carries the same seed on both, so the runs are
+paired. Intervals at 1 - alpha/m over the table's m claims (Bonferroni). physics-invariant: the
+interval lies inside +-margin; differs: it excludes 0.
+
+Writes ``physics_delta.md`` and ``physics_delta.csv`` into --out (default: the MuJoCo run's folder).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from analysis.common import Context, Store, atomic, fmt, write_csv, flat_row
+from analysis.plan import PLAN
+from analysis.plan import load as load_plan
+from analysis.stats.confirmatory import delta_effect, z_of
+
+REPORT = Path(__file__).parent / "report"
+EQUATIONS, MUJOCO = REPORT, REPORT / "mujoco-native"
+
+
+def journal_store(folder: Path, physics: str, plan) -> Store:
+    """The runs of a confirmatory run's folder (its compact journal and any working one)."""
+    store = Store(Context(physics=physics, out=folder, seed=plan.seed, preset=plan.doc["preset"]))
+    store.journal = folder / "runs.jsonl"
+    store.load()
+    return store
+
+
+def drawn(store: Store, cell) -> int:
+    """How many consecutive runs 0, 1, ... of ``cell`` the store holds."""
+    n = 0
+    while (cell[:4], n) in store.results:
+        n += 1
+    return n
+
+
+def compare(plan, eq: Store, mj: Store) -> list[dict]:
+    """One row per physics-dependent shift claim: e on each physics and Delta e with its verdict."""
+    claims = [c for c in plan.claims if c.task != "cliffwalk" and c.kind == "shift" and c.testable]
+    z = z_of(plan.test["alpha"], len(claims))
+    rows = []
+    for c in claims:
+        cells = {}
+        for name, store in (("eq", eq), ("mj", mj)):
+            ctx = store.ctx
+            cells[name] = (ctx.cell(c.task, c.a, runs=0, **c.a_over), ctx.cell(c.task, c.b, runs=0, **c.b_over))
+        n = min(drawn(s, cell) for s, pair in ((eq, cells["eq"]), (mj, cells["mj"])) for cell in pair)
+
+        def metric(store, cell):
+            return np.array([store.results[cell[:4], k][c.metric] for k in range(n)], dtype=float)
+
+        r = delta_effect(
+            *(metric(eq, x) for x in cells["eq"]),
+            *(metric(mj, x) for x in cells["mj"]),
+            plan.best[c.metric],
+            z,
+            plan.rule["margin"],
+            plan.test["n_boot"],
+        )
+        rows.append({"id": c.id, "claim": c.text(), "m": len(claims), **r})
+    return rows
+
+
+def report(rows: list[dict], plan, eq_dir: Path, mj_dir: Path) -> str:
+    counts = {v: sum(r["verdict"] == v for r in rows) for v in ("physics-invariant", "differs", "inconclusive")}
+    lines = [
+        "# The claims on MuJoCo against the equations\n",
+        f"Plan `{plan.path.name}` sha256 `{plan.sha256}`. e on the equations (`{eq_dir}`) and on MuJoCo's "
+        f"`mujoco-native` (`{mj_dir}`), the same seeds, run k paired with run k; Delta e = e_MuJoCo - "
+        f"e_equations with its interval at 1 - 0.05/{len(rows)} (z = {fmt(rows[0]['z'], 3) if rows else 'n/a'}). "
+        f"physics-invariant: the interval inside ±{plan.rule['margin']}; differs: it excludes 0.\n",
+        f"Of {len(rows)} physics-dependent claims: {counts}.\n",
+        "| id | claim | runs (A, B) | e, equations | e, MuJoCo | Delta e [interval] | verdict |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lo, hi = r["ci"]
+        lines.append(
+            f"| {r['id']} | {r['claim']} | {r['n'][0]}, {r['n'][1]} | {fmt(r['e_eq'], 3)} | {fmt(r['e_mj'], 3)} | "
+            f"{fmt(r['delta'], 3)} [{fmt(lo, 3)}, {fmt(hi, 3)}] | **{r['verdict']}** |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m analysis.physics_delta", description=__doc__.split("\n\n")[0])
+    ap.add_argument("equations", nargs="?", type=Path, default=EQUATIONS, help="the equations' run (%(default)s)")
+    ap.add_argument("mujoco", nargs="?", type=Path, default=MUJOCO, help="the mujoco-native run (%(default)s)")
+    ap.add_argument("--plan", type=Path, default=PLAN, help="the plan both ran (default: analysis/plan.toml)")
+    ap.add_argument("--out", type=Path, default=None, help="where the table goes (default: the MuJoCo run's folder)")
+    args = ap.parse_args(argv)
+    try:
+        plan = load_plan(args.plan)
+    except ValueError as e:
+        print(f"analysis.physics_delta: error: {e}", file=sys.stderr)
+        return 2
+    for folder in (args.equations, args.mujoco):
+        stamp = folder / "plan.sha256"
+        if not stamp.exists() or stamp.read_text().strip() != plan.sha256:
+            print(f"analysis.physics_delta: error: {folder} holds no run of plan {plan.sha256[:16]}", file=sys.stderr)
+            return 2
+    eq, mj = journal_store(args.equations, "equations", plan), journal_store(args.mujoco, "mujoco-native", plan)
+    rows = compare(plan, eq, mj)
+    out = args.out or args.mujoco
+    write_csv(out / "physics_delta.csv", [flat_row(r) for r in rows])
+    atomic(out / "physics_delta.md", report(rows, plan, args.equations, args.mujoco))
+    print(f"physics compared: {out / 'physics_delta.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

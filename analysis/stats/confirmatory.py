@@ -1,0 +1,360 @@
+"""The confirmatory rule of the plan (``analysis/plan.toml``, version 3): effects on the baseline's
+gap, the paper's effect with its own error, sized verdicts, and repeated intervals at interim looks.
+
+Arrays in, numbers and dicts out; no I/O and no knowledge of the experiment.
+
+**The effect.** A claim "A is better than B" in a metric whose best attainable value is ``best``
+(TS 397, P 13, success 1, the rest 0) is measured on the scale of B's gap to that value:
+
+    e = -(mean A - mean B) / (mean B - best) = 1 - (mean A - best) / (mean B - best)
+
+the share of B's gap that A closes (0: none, 1: all of it, < 0: A is worse; never above 1). The
+paper's e_p comes from its own means, and carries their sampling error: by the delta method on
+the ratio of two independent means, ``paper_se`` from its Std. and run counts (where it prints
+no Std., the plan's declared proxy).
+
+**The intervals**, at level 1 - alpha/m (Bonferroni over the claim's family of m tests): ours,
+[lo, hi] = e +- z sd (sd: bootstrap, A's and B's runs resampled independently; hi capped at 1,
+e's upper bound), and that of the difference from the paper's, [d_lo, d_hi] = (e - e_p) +- z
+sqrt(sd^2 + se_p^2). At an interim look z is that look's O'Brien-Fleming value (``obf_bounds``):
+the intervals are then repeated confidence intervals, whose coverage holds jointly over every
+look, so a claim decided at a look keeps its family's error rate and stops drawing runs.
+
+**The verdicts**, in this order:
+
+    not testable here  >= at_bound of both samples sit at one bound (no method can be seen to beat the other)
+    reversed           hi < 0
+    larger             lo > 0 and d_lo > 0          (an effect, more than the paper's)
+    smaller            lo > 0 and d_hi < 0          (an effect, less than the paper's)
+    replicated         lo > 0, d_lo <= 0 <= d_hi    (an effect, consistent with the paper's)
+    no effect          -margin <= lo, hi <= margin  (ours is none; the paper's is or is not, see below)
+    smaller            d_hi < 0                     (no effect shown, and the paper's size ruled out)
+    inconclusive       otherwise
+
+A claim whose paper's effect lies inside the no-effect margin (|e_p| < margin) is flagged
+(``paper_small``): by the plan's own scale the paper's result reads "no effect".
+
+**"Always"** (every run of A at the best value): the share of A's runs there, its exact
+(Clopper-Pearson) interval at 1 - alpha/m, and Fisher's exact test against the paper's own
+count (100 of 100): replicated when the two shares are consistent, smaller when ours is below.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import brentq
+from scipy.stats import beta, fisher_exact, norm
+
+N_BOOT = 2000
+AT_BOUND = 0.9  # share of each arm's runs at one bound that makes a claim "not testable here"
+SIZED_VERDICTS = ("replicated", "larger", "smaller", "no effect", "reversed", "inconclusive", "not testable here")
+DECIDED = ("replicated", "larger", "smaller", "no effect", "reversed")
+
+
+def gap_effect(a, b, best: float) -> float:
+    """e = -(mean a - mean b) / (mean b - best): the share of b's gap to ``best`` that a closes."""
+    gap = np.mean(b) - best
+    return float(-(np.mean(a) - np.mean(b)) / gap) if gap != 0 else math.nan
+
+
+def boot_sd(a, b, best: float, n: int = N_BOOT, seed: int = 0) -> float:
+    """Bootstrap sd of ``gap_effect`` (a and b resampled independently, in chunks)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    rng = np.random.default_rng(seed)
+    out = []
+    for size in [500] * (n // 500) + ([n % 500] if n % 500 else []):
+        ma = a[rng.integers(0, a.size, (size, a.size))].mean(1)
+        mb = b[rng.integers(0, b.size, (size, b.size))].mean(1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out.append(-(ma - mb) / (mb - best))
+    e = np.concatenate(out)
+    e = e[np.isfinite(e)]
+    return float(np.std(e, ddof=1)) if e.size > 1 else math.nan
+
+
+def z_of(alpha: float, m: int) -> float:
+    """The two-sided Bonferroni critical value for a family of m tests."""
+    return float(norm.ppf(1 - alpha / (2 * max(m, 1))))
+
+
+def gap_se(sd_a: float, sd_b: float, gap_b: float, e: float, n: int, n_b: int | None = None) -> float:
+    """Normal-theory sd of e at n runs of A and n_b (default n) of B: the delta method on
+    R = 1 - e = (mean a - best) / (mean b - best), a ratio of two independent means."""
+    n_b = n if n_b is None else n_b
+    return math.sqrt(sd_a**2 / n + (1 - e) ** 2 * sd_b**2 / n_b) / abs(gap_b)
+
+
+def paper_effect(paper_a: float, paper_b: float, best: float) -> float:
+    return -(paper_a - paper_b) / (paper_b - best) if paper_b != best else math.nan
+
+
+def paper_se(paper_a: float, paper_b: float, best: float, sd_a: float, sd_b: float, n: int) -> float:
+    """The standard error of the paper's e from its means, their Std. and its n runs per arm."""
+    e = paper_effect(paper_a, paper_b, best)
+    if not (np.isfinite(e) and np.isfinite(sd_a) and np.isfinite(sd_b)):
+        return math.nan
+    return gap_se(sd_a, sd_b, paper_b - best, e, n)
+
+
+def sized_verdict(lo: float, hi: float, d_lo: float, d_hi: float, margin: float) -> str:
+    """The verdict of our interval [lo, hi] and that of our difference from the paper's e,
+    [d_lo, d_hi] (NaN when the paper gives no e), in the order of the module's docstring."""
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return "inconclusive"
+    paper = np.isfinite(d_lo) and np.isfinite(d_hi)
+    if hi < 0:
+        return "reversed"
+    if lo > 0:
+        if paper and d_lo > 0:
+            return "larger"
+        if paper and d_hi < 0:
+            return "smaller"
+        return "replicated"
+    if -margin <= lo and hi <= margin:
+        return "no effect"
+    if paper and d_hi < 0:
+        return "smaller"
+    return "inconclusive"
+
+
+def decide_shift(
+    a,
+    b,
+    best: float,
+    paper: float | None,
+    alpha: float,
+    m: int,
+    margin: float,
+    bounds: tuple = (),
+    at: float = AT_BOUND,
+    n_boot: int = N_BOOT,
+    seed: int = 0,
+    paper_sd: float = 0.0,
+    z: float | None = None,
+) -> dict:
+    """The sized comparison of one claim: e, its interval, the interval of its difference from
+    the paper's e (whose standard error is ``paper_sd``), the verdict. ``z``: the critical value
+    (default 1 - alpha/m's; an interim look's O'Brien-Fleming value). ``bounds``: values the metric
+    cannot pass (its best first); at one of them in >= ``at`` of both samples, not testable here."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    nan = (int(np.sum(~np.isfinite(a))), int(np.sum(~np.isfinite(b))))
+    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+    z = z_of(alpha, m) if z is None else z
+    has_paper = paper is not None and np.isfinite(paper)
+    out = {
+        "n": (a.size, b.size),
+        "nan": nan,
+        "paper_effect": paper,
+        "paper_sd": paper_sd if has_paper else math.nan,
+        "paper_small": bool(has_paper and abs(paper) < margin),
+        "effect": math.nan,
+        "sd": math.nan,
+        "ci": (math.nan, math.nan),
+        "diff_ci": (math.nan, math.nan),
+        "z": z,
+        "bound": None,
+        "mean_diff": float(a.mean() - b.mean()) if a.size and b.size else math.nan,
+    }
+    if a.size < 2 or b.size < 2:
+        return {**out, "verdict": "inconclusive"}
+    out["bound"] = bound = next((v for v in (best, *bounds) if np.mean(a == v) >= at and np.mean(b == v) >= at), None)
+    if bound is not None or np.mean(b) == best:
+        return {**out, "bound": best if bound is None else bound, "verdict": "not testable here"}
+    e = gap_effect(a, b, best)
+    sd = boot_sd(a, b, best, n_boot, seed)
+    lo, hi = e - z * sd, min(1.0, e + z * sd)
+    d_lo = d_hi = math.nan
+    if has_paper:
+        half = z * math.sqrt(sd**2 + (paper_sd if np.isfinite(paper_sd) else 0.0) ** 2)
+        d_lo, d_hi = e - paper - half, e - paper + half
+    return {
+        **out,
+        "effect": e,
+        "sd": sd,
+        "ci": (lo, hi),
+        "diff_ci": (d_lo, d_hi),
+        "verdict": sized_verdict(lo, hi, d_lo, d_hi, margin),
+    }
+
+
+def clopper_pearson(k: int, n: int, level: float) -> tuple[float, float]:
+    """The exact two-sided interval of a binomial share k/n at ``level``."""
+    a = 1 - level
+    lo = 0.0 if k == 0 else float(beta.ppf(a / 2, k, n - k + 1))
+    hi = 1.0 if k == n else float(beta.ppf(1 - a / 2, k + 1, n - k))
+    return lo, hi
+
+
+def decide_always(k_a: int, n_a: int, paper_k: int, paper_n: int, alpha: float, m: int) -> dict:
+    """ "A is at the best value in every run": our share k_a/n_a with its Clopper-Pearson interval
+    at 1 - alpha/m, and Fisher's exact test of it against the paper's paper_k/paper_n."""
+    p = float(fisher_exact([[k_a, n_a - k_a], [paper_k, paper_n - paper_k]]).pvalue)
+    share = k_a / n_a if n_a else math.nan
+    level = 1 - alpha / max(m, 1)
+    verdict = "replicated" if p >= alpha / max(m, 1) else ("smaller" if share < paper_k / paper_n else "larger")
+    return {"effect": share, "ci": clopper_pearson(k_a, n_a, level), "p": p, "n": (n_a, paper_n), "verdict": verdict}
+
+
+def obf_bounds(alpha: float, looks: int, grid: int = 1201) -> list[float]:
+    """Two-sided O'Brien-Fleming critical values z_k = c sqrt(K / k) for K = ``looks`` equally
+    spaced looks: c such that a statistic that is N(0, 1) at every look (a Brownian motion over
+    the information fraction) passes some z_k with probability ``alpha``. By numerical
+    integration of its density over the continuation region (Armitage, McPherson & Rowe 1969)."""
+    if looks == 1:
+        return [float(norm.ppf(1 - alpha / 2))]
+    t = np.arange(1, looks + 1) / looks
+
+    def crossing(c: float) -> float:
+        w = c * np.sqrt(looks / np.arange(1, looks + 1)) * np.sqrt(t)  # the bounds on W(t) = Z sqrt(t)
+        x = np.linspace(-w[0], w[0], grid)
+        f = norm.pdf(x / np.sqrt(t[0])) / np.sqrt(t[0])
+        for k in range(1, looks):
+            y = np.linspace(-w[k], w[k], grid)
+            s = np.sqrt(t[k] - t[k - 1])
+            weights = np.full(grid, x[1] - x[0])
+            weights[[0, -1]] /= 2  # the trapezoid rule
+            f = (norm.pdf((y[:, None] - x[None, :]) / s) / s) @ (f * weights)
+            x = y
+        return 1.0 - float(np.trapezoid(f, x))
+
+    c = brentq(lambda c: crossing(c) - alpha, 0.5, 12.0, xtol=1e-10)
+    return [float(c * math.sqrt(looks / k)) for k in range(1, looks + 1)]
+
+
+def look_runs(n: int, looks: int) -> list[int]:
+    """The runs per arm at each of ``looks`` equally spaced looks of a claim of n runs."""
+    return [math.ceil(n * k / looks) for k in range(1, looks + 1)]
+
+
+def power(e: float, sd_a: float, sd_b: float, gap_b: float, n: int, alpha: float, m: int) -> float:
+    """Pr(lo > 0) when the true effect is e > 0, at n runs per arm: Phi(e / se - z)."""
+    if not (e > 0 and gap_b != 0 and n >= 2):
+        return math.nan
+    se = gap_se(sd_a, sd_b, gap_b, e, n)
+    return 1.0 if se == 0 else float(norm.cdf(e / se - z_of(alpha, m)))
+
+
+def runs_for_power(
+    e: float, sd_a: float, sd_b: float, gap_b: float, alpha: float, m: int, target: float = 0.9
+) -> float:
+    """The least n per arm with ``power`` >= target (closed form; inf when e <= 0)."""
+    if not (e > 0 and gap_b != 0):
+        return math.inf
+    k = (z_of(alpha, m) + norm.ppf(target)) * gap_se(sd_a, sd_b, gap_b, e, 1) / e
+    return float(max(2, math.ceil(k**2))) if math.isfinite(k) else math.inf
+
+
+def mde(sd_a: float, sd_b: float, gap_b: float, n: int, alpha: float, m: int, target: float = 0.9) -> float:
+    """The least effect e detected with power ``target`` at n runs per arm (fixed point in e)."""
+    if gap_b == 0 or n < 2:
+        return math.nan
+    e = 0.0
+    for _ in range(50):
+        e_new = (z_of(alpha, m) + norm.ppf(target)) * gap_se(sd_a, sd_b, gap_b, e, n)
+        if abs(e_new - e) < 1e-12:
+            break
+        e = e_new
+    return float(e) if e <= 1 else math.inf  # e cannot pass 1 (A at the best value): not detectable
+
+
+def simulated_power(
+    draw_a, draw_b, best: float, n: int, alpha: float, m: int, sims: int = 400, n_boot: int = 400, seed: int = 0
+) -> float:
+    """Pr(lo > 0) by simulation: ``draw_a(rng, n)``, ``draw_b(rng, n)`` give one experiment's runs,
+    decided by the same interval as ``decide_shift``."""
+    rng = np.random.default_rng(seed)
+    z = z_of(alpha, m)
+    hits = 0
+    for i in range(sims):
+        a, b = draw_a(rng, n), draw_b(rng, n)
+        e = gap_effect(a, b, best)
+        hits += e - z * boot_sd(a, b, best, n_boot, seed + 1 + i) > 0
+    return hits / sims
+
+
+# --- Trends over a grid (Figs. 5 and 13): a stratified Jonckheere-Terpstra statistic ---
+
+
+def trend_tau(groups: list[list[np.ndarray]]) -> float:
+    """Kendall-type trend of a grid: ``groups[s][k]`` are the runs at level k (increasing) of
+    the axis under test, in stratum s (a level of the other axis). tau is the share of
+    cross-level pairs (i < j, same stratum) with y_j > y_i minus the share with y_j < y_i:
+    +1 when the metric rises with the axis in every pair, 0 with no trend; ties count 0."""
+    num = den = 0.0
+    for strata in groups:
+        for i in range(len(strata)):
+            xi = np.sort(strata[i])
+            for j in range(i + 1, len(strata)):
+                yj = strata[j]
+                below = np.searchsorted(xi, yj, side="left").sum()  # pairs with x_i < y_j
+                above = (xi.size - np.searchsorted(xi, yj, side="right")).sum()  # x_i > y_j
+                num += below - above
+                den += xi.size * yj.size
+    return float(num / den) if den else math.nan
+
+
+def trend_test(
+    groups: list[list[np.ndarray]], alpha: float, m: int, margin: float, n_boot: int = 1000, seed: int = 0
+) -> dict:
+    """tau, its interval tau +- z sd_boot at 1 - alpha/m (runs resampled within each grid cell),
+    and the sized verdict without a paper's size (the paper gives none for its trends):
+    replicated (lo > 0, the direction), reversed (hi < 0), no effect (inside +-margin), else
+    inconclusive."""
+    groups = [[np.asarray(g, float)[np.isfinite(g)] for g in strata] for strata in groups]
+    tau = trend_tau(groups)
+    rng = np.random.default_rng(seed)
+    boots = [
+        trend_tau([[g[rng.integers(0, g.size, g.size)] for g in strata] for strata in groups]) for _ in range(n_boot)
+    ]
+    sd = float(np.std(boots, ddof=1))
+    z = z_of(alpha, m)
+    lo, hi = tau - z * sd, tau + z * sd
+    nan = math.nan
+    return {"tau": tau, "sd": sd, "ci": (lo, hi), "z": z, "verdict": sized_verdict(lo, hi, nan, nan, margin)}
+
+
+# --- Physics compared: e on MuJoCo against e on the equations, claim by claim ---
+
+
+def delta_effect(a_eq, b_eq, a_mj, b_mj, best: float, z: float, margin: float, n_boot: int = N_BOOT, seed: int = 0):
+    """Delta e = e(a_mj, b_mj) - e(a_eq, b_eq) for one claim: its interval Delta e +- z sd, sd by
+    a bootstrap that resamples each arm's run indices once for both physics (run k of an arm on
+    the equations and on MuJoCo share their seed: the pairing is kept), and its verdict:
+    physics-invariant (the interval inside +-margin), differs (it excludes 0), else inconclusive."""
+    a_eq, b_eq, a_mj, b_mj = (np.asarray(x, float) for x in (a_eq, b_eq, a_mj, b_mj))
+    n_a, n_b = min(a_eq.size, a_mj.size), min(b_eq.size, b_mj.size)
+    a_eq, a_mj, b_eq, b_mj = a_eq[:n_a], a_mj[:n_a], b_eq[:n_b], b_mj[:n_b]
+    ok_a = np.isfinite(a_eq) & np.isfinite(a_mj)  # a run without the metric on either physics drops out of both
+    ok_b = np.isfinite(b_eq) & np.isfinite(b_mj)
+    a_eq, a_mj, b_eq, b_mj = a_eq[ok_a], a_mj[ok_a], b_eq[ok_b], b_mj[ok_b]
+    out = {"n": (int(a_eq.size), int(b_eq.size)), "z": z}
+    if a_eq.size < 2 or b_eq.size < 2:
+        return {
+            **out,
+            "e_eq": math.nan,
+            "e_mj": math.nan,
+            "delta": math.nan,
+            "ci": (math.nan, math.nan),
+            "verdict": "inconclusive",
+        }
+    e_eq, e_mj = gap_effect(a_eq, b_eq, best), gap_effect(a_mj, b_mj, best)
+    rng = np.random.default_rng(seed)
+    ia, ib = rng.integers(0, a_eq.size, (n_boot, a_eq.size)), rng.integers(0, b_eq.size, (n_boot, b_eq.size))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mb_eq, mb_mj = b_eq[ib].mean(1), b_mj[ib].mean(1)
+        d = -(a_mj[ia].mean(1) - mb_mj) / (mb_mj - best) + (a_eq[ia].mean(1) - mb_eq) / (mb_eq - best)
+    d = d[np.isfinite(d)]
+    sd = float(np.std(d, ddof=1)) if d.size > 1 else math.nan
+    delta = e_mj - e_eq
+    lo, hi = delta - z * sd, delta + z * sd
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        verdict = "inconclusive"
+    elif -margin <= lo and hi <= margin:
+        verdict = "physics-invariant"
+    elif lo > 0 or hi < 0:
+        verdict = "differs"
+    else:
+        verdict = "inconclusive"
+    return {**out, "e_eq": e_eq, "e_mj": e_mj, "delta": delta, "sd": sd, "ci": (lo, hi), "verdict": verdict}
