@@ -1,7 +1,10 @@
 """The bit-identity grid: ``python -m analysis.grid`` checks that the code gives the results it gave.
 
 Every task x method x physics, and every MuJoCo physics variant (with ``q`` and ``bq-sarsa``
-on ``mujoco-native``, and on ``mujoco`` where the variant allows it), is run on a small
+on ``mujoco-native``, and on ``mujoco`` where the variant allows it), under the ``uncalibrated``
+preset (the tasks' own defaults: a calibration that changes the presets' values moves no digest),
+and each reading the presets choose among (``READINGS``: the test policy, the starts, the
+integration, degrees, BQSA's forward update, replay after a cut-off), is run on a small
 budget; each cell's digest is the sha256 of its runs' metrics and learning curves (times left
 out). Beside them, every backend's own trajectory: 3000 steps of random actions from the
 task's random starts, restarted on termination, hashed state by state, so that a change of
@@ -34,11 +37,25 @@ BUDGET = {
     "cartpole": {"episodes": 40, "max_steps": 5000},
 }
 VARIANT_METHODS = ("q", "bq-sarsa")
+PRESET = "uncalibrated"
+# (task, method, physics, overrides): the readings a preset may choose, each on one cell
+READINGS = (
+    ("cliffwalk", "q", "equations", (("test_policy", "boltzmann"),)),
+    ("cliffwalk", "bq-q", "equations", (("learn_starts", "per-run"),)),
+    ("cliffwalk", "bq-sarsa", "equations", (("sarsa_forward", "eq9"),)),
+    ("mountaincar", "bq-q", "equations", (("replay_cutoff", True),)),
+    ("mountaincar", "q", "equations", (("starts", "valley"), ("test_policy", "boltzmann"))),
+    ("mountaincar", "q", "mujoco-native", (("test_starts", "rest"),)),
+    ("cartpole", "q", "equations", (("integrator", "semi-implicit"),)),
+    ("cartpole", "bq-sarsa", "mujoco", (("integrator", "semi-implicit"),)),
+    ("cartpole", "q", "equations", (("angle_unit", "deg"),)),
+)
 STEPS = 3000  # of a backend's trajectory
 
 
-def cells() -> list[tuple[str, str, str, str]]:
-    """(task, method, physics, variant) of every cell, in a fixed order."""
+def cells() -> list[tuple]:
+    """(task, method, physics, variant) of every cell, then (task, method, physics, overrides) of
+    each reading's, in a fixed order."""
     from bqlmj import tasks, variants
 
     out = []
@@ -55,16 +72,25 @@ def cells() -> list[tuple[str, str, str, str]]:
                 except ValueError:
                     continue
                 out += [(name, m, physics, v.name) for m in VARIANT_METHODS]
-    return out
+    return out + list(READINGS)
 
 
 def trajectories() -> list[tuple[str, str, str]]:
     """(task, physics, variant) of every backend with dynamics (the cliff walk has none)."""
-    return sorted({(t, p, v) for t, _, p, v in cells() if t != "cliffwalk"})
+    return sorted({(t, p, v) for t, _, p, v in cells() if t != "cliffwalk" and isinstance(v, str)})
 
 
 def cell_id(cell) -> str:
-    return "/".join(x for x in cell if x)
+    *head, last = cell
+    tail = [last] if isinstance(last, str) else [f"{k}={v}" for k, v in last]
+    return "/".join(x for x in (*head, *tail) if x)
+
+
+def _config(task, method, physics, last):
+    from bqlmj.config import default_config
+
+    over = {"variant": last} if isinstance(last, str) else dict(last)
+    return default_config(task, method, preset=PRESET, physics=physics, **over)
 
 
 def _sha(obj) -> str:
@@ -73,11 +99,10 @@ def _sha(obj) -> str:
 
 def run_digest(cell) -> str:
     """sha256 of RUNS runs of the cell: their metrics (no times) and learning curves."""
-    from bqlmj.config import default_config
     from bqlmj.learner import make_task, run, task_key
 
-    task, method, physics, variant = cell
-    cfg = default_config(task, method, physics=physics, variant=variant, **BUDGET[task])
+    task = cell[0]
+    cfg = _config(*cell).replace(**BUDGET[task])
     t = make_task(*task_key(cfg))
     rows = []
     for k in range(RUNS):
@@ -90,10 +115,9 @@ def run_digest(cell) -> str:
 def trajectory_digest(task: str, physics: str, variant: str) -> str:
     """sha256 of every state of STEPS steps of the backend under random actions (run 0's
     per-run physics for a noisy or randomized variant), from the task's random starts."""
-    from bqlmj.config import default_config
     from bqlmj.learner import make_task, run_rng, task_key
 
-    cfg = default_config(task, "q", physics=physics, variant=variant)
+    cfg = _config(task, "q", physics, variant)
     t = make_task(*task_key(cfg)).for_run(SEED, 0)
     rng = run_rng(SEED, 0)
     state = np.zeros(t.state_dim)
