@@ -269,41 +269,73 @@ def decide_trends(s: Session, store) -> list[dict]:
     return out
 
 
-def allocate(claims: list[dict], trends: list[dict], plan: Plan, budget_s: float, workers: int) -> dict:
+def allocate(s: Session, claims: list[dict], trends: list[dict], workers: int) -> dict:
     """Runs per claim and trend, from the exploratory runs: ``safety`` times the larger of the
     runs each needs for the plan's power against the paper's e at its family's level (against
     the margin where the paper's own means do not point the claimed way) and the runs that
-    narrow its interval to the plan's ``precision``; at least the paper's, capped by one common
-    cap, the largest whose run time fits ``budget_s`` on ``workers``."""
+    narrow its interval to the plan's ``precision`` at the last look's z; at least the paper's,
+    capped by one common cap, the largest whose runs fit both budgets: 60% of ``budget_minutes``
+    on ``workers`` for the equations, and ``mujoco_budget_cpu_hours`` for mujoco-native (its
+    runs cost ``mujoco_cost`` times the equations', per task; the cliff walk runs once). Cells
+    that several claims share are counted once, at the most runs any of them asks."""
+    plan = s.plan
     test, margin = plan.test, plan.rule["margin"]
-    items = []  # (id, the paper's runs, runs needed, cost of one run per arm: both arms, or every grid cell)
     by_id = {c.id: c for c in plan.claims}
+    need: dict[str, tuple[int, int]] = {}  # id -> (the paper's runs, runs needed)
+    cost: dict[tuple, float] = {}  # cell -> seconds of one run on the equations
+    uses: dict[tuple, list[str]] = {}  # cell -> the claims and trends that ask for it
     for r in claims:
         c = by_id[r["id"]]
-        paper = PAPER_RUNS[c.task]
-        need = paper
+        paper, n = PAPER_RUNS[c.task], PAPER_RUNS[c.task]
         if c.testable and c.kind == "shift" and r["verdict"] != "not testable here":
-            need = r["runs_needed"]
+            n = r["runs_needed"]
             if not r["paper_e"] > 0:
-                need = runs_for_power(margin, r["sd_a"], r["sd_b"], r["gap_b"], test["alpha"], r["m"], test["power"])
-            need = max(need, _for_precision(r["z"] * r["sd"], min(r["n"]), test))
-        items.append((r["id"], paper, math.ceil(test["safety"] * need), 2 * r["seconds_per_run"]))
+                n = runs_for_power(margin, r["sd_a"], r["sd_b"], r["gap_b"], test["alpha"], r["m"], test["power"])
+            last = obf_bounds(test["alpha"] / r["m"], plan.looks)[-1]
+            n = max(n, _for_precision(last * r["sd"], min(r["n"]), test))
+        need[r["id"]] = (paper, math.ceil(test["safety"] * n))
+        for cell in s.claim_cells(c, 0):
+            cost[cell[:4]] = r["seconds_per_run"]
+            uses.setdefault(cell[:4], []).append(r["id"])
+    by_trend = {t.id: t for t in plan.trends}
     for r in trends:
-        need = max(r["runs_needed"], _for_precision(r["z"] * r["sd"], r["n"], test))
-        items.append((r["id"], 100, math.ceil(test["safety"] * need), r["cells"] * r["seconds_per_run"]))
+        n = max(r["runs_needed"], _for_precision(r["z"] * r["sd"], r["n"], test))
+        need[r["id"]] = (100, math.ceil(test["safety"] * n))
+        for row in s.trend_cells(by_trend[r["id"]]):
+            for cell in row:
+                cost[cell[:4]] = r["seconds_per_run"]
+                uses.setdefault(cell[:4], []).append(r["id"])
+    factor = test.get("mujoco_cost", {})
 
-    def cost(cap):
-        return sum(max(p, min(n, cap)) * c for _, p, n, c in items) / workers
+    def runs(cap):
+        return {i: max(p, min(n, cap)) for i, (p, n) in need.items()}
+
+    def seconds(cap, physics):
+        got = runs(cap)
+        total = 0.0
+        for cell, ids in uses.items():
+            task = cell[0]
+            if physics == "mujoco-native" and task == "cliffwalk":
+                continue
+            total += max(got[i] for i in ids) * cost[cell] * (factor.get(task, 1.0) if physics != "equations" else 1.0)
+        return total
+
+    budget_eq = test["budget_minutes"] * 60 * 0.6 * workers
+    budget_mj = test.get("mujoco_budget_cpu_hours", math.inf) * 3600
+
+    def fits(cap):
+        return seconds(cap, "equations") <= budget_eq and seconds(cap, "mujoco-native") <= budget_mj
 
     lo, hi = 100, 10**6
     while hi - lo > 1:
         mid = (lo + hi) // 2
-        lo, hi = (mid, hi) if cost(mid) <= budget_s else (lo, mid)
+        lo, hi = (mid, hi) if fits(mid) else (lo, mid)
     return {
         "cap": lo,
-        "seconds": cost(lo),
-        "budget_s": budget_s,
-        "runs": {i: int(max(p, min(n, lo))) for i, p, n, _ in items},
+        "cpu_seconds": {"equations": seconds(lo, "equations"), "mujoco-native": seconds(lo, "mujoco-native")},
+        "budget_cpu_seconds": {"equations": budget_eq, "mujoco-native": budget_mj},
+        "needed": {i: n for i, (_, n) in need.items()},
+        "runs": {i: int(v) for i, v in runs(lo).items()},
     }
 
 
@@ -584,7 +616,7 @@ def main(argv=None) -> int:
     write_csv(args.out / "claims.csv", _uniform([flat_row(r) for r in claims]))
     write_csv(args.out / "trends.csv", _uniform([flat_row(r) for r in trends]))
     if mode == "exploratory":
-        alloc = allocate(claims, trends, plan, plan.test["budget_minutes"] * 60 * 0.6, args.workers)
+        alloc = allocate(session, claims, trends, args.workers)
         write_csv(
             args.out / "power.csv",
             [

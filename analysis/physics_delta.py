@@ -29,9 +29,9 @@ REPORT = Path(__file__).parent / "report"
 EQUATIONS, MUJOCO = REPORT, REPORT / "mujoco-native"
 
 
-def journal_store(folder: Path, physics: str, plan) -> Store:
+def journal_store(folder: Path, physics: str, plan, quick: bool = False) -> Store:
     """The runs of a confirmatory run's folder (its compact journal and any working one)."""
-    store = Store(Context(physics=physics, out=folder, seed=plan.seed, preset=plan.doc["preset"]))
+    store = Store(Context(physics=physics, quick=quick, out=folder, seed=plan.seed, preset=plan.doc["preset"]))
     store.journal = folder / "runs.jsonl"
     store.load()
     return store
@@ -99,6 +99,7 @@ def main(argv=None) -> int:
     ap.add_argument("mujoco", nargs="?", type=Path, default=MUJOCO, help="the mujoco-native run (%(default)s)")
     ap.add_argument("--plan", type=Path, default=PLAN, help="the plan both ran (default: analysis/plan.toml)")
     ap.add_argument("--out", type=Path, default=None, help="where the table goes (default: the MuJoCo run's folder)")
+    ap.add_argument("--quick", action="store_true", help="the two runs are analysis.confirm --quick's (smoke tests)")
     args = ap.parse_args(argv)
     try:
         plan = load_plan(args.plan)
@@ -110,7 +111,8 @@ def main(argv=None) -> int:
         if not stamp.exists() or stamp.read_text().strip() != plan.sha256:
             print(f"analysis.physics_delta: error: {folder} holds no run of plan {plan.sha256[:16]}", file=sys.stderr)
             return 2
-    eq, mj = journal_store(args.equations, "equations", plan), journal_store(args.mujoco, "mujoco-native", plan)
+    eq = journal_store(args.equations, "equations", plan, args.quick)
+    mj = journal_store(args.mujoco, "mujoco-native", plan, args.quick)
     rows = compare(plan, eq, mj)
     out = args.out or args.mujoco
     write_csv(out / "physics_delta.csv", [flat_row(r) for r in rows])

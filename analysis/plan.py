@@ -221,6 +221,9 @@ def _values(doc: dict, path: Path) -> None:
             values = v if isinstance(v, list) else [v]
             if not all(_number(-math.inf, math.inf)(x) for x in values) or not values:
                 raise ValueError(f"plan {path}: [{section}] {name} must be finite numbers, got {v!r}")
+    cost = doc["test"].get("mujoco_cost", {})
+    if not isinstance(cost, dict) or not all(_number(0, math.inf)(v) for v in cost.values()):
+        raise ValueError(f"plan {path}: [test] mujoco_cost must map tasks to positive numbers, got {cost!r}")
     physics = doc.get("physics", "equations")
     for p in [physics] if isinstance(physics, str) else physics:
         if p not in PHYSICS:

@@ -109,7 +109,7 @@ def test_obrien_fleming_bounds_are_the_published_ones():
     for k, c in ((2, 1.977), (3, 2.004), (4, 2.024), (5, 2.040)):
         bounds = obf_bounds(0.05, k)
         assert bounds[-1] == pytest.approx(c, abs=1e-3) and bounds[0] == pytest.approx(c * math.sqrt(k), abs=3e-3)
-    assert obf_bounds(0.01, 1) == [pytest.approx(norm.ppf(0.995))]
+    assert obf_bounds(0.01, 1) == (pytest.approx(norm.ppf(0.995)),)
     assert look_runs(100, 3) == [34, 67, 100] and look_runs(5, 3) == [2, 4, 5]
 
 

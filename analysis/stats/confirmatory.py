@@ -41,6 +41,7 @@ count (100 of 100): replicated when the two shares are consistent, smaller when 
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -197,13 +198,14 @@ def decide_always(k_a: int, n_a: int, paper_k: int, paper_n: int, alpha: float, 
     return {"effect": share, "ci": clopper_pearson(k_a, n_a, level), "p": p, "n": (n_a, paper_n), "verdict": verdict}
 
 
-def obf_bounds(alpha: float, looks: int, grid: int = 1201) -> list[float]:
+@functools.lru_cache(maxsize=64)  # ~1 s each; a report asks for a family's bounds once per claim and look
+def obf_bounds(alpha: float, looks: int, grid: int = 1201) -> tuple[float, ...]:
     """Two-sided O'Brien-Fleming critical values z_k = c sqrt(K / k) for K = ``looks`` equally
     spaced looks: c such that a statistic that is N(0, 1) at every look (a Brownian motion over
     the information fraction) passes some z_k with probability ``alpha``. By numerical
     integration of its density over the continuation region (Armitage, McPherson & Rowe 1969)."""
     if looks == 1:
-        return [float(norm.ppf(1 - alpha / 2))]
+        return (float(norm.ppf(1 - alpha / 2)),)
     t = np.arange(1, looks + 1) / looks
 
     def crossing(c: float) -> float:
@@ -220,7 +222,7 @@ def obf_bounds(alpha: float, looks: int, grid: int = 1201) -> list[float]:
         return 1.0 - float(np.trapezoid(f, x))
 
     c = brentq(lambda c: crossing(c) - alpha, 0.5, 12.0, xtol=1e-10)
-    return [float(c * math.sqrt(looks / k)) for k in range(1, looks + 1)]
+    return tuple(float(c * math.sqrt(looks / k)) for k in range(1, looks + 1))
 
 
 def look_runs(n: int, looks: int) -> list[int]:
