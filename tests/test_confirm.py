@@ -485,4 +485,5 @@ def test_a_claim_decided_at_an_interim_look_draws_no_more_runs(tmp_path):
                 )
             )
     biggest = max(s.claims(), key=lambda c: c.runs)
-    assert max(store.asked.values()) == look_runs(biggest.runs, 3)[0] < biggest.runs
+    drawn = max(store.asked[cell[:4]] for c in s.claims() for cell in s.claim_cells(c))
+    assert drawn == look_runs(biggest.runs, 3)[0] < biggest.runs  # the trends' grid cells aside
