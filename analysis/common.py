@@ -96,15 +96,24 @@ class Store:
             return 0
         texts = []
         if compact_path(self.journal).exists():
-            texts.append(gzip.decompress(compact_path(self.journal).read_bytes()).decode())
+            try:
+                texts.append(gzip.decompress(compact_path(self.journal).read_bytes()).decode())
+            except (OSError, EOFError, UnicodeDecodeError):
+                raise ValueError(f"{compact_path(self.journal)} is not a whole gzip journal: it is damaged") from None
         if self.journal.exists():
             texts.append(self.journal.read_text())
-        for line in "\n".join(texts).splitlines():
+        lines = "\n".join(texts).splitlines()
+        for i, line in enumerate(lines):
             try:
                 entry = json.loads(line)
-            except json.JSONDecodeError:  # a line cut by the interruption
-                continue
-            self.results[key(_cell(entry["cell"]), entry["run"])] = entry["row"]
+            except json.JSONDecodeError:
+                if i == len(lines) - 1:  # the last line, cut by an interruption
+                    continue
+                raise ValueError(f"{self.journal}: line {i + 1} is not JSON: the journal is damaged") from None
+            try:
+                self.results[key(_cell(entry["cell"]), entry["run"])] = dict(entry["row"])
+            except (KeyError, TypeError, ValueError):
+                raise ValueError(f"{self.journal}: line {i + 1} is not a run's entry (cell, run, row)") from None
         return len(self.results)
 
     def write_compact(self) -> None:
@@ -275,7 +284,35 @@ def check_out(args, prog: str) -> bool:
     except OSError as e:
         print(f"{prog}: error: --out {args.out} cannot be written: {e.strerror or e}", file=sys.stderr)
         return False
+    if not lock_out(args.out, prog):
+        return False
     signal.signal(signal.SIGTERM, lambda *a: (_ for _ in ()).throw(KeyboardInterrupt()))
+    return True
+
+
+_LOCKED: dict = {}  # folder -> the descriptor whose lock this process holds until it exits
+
+
+def lock_out(out: Path, prog: str) -> bool:
+    """Take ``out`` for this process, as ``train`` takes its folder (an exclusive flock on the
+    folder, released when the process ends however it ends); one line on stderr if another
+    process holds it."""
+    import fcntl  # POSIX: the package's platforms
+
+    key = str(out.resolve())
+    if key in _LOCKED:
+        return True
+    fd = os.open(out, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        print(
+            f"{prog}: error: {out} is being written by another process; wait for it or choose another --out",
+            file=sys.stderr,
+        )
+        return False
+    _LOCKED[key] = fd
     return True
 
 

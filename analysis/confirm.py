@@ -439,6 +439,27 @@ def counts(rows: list[dict], families=None) -> dict:
     return {v: sum(r["verdict"] == v for r in keep) for v in SIZED_VERDICTS}
 
 
+def ledger_problem(path: Path) -> str | None:
+    """Why ``path`` cannot take a ledger row (None: it can): a file that exists must be a ledger,
+    its first line the ledger's header, so that no row is appended to a file that is not one."""
+    if not path.exists():
+        return None
+    if not path.is_file():
+        return f"--ledger {path} is not a file"
+    with open(path, errors="replace") as fh:
+        head = fh.readline().rstrip("\n")
+    if head and head != ",".join(LEDGER_FIELDS):
+        return f"--ledger {path} is not a ledger (its first line is not the ledger's header): nothing appended"
+    return None
+
+
+def against_problem(folder: Path | None) -> str | None:
+    """Why ``--against`` cannot be read (None: it can, or is not asked for)."""
+    if folder is not None and not (folder / "claims.csv").is_file():
+        return f"--against {folder} holds no claims.csv of another run"
+    return None
+
+
 def read_ledger(path: Path) -> list[dict]:
     if not path.exists():
         return []
@@ -478,7 +499,20 @@ def ledger_lines(rows: list[dict]) -> list[str]:
 
 
 def main(argv=None) -> int:
+    """The command line (see ``--help``): 0 done, 2 for a bad input, 1 if a file cannot be
+    written (a full disk), 130 when interrupted (the journal keeps every finished run)."""
     argv = sys.argv[1:] if argv is None else argv
+    try:
+        return _main(argv)
+    except OSError as e:  # a full disk, a folder made read-only under the run: one line, as train says it
+        where = f"{e.filename}: " if e.filename else ""
+        print(
+            f"analysis.confirm: error: {where}{e.strerror or e} (the journal keeps every finished run)", file=sys.stderr
+        )
+        return 1
+
+
+def _main(argv) -> int:
     ap = argparse.ArgumentParser(prog="python -m analysis.confirm", description=__doc__.split("\n\n")[0])
     ap.add_argument("--plan", type=Path, default=PLAN, help="the plan (default: analysis/plan.toml)")
     ap.add_argument(
@@ -557,6 +591,11 @@ def main(argv=None) -> int:
                 file=sys.stderr,
             )
             return 2
+    ledger = args.ledger or (args.out / "ledger.csv" if mode == "quick" else LEDGER)
+    problem = ledger_problem(ledger) or against_problem(args.against)
+    if problem:
+        print(f"{prog}: error: {problem}", file=sys.stderr)
+        return 2
     if not (check_executor(args, prog) and check_out(args, prog)):
         return 2
     atomic(stamp, made_by + "\n")
@@ -572,7 +611,11 @@ def main(argv=None) -> int:
         preset=plan.doc["preset"],
     )
     session = Session(plan, ctx, mode, args.paper_runs)
-    store = open_store(ctx, args)
+    try:
+        store = open_store(ctx, args)
+    except ValueError as e:
+        print(f"{prog}: error: --resume: {e}", file=sys.stderr)
+        return 2
     store.curves, store.compact = False, True  # the claims read no curve; the compact journal is committed
 
     timing = args.out / "session.json"  # every part of the campaign: when, how long, at what load
@@ -636,7 +679,6 @@ def main(argv=None) -> int:
             ],
         )
         dump_json(args.out / "allocation.json", alloc)
-    ledger = args.ledger or (args.out / "ledger.csv" if mode == "quick" else LEDGER)
     row = {
         "date": made["parts"][0]["start"],
         "plan_sha256": plan.sha256,

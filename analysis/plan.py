@@ -151,6 +151,12 @@ def load(path: Path = PLAN) -> Plan:
         raise ValueError(f"plan {path}: claim ids repeat")
     from bqlmj import methods, tasks
 
+    for f in doc["calibration"].get("fit", []):
+        name = f.get("name", "?") if isinstance(f, dict) else "?"
+        ok = isinstance(f, dict) and f.get("task") in tasks.names() and isinstance(f.get("rows"), list)
+        _check(ok, path, f"calibration fit {name!r}", f"its task must be one of {', '.join(tasks.names())}")
+        for m in f["rows"]:
+            _check(m in methods.names(), path, f"calibration fit {name!r}", f"row {m!r} is not one of bqlmj's methods")
     for c in claims:
         _check(c.task in tasks.names(), path, c.id, f"task {c.task!r} is not one of {', '.join(tasks.names())}")
         for m in (c.a, c.b):

@@ -1,0 +1,134 @@
+"""The analysis tools as hardened as train: a bad plan, ledger, journal or folder is one line and
+exit 2 before any run; two sessions cannot share an --out; a full disk is one line (exit 1)."""
+
+import errno
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from analysis import plan as planmod
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _edited(tmp_path, old, new, count=1) -> Path:
+    text = planmod.PLAN.read_text()
+    assert old in text, old
+    path = tmp_path / "plan.toml"
+    path.write_text(text.replace(old, new, count))
+    return path
+
+
+BAD = [
+    ("alpha = 0.05", "alpha = nan", "[test] alpha must be a number in (0, 1)"),
+    ("n_boot = 2000", "n_boot = -5", "[test] n_boot must be a whole number >= 100"),
+    ("margin = 0.1 ", "# margin = 0.1 ", "[rule] margin is missing"),
+    ("looks = 3", "looks = 0", "[test] looks must be a whole number in 1..10"),
+    ("paper_a = 31.096", 'paper_a = "abc"', "paper_a must be a number"),
+    ('a = "bq-q"\nb = "q"', 'a = "dqn"\nb = "q"', "method 'dqn' is not one of bqlmj's"),
+    ('task = "cliffwalk"\nrows = ["eql"', 'task = "pendulum"\nrows = ["eql"', "its task must be one of"),
+    ('physics = ["equations", "mujoco-native"]', 'physics = ["equations", "bullet"]', "physics 'bullet' is not one of"),
+    ("mujoco_cost = { mountaincar = 15.0", "mujoco_cost = { mountaincar = -1.0", "mujoco_cost must map tasks"),
+]
+
+
+@pytest.mark.parametrize("old,new,message", BAD)
+def test_the_plans_values_are_checked_before_any_run(tmp_path, old, new, message):
+    path = _edited(tmp_path, old, new)
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[")):
+        planmod.load(path)
+
+
+@pytest.mark.parametrize("tool", ["analysis.confirm", "analysis.calibrate"])
+def test_a_bad_plan_is_one_line_and_exit_2_for_every_tool(tmp_path, tool):
+    path = _edited(tmp_path, 'task = "cliffwalk"\nrows = ["eql"', 'task = "pendulum"\nrows = ["eql"')
+    p = subprocess.run(
+        [sys.executable, "-m", tool, "--plan", str(path), "--quick", "--out", str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+    )
+    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1 and "pendulum" not in p.stdout
+    assert "its task must be one of" in p.stderr and not (tmp_path / "out").exists()
+
+
+def test_a_ledger_that_is_not_a_ledger_gets_no_row(tmp_path, capsys):
+    from analysis.confirm import main
+
+    readme = tmp_path / "README.md"
+    readme.write_text("# a project\n\nnot a ledger\n")
+    before = readme.read_bytes()
+    assert main(["--quick", "--out", str(tmp_path / "out"), "--ledger", str(readme)]) == 2
+    err = capsys.readouterr().err
+    assert "is not a ledger" in err and len(err.strip().splitlines()) == 1
+    assert readme.read_bytes() == before and not (tmp_path / "out").exists()
+
+
+def test_against_a_folder_without_claims_is_refused(tmp_path, capsys):
+    from analysis.confirm import main
+
+    assert main(["--quick", "--out", str(tmp_path / "out"), "--against", str(tmp_path / "nowhere")]) == 2
+    assert "holds no claims.csv" in capsys.readouterr().err
+
+
+def test_two_sessions_cannot_share_an_out(tmp_path):
+    """While one process holds --out (as a running analysis.confirm does), another is refused."""
+    from analysis.common import lock_out
+
+    out = tmp_path / "out"
+    out.mkdir()
+    assert lock_out(out, "test")
+    p = subprocess.run(
+        [sys.executable, "-m", "analysis.confirm", "--quick", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+    )
+    assert p.returncode == 2 and "is being written by another process" in p.stderr
+    assert not (out / "runs.jsonl").exists() and not (out / "ledger.csv").exists()
+
+
+def test_a_journal_line_that_is_not_a_run_is_refused_on_resume(tmp_path, capsys):
+    from analysis.confirm import main
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "plan.sha256").write_text(planmod.load().sha256 + "\n")
+    (out / "runs.jsonl").write_text('{"note": "not a run"}\n{"cell": ["cliffwalk"], "run": 0}\n')
+    assert main(["--quick", "--out", str(out), "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert "line 1 is not a run's entry" in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_damaged_compact_journal_is_refused_on_resume(tmp_path, capsys):
+    from analysis.confirm import main
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "plan.sha256").write_text(planmod.load().sha256 + "\n")
+    (out / "runs.jsonl.gz").write_bytes(b"\x1f\x8b\x08\x00 cut short")
+    assert main(["--quick", "--out", str(out), "--resume"]) == 2
+    assert "is not a whole gzip journal" in capsys.readouterr().err
+
+
+def test_a_full_disk_is_one_line_and_exit_1(tmp_path, capsys, monkeypatch):
+    from analysis import confirm
+
+    def full(path, text):
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(confirm, "atomic", full)
+    assert confirm.main(["--quick", "--out", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "No space left on device" in err[0] and "plan.sha256" in err[0]
+
+
+def test_the_committed_plan_passes_the_checks_ci_runs():
+    plan = planmod.load()
+    assert plan.physics == ("equations", "mujoco-native") and plan.looks == 3
+    assert json.loads(json.dumps(plan.doc["test"]))["mujoco_budget_cpu_hours"] > 0
