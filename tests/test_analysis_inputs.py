@@ -132,3 +132,25 @@ def test_the_committed_plan_passes_the_checks_ci_runs():
     plan = planmod.load()
     assert plan.physics == ("equations", "mujoco-native") and plan.looks == 3
     assert json.loads(json.dumps(plan.doc["test"]))["mujoco_budget_cpu_hours"] > 0
+
+
+@pytest.mark.slow
+def test_the_readmes_quick_line_leaves_a_fresh_clone_clean(tmp_path):
+    """README's smoke test, python -m analysis.confirm --quick, run in a fresh clone of the
+    committed tree: it writes only into its ignored scratch folder."""
+    clone = tmp_path / "clone"
+    subprocess.run(["git", "clone", "-q", str(ROOT), str(clone)], check=True, timeout=120)
+    readme = (clone / "README.md").read_text()
+    assert "python -m analysis.confirm --quick" in readme
+    p = subprocess.run(
+        [sys.executable, "-m", "analysis.confirm", "--quick", "--workers", "2"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=clone,
+        env={**__import__("os").environ, "PYTHONPATH": str(clone)},
+    )
+    assert p.returncode == 0, p.stderr[-1500:]
+    assert (clone / "confirm-quick" / "REPRODUCTION.md").exists()
+    status = subprocess.run(["git", "status", "--porcelain"], capture_output=True, text=True, cwd=clone).stdout
+    assert status == "", status
