@@ -10,6 +10,7 @@ of another configuration) raises ``ValueError`` before any file is written.
 from __future__ import annotations
 
 import errno
+import math
 import os
 import platform
 import signal
@@ -287,6 +288,7 @@ def _sweep(opts: Options, out: Path, doc: dict, done: list[dict], folder: Result
             status, message = EXIT_FAULT, f"error: {e}"
         finally:
             bar.close()
+            settle_recording(out)
         ex.__exit__(None, None, None)  # stop the workers before the last writes
         try:  # signals stay deferred until the folder is whole
             folder.finish()
@@ -298,6 +300,20 @@ def _sweep(opts: Options, out: Path, doc: dict, done: list[dict], folder: Result
                 "finished run, summary.json may be behind"
             )
     return Outcome(status, message, out, folder.sorted(), len(opts.configs) * runs, metrics)
+
+
+def settle_recording(out: Path) -> None:
+    """After a recording stopped from outside (Ctrl-C, SIGTERM) whose thread could not finish in
+    time (blocked in Rerun: connecting to a viewer that never answers, say), its temporary file
+    becomes episodes.rrd if it is whole, and is deleted if not: no temporary file survives."""
+    from bqlmj.record import readable
+
+    tmp = out / f".episodes.rrd.tmp{os.getpid()}"
+    if tmp.exists():
+        if readable(tmp):
+            os.replace(tmp, out / "episodes.rrd")
+        else:
+            tmp.unlink(missing_ok=True)
 
 
 def record(opts: Options, rows: list[dict], out: Path, doc: dict) -> None:
@@ -320,12 +336,10 @@ def record(opts: Options, rows: list[dict], out: Path, doc: dict) -> None:
         try:
             if paths:  # one blueprint, of every method recorded (so far, if interrupted)
                 rec.send_blueprint(blueprint(opts.task, paths, prefixes))
-            try:  # a viewer that never answers must not hold the run: the file sink is flushed by now
-                rec.flush(timeout_sec=FLUSH_TIMEOUT if (opts.connect or opts.serve) else 1e38)
-            except Exception:  # noqa: BLE001 -- Rerun raises on the timeout
+            if not flush(rec, FLUSH_TIMEOUT if (opts.connect or opts.serve) else math.inf):
                 print(
-                    f"bqlmj.train: the viewer did not take the recording within {FLUSH_TIMEOUT:.0f} s; "
-                    f"the file is kept",
+                    f"bqlmj.train: the viewer did not take the recording within {FLUSH_TIMEOUT:.0f} s "
+                    "(or the run was stopped); the file is kept",
                     file=sys.stderr,
                 )
             rec.disconnect()  # writes the footer: the file is valid even after Ctrl-C
@@ -337,6 +351,27 @@ def record(opts: Options, rows: list[dict], out: Path, doc: dict) -> None:
             tmp.unlink(missing_ok=True)
             raise OSError(errno.ENOSPC, "the recording could not be written whole (is the disk full?)")
     print(f"recording: {path}  (open with: rerun {path})")
+
+
+FLUSH_SLICE = 0.25  # s: a flush waits in slices, so that a stop (Ctrl-C, SIGTERM) ends it within one
+
+
+def flush(rec, timeout: float) -> bool:
+    """Wait up to ``timeout`` s for the recording's sinks (a viewer that may never answer), in
+    slices, and stop waiting at once when the run is stopped (``kernel.STOP``: the main thread
+    sets it on Ctrl-C or SIGTERM and waits for this thread's clean-up). Whether all was taken."""
+    from bqlmj.kernel import STOP
+
+    end = time.monotonic() + timeout
+    while True:
+        try:
+            rec.flush(
+                timeout_sec=min(FLUSH_SLICE, max(0.0, end - time.monotonic())) if math.isfinite(timeout) else 1e38
+            )
+            return True
+        except Exception:  # noqa: BLE001 -- Rerun raises on the timeout
+            if STOP[0] or time.monotonic() >= end:
+                return False
 
 
 def _record_runs(opts: Options, rows: list[dict], rec, paths: list[str], prefixes: list[str]) -> None:

@@ -196,8 +196,8 @@ def build_parser(task: str | None = None, chosen: dict | None = None) -> argpars
         metavar="SECONDS",
         help="with --serve: keep serving this long after the run, then exit (default: until Ctrl-C)",
     )
-    ap.add_argument("--grpc-port", type=_typed(int), default=9876, help="--serve's gRPC port (default: 9876)")
-    ap.add_argument("--web-port", type=_typed(int), default=9090, help="--serve's web viewer port (default: 9090)")
+    ap.add_argument("--grpc-port", type=_typed(int), default=None, help="--serve's gRPC port (default: 9876)")
+    ap.add_argument("--web-port", type=_typed(int), default=None, help="--serve's web viewer port (default: 9090)")
     hyper = ap.add_argument_group(
         f"hyperparameters and readings (defaults: the paper's and the {DEFAULT_PRESET} "
         "preset's, per task and method; see README)"
@@ -270,7 +270,7 @@ def options(args, argv: list[str]) -> sweep.Options:
         preset=args.preset,
         command=tuple(argv),
         connect=args.connect,
-        serve=(args.grpc_port, args.web_port) if args.serve else None,
+        serve=(args.grpc_port or GRPC_PORT, args.web_port or WEB_PORT) if args.serve else None,
         serve_for=args.serve_for,
     )
 
@@ -360,6 +360,26 @@ def _say(text: str, out) -> int:
     return 0
 
 
+GRPC_PORT, WEB_PORT = 9876, 9090  # --serve's defaults
+
+
+def check_viewer_url(url: str) -> None:
+    """ValueError unless ``url`` is a Rerun gRPC URL with a host and a port in 1..65535."""
+    from urllib.parse import urlsplit
+
+    ok = url.startswith(("rerun://", "rerun+http://", "rerun+https://"))
+    try:
+        parts = urlsplit(url)
+        port = parts.port
+    except ValueError:  # a port past 65535, or not a number
+        ok, port = False, None
+    if not ok or not parts.hostname or port is None or not 1 <= port <= 65535:
+        raise ValueError(
+            f"--connect takes a Rerun gRPC URL with a host and a port in 1..65535, such as "
+            f"{DEFAULT_VIEWER}; got {url!r}"
+        )
+
+
 def check_options(args, configs: list[Config], runs: int) -> None:
     """Every option that the configuration does not check; ValueError naming it."""
     if not 1 <= runs <= MAX_RUNS // len(configs):
@@ -385,11 +405,18 @@ def check_options(args, configs: list[Config], runs: int) -> None:
         raise ValueError(f"--serve-for takes a finite number of seconds >= 0, with --serve; got {args.serve_for}")
     if (args.connect or args.serve) and args.no_record:
         raise ValueError("--connect and --serve stream the recording: they do not go with --no-record")
-    if args.connect is not None and not args.connect.startswith(("rerun://", "rerun+http://", "rerun+https://")):
-        raise ValueError(f"--connect takes a Rerun gRPC URL such as {DEFAULT_VIEWER}, got {args.connect!r}")
+    if args.connect is not None:
+        check_viewer_url(args.connect)
+        if args.serve:
+            raise ValueError("--connect streams to a viewer elsewhere, --serve from this process: choose one")
     for name in ("grpc_port", "web_port"):
-        if not 1 <= getattr(args, name) <= 65535:
-            raise ValueError(f"--{name.replace('_', '-')} must be a port in 1..65535, got {getattr(args, name)}")
+        port = getattr(args, name)
+        if port is not None and not args.serve:
+            raise ValueError(f"--{name.replace('_', '-')} is --serve's port: it goes with --serve")
+        if port is not None and not 1 <= port <= 65535:
+            raise ValueError(f"--{name.replace('_', '-')} must be a port in 1..65535, got {port}")
+    if args.serve and (args.grpc_port or GRPC_PORT) == (args.web_port or WEB_PORT):
+        raise ValueError(f"--grpc-port and --web-port must differ, both are {args.grpc_port or GRPC_PORT}")
     if args.resume and (args.force or args.out):
         raise ValueError("--resume DIR names the folder: it goes with neither --out nor --force")
 

@@ -606,3 +606,68 @@ def test_a_busy_serve_port_is_refused_before_any_run(tmp_path):
         )
     assert p.returncode == 2 and f"--grpc-port {port} is in use" in p.stderr, p.stderr
     assert len(p.stderr.strip().splitlines()) == 1 and not (tmp_path / "r" / "runs.csv").exists()
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("how", ["SIGINT", "SIGTERM to the group"])
+def test_a_stop_during_the_viewers_wait_leaves_no_temporary_file(tmp_path, how):
+    """--connect to a viewer that never answers: the recording blocks in Rerun (connecting, then
+    the flush's FLUSH_TIMEOUT); a Ctrl-C or a SIGTERM to the process group then must leave no
+    .episodes.rrd.tmp<pid> behind (it was left before): a whole file is kept, a cut one deleted."""
+    import os
+    import signal
+    import time
+
+    out = tmp_path / "run"
+    url = f"rerun+http://127.0.0.1:{_free_port()}/proxy"  # nothing listens there
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "bqlmj.train",
+            "cliffwalk",
+            "--method",
+            "q",
+            "--runs",
+            "2",
+            "--episodes",
+            "20",
+            "--connect",
+            url,
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (
+        list(out.glob(".episodes.rrd.tmp*"))
+        and (out / "runs.csv").exists()
+        and len((out / "runs.csv").read_text().splitlines()) == 3
+    ):
+        assert p.poll() is None, p.communicate()
+        time.sleep(0.05)
+    time.sleep(1.5)  # well inside the viewer wait (10 s)
+    assert p.poll() is None, "the run ended before the stop: the wait was not reached"
+    if how == "SIGINT":
+        p.send_signal(signal.SIGINT)
+    else:
+        os.killpg(p.pid, signal.SIGTERM)
+    p.communicate(timeout=60)
+    assert p.returncode == (130 if how == "SIGINT" else 143)
+    assert not list(out.glob(".*.tmp*"))
+    if (out / "episodes.rrd").exists():
+        from bqlmj.record import readable
+
+        assert readable(out / "episodes.rrd")
