@@ -400,7 +400,7 @@ def _rerun_digest(cell_repr: str, runs: int, seed: int) -> str:
 
     task, method, physics, overrides = ast.literal_eval(cell_repr)
     cfg = default_config(task, method, physics=physics, **dict(overrides))
-    rows = [(k, {n: v for n, v in run_one(cfg, k, seed, curve=True).items() if n != "time_s"}) for k in range(runs)]
+    rows = [(k, {n: v for n, v in run_one(cfg, k, seed, curve=False).items() if n != "time_s"}) for k in range(runs)]
     return rows_sha256(rows)
 
 
