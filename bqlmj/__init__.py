@@ -8,7 +8,30 @@
 import os
 import sys
 
-import gymnasium
+
+def _die_with_the_pool_parent() -> None:
+    """In a worker of bqlmj's own process pool (``BQLMJ_POOL_PARENT``, which the executor sets to
+    its pid only while it starts the pool), ask the kernel for SIGKILL when that parent dies
+    (``PR_SET_PDEATHSIG``), at the worker's first import: a ``kill -9`` of train then ends its
+    workers at once, even while they are still importing (seconds under load, before the pool's
+    initializer could set it). Linux only; nothing in any other process."""
+    parent = os.environ.get("BQLMJ_POOL_PARENT")
+    if not parent or not sys.platform.startswith("linux") or str(os.getpid()) == parent:
+        return
+    import ctypes
+    import signal
+
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # 1: PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if str(os.getppid()) != parent:  # the parent died before the request took effect
+        os._exit(1)
+
+
+_die_with_the_pool_parent()
+
+import gymnasium  # noqa: E402 (after the worker's death signal: the first heavy import)
 
 __version__ = "0.1.0"
 

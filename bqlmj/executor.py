@@ -168,7 +168,13 @@ class Executor:
     def _start_pool(self):
         ctx = get_context("spawn")
         self.progress_slots = ctx.Array("q", self.workers, lock=False)  # shared memory, no lock to leak
-        self.pool = ctx.Pool(self.workers, initializer=_worker_init, initargs=(os.getpid(), self.progress_slots))
+        # the workers ask for their death signal at their first import (bqlmj/__init__.py), not
+        # seconds later in the initializer: the variable names this process to them only
+        os.environ["BQLMJ_POOL_PARENT"] = str(os.getpid())
+        try:
+            self.pool = ctx.Pool(self.workers, initializer=_worker_init, initargs=(os.getpid(), self.progress_slots))
+        finally:
+            del os.environ["BQLMJ_POOL_PARENT"]
 
     def running_episodes(self) -> int:
         """Learning episodes done so far by the runs executing now (0 on Ray: not reported)."""

@@ -382,12 +382,54 @@ def test_workers_are_capped_at_the_cpus(tmp_path):
     assert f"--workers 1000 capped at {min(len(os.sched_getaffinity(0)), 6)}" in p.stderr
 
 
-def test_kill_9_leaves_no_worker_behind(tmp_path):
+def pool_workers(pid: int) -> set[int]:
+    """The descendants of ``pid`` that are multiprocessing's spawned workers (not its resource
+    tracker, which ends by itself once its pipe closes)."""
+    out = set()
+    for p in descendants(pid):
+        try:
+            if b"spawn_main" in open(f"/proc/{p}/cmdline", "rb").read():
+                out.add(p)
+        except OSError:
+            pass
+    return out
+
+
+@pytest.mark.parametrize("when", ["while the workers import", "while they run"])
+def test_kill_9_leaves_no_worker_behind(tmp_path, when):
+    """The workers hold PR_SET_PDEATHSIG from their first import (bqlmj/__init__.py), so the
+    kernel kills them with train: killed while they are still importing (seconds under load,
+    when the pool's initializer had not yet set it) or while they run, none outlives it. The
+    bound is the kernel's delivery of SIGKILL, not the workers' own progress."""
     proc = start(*SLOW, "--runs", "2000", "--workers", "2", "--out", str(tmp_path / "run"))
-    wait_until(lambda: len(descendants(proc.pid)) >= 2, proc, what="two workers")
-    time.sleep(1.0)
-    workers = descendants(proc.pid)
+    wait_until(lambda: len(pool_workers(proc.pid)) >= 2, proc, what="two workers")
+    if when == "while they run":
+        time.sleep(2.0)
+    workers = pool_workers(proc.pid)
     proc.kill()
     proc.wait(timeout=10)
     left = wait_gone(workers, 2.0)
     assert not left, f"still running 2 s after kill -9: {left}"
+
+
+def test_a_pool_worker_dies_with_its_parent_while_it_is_still_importing(tmp_path):
+    """The parent starts its pool and is killed at once: its workers are then inside their first
+    imports (about a second idle, seconds under load), long before the pool's initializer. They
+    must die with it all the same (PR_SET_PDEATHSIG from bqlmj/__init__.py): gone within 0.5 s,
+    where without the early request they lived on until their imports were done. (The pids go
+    through a file: a pipe the workers inherit would hold the test until they end.)"""
+    pids = tmp_path / "pids"
+    code = (
+        "import os, sys\n"
+        "from bqlmj.executor import Executor\n"
+        "ex = Executor(2)\n"
+        "ex._start_pool()\n"
+        f"open({str(pids)!r}, 'w').write(' '.join(str(p.pid) for p in ex.pool._pool))\n"
+        "os.kill(os.getpid(), 9)\n"
+    )
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    assert p.wait(timeout=60) == -9
+    workers = {int(x) for x in pids.read_text().split()}
+    assert len(workers) == 2
+    left = wait_gone(workers, 0.5)
+    assert not left, f"still running 0.5 s after their parent's kill -9: {left}"
