@@ -102,7 +102,7 @@ class Store:
                 raise ValueError(f"{compact_path(self.journal)} is not a whole gzip journal: it is damaged") from None
         if self.journal.exists():
             texts.append(self.journal.read_text())
-        lines = "\n".join(texts).splitlines()
+        lines = [line for text in texts for line in text.splitlines() if line.strip()]
         for i, line in enumerate(lines):
             try:
                 entry = json.loads(line)

@@ -2,6 +2,7 @@
 the trend test, seeds from the plan's hash, resume and ledger, and the readings it adds."""
 
 import csv
+import json
 import hashlib
 import math
 import subprocess
@@ -282,8 +283,9 @@ def test_confirm_quick_resume_refusals_and_ledger(tmp_path):
     # A second run into the same folder is refused, unless it resumes or is forced.
     p = _confirm(tmp_path, "--quick", "--out", str(out), "--ledger", str(ledger))
     assert p.returncode == 2 and "--resume it or --force" in p.stderr
+    runs = json.loads((out / "session.json").read_text())["runs"]
     p = _confirm(tmp_path, "--quick", "--out", str(out), "--ledger", str(ledger), "--resume")
-    assert p.returncode == 0 and (out / "REPRODUCTION.md").read_text().count("303 runs") == 1, p.stderr[-500:]
+    assert p.returncode == 0 and (out / "REPRODUCTION.md").read_text().count(f"{runs} runs") == 1, p.stderr[-500:]
     assert len(list(csv.DictReader(open(ledger)))) == 1  # a report regenerated from a finished journal adds none
     p = _confirm(tmp_path, "--quick", "--out", str(out), "--ledger", str(ledger), "--force")
     assert p.returncode == 0 and len(list(csv.DictReader(open(ledger)))) == 2  # every run appends its row
@@ -487,3 +489,48 @@ def test_a_claim_decided_at_an_interim_look_draws_no_more_runs(tmp_path):
     biggest = max(s.claims(), key=lambda c: c.runs)
     drawn = max(store.asked[cell[:4]] for c in s.claims() for cell in s.claim_cells(c))
     assert drawn == look_runs(biggest.runs, 3)[0] < biggest.runs  # the trends' grid cells aside
+
+
+@pytest.mark.slow
+def test_an_interrupted_campaign_resumed_from_its_committed_files_is_bit_identical(tmp_path):
+    """A quick campaign interrupted (SIGINT) after some runs; only what a commit keeps of its folder
+    (plan.sha256, session.json, the compact runs.jsonl.gz: no working journal) copied to a fresh
+    folder, as a clone would have it; --resume there gives the digests of an uninterrupted run."""
+    import shutil
+    import signal
+    import time
+
+    whole, cut, fresh = tmp_path / "whole", tmp_path / "cut", tmp_path / "fresh"
+    env = {**__import__("os").environ, "PYTHONPATH": str(ROOT)}
+    assert _confirm(tmp_path, "--quick", "--out", str(whole), "--workers", "2").returncode == 0
+    p = subprocess.Popen(
+        [sys.executable, "-m", "analysis.confirm", "--quick", "--out", str(cut), "--workers", "2"],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    journal = cut / "runs.jsonl"
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and not (journal.exists() and len(journal.read_text().splitlines()) >= 40):
+        time.sleep(0.02)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err[-1000:]
+    fresh.mkdir()
+    for name in ("plan.sha256", "session.json", "runs.jsonl.gz"):
+        shutil.copy(cut / name, fresh / name)
+    import gzip
+
+    kept = len(gzip.decompress((fresh / "runs.jsonl.gz").read_bytes()).splitlines())
+    assert 40 <= kept < len(gzip.decompress((whole / "runs.jsonl.gz").read_bytes()).splitlines())  # mid-campaign
+    r = _confirm(tmp_path, "--quick", "--out", str(fresh), "--resume", "--workers", "2")
+    assert r.returncode == 0, r.stderr[-1000:]
+    assert json.loads((fresh / "digest.json").read_text()) == json.loads((whole / "digest.json").read_text())
+    verdicts = [(row["id"], row["verdict"]) for row in csv.DictReader(open(fresh / "claims.csv"))]
+    assert verdicts == [(row["id"], row["verdict"]) for row in csv.DictReader(open(whole / "claims.csv"))]
+    parts = json.loads((fresh / "session.json").read_text())["parts"]
+    total = json.loads((whole / "session.json").read_text())["runs"]
+    assert [x["ended"] for x in parts] == ["interrupted", "finished"] and sum(x["runs_made"] for x in parts) == total
+    assert "2 part(s) of the campaign (1 interrupted and resumed)" in (fresh / "REPRODUCTION.md").read_text()
