@@ -176,16 +176,19 @@ def read_rows(
     return rows
 
 
-def read_summary(out: Path) -> dict:
+def read_summary(out: Path, who: str | None = None) -> dict:
+    """The folder's summary.json; BadResults, its message starting with ``who`` (the caller: by
+    default ``--resume OUT``), if it is missing or is not a run's summary."""
+    who = who or f"--resume {out}"
     path = out / "summary.json"
     if not path.is_file():
-        raise BadResults(f"--resume {out}: no summary.json there to resume from")
+        raise BadResults(f"{who}: no summary.json there" + (" to resume from" if who.startswith("--resume") else ""))
     try:
         doc = json.loads(path.read_text(errors="replace"))
     except json.JSONDecodeError as e:
-        raise BadResults(f"--resume {out}: summary.json is not valid JSON ({e.msg})") from None
-    if not isinstance(doc, dict):
-        raise BadResults(f"--resume {out}: summary.json holds {type(doc).__name__}, not a run's summary")
+        raise BadResults(f"{who}: summary.json is not valid JSON ({e.msg})") from None
+    if not isinstance(doc, dict) or not {"task", "config", "runs", "seed"} <= set(doc):
+        raise BadResults(f"{who}: summary.json holds no run's summary")
     return doc
 
 
@@ -290,10 +293,29 @@ def load(folder):
     except ImportError:
         raise ImportError("bqlmj.results.load needs pandas: pip install pandas") from None
     folder = Path(folder)
-    frame = pd.DataFrame(parse_rows(folder / "runs.csv"))
-    for i, (name, value) in enumerate(labels(read_summary(folder)).items()):
-        if name not in frame.columns:
-            frame.insert(i, name, value)
+    who = f"bqlmj.results.load({str(folder)!r})"
+    doc = read_summary(folder, who)
+    path = folder / "runs.csv"
+    if not path.is_file() or not path.read_text(errors="replace").strip():
+        raise BadResults(f"{who}: runs.csv is missing or empty")
+    columns = result_columns(doc["task"])
+    head = path.read_text(errors="replace").split("\n", 1)[0].split(",")
+    old = head == columns[len(LABELS) :]  # written before the labels were columns: from summary.json
+    methods = {m: i for i, m in enumerate(doc["config"])}
+    try:  # the rules --resume reads a folder by: a cut line, a foreign row, a bad value are refused
+        rows = read_rows(
+            path,
+            columns[len(LABELS) :] if old else columns,
+            methods,
+            doc["runs"],
+            doc["seed"],
+            {} if old else labels(doc),
+        )
+    except BadResults as e:
+        raise BadResults(f"{who}: {e}") from None
+    frame = pd.DataFrame(rows, columns=[c for c in columns if c not in LABELS])
+    for i, (name, value) in enumerate(labels(doc).items()):
+        frame.insert(i, name, value)
     return frame
 
 

@@ -315,3 +315,48 @@ def test_a_large_model_says_it_is_loading(tmp_path, capsys):
     assert f"bqlmj: loading MJCF model {big} (20 MB): MuJoCo compiles it" in err
     load_model(tasks.get("cartpole"))
     assert capsys.readouterr().err == ""  # the shipped model says nothing
+
+
+def test_results_load_reads_a_folder_by_the_rules_resume_reads_it(tmp_path):
+    """bqlmj.results.load returned a cut last line as data, and an empty frame for an empty or
+    headless runs.csv; it now refuses each as --resume does, naming itself, not --resume."""
+    import subprocess
+    import sys
+
+    from bqlmj.results import BadResults, load
+
+    out = tmp_path / "run"
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "bqlmj.train",
+            "cliffwalk",
+            "--method",
+            "q",
+            "--runs",
+            "2",
+            "--episodes",
+            "5",
+            "--no-record",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert p.returncode == 0, p.stderr[-500:]
+    frame = load(out)
+    assert len(frame) == 2 and list(frame["task"]) == ["cliffwalk"] * 2 and list(frame["run"]) == [0, 1]
+    text = (out / "runs.csv").read_text()
+    (out / "runs.csv").write_text(text[:-7])  # the last line cut
+    with pytest.raises(BadResults, match=r"bqlmj.results.load\(.*the last line is cut off"):
+        load(out)
+    for broken in ("", text.split("\n")[0][:20]):  # empty, and a header cut short
+        (out / "runs.csv").write_text(broken)
+        with pytest.raises(BadResults, match=r"bqlmj.results.load\("):
+            load(out)
+    (out / "summary.json").unlink()
+    with pytest.raises(BadResults, match=r"bqlmj.results.load\(.*: no summary.json there$"):
+        load(out)

@@ -41,3 +41,14 @@ def test_vector_env_refuses_what_it_cannot_do():
     vec.reset(seed=0)
     with pytest.raises(ValueError, match="actions must be 2 integers"):
         vec.step(np.array([0, 5]))
+
+
+@pytest.mark.parametrize("env_id", ["bqlmj/CartPole-v0", "bqlmj/MountainCar-v0"])
+def test_a_step_before_the_first_reset_is_refused_as_the_single_env_refuses_it(env_id):
+    envs = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point")
+    with pytest.raises(gym.error.ResetNeeded):
+        envs.step(np.zeros(3, np.int64))
+    with pytest.raises(gym.error.ResetNeeded):  # as gym.make's single env (OrderEnforcing) does
+        gym.make(env_id).step(0)
+    envs.reset(seed=0)
+    envs.step(np.zeros(3, np.int64))

@@ -97,6 +97,7 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
         self.rngs = typed.List([np.random.default_rng() for _ in range(num_envs)])
         self.elapsed = np.zeros(num_envs, np.int64)
         self.resetting = np.zeros(num_envs, np.bool_)
+        self._reset_once = False  # step() before the first reset() is refused, as gym.make's envs refuse it
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed if seed is None or isinstance(seed, int) else int(list(seed)[0]))
@@ -122,9 +123,12 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
             self._reset_all(self.rngs, self.states)
         self.elapsed[:] = 0
         self.resetting[:] = False
+        self._reset_once = True
         return self.states.copy(), {}
 
     def step(self, actions):
+        if not self._reset_once:
+            raise gym.error.ResetNeeded("cannot call step() before reset(): the envs have no state yet")
         actions = np.asarray(actions)
         n = self.single_action_space.n
         if actions.shape != (self.num_envs,) or actions.dtype.kind not in "iu":
