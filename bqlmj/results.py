@@ -187,8 +187,10 @@ def read_summary(out: Path, who: str | None = None) -> dict:
         doc = json.loads(path.read_text(errors="replace"))
     except json.JSONDecodeError as e:
         raise BadResults(f"{who}: summary.json is not valid JSON ({e.msg})") from None
-    if not isinstance(doc, dict) or not {"task", "config", "runs", "seed"} <= set(doc):
-        raise BadResults(f"{who}: summary.json holds no run's summary")
+    if not isinstance(doc, dict):
+        raise BadResults(f"{who}: summary.json holds {type(doc).__name__}, not a run's summary")
+    if not {"task", "config", "runs", "seed"} <= set(doc):
+        raise BadResults(f"{who}: summary.json holds no run's summary (task, config, runs, seed)")
     return doc
 
 
