@@ -165,6 +165,8 @@ def check_preset(doc: dict, where: str) -> None:
     fields = [n for n in settings() if n not in ("physics", "preset")]
     for key in doc:
         _known("key", key, ("name", "description", "tasks"), where)
+    if "tasks" not in doc:  # "no overrides" is written {"tasks": {}}: a file without it is no preset
+        raise ValueError(f'{where}: a preset must have a "tasks" object (an empty one for no overrides)')
     for task, entry in doc.get("tasks", {}).items():
         _known("task", task, tasks.names(), where)
         if not isinstance(entry, dict):
@@ -179,6 +181,7 @@ def check_preset(doc: dict, where: str) -> None:
                 raise ValueError(f"{where}: tasks.{task}.{label} must be an object of fields")
             for key in values:
                 _known("field", key, fields, f"{where}: tasks.{task}.{label}")
+                _check_owner(key, task, f"{where}: tasks.{task}.{label}: ")
 
 
 def preset_overrides(name: str, task: str, method: str) -> dict:
@@ -211,6 +214,8 @@ def default_config(task: str, method: str, preset: str = DEFAULT_PRESET, **overr
     unknown = set(overrides) - set(declared)
     if unknown:
         raise ValueError(f"unknown configuration field(s): {', '.join(sorted(unknown))}")
+    for name in overrides:  # given, even at the default value: another task's setting is refused
+        _check_owner(name, task, "")
     fields = preset_overrides(preset, task, method)
     physics = overrides.get("physics", declared["physics"].default)
     if physics == "mujoco-native" and "integrator" not in overrides and "semi-implicit" in spec.integrators:
@@ -229,6 +234,15 @@ def default_config(task: str, method: str, preset: str = DEFAULT_PRESET, **overr
     validate(cfg)
     floats = {n: float(values[n]) for n, s in declared.items() if s.kind is float}
     return cfg.replace(**floats)
+
+
+def _check_owner(name: str, task: str, where: str) -> None:
+    """ValueError if ``name`` is a setting that other tasks declare and ``task`` does not (the
+    cart-pole's integrator, the mountain car's starts, ...), given for ``task`` all the same."""
+    owned = tasks.own_settings().get(name)
+    if owned is not None and task not in owned[1]:
+        owners = ", ".join(tasks.get(o).title for o in owned[1])
+        raise ValueError(f"{where}{name} is a setting of the {owners}, not of the {tasks.get(task).title}")
 
 
 def _check(ok: bool, message: str):

@@ -139,8 +139,9 @@ def test_integrator_validation_and_mujoco_native():
     assert default_config("cartpole", "q", physics="mujoco-native").integrator == "semi-implicit"
     with pytest.raises(ValueError, match="mujoco-native integrates with mj_step"):
         default_config("cartpole", "q", physics="mujoco-native", integrator="explicit")
-    with pytest.raises(ValueError, match="integrates explicit only"):
-        default_config("mountaincar", "q", integrator="semi-implicit")
+    for task, value in (("mountaincar", "semi-implicit"), ("cliffwalk", "explicit")):  # the cart-pole's setting
+        with pytest.raises(ValueError, match="integrator is a setting of the cart-pole balancing"):
+            default_config(task, "q", integrator=value)
     with pytest.raises(ValueError, match="integrator must be one of"):
         default_config("cartpole", "q", integrator="rk4")
     with pytest.raises(ValueError, match="test_policy must be one of"):

@@ -57,7 +57,7 @@ def test_help_documents_options():
         (["cartpole", "--record-every", "-1"], "--record-every must be >= 1"),
         (["cartpole", "--record-runs", "-1"], "--record-runs must be >= 0"),
         (["cartpole", "--out", "x" * 300], "cannot be written: File name too long"),
-        (["mountaincar", "--integrator", "semi-implicit"], "integrates explicit only"),
+        (["mountaincar", "--integrator", "semi-implicit"], "integrator is a setting of the cart-pole balancing"),
         (["cliffwalk", "--test-policy", "random"], "--test-policy: invalid choice"),
         (["cartpole", "--alpha", "abc"], "expected float"),
         (["cartpole", "--alpha", "nan"], "finite"),

@@ -360,3 +360,42 @@ def test_results_load_reads_a_folder_by_the_rules_resume_reads_it(tmp_path):
     (out / "summary.json").unlink()
     with pytest.raises(BadResults, match=r"bqlmj.results.load\(.*: no summary.json there$"):
         load(out)
+
+
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["cliffwalk", "--integrator", "explicit"], "integrator is a setting of the cart-pole balancing"),
+        (["mountaincar", "--integrator", "explicit"], "integrator is a setting of the cart-pole balancing"),
+        (["cartpole", "--test-starts", "rest"], "test_starts is a setting of the mountain car"),
+        (["cartpole", "--learn-starts", "per-run"], "learn_starts is a setting of the cliff walking"),
+    ],
+)
+def test_a_setting_of_another_task_is_refused_even_at_its_default(tmp_path, args, message, capsys):
+    from bqlmj.train import main
+
+    assert main([*args, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "doc,message",
+    [
+        ({"name": "x"}, 'a preset must have a "tasks" object'),
+        ({"tasks": {"cliffwalk": {"all": {"integrator": "explicit"}}}}, "tasks.cliffwalk.all: integrator is a setting"),
+        (
+            {"tasks": {"cartpole": {"methods": {"q": {"starts": "full"}}}}},
+            "tasks.cartpole.methods.q: starts is a setting",
+        ),
+    ],
+)
+def test_a_preset_refuses_what_the_command_line_refuses(tmp_path, doc, message):
+    import json
+
+    from bqlmj.config import load_preset
+
+    path = tmp_path / "p.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match=message.replace(".", r"\.")):
+        load_preset(str(path))

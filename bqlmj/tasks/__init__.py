@@ -119,13 +119,6 @@ PROTOCOL = (
     ),
     Setting("test_max_steps", 40, "step limit of a test episode", within=f"0..{MAX_TEST_STEPS}"),
     Setting("test_episodes", 40, "mountain car: test starts", within=f"0..{MAX_EPISODES}"),
-    Setting(
-        "integrator",
-        "explicit",
-        "CHOICE (cart-pole): explicit as Eqs. (13), (15) are written, or semi-implicit "
-        "(velocities first, as MuJoCo's Euler; mujoco-native always is)",
-        choices=("explicit", "semi-implicit"),
-    ),
 )
 
 

@@ -470,6 +470,13 @@ def draw_policy(rec, path, Q):
     rec.log(path, rr.Tensor(Q.argmax(axis=1).reshape(1, -1), dim_names=("_", "box")))
 
 
+INTEGRATOR = Setting(
+    "integrator",
+    "explicit",
+    "CHOICE: explicit as Eqs. (13), (15) are written, or semi-implicit "
+    "(velocities first, as MuJoCo's Euler; mujoco-native always is)",
+    choices=INTEGRATORS,
+)
 ANGLE_UNIT = Setting(
     "angle_unit",
     "rad",
@@ -548,6 +555,6 @@ SPEC = TaskSpec(
     draw_policy=draw_policy,
     learn_episodes=lambda cfg, row: row["trials"],
     episode_name="trials",
-    settings=(ANGLE_UNIT,),
+    settings=(ANGLE_UNIT, INTEGRATOR),
     check=check,
 )
