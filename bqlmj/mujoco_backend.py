@@ -242,7 +242,7 @@ def model_digest(task, path: str | os.PathLike | None = None, variant: str = "")
     mujoco.mj_saveModel(model, None, buf)
     files = [f for f in model_files(path) if f.is_file()]
     return {
-        "files": {str(f.relative_to(path.parent)): hashlib.sha256(f.read_bytes()).hexdigest() for f in files},
+        "files": {os.path.relpath(f, path.parent): hashlib.sha256(f.read_bytes()).hexdigest() for f in files},
         "compiled": hashlib.sha256(buf.tobytes()).hexdigest(),
     }
 

@@ -399,3 +399,28 @@ def test_a_preset_refuses_what_the_command_line_refuses(tmp_path, doc, message):
     path.write_text(json.dumps(doc))
     with pytest.raises(ValueError, match=message.replace(".", r"\.")):
         load_preset(str(path))
+
+
+def test_a_model_that_includes_a_file_outside_its_folder_is_hashed_not_refused(tmp_path):
+    """MuJoCo reads <include file="/abs/x.xml"> (and "../x.xml") as well; summary.json's model hash
+    failed on the absolute one with pathlib's raw 'is not in the subpath of' error."""
+    import hashlib
+
+    from bqlmj import tasks
+    from bqlmj.mujoco_backend import model_digest
+    from bqlmj.physics import model_path
+
+    text = model_path("cartpole.xml").read_text()
+    opt = text[text.index("  <option") : text.index("  </option>") + len("  </option>\n")]
+    (tmp_path / "shared").mkdir()
+    (tmp_path / "shared" / "option.xml").write_text(f"<mujoco>\n{opt}</mujoco>\n")
+    (tmp_path / "model").mkdir()
+    main = tmp_path / "model" / "main.xml"
+    for include in ("../shared/option.xml", str(tmp_path / "shared" / "option.xml")):
+        main.write_text(text.replace(opt, f'  <include file="{include}"/>\n'))
+        digest = model_digest(tasks.get("cartpole"), main)
+        assert set(digest["files"]) == {"main.xml", "../shared/option.xml"}
+        assert (
+            digest["files"]["../shared/option.xml"]
+            == hashlib.sha256(opt.join(("<mujoco>\n", "</mujoco>\n")).encode()).hexdigest()
+        )
