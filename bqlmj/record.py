@@ -38,6 +38,13 @@ from bqlmj import tasks
 from bqlmj.kernel import TR_ACTION, TR_DELTA, TR_INDEX, TR_REWARD, TR_TEMP
 
 
+# Series colours, far apart in hue and lightness (Tableau 10): no two series of a view alike.
+PALETTE = (
+    (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
+    (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
+)  # fmt: skip
+
+
 class Recorder:
     """Collects traces of chosen episodes of one run and logs them to a RecordingStream."""
 
@@ -80,20 +87,24 @@ class Recorder:
         indexes = [rr.TimeColumn("step", sequence=steps), rr.TimeColumn("episode", sequence=np.full(n, episode))]
         if self.spec.time_unit == "s":  # simulated seconds only where a step is a span of time
             indexes.insert(1, rr.TimeColumn("sim_time", duration=steps * self.spec.dt))
+        end = (first_step + n, episode)  # where the episode's lines break: the next recorded one is apart
         units = self.spec.state_units or ("",) * dim
         for i, (name, unit) in enumerate(zip(self.spec.state_names, units)):
-            self.series(f"{path}/state/{name}", f"{name} [{unit}]" if unit else name, indexes, trace[:, i])
+            self.series(f"{path}/state/{name}", f"{name} [{unit}]" if unit else name, indexes, trace[:, i], end)
+        actions = trace[:, dim + TR_ACTION]
+        if self.spec.action_values:  # the action in the task's units (the force in N, F)
+            actions = np.asarray(self.spec.action_values, dtype=np.float64)[actions.astype(np.int64)]
+        self.series(f"{path}/action", self.spec.action_label, indexes, actions, end)
         for name, label, col in (
-            ("action", "action (index)", TR_ACTION),
             ("reward", "reward", TR_REWARD),
             ("temperature", "Boltzmann temperature T", TR_TEMP),
             ("td_error", "TD error", TR_DELTA),
             ("index", "tabular state (index)", TR_INDEX),
         ):
-            self.series(f"{path}/{name}", label, indexes, trace[:, dim + col])
+            self.series(f"{path}/{name}", label, indexes, trace[:, dim + col], end)
         q = learner.Q[trace[:, dim + TR_INDEX].astype(np.int64)]
         for a in range(q.shape[1]):
-            self.series(f"{path}/q/a{a}", f"Q(s, a{a})", indexes, q[:, a])
+            self.series(f"{path}/q/a{a}", f"Q(s, a{a})", indexes, q[:, a], end)
         self.rec.set_time("step", sequence=first_step)  # what a scene logs once an episode: at its start
         self.rec.set_time("episode", sequence=episode)
         self.log_scene(f"{path}/scene", indexes, learner.task.to_si(trace[:, :dim]), learner)
@@ -102,14 +113,21 @@ class Recorder:
             self.rec.log(f"{self.prefix}/q_table", rr.Tensor(learner.Q, dim_names=("state", "action")))
         self.logged.append(f"{path}/ep_{episode:05d}")  # a name of the episode, not an entity
 
-    def series(self, path, name, indexes, values) -> None:
-        """A scalar series named ``name`` (with its unit) in the viewer's legend."""
+    def series(self, path, name, indexes, values, end=None) -> None:
+        """A scalar series named ``name`` (with its unit) in the viewer's legend, in a colour of its
+        own (PALETTE, by the order series first appear); with ``end`` = (step, episode), the line
+        breaks there (a Clear), so no line is drawn across to the next recorded episode."""
         import rerun as rr
 
         if path not in self._static:
             self._static.add(path)
-            self.rec.log(path, rr.SeriesLines(names=name), static=True)
+            color = PALETTE[len(self._static) % len(PALETTE)]
+            self.rec.log(path, rr.SeriesLines(names=name, colors=[color]), static=True)
         self.rec.send_columns(path, indexes, rr.Scalars.columns(scalars=values))
+        if end is not None:
+            self.rec.set_time("step", sequence=end[0])
+            self.rec.set_time("episode", sequence=end[1])
+            self.rec.log(path, rr.Clear(recursive=False))
 
     def phase(self, kind: str, phase, learner) -> None:
         import rerun as rr
@@ -208,6 +226,20 @@ class Recorder:
         return self._kin
 
 
+def log_curve(rec, method: str, run: int, curve, unit: str) -> None:
+    """A finished run's learning curve, one point per learning episode (the cart-pole: per trial)
+    on the ``episode`` timeline, under ``curves/<method>/run_<k>``: logged as each run finishes,
+    so a viewer watches the curves grow while the sweep learns."""
+    import rerun as rr
+
+    path = f"curves/{method}/run_{run:04d}"
+    rec.log(path, rr.SeriesLines(names=f"{method} run {run}: {unit} length [steps]", widths=1.0), static=True)
+    steps = np.asarray(curve, dtype=np.float64)
+    rec.send_columns(
+        path, [rr.TimeColumn("episode", sequence=np.arange(steps.size))], rr.Scalars.columns(scalars=steps)
+    )
+
+
 def drawn_geoms() -> dict:
     """The MuJoCo geom types a recording draws, by name (planes, the floor, are left out)."""
     import mujoco
@@ -250,20 +282,59 @@ DEFAULT_VIEWER = "rerun+http://127.0.0.1:9876/proxy"  # where a local `rerun` vi
 _SERVERS: list = []
 
 
-def open_recording(path: Path, connect: str | None = None, serve: str | None = None):
-    """A RecordingStream (app id ``bqlmj``) that streams to the file ``path`` and also, with
-    ``connect``, to the viewer at that gRPC URL, and, with ``serve`` (``serve()``'s gRPC URL),
-    to this process's gRPC server."""
+RECORDING_ID = __import__("uuid").uuid4().hex  # this process's recording: the served stream and the run's
+
+
+class Recording:
+    """The run's recording: a RecordingStream to the file and, for a viewer (``--connect``'s URL or
+    this process's ``--serve`` server), a second one to it, both with the application id ``bqlmj``
+    and this process's RECORDING_ID (one recording in the viewer). Every call (``log``,
+    ``send_columns``, ``set_time``, ...) goes to both; ``flush`` and ``disconnect`` to the file's
+    only, and ``close_viewer`` ends the viewer's without waiting on a viewer that never answers
+    (Rerun's disconnect then blocks for good): the file never depends on the viewer."""
+
+    def __init__(self, file, viewer=None):
+        self.file, self.viewer = file, viewer
+        self._streams = (file,) if viewer is None else (file, viewer)
+
+    def __getattr__(self, name):
+        calls = [getattr(s, name) for s in self._streams]
+
+        def both(*args, **kwargs):
+            out = [c(*args, **kwargs) for c in calls]
+            return out[0]
+
+        return both
+
+    def flush(self, timeout_sec: float = 1e38) -> None:
+        self.file.flush(timeout_sec=timeout_sec)
+
+    def disconnect(self) -> None:
+        self.file.disconnect()
+
+    def close_viewer(self, wait: float = 2.0) -> None:
+        """Disconnect the viewer's stream in a thread of its own, waiting at most ``wait`` s."""
+        import threading
+
+        if self.viewer is not None:
+            t = threading.Thread(target=self.viewer.disconnect, name="bqlmj-viewer-close", daemon=True)
+            t.start()
+            t.join(wait)
+
+
+def open_recording(path: Path, connect: str | None = None, serve: str | None = None) -> Recording:
+    """The run's Recording: to the file ``path`` and also, with ``connect``, to the viewer at that
+    gRPC URL, and, with ``serve`` (``serve()``'s gRPC URL), to this process's gRPC server."""
     import rerun as rr
 
-    rec = rr.RecordingStream("bqlmj")
-    sinks = [rr.FileSink(str(path))]
-    if connect:
-        sinks.append(rr.GrpcSink(connect))
-    if serve:
-        sinks.append(rr.GrpcSink(serve))
-    rec.set_sinks(*sinks)
-    return rec
+    file = rr.RecordingStream("bqlmj", recording_id=RECORDING_ID)
+    file.set_sinks(rr.FileSink(str(path)))
+    sinks = [rr.GrpcSink(url) for url in (connect, serve) if url]
+    if not sinks:
+        return Recording(file)
+    viewer = rr.RecordingStream("bqlmj", recording_id=RECORDING_ID)
+    viewer.set_sinks(*sinks)
+    return Recording(file, viewer)
 
 
 def _port_free(port: int) -> bool:
@@ -289,7 +360,9 @@ def serve(grpc_port: int, web_port: int) -> tuple[str, str]:
     for name, port in (("--grpc-port", grpc_port), ("--web-port", web_port)):
         if not _port_free(port):
             raise ValueError(f"{name} {port} is in use (another viewer or server?); choose a free port")
-    _SERVERS.append(rr.RecordingStream("bqlmj-server"))  # the server lives as long as its stream
+    # The server lives as long as its stream. Its stream is the run's recording (same application
+    # and recording id, RECORDING_ID): the viewer sees one recording, not an empty "server" one.
+    _SERVERS.append(rr.RecordingStream("bqlmj", recording_id=RECORDING_ID))
     url = rr.serve_grpc(grpc_port=grpc_port, recording=_SERVERS[-1])
     rr.serve_web_viewer(web_port=web_port, open_browser=False)  # (connect_to is read only to open a browser)
     return url, f"http://127.0.0.1:{web_port}/?url={urllib.parse.quote(url, safe='')}"
@@ -312,7 +385,25 @@ def readable(path: Path) -> bool:
     return True
 
 
-def blueprint(task: str, paths: list[str], prefixes: list[str]):
+def curves_view(methods):
+    """One time series per method of every run's learning curve (``curves/<method>``), on the
+    ``episode`` timeline."""
+    import rerun.blueprint as rrb
+
+    return rrb.Tabs(
+        *(rrb.TimeSeriesView(origin=f"curves/{m}", name=f"{m}: every run's learning curve") for m in methods),
+        name="learning curves",
+    )
+
+
+def live_blueprint(methods):
+    """What the viewer shows while the runs learn: the learning curves, on ``episode``, followed."""
+    import rerun.blueprint as rrb
+
+    return rrb.Blueprint(curves_view(methods), rrb.TimePanel(timeline="episode", play_state="following"))
+
+
+def blueprint(task: str, paths: list[str], prefixes: list[str], methods=()):
     """One tab per recorded method, each with a tab per recorded phase of its first recorded
     run (the scene, state series and action, reward and TD error of its recorded episodes,
     one after another on the ``step`` timeline) and one with the run's per-episode metrics,
@@ -350,5 +441,59 @@ def blueprint(task: str, paths: list[str], prefixes: list[str]):
             name=f"{method} {run.split('/')[1]}",
         )
         tabs.append(rrb.Tabs(*phases, run_view, name=method))
+    if methods:
+        tabs.append(curves_view(methods))
     # Open on the `step` timeline, paused at its end, so the series show the recorded episodes.
     return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline="step", play_state="paused"), collapse_panels=True)
+
+
+# Each batch's primary component: Rerun draws as many instances as it has entries, repeats a
+# shorter component's last entry (clamping: one colour for all) and drops what a longer one has
+# beyond (60 box centres with one size draw one box). Fields that are one per batch are left out.
+PRIMARY = {
+    "Boxes2D": "half_sizes", "Boxes3D": "half_sizes", "Ellipsoids3D": "half_sizes",
+    "Points2D": "positions", "Points3D": "positions", "LineStrips2D": "strips", "LineStrips3D": "strips",
+    "Arrows2D": "vectors", "Arrows3D": "vectors", "Capsules3D": "lengths", "Cylinders3D": "lengths",
+}  # fmt: skip
+PER_BATCH = {"draw_order", "fill_mode", "show_labels"}
+
+
+def check_recording(path) -> list[str]:
+    """What a viewer would draw wrong in the recording at ``path``, read back with Rerun's own
+    reader (a file saved by a stopped viewer, without a footer, reads too): every batch of boxes,
+    points, lines, arrows and shapes with a per-instance component longer than its primary one
+    (``PRIMARY``: Rerun draws that many and drops the rest; 60 box centres with one size is one box),
+    and every view of the blueprint whose origin holds no data. Empty: nothing found."""
+    import warnings
+
+    from rerun.chunk import RrdReader
+
+    problems, entities = [], set()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # "RRD file has no footer"
+        reader = RrdReader(str(path))
+        for store in reader.recordings():
+            for ch in reader.stream(store=store):
+                entities.add(ch.entity_path)
+                rb = ch.to_record_batch()
+                names = rb.schema.names
+                for batch in {n.split(":")[0] for n in names if ":" in n} & set(PRIMARY):
+                    cols = [n for n in names if n.startswith(batch + ":") and n.split(":")[1] not in PER_BATCH]
+                    values = {n.split(":")[1]: rb.column(n).to_pylist() for n in cols}
+                    primary = values.get(PRIMARY[batch])
+                    for i in range(rb.num_rows):
+                        counts = {n: len(v[i]) for n, v in values.items() if v[i] is not None}
+                        drawn = len(primary[i]) if primary is not None and primary[i] is not None else 0
+                        if counts and max(counts.values()) > drawn:
+                            problems.append(f"{ch.entity_path}: {batch} row {i} draws {drawn} of {counts}")
+                            break
+        for store in reader.blueprints():
+            for ch in reader.stream(store=store):
+                rb = ch.to_record_batch()
+                if "ViewBlueprint:space_origin" not in rb.schema.names:
+                    continue
+                for origin in rb.column("ViewBlueprint:space_origin").to_pylist():
+                    o = "/" + (origin[0] if origin else "").lstrip("/")
+                    if not any(e == o or e.startswith(o.rstrip("/") + "/") for e in entities):
+                        problems.append(f"the blueprint's view of {o} shows no data")
+    return problems

@@ -10,7 +10,6 @@ of another configuration) raises ``ValueError`` before any file is written.
 from __future__ import annotations
 
 import errno
-import math
 import os
 import platform
 import signal
@@ -259,13 +258,17 @@ def _sweep(opts: Options, out: Path, doc: dict, done: list[dict], folder: Result
     t0 = time.perf_counter()
     status, message = 0, None
     bar = tqdm(total=len(opts.configs) * runs, initial=len(done), desc=f"{opts.task} runs", unit="run", file=sys.stderr)
+    live = None
     with _Signals() as signals:
         try:
             write_summary(out, doc, done, metrics, partial=True, wall=0.0)
+            live = Live(opts, out, doc) if opts.record else None  # streams from the first finished run
             folder.start(done)
             last, done_text, unit = 0.0, "", tasks.get(opts.task).episode_name
             for row in ex.imap(jobs, idle=True):
                 if row is not None:
+                    if live is not None:
+                        live.curve(row)
                     folder.append(row)
                     bar.update()
                     done_text = f"done: {row['method']} run {row['run']}"
@@ -276,8 +279,8 @@ def _sweep(opts: Options, out: Path, doc: dict, done: list[dict], folder: Result
                     )
                     last = time.monotonic()
                 signals.check()
-            if opts.record:
-                run_in_thread(record, signals.check, opts, folder.sorted(), out, doc)
+            if live is not None:
+                run_in_thread(live.record_runs, signals.check, folder.sorted())
         except KeyboardInterrupt:
             status, message = EXIT_SIGINT, "interrupted (Ctrl-C)"
         except _Terminated:
@@ -288,7 +291,17 @@ def _sweep(opts: Options, out: Path, doc: dict, done: list[dict], folder: Result
             status, message = EXIT_FAULT, f"error: {e}"
         finally:
             bar.close()
-            settle_recording(out)
+            try:
+                if live is not None:
+                    live.close(lambda: signals.signum is not None or status != 0)
+            except OSError as e:
+                status, message = status or EXIT_FAULT, message or f"error: cannot write the results in {out}: {e}"
+            if status == 0 and signals.signum is not None:  # a stop during the recording's end: said, not lost
+                status, message = (
+                    (EXIT_SIGINT, "interrupted (Ctrl-C)")
+                    if signals.signum == signal.SIGINT
+                    else (EXIT_SIGTERM, "terminated (SIGTERM)")
+                )
         ex.__exit__(None, None, None)  # stop the workers before the last writes
         try:  # signals stay deferred until the folder is whole
             folder.finish()
@@ -302,75 +315,99 @@ def _sweep(opts: Options, out: Path, doc: dict, done: list[dict], folder: Result
     return Outcome(status, message, out, folder.sorted(), len(opts.configs) * runs, metrics)
 
 
-def settle_recording(out: Path) -> None:
-    """After a recording stopped from outside (Ctrl-C, SIGTERM) whose thread could not finish in
-    time (blocked in Rerun: connecting to a viewer that never answers, say), its temporary file
-    becomes episodes.rrd if it is whole, and is deleted if not: no temporary file survives."""
-    from bqlmj.record import readable
+def listening(url: str, timeout: float = 1.0) -> bool:
+    """Whether something accepts TCP connections at a gRPC URL's host and port."""
+    import socket
+    from urllib.parse import urlsplit
 
-    tmp = out / f".episodes.rrd.tmp{os.getpid()}"
-    if tmp.exists():
-        if readable(tmp):
-            os.replace(tmp, out / "episodes.rrd")
-        else:
-            tmp.unlink(missing_ok=True)
-
-
-def record(opts: Options, rows: list[dict], out: Path, doc: dict) -> None:
-    """Re-run the first --record-runs runs of each method with a recorder into episodes.rrd.
-
-    Runs are deterministic, so the recorded run is the run of runs.csv; its metrics are
-    checked against the row. Knowing the row first lets the recorder pick the last
-    learning episode (the cart-pole's successful trial) in advance.
-    """
-    from bqlmj.record import blueprint, open_recording, properties, readable
-
-    path = out / "episodes.rrd"
-    tmp = out / f".episodes.rrd.tmp{os.getpid()}"
-    rec = open_recording(tmp, opts.connect, _SERVED[0] if _SERVED else None)
-    properties(rec, doc)  # summary.json's document: what made the recording
-    paths, prefixes = [], []
+    parts = urlsplit(url)
     try:
-        _record_runs(opts, rows, rec, paths, prefixes)
-    finally:
+        with socket.create_connection((parts.hostname, parts.port), timeout=timeout):
+            return True
+    except OSError:
+        return False
+
+
+class Live:
+    """The run's recording (episodes.rrd, and a --connect or --serve viewer), open from the start
+    of the sweep: every finished run's learning curve as it arrives (``curve``), then the first
+    --record-runs runs of each method re-run with a recorder (``record_runs``), then ``close``:
+    the blueprint, the viewer's bounded wait, and the file renamed into place whole (or deleted:
+    no temporary file survives, however the sweep ends)."""
+
+    def __init__(self, opts: Options, out: Path, doc: dict):
+        from bqlmj.record import live_blueprint, open_recording, properties
+
+        self.opts, self.path = opts, out / "episodes.rrd"
+        self.tmp = out / f".episodes.rrd.tmp{os.getpid()}"
+        connect = opts.connect if opts.connect is None or listening(opts.connect) else None
+        if opts.connect and connect is None:  # Rerun would block 5 s connecting, at the start and at the end
+            print(
+                f"bqlmj.train: no viewer listens at {opts.connect}; the recording goes to the file only",
+                file=sys.stderr,
+            )
+        self.rec = open_recording(self.tmp, connect, _SERVED[0] if _SERVED else None)
+        properties(self.rec, doc)  # summary.json's document: what made the recording
+        self.methods = [c.method for c in opts.configs]
+        if self.rec.viewer is not None:  # what a viewer shows while the runs learn (the file gets the last)
+            self.rec.viewer.send_blueprint(live_blueprint(self.methods))
+        self.paths: list[str] = []
+        self.prefixes: list[str] = []
+        self.unit = tasks.get(opts.task).episode_name
+
+    def curve(self, row: dict) -> None:
+        from bqlmj.record import log_curve
+
+        if row.get("curve") is not None:
+            log_curve(self.rec, row["method"], row["run"], row["curve"], self.unit)
+
+    def record_runs(self, rows: list[dict]) -> None:
+        """Re-run the first --record-runs runs of each method with a recorder. Runs are
+        deterministic, so the recorded run is the run of runs.csv (its metrics are checked
+        against the row); knowing the row first lets the recorder pick the last learning
+        episode (the cart-pole's successful trial) in advance."""
+        _record_runs(self.opts, rows, self.rec, self.paths, self.prefixes)
+
+    def close(self, stopped=lambda: False) -> None:
+        """End the recording: the blueprint; the viewer's stream flushed for up to FLUSH_TIMEOUT s
+        (less if ``stopped()``: a Ctrl-C or SIGTERM came) and let go; the file's footer written."""
+        from bqlmj.record import blueprint, readable
+
+        rec = self.rec
         try:
-            if paths:  # one blueprint, of every method recorded (so far, if interrupted)
-                rec.send_blueprint(blueprint(opts.task, paths, prefixes))
-            if not flush(rec, FLUSH_TIMEOUT if (opts.connect or opts.serve) else math.inf):
+            rec.send_blueprint(blueprint(self.opts.task, self.paths, self.prefixes, self.methods))
+            if rec.viewer is not None and not flush(rec.viewer, FLUSH_TIMEOUT, stopped):
                 print(
                     f"bqlmj.train: the viewer did not take the recording within {FLUSH_TIMEOUT:.0f} s "
                     "(or the run was stopped); the file is kept",
                     file=sys.stderr,
                 )
+            rec.close_viewer()
+            rec.flush()
             rec.disconnect()  # writes the footer: the file is valid even after Ctrl-C
         except Exception:  # noqa: BLE001 -- a sink that failed: the check below decides
             pass
-        if readable(tmp):  # whole, footer included (a full disk cuts it)
-            os.replace(tmp, path)
+        if readable(self.tmp):  # whole, footer included (a full disk cuts it)
+            os.replace(self.tmp, self.path)
+            print(f"recording: {self.path}  (open with: rerun {self.path})")
         else:
-            tmp.unlink(missing_ok=True)
+            self.tmp.unlink(missing_ok=True)
             raise OSError(errno.ENOSPC, "the recording could not be written whole (is the disk full?)")
-    print(f"recording: {path}  (open with: rerun {path})")
 
 
 FLUSH_SLICE = 0.25  # s: a flush waits in slices, so that a stop (Ctrl-C, SIGTERM) ends it within one
 
 
-def flush(rec, timeout: float) -> bool:
-    """Wait up to ``timeout`` s for the recording's sinks (a viewer that may never answer), in
-    slices, and stop waiting at once when the run is stopped (``kernel.STOP``: the main thread
-    sets it on Ctrl-C or SIGTERM and waits for this thread's clean-up). Whether all was taken."""
-    from bqlmj.kernel import STOP
-
+def flush(stream, timeout: float, stopped=lambda: False) -> bool:
+    """Wait up to ``timeout`` s for a stream's sinks (a viewer that may never answer), in slices,
+    and stop waiting at once when ``stopped()`` (a Ctrl-C or SIGTERM). Whether all was taken."""
     end = time.monotonic() + timeout
     while True:
         try:
-            rec.flush(
-                timeout_sec=min(FLUSH_SLICE, max(0.0, end - time.monotonic())) if math.isfinite(timeout) else 1e38
-            )
+            stream.flush(timeout_sec=min(FLUSH_SLICE, max(0.0, end - time.monotonic())))
             return True
         except Exception:  # noqa: BLE001 -- Rerun raises on the timeout
-            if STOP[0] or time.monotonic() >= end:
+            if stopped() or time.monotonic() >= end:
                 return False
 
 

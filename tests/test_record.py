@@ -16,6 +16,8 @@ import pytest
 from rerun.chunk import RrdReader
 
 import bqlmj  # noqa: F401
+from bqlmj.record import check_recording
+from bqlmj.tasks.cartpole import FORCES
 
 
 def train(out, *args):
@@ -35,6 +37,8 @@ def read(path):
     data = collections.defaultdict(lambda: collections.defaultdict(list))
     for ch in reader.stream(store=reader.recordings()[0]):
         rb = ch.to_record_batch()
+        if any(f.name.startswith("Clear:") for f in rb.schema):  # an episode's end: where its lines break
+            continue
         for field in rb.schema:
             if not pa.types.is_timestamp(field.type):  # log_time: not needed here
                 data[ch.entity_path][field.name] += rb.column(field.name).to_pylist()
@@ -123,7 +127,9 @@ def test_logged_states_are_the_environment_trajectory(cartpole_rrd):
     _, data = read(cartpole_rrd / "episodes.rrd")
     p = "/bq-q/run_0/learn"
     states = np.stack([ep_scalars(data, f"{p}/state/{v}", 10) for v in ("x", "x_dot", "theta", "theta_dot")], axis=1)
-    actions = ep_scalars(data, f"{p}/action", 10).astype(int)
+    forces = ep_scalars(data, f"{p}/action", 10)  # logged in N, the task's unit
+    assert set(forces) <= set(FORCES)
+    actions = [FORCES.index(f) for f in forces]
     rewards = ep_scalars(data, f"{p}/reward", 10)
     integrator = json.loads((cartpole_rrd / "summary.json").read_text())["config"]["bq-q"]["integrator"]
     env = gym.make("bqlmj/CartPole-v0", integrator=integrator)  # the run's reading of Eqs. (13)-(16)
@@ -176,6 +182,37 @@ def test_cliff_and_mountaincar_recordings(tmp_path):
     car = np.array(episode(data, f"{p}/scene/arm", 4)["Transform3D:quaternion"]).reshape(-1, 4)
     phi = 2 * np.arctan2(-car[:, 1], car[:, 3])  # hinge about -y
     np.testing.assert_allclose(np.unwrap(phi), 3 * x + math.pi / 2, atol=1e-9)
+    for rrd in (tmp_path / "c" / "episodes.rrd", tmp_path / "m" / "episodes.rrd"):
+        assert check_recording(rrd) == [], rrd  # every box, point and line drawn, every view with data
+
+
+def test_the_cartpole_recording_draws_all_it_logs(cartpole_rrd):
+    assert check_recording(cartpole_rrd / "episodes.rrd") == []
+
+
+def test_check_recording_finds_what_a_viewer_would_drop(tmp_path):
+    """The cliff walk's grid was logged with 60 centres and one size: Rerun's primary component of
+    Boxes2D is the size, so the viewer drew one box. One colour for all (clamping) is no fault."""
+    import rerun as rr
+    import rerun.blueprint as rrb
+
+    centers = np.c_[np.arange(60) % 12, np.arange(60) // 12]
+
+    def recording(name, sizes, origin="grid"):
+        rec = rr.RecordingStream("check", recording_id=name)
+        rec.save(str(tmp_path / f"{name}.rrd"))
+        rec.log("grid", rr.Boxes2D(centers=centers, sizes=sizes, colors=[(9, 9, 9)]), static=True)
+        rec.send_blueprint(rrb.Blueprint(rrb.Spatial2DView(origin=origin)))
+        rec.flush()
+        rec.disconnect()
+        return check_recording(tmp_path / f"{name}.rrd")
+
+    assert recording("whole", [[0.95, 0.95]] * 60) == []
+    (one,) = recording("one", [0.95, 0.95])
+    assert one.startswith("/grid: Boxes2D row 0 draws 1 of") and "'centers': 60" in one
+    assert recording("elsewhere", [[0.95, 0.95]] * 60, origin="nothing") == [
+        "the blueprint's view of /nothing shows no data"
+    ]
 
 
 def test_no_record(tmp_path):
@@ -215,8 +252,18 @@ def test_recording_interrupted_by_ctrl_c_is_a_valid_file(tmp_path):
     )
     rrd = out / "episodes.rrd"
     t0 = time.time()
-    growing = lambda: [p for p in out.glob(".episodes.rrd.tmp*") if p.stat().st_size > 200_000]  # noqa: E731
-    while not (out.exists() and growing()):  # the recording pass has logged a while (under a temporary name)
+
+    def size():  # the recording, under its temporary name: the curves while the runs learn, then the episodes
+        return sum(p.stat().st_size for p in out.glob(".episodes.rrd.tmp*"))
+
+    def trained():
+        return (out / "runs.csv").exists() and len((out / "runs.csv").read_text().splitlines()) == 121
+
+    while not (out.exists() and trained()):
+        assert proc.poll() is None and time.time() - t0 < 300, proc.stderr.read() if proc.poll() is not None else "slow"
+        time.sleep(0.05)
+    start = size()
+    while size() < start + 200_000:  # the recording pass has logged a while
         assert proc.poll() is None and time.time() - t0 < 300, proc.stderr.read() if proc.poll() is not None else "slow"
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
@@ -334,11 +381,14 @@ def test_one_blueprint_with_a_labelled_tab_per_method(tmp_path):
     containers = sorted(n for k, n, _ in items if k == "ContainerBlueprint")
     expected = sorted(
         f"{m} {tab}" for m in ("sarsa", "bq-sarsa") for tab in ("learn episodes", "test episodes", "run_0")
-    ) + ["bq-sarsa", "sarsa"]
+    ) + ["bq-sarsa", "learning curves", "sarsa"]
     assert containers == sorted(expected)  # one blueprint: every tab once, each named by its method
     views = [(n, o) for k, n, o in items if k == "ViewBlueprint"]
+    curves = [(n, o) for n, o in views if n.endswith("learning curve")]
+    assert sorted(o.lstrip("/") for _, o in curves) == ["curves/bq-sarsa", "curves/sarsa"]
+    assert all(o.lstrip("/") == f"curves/{n.split(':')[0]}" for n, o in curves)
     assert views and all(
-        o.lstrip("/").startswith(f"{n.split()[0]}/run_0") for n, o in views
+        o.lstrip("/").startswith(f"{n.split()[0]}/run_0") for n, o in views if (n, o) not in curves
     )  # no method shows another's data
 
 
@@ -626,8 +676,13 @@ def test_a_stop_during_the_viewers_wait_leaves_no_temporary_file(tmp_path, how):
     import signal
     import time
 
+    import socket
+
     out = tmp_path / "run"
-    url = f"rerun+http://127.0.0.1:{_free_port()}/proxy"  # nothing listens there
+    mute = socket.socket()  # a viewer that never answers: it takes the connection, says nothing
+    mute.bind(("127.0.0.1", 0))
+    mute.listen(8)
+    url = f"rerun+http://127.0.0.1:{mute.getsockname()[1]}/proxy"
     p = subprocess.Popen(
         [
             sys.executable,
@@ -665,6 +720,7 @@ def test_a_stop_during_the_viewers_wait_leaves_no_temporary_file(tmp_path, how):
     else:
         os.killpg(p.pid, signal.SIGTERM)
     p.communicate(timeout=60)
+    mute.close()
     assert p.returncode == (130 if how == "SIGINT" else 143)
     assert not list(out.glob(".*.tmp*"))
     if (out / "episodes.rrd").exists():

@@ -99,6 +99,8 @@ class TaskSpec:
     state_units: tuple[str, ...] = ()  # the unit of each state variable ("" for none), for plots
     time_unit: str = "steps"  # "s" where a step is a span of simulated time (dt seconds)
     settings: tuple = ()  # the task's own Settings (bqlmj.settings), beyond PROTOCOL
+    action_values: tuple = ()  # what each action is in the task's units (the recording's action series)
+    action_label: str = "action (index)"  # that series' name, with its unit
     check: Callable | None = None  # (cfg) -> None: ValueError if its settings do not go together
 
 

@@ -556,5 +556,7 @@ SPEC = TaskSpec(
     learn_episodes=lambda cfg, row: row["trials"],
     episode_name="trials",
     settings=(ANGLE_UNIT, INTEGRATOR),
+    action_values=FORCES,
+    action_label="force [N]",
     check=check,
 )

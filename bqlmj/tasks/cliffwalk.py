@@ -222,7 +222,7 @@ def draw_scene(rec, path, indexes, states):
     colors = [(200, 40, 40) if c in CLIFF else (40, 160, 60) if c == GOAL else (225, 225, 225) for c in cells]
     rec.log(
         f"{path}/grid",
-        rr.Boxes2D(centers=np.c_[cells % N_COLS, cells // N_COLS], sizes=[0.95, 0.95], colors=colors),
+        rr.Boxes2D(centers=np.c_[cells % N_COLS, cells // N_COLS], sizes=[[0.95, 0.95]] * N_CELLS, colors=colors),
         static=True,
     )
     xy = np.c_[states[:, 0] % N_COLS, states[:, 0] // N_COLS].astype(np.float32)
@@ -277,6 +277,7 @@ SPEC = TaskSpec(
     train=dict(methods=None, runs=100, record_every=50, physics="equations"),
     draw_scene=draw_scene,
     draw_policy=draw_policy,
+    action_label="move (0 north, 1 east, 2 south, 3 west)",
     settings=(
         Setting(
             "learn_starts",

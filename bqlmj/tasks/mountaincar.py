@@ -400,4 +400,6 @@ SPEC = TaskSpec(
     variants={v.name: v for v in VARIANTS},
     draw_policy=draw_policy,
     settings=SETTINGS,
+    action_values=(-1.0, 0.0, 1.0),
+    action_label="engine force F",
 )
