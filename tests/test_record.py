@@ -467,6 +467,46 @@ def test_connect_streams_to_a_running_viewer(tmp_path):
 
 
 @pytest.mark.slow
+def test_a_viewer_sees_the_learning_curves_while_the_runs_still_learn(tmp_path):
+    """Issue 33: the curves stream as each run finishes, not after the sweep. The viewer is
+    stopped (and saves what it got) while train has many runs to go."""
+    import signal
+    import time
+
+    port, got, out = free_port(), tmp_path / "got.rrd", tmp_path / "r"
+    viewer = subprocess.Popen(
+        [rerun_exe(), "--port", str(port), "--save", str(got)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    wait_listening(port, viewer)
+    args = ["cartpole", "--method", "q", "--runs", "400", "--physics", "equations", "--workers", "1"]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "bqlmj.train", *args, "--connect", f"rerun+http://127.0.0.1:{port}/proxy"]
+        + ["--out", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        t0 = time.time()
+        while not ((out / "runs.csv").exists() and len((out / "runs.csv").read_text().splitlines()) > 10):
+            assert proc.poll() is None and time.time() - t0 < 300, proc.stderr.read() if proc.poll() is not None else ""
+            time.sleep(0.1)
+        time.sleep(2)  # the stream's batching (a few hundred ms), with room under load
+        viewer.send_signal(signal.SIGINT)
+        viewer.wait(timeout=120)
+        assert proc.poll() is None, "train ended before the viewer was stopped: too few runs to see 'live'"
+    finally:
+        proc.terminate()
+        proc.wait(timeout=120)
+        viewer.kill()
+    curves = {e for e in received(got) if e.startswith("/curves/q/")}
+    assert "/curves/q/run_0000" in curves and len(curves) >= 5, sorted(curves)
+
+
+@pytest.mark.slow
 def test_serve_hosts_a_grpc_server_and_a_web_viewer(tmp_path):
     import signal
     import time
