@@ -282,6 +282,32 @@ def _rate(env, n_actions, n, seconds):
     return steps / (time.perf_counter() - t0)
 
 
+class BatchFloor:
+    """N cart-poles of models/cartpole.xml in ``mujoco.batch.Batch`` (MuJoCo's own batch, one
+    thread): each step sets every simulation's force and calls mj_step once, no reset, no
+    reward, no termination: less than a vector env does, the floor of its MuJoCo work."""
+
+    def __init__(self, n: int):
+        import mujoco
+        import mujoco.batch
+
+        from bqlmj.physics import model_path
+
+        self.batch = mujoco.batch.Batch(mujoco.MjModel.from_xml_path(str(model_path("cartpole.xml"))), n, nthread=1)
+        self.ctrl = self.batch.bind("ctrl")
+        self.forces = np.array([-10.0, -5.0, 0.0, 5.0, 10.0])  # the paper's five forces, written out
+        self.num_envs = n
+
+    def reset(self, seed=None):
+        self.batch.reset()
+        return None, {}
+
+    def step(self, actions):
+        self.ctrl[:, 0] = self.forces[actions]
+        self.batch.step()
+        return None, None, None, None, {}
+
+
 def vector_rates(n: int = 1024, seconds: float = 3.0) -> dict[str, float]:
     """Env steps/s at N = n, random actions, in this process: bqlmj's vector cart-pole and
     mountain car, Gymnasium's own CartPoleVectorEnv (numpy), SyncVectorEnv over n of bqlmj's
@@ -295,12 +321,19 @@ def vector_rates(n: int = 1024, seconds: float = 3.0) -> dict[str, float]:
 
     sync = gym.vector.SyncVectorEnv([lambda: gym.make("bqlmj/CartPole-v0") for _ in range(n)])
     sync.reset(seed=0)
+    sync_mj = gym.vector.SyncVectorEnv(
+        [lambda: gym.make("bqlmj/CartPole-v0", physics="mujoco-native") for _ in range(n)]
+    )
+    sync_mj.reset(seed=0)
     envs = {
         "gymnasium CartPoleVectorEnv": (make("CartPole-v1"), 2),
         "bqlmj vector cart-pole": (make("bqlmj/CartPole-v0"), 5),
         "SyncVectorEnv of bqlmj cart-poles": (sync, 5),
         "numpy mountain cars (bench)": (NumpyMountainCars(n), 3),
         "bqlmj vector mountain car": (make("bqlmj/MountainCar-v0"), 3),
+        "bqlmj vector cart-pole, mujoco-native": (make("bqlmj/CartPole-v0", physics="mujoco-native"), 5),
+        "SyncVectorEnv of mujoco-native cart-poles": (sync_mj, 5),
+        "mujoco.batch mj_step, 1 thread (floor)": (BatchFloor(n), 5),
     }
     rates = dict.fromkeys(envs, 0.0)
     for _ in range(3):  # alternate, keep each one's best
@@ -355,6 +388,12 @@ def print_vector(seconds):
         f"{cp / r['SyncVectorEnv of bqlmj cart-poles']:.0f}x SyncVectorEnv (target >= 2x Gymnasium's)"
     )
     print(f"  mountain car: {mc / r['numpy mountain cars (bench)']:.2f}x the numpy vectorization (target >= 2x)")
+    mj = r["bqlmj vector cart-pole, mujoco-native"]
+    print(
+        f"  mujoco-native cart-pole: {mj / r['mujoco.batch mj_step, 1 thread (floor)']:.2f}x mujoco.batch's bare "
+        f"mj_step, {mj / r['SyncVectorEnv of mujoco-native cart-poles']:.0f}x SyncVectorEnv, "
+        f"{cp / mj:.0f}x slower than the equations' vector env"
+    )
     print("cos(3 x) over 1024 arguments at a time, ns each (best of 3 alternating):")
     for name, ns in cos_costs().items():
         print(f"  {name:<40}{ns:>8.1f} ns")

@@ -13,6 +13,10 @@ import bqlmj  # noqa: F401
         ("bqlmj/CartPole-v0", 40, {}),
         ("bqlmj/CartPole-v0", 40, {"integrator": "semi-implicit"}),
         ("bqlmj/MountainCar-v0", 25, {}),
+        ("bqlmj/CartPole-v0", 40, {"physics": "mujoco"}),
+        ("bqlmj/CartPole-v0", 40, {"physics": "mujoco-native"}),
+        ("bqlmj/MountainCar-v0", 25, {"physics": "mujoco"}),
+        ("bqlmj/MountainCar-v0", 25, {"physics": "mujoco-native"}),
     ],
 )
 def test_vector_env_equals_n_single_envs(env_id, limit, kw):
@@ -35,8 +39,14 @@ def test_vector_env_equals_n_single_envs(env_id, limit, kw):
 
 
 def test_vector_env_refuses_what_it_cannot_do():
-    with pytest.raises(ValueError, match="equations only"):
-        gym.make_vec("bqlmj/CartPole-v0", num_envs=2, vectorization_mode="vector_entry_point", physics="mujoco")
+    with pytest.raises(ValueError, match="physics must be one of"):
+        gym.make_vec("bqlmj/CartPole-v0", num_envs=2, vectorization_mode="vector_entry_point", physics="bullet")
+    vec = gym.make_vec("bqlmj/CartPole-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    with pytest.raises(gym.error.ResetNeeded):  # a partial first reset would leave an env without a state
+        vec.reset(options={"reset_mask": np.array([True, False])})
+    vec.reset(seed=0)
+    with pytest.raises(ValueError, match="reset_mask'\\] must be 2 booleans"):
+        vec.reset(options={"reset_mask": np.array([1, 0])})
     vec = gym.make_vec("bqlmj/CartPole-v0", num_envs=2, vectorization_mode="vector_entry_point")
     vec.reset(seed=0)
     with pytest.raises(ValueError, match="actions must be 2 integers"):
@@ -52,3 +62,49 @@ def test_a_step_before_the_first_reset_is_refused_as_the_single_env_refuses_it(e
         gym.make(env_id).step(0)
     envs.reset(seed=0)
     envs.step(np.zeros(3, np.int64))
+
+
+@pytest.mark.parametrize("physics", ["equations", "mujoco-native"])
+def test_a_partial_reset_is_gymnasiums_reset_mask(physics):
+    """reset(options={"reset_mask": m}) against SyncVectorEnv's own partial reset of N single envs:
+    the masked envs start anew from their own streams, the others go on where they were."""
+    n, env_id = 8, "bqlmj/CartPole-v0"
+    vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", physics=physics)
+    ref = gym.vector.SyncVectorEnv([lambda: gym.make(env_id, physics=physics) for _ in range(n)])
+    vec.reset(seed=3)
+    ref.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for k in range(60):
+        a = rng.integers(0, 2, n)
+        got, want = vec.step(a), ref.step(a)
+        for g, w in zip(got[:4], want[:4]):
+            np.testing.assert_array_equal(g, w)
+        if k % 20 == 10:
+            mask = rng.random(n) < 0.5
+            before = got[0]
+            obs, _ = vec.reset(options={"reset_mask": mask})
+            want_obs, _ = ref.reset(options={"reset_mask": mask})
+            np.testing.assert_array_equal(obs, want_obs)
+            np.testing.assert_array_equal(obs[~mask], before[~mask])  # untouched
+            assert not np.array_equal(obs[mask], before[mask])
+
+
+def test_render_gives_a_frame_per_env_as_the_single_env_draws_it():
+    from test_render import renderable
+
+    if not renderable():
+        pytest.skip("no OpenGL context")
+    vec = gym.make_vec(
+        "bqlmj/CartPole-v0", num_envs=3, vectorization_mode="vector_entry_point", render_mode="rgb_array"
+    )
+    states = [[-1.0, 0, 0.1, 0], [0.0, 0, 0, 0], [1.0, 0, -0.1, 0]]
+    vec.reset(options={"state": states})
+    frames = vec.render()
+    assert len(frames) == 3
+    for state, frame in zip(states, frames):
+        one = gym.make("bqlmj/CartPole-v0", render_mode="rgb_array")
+        one.reset(options={"state": state})
+        np.testing.assert_array_equal(frame, one.render())
+        one.close()
+    assert not np.array_equal(frames[0], frames[2])
+    vec.close()
