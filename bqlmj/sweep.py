@@ -81,7 +81,7 @@ def run(opts: Options) -> Outcome:
         url, viewer = serve(*opts.serve)
         _SERVED.append(url)
         print(
-            f"bqlmj.train: watch at {viewer} (web viewer; the recording streams in after the runs) or with: "
+            f"bqlmj.train: watch at {viewer} (web viewer: learning curves as the runs finish, then the recorded episodes) or with: "
             f"rerun {url}",
             flush=True,
         )

@@ -185,9 +185,9 @@ def build_parser(task: str | None = None, chosen: dict | None = None) -> argpars
         "--serve",
         action="store_true",
         help="also serve the recording from this process: a gRPC server (--grpc-port) and a web "
-        "viewer (--web-port), up from the start; the recording streams in once the runs are done "
-        "(they are recorded after training), and the viewer stays up after the run until Ctrl-C "
-        "or --serve-for",
+        "viewer (--web-port), up from the start: every run's learning curve as it finishes, then "
+        "the recorded episodes (recorded after training); the viewer stays up after the run until "
+        "Ctrl-C or --serve-for",
     )
     ap.add_argument(
         "--serve-for",
