@@ -456,6 +456,38 @@ def print_row_overhead(executor):
         print(f"  N = {n:>6}: {wall:7.2f} s{marginal}")
 
 
+def live_cost(runs: int = 400, rounds: int = 3) -> dict[str, list[float]]:
+    """Wall time of ``train mountaincar --method q`` (equations, one worker) for ``runs`` runs,
+    with --no-record (the baseline) and with --record-runs 0 (the recording open from the start:
+    every run's learning curve logged as its row arrives, the streaming that a viewer sees,
+    no run re-recorded), alternating, each in a fresh process and folder."""
+    import subprocess
+    import sys
+    import tempfile
+
+    base = ["mountaincar", "--method", "q", "--runs", str(runs), "--physics", "equations", "--workers", "1"]
+    ways = {"--no-record": ["--no-record"], "curves streamed (--record-runs 0)": ["--record-runs", "0"]}
+    out: dict[str, list[float]] = {k: [] for k in ways}
+    with tempfile.TemporaryDirectory() as tmp:
+        for r in range(rounds):
+            for name, extra in ways.items():
+                t0 = time.perf_counter()
+                cmd = [sys.executable, "-m", "bqlmj.train", *base, *extra, "--out", f"{tmp}/{r}{len(extra)}"]
+                subprocess.run(cmd, check=True, capture_output=True)
+                out[name].append(time.perf_counter() - t0)
+    return out
+
+
+def print_live_cost():
+    runs = 400
+    t = live_cost(runs)
+    print(f"train mountaincar --method q, {runs} runs, equations, 1 worker: wall s (each round a fresh process)")
+    for name, walls in t.items():
+        print(f"  {name:<36}" + "  ".join(f"{w:6.2f}" for w in walls) + f"   median {np.median(walls):.2f}")
+    a, b = (np.median(w) for w in t.values())
+    print(f"  streaming the curves: {(b - a) / runs * 1e3:+.2f} ms a run ({b / a:.3f}x the wall time)")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=5.0, help="time per measurement")
@@ -468,7 +500,11 @@ def main(argv=None):
         action="store_true",
         help="instead: the per-run bookkeeping cost of train at 10^2, 10^3, 10^4 runs (local and Ray)",
     )
+    ap.add_argument("--live", action="store_true", help="instead: what streaming the learning curves costs train")
     args = ap.parse_args(argv)
+    if args.live:
+        print_live_cost()
+        return
     if args.vector:
         print_vector(args.seconds)
         return

@@ -226,15 +226,15 @@ class Recorder:
         return self._kin
 
 
-def log_curve(rec, method: str, run: int, curve, unit: str) -> None:
-    """A finished run's learning curve, one point per learning episode (the cart-pole: per trial)
-    on the ``episode`` timeline, under ``curves/<method>/run_<k>``: logged as each run finishes,
-    so a viewer watches the curves grow while the sweep learns."""
+def log_curve(rec, method: str, run: int, curve) -> None:
+    """A finished run's learning curve, its episodes' lengths in steps, one point per learning
+    episode (the cart-pole: per trial) on the ``episode`` timeline, under
+    ``curves/<method>/run_<k>``: logged as each run finishes, so a viewer watches the curves grow
+    while the sweep learns."""
     import rerun as rr
 
-    path = f"curves/{method}/run_{run:04d}"
-    rec.log(path, rr.SeriesLines(names=f"{method} run {run}: {unit} length [steps]", widths=1.0), static=True)
-    steps = np.asarray(curve, dtype=np.float64)
+    path = f"curves/{method}/run_{run:04d}"  # the legend names it run_<k>: no styling logged per run (3 ms
+    steps = np.asarray(curve, dtype=np.float64)  # each, 6x the columns' cost, in the main process)
     rec.send_columns(
         path, [rr.TimeColumn("episode", sequence=np.arange(steps.size))], rr.Scalars.columns(scalars=steps)
     )
@@ -391,7 +391,10 @@ def curves_view(methods):
     import rerun.blueprint as rrb
 
     return rrb.Tabs(
-        *(rrb.TimeSeriesView(origin=f"curves/{m}", name=f"{m}: every run's learning curve") for m in methods),
+        *(
+            rrb.TimeSeriesView(origin=f"curves/{m}", name=f"{m}: steps per episode, every run's learning curve")
+            for m in methods
+        ),
         name="learning curves",
     )
 

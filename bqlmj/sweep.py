@@ -81,8 +81,8 @@ def run(opts: Options) -> Outcome:
         url, viewer = serve(*opts.serve)
         _SERVED.append(url)
         print(
-            f"bqlmj.train: watch at {viewer} (web viewer: learning curves as the runs finish, then the recorded episodes) or with: "
-            f"rerun {url}",
+            f"bqlmj.train: watch at {viewer} (web viewer: learning curves as the runs finish, then the "
+            f"recorded episodes) or with: rerun {url}",
             flush=True,
         )
     ex = Executor(
@@ -353,13 +353,12 @@ class Live:
             self.rec.viewer.send_blueprint(live_blueprint(self.methods))
         self.paths: list[str] = []
         self.prefixes: list[str] = []
-        self.unit = tasks.get(opts.task).episode_name
 
     def curve(self, row: dict) -> None:
         from bqlmj.record import log_curve
 
         if row.get("curve") is not None:
-            log_curve(self.rec, row["method"], row["run"], row["curve"], self.unit)
+            log_curve(self.rec, row["method"], row["run"], row["curve"])
 
     def record_runs(self, rows: list[dict]) -> None:
         """Re-run the first --record-runs runs of each method with a recorder. Runs are
