@@ -79,6 +79,7 @@ def test_quick_reproduction_has_every_table_row(quick):
     )
 
 
+@pytest.mark.slow  # over 5 s (issue 34: the fast tier under 2 min)
 def test_quick_reproduction_figures_and_claims(quick):
     for name in ("fig5.png", "fig13.png", "curves_cliffwalk.png", "curves_mountaincar.png", "curves_cartpole.png"):
         data = (quick / "equations" / name).read_bytes()

@@ -103,6 +103,7 @@ def test_the_papers_standard_error_is_the_delta_method_on_its_means():
     assert np.std(draws) == pytest.approx(se, rel=0.03)
 
 
+@pytest.mark.slow  # over 5 s (issue 34: the fast tier under 2 min)
 def test_obrien_fleming_bounds_are_the_published_ones():
     from analysis.stats.confirmatory import look_runs, obf_bounds
 
@@ -459,6 +460,7 @@ class _SyntheticStore:
         return [{"time_s": 0.0}] * cell[4]
 
 
+@pytest.mark.slow  # over 5 s (issue 34: the fast tier under 2 min)
 def test_a_claim_decided_at_an_interim_look_draws_no_more_runs(tmp_path):
     from analysis.common import Context
     from analysis.confirm import Session, decide_claims

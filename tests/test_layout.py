@@ -44,6 +44,7 @@ def test_a_method_registered_from_outside_learns_q_star(eps_q, name):
     assert result["TS"] >= 49
 
 
+@pytest.mark.slow  # over 5 s (issue 34: the fast tier under 2 min)
 def test_a_methods_own_hyperparameter_reaches_config_cli_presets_and_summary(eps_q, tmp_path, capsys):
     from bqlmj.config import check_preset
     from bqlmj.train import build_parser, main

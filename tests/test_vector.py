@@ -13,10 +13,10 @@ import bqlmj  # noqa: F401
         ("bqlmj/CartPole-v0", 40, {}),
         ("bqlmj/CartPole-v0", 40, {"integrator": "semi-implicit"}),
         ("bqlmj/MountainCar-v0", 25, {}),
-        ("bqlmj/CartPole-v0", 40, {"physics": "mujoco"}),
         ("bqlmj/CartPole-v0", 40, {"physics": "mujoco-native"}),
-        ("bqlmj/MountainCar-v0", 25, {"physics": "mujoco"}),
-        ("bqlmj/MountainCar-v0", 25, {"physics": "mujoco-native"}),
+        pytest.param("bqlmj/CartPole-v0", 40, {"physics": "mujoco"}, marks=pytest.mark.slow),
+        pytest.param("bqlmj/MountainCar-v0", 25, {"physics": "mujoco"}, marks=pytest.mark.slow),
+        pytest.param("bqlmj/MountainCar-v0", 25, {"physics": "mujoco-native"}, marks=pytest.mark.slow),
     ],
 )
 def test_vector_env_equals_n_single_envs(env_id, limit, kw):
