@@ -142,6 +142,7 @@ def test_help_names_every_option_with_its_real_default():
     assert f"(default: {t0[0]!r})" in text and t0[0] == t0[1]
 
 
+@pytest.mark.slow  # over 3 s (issue 34: the fast tier under 2 min)
 def test_the_summary_says_what_each_metric_means(tmp_path):
     from bqlmj import tasks
 

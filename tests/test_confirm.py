@@ -115,6 +115,7 @@ def test_obrien_fleming_bounds_are_the_published_ones():
     assert look_runs(100, 3) == [34, 67, 100] and look_runs(5, 3) == [2, 4, 5]
 
 
+@pytest.mark.slow  # over 3 s (issue 34: the fast tier under 2 min)
 def test_the_sequential_rule_keeps_its_error_rate_under_the_null():
     """A claim of no true effect, looked at after 1/3, 2/3 and all of its runs with the plan's
     repeated intervals (O'Brien-Fleming z at each look), is called an effect (lo > 0 or hi < 0 at

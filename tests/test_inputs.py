@@ -72,6 +72,7 @@ def test_the_shipped_presets_pass_the_schema():
         assert load_preset(name)["tasks"]
 
 
+@pytest.mark.slow  # over 3 s (issue 34: the fast tier under 2 min)
 @pytest.mark.parametrize(
     "args, message",
     [(["--seed", "-1"], "--seed must be in 0..2**63-1"), (["--workers", "0"], "--workers must be >= 1")],

@@ -395,6 +395,7 @@ def pool_workers(pid: int) -> set[int]:
     return out
 
 
+@pytest.mark.slow  # over 3 s (issue 34: the fast tier under 2 min)
 @pytest.mark.parametrize("when", ["while the workers import", "while they run"])
 def test_kill_9_leaves_no_worker_behind(tmp_path, when):
     """The workers hold PR_SET_PDEATHSIG from their first import (bqlmj/__init__.py), so the

@@ -253,6 +253,7 @@ def test_mountain_car_variants_change_eq_12_as_their_physics_says():
             assert abs(x_acc - expect) < 1e-12
 
 
+@pytest.mark.slow  # over 3 s (issue 34: the fast tier under 2 min)
 def test_force_and_observation_noise_have_their_stated_sizes_and_are_per_run():
     task = make_task("cartpole", "mujoco-native", "", "rad", "semi-implicit", "force-noise-2")
     mine, again, other = task.for_run(0, 3), task.for_run(0, 3), task.for_run(0, 4)

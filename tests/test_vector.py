@@ -13,7 +13,7 @@ import bqlmj  # noqa: F401
         ("bqlmj/CartPole-v0", 40, {}),
         ("bqlmj/CartPole-v0", 40, {"integrator": "semi-implicit"}),
         ("bqlmj/MountainCar-v0", 25, {}),
-        ("bqlmj/CartPole-v0", 40, {"physics": "mujoco-native"}),
+        pytest.param("bqlmj/CartPole-v0", 40, {"physics": "mujoco-native"}, marks=pytest.mark.slow),
         pytest.param("bqlmj/CartPole-v0", 40, {"physics": "mujoco"}, marks=pytest.mark.slow),
         pytest.param("bqlmj/MountainCar-v0", 25, {"physics": "mujoco"}, marks=pytest.mark.slow),
         pytest.param("bqlmj/MountainCar-v0", 25, {"physics": "mujoco-native"}, marks=pytest.mark.slow),
@@ -64,7 +64,7 @@ def test_a_step_before_the_first_reset_is_refused_as_the_single_env_refuses_it(e
     envs.step(np.zeros(3, np.int64))
 
 
-@pytest.mark.parametrize("physics", ["equations", "mujoco-native"])
+@pytest.mark.parametrize("physics", ["equations", pytest.param("mujoco-native", marks=pytest.mark.slow)])
 def test_a_partial_reset_is_gymnasiums_reset_mask(physics):
     """reset(options={"reset_mask": m}) against SyncVectorEnv's own partial reset of N single envs:
     the masked envs start anew from their own streams, the others go on where they were."""
