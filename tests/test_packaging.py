@@ -50,11 +50,11 @@ def test_a_wheel_installed_in_a_fresh_venv_trains_outside_the_repo(tmp_path):
     site = subprocess.run(
         [python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], capture_output=True, text=True
     ).stdout.strip()
-    Path(site, "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
-    p = subprocess.run(
+    p = subprocess.run(  # before the .pth: pip would see this interpreter's bqlmj and skip the wheel
         [python, "-m", "pip", "install", "-q", "--no-deps", str(wheel)], capture_output=True, text=True, timeout=300
     )
     assert p.returncode == 0, p.stderr
+    Path(site, "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
     work = tmp_path / "elsewhere"
     work.mkdir()
     where = subprocess.run(
