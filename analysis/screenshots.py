@@ -104,8 +104,9 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp, sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-        # The mountain car's defaults (12 methods x 100 runs) on one worker: the curves grow as it learns.
-        mc = ["mountaincar", "--physics", "equations", "--workers", "1"]
+        # The mountain car's defaults (12 methods x 100 runs) on MuJoCo and one worker: a sweep of a few
+        # minutes (the equations' takes 30 s, less than the page needs to draw), the curves growing.
+        mc = ["mountaincar", "--physics", "mujoco-native", "--workers", "1"]
         proc, url = serve(mc, Path(tmp) / "mc", serve_for=600)
         while rows(Path(tmp) / "mc") < 1:
             if proc.poll() is not None:
