@@ -35,10 +35,10 @@ def compiled(step, reset):
         return _COMPILED[step, reset]
 
     @njit(nogil=True)
-    def step_all(rngs, states, actions, n_actions, ps, max_steps, elapsed, resetting, rewards, ended):
+    def step_all(rngs, states, actions, n_actions, p, max_steps, elapsed, resetting, rewards, ended):
         """One step of every env, in place, with next-step autoreset: an env that ended on the
         last step starts anew from its own stream instead (reward 0, not ended); the others
-        step (env i with ``ps[i]``, its physics' ``p``) and count their steps against
+        step (with the physics' ``p``, which all share) and count their steps against
         ``max_steps`` (0: no limit). ``ended`` receives (terminated, truncated). Returns the
         index of the first action outside [0, n_actions) (then nothing stepped), else -1."""
         for i in range(actions.shape[0]):
@@ -51,7 +51,7 @@ def compiled(step, reset):
                 rewards[i], terminated[i], truncated[i], elapsed[i] = 0.0, False, False, 0
                 resetting[i] = False
             else:
-                r, term = step(states[i], actions[i], ps[i])
+                r, term = step(states[i], actions[i], p)
                 n = elapsed[i] + 1
                 trunc = max_steps > 0 and n >= max_steps
                 rewards[i], terminated[i], truncated[i], elapsed[i] = r, term, trunc, n
@@ -106,10 +106,9 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
         # step keeps nothing in MjData from one step to the next (the task writes the whole state
         # and the force in before mj_step's work and reads the state back after), so N envs share
         # one MjData, hot in the cache: the same steps as N single envs (tests/test_vector.py),
-        # about 5x faster than an MjData each (bench --vector, N = 1024: 0.54 against 0.11 M steps/s).
-        self.backends = [one.backend]
+        # about 5x faster than an MjData each (bench --vector, N = 1024, load 2.9: 0.54 against 0.11 M).
+        self._backend = one.backend
         self._step_all, self._reset_all = compiled(one.backend.step_fn, self.single.reset_state)
-        self._ps = typed.List([one.backend.p] * num_envs)
         self.single_observation_space, self.single_action_space = one.observation_space, one.action_space
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
@@ -173,7 +172,7 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
             self.states,
             actions.astype(np.int64, copy=False),
             int(n),
-            self._ps,
+            self._backend.p,
             self.max_episode_steps or 0,
             self.elapsed,
             self.resetting,
@@ -185,8 +184,7 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
                 f"actions must be {self.num_envs} integers in [0, {n}), got {actions[bad]!r} for env {bad}"
             )
         if self._warnings is not None and (self._warnings or not np.all(np.abs(self.states) <= self._maxval)):
-            for b in self.backends:  # the single env's check, where the cheap one saw a fault
-                b.check()
+            self._backend.check()  # the single env's check, where the cheap one saw a fault
         return self.states.copy(), rewards, ended[0], ended[1], {}
 
     def render(self):
