@@ -295,7 +295,7 @@ class BatchFloor:
 
         self.batch = mujoco.batch.Batch(mujoco.MjModel.from_xml_path(str(model_path("cartpole.xml"))), n, nthread=1)
         self.ctrl = self.batch.bind("ctrl")
-        self.forces = np.array([-10.0, -5.0, 0.0, 5.0, 10.0])  # the paper's five forces, written out
+        self.forces = np.array(FORCES)
         self.num_envs = n
 
     def reset(self, seed=None):
