@@ -88,6 +88,7 @@ class Store:
     resumed: int = 0  # runs taken from the journal of an earlier session
     curves: bool = True  # rows keep their learning curves (the confirmatory run reads none)
     compact: bool = False  # also keep the compact journal, journal + ".gz" (``write_compact``)
+    borrowed: set = field(default_factory=set)  # keys of runs read from another session's journal (``borrow``)
 
     def load(self) -> int:
         """Take the finished runs of an earlier session from its journals, the compact one (a
@@ -116,13 +117,23 @@ class Store:
                 raise ValueError(f"{self.journal}: line {i + 1} is not a run's entry (cell, run, row)") from None
         return len(self.results)
 
+    def borrow(self, other: "Store") -> int:
+        """Take the runs of another session's store that this one lacks, to read: they are never
+        written into this store's journals (that session owns them). Returns how many."""
+        new = [k for k in other.results if k not in self.results]
+        self.results.update((k, other.results[k]) for k in new)
+        self.borrowed.update(new)
+        return len(new)
+
     def write_compact(self) -> None:
         """Every run of the store, one JSON line each in a fixed order, gzip-compressed (no time
         stamp in the header: the same runs give the same bytes), written atomically: what a
         long session commits so that a fresh clone can resume it."""
         if self.journal is None or not self.compact:
             return
-        entries = ({"cell": c, "run": k, "row": r} for (c, k), r in self.results.items())  # cells without counts
+        entries = (
+            {"cell": c, "run": k, "row": r} for (c, k), r in self.results.items() if (c, k) not in self.borrowed
+        )  # cells without their run counts
         lines = sorted(json.dumps(e, sort_keys=True) for e in entries)
         data = gzip.compress(("\n".join(lines) + "\n").encode(), mtime=0)
         path = compact_path(self.journal)

@@ -317,38 +317,66 @@ def trend_test(
     return {"tau": tau, "sd": sd, "ci": (lo, hi), "z": z, "verdict": sized_verdict(lo, hi, nan, nan, margin)}
 
 
-# --- Physics compared: e on MuJoCo against e on the equations, claim by claim ---
+# --- A physics change, claim by claim: Delta e = e_changed - e_base on paired runs ---
+
+
+def _paired_draws(rng, n_base: int, n_changed: int, n_boot: int):
+    """Bootstrap indices of one arm's runs: runs 0 .. n_changed - 1, which both physics share (run k
+    has one seed on both), drawn once for both; the base's extra runs apart. (base, changed)."""
+    shared = rng.integers(0, n_changed, (n_boot, n_changed))
+    if n_base == n_changed:
+        return shared, shared
+    extra = n_changed + rng.integers(0, n_base - n_changed, (n_boot, n_base - n_changed))
+    return np.concatenate([shared, extra], axis=1), shared
+
+
+def _finite_pairs(base, changed):
+    """One arm's runs with a metric on both physics where they share a run (k < changed.size), and
+    the base's extra runs with one: a run without the metric drops out."""
+    n = changed.size
+    ok = np.isfinite(base[:n]) & np.isfinite(changed)
+    extra = base[n:][np.isfinite(base[n:])]
+    return np.concatenate([base[:n][ok], extra]), changed[ok]
+
+
+def change_draws(a0, b0, a1, b1, best: float, n_boot: int = N_BOOT, seed: int = 0):
+    """e on the base (a0, b0) and on the changed physics (a1, b1), and n_boot bootstrap draws of both,
+    each arm's run indices resampled once for both physics (``_paired_draws``: the pairing is kept
+    where the runs share seeds, so their correlation narrows the interval of the difference).
+    The changed arms may have fewer runs than the base's (their first runs)."""
+    a0, b0, a1, b1 = (np.asarray(x, float) for x in (a0, b0, a1, b1))
+    a0, a1 = _finite_pairs(a0, a1)
+    b0, b1 = _finite_pairs(b0, b1)
+    n = (int(a0.size), int(b0.size), int(a1.size), int(b1.size))
+    if min(n) < 2:
+        return n, math.nan, math.nan, np.empty(0), np.empty(0)
+    rng = np.random.default_rng(seed)
+    ia0, ia1 = _paired_draws(rng, a0.size, a1.size, n_boot)
+    ib0, ib1 = _paired_draws(rng, b0.size, b1.size, n_boot)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mb0, mb1 = b0[ib0].mean(1), b1[ib1].mean(1)
+        d0 = -(a0[ia0].mean(1) - mb0) / (mb0 - best)
+        d1 = -(a1[ia1].mean(1) - mb1) / (mb1 - best)
+    return n, gap_effect(a0, b0, best), gap_effect(a1, b1, best), d0, d1
+
+
+def _sd(x) -> float:
+    x = x[np.isfinite(x)]
+    return float(np.std(x, ddof=1)) if x.size > 1 else math.nan
 
 
 def delta_effect(a_eq, b_eq, a_mj, b_mj, best: float, z: float, margin: float, n_boot: int = N_BOOT, seed: int = 0):
-    """Delta e = e(a_mj, b_mj) - e(a_eq, b_eq) for one claim: its interval Delta e +- z sd, sd by
-    a bootstrap that resamples each arm's run indices once for both physics (run k of an arm on
-    the equations and on MuJoCo share their seed: the pairing is kept), and its verdict:
-    physics-invariant (the interval inside +-margin), differs (it excludes 0), else inconclusive."""
-    a_eq, b_eq, a_mj, b_mj = (np.asarray(x, float) for x in (a_eq, b_eq, a_mj, b_mj))
-    n_a, n_b = min(a_eq.size, a_mj.size), min(b_eq.size, b_mj.size)
-    a_eq, a_mj, b_eq, b_mj = a_eq[:n_a], a_mj[:n_a], b_eq[:n_b], b_mj[:n_b]
-    ok_a = np.isfinite(a_eq) & np.isfinite(a_mj)  # a run without the metric on either physics drops out of both
-    ok_b = np.isfinite(b_eq) & np.isfinite(b_mj)
-    a_eq, a_mj, b_eq, b_mj = a_eq[ok_a], a_mj[ok_a], b_eq[ok_b], b_mj[ok_b]
-    out = {"n": (int(a_eq.size), int(b_eq.size)), "z": z}
-    if a_eq.size < 2 or b_eq.size < 2:
-        return {
-            **out,
-            "e_eq": math.nan,
-            "e_mj": math.nan,
-            "delta": math.nan,
-            "ci": (math.nan, math.nan),
-            "verdict": "inconclusive",
-        }
-    e_eq, e_mj = gap_effect(a_eq, b_eq, best), gap_effect(a_mj, b_mj, best)
-    rng = np.random.default_rng(seed)
-    ia, ib = rng.integers(0, a_eq.size, (n_boot, a_eq.size)), rng.integers(0, b_eq.size, (n_boot, b_eq.size))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        mb_eq, mb_mj = b_eq[ib].mean(1), b_mj[ib].mean(1)
-        d = -(a_mj[ia].mean(1) - mb_mj) / (mb_mj - best) + (a_eq[ia].mean(1) - mb_eq) / (mb_eq - best)
-    d = d[np.isfinite(d)]
-    sd = float(np.std(d, ddof=1)) if d.size > 1 else math.nan
+    """Delta e = e(a_mj, b_mj) - e(a_eq, b_eq) for one claim on the first n runs of each arm (n the
+    fewer the two physics drew): its interval Delta e +- z sd, sd by ``change_draws``'s paired
+    bootstrap, and its verdict: physics-invariant (the interval inside +-margin), differs (it
+    excludes 0), else inconclusive."""
+    n_a, n_b = min(len(a_eq), len(a_mj)), min(len(b_eq), len(b_mj))
+    n, e_eq, e_mj, d_eq, d_mj = change_draws(a_eq[:n_a], b_eq[:n_b], a_mj[:n_a], b_mj[:n_b], best, n_boot, seed)
+    out = {"n": (n[2], n[3]), "z": z}
+    if not np.isfinite(e_eq):
+        nan = math.nan
+        return {**out, "e_eq": nan, "e_mj": nan, "delta": nan, "ci": (nan, nan), "verdict": "inconclusive"}
+    sd = _sd(d_mj - d_eq)
     delta = e_mj - e_eq
     lo, hi = delta - z * sd, delta + z * sd
     if not (np.isfinite(lo) and np.isfinite(hi)):
@@ -360,3 +388,114 @@ def delta_effect(a_eq, b_eq, a_mj, b_mj, best: float, z: float, margin: float, n
     else:
         verdict = "inconclusive"
     return {**out, "e_eq": e_eq, "e_mj": e_mj, "delta": delta, "sd": sd, "ci": (lo, hi), "verdict": verdict}
+
+
+CHANGE_VERDICTS = ("unchanged", "weakened", "vanished", "reversed", "strengthened", "inconclusive", "not testable here")
+
+
+def change_verdict(ci_base, ci_changed, ci_delta, margin: float) -> str:
+    """The verdict of a claim's change (``analysis/robustness.toml``), from the intervals of e on
+    the base, of e on the changed physics, and of Delta e, in this order:
+
+        reversed      Delta e's hi < 0, the base's lo > 0, the changed e's hi < 0
+        vanished      Delta e's hi < 0, the base's lo > 0, the changed e inside +-margin with lo <= 0
+        unchanged     Delta e inside +-margin
+        weakened      Delta e's hi < 0
+        strengthened  Delta e's lo > 0
+        inconclusive  otherwise
+    """
+    (lo0, hi0), (lo1, hi1), (dlo, dhi) = ci_base, ci_changed, ci_delta
+    if not all(np.isfinite(v) for v in (lo0, hi0, lo1, hi1, dlo, dhi)):
+        return "inconclusive"
+    if dhi < 0 and lo0 > 0 and hi1 < 0:
+        return "reversed"
+    if dhi < 0 and lo0 > 0 and -margin <= lo1 <= 0 and hi1 <= margin:
+        return "vanished"
+    if -margin <= dlo and dhi <= margin:
+        return "unchanged"
+    if dhi < 0:
+        return "weakened"
+    if dlo > 0:
+        return "strengthened"
+    return "inconclusive"
+
+
+def change_power(e_base: float, sd: float, z: float) -> float:
+    """Pr(Delta e's hi < 0) when the base effect vanished (true Delta e = -e_base), at the sd of
+    Delta e: the rule's power to see the change. NaN when the base shows no positive effect."""
+    if not (e_base > 0 and np.isfinite(sd)):
+        return math.nan
+    return 1.0 if sd == 0 else float(norm.cdf(e_base / sd - z))
+
+
+def change_mde(sd: float, z: float, target: float) -> float:
+    """The least |Delta e| the rule detects with power ``target`` at the sd of Delta e."""
+    return float((z + norm.ppf(target)) * sd) if np.isfinite(sd) else math.nan
+
+
+def change_se(sd_a: float, sd_b: float, gap_b: float, e_base: float, n_changed: int, n_base: int) -> float:
+    """The design's sd of Delta e when the base effect vanished: the changed arms with the base's
+    spread at n_changed runs and e = 0, the base at n_base runs and e_base, no credit for pairing."""
+    return math.hypot(gap_se(sd_a, sd_b, gap_b, 0.0, n_changed), gap_se(sd_a, sd_b, gap_b, e_base, n_base))
+
+
+def runs_for_change(
+    e_base: float, sd_a: float, sd_b: float, gap_b: float, n_base: int, z: float, target: float
+) -> float:
+    """The least runs per arm on the changed physics with ``change_power`` >= target at the design's
+    sd (``change_se``); inf when the base's own runs leave too wide an interval for any count."""
+    if not (e_base > 0 and gap_b != 0):
+        return math.inf
+    room = (e_base / (z + norm.ppf(target))) ** 2 - gap_se(sd_a, sd_b, gap_b, e_base, n_base) ** 2
+    if room <= 0:
+        return math.inf
+    return float(max(2, math.ceil(gap_se(sd_a, sd_b, gap_b, 0.0, 1) ** 2 / room)))
+
+
+def change_effect(
+    a0,
+    b0,
+    a1,
+    b1,
+    best: float,
+    z: float,
+    margin: float,
+    target: float = 0.8,
+    n_boot: int = N_BOOT,
+    seed: int = 0,
+    bounds: tuple = (),
+    at: float = AT_BOUND,
+) -> dict:
+    """One claim on the base (a0, b0) and on a changed physics (a1, b1; their run k shares run k's
+    seed): e on each with its interval e +- z sd, Delta e = e_changed - e_base with its interval,
+    all from one paired bootstrap (``change_draws``), the verdict (``change_verdict``), and the
+    cell's own power and MDE from the sd of Delta e (``change_power``, ``change_mde``). Not
+    testable here when >= ``at`` of both changed arms sit at one value of (best, *bounds)."""
+    n, e0, e1, d0, d1 = change_draws(a0, b0, a1, b1, best, n_boot, seed)
+    nan = math.nan
+    out = {"n": n, "z": z, "e_base": e0, "e_changed": e1, "delta": nan, "sd": nan}
+    out |= {"ci_base": (nan, nan), "ci_changed": (nan, nan), "ci": (nan, nan), "power": nan, "mde": nan}
+    x1, y1 = np.asarray(a1, float), np.asarray(b1, float)
+    bound = next((v for v in (best, *bounds) if np.mean(x1 == v) >= at and np.mean(y1 == v) >= at), None)
+    if bound is not None:
+        return {**out, "bound": bound, "verdict": "not testable here"}
+    if not (np.isfinite(e0) and np.isfinite(e1)):
+        return {**out, "bound": None, "verdict": "inconclusive"}
+    sd0, sd1, sd = _sd(d0), _sd(d1), _sd(d1 - d0)
+    delta = e1 - e0
+    ci0, ci1 = (e0 - z * sd0, min(1.0, e0 + z * sd0)), (e1 - z * sd1, min(1.0, e1 + z * sd1))
+    ci = (delta - z * sd, delta + z * sd)
+    return {
+        **out,
+        "delta": delta,
+        "sd": sd,
+        "sd_base": sd0,
+        "sd_changed": sd1,
+        "ci_base": ci0,
+        "ci_changed": ci1,
+        "ci": ci,
+        "power": change_power(e0, sd, z),
+        "mde": change_mde(sd, z, target),
+        "bound": None,
+        "verdict": change_verdict(ci0, ci1, ci, margin),
+    }
