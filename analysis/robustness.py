@@ -1,90 +1,451 @@
-"""Do the paper's backward-Q claims survive real physics? ``python -m analysis.robustness``.
+"""Do the backward-Q claims survive MuJoCo's physics variants? ``python -m analysis.robustness``.
 
-Every backward-Q claim of Tables 4 and 6 (the mountain car: each ``bq-`` method against
-its base on LE, TLE and success; the cart-pole: on trials) is re-tested on every physics
-variant of its task (``bqlmj.variants``: friction, finer integration, masses and lengths
-+-20 %, randomized parameters, force and observation noise; rolling resistance and a
-heavier car) under MuJoCo's own stepping (``--physics mujoco-native``; with ``mujoco`` the
-mj_step-only variants are left out), the calibrated preset, and the same seeds and run
-counts as the base model. Table 2's claims (cliff walking) have no physics: no variant
-applies to them. Per variant, a task's claims are Holm-adjusted as one family, as in
-REPRODUCTION.md. Also measured: how far the finer integrations drift from the paper's
-Euler, per step and per trial.
+Runs the variant study that ``analysis/robustness.toml`` fixes: each of its claims (plan v3's,
+``analysis/plan.toml``) on each of its task's variants (``bqlmj.variants``), under
+``mujoco-native`` and plan v3's preset, on plan v3's seed, so that run k of a variant pairs with
+run k of the base, plan v3's confirmatory run on ``mujoco-native`` (``analysis/report/mujoco-native/``,
+whose journal is read and never written). The question per cell is the change
+Delta e = e_variant - e_base (``stats.confirmatory.change_effect``): unchanged, weakened, vanished,
+reversed, strengthened or inconclusive, Bonferroni over a task's claims on a variant, with the
+cell's power against "the base effect vanished" and its MDE, both from its own runs.
 
-Writes robustness.md, robustness.csv, drift.csv and robustness_<task>.png into ``--out``;
-every finished run is journaled (``--resume``). ``--quick``: a few runs and small budgets,
-every verdict ``smoke`` (for tests).
+``--design`` sets the runs per cell before any run of the study: the base's spreads, a cost pilot
+(a few runs of every cell on the exploratory seed, their times alone), and the allocator
+(``allocate``) within the plan's budget; it writes ``design.json`` and the ``[runs]`` table for the
+plan. Without it: the study at the plan's counts, journaled (``--resume``; the compact
+``runs.jsonl.gz`` is committed), into ``robustness.md``, ``robustness.csv``, ``robustness.png``
+and ``drift.csv`` (how far the finer integrations drift from the paper's Euler). ``--quick``: a
+smoke test into scratch, every verdict ``smoke``.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import json
 import math
 import os
 import platform
 import sys
 import time
-from dataclasses import replace
+import tomllib
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from numba import njit
 
-from analysis import claims
 from analysis.common import (
-    PAPER_RUNS,
     Context,
     Store,
     atomic,
-    check_session,
+    check_executor,
+    check_out,
+    dump_json,
+    execution_arguments,
+    flat_row,
     fmt,
     open_store,
-    session_arguments,
     write_csv,
+)
+from analysis.plan import Claim, Plan, frozen_in
+from analysis.plan import load as load_plan
+from analysis.stats.confirmatory import (
+    CHANGE_VERDICTS,
+    change_effect,
+    change_mde,
+    change_power,
+    change_se,
+    gap_effect,
+    runs_for_change,
+    z_of,
 )
 from bqlmj import tasks
 from bqlmj.executor import Executor
 from bqlmj.tasks import cartpole
 
-TASKS = ("mountaincar", "cartpole")
-GROUPS = {"mountaincar": 3, "cartpole": 4}  # claims.py's groups of Tables 4 and 6
-CODE = {"replicated": "R", "not replicated": "N", "inconclusive": "I", "not testable here": "T", claims.SMOKE: "S"}
+HERE = Path(__file__).parent
+PLAN = HERE / "robustness.toml"
+OUT = HERE / "report" / "robustness"
+SMOKE = "smoke"  # the verdict of every cell of a --quick run: too few runs to be evidence
+QUICK = {"runs": 3, "claims": ("t4-bq-q-LE", "t6-bq-q-trials"), "variants": 1}  # what --quick runs
 
 
-def task_claims(task: str) -> list:
-    return [c for c in claims.claims() if c.task == task and c.group == GROUPS[task]]
+# --- the plan -----------------------------------------------------------------------------------
 
 
-def variant_names(task: str, physics: str) -> list[str]:
-    """ "" (the base model) and every variant of the task that runs under ``physics``."""
-    spec = tasks.get(task)
-    return [""] + [n for n, v in spec.variants.items() if physics == "mujoco-native" or not v.native_only]
+@dataclass(frozen=True)
+class Study:
+    """The variant study of ``analysis/robustness.toml``: its claims (plan v3's), variants per task,
+    test, and runs per arm on each variant per claim (``runs[claim id][variant]``)."""
+
+    path: Path
+    sha256: str
+    doc: dict
+    base_plan: Plan
+    claims: tuple[Claim, ...]
+    variants: dict  # task -> (variant names)
+    runs: dict  # claim id -> variant -> runs per arm (empty before --design)
+
+    @property
+    def test(self) -> dict:
+        return self.doc["test"]
+
+    @property
+    def base_dir(self) -> Path:
+        return self.path.parent / self.doc["base"]
+
+    def cells(self) -> list[tuple[Claim, str]]:
+        """Every designed cell: (claim, variant)."""
+        return [(c, v) for c in self.claims for v in self.variants[c.task]]
+
+    def m(self, task: str) -> int:
+        """The family's size: a task's claims on one variant."""
+        return sum(c.task == task for c in self.claims)
+
+    def z(self, task: str) -> float:
+        return z_of(self.test["alpha"], self.m(task))
+
+    def frozen_in(self) -> str | None:
+        return frozen_in(self.path)
 
 
-def cell_for(ctx: Context, variant: str):
-    ctx = replace(ctx, variant=variant)
-    return lambda task, m, **over: ctx.cell(task, m, **over)
+def load(path: Path = PLAN) -> Study:
+    """The study at ``path``; ValueError naming the first problem."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+        doc = tomllib.loads(raw.decode())
+    except OSError as e:
+        raise ValueError(f"plan {path} cannot be read ({e.strerror or e})") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"plan {path} is not valid TOML ({e})") from None
+
+    def need(ok: bool, what: str) -> None:
+        if not ok:
+            raise ValueError(f"plan {path}: {what}")
+
+    for key in ("base_plan", "base_plan_sha256", "base", "claims", "variants", "test"):
+        need(key in doc, f"{key} is missing")
+    base = load_plan(path.parent / doc["base_plan"])
+    need(
+        base.sha256 == doc["base_plan_sha256"],
+        f"{doc['base_plan']} is not the plan of sha256 {doc['base_plan_sha256'][:16]}",
+    )
+    by_id = {c.id: c for c in base.claims}
+    for cid in doc["claims"]:
+        need(cid in by_id and by_id[cid].kind == "shift", f"claim {cid!r} is not a shift claim of {doc['base_plan']}")
+    claims = tuple(by_id[cid] for cid in doc["claims"])
+    variants = {t: tuple(vs) for t, vs in doc["variants"].items()}
+    for c in claims:
+        need(c.task in variants, f"claim {c.id}: no variants for the {c.task}")
+    for t, vs in variants.items():
+        need(t in tasks.names(), f"[variants] {t} is not a task")
+        for v in vs:
+            need(v in tasks.get(t).variants, f"[variants] the {t} has no variant {v!r}")
+    test = doc["test"]
+    for key, lo, hi in (
+        ("alpha", 0, 1),
+        ("margin", 0, 1),
+        ("power", 0, 1),
+        ("safety", 1, 100),
+        ("budget_wall_hours", 0, 1000),
+        ("workers", 1, 1024),
+        ("pilot_runs", 1, 1000),
+        ("n_boot", 100, 10**6),
+    ):
+        v = test.get(key)
+        need(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and lo <= v <= hi,
+            f"[test] {key} must be in [{lo}, {hi}]",
+        )
+    runs = doc.get("runs", {})
+    for cid, per in runs.items():
+        need(cid in doc["claims"] and isinstance(per, dict), f"[runs] {cid} is not one of the study's claims")
+        c = by_id[cid]
+        for v, n in per.items():
+            need(v in variants[c.task], f"[runs] {cid}: {v!r} is not one of the {c.task}'s variants here")
+            top = base_runs(base, c)
+            need(isinstance(n, int) and 3 <= n <= top, f"[runs] {cid} {v}: runs must be in 3..{top} (the base's)")
+    return Study(path, hashlib.sha256(raw).hexdigest(), doc, base, claims, variants, runs)
 
 
-def cells(ctx: Context, task: str, variant: str) -> list:
-    fn = cell_for(ctx, variant)
+# --- the cells ------------------------------------------------------------------------------------
+
+
+def context(study: Study, quick: bool = False, seed: int | None = None, workers: int = 1) -> Context:
+    """Plan v3's context on the study's physics: its preset and (default) its seed, so that the cells
+    are those of the base's journal and run k has the base's seed."""
+    base = study.base_plan
+    return Context(
+        physics=study.doc["physics"],
+        quick=quick,
+        seed=base.seed if seed is None else seed,
+        preset=base.doc["preset"],
+        workers=workers,
+    )
+
+
+def arms(ctx: Context, c: Claim, variant: str, n: int) -> tuple[tuple, tuple]:
+    """The claim's two cells (A, B) on ``variant`` ("": the base) at n runs."""
+    v = {"variant": variant} if variant else {}
+    return ctx.cell(c.task, c.a, runs=n, **c.a_over, **v), ctx.cell(c.task, c.b, runs=n, **c.b_over, **v)
+
+
+def selected(study: Study, quick: bool) -> list[tuple[Claim, str]]:
+    """The cells a session runs: every designed cell, or --quick's few."""
+    if not quick:
+        return study.cells()
+    first = {t: vs[: QUICK["variants"]] for t, vs in study.variants.items()}
+    return [(c, v) for c, v in study.cells() if c.id in QUICK["claims"] and v in first[c.task]]
+
+
+def base_runs(base: Plan, c: Claim) -> int:
+    """The base's runs per arm of a claim: plan v3's count of its two cells, the most that any of
+    plan v3's claims on those cells draws (a task's claims on LE, TLE and success share them)."""
+    same = (c.task, c.a, c.b, tuple(sorted(c.a_over.items())), tuple(sorted(c.b_over.items())))
+    return max(
+        x.runs
+        for x in base.claims
+        if (x.task, x.a, x.b, tuple(sorted(x.a_over.items())), tuple(sorted(x.b_over.items()))) == same
+    )
+
+
+def counts(study: Study, c: Claim, v: str, quick: bool) -> tuple[int, int]:
+    """Runs per arm of the base (``base_runs``) and of the variant (the plan's [runs])."""
+    if quick:
+        return QUICK["runs"], QUICK["runs"]
+    return base_runs(study.base_plan, c), study.runs[c.id][v]
+
+
+def needed(study: Study, ctx: Context, quick: bool) -> list[tuple]:
     out = []
-    for c in task_claims(task):
-        out += [fn(task, c.a, **c.a_over), fn(task, c.b)]
+    for c, v in selected(study, quick):
+        n0, n1 = counts(study, c, v, quick)
+        out += [*arms(ctx, c, "", n0), *arms(ctx, c, v, n1)]
     return out
 
 
-def evaluate(ctx: Context, store: Store) -> dict:
-    """(task, variant) -> the task's claims compared on that variant (one Holm family)."""
+def base_store(study: Study, ctx: Context) -> Store:
+    """The base's runs, from its folder's compact journal (read only)."""
+    store = Store(ctx)
+    store.journal = study.base_dir / "runs.jsonl"
+    store.load()
+    store.journal = None  # never written
+    return store
+
+
+def drawn(store: Store, cell) -> int:
+    """How many consecutive runs 0, 1, ... of ``cell`` the store holds."""
+    n = 0
+    while (cell[:4], n) in store.results:
+        n += 1
+    return n
+
+
+# --- the decision ---------------------------------------------------------------------------------
+
+
+def decide(study: Study, ctx: Context, store: Store, quick: bool = False) -> list[dict]:
+    """One row per cell (claim x variant): e on the base and on the variant, Delta e, the verdict,
+    the cell's own power and MDE."""
+    base, test = study.base_plan, study.test
+    rows = []
+    for c, v in selected(study, quick):
+        n0, n1 = counts(study, c, v, quick)
+        (a0, b0), (a1, b1) = arms(ctx, c, "", n0), arms(ctx, c, v, n1)
+        r = change_effect(
+            store.metric(a0, c.metric),
+            store.metric(b0, c.metric),
+            store.metric(a1, c.metric),
+            store.metric(b1, c.metric),
+            base.best[c.metric],
+            study.z(c.task),
+            test["margin"],
+            test["power"],
+            test["n_boot"],
+            bounds=tuple(base.doc["bounds"].get(c.metric, ())),
+        )
+        secs = [x.get("time_s", 0.0) for cell in (a1, b1) for x in store.rows(cell)]
+        rows.append(
+            {
+                "id": c.id,
+                "task": c.task,
+                "claim": c.text(),
+                "variant": v,
+                "m": study.m(c.task),
+                **r,
+                "verdict": SMOKE if quick else r["verdict"],
+                "seconds_per_run": float(np.mean(secs)) if secs else math.nan,
+            }
+        )
+    return rows
+
+
+# --- the design -----------------------------------------------------------------------------------
+
+
+def allocate(cells: list[dict], budget: float) -> dict:
+    """Runs per arm on each variant for every cell within ``budget`` CPU-seconds.
+
+    A cell (a dict) names its ``variant``, its two ``arms`` and their ``cost`` (seconds per run),
+    ``need`` (the runs per arm for the target power; inf when no count up to ``n_max`` reaches it),
+    ``n_max`` (the base's runs: a variant run pairs with the base run of its index), and the design's
+    sd inputs (``sd_a``, ``sd_b``, ``gap_b``, ``e_base``, ``n_base``, ``z``, ``power``). Arms that
+    several cells share (a task's claims on two metrics) are run once, at the most runs any asks.
+
+    First the cells whose need fits, cheapest first, each at its need; then the rest share what is
+    left at one common cap (the largest that fits). Every cell gets at least 3 runs per arm, and
+    reads all the runs its arms get for other cells. A cell
+    below its need is cut; every cell states its design power
+    and MDE at the runs it gets, and its ``limit``: "budget" (fewer runs than it needs), "base" (no
+    count up to ``n_max`` reaches the power: the base's own runs leave too wide an interval), or ""."""
+    got: dict[tuple, int] = {}
+
+    def extra(cell: dict, n: int, have: dict) -> float:
+        return sum(max(0, n - have.get((cell["variant"], a), 0)) * s for a, s in zip(cell["arms"], cell["cost"]))
+
+    def give(cell: dict, n: int, have: dict) -> None:
+        for a in cell["arms"]:
+            have[(cell["variant"], a)] = max(n, have.get((cell["variant"], a), 0))
+
+    spent, runs, pending = 0.0, {}, [c for c in cells if math.isfinite(c["need"])]
+    while pending:
+        cell = min(pending, key=lambda c: extra(c, min(c["need"], c["n_max"]), got))
+        n = int(min(cell["need"], cell["n_max"]))
+        cost = extra(cell, n, got)
+        if spent + cost > budget:
+            break
+        spent += cost
+        give(cell, n, got)
+        runs[(cell["id"], cell["variant"])] = n
+        pending.remove(cell)
+    rest = [c for c in cells if (c["id"], c["variant"]) not in runs]
+
+    def at_cap(cap: int) -> tuple[float, dict, dict]:
+        have, out = dict(got), {}
+        total = spent
+        for c in rest:
+            mine = min(have.get((c["variant"], a), 0) for a in c["arms"])
+            n = int(min(c["n_max"], max(cap, mine, 3)))
+            total += extra(c, n, have)
+            give(c, n, have)
+            out[(c["id"], c["variant"])] = n
+        return total, out, have
+
+    lo, hi = 3, max([c["n_max"] for c in rest], default=3)
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        lo, hi = (mid, hi) if at_cap(mid)[0] <= budget else (lo, mid - 1)
+    total, capped, have = at_cap(lo)
+    runs.update(capped)
+    out = []
+    for c in cells:  # a cell reads every run its arms get for another cell: they cost nothing more
+        n = int(min(c["n_max"], max(runs[(c["id"], c["variant"])], min(have[(c["variant"], a)] for a in c["arms"]))))
+        se = change_se(c["sd_a"], c["sd_b"], c["gap_b"], c["e_base"], n, c["n_base"])
+        out.append(
+            {
+                "id": c["id"],
+                "variant": c["variant"],
+                "runs": n,
+                "need": c["need"],
+                "limit": "budget" if n < min(c["need"], c["n_max"]) else "base" if c["need"] > c["n_max"] else "",
+                "power": change_power(c["e_base"], se, c["z"]),
+                "mde": change_mde(se, c["z"], c["power"]),
+            }
+        )
+    return {"cells": out, "cpu_seconds": total, "budget_cpu_seconds": budget, "fits": total <= budget}
+
+
+def pilot_factors(study: Study, store: Store, ctx: Context) -> dict:
+    """(task, variant) -> a variant run's cost over a base run's: summed times of the pilot's runs
+    of the same arms and run indices."""
+    n = study.test["pilot_runs"]
+    out = {}
+    for task, vs in study.variants.items():
+        mine = [c for c in study.claims if c.task == task]
+
+        def seconds(v):
+            return sum(x["time_s"] for c in mine for cell in arms(ctx, c, v, n) for x in store.rows(cell))
+
+        base = seconds("")
+        out.update({(task, v): seconds(v) / base for v in vs})
+    return out
+
+
+def pilot_cells(study: Study, ctx: Context) -> list[tuple]:
+    n = study.test["pilot_runs"]
+    return [x for c in study.claims for v in ("", *study.variants[c.task]) for x in arms(ctx, c, v, n)]
+
+
+def design(study: Study, base: Store, factors: dict, ctx: Context) -> dict:
+    """The design from the base's drawn runs (spreads, e, seconds per run) and the pilot's cost
+    factors: the base's missing runs up to plan v3's counts first, then ``allocate`` within the
+    rest of the budget."""
+    test = study.test
+    budget = test["budget_wall_hours"] * 3600 * test["workers"]
+    target: dict[tuple, int] = {}  # base cell -> its runs
+    spread, cells = {}, []
+    for c in study.claims:
+        a, b = arms(ctx, c, "", base_runs(study.base_plan, c))
+        n = min(drawn(base, a), drawn(base, b))
+        xa, xb = (np.array([base.results[cell[:4], k][c.metric] for k in range(n)], float) for cell in (a, b))
+        best = study.base_plan.best[c.metric]
+        secs = {cell[:4]: float(np.mean([base.results[cell[:4], k]["time_s"] for k in range(n)])) for cell in (a, b)}
+        spread[c.id] = {
+            "n_drawn": n,
+            "sd_a": float(np.std(xa, ddof=1)),
+            "sd_b": float(np.std(xb, ddof=1)),
+            "gap_b": float(xb.mean() - best),
+            "e_base": gap_effect(xa, xb, best),
+            "seconds": secs,
+        }
+        for cell in (a, b):
+            target[cell[:4]] = max(target.get(cell[:4], 0), base_runs(study.base_plan, c))
+    base_cost = 0.0
+    for cell, want in target.items():
+        have = drawn(base, cell)
+        mean = next(s["seconds"][cell] for s in spread.values() if cell in s["seconds"])
+        base_cost += max(0, want - have) * mean
+    for c, v in study.cells():
+        s, z = spread[c.id], study.z(c.task)
+        a, b = (cell[:4] for cell in arms(ctx, c, "", 0))
+        n0 = base_runs(study.base_plan, c)
+        need = runs_for_change(s["e_base"], s["sd_a"], s["sd_b"], s["gap_b"], n0, z, test["power"])
+        cells.append(
+            {
+                "id": c.id,
+                "variant": v,
+                "arms": (a, b),
+                "cost": tuple(s["seconds"][x] * factors[(c.task, v)] for x in (a, b)),
+                "need": math.ceil(need * test["safety"]) if math.isfinite(need) else math.inf,
+                "n_max": n0,
+                "n_base": n0,
+                "z": z,
+                "power": test["power"],
+                **{k: s[k] for k in ("sd_a", "sd_b", "gap_b", "e_base")},
+            }
+        )
+    alloc = allocate(cells, budget - base_cost)
     return {
-        (t, v): claims.compare_all(task_claims(t), store, cell_for(ctx, v))
-        for t in TASKS
-        for v in variant_names(t, ctx.physics)
+        "budget_cpu_seconds": budget,
+        "base_cpu_seconds": base_cost,
+        "variant_cpu_seconds": alloc["cpu_seconds"],
+        "fits": alloc["fits"],
+        "factors": {f"{t} {v}": f for (t, v), f in factors.items()},
+        "spread": {i: {k: x for k, x in s.items() if k != "seconds"} for i, s in spread.items()},
+        "cells": alloc["cells"],
     }
 
 
-def label(task: str, variant: str) -> str:
-    return variant or "base"
+def runs_table(d: dict) -> str:
+    """The plan's [runs] table for a design."""
+    per: dict[str, dict] = {}
+    for cell in d["cells"]:
+        per.setdefault(cell["id"], {})[cell["variant"]] = cell["runs"]
+    return "\n".join(
+        f"{cid} = {{ {', '.join(f'{json.dumps(v)} = {n}' for v, n in vs.items())} }}" for cid, vs in per.items()
+    )
 
 
 # --- drift of the integrations (cart-pole) ------------------------------------------------------
@@ -185,293 +546,159 @@ def drift(quick: bool, seed: int = 0) -> list[dict]:
     return rows
 
 
-# --- the report -------------------------------------------------------------------------------
+# --- the report -----------------------------------------------------------------------------------
+
+CODE = {
+    "unchanged": "=",
+    "weakened": "-",
+    "vanished": "0",
+    "reversed": "R",
+    "strengthened": "+",
+    "inconclusive": "?",
+    "not testable here": "T",
+    SMOKE: "S",
+}
 
 
-def matrix(task: str, results: dict, names: list[str], smoke: bool) -> str:
-    """Claims x variants: verdict code and the Hodges-Lehmann shift [95% CI]."""
-    spec = tasks.get(task)
-    base = results[(task, "")]
-    lines = ["| claim | " + " | ".join(label(task, v) for v in names) + " |", "|---|" + "---|" * len(names)]
-    for i, r in enumerate(base):
-        row = []
-        for v in names:
-            x = results[(task, v)][i]
-            code = CODE[claims.SMOKE if smoke else x["verdict"]]
-            row.append(f"**{code}** {fmt(x['effect'], 3)} [{fmt(x['ci'][0], 3)}, {fmt(x['ci'][1], 3)}]")
-        lines.append(f"| {r['claim'].removeprefix(task + ': ')} | " + " | ".join(row) + " |")
-    what = "; ".join(f"`{n}`: {spec.variants[n].title}" for n in names if n)
-    return "\n".join(lines) + f"\n\nVariants: {what}.\n"
+def preset_sha256(name: str) -> str:
+    from bqlmj.config import preset_path
+
+    return hashlib.sha256(preset_path(name).read_bytes()).hexdigest()
 
 
-def summary(task: str, results: dict, names: list[str], smoke: bool) -> list[str]:
-    """One line per claim: its verdict and shift on the base model, on how many variants the
-    shift points the paper's way (and its 95% interval excludes 0 that way), and the
-    variants whose verdict differs from the base's."""
-    out = []
-    for i, (c, r) in enumerate(zip(task_claims(task), results[(task, "")])):
-        if smoke:
-            out.append(f"- {r['claim']}: {claims.SMOKE}")
-            continue
-        sign = -1.0 if c.direction == "lower" else 1.0
-        rows = [results[(task, v)][i] for v in names[1:]]
-        way = sum(sign * x["effect"] > 0 for x in rows)
-        sure = sum(sign * x["ci"][0] > 0 if sign > 0 else sign * x["ci"][1] > 0 for x in rows)
-        changed = [f"`{v}` ({x['verdict']})" for v, x in zip(names[1:], rows) if x["verdict"] != r["verdict"]]
-        tail = "the verdict is the same on every variant" if not changed else "it differs on " + ", ".join(changed)
-        z, p = pooled(rows, sign)
-        out.append(
-            f"- {r['claim']}: **{r['verdict']}** on the base model (shift {fmt(r['effect'], 3)} "
-            f"[{fmt(r['ci'][0], 3)}, {fmt(r['ci'][1], 3)}]); on the {len(rows)} variants the shift points the "
-            f"paper's way on {way}, with its interval clear of 0 on {sure}; pooled over them Z = {fmt(z, 3)}, "
-            f"one-sided p = {fmt(p, 2)} ({CAVEAT}); {tail}."
+def cell_lines(rows: list[dict], study: Study) -> list[str]:
+    lines = [
+        "| claim | variant | runs base, variant (A; B) | e base [interval] | e variant [interval] | "
+        "Delta e [interval] | verdict | power | MDE |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        n = r["n"]
+        lines.append(
+            f"| {r['id']} | {r['variant']} | {n[0]}, {n[2]}; {n[1]}, {n[3]} | {fmt(r['e_base'], 3)} "
+            f"[{fmt(r['ci_base'][0], 3)}, {fmt(r['ci_base'][1], 3)}] | {fmt(r['e_changed'], 3)} "
+            f"[{fmt(r['ci_changed'][0], 3)}, {fmt(r['ci_changed'][1], 3)}] | {fmt(r['delta'], 3)} "
+            f"[{fmt(r['ci'][0], 3)}, {fmt(r['ci'][1], 3)}] | **{r['verdict']}** | {fmt(r['power'], 2)} | "
+            f"{fmt(r['mde'], 3)} |"
         )
+    return lines
+
+
+def matrix_lines(rows: list[dict], study: Study) -> list[str]:
+    """Claims x variants at a glance: the verdict's code and Delta e."""
+    out = []
+    for task in dict.fromkeys(r["task"] for r in rows):
+        vs = list(dict.fromkeys(r["variant"] for r in rows if r["task"] == task))
+        out += [f"| {task} | " + " | ".join(vs) + " |", "|---|" + "---|" * len(vs)]
+        for cid in dict.fromkeys(r["id"] for r in rows if r["task"] == task):
+            got = {r["variant"]: r for r in rows if r["id"] == cid}
+            out.append(
+                f"| {cid} | "
+                + " | ".join(f"**{CODE[got[v]['verdict']]}** {fmt(got[v]['delta'], 2)}" if v in got else "" for v in vs)
+                + " |"
+            )
+        out.append("")
     return out
 
 
-CAVEAT = "a summary, not a test: the variants share their learners' seeds, so they are not independent"
-POWER_START, POWER_END = "<!-- power:start -->", "<!-- power:end -->"
-
-
-def power_section(rows: list[dict], plan) -> str:
-    """Each cell's power and minimal detectable effect (raw units) under the plan's alpha and
-    power, Bonferroni over the task's claims on a variant, from its 95% Hodges-Lehmann interval:
-    se = width / (2 * 1.96), MDE = (z_(alpha/2m) + z_power) se, power against the paper's mean
-    difference Phi(|paper| / se - z). An approximation from the committed intervals."""
-    from scipy.stats import norm
-
-    paper = {c.text(): c.paper_effect for c in plan.claims if c.family in ("table4", "table6")}
-    out = [
-        POWER_START,
-        "## Power and minimal detectable effect per cell\n",
-        f"Under the plan (`analysis/plan.toml`, sha256 `{plan.sha256[:16]}…`): alpha {plan.test['alpha']} "
-        f"Bonferroni over the task's claims on each variant, power {plan.test['power']}, from each cell's 95% "
-        "interval (se = width / 3.92): an approximation, since these runs were made before the plan. "
-        "MDE: the least shift (raw units) these runs detect with that power; power: against the paper's "
-        "mean difference. `n/a`: a zero-width interval (both at a bound).\n",
-        "| task | variant | claim | paper | MDE | power |",
-        "|---|---|---|---|---|---|",
-    ]
-    for task in TASKS:
-        mine = [r for r in rows if r["task"] == task]
-        m = len(task_claims(task))
-        z = norm.ppf(1 - plan.test["alpha"] / (2 * m))
-        for r in mine:
-            se = (float(r["ci_high"]) - float(r["ci_low"])) / (2 * 1.96)
-            pe = paper.get(r["claim"])
-            ok = se > 0 and math.isfinite(se)
-            mde = (z + norm.ppf(plan.test["power"])) * se if ok else float("nan")
-            pw = float(norm.cdf(abs(pe) / se - z)) if ok and pe is not None else float("nan")
-            out.append(f"| {task} | {r['variant']} | {r['claim']} | {fmt(pe)} | {fmt(mde, 3)} | {fmt(pw, 2)} |")
-    return "\n".join(out + ["", POWER_END])
-
-
-def pooled(rows: list[dict], sign: float) -> tuple[float, float]:
-    """Stouffer's combination of the variants' one-sided Mann-Whitney p-values in the claim's
-    direction: Z = sum(z_i) / sqrt(k). The variants' runs share their learners' seeds, so
-    they are not independent samples: read p as a summary, not a test of its own."""
-    from scipy.stats import norm
-
-    zs = []
-    for x in rows:
-        if not np.isfinite(x["p"]) or x["verdict"] == "not testable here":  # both at a bound: no evidence
-            continue
-        toward = sign * x["effect"] > 0 or (x["effect"] == 0 and sign * x["mean_diff"] > 0)
-        one = x["p"] / 2 if toward else 1 - x["p"] / 2
-        zs.append(float(norm.isf(min(max(one, 1e-300), 1 - 1e-16))))
-    if not zs:
-        return float("nan"), float("nan")
-    z = sum(zs) / math.sqrt(len(zs))
-    return z, float(norm.sf(z))
-
-
-def figure(task: str, results: dict, names: list[str], path: Path) -> None:
-    """Each claim's shift (with its 95% CI) against the perturbation's size, one panel per axis."""
+def figure(rows: list[dict], path: Path) -> None:
+    """Per claim, e with its interval on the base and on each variant: a claim whose effect survives
+    keeps its bars above 0 and level with the base's."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    spec = tasks.get(task)
-    axes = list(dict.fromkeys(spec.variants[v].axis for v in names if v))
-    main = tasks.get(task).metrics[0]  # LE for the mountain car, trials for the cart-pole
-    picked = [i for i, c in enumerate(task_claims(task)) if c.metric == main]
-    cols = min(4, len(axes))
-    rows = -(-len(axes) // cols)
-    fig, panels = plt.subplots(rows, cols, figsize=(3.4 * cols, 3.0 * rows), sharey=True, squeeze=False)
-    for ax in panels.flat[len(axes) :]:
+    ids = list(dict.fromkeys(r["id"] for r in rows))
+    cols = min(3, len(ids))
+    nrow = -(-len(ids) // cols)
+    fig, panels = plt.subplots(nrow, cols, figsize=(3.6 * cols, 2.9 * nrow), squeeze=False)
+    for ax in panels.flat[len(ids) :]:
         ax.set_visible(False)
-    for ax, axis in zip(panels.flat, axes):
-        vs = [""] + [v for v in names if v and spec.variants[v].axis == axis]
-        sizes = [0.0] + [spec.variants[v].size for v in vs[1:]]
-        for j, i in enumerate(picked):
-            eff = np.array([results[(task, v)][i]["effect"] for v in vs], dtype=float)
-            lo = np.array([results[(task, v)][i]["ci"][0] for v in vs], dtype=float)
-            hi = np.array([results[(task, v)][i]["ci"][1] for v in vs], dtype=float)
-            order = np.argsort(sizes)
-            x = np.array(sizes)[order] + 0.01 * (j - len(picked) / 2) * (max(sizes) - min(sizes) or 1)
-            ax.errorbar(
-                x,
-                eff[order],
-                yerr=[eff[order] - lo[order], hi[order] - eff[order]],
-                marker="o",
-                ms=3,
-                capsize=2,
-                label=task_claims(task)[i].a,
-            )
+    for ax, cid in zip(panels.flat, ids):
+        mine = [r for r in rows if r["id"] == cid]
+        names = ["base", *(r["variant"] for r in mine)]
+        e = [mine[0]["e_base"], *(r["e_changed"] for r in mine)]
+        ci = [mine[0]["ci_base"], *(r["ci_changed"] for r in mine)]
+        x = np.arange(len(names))
+        for i, (ei, (lo, hi)) in enumerate(zip(e, ci)):
+            colour = "black" if i == 0 else "C0" if mine[i - 1]["verdict"] in ("unchanged", SMOKE) else "C3"
+            if np.isfinite(ei):
+                ax.errorbar([i], [ei], yerr=[[ei - lo], [hi - ei]], fmt="o", ms=4, capsize=3, color=colour)
         ax.axhline(0.0, color="k", lw=0.6)
-        ax.set_title(axis, fontsize=9)
-        ax.set_xticks(sizes, ["paper's"] + vs[1:], fontsize=7, rotation=20)
+        if np.isfinite(e[0]):
+            ax.axhline(e[0], color="0.6", lw=0.6, ls="--")
+        ax.set_xticks(x, names, fontsize=7, rotation=25)
+        ax.set_title(cid, fontsize=9)
+        ax.tick_params(axis="y", labelsize=7)
     for row in panels:
-        row[0].set_ylabel(f"shift of {main} [95% CI]\nbq- minus its base", fontsize=8)
-    panels.flat[0].legend(fontsize=7)
+        row[0].set_ylabel("e (share of the gap closed)", fontsize=8)
+    fig.suptitle("e on the base and on each variant [interval at 1 - 0.05/m]; red: not unchanged", fontsize=9)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def cost(ctx: Context, store: Store, workers: int) -> str:
-    """Per task and variant: runs, mean seconds per run, their sum; and the full grid's cost
-    (from the runs' own times, so a report regenerated from the journal keeps them)."""
+def report(study: Study, rows: list[dict], drifts: list[dict], made: dict, argv, frozen, quick: bool) -> str:
+    base = study.base_plan
+    test = study.test
+    decided = [r for r in rows if r["verdict"] not in ("inconclusive", "not testable here", SMOKE)]
+    powered = [r for r in rows if np.isfinite(r["power"]) and r["power"] >= test["power"]]
+    families = ", ".join(f"{t} {study.m(t)}" for t in study.variants)
+    tally = {v: sum(r["verdict"] == v for r in rows) for v in CHANGE_VERDICTS if any(r["verdict"] == v for r in rows)}
+    head = (
+        f"**Smoke test (`--quick`)**: {QUICK['runs']} runs per arm, small budgets, a few cells; every verdict reads "
+        f"`{SMOKE}`. Not evidence.\n"
+        if quick
+        else "**The variant study under its plan**: claims, variants, families, rule and runs per cell were "
+        "committed before these runs.\n"
+    )
     lines = [
-        "| task | variant | runs | mean s / run | core-s | full grid at the paper's run counts, core-s |",
-        "|---|---|---|---|---|---|",
+        "# Do the backward-Q claims survive MuJoCo's physics variants?\n",
+        head,
+        f"Plan `{study.path.name}` sha256 `{study.sha256}`, "
+        + (f"frozen in commit `{frozen}`." if frozen else "**not committed as it is** (not frozen).")
+        + "  ",
+        f"Base: plan v3 (`{base.path.name}` sha256 `{base.sha256[:16]}…`), its confirmatory run on "
+        f"`{study.doc['physics']}` (`analysis/{study.doc['base']}/`); preset `{base.doc['preset']}` "
+        f"(sha256 `{preset_sha256(base.doc['preset'])[:16]}…`); seed {base.seed} (plan v3's): run k of every "
+        "cell uses SeedSequence(seed, spawn_key=(k,)) on the base and on every variant, so they pair.  ",
+        f"Command: `python -m analysis.robustness {' '.join(argv)}`  ",
+        f"Runs made {made['parts'][0]['start']} to {made['parts'][-1]['end']}: {made['runs_made']} runs in "
+        f"{made['wall_s']} s wall over {len(made['parts'])} part(s) on {platform.machine()}, {os.cpu_count()} "
+        f"cores, Python {platform.python_version()}; load average {', '.join(str(p['load']) for p in made['parts'])} "
+        f"at the parts' ends; workers {', '.join(str(p['workers']) for p in made['parts'])}.\n",
+        "## Verdicts\n",
+        f"{len(rows)} cells (claim x variant): {tally}. Decided: {len(decided)}. Power >= {test['power']} "
+        f'against "the base effect vanished": {len(powered)} of {len(rows)}.\n',
+        "How to read: e is plan v3's effect, the share of the baseline's gap to the metric's best value that "
+        "the backward-Q method closes. Delta e = e_variant - e_base, from one paired bootstrap (each arm's run "
+        "indices drawn once for base and variant; the base's extra runs apart), every interval estimate ± z · "
+        f"sd at 1 - {test['alpha']}/m, m the task's claims on a variant ({families}). "
+        f"Verdicts (`stats.confirmatory.change_verdict`, in this order): reversed (Delta e < 0 shown, the "
+        f"base's e > 0 shown, the variant's e < 0 shown); vanished (Delta e < 0 shown, the base's e > 0 shown, "
+        f"the variant's inside ±{test['margin']} and not above 0); unchanged (Delta e inside ±{test['margin']}); "
+        "weakened (Delta e < 0 shown); strengthened (Delta e > 0 shown); inconclusive. Power: Pr(Delta e's "
+        "interval excludes 0 below) if the base effect vanished, Phi(e_base / sd - z), at this cell's own sd "
+        f"of Delta e; MDE: the least |Delta e| detected with power {test['power']}, (z + z_power) · sd.\n",
+        *matrix_lines(rows, study),
+        "Codes: **=** unchanged, **-** weakened, **0** vanished, **R** reversed, **+** strengthened, **?** "
+        "inconclusive, **T** not testable here.\n",
+        "![e on the base and on each variant](robustness.png)\n",
+        "## Every cell\n",
+        *cell_lines(rows, study),
+        "",
+        "Variants: "
+        + "; ".join(f"`{v}`: {tasks.get(t).variants[v].title}" for t, vs in study.variants.items() for v in vs)
+        + ".\n",
     ]
-    total = 0.0
-    for t in TASKS:
-        for v in variant_names(t, ctx.physics):
-            cs = list(dict.fromkeys(cells(ctx, t, v)))
-            times = np.array([r["time_s"] for c in cs for r in store.rows(c)])
-            full = times.mean() * PAPER_RUNS[t] * len(cs)
-            total += full
-            lines.append(
-                f"| {t} | {label(t, v)} | {times.size} | {fmt(times.mean(), 3)} | {times.sum():.0f} | {full:.0f} |"
-            )
-    return (
-        "\n".join(lines) + f"\n\nThe full grid at the paper's run counts (100 mountain car, 50 cart-pole runs "
-        f"per cell): about **{total:.0f} core-seconds, {total / workers / 3600:.1f} h on {workers} workers** "
-        "of this machine (mean time per run here times the paper's runs; run time grows with the trials a "
-        "run needs).\n"
-    )
+    lines += drift_lines(drifts)
+    return "\n".join(lines) + "\n"
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m analysis.robustness", description=__doc__.split("\n\n")[0])
-    ap.add_argument(
-        "--physics",
-        choices=("mujoco-native", "mujoco"),
-        default="mujoco-native",
-        help="the MuJoCo physics the variants run on (default: %(default)s)",
-    )
-    session_arguments(ap, "robustness")
-    ap.add_argument(
-        "--runs",
-        nargs="*",
-        default=[],
-        metavar="TASK=N",
-        help="runs per cell for a task, over --runs-fraction (e.g. mountaincar=100)",
-    )
-    args = ap.parse_args(argv)
-    try:
-        task_runs = tuple((t, int(n)) for t, n in (item.split("=") for item in args.runs))
-        ok = all(t in TASKS and 2 <= n <= 10_000 for t, n in task_runs)
-    except ValueError:
-        ok = False
-    if not ok:
-        print(
-            f"analysis.robustness: error: --runs takes TASK=N, TASK one of {', '.join(TASKS)} and N in 2..10000",
-            file=sys.stderr,
-        )
-        return 2
-    if not check_session(args, "analysis.robustness"):
-        return 2
-    ctx = Context(
-        physics=args.physics,
-        quick=args.quick,
-        workers=args.workers,
-        out=args.out,
-        seed=args.seed,
-        executor=args.executor,
-        ray_address=args.ray_address,
-        runs_fraction=args.runs_fraction,
-        preset=args.preset,
-        task_runs=task_runs,
-    )
-    store = open_store(ctx, args)
-    t0 = time.perf_counter()
-    try:
-        with Executor(args.workers, args.executor, args.ray_address) as store.executor:
-            for t in TASKS:
-                for v in variant_names(t, ctx.physics):
-                    store.ensure(cells(ctx, t, v), label=f"{t} {label(t, v)}")
-    except KeyboardInterrupt:
-        print(
-            f"analysis.robustness: interrupted; {len(store.results)} finished runs are in {store.journal}; "
-            "continue with the same options and --resume",
-            file=sys.stderr,
-        )
-        return 130
-    results = evaluate(ctx, store)
-    drifts = drift(args.quick, args.seed)
-    wall = time.perf_counter() - t0
-    write(args, argv, ctx, store, results, drifts, wall)
-    print(f"report: {args.out / 'robustness.md'} ({wall:.0f} s)")
-    return 0
-
-
-def write(args, argv, ctx, store, results, drifts, wall) -> None:
-    rows = [
-        {
-            "task": t,
-            "variant": label(t, v),
-            **{k: r[k] for k in ("claim", "effect", "mean_diff", "p", "p_holm", "verdict")},
-            "ci_low": r["ci"][0],
-            "ci_high": r["ci"][1],
-            "runs": r["n"][0],
-        }
-        for (t, v), rs in results.items()
-        for r in rs
-    ]
-    write_csv(args.out / "robustness.csv", rows)
-    write_csv(args.out / "drift.csv", drifts)
-    runs = {t: ctx.runs(t) for t in TASKS}
-    head = [
-        "# Do the backward-Q claims survive real physics?\n",
-        *(
-            [
-                f"**Smoke test (`--quick`): a few runs per cell and small budgets. It shows that every variant and "
-                f"claim runs end to end; it is not evidence, and every verdict reads `{claims.SMOKE}`.**\n"
-            ]
-            if args.quick
-            else []
-        ),
-        f"Command: `python -m analysis.robustness {' '.join(argv if argv is not None else sys.argv[1:])}`  ",
-        f"Date: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; machine: {platform.machine()}, "
-        f"{os.cpu_count()} cores, Python {platform.python_version()}; workers {args.workers}; wall time "
-        f"{wall:.0f} s ({store.wall:.0f} s running {len(store.results) - store.resumed} runs"
-        f"{f', {store.resumed} more from the journal' if store.resumed else ''}); load average before: "
-        f"{os.getloadavg()[0]:.2f}.  ",
-        f"Physics `{ctx.physics}`; preset `{ctx.preset}`; runs per cell: {runs} (the paper's: "
-        f"{PAPER_RUNS['mountaincar']} and {PAPER_RUNS['cartpole']}); seed {ctx.seed}, run k of every cell uses "
-        "SeedSequence(seed, spawn_key=(k,)) on every variant, so a variant's runs pair with the base's.\n",
-        "Effect: the Hodges-Lehmann shift of the `bq-` method against its base (negative: fewer steps or "
-        "trials), its 95% interval; verdict codes **R** replicated, **N** not replicated, **I** inconclusive, "
-        "**T** not testable here (both at a bound), by the rule of `analysis/stats.py`, Holm-adjusted over "
-        "the task's claims on each variant. Table 2's claims (cliff walking) have no physics, so no variant "
-        "applies to them: their verdicts are those of REPRODUCTION.md.\n",
-    ]
-    parts = []
-    for t in TASKS:
-        names = variant_names(t, ctx.physics)
-        figure(t, results, names, args.out / f"robustness_{t}.png")
-        parts += [
-            f"## {tasks.get(t).title}: Table {4 if t == 'mountaincar' else 6}'s claims\n",
-            "\n".join(summary(t, results, names, args.quick)) + "\n",
-            matrix(t, results, names, args.quick),
-            f"![effect against perturbation size](robustness_{t}.png)\n",
-        ]
-    dr = [
+def drift_lines(drifts: list[dict]) -> list[str]:
+    out = [
         "## How far the finer integrations drift from the paper's Euler (cart-pole)\n",
         "Per step: from random states within the failure bounds (|x| <= 2.4 m, |theta| <= 12 deg, velocities "
         "in [-2, 2]) and a random action, |delta theta| (rad) after one 0.02 s step against the paper's explicit "
@@ -483,20 +710,173 @@ def write(args, argv, ctx, store, results, drifts, wall) -> None:
         "|---|---|---|---|---|",
     ]
     for r in drifts:
-        dr.append(
+        out.append(
             f"| {r['integration']} | {fmt(r['step_dtheta_paper_median'], 3)}, {fmt(r['step_dtheta_paper_max'], 3)}"
             f" | {fmt(r['step_dtheta_ref_median'], 3)}, {fmt(r['step_dtheta_ref_max'], 3)} | "
             f"{fmt(r['trial_fail_differs_from_paper'], 3)} / {fmt(r['trial_fail_differs_from_ref'], 3)} | "
             f"{fmt(r['trial_mean_fail_step'], 4)} |"
         )
-    cost_text = ["## Cost\n", cost(ctx, store, args.workers)]
-    from analysis.plan import load as load_plan
+    return out + [""]
 
-    power = [
-        power_section([{**r, "ci_low": str(r["ci_low"]), "ci_high": str(r["ci_high"])} for r in rows], load_plan()),
-        "",
-    ]
-    atomic(args.out / "robustness.md", "\n".join(head + parts + power + dr + [""] + cost_text))
+
+# --- the command line -----------------------------------------------------------------------------
+
+
+def main(argv=None) -> int:
+    """The command line: 0 done, 2 for a bad input, 1 if a file cannot be written, 130 when
+    interrupted (the journal keeps every finished run)."""
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        return _main(argv)
+    except OSError as e:
+        where = f"{e.filename}: " if e.filename else ""
+        print(
+            f"analysis.robustness: error: {where}{e.strerror or e} (the journal keeps every finished run)",
+            file=sys.stderr,
+        )
+        return 1
+
+
+def _main(argv) -> int:
+    prog = "analysis.robustness"
+    ap = argparse.ArgumentParser(prog=f"python -m {prog}", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--plan", type=Path, default=PLAN, help="the study's plan (default: analysis/robustness.toml)")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="where the report goes (default: analysis/report/robustness; --design: robustness-design/; "
+        "--quick: robustness-quick/)",
+    )
+    ap.add_argument(
+        "--design",
+        action="store_true",
+        help="set the runs per cell (the cost pilot and the allocator): design.json and the [runs] table",
+    )
+    ap.add_argument("--quick", action="store_true", help="a smoke test: a few cells and runs, into scratch")
+    execution_arguments(ap, seed=False)  # plan v3's seed pairs the runs with the base's
+    ap.add_argument("--resume", action="store_true", help="keep the runs journaled in --out by an interrupted run")
+    ap.add_argument("--force", action="store_true", help="start anew in an --out that holds a run")
+    ap.add_argument(
+        "--allow-unfrozen", action="store_true", help="run under a plan that is not committed as it is (labelled so)"
+    )
+    args = ap.parse_args(argv)
+    try:
+        study = load(args.plan)
+    except ValueError as e:
+        print(f"{prog}: error: {e}", file=sys.stderr)
+        return 2
+    mode = "design" if args.design else "quick" if args.quick else "study"
+    args.out = args.out or {"design": Path("robustness-design"), "quick": Path("robustness-quick")}.get(mode, OUT)
+    if args.workers < 1:
+        print(f"{prog}: error: --workers must be >= 1", file=sys.stderr)
+        return 2
+    frozen = study.frozen_in()
+    if mode == "study":
+        if (
+            not study.runs
+            or set(study.runs) != {c.id for c in study.claims}
+            or any(set(study.runs[c.id]) != set(study.variants[c.task]) for c in study.claims)
+        ):
+            print(f"{prog}: error: {args.plan} has no [runs] for every cell: run --design first", file=sys.stderr)
+            return 2
+        if not frozen and not args.allow_unfrozen:
+            print(
+                f"{prog}: error: {args.plan} is not committed as it is: freeze it in a commit first "
+                "(or --allow-unfrozen)",
+                file=sys.stderr,
+            )
+            return 2
+    stamp = args.out / "plan.sha256"
+    made_by = study.sha256 if mode != "design" else f"pilot-seed-{study.test['pilot_seed']}"
+    if args.resume and (not stamp.exists() or stamp.read_text().strip() != made_by):
+        was = stamp.read_text().strip()[:16] if stamp.exists() else "none"
+        print(
+            f"{prog}: error: --resume: the runs in {args.out} were made under plan {was}, not {made_by[:16]}: "
+            "a changed plan starts anew in another --out",
+            file=sys.stderr,
+        )
+        return 2
+    if not (check_executor(args, prog) and check_out(args, prog)):
+        return 2
+    atomic(stamp, made_by + "\n")
+    seed = study.test["pilot_seed"] if mode == "design" else None
+    ctx = context(study, quick=mode == "quick", seed=seed, workers=args.workers)
+    ctx.out = args.out
+    try:
+        store = open_store(ctx, args)
+    except ValueError as e:
+        print(f"{prog}: error: --resume: {e}", file=sys.stderr)
+        return 2
+    store.curves, store.compact = False, True
+    base = None
+    if mode != "quick":
+        try:
+            base = base_store(study, context(study))
+        except (OSError, ValueError) as e:
+            print(f"{prog}: error: the base's journal in {study.base_dir}: {e}", file=sys.stderr)
+            return 2
+        if mode == "study":
+            store.borrow(base)
+    timing = args.out / "session.json"  # every part of the campaign: when, how long, at what load
+    parts = json.loads(timing.read_text())["parts"] if args.resume and timing.exists() else []
+    t0, before = time.perf_counter(), len(store.results)
+    here = {"start": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "ended": "running (cut)"}
+    parts.append(here)  # on record from the start: a part killed before its end still shows
+
+    def part(ended: str) -> dict:
+        made = len(store.results) - before
+        here.update(
+            end=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+            ended=ended,
+            runs_made=made,
+            wall_s=round(time.perf_counter() - t0),
+            load=round(os.getloadavg()[0], 1),
+            workers=args.workers,
+        )
+        if ended != "running (cut)" and not made and len(parts) > 1:
+            parts.remove(here)  # a report regenerated from a finished journal adds no part
+        doc = {
+            "parts": parts,
+            "runs_made": sum(p.get("runs_made", 0) for p in parts),
+            "wall_s": sum(p.get("wall_s", 0) for p in parts),
+        }
+        dump_json(timing, doc)
+        return doc
+
+    part("running (cut)")
+    cells = pilot_cells(study, ctx) if mode == "design" else needed(study, ctx, mode == "quick")
+    try:
+        with Executor(args.workers, args.executor, args.ray_address) as store.executor:
+            store.ensure(cells, label=f"{mode} runs")
+    except KeyboardInterrupt:
+        part("interrupted")
+        print(
+            f"{prog}: interrupted; {len(store.results) - len(store.borrowed)} finished runs are in "
+            f"{store.journal}(.gz); continue with the same options and --resume",
+            file=sys.stderr,
+        )
+        return 130
+    made = part("finished")
+    if mode == "design":
+        d = design(study, base, pilot_factors(study, store, ctx), context(study))
+        dump_json(args.out / "design.json", d)
+        atomic(args.out / "runs.toml", runs_table(d) + "\n")
+        cut = [c for c in d["cells"] if c["limit"] == "budget"]
+        print(
+            f"design: {args.out / 'design.json'}; [runs] in {args.out / 'runs.toml'}; {len(cut)} of "
+            f"{len(d['cells'])} cells cut; {d['base_cpu_seconds'] + d['variant_cpu_seconds']:.0f} of "
+            f"{d['budget_cpu_seconds']:.0f} CPU-s"
+        )
+        return 0
+    rows = decide(study, ctx, store, mode == "quick")
+    drifts = drift(mode == "quick")
+    write_csv(args.out / "robustness.csv", [flat_row(r) for r in rows])
+    write_csv(args.out / "drift.csv", drifts)
+    figure(rows, args.out / "robustness.png")
+    atomic(args.out / "robustness.md", report(study, rows, drifts, made, argv, frozen, mode == "quick"))
+    print(f"report: {args.out / 'robustness.md'}")
+    return 0
 
 
 if __name__ == "__main__":

@@ -165,15 +165,3 @@ def test_a_cell_asked_for_with_more_runs_reuses_the_runs_it_has():
     store.ensure([ctx.cell("cliffwalk", "q", runs=5)])  # run k depends on seed and k alone
     assert store.executor.ran == [0, 1, 2, 3, 4]
     assert list(store.metric(ctx.cell("cliffwalk", "q", runs=5), "LE")) == [0, 1, 2, 3, 4]
-
-
-def test_pooled_evidence_over_variants_points_the_way_of_the_shifts():
-    from analysis.robustness import pooled
-
-    row = lambda effect, p: {"effect": effect, "mean_diff": effect, "p": p, "verdict": "inconclusive"}  # noqa: E731
-    z, p = pooled([row(-5.0, 0.1)] * 4, sign=-1.0)  # four shifts the claimed (lower) way, each p = 0.1
-    assert abs(z - 2 * 1.6448536) < 1e-6 and abs(p - 0.0005) < 1e-4  # Stouffer: 4 x z(0.05) / 2
-    z2, _ = pooled([row(5.0, 0.1)] * 4, sign=-1.0)
-    assert abs(z2 + z) < 1e-9
-    assert np.isnan(pooled([{**row(0.0, 1.0), "verdict": "not testable here"}], -1.0)[0])  # bounds carry no evidence
-    assert pooled([row(0.0, 1.0)], -1.0)[0] == 0.0

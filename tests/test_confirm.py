@@ -369,18 +369,6 @@ def test_the_readme_findings_are_what_the_committed_reports_give():
     assert readme_block() == block(), "run python -m analysis.findings --write after a new confirmatory run"
 
 
-def test_robustness_power_section_from_an_interval():
-    from analysis.robustness import power_section
-
-    plan = planmod.load()
-    claim = next(c for c in plan.claims if c.id == "t6-bq-q-trials")
-    row = {"task": "cartpole", "variant": "base", "claim": claim.text(), "ci_low": "-1.96", "ci_high": "1.96"}
-    text = power_section([row], plan)
-    z = norm.ppf(1 - 0.05 / 6) + norm.ppf(0.9)  # Bonferroni over the cart-pole's 3 claims; se = 1
-    power_ = norm.cdf(abs(claim.paper_effect) - norm.ppf(1 - 0.05 / 6))
-    assert f"| {z:.3g} | {power_:.2g} |" in text
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("tool", ["analysis.reproduce", "analysis.robustness"])
 def test_a_second_session_into_a_folder_with_runs_is_refused(tmp_path, tool):

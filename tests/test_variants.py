@@ -421,25 +421,37 @@ def test_reproduce_takes_a_variant_for_the_tasks_that_have_it(tmp_path):
 
 
 @pytest.mark.slow
-def test_robustness_quick_end_to_end(tmp_path):
+def test_robustness_quick_end_to_end_and_resumed_from_its_compact_journal(tmp_path):
+    """The variant study's smoke test writes its report, figure and drift table; resumed from its
+    committed files alone (the compact journal, as a fresh clone has it) it makes no run and writes
+    the same table."""
     out = tmp_path / "rob"
-    r = subprocess.run(
-        [sys.executable, "-m", "analysis.robustness", "--quick", "--out", str(out)],
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
+
+    def run(*extra):
+        return subprocess.run(
+            [sys.executable, "-m", "analysis.robustness", "--quick", "--out", str(out), *extra],
+            capture_output=True,
+            text=True,
+            timeout=900,
+        )
+
+    r = run()
     assert r.returncode == 0, r.stderr[-2000:]
     text = (out / "robustness.md").read_text()
-    assert "Smoke test" in text
-    rows = (out / "robustness.csv").read_text().splitlines()
-    n = sum((1 + len(tasks.get(t).variants)) * k for t, k in (("mountaincar", 18), ("cartpole", 3)))
-    assert len(rows) == 1 + n
-    for t in ("mountaincar", "cartpole"):
-        assert (out / f"robustness_{t}.png").stat().st_size > 10_000
-        for v in tasks.get(t).variants:
-            assert f"| {v} " in text or f" {v} |" in text
+    assert "Smoke test" in text and "| t6-bq-q-trials | friction |" in text
+    with open(out / "robustness.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [(x["id"], x["variant"]) for x in rows] == [("t4-bq-q-LE", "rolling-0.003"), ("t6-bq-q-trials", "friction")]
+    assert all(x["verdict"] == "smoke" for x in rows)
+    assert (out / "robustness.png").stat().st_size > 10_000
     with open(out / "drift.csv") as f:
-        drift = {r["integration"]: float(r["step_dtheta_ref_max"]) for r in csv.DictReader(f)}
+        drift = {x["integration"]: float(x["step_dtheta_ref_max"]) for x in csv.DictReader(f)}
     # against the ODE: RK4 < ten sub-steps < MuJoCo's Euler
     assert drift["rk4"] < drift["substeps-10"] < drift["semi-implicit Euler (mj_step, the base)"]
+    before = (out / "robustness.csv").read_text()
+    (out / "runs.jsonl").unlink()
+    r = run("--resume")
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "resuming: 24 finished runs" in r.stderr
+    assert (out / "robustness.csv").read_text() == before
+    assert not (out / "runs.jsonl").exists() or not (out / "runs.jsonl").read_text()  # no run made again
