@@ -455,8 +455,8 @@ def runs_table(d: dict) -> str:
 def ode_step(state, action, p, n):
     """The reference: Eqs. (14), (16) as an ODE, integrated by classical RK4 in n sub-steps
     of the 0.02 s control step (``cartpole.accelerations``, the force held)."""
-    h = p[cartpole.DT] / n
-    force = p[cartpole.F0 + action]
+    h = p.dt / n
+    force = p.forces[action]
     s = state.copy()
     k = np.empty((4, 4))
     for _ in range(n):
@@ -478,7 +478,7 @@ def integrators() -> dict:
     """name -> (step(state, action) -> terminated), for the drift table."""
     from bqlmj.tasks import backend
 
-    p = cartpole.CartPoleParams().as_array()
+    p = cartpole.CartPoleParams().constants()
 
     def native(variant: str):
         b = backend("cartpole", "mujoco-native", cartpole.CartPoleParams(), integrator="semi-implicit", variant=variant)

@@ -43,7 +43,7 @@ import glob
 import sys
 import os
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import mujoco
 import numba
@@ -269,7 +269,7 @@ class Extras(NamedTuple):
 class MjStep(NamedTuple):
     """What a compiled MuJoCo step carries (a MuJoCo backend's ``p``)."""
 
-    params: np.ndarray  # the task's constants (its params' ``as_array()``)
+    params: Any  # the task's constants (its params' ``constants()``, a NamedTuple)
     joints: tuple  # the task's MuJoCoMap.joints, filled by ``views``
     actuators: tuple  # the task's MuJoCoMap.actuators, filled by ``views``
     ptr: np.ndarray  # the model's and the data's addresses (MODEL, DATA)
@@ -520,7 +520,7 @@ def make(
     variant's model (``text``: the MJCF itself, a randomized variant's draw); the variant
     has been checked against them by ``tasks.backend``."""
     v = spec.variants[variant] if variant else None
-    arr = params.as_array()
+    arr = params.constants()
     timer_off()
     model = load_model(spec, variant_model(spec, model_file, variant), model_timestep(spec, variant, params), text)
     data = mujoco.MjData(model)

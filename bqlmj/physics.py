@@ -52,7 +52,7 @@ class Backend:
     physics: str
     step_fn: Callable  # numba dispatcher: (state, action, p) -> (reward, terminated)
     p: Any  # what step_fn takes as its third argument
-    params: np.ndarray  # the task's constants, as the task module's as_array()
+    params: Any  # the task's constants, its params' ``constants()`` (a NamedTuple read by name)
     model_data: Any = None  # MuJoCo's (model, data) (p owns them too): check() reads the data's warnings
     sense: Callable = true_state  # (state, p) -> what the learner observes
     remake: Callable | None = None  # (seed, run) -> that run's own backend, for a per-run variant

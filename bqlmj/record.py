@@ -161,7 +161,7 @@ class Recorder:
         poses = {b: ([], []) for b in bodies}
         from bqlmj.mujoco_backend import views
 
-        params = self.spec.params().as_array()
+        params = self.spec.params().constants()
         joints, actuators = views(self.spec, data)
         for s in states:
             self.spec.mujoco.set(s, 0, params, joints, actuators)

@@ -7,6 +7,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -282,3 +283,23 @@ def test_a_task_registered_from_outside_runs_under_train(chain, tmp_path, capsys
     assert main(["chain", "--workers", "1", "--out", str(tmp_path / "s"), "--no-record", "--chain-start", "3"]) == 0
     assert all(r["TS"] == N_CHAIN - 3 for r in parse_rows(tmp_path / "s" / "runs.csv"))  # 1 move, then the exit
     assert "LE" in capsys.readouterr().out
+
+
+def test_task_constants_are_read_by_name_in_compiled_code():
+    """No index constants (``G, MC, ... = range(10)``) in the task modules, and no compiled
+    function reads its task's constants ``p`` by position: ``p.gravity``, not ``p[G]``."""
+    import ast
+
+    folder = Path(__file__).resolve().parent.parent / "bqlmj" / "tasks"
+    found = []
+    for path in sorted(folder.glob("*.py")):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Assign) and isinstance(node.value, ast.Call):
+                if getattr(node.value.func, "id", "") == "range":
+                    found.append(f"{path.name}:{node.lineno}: index constants")
+            if isinstance(node, ast.FunctionDef) and any(getattr(d, "id", "") == "hot" for d in node.decorator_list):
+                for sub in ast.walk(node):
+                    if isinstance(sub, ast.Subscript) and getattr(sub.value, "id", "") == "p":
+                        found.append(f"{path.name}:{sub.lineno}: {node.name} reads p by position")
+    assert not found, found

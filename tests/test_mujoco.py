@@ -60,11 +60,11 @@ def test_the_task_writes_and_reads_mujoco_by_joint_and_actuator_name():
         m = mujoco.MjModel.from_xml_string(text)
         d = mujoco.MjData(m)
         state = np.array([0.1, 0.2, 0.3, 0.4])
-        cartpole.mj_set(state, 4, CPP.as_array(), *views(spec, d))
+        cartpole.mj_set(state, 4, CPP.constants(), *views(spec, d))
         assert d.qpos[x_slot] == 0.1 and d.qvel[x_slot] == 0.2 and d.qpos[1 - x_slot] == 0.3
         assert d.ctrl[0] == 10.0
         back = np.zeros(4)
-        cartpole.mj_read(back, views(spec, d)[0], CPP.as_array())
+        cartpole.mj_read(back, views(spec, d)[0], CPP.constants())
         np.testing.assert_array_equal(back, state)
 
 
@@ -89,7 +89,7 @@ def test_cartpole_accelerations_equal_eqs_14_16():
             d.qvel[:] = s[1], s[3]
             d.ctrl[0] = f
             mujoco.mj_forward(m, d)
-            x_acc, theta_acc = cartpole.accelerations(s[2], s[3], f, CPP.as_array())
+            x_acc, theta_acc = cartpole.accelerations(s[2], s[3], f, CPP.constants())
             assert d.qacc[0] == pytest.approx(x_acc, rel=1e-9, abs=1e-12)
             assert d.qacc[1] == pytest.approx(theta_acc, rel=1e-9, abs=1e-12)
 
@@ -102,7 +102,7 @@ def test_mountaincar_hill_acceleration_equals_eq_12():
         for a in range(3):
             d.qpos[0], d.qvel[0], d.ctrl[0] = 3 * x + math.pi / 2, 3 * v, a - 1
             mujoco.mj_forward(m, d)
-            dv = mountaincar.hill_acceleration(x, a, MCP.as_array())
+            dv = mountaincar.hill_acceleration(x, a, MCP.constants())
             assert d.qacc[0] / 3 == pytest.approx(dv, rel=1e-9, abs=1e-15)
 
 
@@ -212,7 +212,7 @@ def test_semi_implicit_reading_equals_mujoco_native():
         np.testing.assert_allclose(s2, s1, rtol=1e-9, atol=1e-12)
         np.testing.assert_allclose(s3, s1, rtol=1e-9, atol=1e-12)
         # By hand: velocities as Eqs. (14), (16); positions from the new velocities.
-        x_acc, th_acc = cartpole.accelerations(s[2], s[3], cartpole.FORCES[a], CPP.as_array())
+        x_acc, th_acc = cartpole.accelerations(s[2], s[3], cartpole.FORCES[a], CPP.constants())
         v, w = s[1] + 0.02 * x_acc, s[3] + 0.02 * th_acc
         np.testing.assert_allclose(s1, [s[0] + 0.02 * v, v, s[2] + 0.02 * w, w], rtol=1e-12, atol=1e-15)
         assert s1[0] != s4[0] or s[1] == v

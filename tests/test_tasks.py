@@ -10,8 +10,8 @@ from gymnasium.utils.env_checker import check_env
 import bqlmj  # noqa: F401 -- registers the ids
 from bqlmj.tasks import cartpole, cliffwalk, mountaincar
 
-CP = cartpole.CartPoleParams().as_array()
-MC = mountaincar.MountainCarParams().as_array()
+CP = cartpole.CartPoleParams().constants()
+MC = mountaincar.MountainCarParams().constants()
 
 
 # --- cart-pole, Eqs. (13)-(16) ---------------------------------------------------------

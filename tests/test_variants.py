@@ -83,14 +83,14 @@ def test_a_stale_variant_file_is_reported(tmp_path, monkeypatch):
 )
 def test_parameter_variants_are_eqs_14_16_at_their_parameters(name, field, factor):
     m, d = model_of("cartpole", name)
-    p = CPP.as_array()
-    q = dataclasses.replace(CPP, **{field: getattr(CPP, field) * factor}).as_array()
+    p = CPP.constants()
+    q = dataclasses.replace(CPP, **{field: getattr(CPP, field) * factor}).constants()
     rng = np.random.default_rng(1)
     for _ in range(100):
         s = rng.uniform([-2, -2, -0.2, -2], [2, 2, 0.2, 2])
         a = int(rng.integers(5))
         acc = forward(m, d, s, a, p)
-        np.testing.assert_allclose(acc, cp.accelerations(s[2], s[3], p[cp.F0 + a], q), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(acc, cp.accelerations(s[2], s[3], p.forces[a], q), rtol=0, atol=1e-12)
     # The direction the physics says, from rest at theta = 0.1 rad with no force:
     base = cp.accelerations(0.1, 0.0, 0.0, p)[1]
     tilted = forward(m, d, np.array([0.0, 0.0, 0.1, 0.0]), 2, p)[1]
@@ -110,7 +110,7 @@ def barto(state, force, p, mu_c, mu_p, sign=None):
     """Barto, Sutton & Anderson (1983), Eqs. (1)-(2) with friction: Coulomb mu_c sgn(x_dot)
     on the cart, viscous mu_p theta_dot at the pivot (``sign`` replaces sgn(x_dot))."""
     _, x_dot, th, th_dot = state
-    g, m_c, m_p, l = p[cp.G], p[cp.MC], p[cp.MP], p[cp.L]  # noqa: E741 (the paper's l)
+    g, m_c, m_p, l = p.gravity, p.mass_cart, p.mass_pole, p.half_length  # noqa: E741 (the paper's l)
     m = m_c + m_p
     sgn = np.sign(x_dot) if sign is None else sign
     s, c = math.sin(th), math.cos(th)
@@ -123,7 +123,7 @@ def barto(state, force, p, mu_c, mu_p, sign=None):
 
 def test_barto_with_friction_reduces_to_eqs_14_16():
     rng = np.random.default_rng(2)
-    p = CPP.as_array()
+    p = CPP.constants()
     for _ in range(50):
         s = rng.uniform(-1, 1, 4)
         np.testing.assert_allclose(barto(s, 5.0, p, 0.0, 0.0), cp.accelerations(s[2], s[3], 5.0, p), rtol=0, atol=1e-12)
@@ -141,7 +141,7 @@ def test_friction_is_barto_where_the_cart_slides_and_mujoco_constraint_elsewhere
     friction while MuJoCo's holds the cart against up to mu_c of force."""
     m, d = model_of("cartpole", "friction")
     assert m.dof_frictionloss[0] == MU_C and m.dof_damping[1] == MU_P
-    p = CPP.as_array()
+    p = CPP.constants()
     tau = max(m.dof_solref[0, 0], 2 * m.opt.timestep)  # refsafe
     dmin, dmax = m.dof_solimp[0, 0], m.dof_solimp[0, 1]
     b = 2.0 / (dmax * tau)
@@ -162,13 +162,13 @@ def test_friction_is_barto_where_the_cart_slides_and_mujoco_constraint_elsewhere
         a0, A = d.qacc_smooth[0], minv[0, 0]
         f = float(np.clip(-(a0 + b * s[1]) / (A + R), -MU_C, MU_C))
         np.testing.assert_allclose(d.efc_force[0], f, rtol=1e-7, atol=1e-12)  # the derived force
-        ref = barto(s, p[cp.F0 + a], p, MU_C, MU_P)
+        ref = barto(s, p.forces[a], p, MU_C, MU_P)
         if abs(a0 + b * s[1]) >= MU_C * (A + R) * (1 + 1e-9) and np.sign(a0 + b * s[1]) == np.sign(s[1]):
             np.testing.assert_allclose(acc, ref, rtol=0, atol=1e-10)
             agree += 1
         else:
             assert np.all(np.abs(acc - ref) <= 2 * MU_C * np.abs(minv[:, 0]) + 1e-12)
-            np.testing.assert_allclose(acc, barto(s, p[cp.F0 + a], p, MU_C, MU_P, sign=-f / MU_C), rtol=0, atol=1e-10)
+            np.testing.assert_allclose(acc, barto(s, p.forces[a], p, MU_C, MU_P, sign=-f / MU_C), rtol=0, atol=1e-10)
             differ += 1
     assert agree > 1500 and differ > 50  # both regimes were visited
     # At x_dot = 0 with a push: MuJoCo's friction resists it (-mu_c), Barto's sgn(0) gives none.
@@ -191,7 +191,7 @@ def test_damping_is_explicit_in_mj_forward_and_implicit_in_mj_step_unless_eulerd
     root = ET.fromstring(variants.model_text(spec, spec.variants["friction"]))
     cp.friction(root, (0.0, 0.05))  # a damping large enough to see the difference (and no constraint)
     text = ET.tostring(root, encoding="unicode")
-    p = CPP.as_array()
+    p = CPP.constants()
     s = np.array([0.0, 0.3, 0.05, 1.5])
     out = {}
     for flag in ("enable", "disable"):
@@ -214,7 +214,7 @@ def test_damping_is_explicit_in_mj_forward_and_implicit_in_mj_step_unless_eulerd
 def test_finer_integrations_come_closer_to_the_ode():
     from analysis.robustness import ode_step
 
-    p = CPP.as_array()
+    p = CPP.constants()
     b = {
         n: backend("cartpole", "mujoco-native", CPP, integrator="semi-implicit", variant=n)
         for n in ("", "substeps-10", "rk4")
@@ -235,7 +235,7 @@ def test_finer_integrations_come_closer_to_the_ode():
 
 
 def test_mountain_car_variants_change_eq_12_as_their_physics_says():
-    p = mc.MountainCarParams().as_array()
+    p = mc.MountainCarParams().constants()
     rng = np.random.default_rng(5)
     for name, kind, size in (
         ("rolling-0.001", "rolling", 0.001),
@@ -304,10 +304,10 @@ def test_randomized_variant_draws_each_run_from_its_seed():
     m, d = task.backend.model_data
     q = dataclasses.replace(
         CPP, mass_pole=0.1 * d1["pole_mass"], half_length=0.5 * d1["pole_length"], mass_cart=1.0 * d1["cart_mass"]
-    ).as_array()
+    ).constants()
     s = np.array([0.0, 0.3, 0.1, -0.5])
     np.testing.assert_allclose(
-        forward(m, d, s, 3, CPP.as_array()), cp.accelerations(0.1, -0.5, 5.0, q), rtol=0, atol=1e-12
+        forward(m, d, s, 3, CPP.constants()), cp.accelerations(0.1, -0.5, 5.0, q), rtol=0, atol=1e-12
     )
 
 

@@ -89,7 +89,7 @@ class TaskSpec:
     physics: tuple[str, ...] = ("equations",)
     integrators: tuple[str, ...] = ("explicit",)
     steps: dict = field(default_factory=dict)  # integrator -> the equations' step(state, action, p)
-    params: Any = None  # the dataclass of the task's constants (``as_array()`` is p)
+    params: Any = None  # the dataclass of the task's constants (``constants()`` is p)
     mujoco: MuJoCoMap | None = None
     variants: dict = field(default_factory=dict)  # name -> bqlmj.variants.Variant (MuJoCo physics variants)
     draw_scene: Callable | None = None  # (rec, path, indexes, states); None: the MJCF model posed by MuJoCo
@@ -199,7 +199,7 @@ def backend(spec, physics: str, params, model_file: str | None = None, integrato
         raise ValueError(f"unknown physics {physics!r} for the {spec.name}; choose from {', '.join(spec.physics)}")
     if integrator not in spec.integrators:
         raise ValueError(f"integrator {integrator!r} is not one of the {spec.name}'s: {', '.join(spec.integrators)}")
-    arr = params.as_array()
+    arr = params.constants()
     if variant:
         variants.check(spec, variant, physics, model_file or "")
     if physics == "equations":
@@ -339,7 +339,7 @@ class PhysicsEnv(gym.Env):
         model, data, out = self._scene
         from bqlmj.mujoco_backend import views
 
-        spec.mujoco.set(self.state, 0, self.params.as_array(), *views(spec, data))
+        spec.mujoco.set(self.state, 0, self.params.constants(), *views(spec, data))
         mujoco.mj_forward(model, data)  # poses and cameras (a data of its own: the physics' is untouched)
         if self.render_mode == "human":
             out.sync()

@@ -55,36 +55,47 @@ class CartPoleParams:
     def theta_limit(self) -> float:  # rad
         return math.radians(self.theta_limit_deg)
 
-    def as_array(self, angle_unit: str = "rad") -> np.ndarray:
-        """The float64 vector the compiled functions read (indices below); with
-        ``angle_unit="deg"`` the failure bound is in degrees (the "degrees" reading)."""
-        return np.array(
-            [
-                self.gravity,
-                self.mass_cart,
-                self.mass_pole,
-                self.half_length,
-                self.dt,
-                self.x_limit,
-                self.theta_limit if angle_unit == "rad" else self.theta_limit_deg,
-                self.reward_failure,
-                self.reward_step,
-                *FORCES,
-            ],
-            dtype=np.float64,
+    def constants(self, angle_unit: str = "rad") -> "Constants":
+        """What the compiled functions read, by name; with ``angle_unit="deg"`` the failure
+        bound is in degrees (the "degrees" reading)."""
+        return Constants(
+            float(self.gravity),
+            float(self.mass_cart),
+            float(self.mass_pole),
+            float(self.half_length),
+            float(self.dt),
+            float(self.x_limit),
+            float(self.theta_limit if angle_unit == "rad" else self.theta_limit_deg),
+            float(self.reward_failure),
+            float(self.reward_step),
+            tuple(float(f) for f in FORCES),
         )
 
 
-# Indices into CartPoleParams.as_array().
-G, MC, MP, L, DT, XLIM, THLIM, R_FAIL, R_STEP, F0 = range(10)
+class Constants(NamedTuple):
+    """``CartPoleParams`` as the compiled functions read them (``p.gravity``): SI units, the
+    angle in the state's unit."""
+
+    gravity: float
+    mass_cart: float
+    mass_pole: float
+    half_length: float
+    dt: float
+    x_limit: float
+    theta_limit: float  # rad (degrees in the "degrees" reading)
+    reward_failure: float
+    reward_step: float
+    forces: tuple  # N, per action
+
+
 N_ACTIONS = len(FORCES)
 
 
 @hot
 def accelerations(theta, theta_dot, force, p):
     """(x_acc, theta_acc) in m/s^2 and rad/s^2 from Eqs. (16) and (14)."""
-    g, m_p, l = p[G], p[MP], p[L]  # noqa: E741 (the paper's l)
-    m = p[MC] + m_p
+    g, m_p, l = p.gravity, p.mass_pole, p.half_length  # noqa: E741 (the paper's l)
+    m = p.mass_cart + m_p
     sin, cos = math.sin(theta), math.cos(theta)
     theta_acc = (m * g * sin - cos * (force + m_p * l * theta_dot * theta_dot * sin)) / (
         (4.0 / 3.0) * m * l - m_p * l * cos * cos
@@ -119,9 +130,9 @@ INTEGRATORS = ("explicit", "semi-implicit")  # explicit: Eqs. (13), (15) as writ
 def failure_code(state, p):
     """0 while balancing; bit 1 set when |x| > 2.4 m, bit 2 when |theta| > 12 deg."""
     code = 0
-    if state[0] < -p[XLIM] or state[0] > p[XLIM]:
+    if state[0] < -p.x_limit or state[0] > p.x_limit:
         code |= 1
-    if state[2] < -p[THLIM] or state[2] > p[THLIM]:
+    if state[2] < -p.theta_limit or state[2] > p.theta_limit:
         code |= 2
     return code
 
@@ -130,35 +141,35 @@ def failure_code(state, p):
 def reward_of(code, p):
     """(reward, terminated) after a step whose failure code is ``code``."""
     if code != 0:
-        return p[R_FAIL], True
-    return p[R_STEP], False
+        return p.reward_failure, True
+    return p.reward_step, False
 
 
 @hot
 def advance_explicit(state, x_acc, theta_acc, p):
     """Eqs. (13), (15) from the accelerations, then the failure bounds: (reward, terminated)."""
-    explicit_euler(state, x_acc, theta_acc, p[DT])
+    explicit_euler(state, x_acc, theta_acc, p.dt)
     return reward_of(failure_code(state, p), p)
 
 
 @hot
 def advance_semi_implicit(state, x_acc, theta_acc, p):
     """``semi_implicit_euler`` from the accelerations, then the failure bounds."""
-    semi_implicit_euler(state, x_acc, theta_acc, p[DT])
+    semi_implicit_euler(state, x_acc, theta_acc, p.dt)
     return reward_of(failure_code(state, p), p)
 
 
 @hot
 def step(state, action, p):
     """One step of Eqs. (13)-(16) in place; returns (reward, terminated)."""
-    x_acc, theta_acc = accelerations(state[2], state[3], p[F0 + action], p)
+    x_acc, theta_acc = accelerations(state[2], state[3], p.forces[action], p)
     return advance_explicit(state, x_acc, theta_acc, p)
 
 
 @hot
 def step_semi_implicit(state, action, p):
     """One step of Eqs. (14), (16) integrated semi-implicitly (``semi_implicit_euler``)."""
-    x_acc, theta_acc = accelerations(state[2], state[3], p[F0 + action], p)
+    x_acc, theta_acc = accelerations(state[2], state[3], p.forces[action], p)
     return advance_semi_implicit(state, x_acc, theta_acc, p)
 
 
@@ -176,8 +187,8 @@ def reset(rng, state):
 # Eq. (14)'s theta_dot^2 terms and its result are taken in degrees as they stand.
 @hot
 def step_degrees(state, action, p):
-    """Eqs. (13)-(16) with the angle in degrees except inside sin/cos; p from as_array("deg")."""
-    x_acc, theta_acc = accelerations(math.radians(state[2]), state[3], p[F0 + action], p)
+    """Eqs. (13)-(16) with the angle in degrees except inside sin/cos; p from constants("deg")."""
+    x_acc, theta_acc = accelerations(math.radians(state[2]), state[3], p.forces[action], p)
     return advance_explicit(state, x_acc, theta_acc, p)
 
 
@@ -211,7 +222,7 @@ class Actuators(NamedTuple):
 def mj_set(state, action, p, j, u):
     """Write (x, x_dot, theta, theta_dot) into the slider and the hinge, the action's force
     into the actuator."""
-    j.slider.qpos[0], j.slider.qvel[0], u.force[0] = state[0], state[1], p[F0 + action]
+    j.slider.qpos[0], j.slider.qvel[0], u.force[0] = state[0], state[1], p.forces[action]
     j.hinge.qpos[0], j.hinge.qvel[0] = state[2], state[3]
 
 
@@ -239,7 +250,7 @@ def failure_name(code: int) -> str | None:
 
 def check_state(state, params: CartPoleParams) -> np.ndarray:
     s = real_vector(state, 4, "cart-pole state (x, x_dot, theta, theta_dot)")
-    if failure_code(s, params.as_array()):
+    if failure_code(s, params.constants()):
         raise ValueError(
             f"cart-pole state {s.tolist()} is outside the failure bounds (|x| <= 2.4 m, |theta| <= 12 deg)"
         )
@@ -350,7 +361,7 @@ def compiled(physics: str, model_file: str, angle_unit: str, integrator: str, va
         return Task(
             "cartpole",
             step_degrees,
-            CartPoleParams().as_array("deg"),
+            CartPoleParams().constants("deg"),
             box162_degrees,
             reset_degrees,
             N_BOXES,

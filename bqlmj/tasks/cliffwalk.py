@@ -15,6 +15,8 @@ state because the cliff sends the agent back to it.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
@@ -31,7 +33,17 @@ BOTTOM_LEFT = (N_ROWS - 1) * N_COLS  # the paper's test start P
 #                     north east south west
 MOVES = np.array([[-1, 0], [0, 1], [1, 0], [0, -1]], dtype=np.int64)
 REWARD_GOAL, REWARD_CLIFF, REWARD_STEP = 10.0, -10.0, -1.0
-PARAMS = np.array([REWARD_GOAL, REWARD_CLIFF, REWARD_STEP])
+
+
+class Constants(NamedTuple):
+    """The rewards the compiled step reads, by name."""
+
+    reward_goal: float
+    reward_cliff: float
+    reward_step: float
+
+
+PARAMS = Constants(REWARD_GOAL, REWARD_CLIFF, REWARD_STEP)
 
 
 @hot
@@ -48,12 +60,12 @@ def step(state, action, p):
     cell = row * N_COLS + col
     if cell == GOAL:
         state[0] = cell
-        return p[0], True
+        return p.reward_goal, True
     if is_cliff(cell):
         state[0] = state[1]
-        return p[1], False
+        return p.reward_cliff, False
     state[0] = cell
-    return p[2], False
+    return p.reward_step, False
 
 
 @hot

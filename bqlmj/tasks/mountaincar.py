@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import NamedTuple
 
 import gymnasium as gym
@@ -41,34 +41,36 @@ class MountainCarParams:
     reward_goal: float = 200.0
     reward_step: float = -1.0
 
-    def as_array(self) -> np.ndarray:
-        return np.array(
-            [
-                self.engine,
-                self.gravity,
-                self.hill_frequency,
-                self.x_min,
-                self.x_goal,
-                self.v_max,
-                self.reward_goal,
-                self.reward_step,
-            ]
-        )
+    def constants(self) -> "Constants":
+        """What the compiled functions read, by name."""
+        return Constants(*(float(getattr(self, f.name)) for f in fields(self)))
 
 
-ENGINE, GRAV, FREQ, XMIN, XGOAL, VMAX, R_GOAL, R_STEP = range(8)
+class Constants(NamedTuple):
+    """``MountainCarParams`` as the compiled functions read them (``p.engine``)."""
+
+    engine: float
+    gravity: float
+    hill_frequency: float
+    x_min: float
+    x_goal: float
+    v_max: float
+    reward_goal: float
+    reward_step: float
+
+
 N_ACTIONS = 3  # action i applies F = i - 1
 
 
 @hot
 def hill_acceleration(x, action, p):
     """Velocity change per step of Eq. (12) before the clip: 0.001 F - 0.0025 cos(3x)."""
-    return p[ENGINE] * (action - 1) - p[GRAV] * math.cos(p[FREQ] * x)
+    return p.engine * (action - 1) - p.gravity * math.cos(p.hill_frequency * x)
 
 
 @hot
 def clip_velocity(v, p):
-    return min(p[VMAX], max(-p[VMAX], v))
+    return min(p.v_max, max(-p.v_max, v))
 
 
 @hot
@@ -77,13 +79,13 @@ def finish(state, p):
 
     Returns (reward, terminated). Every physics backend ends its step here.
     """
-    x = min(p[XGOAL], max(p[XMIN], state[0]))
+    x = min(p.x_goal, max(p.x_min, state[0]))
     state[0] = x
-    if x == p[XMIN]:
+    if x == p.x_min:
         state[1] = 0.0
-    if x >= p[XGOAL]:
-        return p[R_GOAL], True
-    return p[R_STEP], False
+    if x >= p.x_goal:
+        return p.reward_goal, True
+    return p.reward_step, False
 
 
 @hot
@@ -214,20 +216,20 @@ class Actuators(NamedTuple):
 
 @hot
 def mj_set(state, action, p, j, u):
-    k = p[FREQ]
+    k = p.hill_frequency
     j.hinge.qpos[0], j.hinge.qvel[0], u.engine[0] = hinge_angle(state[0], k), k * state[1], action - 1.0
 
 
 @hot
 def mj_advance(state, j, p):
     """Eq. (12) with MuJoCo's acceleration: timestep 1, so dv = x'' = phi'' / k."""
-    return advance(state, j.hinge.qacc[0] / p[FREQ], p)
+    return advance(state, j.hinge.qacc[0] / p.hill_frequency, p)
 
 
 @hot
 def mj_read(state, j, p):
     """The state after ``mj_step`` (position already moved), then Eq. (12)'s clip and rules."""
-    k = p[FREQ]
+    k = p.hill_frequency
     state[0] = (j.hinge.qpos[0] - 0.5 * math.pi) / k
     state[1] = clip_velocity(j.hinge.qvel[0] / k, p)
     return finish(state, p)
