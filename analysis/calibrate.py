@@ -54,27 +54,14 @@ import numpy as np
 from analysis.common import PAPER_RUNS, Context, Store, atomic, execution_arguments, fmt
 from analysis.plan import PLAN
 from analysis.plan import load as load_plan
-from analysis.table1 import TABLE as T1
-from analysis.table3 import TABLE as T3
-from analysis.table5 import TABLE as T5
+from analysis.paper import COLUMN
+from analysis.paper_table import T1, T3, T5
 from bqlmj.config import PRESET_DIR
 from bqlmj.executor import Executor
 from bqlmj.results import check_writable
 
 BASELINES = {"cliffwalk": T1.paper, "mountaincar": T3.paper, "cartpole": T5.paper}
-# our column -> the paper's column ("Std." is the spread of LE in Tables 1, 3 and of the trials in 5)
-PAPER_COLUMN = {
-    "LE": "LE",
-    "LE_std": "Std.",
-    "cumulative": "Cumulative",
-    "TS": "TS",
-    "TLE": "TLE",
-    "success": "Success",
-    "P_steps": "P",
-    "trials": "Trial",
-    "trials_std": "Std.",
-}
-QUICK_RUNS = {"cliffwalk": 3, "mountaincar": 2, "cartpole": 2}
+QUICK_POINT_RUNS = {"cliffwalk": 3, "mountaincar": 2, "cartpole": 2}  # --quick: runs per grid point and row
 
 
 def grid(**axes) -> list[dict]:
@@ -188,7 +175,7 @@ def scale_of(cal: dict, metric: str, paper: dict, task: str) -> float:
     """A column's scale (the plan's ``scales``): "paper" (its own value: a relative error), "se"
     (the paper's standard error of the row, its Std. over the root of its runs), "10%" (a
     share of its own value), another column's name (that column's value), or a number."""
-    scale, value = cal["scales"][metric], paper[PAPER_COLUMN[metric]]
+    scale, value = cal["scales"][metric], paper[COLUMN[metric]]
     if scale == "paper":
         return abs(value)
     if scale == "se":
@@ -196,15 +183,15 @@ def scale_of(cal: dict, metric: str, paper: dict, task: str) -> float:
     if isinstance(scale, str) and scale.endswith("%"):
         return abs(value) * float(scale[:-1]) / 100
     if isinstance(scale, str):
-        return abs(paper[PAPER_COLUMN[scale]])
+        return abs(paper[COLUMN[scale]])
     return float(scale)
 
 
 def column_error(cal: dict, metric: str, paper: dict, mine: float, task: str) -> float | None:
     """(ours - paper) / scale for one column, or None where the paper gives no value."""
-    if paper.get(PAPER_COLUMN[metric]) is None:
+    if paper.get(COLUMN[metric]) is None:
         return None
-    return (mine - paper[PAPER_COLUMN[metric]]) / scale_of(cal, metric, paper, task)
+    return (mine - paper[COLUMN[metric]]) / scale_of(cal, metric, paper, task)
 
 
 LOSSES = {
@@ -331,7 +318,7 @@ def report(cal: Calibration, presets: dict, wall: float, argv, plan) -> str:
         for m in f.rows:
             cell = cal.cell(f.task, m, cal.values(f, reading, r.best_point(m)[1]))
             for metric in f.metrics:
-                paper = BASELINES[f.task][m].get(PAPER_COLUMN[metric])
+                paper = BASELINES[f.task][m].get(COLUMN[metric])
                 mine = ours(store, cell, metric)
                 err = column_error(cal.cal, metric, BASELINES[f.task][m], mine, f.task)
                 within = "–" if err is None else "yes" if abs(err) <= 1 else "**no**"
@@ -428,7 +415,9 @@ def main(argv=None) -> int:
         print(f"analysis.calibrate: error: {folder} cannot be written: {e.strerror or e}", file=sys.stderr)
         return 2
     cal_doc = plan.doc["calibration"]
-    runs = QUICK_RUNS if args.quick else {t: max(2, round(n * args.runs_scale)) for t, n in cal_doc["runs"].items()}
+    runs = (
+        QUICK_POINT_RUNS if args.quick else {t: max(2, round(n * args.runs_scale)) for t, n in cal_doc["runs"].items()}
+    )
     ctx = Context(
         quick=args.quick,
         workers=args.workers,

@@ -26,15 +26,10 @@ import numpy as np
 
 from analysis.common import flat_row, fmt, write_csv
 from analysis.stats.exploratory import adjust, bootstrap_ci, compare
-from analysis.table1 import TABLE as T1
-from analysis.table2 import TABLE as T2
-from analysis.table3 import TABLE as T3
-from analysis.table4 import TABLE as T4
-from analysis.table5 import TABLE as T5
-from analysis.table6 import TABLE as T6
+from analysis.paper import COLUMN
+from analysis.paper_table import T1, T2, T3, T4, T5, T6
 from bqlmj.tasks.cliffwalk import BOTTOM_LEFT, shortest_path_length
 
-PAPER_COL = {"LE": "LE", "TS": "TS", "TLE": "TLE", "success": "Success", "trials": "Trial", "P_steps": "P"}
 OPTIMAL_P = shortest_path_length(BOTTOM_LEFT)  # 13
 # Values a metric cannot pass (a ceiling or floor): the "not testable here" check.
 BOUNDS = {"success": (1.0, 0.0), "TS": (397.0,), "P_steps": (float(OPTIMAL_P), 40.0), "trials": (5000.0,)}
@@ -45,7 +40,7 @@ def paper_value(method, metric):
     for t in (T1, T2, T3, T4, T5, T6):
         base = method.removeprefix("bq-")
         if base in t.paper and method.startswith("bq-") == t.backward:
-            yield t.task, t.paper[base].get(PAPER_COL[metric])
+            yield t.task, t.paper[base].get(COLUMN[metric])
 
 
 @dataclass

@@ -41,8 +41,7 @@ from analysis.common import (
     open_store,
     write_csv,
 )
-from analysis.fig5 import FIGURE as FIG5
-from analysis.fig13 import FIGURE as FIG13
+from analysis.grid_figure import FIG5, FIG13
 from analysis.plan import PLAN, Claim, Plan, Trend
 from analysis.plan import load as load_plan
 from analysis.stats.confirmatory import (
@@ -60,12 +59,7 @@ from analysis.stats.confirmatory import (
     trend_test,
     z_of,
 )
-from analysis.table1 import TABLE as T1
-from analysis.table2 import TABLE as T2
-from analysis.table3 import TABLE as T3
-from analysis.table4 import TABLE as T4
-from analysis.table5 import TABLE as T5
-from analysis.table6 import TABLE as T6
+from analysis.paper_table import T1, T2, T3, T4, T5, T6
 from bqlmj import tasks
 from bqlmj.executor import Executor
 

@@ -5,9 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from analysis.table1 import TABLE as T1
-from analysis.table3 import TABLE as T3
-from analysis.table5 import TABLE as T5
+from analysis.paper_table import T1, T3, T5
 
 
 def cells(ctx):

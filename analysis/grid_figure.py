@@ -1,4 +1,4 @@
-"""A 5 x 5 alpha_b x gamma_b grid of BQSA runs as two heatmaps (used by fig5 and fig13)."""
+"""Figs. 5 and 13 (their grids: ``analysis.paper``): a 5 x 5 alpha_b x gamma_b grid of BQSA runs as two heatmaps."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from analysis.common import fmt, write_csv
+from analysis.paper import FIGURES as GRIDS
 
 
 @dataclass
@@ -79,3 +80,7 @@ class Grid:
                 f"{fmt(means[m][i, j])}."
             )
         return "\n".join(lines) + "\n"
+
+
+FIGURES = tuple(Grid(n, **f) for n, f in GRIDS.items())
+FIG5, FIG13 = FIGURES

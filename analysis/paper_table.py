@@ -1,4 +1,4 @@
-"""One of the paper's Tables 1-6 re-run beside the paper's numbers (used by table1..table6)."""
+"""The paper's Tables 1-6 (their numbers: ``analysis.paper``), each re-run beside the paper's numbers."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from analysis.common import fmt, write_csv
+from analysis.paper import COLUMN, TABLES as NUMBERS
 from analysis.stats.exploratory import bootstrap_ci
 from bqlmj.config import default_config
 
@@ -18,10 +19,10 @@ NAMES = {
     "esl": "ESL",
     "sa-q": "SA-Q-learning",
 }
-COLUMNS = {  # our metric -> the paper's column
-    "cliffwalk": {"LE": "LE", "cumulative": "Cumulative", "TS": "TS", "success": "Success", "P_steps": "P"},
-    "mountaincar": {"LE": "LE", "cumulative": "Cumulative", "TLE": "TLE", "success": "Success"},
-    "cartpole": {"trials": "Trial", "failed": None},
+SHOWN = {  # our metrics each table shows, with the paper's column where it has one (``COLUMN``)
+    "cliffwalk": ("LE", "cumulative", "TS", "success", "P_steps"),
+    "mountaincar": ("LE", "cumulative", "TLE", "success"),
+    "cartpole": ("trials", "failed"),
 }
 SPREAD = {"cliffwalk": "LE", "mountaincar": "LE", "cartpole": "trials"}  # the paper's "Std." column
 
@@ -44,7 +45,7 @@ class Table:
     def report(self, ctx, store) -> tuple[str, list[dict]]:
         """Markdown section and CSV rows: paper's value, our mean, std and 95% CI per column."""
         rows, lines = [], []
-        cols = COLUMNS[self.task]
+        cols = {m: COLUMN.get(m) for m in SHOWN[self.task]}
         head = ["method", "alpha", "gamma"] + (["alpha_b", "gamma_b"] if self.backward else [])
         head += [f"{c} (paper / ours)" for c in cols] + [f"Std. {SPREAD[self.task]} (paper / ours)", "time_s (ours)"]
         lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -88,3 +89,7 @@ class Table:
             f"[95% bootstrap CI of the mean]. `table{self.number}.csv`.\n\n" + "\n".join(lines) + "\n"
         )
         return text, rows
+
+
+TABLES = tuple(Table(n, **t) for n, t in NUMBERS.items())
+T1, T2, T3, T4, T5, T6 = TABLES

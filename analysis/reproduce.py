@@ -1,6 +1,6 @@
 """Re-run the paper's experiments and write the report: ``python -m analysis.reproduce``.
 
-Runs Tables 1-6 (table1.py .. table6.py), Figs. 5 and 13 (fig5.py, fig13.py), the
+Runs Tables 1-6 and Figs. 5 and 13 (their numbers: analysis/paper.py), the
 learning curves (curves.py), the claims with verdicts (claims.py), the sensitivity to the
 paper's open choices (sensitivity.py) and the cart-pole gap readings (cartpole_gap.py),
 and writes ``REPRODUCTION.md`` with the CSVs and PNGs into ``--out``. Every
@@ -22,14 +22,8 @@ from dataclasses import replace
 
 from analysis import cartpole_gap, claims, curves, sensitivity
 from analysis.common import Context, atomic, check_session, dump_json, open_store, session_arguments
-from analysis.fig5 import FIGURE as FIG5
-from analysis.fig13 import FIGURE as FIG13
-from analysis.table1 import TABLE as T1
-from analysis.table2 import TABLE as T2
-from analysis.table3 import TABLE as T3
-from analysis.table4 import TABLE as T4
-from analysis.table5 import TABLE as T5
-from analysis.table6 import TABLE as T6
+from analysis.grid_figure import FIG5, FIG13
+from analysis.paper_table import T1, T2, T3, T4, T5, T6
 from bqlmj.config import PRESETS
 from bqlmj.executor import Executor
 from bqlmj.physics import PHYSICS
