@@ -133,12 +133,16 @@ def cache_dir() -> Path:
 
 
 def _where(obj) -> tuple[str, str]:
-    """(module, global name) under which ``obj`` can be imported."""
+    """(module, expression) under which ``obj`` can be imported: a global of its module, or an
+    entry of the module's declared table ``STEPS`` (the MuJoCo steps, made per process)."""
     fn = getattr(obj, "py_func", obj)
     mod = sys.modules.get(fn.__module__)
     for name, value in vars(mod).items() if mod else ():
         if value is obj:
-            return fn.__module__, name
+            return fn.__module__, f"getattr(importlib.import_module({fn.__module__!r}), {name!r})"
+    for name, value in getattr(mod, "STEPS", {}).items():
+        if value is obj:
+            return fn.__module__, f"importlib.import_module({fn.__module__!r}).STEPS[{name!r}]"
     raise ValueError(f"{fn.__qualname__} is not a global of module {fn.__module__}: a kernel cannot bind it")
 
 
@@ -163,7 +167,7 @@ def build(task, method, backward: bool):
     }
     where = {k: _where(v) for k, v in binds.items()}
     header = ["import importlib", "from bqlmj._jit import kernel_jit"]
-    header += [f"{k} = getattr(importlib.import_module({m!r}), {n!r})" for k, (m, n) in where.items()]
+    header += [f"{k} = {expr}" for k, (_, expr) in where.items()]
     header += [f"ON_POLICY = {bool(method.on_policy)}", f"BACKWARD = {bool(backward)}", f"DIM = {int(dim)}"]
     header += ["JIT = kernel_jit"]
     lines = TEMPLATE.read_text().split("\n")

@@ -323,15 +323,18 @@ def sense(state, p):
     return extras.obs
 
 
+STEPS: dict = {}  # step name -> compiled MuJoCo step: the table a kernel binds its step from (kernel.build)
+
+
 def step_function(spec, physics: str, integrator: str, variant: bool = False):
-    """The compiled step of ``spec`` under ``physics``, made once per process and kept as a
-    global of this module (so that a kernel can bind it by name); with ``variant``, the step
+    """The compiled step of ``spec`` under ``physics``, made once per process and kept in
+    ``STEPS`` under its name (so that a kernel can bind it by name); with ``variant``, the step
     that adds a variant's force noise and sub-steps (``Extras``)."""
     m = _spec(spec).mujoco
     name = "_".join(("step", spec.name, physics, integrator) + (("variant",) if variant else ())).replace("-", "_")
-    if name not in globals():
-        globals()[name] = _mujoco_step(name, m.set, m.advance[integrator] if physics == "mujoco" else m.read)
-    return globals()[name]
+    if name not in STEPS:
+        STEPS[name] = _mujoco_step(name, m.set, m.advance[integrator] if physics == "mujoco" else m.read)
+    return STEPS[name]
 
 
 class MuJoCoBackend(Backend):

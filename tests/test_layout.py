@@ -303,3 +303,13 @@ def test_task_constants_are_read_by_name_in_compiled_code():
                     if isinstance(sub, ast.Subscript) and getattr(sub.value, "id", "") == "p":
                         found.append(f"{path.name}:{sub.lineno}: {node.name} reads p by position")
     assert not found, found
+
+
+def test_mujoco_steps_live_in_their_declared_table_not_in_module_globals():
+    from bqlmj import mujoco_backend
+    from bqlmj.tasks import backend, cartpole
+
+    b = backend("cartpole", "mujoco", cartpole.CartPoleParams())
+    assert b.step_fn in mujoco_backend.STEPS.values()
+    assert not [n for n in vars(mujoco_backend) if n.startswith(("step_cartpole", "step_mountaincar"))]
+
