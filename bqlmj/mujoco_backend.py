@@ -186,10 +186,7 @@ def load_model(
             file=sys.stderr,
             flush=True,
         )
-    try:
-        model = mujoco.MjModel.from_xml_string(text) if text is not None else mujoco.MjModel.from_xml_path(str(path))
-    except ValueError as e:
-        raise ValueError(f"{where} does not load: {str(e).splitlines()[0]}") from None
+    model = _compile(path, text, where)
     for kind, names in m.required.items():
         objtype = getattr(mujoco.mjtObj, f"mjOBJ_{kind.upper()}")
         for n in names:
@@ -200,6 +197,32 @@ def load_model(
     timestep = m.timestep if timestep is None else timestep
     if model.opt.timestep != timestep:
         raise ValueError(f"{where} has timestep {model.opt.timestep}; the {spec.name} needs {timestep}")
+    return model
+
+
+_MODELS: dict = {}  # what a model was compiled from -> the MjModel: compiled once per process (MjData are per use)
+
+
+def _compile(path: Path, text: str | None, where: str) -> mujoco.MjModel:
+    """The MjModel of an MJCF file (and the files it includes, as they are now) or text, compiled
+    once per process: every backend, recording and digest of a sweep shares it (nothing in
+    bqlmj writes into a model; each makes its own MjData)."""
+    import hashlib
+
+    if text is not None:
+        key = ("text", hashlib.sha256(text.encode()).hexdigest())
+    else:
+        files = [f for f in model_files(path) if f.is_file()]
+        key = ("file", str(path.resolve()), tuple((str(f), f.stat().st_mtime_ns, f.stat().st_size) for f in files))
+    model = _MODELS.get(key)
+    if model is None:
+        try:
+            model = (
+                mujoco.MjModel.from_xml_string(text) if text is not None else mujoco.MjModel.from_xml_path(str(path))
+            )
+        except ValueError as e:
+            raise ValueError(f"{where} does not load: {str(e).splitlines()[0]}") from None
+        _MODELS[key] = model
     return model
 
 

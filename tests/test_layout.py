@@ -313,3 +313,19 @@ def test_mujoco_steps_live_in_their_declared_table_not_in_module_globals():
     assert b.step_fn in mujoco_backend.STEPS.values()
     assert not [n for n in vars(mujoco_backend) if n.startswith(("step_cartpole", "step_mountaincar"))]
 
+
+def test_a_default_train_cartpole_compiles_its_mjcf_once_in_the_parent(tmp_path, monkeypatch):
+    """The preflight check, each method's model hashes and each recording's backend share one
+    MjModel per (model, variant) in the process: MuJoCo compiles the MJCF once there."""
+    import mujoco
+
+    from bqlmj import mujoco_backend
+    from bqlmj.train import main
+
+    compiled = []
+    real = mujoco.MjModel.from_xml_path
+    monkeypatch.setattr(mujoco_backend, "_MODELS", {})
+    monkeypatch.setattr(mujoco.MjModel, "from_xml_path", staticmethod(lambda p, *a: compiled.append(p) or real(p, *a)))
+    args = ["cartpole", "--method", "q", "bq-q", "--runs", "2", "--episodes", "3", "--max-steps", "200", "--workers", "1"]
+    assert main([*args, "--out", str(tmp_path / "out")]) == 0
+    assert len(compiled) == 1, compiled
