@@ -560,6 +560,13 @@ CODE = {
 }
 
 
+def csv_row(r: dict) -> dict:
+    """A cell's row for robustness.csv: the runs per arm as base_runs_a, _b and variant_runs_a, _b."""
+    n = r["n"]
+    rest = {k: v for k, v in r.items() if k != "n"}
+    return flat_row({"id": r["id"], "variant": r["variant"], "base_runs": n[:2], "variant_runs": n[2:], **rest})
+
+
 def preset_sha256(name: str) -> str:
     from bqlmj.config import preset_path
 
@@ -576,8 +583,8 @@ def cell_lines(rows: list[dict], study: Study) -> list[str]:
         n = r["n"]
         lines.append(
             f"| {r['id']} | {r['variant']} | {n[0]}, {n[2]}; {n[1]}, {n[3]} | {fmt(r['e_base'], 3)} "
-            f"[{fmt(r['ci_base'][0], 3)}, {fmt(r['ci_base'][1], 3)}] | {fmt(r['e_changed'], 3)} "
-            f"[{fmt(r['ci_changed'][0], 3)}, {fmt(r['ci_changed'][1], 3)}] | {fmt(r['delta'], 3)} "
+            f"[{fmt(r['base_ci'][0], 3)}, {fmt(r['base_ci'][1], 3)}] | {fmt(r['e_changed'], 3)} "
+            f"[{fmt(r['changed_ci'][0], 3)}, {fmt(r['changed_ci'][1], 3)}] | {fmt(r['delta'], 3)} "
             f"[{fmt(r['ci'][0], 3)}, {fmt(r['ci'][1], 3)}] | **{r['verdict']}** | {fmt(r['power'], 2)} | "
             f"{fmt(r['mde'], 3)} |"
         )
@@ -619,7 +626,7 @@ def figure(rows: list[dict], path: Path) -> None:
         mine = [r for r in rows if r["id"] == cid]
         names = ["base", *(r["variant"] for r in mine)]
         e = [mine[0]["e_base"], *(r["e_changed"] for r in mine)]
-        ci = [mine[0]["ci_base"], *(r["ci_changed"] for r in mine)]
+        ci = [mine[0]["base_ci"], *(r["changed_ci"] for r in mine)]
         x = np.arange(len(names))
         for i, (ei, (lo, hi)) in enumerate(zip(e, ci)):
             colour = "black" if i == 0 else "C0" if mine[i - 1]["verdict"] in ("unchanged", SMOKE) else "C3"
@@ -871,7 +878,7 @@ def _main(argv) -> int:
         return 0
     rows = decide(study, ctx, store, mode == "quick")
     drifts = drift(mode == "quick")
-    write_csv(args.out / "robustness.csv", [flat_row(r) for r in rows])
+    write_csv(args.out / "robustness.csv", [csv_row(r) for r in rows])
     write_csv(args.out / "drift.csv", drifts)
     figure(rows, args.out / "robustness.png")
     atomic(args.out / "robustness.md", report(study, rows, drifts, made, argv, frozen, mode == "quick"))

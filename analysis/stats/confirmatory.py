@@ -474,7 +474,7 @@ def change_effect(
     n, e0, e1, d0, d1 = change_draws(a0, b0, a1, b1, best, n_boot, seed)
     nan = math.nan
     out = {"n": n, "z": z, "e_base": e0, "e_changed": e1, "delta": nan, "sd": nan}
-    out |= {"ci_base": (nan, nan), "ci_changed": (nan, nan), "ci": (nan, nan), "power": nan, "mde": nan}
+    out |= {"base_ci": (nan, nan), "changed_ci": (nan, nan), "ci": (nan, nan), "power": nan, "mde": nan}
     x1, y1 = np.asarray(a1, float), np.asarray(b1, float)
     bound = next((v for v in (best, *bounds) if np.mean(x1 == v) >= at and np.mean(y1 == v) >= at), None)
     if bound is not None:
@@ -491,8 +491,8 @@ def change_effect(
         "sd": sd,
         "sd_base": sd0,
         "sd_changed": sd1,
-        "ci_base": ci0,
-        "ci_changed": ci1,
+        "base_ci": ci0,
+        "changed_ci": ci1,
         "ci": ci,
         "power": change_power(e0, sd, z),
         "mde": change_mde(sd, z, target),
