@@ -339,6 +339,44 @@ def open_store(ctx: Context, args) -> Store:
     return store
 
 
+class Campaign:
+    """A long session's ``session.json``: every part of the campaign, when, how long, how many runs
+    and at what load. A part is on record from its start ("running (cut)" until it ends), so a part
+    killed before its end (kill -9, a lost machine) still shows; ``end`` closes it. A report
+    regenerated from a finished journal adds no part."""
+
+    def __init__(self, path: Path, store: "Store", resume: bool, workers: int):
+        self.path, self.store, self.workers = path, store, workers
+        self.parts = json.loads(path.read_text())["parts"] if resume and path.exists() else []
+        self.t0, self.before = time.perf_counter(), self.own()
+        self.here = {"start": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "ended": CUT}
+        self.parts.append(self.here)
+        self.end(CUT)
+
+    def own(self) -> int:
+        return len(self.store.results) - len(self.store.borrowed)
+
+    def end(self, ended: str) -> dict:
+        """Close this part as ``ended`` ("finished", "interrupted") and write the file: the doc."""
+        made = self.own() - self.before
+        self.here.update(
+            end=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+            ended=ended,
+            wall_s=round(time.perf_counter() - self.t0),
+            runs_made=made,
+            load=round(os.getloadavg()[0], 1),
+            workers=self.workers,
+        )
+        if ended != CUT and not made and len(self.parts) > 1:
+            self.parts.remove(self.here)
+        doc = {"parts": self.parts, "runs": self.own(), "wall_s": sum(x.get("wall_s", 0) for x in self.parts)}
+        dump_json(self.path, doc)
+        return doc
+
+
+CUT = "running (cut)"  # a part's state until it ends: what a killed part keeps
+
+
 def flat_row(r: dict) -> dict:
     """A row with one value per cell: an interval (a pair under a name ending in ``ci``)
     becomes ``_lo``, ``_hi``; another pair ``_a``, ``_b`` (the claim's A and B); a longer

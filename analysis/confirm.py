@@ -28,6 +28,7 @@ import numpy as np
 from scipy.stats import norm
 
 from analysis.common import (
+    Campaign,
     PAPER_RUNS,
     QUICK_RUNS,
     Context,
@@ -612,42 +613,22 @@ def _main(argv) -> int:
         return 2
     store.curves, store.compact = False, True  # the claims read no curve; the compact journal is committed
 
-    timing = args.out / "session.json"  # every part of the campaign: when, how long, at what load
-    parts = json.loads(timing.read_text())["parts"] if args.resume and timing.exists() else []
-    start, t0, before = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), time.perf_counter(), len(store.results)
-
-    def part(ended: str) -> dict:
-        made = len(store.results) - before
-        if made or not parts:
-            parts.append(
-                {
-                    "start": start,
-                    "end": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-                    "ended": ended,
-                    "wall_s": round(time.perf_counter() - t0),
-                    "runs_made": made,
-                    "load": round(os.getloadavg()[0], 1),
-                    "workers": args.workers,
-                }
-            )
-        doc = {"parts": parts, "runs": len(store.results), "wall_s": sum(p["wall_s"] for p in parts)}
-        dump_json(timing, doc)
-        return doc
+    campaign = Campaign(args.out / "session.json", store, args.resume, args.workers)  # every part, on record
 
     try:
         with Executor(args.workers, args.executor, args.ray_address) as store.executor:
             claims = decide_claims(session, store, label=f"{mode} runs")
     except KeyboardInterrupt:
-        part("interrupted")
+        campaign.end("interrupted")
         print(
             f"{prog}: interrupted; {len(store.results)} finished runs are in {store.journal}(.gz); continue with "
             "the same options and --resume",
             file=sys.stderr,
         )
         return 130
-    wall = time.perf_counter() - t0
     ran = store.resumed < len(store.results)
-    made = part("finished")
+    made = campaign.end("finished")
+    wall = campaign.here["wall_s"]
     trends = decide_trends(session, store)
     dump_json(args.out / "digest.json", digest(store))
     write_csv(args.out / "claims.csv", _uniform([flat_row(r) for r in claims]))

@@ -27,7 +27,6 @@ import math
 import os
 import platform
 import sys
-import time
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,6 +35,7 @@ import numpy as np
 from numba import njit
 
 from analysis.common import (
+    Campaign,
     Context,
     Store,
     atomic,
@@ -653,6 +653,7 @@ def report(study: Study, rows: list[dict], drifts: list[dict], made: dict, argv,
     decided = [r for r in rows if r["verdict"] not in ("inconclusive", "not testable here", SMOKE)]
     powered = [r for r in rows if np.isfinite(r["power"]) and r["power"] >= test["power"]]
     families = ", ".join(f"{t} {study.m(t)}" for t in study.variants)
+    cut = sum(p["ended"] != "finished" for p in made["parts"])
     tally = {v: sum(r["verdict"] == v for r in rows) for v in CHANGE_VERDICTS if any(r["verdict"] == v for r in rows)}
     head = (
         f"**Smoke test (`--quick`)**: {QUICK['runs']} runs per arm, small budgets, a few cells; every verdict reads "
@@ -672,8 +673,9 @@ def report(study: Study, rows: list[dict], drifts: list[dict], made: dict, argv,
         f"(sha256 `{preset_sha256(base.doc['preset'])[:16]}…`); seed {base.seed} (plan v3's): run k of every "
         "cell uses SeedSequence(seed, spawn_key=(k,)) on the base and on every variant, so they pair.  ",
         f"Command: `python -m analysis.robustness {' '.join(argv)}`  ",
-        f"Runs made {made['parts'][0]['start']} to {made['parts'][-1]['end']}: {made['runs_made']} runs in "
-        f"{made['wall_s']} s wall over {len(made['parts'])} part(s) on {platform.machine()}, {os.cpu_count()} "
+        f"Runs made {made['parts'][0]['start']} to {made['parts'][-1]['end']}: {made['runs']} runs in "
+        f"{made['wall_s']} s wall over {len(made['parts'])} part(s) ({cut} cut and resumed) on "
+        f"{platform.machine()}, {os.cpu_count()} "
         f"cores, Python {platform.python_version()}; load average {', '.join(str(p['load']) for p in made['parts'])} "
         f"at the parts' ends; workers {', '.join(str(p['workers']) for p in made['parts'])}.\n",
         "## Verdicts\n",
@@ -825,46 +827,20 @@ def _main(argv) -> int:
             return 2
         if mode == "study":
             store.borrow(base)
-    timing = args.out / "session.json"  # every part of the campaign: when, how long, at what load
-    parts = json.loads(timing.read_text())["parts"] if args.resume and timing.exists() else []
-    t0, before = time.perf_counter(), len(store.results)
-    here = {"start": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "ended": "running (cut)"}
-    parts.append(here)  # on record from the start: a part killed before its end still shows
-
-    def part(ended: str) -> dict:
-        made = len(store.results) - before
-        here.update(
-            end=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-            ended=ended,
-            runs_made=made,
-            wall_s=round(time.perf_counter() - t0),
-            load=round(os.getloadavg()[0], 1),
-            workers=args.workers,
-        )
-        if ended != "running (cut)" and not made and len(parts) > 1:
-            parts.remove(here)  # a report regenerated from a finished journal adds no part
-        doc = {
-            "parts": parts,
-            "runs_made": sum(p.get("runs_made", 0) for p in parts),
-            "wall_s": sum(p.get("wall_s", 0) for p in parts),
-        }
-        dump_json(timing, doc)
-        return doc
-
-    part("running (cut)")
+    campaign = Campaign(args.out / "session.json", store, args.resume, args.workers)
     cells = pilot_cells(study, ctx) if mode == "design" else needed(study, ctx, mode == "quick")
     try:
         with Executor(args.workers, args.executor, args.ray_address) as store.executor:
             store.ensure(cells, label=f"{mode} runs")
     except KeyboardInterrupt:
-        part("interrupted")
+        campaign.end("interrupted")
         print(
             f"{prog}: interrupted; {len(store.results) - len(store.borrowed)} finished runs are in "
             f"{store.journal}(.gz); continue with the same options and --resume",
             file=sys.stderr,
         )
         return 130
-    made = part("finished")
+    made = campaign.end("finished")
     if mode == "design":
         d = design(study, base, pilot_factors(study, store, ctx), context(study))
         dump_json(args.out / "design.json", d)

@@ -3,6 +3,7 @@ synthetic paired runs at each verdict's boundary, its power against a simulation
 allocator within its budget, the plan's checks, and the command line."""
 
 import gzip
+import os
 import math
 import subprocess
 import sys
@@ -241,3 +242,41 @@ def test_a_cell_reads_the_runs_its_shared_arms_get_for_another_cell():
     cells = [_cell(0, "v", 100, 1.0, shared), _cell(1, "v", 400, 1.0, shared)]
     out = rob.allocate(cells, 800.0)
     assert [c["runs"] for c in out["cells"]] == [400, 400] and out["cpu_seconds"] == 800.0
+
+
+@pytest.mark.slow
+def test_a_study_killed_by_sigkill_resumes_to_the_same_table_and_keeps_the_cut_part_on_record(tmp_path):
+    """kill -9 mid-run: the working journal keeps the finished runs, session.json the part that was
+    cut (it is written when a part starts), and --resume gives the table of an uninterrupted run."""
+    import csv
+    import json
+    import signal
+    import time
+
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+
+    def cmd(out, *extra):
+        return [sys.executable, "-m", "analysis.robustness", "--quick", "--out", str(out), "--workers", "2", *extra]
+
+    assert subprocess.run(cmd(whole), cwd=ROOT, capture_output=True, timeout=900).returncode == 0
+    p = subprocess.Popen(
+        cmd(cut), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
+    journal = cut / "runs.jsonl"
+    deadline = time.monotonic() + 600
+    while time.monotonic() < deadline and not (journal.exists() and len(journal.read_text().splitlines()) >= 8):
+        time.sleep(0.02)
+    os.killpg(p.pid, signal.SIGKILL)
+    p.wait(timeout=60)
+    parts = json.loads((cut / "session.json").read_text())["parts"]
+    assert [x["ended"] for x in parts] == ["running (cut)"]
+    r = subprocess.run(cmd(cut, "--resume"), cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-1500:]
+    parts = json.loads((cut / "session.json").read_text())["parts"]
+    assert [x["ended"] for x in parts] == ["running (cut)", "finished"]
+
+    def table(folder):
+        with open(folder / "robustness.csv") as f:
+            return [{k: v for k, v in row.items() if k != "seconds_per_run"} for row in csv.DictReader(f)]
+
+    assert table(cut) == table(whole)
