@@ -124,7 +124,7 @@ _TOO_MANY_ACTIONS = f"Eq. (2)'s draw takes at most {MAX_ACTIONS} actions"
 def _boltzmann(q, T, rng, n):
     # The weights are five locals, written out, not an array or a helper's tuples: so the
     # compiler keeps them in registers, and with n a constant the guards fold away (a scratch
-    # array made a cart-pole step 0.72x of analysis/yardsticks.py's). The zeros past n change
+    # array made a cart-pole step 0.72x of analysis/bench/yardsticks.py's). The zeros past n change
     # no bit of the sum. One uniform, drawn first.
     r = rng.random()
     qmax = q[0]

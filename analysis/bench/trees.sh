@@ -4,7 +4,7 @@
 # preset) on the cart-pole and the mountain car, physics mujoco and mujoco-native, in seconds per
 # run. The runs' results are printed too: they must agree between trees whose results are
 # bit-identical.
-#   git worktree add /tmp/old <commit>; analysis/bench_trees.sh /tmp/old .
+#   git worktree add /tmp/old <commit>; analysis/bench/trees.sh /tmp/old .
 set -euo pipefail
 K=${K:-3}
 for i in 1 2 3; do

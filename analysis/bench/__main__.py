@@ -6,13 +6,13 @@ temperature (printed). Reports steps/s of:
 1. a plain Python Q-learner over Gymnasium's CartPole-v1 (the baseline);
 2. bqlmj's compiled Q-learning loop, and its ratio to (1) (target >= 100x);
 2b. the yardsticks: hand-written single-purpose numba loops of Q-learning and of backward
-   Sarsa on the cart-pole (``analysis/yardsticks.py``: nothing imported from bqlmj, the
+   Sarsa on the cart-pole (``analysis/bench/yardsticks.py``: nothing imported from bqlmj, the
    state in locals, the constants as literals, no generality, no fault checks, no traces),
    and bqlmj's ``q`` and ``bq-sarsa`` through ``learner.run`` as a ratio to each (target
    >= 0.9x). Both take the same random streams and must give the same trial lengths, checked;
 3. bqlmj's backward and enhanced methods, as a ratio to (2) (target: no more than 2x slower);
 4. the MuJoCo floor on each task's model: a numba loop of only the calls a step needs (the
-   stages of mj_forward and Euler by hand, ``analysis/yardsticks.py``), a bare ``mj_step`` loop, and
+   stages of mj_forward and Euler by hand, ``analysis/bench/yardsticks.py``), a bare ``mj_step`` loop, and
    bqlmj's Q-learning on ``physics=mujoco`` and ``mujoco-native``, alternating, as ratios to the
    floor (target >= 0.8x);
 5. a recorded run against the same run unrecorded (the recording's cost).
@@ -45,10 +45,7 @@ from bqlmj.config import default_config
 from bqlmj.learner import make_task, run, run_rng, task_key
 from bqlmj.tasks.cartpole import FORCES
 
-try:
-    from analysis import yardsticks
-except ImportError:  # run as a script: python analysis/bench.py
-    import yardsticks
+from analysis.bench import yardsticks
 
 
 def python_box(x, x_dot, theta, theta_dot):
@@ -107,7 +104,7 @@ def python_baseline(seconds: float, T: float, alpha=0.1, gamma=0.99, seed=0) -> 
 
 
 def yardstick(method: str, seconds: float, seed: int = 0) -> tuple[float, float]:
-    """(steps/s of the hand-written loop of ``method`` in ``analysis/yardsticks.py``, steps/s of
+    """(steps/s of the hand-written loop of ``method`` in ``analysis/bench/yardsticks.py``, steps/s of
     bqlmj's ``method`` through ``learner.run``), on the same runs (same random streams),
     alternating; every run's trial lengths must agree to the trial."""
     cfg = default_config("cartpole", method, physics="equations", integrator="semi-implicit")
@@ -490,7 +487,7 @@ def print_live_cost():
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m analysis.bench", description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=5.0, help="time per measurement")
     ap.add_argument(
         "--vector", action="store_true", help="instead: the vector cart-pole against SyncVectorEnv at N = 1024"
@@ -529,7 +526,7 @@ def main(argv=None):
     print(f"{'bqlmj q (numba, equations)':<58}{q / 1e6:>10.2f} M steps/s   {q / base:.0f}x baseline")
     for m in ("q", "bq-sarsa"):
         hand, ours = yardstick(m, args.seconds)
-        print(f"{'yardstick: hand-written ' + m + ' (analysis/yardsticks.py)':<58}{hand / 1e6:>10.2f} M steps/s   1x")
+        print(f"{'yardstick: hand-written ' + m + ' (bench/yardsticks.py)':<58}{hand / 1e6:>10.2f} M steps/s   1x")
         print(
             f"{'bqlmj ' + m + ' through learner.run, same runs':<58}{ours / 1e6:>10.2f} M steps/s   "
             f"{ours / hand:.2f}x the yardstick"

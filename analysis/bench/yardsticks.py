@@ -1,5 +1,5 @@
 """Hand-written cart-pole learners and MuJoCo loops that share no code with bqlmj: the
-yardsticks of ``analysis/bench.py``.
+yardsticks of ``python -m analysis.bench``.
 
 Each is one numba function written for one job, the way one would write it by hand to
 be fast: the state in four local scalars, the model's constants as literals (Example 3:
