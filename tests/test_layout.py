@@ -326,6 +326,19 @@ def test_a_default_train_cartpole_compiles_its_mjcf_once_in_the_parent(tmp_path,
     real = mujoco.MjModel.from_xml_path
     monkeypatch.setattr(mujoco_backend, "_MODELS", {})
     monkeypatch.setattr(mujoco.MjModel, "from_xml_path", staticmethod(lambda p, *a: compiled.append(p) or real(p, *a)))
-    args = ["cartpole", "--method", "q", "bq-q", "--runs", "2", "--episodes", "3", "--max-steps", "200", "--workers", "1"]
+    args = [
+        "cartpole",
+        "--method",
+        "q",
+        "bq-q",
+        "--runs",
+        "2",
+        "--episodes",
+        "3",
+        "--max-steps",
+        "200",
+        "--workers",
+        "1",
+    ]
     assert main([*args, "--out", str(tmp_path / "out")]) == 0
     assert len(compiled) == 1, compiled
