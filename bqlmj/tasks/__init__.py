@@ -73,6 +73,23 @@ class MuJoCoMap:
 
 @dataclass(frozen=True)
 class TaskSpec:
+    """Everything the package asks of one task, declared once in the task's module (``SPEC``).
+
+    Four kinds of field, in the task module's section order:
+
+    - **physics**: ``dt``, ``n_states``, ``n_actions``, ``physics`` and ``integrators``, the
+      equations' ``steps``, the constants ``params`` (``constants()`` is what compiled code reads),
+      ``compiled`` (the task's compiled bundle under one physics), the MuJoCo mapping ``mujoco``
+      and its ``variants``;
+    - **protocol**: ``protocol`` (the paper's experiment on one learner), ``metrics`` and their
+      ``meanings``, ``learn_episodes``, ``settings`` (the task's own) and ``check``;
+    - **presentation**: ``title``, ``state_names``, ``state_units``, ``time_unit``,
+      ``episode_name``, ``action_values``, ``action_label``, ``draw_scene`` and ``draw_policy``
+      (the recording);
+    - **defaults**: ``paper`` (the paper's values), ``defaults`` (bqlmj's choices where the
+      paper is silent) and ``train`` (train's defaults).
+    """
+
     name: str
     title: str
     state_names: tuple[str, ...]
