@@ -369,6 +369,13 @@ def test_the_readme_findings_are_what_the_committed_reports_give():
     assert readme_block() == block(), "run python -m analysis.findings --write after a new confirmatory run"
 
 
+def test_the_physics_pages_variant_findings_are_what_the_committed_study_gives():
+    from analysis.findings import doc_block, variants_block
+
+    assert doc_block() == variants_block(), "run python -m analysis.findings --write after the variant study"
+    assert "**smoke**" not in doc_block()  # a decided study, not a smoke test
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("tool", ["analysis.reproduce", "analysis.robustness"])
 def test_a_second_session_into_a_folder_with_runs_is_refused(tmp_path, tool):
