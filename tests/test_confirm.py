@@ -501,28 +501,20 @@ def test_an_interrupted_campaign_resumed_from_its_committed_files_is_bit_identic
     whole, cut, fresh = tmp_path / "whole", tmp_path / "cut", tmp_path / "fresh"
     env = {**__import__("os").environ, "PYTHONPATH": str(ROOT)}
     assert _confirm(tmp_path, "--quick", "--out", str(whole), "--workers", "2").returncode == 0
-    for attempt in range(3):  # a loaded machine can finish the quick campaign before the signal lands
-        cut = tmp_path / f"cut{attempt}"
-        p = subprocess.Popen(
-            [sys.executable, "-m", "analysis.confirm", "--quick", "--out", str(cut), "--workers", "2"],
-            cwd=tmp_path,
-            env=env,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        journal = cut / "runs.jsonl"
-        deadline = time.monotonic() + 300
-        while time.monotonic() < deadline and p.poll() is None:
-            if journal.exists() and len(journal.read_text().splitlines()) >= 40:
-                break
-            time.sleep(0.01)
-        sent = p.poll() is None
-        if sent:
-            p.send_signal(signal.SIGINT)
-        _, err = p.communicate(timeout=120)
-        if sent:  # a signal it then ignored (exit 0) fails below; only a campaign done before it is retried
-            break
+    p = subprocess.Popen(
+        [sys.executable, "-m", "analysis.confirm", "--quick", "--out", str(cut), "--workers", "2"],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    journal = cut / "runs.jsonl"
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and not (journal.exists() and len(journal.read_text().splitlines()) >= 40):
+        time.sleep(0.02)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
     assert p.returncode == 130, err[-1000:]
     fresh.mkdir()
     for name in ("plan.sha256", "session.json", "runs.jsonl.gz"):
