@@ -508,6 +508,7 @@ def test_an_interrupted_campaign_resumed_from_its_committed_files_is_bit_identic
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # a suite run in the background ignores it
     )
     journal = cut / "runs.jsonl"
     deadline = time.monotonic() + 300
