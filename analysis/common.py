@@ -182,6 +182,13 @@ class Store:
             self.write_compact()
             self.wall += time.perf_counter() - t0
 
+    def drawn(self, cell) -> int:
+        """How many consecutive runs 0, 1, ... of ``cell`` the store holds."""
+        n = 0
+        while key(cell, n) in self.results:
+            n += 1
+        return n
+
     def rows(self, cell) -> list[dict]:
         return [self.results[key(cell, k)] for k in range(cell[4])]
 

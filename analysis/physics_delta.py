@@ -37,14 +37,6 @@ def journal_store(folder: Path, physics: str, plan, quick: bool = False) -> Stor
     return store
 
 
-def drawn(store: Store, cell) -> int:
-    """How many consecutive runs 0, 1, ... of ``cell`` the store holds."""
-    n = 0
-    while (cell[:4], n) in store.results:
-        n += 1
-    return n
-
-
 def compare(plan, eq: Store, mj: Store) -> list[dict]:
     """One row per physics-dependent shift claim: e on each physics and Delta e with its verdict."""
     claims = [c for c in plan.claims if c.task != "cliffwalk" and c.kind == "shift" and c.testable]
@@ -55,7 +47,7 @@ def compare(plan, eq: Store, mj: Store) -> list[dict]:
         for name, store in (("eq", eq), ("mj", mj)):
             ctx = store.ctx
             cells[name] = (ctx.cell(c.task, c.a, runs=0, **c.a_over), ctx.cell(c.task, c.b, runs=0, **c.b_over))
-        n = min(drawn(s, cell) for s, pair in ((eq, cells["eq"]), (mj, cells["mj"])) for cell in pair)
+        n = min(s.drawn(cell) for s, pair in ((eq, cells["eq"]), (mj, cells["mj"])) for cell in pair)
 
         def metric(store, cell):
             return np.array([store.results[cell[:4], k][c.metric] for k in range(n)], dtype=float)

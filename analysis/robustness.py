@@ -235,14 +235,6 @@ def base_store(study: Study, ctx: Context) -> Store:
     return store
 
 
-def drawn(store: Store, cell) -> int:
-    """How many consecutive runs 0, 1, ... of ``cell`` the store holds."""
-    n = 0
-    while (cell[:4], n) in store.results:
-        n += 1
-    return n
-
-
 # --- the decision ---------------------------------------------------------------------------------
 
 
@@ -388,7 +380,7 @@ def design(study: Study, base: Store, factors: dict, ctx: Context) -> dict:
     spread, cells = {}, []
     for c in study.claims:
         a, b = arms(ctx, c, "", base_runs(study.base_plan, c))
-        n = min(drawn(base, a), drawn(base, b))
+        n = min(base.drawn(a), base.drawn(b))
         xa, xb = (np.array([base.results[cell[:4], k][c.metric] for k in range(n)], float) for cell in (a, b))
         best = study.base_plan.best[c.metric]
         secs = {cell[:4]: float(np.mean([base.results[cell[:4], k]["time_s"] for k in range(n)])) for cell in (a, b)}
@@ -404,7 +396,7 @@ def design(study: Study, base: Store, factors: dict, ctx: Context) -> dict:
             target[cell[:4]] = max(target.get(cell[:4], 0), base_runs(study.base_plan, c))
     base_cost = 0.0
     for cell, want in target.items():
-        have = drawn(base, cell)
+        have = base.drawn(cell)
         mean = next(s["seconds"][cell] for s in spread.values() if cell in s["seconds"])
         base_cost += max(0, want - have) * mean
     for c, v in study.cells():
