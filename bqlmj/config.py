@@ -16,7 +16,7 @@ import json
 from pathlib import Path
 
 from bqlmj import methods, tasks
-from bqlmj.physics import PHYSICS
+from bqlmj.physics import PHYSICS, native_integrator
 from bqlmj.settings import Setting, union
 
 RUN = (
@@ -217,9 +217,9 @@ def default_config(task: str, method: str, preset: str = DEFAULT_PRESET, **overr
     for name in overrides:  # given, even at the default value: another task's setting is refused
         _check_owner(name, task, "")
     fields = preset_overrides(preset, task, method)
-    physics = overrides.get("physics", declared["physics"].default)
-    if physics == "mujoco-native" and "integrator" not in overrides and "semi-implicit" in spec.integrators:
-        fields["integrator"] = "semi-implicit"  # mj_step integrates; the preset's reading cannot apply
+    forced = native_integrator(overrides.get("physics", declared["physics"].default), spec.integrators)
+    if forced and "integrator" not in overrides:
+        fields["integrator"] = forced  # mj_step integrates; the preset's reading cannot apply
     values = {
         **{n: s.default for n, s in declared.items()},
         **spec.defaults,

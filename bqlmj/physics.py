@@ -30,6 +30,15 @@ from bqlmj._jit import cached
 PHYSICS = ("equations", "mujoco", "mujoco-native")
 
 
+def native_integrator(physics: str, integrators: tuple[str, ...]) -> str | None:
+    """The integrator a task must read under ``physics``, if that physics fixes it: mj_step
+    integrates semi-implicitly (velocities first), so under ``mujoco-native`` a task that
+    offers that reading (the cart-pole) reads it. None: the configuration's own choice."""
+    if physics == "mujoco-native" and "semi-implicit" in integrators:
+        return "semi-implicit"
+    return None
+
+
 @cached
 @njit
 def true_state(state, p):

@@ -25,7 +25,7 @@ from typing import NamedTuple
 import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
-from bqlmj.physics import Joint
+from bqlmj.physics import Joint, native_integrator
 from bqlmj.tasks import MEANINGS, MuJoCoMap, PhysicsEnv, TaskSpec, as_params, real_vector
 from bqlmj.settings import Setting
 from bqlmj.variants import Variant, scale_attr, set_attr
@@ -315,8 +315,9 @@ class CartPoleEnv(PhysicsEnv):
         camera: int | str | None = None,
     ):
         params = as_params(params, CartPoleParams)
-        integrator = integrator or ("semi-implicit" if physics == "mujoco-native" else "explicit")
-        if integrator not in INTEGRATORS or (physics == "mujoco-native" and integrator != "semi-implicit"):
+        forced = native_integrator(physics, INTEGRATORS)
+        integrator = integrator or forced or "explicit"
+        if integrator not in INTEGRATORS or forced not in (None, integrator):
             raise ValueError(
                 f"integrator must be one of {', '.join(INTEGRATORS)} (mujoco-native: semi-implicit), got {integrator!r}"
             )
@@ -501,7 +502,7 @@ def check(cfg) -> None:
     mj_step's own (semi-implicit) integration."""
     if cfg.angle_unit == "deg" and cfg.physics != "equations":
         raise ValueError("angle_unit deg is a reading of Eqs. (13)-(16): cart-pole with --physics equations only")
-    if cfg.physics == "mujoco-native" and cfg.integrator != "semi-implicit":
+    if native_integrator(cfg.physics, INTEGRATORS) not in (None, cfg.integrator):
         raise ValueError(
             "mujoco-native integrates with mj_step (semi-implicit): use --physics mujoco for --integrator explicit"
         )

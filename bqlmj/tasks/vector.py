@@ -19,6 +19,7 @@ import numpy as np
 from gymnasium.vector.utils import batch_space
 from numba import njit, typed
 
+from bqlmj.physics import native_integrator
 from bqlmj.tasks import get
 from bqlmj.tasks.cartpole import CartPoleEnv, CartPoleParams
 from bqlmj.tasks.mountaincar import MountainCarEnv, MountainCarParams
@@ -86,8 +87,8 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
         spec = get(self.single.task)
         if physics not in spec.physics:
             raise ValueError(f"physics must be one of {', '.join(spec.physics)}, got {physics!r}")
-        if physics == "mujoco-native" and integrator == "explicit" and "semi-implicit" in spec.integrators:
-            integrator = "semi-implicit"  # as the single env: mj_step integrates semi-implicit
+        if integrator == "explicit":  # as the single env: mj_step integrates semi-implicitly
+            integrator = native_integrator(physics, spec.integrators) or integrator
         kw = ({} if integrator == "explicit" else {"integrator": integrator}) | (
             {} if params is None else {"params": params}
         )
