@@ -99,11 +99,11 @@ def _sha(obj) -> str:
 
 def run_digest(cell) -> str:
     """sha256 of RUNS runs of the cell: their metrics (no times) and learning curves."""
-    from bqlmj.learner import make_task, run, task_key
+    from bqlmj.learner import make_task, run
 
     task = cell[0]
     cfg = _config(*cell).replace(**BUDGET[task])
-    t = make_task(*task_key(cfg))
+    t = make_task(cfg)
     rows = []
     for k in range(RUNS):
         r = run(cfg, k, SEED, t, curve=True)
@@ -115,10 +115,10 @@ def run_digest(cell) -> str:
 def trajectory_digest(task: str, physics: str, variant: str) -> str:
     """sha256 of every state of STEPS steps of the backend under random actions (run 0's
     per-run physics for a noisy or randomized variant), from the task's random starts."""
-    from bqlmj.learner import make_task, run_rng, task_key
+    from bqlmj.learner import make_task, run_rng
 
     cfg = _config(task, "q", physics, variant)
-    t = make_task(*task_key(cfg)).for_run(SEED, 0)
+    t = make_task(cfg).for_run(SEED, 0)
     rng = run_rng(SEED, 0)
     state = np.zeros(t.state_dim)
     t.reset(rng, state)

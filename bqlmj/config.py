@@ -53,10 +53,12 @@ class Config:
     (``cfg.alpha``). Immutable: ``cfg.replace(alpha=0.1)`` is a new one. A setting declared
     after the configuration was made (a unit registered later) reads as its default."""
 
-    __slots__ = ("_values",)
+    __slots__ = ("_values", "_objects", "_variant")
 
     def __init__(self, task: str, method: str, **values):
         object.__setattr__(self, "_values", {"task": task, "method": method, **values})
+        object.__setattr__(self, "_objects", None)
+        object.__setattr__(self, "_variant", None)
 
     def __getattr__(self, name: str):
         if name.startswith("_"):
@@ -80,13 +82,40 @@ class Config:
             raise ValueError(f"unknown configuration field(s): {', '.join(sorted(unknown))}")
         return Config(**{**self._values, **changes})
 
+    # The names resolved, once per configuration: the code below the command line and the
+    # analysis takes these objects and looks nothing up by name.
+    def _resolved(self) -> tuple:
+        if self._objects is None:
+            object.__setattr__(self, "_objects", (tasks.get(self.task), *methods.get(self.method)))
+        return self._objects
+
     @property
-    def base_method(self) -> str:
-        return self.method.removeprefix("bq-")
+    def spec(self) -> tasks.TaskSpec:
+        """The task's spec."""
+        return self._resolved()[0]
+
+    @property
+    def algorithm(self) -> methods.Method:
+        """The base method (``bqlmj.methods.Method``): bq-sarsa's is sarsa's."""
+        return self._resolved()[1]
 
     @property
     def backward(self) -> bool:
-        return self.method.startswith("bq-")
+        """Whether the method adds backward Q-learning (a ``bq-`` method)."""
+        return self._resolved()[2]
+
+    @property
+    def base_method(self) -> str:
+        return self.algorithm.name
+
+    @property
+    def physics_variant(self):
+        """The physics variant (``bqlmj.variants.Variant``), or None for the paper's physics."""
+        if self._variant is None and self.variant:
+            from bqlmj import variants
+
+            object.__setattr__(self, "_variant", variants.get(self.spec, self.variant))
+        return self._variant
 
     def to_dict(self) -> dict:
         """task, method and every setting's value (as summary.json holds them)."""
@@ -187,14 +216,14 @@ def check_preset(doc: dict, where: str) -> None:
 def preset_overrides(name: str, task: str, method: str) -> dict:
     """The fields preset ``name`` sets for ``method`` on ``task``."""
     entry = load_preset(name).get("tasks", {}).get(task, {})
-    base = method.removeprefix("bq-")
+    base = methods.get(method)[0].name
     return {**entry.get("all", {}), **entry.get("methods", {}).get(base, {})}  # keys checked by load_preset
 
 
 def paper_values(spec, method: str) -> dict:
     """The paper's values for ``method`` on the task (``TaskSpec.paper``): a setting's value,
     or per base method (its Tables' alpha)."""
-    base = method.removeprefix("bq-")
+    base = methods.get(method)[0].name
     out = {}
     for name, value in spec.paper.items():
         if not isinstance(value, dict):
@@ -254,8 +283,8 @@ def validate(cfg: Config) -> None:
     """Raise ValueError naming the first setting that is out of range, of the wrong type, or
     foreign to the task, or that the task's or the method's own check refuses."""
     _check(cfg.task in tasks.names(), f"unknown task {cfg.task!r}; choose from {', '.join(tasks.names())}")
-    spec = tasks.get(cfg.task)
     _check(cfg.method in methods.names(), f"unknown method {cfg.method!r}; choose from {', '.join(methods.names())}")
+    spec = cfg.spec
     for s in settings().values():
         s.check(getattr(cfg, s.name))
     _check(
@@ -277,6 +306,6 @@ def validate(cfg: Config) -> None:
         from bqlmj import variants
 
         variants.check(spec, cfg.variant, cfg.physics, cfg.model_file)
-    for check in (spec.check, methods.get(cfg.method)[0].check):
+    for check in (spec.check, cfg.algorithm.check):
         if check is not None:
             check(cfg)

@@ -68,7 +68,7 @@ def run_one(cfg: Config, run: int, seed: int, curve: bool = False, tag=None) -> 
 
     key = task_key(cfg)
     if key not in _TASKS:
-        _TASKS[key] = make_task(*key)
+        _TASKS[key] = make_task(cfg)
     if (key, cfg.method) not in _WARM:  # compile (or load) the method's kernel before any run is timed
         run_protocol(cfg.replace(episodes=1, max_steps=2, test_episodes=1), 0, 0, _TASKS[key])
         _WARM.add((key, cfg.method))

@@ -16,7 +16,6 @@ import time
 
 import numpy as np
 
-from bqlmj import methods, tasks
 from bqlmj.config import Config
 from bqlmj.kernel import (
     ALL_EPISODES,
@@ -37,21 +36,14 @@ from bqlmj.tasks import Task
 CHUNK = 64  # episodes per compiled call: ~0.2 s of MuJoCo cart-pole at most between checks
 
 
-def make_task(
-    name: str,
-    physics: str = "equations",
-    model_file: str = "",
-    angle_unit: str = "rad",
-    integrator: str = "explicit",
-    variant: str = "",
-) -> Task:
-    """The task's compiled functions under one physics (``TaskSpec.compiled``)."""
-    extra = (variant,) if variant else ()  # a task without physics variants need not take one
-    return tasks.get(name).compiled(physics, model_file, angle_unit, integrator, *extra)
+def make_task(cfg: Config) -> Task:
+    """The task's compiled functions under the configuration's physics (``TaskSpec.compiled``)."""
+    extra = (cfg.physics_variant,) if cfg.variant else ()  # a task without physics variants need not take one
+    return cfg.spec.compiled(cfg.physics, cfg.model_file, cfg.angle_unit, cfg.integrator, *extra)
 
 
 def task_key(cfg: Config) -> tuple:
-    """What ``make_task`` needs of a configuration (runs sharing it share a task)."""
+    """What ``make_task`` reads of a configuration (runs sharing it share a task)."""
     return cfg.task, cfg.physics, cfg.model_file, cfg.angle_unit, cfg.integrator, cfg.variant
 
 
@@ -64,7 +56,7 @@ class Learner:
 
     def __init__(self, cfg: Config, task: Task, rng: np.random.Generator, recorder=None, progress=None):
         self.cfg, self.task, self.rng, self.recorder, self.progress = cfg, task, rng, recorder, progress
-        self.method, backward = methods.get(cfg.method)
+        self.method, backward = cfg.algorithm, cfg.backward
         hp = self.method.params(cfg)
         self.run = Run(
             state=np.zeros(task.state_dim),
@@ -152,8 +144,8 @@ def run(
     results (``recorder.phase(kind, phase, learner)``). ``progress(episodes)``, if given,
     hears the learning episodes done so far after each compiled chunk.
     """
-    spec = tasks.get(cfg.task)
-    task = (task or make_task(*task_key(cfg))).for_run(seed, run_index)
+    spec = cfg.spec
+    task = (task or make_task(cfg)).for_run(seed, run_index)
     learner = Learner(cfg, task, run_rng(seed, run_index), recorder, progress)
     t0 = time.perf_counter()
     try:

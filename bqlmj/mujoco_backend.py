@@ -226,12 +226,13 @@ def _compile(path: Path, text: str | None, where: str) -> mujoco.MjModel:
     return model
 
 
-def variant_model(task, model_file=None, variant: str = "") -> Path:
-    """The model file a run reads: ``model_file``, else the variant's, else the task's own."""
+def variant_model(task, model_file=None, variant=None) -> Path:
+    """The model file a run reads: ``model_file``, else the physics ``variant``'s (a
+    ``bqlmj.variants.Variant``, or None), else the task's own."""
     spec = _spec(task)
     if model_file:
         return Path(model_file)
-    own = spec.variants[variant].file(spec.name) if variant else None
+    own = variant.file(spec.name) if variant is not None else None
     return model_path(own or spec.mujoco.model)
 
 
@@ -254,7 +255,7 @@ def model_files(path: Path) -> list[Path]:
     return seen
 
 
-def model_digest(task, path: str | os.PathLike | None = None, variant: str = "") -> dict:
+def model_digest(task, path: str | os.PathLike | None = None, variant=None) -> dict:
     """sha256 of every file the model reads and of the model as MuJoCo compiled it (MJB)."""
     import hashlib
 
@@ -394,10 +395,10 @@ class _Owner:
         self.__array_interface__ = self.values.__array_interface__
 
 
-def model_timestep(spec, variant: str = "", params=None) -> float:
-    """The model timestep a run needs: the control step, over the variant's sub-steps."""
+def model_timestep(spec, variant=None, params=None) -> float:
+    """The model timestep a run needs: the control step, over the ``variant``'s sub-steps."""
     dt = getattr(params, "dt", None) or spec.mujoco.timestep
-    return dt / spec.variants[variant].substeps if variant else dt
+    return dt / variant.substeps if variant is not None else dt
 
 
 def _extras(spec, v, rng=None) -> Extras:
@@ -538,20 +539,20 @@ def make(
     params,
     model_file=None,
     integrator: str = "explicit",
-    variant: str = "",
+    variant=None,
     text: str | None = None,
     rng=None,
 ) -> MuJoCoBackend:
     """The backend of ``spec`` under ``physics``, on ``model_file`` or the physics
-    variant's model (``text``: the MJCF itself, a randomized variant's draw); the variant
-    has been checked against them by ``tasks.backend``."""
-    v = spec.variants[variant] if variant else None
+    ``variant``'s model (a ``bqlmj.variants.Variant`` or None; ``text``: the MJCF itself, a
+    randomized variant's draw); the variant has been checked against them by ``tasks.backend``."""
+    v = variant
     arr = params.constants()
     timer_off()
     model = load_model(spec, variant_model(spec, model_file, variant), model_timestep(spec, variant, params), text)
     data = mujoco.MjData(model)
     ptr = np.asarray(_Owner(model, data))
-    plan = plan_for(model, data, physics, str(variant_model(spec, model_file, variant)) if text is None else variant)
+    plan = plan_for(model, data, physics, str(variant_model(spec, model_file, variant)) if text is None else v.name)
     p = MjStep(arr, *views(spec, data), ptr, plan, _extras(spec, v, rng))
     extras = p.extras
     step = step_function(spec, physics, integrator, variant=extras.force_sd > 0.0 or extras.substeps != 1)
@@ -584,4 +585,4 @@ def _for_run(base, spec, physics, params, model_file, integrator, v, seed: int, 
         p = base.p._replace(extras=extras._replace(obs=np.zeros_like(extras.obs), rng=rng))
         return dataclasses.replace(base, p=p, remake=None)
     text = variants.model_text(spec, v, variants.draw(v, seed, run))
-    return make(spec, physics, params, model_file, integrator, v.name, text, rng)
+    return make(spec, physics, params, model_file, integrator, v, text, rng)

@@ -34,7 +34,6 @@ from pathlib import Path
 
 import numpy as np
 
-from bqlmj import tasks
 from bqlmj.kernel import TR_ACTION, TR_DELTA, TR_INDEX, TR_REWARD, TR_TEMP
 
 
@@ -49,17 +48,9 @@ class Recorder:
     """Collects traces of chosen episodes of one run and logs them to a RecordingStream."""
 
     def __init__(
-        self,
-        rec,
-        task: str,
-        prefix: str,
-        every: int = 50,
-        last: int | None = None,
-        tests: int = 3,
-        max_rows: int = 3000,
+        self, rec, spec, prefix: str, every: int = 50, last: int | None = None, tests: int = 3, max_rows: int = 3000
     ):
-        self.rec, self.task, self.prefix = rec, task, prefix
-        self.spec = tasks.get(task)
+        self.rec, self.spec, self.prefix = rec, spec, prefix  # spec: the task's (tasks.TaskSpec)
         self.every, self.last, self.tests, self.max_rows = every, last, tests, max_rows
         self.logged: list[str] = []  # the recorded episodes, as P/{learn|test}/ep_NNNNN
         self._static: set[str] = set()  # entities whose static parts (series names, geoms) are logged
@@ -187,7 +178,7 @@ class Recorder:
         drawn = drawn_geoms()
         if kind not in drawn:
             raise ValueError(
-                f"geom {model.geom(g).name or g!r} of the {self.task}'s model is a "
+                f"geom {model.geom(g).name or g!r} of the {self.spec.name}'s model is a "
                 f"{G(kind).name.removeprefix('mjGEOM_').lower()}, which the recording cannot draw "
                 f"(it draws {', '.join(sorted(drawn.values()))})"
             )
@@ -406,7 +397,7 @@ def live_blueprint(methods):
     return rrb.Blueprint(curves_view(methods), rrb.TimePanel(timeline="episode", play_state="following"))
 
 
-def blueprint(task: str, paths: list[str], prefixes: list[str], methods=()):
+def blueprint(spec, paths: list[str], prefixes: list[str], methods=()):
     """One tab per recorded method, each with a tab per recorded phase of its first recorded
     run (the scene, state series and action, reward and TD error of its recorded episodes,
     one after another on the ``step`` timeline) and one with the run's per-episode metrics,
@@ -414,7 +405,7 @@ def blueprint(task: str, paths: list[str], prefixes: list[str], methods=()):
     (``Recorder.logged``), ``prefixes``: the runs."""
     import rerun.blueprint as rrb
 
-    mujoco_scene = tasks.get(task).draw_scene is None
+    mujoco_scene = spec.draw_scene is None
     view = rrb.Spatial3DView if mujoco_scene else rrb.Spatial2DView
     tabs = []
     for method in dict.fromkeys(p.split("/")[0] for p in prefixes):

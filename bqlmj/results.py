@@ -300,7 +300,9 @@ def load(folder):
     path = folder / "runs.csv"
     if not path.is_file() or not path.read_text(errors="replace").strip():
         raise BadResults(f"{who}: runs.csv is missing or empty")
-    columns = result_columns(doc["task"])
+    from bqlmj import tasks
+
+    columns = result_columns(tasks.get(doc["task"]))  # the folder's task, named in its summary: resolved here
     head = path.read_text(errors="replace").split("\n", 1)[0].split(",")
     old = head == columns[len(LABELS) :]  # written before the labels were columns: from summary.json
     methods = {m: i for i, m in enumerate(doc["config"])}
@@ -334,10 +336,9 @@ def load_curves(folder):
     return frame.sort_values(["method", "run", "episode"], kind="stable", ignore_index=True)
 
 
-def result_columns(task: str) -> list[str]:
-    from bqlmj import tasks
-
-    return [*LABELS, "method", "run", "seed", *tasks.get(task).metrics]
+def result_columns(spec) -> list[str]:
+    """runs.csv's columns for task ``spec`` (a ``tasks.TaskSpec``)."""
+    return [*LABELS, "method", "run", "seed", *spec.metrics]
 
 
 def summarize(rows: list[dict], metrics: tuple[str, ...]) -> dict:
@@ -375,9 +376,9 @@ def same_metrics(a: dict, b: dict) -> bool:
 COMPARED = ("task", "runs", "seed", "physics", "preset", "config", "models")
 
 
-def resumed_rows(out: Path, doc: dict) -> list[dict]:
-    """The finished rows of an interrupted run in ``out``, each validated; ValueError unless
-    its configuration is ``doc``'s and every row is one of its runs."""
+def resumed_rows(out: Path, doc: dict, spec) -> list[dict]:
+    """The finished rows of an interrupted run of task ``spec`` in ``out``, each validated;
+    ValueError unless its configuration is ``doc``'s and every row is one of its runs."""
     old = read_summary(out)
     for key in COMPARED:
         if old.get(key) != doc[key]:
@@ -385,7 +386,7 @@ def resumed_rows(out: Path, doc: dict) -> list[dict]:
     doc["resume_commands"] = old.get("resume_commands", []) + [doc["command"]]
     doc["command"] = old["command"]  # the command whose results these are
     methods = {m: i for i, m in enumerate(doc["config"])}
-    return read_rows(out / "runs.csv", result_columns(doc["task"]), methods, doc["runs"], doc["seed"], labels(doc))
+    return read_rows(out / "runs.csv", result_columns(spec), methods, doc["runs"], doc["seed"], labels(doc))
 
 
 def open_folder(out: Path, force: bool, resume: bool) -> ResultsFolder:

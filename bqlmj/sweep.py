@@ -18,7 +18,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from bqlmj import tasks
 from bqlmj.config import Config
 from bqlmj.executor import Executor, cpus, run_in_thread
 from bqlmj.results import ResultsFolder, labels, open_folder, result_columns, resumed_rows, same_metrics, write_summary
@@ -31,9 +30,9 @@ FLUSH_TIMEOUT = 10.0  # s: how long the end of a run waits for a --connect or --
 
 @dataclass(frozen=True)
 class Options:
-    """One sweep, as the command line resolved it."""
+    """One sweep, as the command line resolved it: its configurations, one per method, share the
+    task, physics, variant and preset (read from them: ``opts.spec``, ``opts.task``, ...)."""
 
-    task: str
     configs: tuple[Config, ...]  # one per method, in order
     runs: int  # per method
     seed: int
@@ -49,8 +48,25 @@ class Options:
     connect: str | None = None  # also stream the recording to the viewer at this gRPC URL
     serve: tuple[int, int] | None = None  # also serve it: (gRPC port, web viewer port)
     serve_for: float | None = None  # after the run, keep serving this long (None: until Ctrl-C)
-    preset: str = ""
     command: tuple[str, ...] = ()  # argv, for the summary
+
+    def __post_init__(self):
+        shared = {(c.task, c.physics, c.variant, c.preset) for c in self.configs}
+        if len(shared) != 1:
+            raise ValueError("a sweep's configurations must share one task, physics, variant and preset")
+
+    @property
+    def spec(self):
+        """The task's spec (``tasks.TaskSpec``)."""
+        return self.configs[0].spec
+
+    @property
+    def task(self) -> str:
+        return self.configs[0].task
+
+    @property
+    def preset(self) -> str:
+        return self.configs[0].preset
 
 
 @dataclass
@@ -89,13 +105,13 @@ def run(opts: Options) -> Outcome:
         workers_for(opts),
         opts.executor,
         opts.ray_address,
-        chunksize=chunk_size(opts.task, opts.configs, opts.runs, workers_for(opts)),
+        chunksize=chunk_size(opts.configs, opts.runs, workers_for(opts)),
     )
     ex.__enter__()  # Ray's address is checked here, before any file is written
     try:
         folder = open_folder(opts.out, opts.force, opts.resume)
         try:
-            done = resumed_rows(opts.out, doc) if opts.resume else []
+            done = resumed_rows(opts.out, doc, opts.spec) if opts.resume else []
         except ValueError:
             folder.close()
             raise
@@ -175,11 +191,11 @@ def variant_document(cfg: Config) -> dict | None:
     """The physics variant of the runs (bqlmj.variants): its name, what it changes, its model."""
     if not cfg.variant:
         return None
-    v = tasks.get(cfg.task).variants[cfg.variant]
+    v = cfg.physics_variant
     return {
         "name": v.name,
         "title": v.title,
-        "model": cfg.model_file or v.file(cfg.task) or tasks.get(cfg.task).mujoco.model,
+        "model": cfg.model_file or v.file(cfg.task) or cfg.spec.mujoco.model,
         "substeps": v.substeps,
         "force_sd": v.force_sd,
         "obs_sd": list(v.obs_sd),
@@ -196,16 +212,16 @@ def model_hashes(configs: list[Config]) -> dict:
     from bqlmj.mujoco_backend import model_digest
 
     return {
-        c.model_file or c.variant or c.task: model_digest(tasks.get(c.task), c.model_file or None, c.variant)
+        c.model_file or c.variant or c.task: model_digest(c.spec, c.model_file or None, c.physics_variant)
         for c in mujoco
     }
 
 
-def chunk_size(task: str, configs: list[Config], runs: int, workers: int) -> int:
+def chunk_size(configs: list[Config], runs: int, workers: int) -> int:
     """Runs per message to a worker: the cliff walk's and mountain car's runs take
     milliseconds, so they travel in chunks (a few per worker and method); cart-pole runs
     (seconds) go one by one."""
-    if tasks.get(task).dt != 1.0:  # a simulated-time task: the cart-pole's long trials
+    if configs[0].spec.dt != 1.0:  # a simulated-time task: the cart-pole's long trials
         return 1
     return max(1, min(32, len(configs) * runs // (8 * workers)))
 
@@ -249,8 +265,8 @@ def _sweep(opts: Options, out: Path, doc: dict, done: list[dict], folder: Result
     """
     from tqdm import tqdm
 
-    metrics = tasks.get(opts.task).metrics
-    folder.columns, folder.order = result_columns(opts.task), {c.method: i for i, c in enumerate(opts.configs)}
+    metrics = opts.spec.metrics
+    folder.columns, folder.order = result_columns(opts.spec), {c.method: i for i, c in enumerate(opts.configs)}
     folder.labels = labels(doc)
     runs = doc["runs"]
     finished = {(r["method"], r["run"]) for r in done}
@@ -264,7 +280,7 @@ def _sweep(opts: Options, out: Path, doc: dict, done: list[dict], folder: Result
             write_summary(out, doc, done, metrics, partial=True, wall=0.0)
             live = Live(opts, out, doc) if opts.record else None  # streams from the first finished run
             folder.start(done)
-            last, done_text, unit = 0.0, "", tasks.get(opts.task).episode_name
+            last, done_text, unit = 0.0, "", opts.spec.episode_name
             for row in ex.imap(jobs, idle=True):
                 if row is not None:
                     if live is not None:
@@ -374,7 +390,7 @@ class Live:
 
         rec = self.rec
         try:
-            rec.send_blueprint(blueprint(self.opts.task, self.paths, self.prefixes, self.methods))
+            rec.send_blueprint(blueprint(self.opts.spec, self.paths, self.prefixes, self.methods))
             if rec.viewer is not None and not flush(rec.viewer, FLUSH_TIMEOUT, stopped):
                 print(
                     f"bqlmj.train: the viewer did not take the recording within {FLUSH_TIMEOUT:.0f} s "
@@ -414,19 +430,19 @@ def _record_runs(opts: Options, rows: list[dict], rec, paths: list[str], prefixe
     """Record the runs, adding the episodes' entity paths and the runs' prefixes to the lists."""
     from tqdm import tqdm
 
-    from bqlmj.learner import make_task, run as run_protocol, task_key
+    from bqlmj.learner import make_task, run as run_protocol
     from bqlmj.record import Recorder
 
-    spec = tasks.get(opts.task)
+    spec = opts.spec
     every = opts.record_every or spec.train["record_every"]
     chosen = {c.method: [r for r in rows if r["method"] == c.method][: max(0, opts.record_runs)] for c in opts.configs}
     bar = tqdm(total=sum(map(len, chosen.values())), desc="recording", unit="run", file=sys.stderr)
     for cfg in opts.configs:
-        task = make_task(*task_key(cfg))
+        task = make_task(cfg)
         for row in chosen[cfg.method]:
             last = spec.learn_episodes(cfg, row) - 1
             prefix = f"{cfg.method}/run_{row['run']}"
-            rc = Recorder(rec, cfg.task, prefix, every=every, last=last)
+            rc = Recorder(rec, spec, prefix, every=every, last=last)
             again = run_protocol(cfg, row["run"], row["seed"], task, recorder=rc)
             if not same_metrics(again, row):
                 raise RuntimeError(f"recorded run {prefix} differs from its unrecorded run: not deterministic")

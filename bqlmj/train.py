@@ -245,8 +245,9 @@ def options(args, argv: list[str]) -> sweep.Options:
         from bqlmj.mujoco_backend import load_model, model_timestep, variant_model
 
         c = configs[0]
-        spec = tasks.get(c.task)
-        load_model(spec, variant_model(spec, c.model_file, c.variant), model_timestep(spec, c.variant))
+        load_model(
+            c.spec, variant_model(c.spec, c.model_file, c.physics_variant), model_timestep(c.spec, c.physics_variant)
+        )
     if args.resume:
         out = args.resume
     else:
@@ -254,7 +255,6 @@ def options(args, argv: list[str]) -> sweep.Options:
         label = configs[0].method if len(configs) == 1 else f"{len(configs)}methods"
         out = args.out or _new_folder(Path("runs") / f"{args.task}__{label}__{args.seed}__{stamp}")
     return sweep.Options(
-        task=args.task,
         configs=tuple(configs),
         runs=runs,
         seed=args.seed,
@@ -267,7 +267,6 @@ def options(args, argv: list[str]) -> sweep.Options:
         record=not args.no_record,
         record_runs=args.record_runs,
         record_every=args.record_every,
-        preset=args.preset,
         command=tuple(argv),
         connect=args.connect,
         serve=(args.grpc_port or GRPC_PORT, args.web_port or WEB_PORT) if args.serve else None,
@@ -327,7 +326,7 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return outcome.status
-    meanings = tasks.get(opts.task).meanings
+    meanings = opts.spec.meanings
     text = (
         format_table(summarize(outcome.rows, outcome.metrics), outcome.metrics)
         + "\n"

@@ -142,7 +142,8 @@ from bqlmj._jit import hot
 from bqlmj.config import default_config
 from bqlmj import methods
 from bqlmj.methods import q
-from bqlmj.learner import Learner, make_task
+from bqlmj import tasks
+from bqlmj.learner import Learner
 
 
 @hot
@@ -151,7 +152,7 @@ def broken_update(hp, Q, s, a, r, s2, a2, terminal, t, ms):
 
 
 methods.register(q.METHOD.__class__(**{**vars(q.METHOD), "name": "broken", "update": broken_update}))
-learner = Learner(default_config("cliffwalk", "broken"), make_task("cliffwalk"), np.random.default_rng(0))
+learner = Learner(default_config("cliffwalk", "broken"), tasks.make("cliffwalk"), np.random.default_rng(0))
 try:
     learner.phase("learn", 1)
 except ZeroDivisionError as e:

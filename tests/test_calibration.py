@@ -15,7 +15,7 @@ from analysis.cartpole_gap import cumulative_trials
 from analysis.stats.exploratory import compare, holm, hodges_lehmann
 from bqlmj import config, tasks
 from bqlmj.config import default_config
-from bqlmj.learner import Learner, make_task, run, run_rng
+from bqlmj.learner import Learner, run, run_rng
 from bqlmj.tasks.cliffwalk import test as cliffwalk_test
 from bqlmj.tasks import cliffwalk
 
@@ -161,7 +161,7 @@ def _policy_q(moves: dict) -> np.ndarray:
 
 def _p_steps(moves):
     cfg = default_config("cliffwalk", "q", preset="uncalibrated")
-    learner = Learner(cfg, make_task("cliffwalk"), run_rng(0, 0))
+    learner = Learner(cfg, tasks.make("cliffwalk"), run_rng(0, 0))
     learner.Q[:] = _policy_q(moves)
     return cliffwalk_test(cfg, learner)["P_steps"]
 

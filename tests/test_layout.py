@@ -18,7 +18,7 @@ from bqlmj import methods, tasks
 from bqlmj.config import default_config
 from bqlmj.kernel import UNTIL_TERMINATIONS
 from bqlmj.methods import Method
-from bqlmj.learner import Learner, Task, make_task, run
+from bqlmj.learner import Learner, Task, run
 from test_learners import N_CHAIN, chain_observe, chain_reset, chain_step, q_star
 
 # --- a method with a hyperparameter of its own, registered from outside (outside_method.py) ------
@@ -84,10 +84,10 @@ def test_an_unknown_method_is_refused():
 PROBE = """
 import json, sys
 from bqlmj.config import default_config
-from bqlmj.learner import Learner, make_task, run, task_key
+from bqlmj.learner import Learner, make_task, run
 cfg = default_config(sys.argv[1], "bq-sarsa", physics=sys.argv[2], episodes=5)
 r = run(cfg, 0, 1)
-k = Learner(cfg, make_task(*task_key(cfg)), None).kernel
+k = Learner(cfg, make_task(cfg), None).kernel
 print(json.dumps({"hits": sum(k.run_phase.stats.cache_hits.values()),
                   "misses": sum(k.run_phase.stats.cache_misses.values()), "LE": r.get("LE", r.get("trials"))}))
 """
@@ -165,7 +165,7 @@ def test_a_corrupted_kernel_file_is_rewritten(tmp_path, monkeypatch):
 
     monkeypatch.setenv("BQLMJ_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(kernel, "_LOADED", {})
-    task = make_task("cliffwalk")
+    task = tasks.make("cliffwalk")
     m, _ = methods.get("q")
     k = kernel.build(task, m, False)
     path = k.__file__
@@ -179,7 +179,7 @@ def test_a_corrupted_kernel_file_is_rewritten(tmp_path, monkeypatch):
 def test_a_kernel_refuses_a_state_of_another_dimension():
     # The kernel unrolls its loops over the state to the task's DIM; a run whose state has
     # other entries would be read past its end, so run_phase refuses it before stepping.
-    learner = Learner(default_config("cartpole", "q", episodes=1), make_task("cartpole"), np.random.default_rng(0))
+    learner = Learner(default_config("cartpole", "q", episodes=1), tasks.make("cartpole"), np.random.default_rng(0))
     learner.run = learner.run._replace(state=np.zeros(2))
     with pytest.raises(ValueError, match="DIM entries"):
         learner.phase("learn", 1)
@@ -192,7 +192,7 @@ def test_every_compiled_call_is_typed_by_numbas_fast_path():
     from numba._dispatcher import compute_fingerprint
 
     for task in tasks.names():
-        learner = Learner(default_config(task, "bq-q"), make_task(task), np.random.default_rng(0))
+        learner = Learner(default_config(task, "bq-q"), tasks.make(task), np.random.default_rng(0))
         compute_fingerprint(learner.run)  # raises NotImplementedError on the slow path
         compute_fingerprint(learner.task.p)
     for name in methods.names():
@@ -234,9 +234,10 @@ def test_mujoco_step_outlives_its_backend():
 BOUNDS = """
 import numpy as np
 from bqlmj.config import default_config
-from bqlmj.learner import Learner, make_task
+from bqlmj import tasks
+from bqlmj.learner import Learner
 cfg = default_config("cliffwalk", "bq-q", max_steps=5, preset="uncalibrated")
-learner = Learner(cfg, make_task("cliffwalk"), np.random.default_rng(0))
+learner = Learner(cfg, tasks.make("cliffwalk"), np.random.default_rng(0))
 out = learner.phase("learn", 20, max_steps=400)  # longer episodes than the run's own cap
 assert out.steps.max() > 5, out.steps
 print("ok")
@@ -303,6 +304,94 @@ def test_task_constants_are_read_by_name_in_compiled_code():
                     if isinstance(sub, ast.Subscript) and getattr(sub.value, "id", "") == "p":
                         found.append(f"{path.name}:{sub.lineno}: {node.name} reads p by position")
     assert not found, found
+
+
+# Where a name may become an object: the command lines, the configuration (a Config resolves
+# its task, method and variant once), the registries, the envs' constructors, and the reading
+# of a results folder (its task is named in its summary). Below them, code takes the objects.
+EDGES = {
+    "cli.py": None,
+    "__main__.py": None,
+    "train.py": None,
+    "config.py": None,
+    "tasks/__init__.py": None,
+    "methods/__init__.py": None,
+    "variants/__init__.py": None,
+    "variants/__main__.py": None,
+    "tasks/vector.py": {"__init__"},
+    "results.py": {"load"},
+}
+
+
+def name_lookups(package: Path) -> list[str]:
+    """Every place below the edges that looks a task, method or variant up by its name:
+    ``tasks.get(...)``, a ``get`` imported from a registry, ``tasks.make(...)``,
+    ``x.variants[...]``, or a reading of the ``"bq-"`` prefix."""
+    import ast
+
+    found = []
+    for path in sorted(package.rglob("*.py")):
+        rel = path.relative_to(package).as_posix()
+        allowed = EDGES.get(rel, set())
+        if allowed is None:
+            continue
+        tree = ast.parse(path.read_text())
+        registry_get = any(
+            isinstance(n, ast.ImportFrom)
+            and n.module in ("bqlmj.tasks", "bqlmj.methods", "bqlmj.variants")
+            and any(a.name == "get" for a in n.names)
+            for n in ast.walk(tree)
+        )
+
+        def visit(node, function):
+            for child in ast.iter_child_nodes(node):
+                inner = child.name if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)) else function
+                if inner not in allowed:
+                    what = lookup(child)
+                    if what:
+                        found.append(f"{rel}:{child.lineno}: {what}")
+                visit(child, inner)
+
+        def lookup(n):
+            if isinstance(n, ast.Call):
+                f = n.func
+                if isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name):
+                    if f.value.id in ("tasks", "methods", "variants") and f.attr in ("get", "make"):
+                        return f"{f.value.id}.{f.attr}(...)"
+                if isinstance(f, ast.Name) and f.id == "get" and registry_get:
+                    return "a registry's get(...)"
+                if isinstance(f, ast.Attribute) and any(
+                    isinstance(a, ast.Constant) and a.value == "bq-" for a in n.args
+                ):
+                    return f'the "bq-" prefix read ({f.attr})'
+            if isinstance(n, ast.Subscript) and isinstance(n.value, ast.Attribute) and n.value.attr == "variants":
+                return "a variant looked up by name"
+            return None
+
+        visit(tree, None)
+    return found
+
+
+def test_no_task_method_or_variant_is_looked_up_by_name_below_the_edges():
+    """A run's names are resolved once, at the edges, into the objects that flow down
+    (``Config.spec``, ``.algorithm``, ``.backward``, ``.physics_variant``)."""
+    found = name_lookups(Path(__file__).resolve().parent.parent / "bqlmj")
+    assert not found, "\n".join(found)
+
+
+def test_the_name_lookup_check_finds_each_kind_of_lookup(tmp_path):
+    (tmp_path / "below.py").write_text(
+        "from bqlmj import tasks\n"
+        "from bqlmj.tasks import get\n"
+        "def f(cfg, spec):\n"
+        "    a = tasks.get(cfg.task)\n"
+        "    b = get(cfg.task)\n"
+        "    c = spec.variants[cfg.variant]\n"
+        "    d = cfg.method.removeprefix('bq-')\n"
+        "    return tasks.make('cliffwalk')\n"
+    )
+    (tmp_path / "results.py").write_text("from bqlmj import tasks\ndef load(doc):\n    return tasks.get(doc)\n")
+    assert [f.split(": ", 1)[0] for f in name_lookups(tmp_path)] == [f"below.py:{n}" for n in (4, 5, 6, 7, 8)]
 
 
 def test_mujoco_steps_live_in_their_declared_table_not_in_module_globals():

@@ -6,7 +6,7 @@ import pytest
 from bqlmj import tasks
 from bqlmj.config import default_config
 from bqlmj.methods import names
-from bqlmj.learner import Learner, make_task, run, run_rng
+from bqlmj.learner import Learner, run, run_rng
 from bqlmj.tasks import cliffwalk
 from bqlmj.tasks.mountaincar import starts as mountaincar_starts
 
@@ -52,7 +52,7 @@ def test_mountaincar_starts_are_shared_and_fixed():
 
 def _q_after_cut_off_episodes(method, **kw):
     cfg = default_config("mountaincar", method, max_steps=20, **kw)
-    learner = Learner(cfg, make_task("mountaincar"), run_rng(0, 0))
+    learner = Learner(cfg, tasks.make("mountaincar"), run_rng(0, 0))
     starts = np.tile([-0.5, 0.0], (10, 1))  # 20 steps from rest in the valley cannot reach x = 0.5
     phase = learner.phase("learn", 10, starts=starts)
     assert not phase.terminated.any() and (phase.steps == 20).all()

@@ -16,6 +16,7 @@ import pytest
 from rerun.chunk import RrdReader
 
 import bqlmj  # noqa: F401
+from bqlmj import tasks
 from bqlmj.record import check_recording
 from bqlmj.tasks.cartpole import FORCES
 
@@ -609,7 +610,7 @@ def test_every_geom_type_is_drawn_or_refused_by_name():
       <geom name="e" type="ellipsoid" size=".1 .2 .3"/><geom name="b" type="box" size=".1 .1 .1"/>
       <geom name="k" type="capsule" size=".1 .2"/><geom name="mesh" type="mesh" mesh="m"/></worldbody></mujoco>""")
     rec = _Log()
-    r = Recorder(rec, "cartpole", "q/run_0")
+    r = Recorder(rec, tasks.get("cartpole"), "q/run_0")
     for g, kind in enumerate(["Ellipsoids3D", "Cylinders3D", "Ellipsoids3D", "Boxes3D", "Capsules3D"]):
         r.log_geom(f"g{g}", model, g)
         assert rec.logged[f"g{g}"] == ["Transform3D", kind]

@@ -14,10 +14,10 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from numba import njit
 
 import bqlmj  # noqa: F401
-from bqlmj import config
+from bqlmj import config, tasks
 from bqlmj.config import default_config
 from bqlmj.methods import names
-from bqlmj.learner import Learner, NumericalFault, Task, make_task, run, run_rng
+from bqlmj.learner import Learner, NumericalFault, Task, run, run_rng
 from bqlmj.results import parse_rows
 from bqlmj.train import main
 
@@ -295,7 +295,7 @@ def test_nan_state_is_reported_with_episode_and_step():
 
 def test_nan_q_value_is_reported():
     cfg = default_config("cliffwalk", "q")
-    learner = Learner(cfg, make_task("cliffwalk"), run_rng(0, 0))
+    learner = Learner(cfg, tasks.make("cliffwalk"), run_rng(0, 0))
     learner.Q[:] = np.nan
     with pytest.raises(NumericalFault, match=r"non-finite Q-value in learn episode 0, step 0"):
         learner.phase("learn", 3)

@@ -20,7 +20,7 @@ from bqlmj.variants.__main__ import write_all
 from bqlmj.config import default_config
 from bqlmj.mujoco_backend import load_model, model_path, model_timestep, variant_model, views
 from bqlmj.tasks import backend
-from bqlmj.learner import make_task, run, task_key
+from bqlmj.learner import run, task_key
 from bqlmj.tasks import cartpole as cp
 from bqlmj.tasks import mountaincar as mc
 
@@ -30,7 +30,8 @@ MU_C, MU_P = cp.BARTO_FRICTION
 
 def model_of(task, name):
     spec = tasks.get(task)
-    m = load_model(spec, variant_model(spec, None, name), model_timestep(spec, name))
+    v = spec.variants[name]
+    m = load_model(spec, variant_model(spec, None, v), model_timestep(spec, v))
     return m, mujoco.MjData(m)
 
 
@@ -255,7 +256,7 @@ def test_mountain_car_variants_change_eq_12_as_their_physics_says():
 
 @pytest.mark.slow  # over 3 s (issue 34: the fast tier under 2 min)
 def test_force_and_observation_noise_have_their_stated_sizes_and_are_per_run():
-    task = make_task("cartpole", "mujoco-native", "", "rad", "semi-implicit", "force-noise-2")
+    task = tasks.make("cartpole", "mujoco-native", "", "rad", "semi-implicit", "force-noise-2")
     mine, again, other = task.for_run(0, 3), task.for_run(0, 3), task.for_run(0, 4)
     assert mine.p.extras.rng is not again.p.extras.rng
 
@@ -273,13 +274,13 @@ def test_force_and_observation_noise_have_their_stated_sizes_and_are_per_run():
     assert not np.array_equal(f[:10], forces(other, 10))
     from bqlmj.mujoco_backend import sense
 
-    obs = make_task("cartpole", "mujoco-native", "", "rad", "semi-implicit", "obs-noise").for_run(0, 0)
+    obs = tasks.make("cartpole", "mujoco-native", "", "rad", "semi-implicit", "obs-noise").for_run(0, 0)
     s = np.array([0.1, 0.2, 0.03, 0.4])
     seen = np.array([sense(s, obs.p).copy() for _ in range(4000)])
     np.testing.assert_array_equal(s, [0.1, 0.2, 0.03, 0.4])  # the dynamics keep the true state
     np.testing.assert_allclose(seen.std(axis=0), cp.OBS_SD, rtol=0.05)
     assert np.all(np.abs(seen.mean(axis=0) - s) < 4 * np.array(cp.OBS_SD) / math.sqrt(len(seen)))  # unbiased
-    assert sense(s, make_task("cartpole", "mujoco-native", "", "rad", "semi-implicit").p) is s
+    assert sense(s, tasks.make("cartpole", "mujoco-native", "", "rad", "semi-implicit").p) is s
 
 
 @pytest.mark.slow
@@ -300,7 +301,7 @@ def test_randomized_variant_draws_each_run_from_its_seed():
     d0, d0b, d1 = variants.draw(v, 0, 0), variants.draw(v, 0, 0), variants.draw(v, 0, 1)
     assert d0 == d0b != d1 and set(d0) == {"pole_mass", "pole_length", "cart_mass"}
     assert all(0.8 <= f <= 1.2 for f in (*d0.values(), *d1.values()))
-    task = make_task("cartpole", "mujoco-native", "", "rad", "semi-implicit", "random-0.2").for_run(0, 1)
+    task = tasks.make("cartpole", "mujoco-native", "", "rad", "semi-implicit", "random-0.2").for_run(0, 1)
     m, d = task.backend.model_data
     q = dataclasses.replace(
         CPP, mass_pole=0.1 * d1["pole_mass"], half_length=0.5 * d1["pole_length"], mass_cart=1.0 * d1["cart_mass"]

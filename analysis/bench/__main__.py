@@ -42,7 +42,8 @@ import gymnasium as gym
 import numpy as np
 
 from bqlmj.config import default_config
-from bqlmj.learner import make_task, run, run_rng, task_key
+from bqlmj import tasks
+from bqlmj.learner import make_task, run, run_rng
 from bqlmj.tasks.cartpole import FORCES
 
 from analysis.bench import yardsticks
@@ -110,7 +111,7 @@ def yardstick(method: str, seconds: float, seed: int = 0) -> tuple[float, float]
     cfg = default_config("cartpole", method, physics="equations", integrator="semi-implicit")
     assert cfg.t_decay == 1.0 or cfg.t0 == cfg.t_min, "the yardsticks hold T constant"
     assert not cfg.replay_cutoff and cfg.q_init == 0.0 and cfg.angle_unit == "rad"
-    T, task = max(cfg.t_min, cfg.t0), make_task(*task_key(cfg))
+    T, task = max(cfg.t_min, cfg.t0), make_task(cfg)
     lengths = np.zeros(cfg.episodes, np.int64)
     mem = yardsticks.memory(cfg.max_steps)
 
@@ -150,7 +151,7 @@ def bqlmj_rate(method: str, seconds: float, physics="equations", task="cartpole"
     """steps/s of bqlmj's runs of ``method`` on ``task`` (compile excluded; runs 0, 1, ... until
     ``seconds`` are spent)."""
     cfg = default_config(task, method, physics=physics, **kw)
-    t = make_task(*task_key(cfg))
+    t = make_task(cfg)
     run(cfg.replace(episodes=1, max_steps=2), 0, 0, t)  # compile
     steps, spent, k = 0, 0.0, 0
     while spent < seconds:
@@ -228,13 +229,13 @@ def recording_cost(task="cliffwalk", method="bq-q"):
 
     from bqlmj.record import Recorder, open_recording
 
-    t = make_task(task, "equations")
+    t = tasks.make(task, "equations")
     cfg = default_config(task, method)
     run(cfg, 0, 0, t)
     plain = min(run(cfg, 0, 0, t)["time_s"] for _ in range(3))
     with tempfile.TemporaryDirectory() as tmp:
         rec = open_recording(Path(tmp) / "bench.rrd")
-        rc = Recorder(rec, task, f"{method}/run_0", every=50, last=cfg.episodes - 1)
+        rc = Recorder(rec, tasks.get(task), f"{method}/run_0", every=50, last=cfg.episodes - 1)
         t0 = time.perf_counter()
         run(cfg, 0, 0, t, recorder=rc)
         rec.flush()

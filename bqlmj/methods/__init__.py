@@ -68,8 +68,9 @@ def names() -> tuple[str, ...]:
 
 
 def get(name: str) -> tuple[Method, bool]:
-    """(base method, backward) of a method name such as ``bq-sarsa``; ValueError if unknown."""
-    base = name.removeprefix("bq-")
+    """(base method, backward) of a method name such as ``bq-sarsa``; ValueError if unknown.
+    The one reading of the ``bq-`` prefix."""
+    base = name.removeprefix("bq-") if isinstance(name, str) else None
     if base not in REGISTRY:
         raise ValueError(f"unknown method {name!r}; choose from {', '.join(names())}")
     return REGISTRY[base], name.startswith("bq-")

@@ -178,6 +178,23 @@ def register(spec: TaskSpec) -> TaskSpec:
     return spec
 
 
+def make(
+    name: str,
+    physics: str = "equations",
+    model_file: str = "",
+    angle_unit: str = "rad",
+    integrator: str = "explicit",
+    variant: str = "",
+) -> Task:
+    """Task ``name``'s compiled functions under one physics (``TaskSpec.compiled``), by names:
+    the registry's edge, for a caller without a configuration (``learner.make_task`` takes one)."""
+    from bqlmj import variants
+
+    spec = get(name)
+    extra = (variants.get(spec, variant),) if variant else ()  # a task without physics variants need not take one
+    return spec.compiled(physics, model_file, angle_unit, integrator, *extra)
+
+
 def own_settings() -> dict[str, tuple[Setting, tuple[str, ...]]]:
     """Every registered task's own setting -> (the setting, the tasks that declare it)."""
     out: dict = {}
@@ -188,15 +205,7 @@ def own_settings() -> dict[str, tuple[Setting, tuple[str, ...]]]:
 
 
 def physics_task(
-    spec: TaskSpec,
-    params,
-    physics: str,
-    model_file: str,
-    integrator: str,
-    observe,
-    reset,
-    n_states: int,
-    variant: str = "",
+    spec: TaskSpec, params, physics: str, model_file: str, integrator: str, observe, reset, n_states: int, variant=None
 ) -> Task:
     """The compiled bundle of a task with physics backends (``bqlmj.physics``)."""
     b = backend(spec, physics, params, model_file, integrator, variant)
@@ -205,9 +214,10 @@ def physics_task(
     )
 
 
-def backend(spec, physics: str, params, model_file: str | None = None, integrator: str = "explicit", variant: str = ""):
+def backend(spec, physics: str, params, model_file: str | None = None, integrator: str = "explicit", variant=None):
     """The physics backend (``bqlmj.physics.Backend``) of task ``spec`` (a ``TaskSpec`` or its
-    name) under ``physics`` and physics ``variant`` (``bqlmj.variants``)."""
+    name) under ``physics`` and physics ``variant`` (a ``bqlmj.variants.Variant``, its name, or
+    ""/None for the paper's physics): the registry's edge, where names become objects."""
     from bqlmj import mujoco_backend, variants
     from bqlmj.physics import Backend
 
@@ -217,11 +227,11 @@ def backend(spec, physics: str, params, model_file: str | None = None, integrato
     if integrator not in spec.integrators:
         raise ValueError(f"integrator {integrator!r} is not one of the {spec.name}'s: {', '.join(spec.integrators)}")
     arr = params.constants()
-    if variant:
-        variants.check(spec, variant, physics, model_file or "")
+    if variant:  # a name is resolved here; an object is checked against the physics all the same
+        variant = variants.check(spec, variant, physics, model_file or "")
     if physics == "equations":
         return Backend(spec.name, physics, spec.steps[integrator], arr, arr)
-    return mujoco_backend.make(spec, physics, params, model_file or None, integrator, variant)
+    return mujoco_backend.make(spec, physics, params, model_file or None, integrator, variant or None)
 
 
 def as_params(params, cls):
@@ -311,7 +321,8 @@ class PhysicsEnv(gym.Env):
         self._scene = None
         self.params, self.physics, self.variant, self.integrator = params, physics, variant, integrator
         self._run_seed = None  # a per-run variant's draw (reset), so that a copy rebuilds the same physics
-        self._physics = self.backend = backend(get(self.task), physics, params, integrator=integrator, variant=variant)
+        self.task_spec = get(self.task)  # the env's constructor is an edge: the task's name resolved once
+        self._physics = self.backend = backend(self.task_spec, physics, params, integrator=integrator, variant=variant)
         # "human" is offered only where a display exists (Gymnasium's check_env makes the env in every mode)
         modes = [m for m in self.metadata["render_modes"] if m != "human" or _display()]
         self.metadata = {**self.metadata, "render_modes": modes, "render_fps": self.render_fps}
@@ -327,7 +338,7 @@ class PhysicsEnv(gym.Env):
             return None
         import mujoco
 
-        spec = get(self.task)
+        spec = self.task_spec
         if self._scene is None:
             from bqlmj.mujoco_backend import load_model
 
@@ -390,7 +401,7 @@ class PhysicsEnv(gym.Env):
         """A copy or pickle holds what rebuilds the physics, not its MuJoCo model and data: the
         compiled step reaches those through addresses, which a copy must not share (nor a
         pickle carry to another process). The noise stream's position travels with it."""
-        state = {k: v for k, v in self.__dict__.items() if k not in ("_physics", "backend", "_scene")}
+        state = {k: v for k, v in self.__dict__.items() if k not in ("_physics", "backend", "_scene", "task_spec")}
         rng = _noise_rng(self.backend)
         state["_noise_state"] = rng.bit_generator.state if rng is not None else None
         state["_drawn"] = self.backend is not self._physics
@@ -399,9 +410,9 @@ class PhysicsEnv(gym.Env):
     def __setstate__(self, state):
         noise, drawn = state.pop("_noise_state"), state.pop("_drawn")
         self.__dict__.update(state)
-        self._scene = None
+        self._scene, self.task_spec = None, get(self.task)
         self._physics = self.backend = backend(
-            get(self.task), self.physics, self.params, integrator=self.integrator, variant=self.variant
+            self.task_spec, self.physics, self.params, integrator=self.integrator, variant=self.variant
         )
         if drawn:
             self.backend = self._physics.for_run(self._run_seed, 0)

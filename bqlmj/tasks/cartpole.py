@@ -354,7 +354,7 @@ def protocol(cfg, learner):
     return {"trials": int(trials.steps.size), "failed": int(failed), "steps": int(trials.steps.sum())}, trials
 
 
-def compiled(physics: str, model_file: str, angle_unit: str, integrator: str, variant: str = ""):
+def compiled(physics: str, model_file: str, angle_unit: str, integrator: str, variant=None):
     from bqlmj.discretize import N_BOXES, box162, box162_degrees
     from bqlmj.tasks import Task, physics_task
 

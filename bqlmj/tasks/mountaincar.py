@@ -274,7 +274,7 @@ def protocol(cfg, learner):
     }, learn
 
 
-def compiled(physics: str, model_file: str, angle_unit: str, integrator: str, variant: str = ""):
+def compiled(physics: str, model_file: str, angle_unit: str, integrator: str, variant=None):
     from bqlmj.discretize import N_GRID, grid11
     from bqlmj.tasks import physics_task
 

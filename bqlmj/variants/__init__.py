@@ -127,9 +127,11 @@ def get(spec, name: str) -> Variant:
     return spec.variants[name]
 
 
-def check(spec, name: str, physics: str, model_file: str = "") -> Variant:
-    """The variant, after checking that it can run under ``physics`` (and ``model_file``)."""
-    v = get(spec, name)
+def check(spec, variant: "str | Variant", physics: str, model_file: str = "") -> Variant:
+    """The variant (or the task's variant of that name), after checking that it can run under
+    ``physics`` (and ``model_file``)."""
+    v = variant if isinstance(variant, Variant) else get(spec, variant)
+    name = v.name
     if physics not in ("mujoco", "mujoco-native"):
         raise ValueError(f"variant {name!r} changes MuJoCo's physics: use --physics mujoco or mujoco-native")
     if v.native_only and physics != "mujoco-native":
