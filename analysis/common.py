@@ -60,7 +60,7 @@ class Context:
     def cell(self, task: str, method: str, runs: int | None = None, **overrides) -> tuple:
         budget = QUICK_BUDGET[task] if self.quick else {}
         physics = "equations" if task == "cliffwalk" else self.physics
-        variant = {"variant": self.variant} if self.variant in tasks.get(task).variants else {}
+        variant = {"variant": self.variant} if self.variant in tasks.get(task).physics.variants else {}
         return (
             task,
             method,
@@ -422,7 +422,7 @@ def fmt(x, digits=4) -> str:
 
 
 def metrics_of(task: str) -> tuple[str, ...]:
-    return tuple(m for m in tasks.get(task).metrics if m != "time_s")
+    return tuple(m for m in tasks.get(task).protocol.metrics if m != "time_s")
 
 
 def dump_json(path: Path, obj) -> None:

@@ -105,7 +105,7 @@ class Session:
     def here(self, task: str) -> bool:
         """Whether the task has this session's physics: a MuJoCo session leaves out the cliff walk
         (no physics), whose claims the equations' session decides once for both."""
-        return self.ctx.physics in tasks.get(task).physics
+        return self.ctx.physics in tasks.get(task).physics.choices
 
     def claims(self) -> list[Claim]:
         return [c for c in self.plan.claims if self.here(c.task)]

@@ -61,11 +61,11 @@ def cells() -> list[tuple]:
     out = []
     for name in tasks.names():
         spec = tasks.get(name)
-        for physics in spec.physics:
+        for physics in spec.physics.choices:
             for base in METHODS:
                 for method in (base, "bq-" + base):
                     out.append((name, method, physics, ""))
-        for v in spec.variants.values():
+        for v in spec.physics.variants.values():
             for physics in ("mujoco", "mujoco-native"):
                 try:
                     variants.check(spec, v.name, physics)

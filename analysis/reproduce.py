@@ -70,7 +70,7 @@ def main(argv=None) -> int:
     if args.variant:
         from bqlmj import tasks, variants
 
-        have = [t for t in tasks.names() if args.variant in tasks.get(t).variants]
+        have = [t for t in tasks.names() if args.variant in tasks.get(t).physics.variants]
         try:
             if not have:
                 raise ValueError(f"no task has a physics variant {args.variant!r}")

@@ -142,7 +142,7 @@ def load(path: Path = PLAN) -> Study:
     for t, vs in variants.items():
         need(t in tasks.names(), f"[variants] {t} is not a task")
         for v in vs:
-            need(v in tasks.get(t).variants, f"[variants] the {t} has no variant {v!r}")
+            need(v in tasks.get(t).physics.variants, f"[variants] the {t} has no variant {v!r}")
     test = doc["test"]
     for key, lo, hi in (
         ("alpha", 0, 1),
@@ -691,7 +691,7 @@ def report(study: Study, rows: list[dict], drifts: list[dict], made: dict, argv,
         *cell_lines(rows, study),
         "",
         "Variants: "
-        + "; ".join(f"`{v}`: {tasks.get(t).variants[v].title}" for t, vs in study.variants.items() for v in vs)
+        + "; ".join(f"`{v}`: {tasks.get(t).physics.variants[v].title}" for t, vs in study.variants.items() for v in vs)
         + ".\n",
     ]
     lines += drift_lines(drifts)

@@ -2,11 +2,11 @@
 
 The settings are not listed here: each unit declares those it reads (``bqlmj.settings``):
 a method its hyperparameters (``Method.settings``), backward Q-learning its own, a task its
-protocol's (``tasks.PROTOCOL`` and ``TaskSpec.settings``); this module adds the run's physics,
+protocol's (``tasks.PROTOCOL`` and ``Protocol.settings``); this module adds the run's physics,
 model file, variant and preset. ``settings()`` composes them; a ``Config`` holds a value for
 each. ``default_config(task, method)`` resolves the values, in order: each setting's
-declared default, the task's ``defaults`` (bqlmj's CHOICES), the paper's values (the task's
-``paper``: Tables 1-6), the preset, then overrides; ``validate`` rejects a value out of range
+declared default, the task's ``defaults.choices`` (bqlmj's CHOICES), the paper's values (its
+``defaults.paper``: Tables 1-6), the preset, then overrides; ``validate`` rejects a value out of range
 with a ValueError naming it.
 """
 
@@ -40,7 +40,7 @@ RUN = (
 
 def settings() -> dict[str, Setting]:
     """Every setting a configuration holds, by name: the run's, every task's, every method's."""
-    own = [tasks.get(t).settings for t in tasks.names()]
+    own = [tasks.get(t).protocol.settings for t in tasks.names()]
     return union([RUN, tasks.PROTOCOL, *own, methods.settings().values()])
 
 
@@ -221,11 +221,11 @@ def preset_overrides(name: str, task: str, method: str) -> dict:
 
 
 def paper_values(spec, method: str) -> dict:
-    """The paper's values for ``method`` on the task (``TaskSpec.paper``): a setting's value,
+    """The paper's values for ``method`` on the task (``Defaults.paper``): a setting's value,
     or per base method (its Tables' alpha)."""
     base = methods.get(method)[0].name
     out = {}
-    for name, value in spec.paper.items():
+    for name, value in spec.defaults.paper.items():
         if not isinstance(value, dict):
             out[name] = value
         elif base in value:
@@ -246,18 +246,18 @@ def default_config(task: str, method: str, preset: str = DEFAULT_PRESET, **overr
     for name in overrides:  # given, even at the default value: another task's setting is refused
         _check_owner(name, task, "")
     fields = preset_overrides(preset, task, method)
-    forced = native_integrator(overrides.get("physics", declared["physics"].default), spec.integrators)
+    forced = native_integrator(overrides.get("physics", declared["physics"].default), spec.physics.integrators)
     if forced and "integrator" not in overrides:
         fields["integrator"] = forced  # mj_step integrates; the preset's reading cannot apply
     values = {
         **{n: s.default for n, s in declared.items()},
-        **spec.defaults,
+        **spec.defaults.choices,
         **paper_values(spec, method),
         "preset": preset,
         **fields,
         **overrides,
     }
-    for name in (*spec.defaults, *spec.paper):
+    for name in (*spec.defaults.choices, *spec.defaults.paper):
         _check(name in declared, f"the {task}'s defaults name {name!r}, which no unit declares")
     cfg = Config(task, method, **values)
     validate(cfg)
@@ -288,14 +288,15 @@ def validate(cfg: Config) -> None:
     for s in settings().values():
         s.check(getattr(cfg, s.name))
     _check(
-        cfg.physics in spec.physics,
-        f"the {cfg.task} has no physics {cfg.physics}: use --physics {' or '.join(spec.physics)}",
+        cfg.physics in spec.physics.choices,
+        f"the {cfg.task} has no physics {cfg.physics}: use --physics {' or '.join(spec.physics.choices)}",
     )
     _check(
-        cfg.integrator in spec.integrators,
-        f"the {cfg.task} integrates {' or '.join(spec.integrators)} only (--integrator is a reading of its equations)",
+        cfg.integrator in spec.physics.integrators,
+        f"the {cfg.task} integrates {' or '.join(spec.physics.integrators)} only "
+        "(--integrator is a reading of its equations)",
     )
-    mine = {s.name for s in spec.settings}
+    mine = {s.name for s in spec.protocol.settings}
     for name, (s, owners) in tasks.own_settings().items():
         _check(
             name in mine or getattr(cfg, name) == s.default,
@@ -306,6 +307,6 @@ def validate(cfg: Config) -> None:
         from bqlmj import variants
 
         variants.check(spec, cfg.variant, cfg.physics, cfg.model_file)
-    for check in (spec.check, cfg.algorithm.check):
+    for check in (spec.protocol.check, cfg.algorithm.check):
         if check is not None:
             check(cfg)

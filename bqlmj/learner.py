@@ -1,4 +1,4 @@
-"""One learning run of a method on a task under the task's protocol (``TaskSpec.protocol``).
+"""One learning run of a method on a task under the task's protocol (``Protocol.run``).
 
 The protocols of Section 4 live with their tasks (``bqlmj/tasks/``): cliff walking's 300
 goal arrivals and 49-cell test, the mountain car's shared starts and test, the cart-pole's
@@ -37,9 +37,9 @@ CHUNK = 64  # episodes per compiled call: ~0.2 s of MuJoCo cart-pole at most bet
 
 
 def make_task(cfg: Config) -> Task:
-    """The task's compiled functions under the configuration's physics (``TaskSpec.compiled``)."""
+    """The task's compiled functions under the configuration's physics (``Physics.compiled``)."""
     extra = (cfg.physics_variant,) if cfg.variant else ()  # a task without physics variants need not take one
-    return cfg.spec.compiled(cfg.physics, cfg.model_file, cfg.angle_unit, cfg.integrator, *extra)
+    return cfg.spec.physics.compiled(cfg.physics, cfg.model_file, cfg.angle_unit, cfg.integrator, *extra)
 
 
 def task_key(cfg: Config) -> tuple:
@@ -149,11 +149,11 @@ def run(
     learner = Learner(cfg, task, run_rng(seed, run_index), recorder, progress)
     t0 = time.perf_counter()
     try:
-        result, learn = spec.protocol(cfg, learner)
+        result, learn = spec.protocol.run(cfg, learner)
     except (NumericalFault, RuntimeError) as e:  # MuJoCoWarning is a RuntimeError
         raise type(e)(f"{cfg.method} run {run_index} (seed {seed}): {e}") from None
     result["time_s"] = time.perf_counter() - t0
-    out = {k: result[k] for k in spec.metrics}
+    out = {k: result[k] for k in spec.protocol.metrics}
     if curve:
         out["curve"] = learn.steps.tolist()
     return out

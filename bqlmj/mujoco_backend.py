@@ -1,6 +1,6 @@
 """MuJoCo physics for the cart-pole and the mountain car (``physics="mujoco"`` and ``"mujoco-native"``).
 
-The compiled step functions are built from the task's MuJoCo mapping (``TaskSpec.mujoco``:
+The compiled step functions are built from the task's MuJoCo mapping (``Physics.mujoco``:
 ``set``, ``advance``, ``read``, in the task's module); they advance the data by its ``Plan``
 (``plan_for``: the stages of mj_forward that the model needs, ``STAGES``, and mj_Euler's step, or
 MuJoCo's whole ``mj_forward`` / ``mj_step`` for a model that needs more), called through
@@ -159,7 +159,7 @@ def _spec(spec):
     must have a MuJoCo model."""
     if isinstance(spec, str):
         raise TypeError(f"pass the task's spec (bqlmj.tasks.get({spec!r})), not its name")
-    if spec.mujoco is None:
+    if spec.physics.mujoco is None:
         raise ValueError(f"the {spec.name} has no MuJoCo model")
     return spec
 
@@ -174,7 +174,7 @@ def load_model(
     instead of a file); ValueError naming the problem if it is missing or unfit
     (``timestep``: the one the task needs, by default its spec's)."""
     spec = _spec(task)
-    m = spec.mujoco
+    m = spec.physics.mujoco
     path = Path(path) if path is not None else model_path(m.model)
     where = "MJCF model " + ("text" if text is not None else str(path))
     if text is None and not path.is_file():
@@ -233,7 +233,7 @@ def variant_model(task, model_file=None, variant=None) -> Path:
     if model_file:
         return Path(model_file)
     own = variant.file(spec.name) if variant is not None else None
-    return model_path(own or spec.mujoco.model)
+    return model_path(own or spec.physics.mujoco.model)
 
 
 def model_files(path: Path) -> list[Path]:
@@ -274,7 +274,7 @@ def model_digest(task, path: str | os.PathLike | None = None, variant=None) -> d
 def views(spec, data: mujoco.MjData) -> tuple:
     """The task's joints and actuators in ``data``, by name (``MuJoCoMap.joints`` and
     ``.actuators`` filled with views of their slots), whatever order the model declares them in."""
-    m = spec.mujoco
+    m = spec.physics.mujoco
     slots = (data.joint(n) for n in m.joints._fields)
     joints = m.joints(*(Joint(j.qpos, j.qvel, j.qacc) for j in slots))
     return joints, m.actuators(*(data.actuator(n).ctrl for n in m.actuators._fields))
@@ -354,7 +354,7 @@ def step_function(spec, physics: str, integrator: str, variant: bool = False):
     """The compiled step of ``spec`` under ``physics``, made once per process and kept in
     ``STEPS`` under its name (so that a kernel can bind it by name); with ``variant``, the step
     that adds a variant's force noise and sub-steps (``Extras``)."""
-    m = _spec(spec).mujoco
+    m = _spec(spec).physics.mujoco
     name = "_".join(("step", spec.name, physics, integrator) + (("variant",) if variant else ())).replace("-", "_")
     if name not in STEPS:
         STEPS[name] = _mujoco_step(name, m.set, m.advance[integrator] if physics == "mujoco" else m.read)
@@ -397,12 +397,12 @@ class _Owner:
 
 def model_timestep(spec, variant=None, params=None) -> float:
     """The model timestep a run needs: the control step, over the ``variant``'s sub-steps."""
-    dt = getattr(params, "dt", None) or spec.mujoco.timestep
+    dt = getattr(params, "dt", None) or spec.physics.mujoco.timestep
     return dt / variant.substeps if variant is not None else dt
 
 
 def _extras(spec, v, rng=None) -> Extras:
-    n = len(spec.state_names)
+    n = len(spec.physics.state_names)
     obs_sd = np.array(v.obs_sd if v else (), dtype=np.float64)
     return Extras(
         v.substeps if v else 1,

@@ -73,19 +73,19 @@ class Recorder:
         import rerun as rr
 
         path = f"{self.prefix}/{kind}"
-        n, dim = trace.shape[0], len(self.spec.state_names)
+        n, dim = trace.shape[0], len(self.spec.physics.state_names)
         steps = first_step + np.arange(n)
         indexes = [rr.TimeColumn("step", sequence=steps), rr.TimeColumn("episode", sequence=np.full(n, episode))]
-        if self.spec.time_unit == "s":  # simulated seconds only where a step is a span of time
-            indexes.insert(1, rr.TimeColumn("sim_time", duration=steps * self.spec.dt))
+        if self.spec.presentation.time_unit == "s":  # simulated seconds only where a step is a span of time
+            indexes.insert(1, rr.TimeColumn("sim_time", duration=steps * self.spec.physics.dt))
         end = (first_step + n, episode)  # where the episode's lines break: the next recorded one is apart
-        units = self.spec.state_units or ("",) * dim
-        for i, (name, unit) in enumerate(zip(self.spec.state_names, units)):
+        units = self.spec.presentation.state_units or ("",) * dim
+        for i, (name, unit) in enumerate(zip(self.spec.physics.state_names, units)):
             self.series(f"{path}/state/{name}", f"{name} [{unit}]" if unit else name, indexes, trace[:, i], end)
         actions = trace[:, dim + TR_ACTION]
-        if self.spec.action_values:  # the action in the task's units (the force in N, F)
-            actions = np.asarray(self.spec.action_values, dtype=np.float64)[actions.astype(np.int64)]
-        self.series(f"{path}/action", self.spec.action_label, indexes, actions, end)
+        if self.spec.presentation.action_values:  # the action in the task's units (the force in N, F)
+            actions = np.asarray(self.spec.presentation.action_values, dtype=np.float64)[actions.astype(np.int64)]
+        self.series(f"{path}/action", self.spec.presentation.action_label, indexes, actions, end)
         for name, label, col in (
             ("reward", "reward", TR_REWARD),
             ("temperature", "Boltzmann temperature T", TR_TEMP),
@@ -124,21 +124,21 @@ class Recorder:
         import rerun as rr
 
         idx = [rr.TimeColumn("episode", sequence=np.arange(phase.steps.size))]
-        unit = self.spec.episode_name
+        unit = self.spec.presentation.episode_name
         for name, label, values in (
             ("length", f"{kind} {unit}: length [steps]", phase.steps),
             ("return", f"{kind} {unit}: return", phase.returns),
         ):
             self.series(f"{self.prefix}/metrics/{kind}/{name}", label, idx, values.astype(np.float64))
-        self.spec.draw_policy(self.rec, f"{self.prefix}/policy", learner.Q)
+        self.spec.presentation.draw_policy(self.rec, f"{self.prefix}/policy", learner.Q)
 
     # --- the scene ------------------------------------------------------------------------
     def log_scene(self, path, indexes, states, learner):
         """The task's own drawing, or the run's MJCF model (the one its MuJoCo physics steps,
         a physics variant's or ``--model-file``; else the task's own) posed per step by
         MuJoCo's kinematics from the task's state mapping; ``states`` in SI units."""
-        if self.spec.draw_scene is not None:
-            self.spec.draw_scene(self.rec, path, indexes, states)
+        if self.spec.presentation.draw_scene is not None:
+            self.spec.presentation.draw_scene(self.rec, path, indexes, states)
             return
         import mujoco
         import rerun as rr
@@ -152,10 +152,10 @@ class Recorder:
         poses = {b: ([], []) for b in bodies}
         from bqlmj.mujoco_backend import views
 
-        params = self.spec.params().constants()
+        params = self.spec.physics.params().constants()
         joints, actuators = views(self.spec, data)
         for s in states:
-            self.spec.mujoco.set(s, 0, params, joints, actuators)
+            self.spec.physics.mujoco.set(s, 0, params, joints, actuators)
             mujoco.mj_kinematics(model, data)
             for b in bodies:
                 poses[b][0].append(data.xpos[b].copy())
@@ -405,7 +405,7 @@ def blueprint(spec, paths: list[str], prefixes: list[str], methods=()):
     (``Recorder.logged``), ``prefixes``: the runs."""
     import rerun.blueprint as rrb
 
-    mujoco_scene = spec.draw_scene is None
+    mujoco_scene = spec.presentation.draw_scene is None
     view = rrb.Spatial3DView if mujoco_scene else rrb.Spatial2DView
     tabs = []
     for method in dict.fromkeys(p.split("/")[0] for p in prefixes):

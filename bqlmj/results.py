@@ -338,7 +338,7 @@ def load_curves(folder):
 
 def result_columns(spec) -> list[str]:
     """runs.csv's columns for task ``spec`` (a ``tasks.TaskSpec``)."""
-    return [*LABELS, "method", "run", "seed", *spec.metrics]
+    return [*LABELS, "method", "run", "seed", *spec.protocol.metrics]
 
 
 def summarize(rows: list[dict], metrics: tuple[str, ...]) -> dict:

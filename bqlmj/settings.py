@@ -1,7 +1,7 @@
 """A setting: one named value of a configuration, declared by the unit that reads it.
 
 A method declares its hyperparameters (``Method.settings``), backward Q-learning its own
-(``methods.backward.SETTINGS``), a task its protocol settings (``TaskSpec.settings``, beside
+(``methods.backward.SETTINGS``), a task its protocol settings (``Protocol.settings``, beside
 its ``defaults``). ``bqlmj.config`` composes them into a ``Config``, and the command line, the
 presets, ``train --help`` and ``summary.json`` read these declarations; none of them lists a
 setting by hand.

@@ -195,7 +195,7 @@ def variant_document(cfg: Config) -> dict | None:
     return {
         "name": v.name,
         "title": v.title,
-        "model": cfg.model_file or v.file(cfg.task) or cfg.spec.mujoco.model,
+        "model": cfg.model_file or v.file(cfg.task) or cfg.spec.physics.mujoco.model,
         "substeps": v.substeps,
         "force_sd": v.force_sd,
         "obs_sd": list(v.obs_sd),
@@ -221,7 +221,7 @@ def chunk_size(configs: list[Config], runs: int, workers: int) -> int:
     """Runs per message to a worker: the cliff walk's and mountain car's runs take
     milliseconds, so they travel in chunks (a few per worker and method); cart-pole runs
     (seconds) go one by one."""
-    if configs[0].spec.dt != 1.0:  # a simulated-time task: the cart-pole's long trials
+    if configs[0].spec.physics.dt != 1.0:  # a simulated-time task: the cart-pole's long trials
         return 1
     return max(1, min(32, len(configs) * runs // (8 * workers)))
 
@@ -265,7 +265,7 @@ def _sweep(opts: Options, out: Path, doc: dict, done: list[dict], folder: Result
     """
     from tqdm import tqdm
 
-    metrics = opts.spec.metrics
+    metrics = opts.spec.protocol.metrics
     folder.columns, folder.order = result_columns(opts.spec), {c.method: i for i, c in enumerate(opts.configs)}
     folder.labels = labels(doc)
     runs = doc["runs"]
@@ -280,7 +280,7 @@ def _sweep(opts: Options, out: Path, doc: dict, done: list[dict], folder: Result
             write_summary(out, doc, done, metrics, partial=True, wall=0.0)
             live = Live(opts, out, doc) if opts.record else None  # streams from the first finished run
             folder.start(done)
-            last, done_text, unit = 0.0, "", opts.spec.episode_name
+            last, done_text, unit = 0.0, "", opts.spec.presentation.episode_name
             for row in ex.imap(jobs, idle=True):
                 if row is not None:
                     if live is not None:
@@ -434,13 +434,13 @@ def _record_runs(opts: Options, rows: list[dict], rec, paths: list[str], prefixe
     from bqlmj.record import Recorder
 
     spec = opts.spec
-    every = opts.record_every or spec.train["record_every"]
+    every = opts.record_every or spec.defaults.train["record_every"]
     chosen = {c.method: [r for r in rows if r["method"] == c.method][: max(0, opts.record_runs)] for c in opts.configs}
     bar = tqdm(total=sum(map(len, chosen.values())), desc="recording", unit="run", file=sys.stderr)
     for cfg in opts.configs:
         task = make_task(cfg)
         for row in chosen[cfg.method]:
-            last = spec.learn_episodes(cfg, row) - 1
+            last = spec.protocol.learn_episodes(cfg, row) - 1
             prefix = f"{cfg.method}/run_{row['run']}"
             rc = Recorder(rec, spec, prefix, every=every, last=last)
             again = run_protocol(cfg, row["run"], row["seed"], task, recorder=rc)

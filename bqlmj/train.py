@@ -71,7 +71,7 @@ def _defaults(task: str | None, name: str, chosen: dict | None = None) -> str:
     if task is None:
         return "per task and method: see python -m bqlmj.train TASK --help"
     chosen = chosen or {}
-    methods = chosen.get("method") or tasks.get(task).train["methods"] or list(method_names())
+    methods = chosen.get("method") or tasks.get(task).defaults.train["methods"] or list(method_names())
     methods = list(method_names()) if "all" in methods else methods
     kw = {"physics": chosen["physics"]} if chosen.get("physics") else {}
     try:
@@ -104,8 +104,8 @@ def build_parser(task: str | None = None, chosen: dict | None = None) -> argpars
 
     def per_task(key, show=str):
         if spec:
-            return show(spec.train[key])
-        return "; ".join(f"{t} {show(tasks.get(t).train[key])}" for t in tasks.names())
+            return show(spec.defaults.train[key])
+        return "; ".join(f"{t} {show(tasks.get(t).defaults.train[key])}" for t in tasks.names())
 
     def methods(ms):
         return " ".join(ms) if ms else "all"
@@ -216,14 +216,14 @@ def build_parser(task: str | None = None, chosen: dict | None = None) -> argpars
             metavar=None if s.choices else s.name.upper(),
             help=help
             + ("" if "(default:" in help else f" (default: {_defaults(spec and spec.name, s.name, chosen)})")
-            + (f"; the {spec.name}'s: {', '.join(spec.variants)}" if s.name == "variant" and spec else ""),
+            + (f"; the {spec.name}'s: {', '.join(spec.physics.variants)}" if s.name == "variant" and spec else ""),
         )
     return ap
 
 
 def resolve(args) -> list[Config]:
     """The configurations of the chosen methods, with overrides; ValueError if invalid."""
-    methods = args.method or tasks.get(args.task).train["methods"] or list(method_names())
+    methods = args.method or tasks.get(args.task).defaults.train["methods"] or list(method_names())
     if "all" in methods:
         methods = list(method_names())
     unknown = [m for m in methods if m not in method_names()]
@@ -232,14 +232,14 @@ def resolve(args) -> list[Config]:
     if len(set(methods)) != len(methods):
         raise ValueError("a method is named twice in --method")
     overrides = {n: getattr(args, n) for n in settings() if n not in FIXED and getattr(args, n) is not None}
-    physics = args.physics or tasks.get(args.task).train["physics"]
+    physics = args.physics or tasks.get(args.task).defaults.train["physics"]
     return [default_config(args.task, m, preset=args.preset, physics=physics, **overrides) for m in methods]
 
 
 def options(args, argv: list[str]) -> sweep.Options:
     """The sweep the command line asks for; ValueError naming the first bad option."""
     configs = resolve(args)
-    runs = args.runs if args.runs is not None else tasks.get(args.task).train["runs"]
+    runs = args.runs if args.runs is not None else tasks.get(args.task).defaults.train["runs"]
     check_options(args, configs, runs)
     if configs[0].physics != "equations":
         from bqlmj.mujoco_backend import load_model, model_timestep, variant_model
@@ -326,7 +326,7 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return outcome.status
-    meanings = opts.spec.meanings
+    meanings = opts.spec.protocol.meanings
     text = (
         format_table(summarize(outcome.rows, outcome.metrics), outcome.metrics)
         + "\n"

@@ -7,7 +7,7 @@ right; leaving the right end pays 1), with its own defaults and a setting of its
 import numpy as np
 
 from bqlmj.settings import Setting
-from bqlmj.tasks import Task, TaskSpec
+from bqlmj.tasks import Defaults, Physics, Presentation, Protocol, Task, TaskSpec
 from test_learners import N_CHAIN, chain_observe, chain_reset, chain_step
 
 START = Setting("chain_start", 0, "the cell the test episode starts from", within=f"0..{N_CHAIN - 1}")
@@ -27,18 +27,19 @@ def compiled(physics, model_file, angle_unit, integrator):
 SPEC = TaskSpec(
     name="chain",
     title="a 5-cell chain",
-    state_names=("cell",),
-    dt=1.0,
-    n_states=N_CHAIN,
-    n_actions=2,
-    metrics=("LE", "TS", "time_s"),
-    meanings={"LE": "mean steps", "TS": "test steps", "time_s": "s"},
-    protocol=protocol,
-    compiled=compiled,
-    paper=dict(gamma=0.9, alpha_b=0.5, gamma_b=0.9, alpha={}),
-    defaults=dict(episodes=200, max_steps=100, test_max_steps=20, t0=0.5, t_decay=1.0),
-    train=dict(methods=["q", "bq-q"], runs=3, record_every=50, physics="equations"),
-    draw_scene=lambda rec, path, indexes, states: None,
-    draw_policy=lambda rec, path, Q: None,
-    settings=(START,),
+    physics=Physics(dt=1.0, state_names=("cell",), n_states=N_CHAIN, n_actions=2, compiled=compiled),
+    protocol=Protocol(
+        run=protocol,
+        metrics=("LE", "TS", "time_s"),
+        meanings={"LE": "mean steps", "TS": "test steps", "time_s": "s"},
+        settings=(START,),
+    ),
+    presentation=Presentation(
+        draw_scene=lambda rec, path, indexes, states: None, draw_policy=lambda rec, path, Q: None
+    ),
+    defaults=Defaults(
+        paper=dict(gamma=0.9, alpha_b=0.5, gamma_b=0.9, alpha={}),
+        choices=dict(episodes=200, max_steps=100, test_max_steps=20, t0=0.5, t_decay=1.0),
+        train=dict(methods=["q", "bq-q"], runs=3, record_every=50, physics="equations"),
+    ),
 )

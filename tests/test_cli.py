@@ -148,7 +148,7 @@ def test_the_summary_says_what_each_metric_means(tmp_path):
 
     p = train("cliffwalk", *TINY["cliffwalk"], "--runs", "1", "--workers", "1", "--out", str(tmp_path))
     assert p.returncode == 0, p.stderr
-    for metric, meaning in tasks.get("cliffwalk").meanings.items():
+    for metric, meaning in tasks.get("cliffwalk").protocol.meanings.items():
         assert f"  {metric:<12}{meaning.format(test_max_steps=40)}" in p.stdout
 
 

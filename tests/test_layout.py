@@ -386,7 +386,7 @@ def test_the_name_lookup_check_finds_each_kind_of_lookup(tmp_path):
         "def f(cfg, spec):\n"
         "    a = tasks.get(cfg.task)\n"
         "    b = get(cfg.task)\n"
-        "    c = spec.variants[cfg.variant]\n"
+        "    c = spec.physics.variants[cfg.variant]\n"
         "    d = cfg.method.removeprefix('bq-')\n"
         "    return tasks.make('cliffwalk')\n"
     )
@@ -431,3 +431,16 @@ def test_a_default_train_cartpole_compiles_its_mjcf_once_in_the_parent(tmp_path,
     ]
     assert main([*args, "--out", str(tmp_path / "out")]) == 0
     assert len(compiled) == 1, compiled
+
+
+def test_a_task_spec_is_its_name_title_and_four_documented_parts():
+    """TaskSpec holds a name, a title and four parts (physics, protocol, presentation,
+    defaults), each a class of its own with a docstring, not 27 flat fields; every
+    registered task fills each part with its own class."""
+    parts = {"physics": tasks.Physics, "protocol": tasks.Protocol, "presentation": tasks.Presentation}
+    parts["defaults"] = tasks.Defaults
+    assert [f.name for f in dataclasses.fields(tasks.TaskSpec)] == ["name", "title", *parts]
+    for name in tasks.names():
+        spec = tasks.get(name)
+        for part, cls in parts.items():
+            assert type(getattr(spec, part)) is cls and cls.__doc__, (name, part)

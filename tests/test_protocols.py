@@ -20,7 +20,7 @@ def no_time(r):
 @pytest.mark.parametrize("method", METHODS)
 def test_cliffwalk_metrics_are_consistent(method):
     r = run(default_config("cliffwalk", method, episodes=60), 0, 1)
-    assert tuple(r) == tasks.get("cliffwalk").metrics
+    assert tuple(r) == tasks.get("cliffwalk").protocol.metrics
     assert 0.0 <= r["success"] <= 1.0
     assert r["TS"] >= 397  # the shortest-path floor over the 49 test starts
     assert r["TS"] <= 49 * 40
@@ -33,7 +33,7 @@ def test_cliffwalk_metrics_are_consistent(method):
 @pytest.mark.parametrize("method", ["q", "bq-esl", "adaptive-q"])
 def test_mountaincar_metrics_are_consistent(method):
     r = run(default_config("mountaincar", method, episodes=20, test_episodes=10), 0, 1)
-    assert tuple(r) == tasks.get("mountaincar").metrics
+    assert tuple(r) == tasks.get("mountaincar").protocol.metrics
     assert 1 <= r["LE"] <= 2500 and 0 <= r["success"] <= 1
     assert np.isnan(r["TLE"]) or 1 <= r["TLE"] <= 2500
     # cumulative = mean return: 200 at the goal and -1 for each other step, so bounded by LE.
@@ -74,7 +74,7 @@ def test_backward_replay_changes_the_cliff_run():
 
 def test_cartpole_protocol():
     r = run(default_config("cartpole", "bq-sarsa", episodes=40, max_steps=400), 0, 5)
-    assert tuple(r) == tasks.get("cartpole").metrics
+    assert tuple(r) == tasks.get("cartpole").protocol.metrics
     assert 1 <= r["trials"] <= 40 and r["failed"] in (0, 1)
     if r["failed"]:
         assert r["trials"] == 40 and r["steps"] < 40 * 400

@@ -18,7 +18,7 @@ def combos():
     for name in ("cartpole", "mountaincar"):
         spec = tasks.get(name)
         for physics in ("mujoco", "mujoco-native"):
-            for v in ("", *spec.variants):
+            for v in ("", *spec.physics.variants):
                 try:
                     if v:
                         variants.check(spec, v, physics)
@@ -33,7 +33,7 @@ def twins(task, physics, variant):
     the first with the plan it loads with, the second with MuJoCo's whole call."""
     spec = tasks.get(task)
     b, c = (
-        tasks.backend(spec, physics, spec.params(), integrator="explicit", variant=variant).for_run(SEED, 0)
+        tasks.backend(spec, physics, spec.physics.params(), integrator="explicit", variant=variant).for_run(SEED, 0)
         for _ in range(2)
     )
     model, data = c.model_data
@@ -63,12 +63,12 @@ def _diverge(step, sense, reset, p_a, p_b, s_a, s_b, actions, rng):
 def diverge_at(task, physics, variant, steps):
     spec = tasks.get(task)
     b, c = twins(task, physics, variant)
-    t = spec.compiled("equations", "", "rad", "explicit")  # the task's reset
+    t = spec.physics.compiled("equations", "", "rad", "explicit")  # the task's reset
     rng = np.random.default_rng(SEED)
-    s_a = np.zeros(len(spec.state_names))
+    s_a = np.zeros(len(spec.physics.state_names))
     t.reset(rng, s_a)
     s_b = s_a.copy()
-    actions = rng.integers(0, spec.n_actions, steps)
+    actions = rng.integers(0, spec.physics.n_actions, steps)
     assert b.step_fn is c.step_fn and b.sense is c.sense
     at = _diverge(b.step_fn, b.sense, t.reset, b.p, c.p, s_a, s_b, actions, rng)
     b.check(), c.check()
@@ -116,7 +116,7 @@ STAGES = [n for n, _ in mb.STAGES]
 )
 def test_each_model_gets_the_calls_its_step_needs(task, physics, variant, calls, euler):
     spec = tasks.get(task)
-    b = tasks.backend(spec, physics, spec.params(), integrator="explicit", variant=variant)
+    b = tasks.backend(spec, physics, spec.physics.params(), integrator="explicit", variant=variant)
     assert _calls(b) == calls and b.p.plan.euler == euler
 
 
@@ -146,7 +146,7 @@ def test_a_model_with_a_stage_the_path_skips_takes_the_whole_call_and_says_so_on
     path.write_text(text)
     spec = tasks.get("cartpole")
     for _ in range(2):
-        b = tasks.backend(spec, physics, spec.params(), model_file=str(path), integrator="explicit")
+        b = tasks.backend(spec, physics, spec.physics.params(), model_file=str(path), integrator="explicit")
         assert _calls(b) == [whole]
     err = capsys.readouterr().err
     assert err.count(f"{path} has {reason}") == 1 and f"calls MuJoCo's whole {whole}" in err
@@ -158,7 +158,7 @@ def test_a_stage_list_that_misses_mujocos_bits_is_refused_at_load(monkeypatch, c
     monkeypatch.setattr(mb, "STAGES", tuple(s for s in mb.STAGES if s[0] != "mj_fwdActuation"))
     monkeypatch.setattr(mb, "_SAID", set())
     spec = tasks.get("cartpole")
-    b = tasks.backend(spec, "mujoco-native", spec.params(), integrator="explicit")
+    b = tasks.backend(spec, "mujoco-native", spec.physics.params(), integrator="explicit")
     assert _calls(b) == ["mj_step"]
     assert "whose stages differ from its whole step" in capsys.readouterr().err
 
@@ -167,5 +167,5 @@ def test_mujocos_timer_callback_is_off_while_bqlmj_steps():
     import ctypes
 
     spec = tasks.get("mountaincar")
-    tasks.backend(spec, "mujoco-native", spec.params())
+    tasks.backend(spec, "mujoco-native", spec.physics.params())
     assert ctypes.c_void_p.in_dll(mb._LIB, "mjcb_time").value is None

@@ -30,7 +30,7 @@ MU_C, MU_P = cp.BARTO_FRICTION
 
 def model_of(task, name):
     spec = tasks.get(task)
-    v = spec.variants[name]
+    v = spec.physics.variants[name]
     m = load_model(spec, variant_model(spec, None, v), model_timestep(spec, v))
     return m, mujoco.MjData(m)
 
@@ -45,17 +45,17 @@ def test_every_variant_loads_is_named_and_its_file_is_what_its_edits_make():
     assert write_all(check_only=True) == []  # the committed files are the edits' output
     for task in ("cartpole", "mountaincar"):
         spec = tasks.get(task)
-        assert spec.variants
-        for name, v in spec.variants.items():
+        assert spec.physics.variants
+        for name, v in spec.physics.variants.items():
             assert v.name == name and v.title and v.axis
             physics = "mujoco-native" if v.native_only else "mujoco"
-            b = backend(spec, physics, spec.params(), variant=name)
+            b = backend(spec, physics, spec.physics.params(), variant=name)
             assert b.p.extras.substeps == v.substeps
             if v.edits:
                 m = b.model_data[0]
                 assert mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, 0) == "world"
                 assert model_path(v.file(task)).read_text().count(f"Variant {name!r}") == 1
-    assert tasks.get("cliffwalk").variants == {}
+    assert tasks.get("cliffwalk").physics.variants == {}
 
 
 def test_a_stale_variant_file_is_reported(tmp_path, monkeypatch):
@@ -189,7 +189,7 @@ def test_friction_is_barto_where_the_cart_slides_and_mujoco_constraint_elsewhere
 
 def test_damping_is_explicit_in_mj_forward_and_implicit_in_mj_step_unless_eulerdamp_is_disabled():
     spec = tasks.get("cartpole")
-    root = ET.fromstring(variants.model_text(spec, spec.variants["friction"]))
+    root = ET.fromstring(variants.model_text(spec, spec.physics.variants["friction"]))
     cp.friction(root, (0.0, 0.05))  # a damping large enough to see the difference (and no constraint)
     text = ET.tostring(root, encoding="unicode")
     p = CPP.constants()
@@ -297,7 +297,7 @@ def test_noise_and_randomization_runs_are_reproducible_and_differ_from_the_base(
 
 
 def test_randomized_variant_draws_each_run_from_its_seed():
-    v = tasks.get("cartpole").variants["random-0.2"]
+    v = tasks.get("cartpole").physics.variants["random-0.2"]
     d0, d0b, d1 = variants.draw(v, 0, 0), variants.draw(v, 0, 0), variants.draw(v, 0, 1)
     assert d0 == d0b != d1 and set(d0) == {"pole_mass", "pole_length", "cart_mass"}
     assert all(0.8 <= f <= 1.2 for f in (*d0.values(), *d1.values()))

@@ -72,56 +72,75 @@ class MuJoCoMap:
 
 
 @dataclass(frozen=True)
-class TaskSpec:
-    """Everything the package asks of one task, declared once in the task's module (``SPEC``).
+class Physics:
+    """A task's dynamics: its state and actions, the physics it runs under, the constants the
+    compiled code reads, its MuJoCo mapping and physics variants."""
 
-    Four kinds of field, in the task module's section order:
-
-    - **physics**: ``dt``, ``n_states``, ``n_actions``, ``physics`` and ``integrators``, the
-      equations' ``steps``, the constants ``params`` (``constants()`` is what compiled code reads),
-      ``compiled`` (the task's compiled bundle under one physics), the MuJoCo mapping ``mujoco``
-      and its ``variants``;
-    - **protocol**: ``protocol`` (the paper's experiment on one learner), ``metrics`` and their
-      ``meanings``, ``learn_episodes``, ``settings`` (the task's own) and ``check``;
-    - **presentation**: ``title``, ``state_names``, ``state_units``, ``time_unit``,
-      ``episode_name``, ``action_values``, ``action_label``, ``draw_scene`` and ``draw_policy``
-      (the recording);
-    - **defaults**: ``paper`` (the paper's values), ``defaults`` (bqlmj's choices where the
-      paper is silent) and ``train`` (train's defaults).
-    """
-
-    name: str
-    title: str
-    state_names: tuple[str, ...]
     dt: float  # simulated time per step (s; 1 for tasks counted in steps)
-    n_states: int
+    state_names: tuple[str, ...]  # the state vector, in order
+    n_states: int  # the tabular observation's size (the discretizer's boxes or cells)
     n_actions: int
-    metrics: tuple[str, ...]  # what a run reports (time_s last)
-    meanings: dict  # metric -> what it means, in a few words (train's summary legend)
-    protocol: Callable  # (cfg, learner) -> (metrics dict, learning Phase)
     compiled: Callable  # (physics, model_file, angle_unit, integrator[, variant]) -> Task
-    paper: dict  # setting -> the paper's value, or method -> value (its Tables: alpha per method)
-    defaults: dict  # setting -> bqlmj's CHOICE for the task
-    train: dict  # train's defaults: methods, runs, record_every, physics
-    physics: tuple[str, ...] = ("equations",)
+    choices: tuple[str, ...] = ("equations",)  # the physics it runs under (bqlmj.physics.PHYSICS)
     integrators: tuple[str, ...] = ("explicit",)
     steps: dict = field(default_factory=dict)  # integrator -> the equations' step(state, action, p)
     params: Any = None  # the dataclass of the task's constants (``constants()`` is p)
     mujoco: MuJoCoMap | None = None
     variants: dict = field(default_factory=dict)  # name -> bqlmj.variants.Variant (MuJoCo physics variants)
-    draw_scene: Callable | None = None  # (rec, path, indexes, states); None: the MJCF model posed by MuJoCo
-    draw_policy: Callable | None = None  # (rec, path, Q)
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """The paper's experiment on a task (Section 4): one learner's run, what it reports, and
+    the task's own settings."""
+
+    run: Callable  # (cfg, learner) -> (metrics dict, learning Phase)
+    metrics: tuple[str, ...]  # what a run reports (time_s last)
+    meanings: dict  # metric -> what it means, in a few words (train's summary legend)
     learn_episodes: Callable = field(default=lambda cfg, row: cfg.episodes)  # learning episodes of a finished run
-    episode_name: str = "episodes"  # what the task calls a learning episode (the cart-pole: trials)
-    state_units: tuple[str, ...] = ()  # the unit of each state variable ("" for none), for plots
-    time_unit: str = "steps"  # "s" where a step is a span of simulated time (dt seconds)
     settings: tuple = ()  # the task's own Settings (bqlmj.settings), beyond PROTOCOL
-    action_values: tuple = ()  # what each action is in the task's units (the recording's action series)
-    action_label: str = "action (index)"  # that series' name, with its unit
     check: Callable | None = None  # (cfg) -> None: ValueError if its settings do not go together
 
 
-# The settings every task's protocol reads (their defaults: each TaskSpec.defaults).
+@dataclass(frozen=True)
+class Presentation:
+    """How a task is shown: the recording's units, names, scene and policy, and its words."""
+
+    state_units: tuple[str, ...] = ()  # the unit of each state variable ("" for none), for plots
+    time_unit: str = "steps"  # "s" where a step is a span of simulated time (dt seconds)
+    episode_name: str = "episodes"  # what the task calls a learning episode (the cart-pole: trials)
+    action_values: tuple = ()  # what each action is in the task's units (the recording's action series)
+    action_label: str = "action (index)"  # that series' name, with its unit
+    draw_scene: Callable | None = None  # (rec, path, indexes, states); None: the MJCF model posed by MuJoCo
+    draw_policy: Callable | None = None  # (rec, path, Q)
+
+
+@dataclass(frozen=True)
+class Defaults:
+    """Where a task's settings come from, before a preset and the command line: the paper's
+    values and bqlmj's choices where the paper is silent."""
+
+    paper: dict  # setting -> the paper's value, or method -> value (its Tables: alpha per method)
+    choices: dict  # setting -> bqlmj's CHOICE for the task
+    train: dict  # train's defaults: methods, runs, record_every, physics
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """Everything the package asks of one task, declared once in the task's module (``SPEC``):
+    its name and title, and four parts, in the task module's section order: its ``physics``
+    (:class:`Physics`), its ``protocol`` (:class:`Protocol`), its ``presentation``
+    (:class:`Presentation`) and its ``defaults`` (:class:`Defaults`)."""
+
+    name: str
+    title: str
+    physics: Physics
+    protocol: Protocol
+    presentation: Presentation
+    defaults: Defaults
+
+
+# The settings every task's protocol reads (their defaults: each Defaults.choices).
 MAX_EPISODES, MAX_STEPS, MAX_TEST_STEPS = 10**7, 10**7, 10**15
 PROTOCOL = (
     Setting(
@@ -141,7 +160,7 @@ PROTOCOL = (
 )
 
 
-# What the metrics that several tasks report mean (TaskSpec.meanings).
+# What the metrics that several tasks report mean (Protocol.meanings).
 MEANINGS = {
     "LE": "mean steps per learning episode",
     "cumulative": "mean return per learning episode",
@@ -173,7 +192,10 @@ def register(spec: TaskSpec) -> TaskSpec:
     """Add a task; ValueError if one of its settings is declared unlike another task's."""
     from bqlmj.settings import union
 
-    union([*(get(n).settings for n in names() if n != spec.name), spec.settings], f" (by task {spec.name!r})")
+    union(
+        [*(get(n).protocol.settings for n in names() if n != spec.name), spec.protocol.settings],
+        f" (by task {spec.name!r})",
+    )
     REGISTRY[spec.name] = spec
     return spec
 
@@ -186,20 +208,20 @@ def make(
     integrator: str = "explicit",
     variant: str = "",
 ) -> Task:
-    """Task ``name``'s compiled functions under one physics (``TaskSpec.compiled``), by names:
+    """Task ``name``'s compiled functions under one physics (``Physics.compiled``), by names:
     the registry's edge, for a caller without a configuration (``learner.make_task`` takes one)."""
     from bqlmj import variants
 
     spec = get(name)
     extra = (variants.get(spec, variant),) if variant else ()  # a task without physics variants need not take one
-    return spec.compiled(physics, model_file, angle_unit, integrator, *extra)
+    return spec.physics.compiled(physics, model_file, angle_unit, integrator, *extra)
 
 
 def own_settings() -> dict[str, tuple[Setting, tuple[str, ...]]]:
     """Every registered task's own setting -> (the setting, the tasks that declare it)."""
     out: dict = {}
     for name in names():
-        for s in get(name).settings:
+        for s in get(name).protocol.settings:
             out[s.name] = (s, out.get(s.name, (s, ()))[1] + (name,))
     return out
 
@@ -210,7 +232,16 @@ def physics_task(
     """The compiled bundle of a task with physics backends (``bqlmj.physics``)."""
     b = backend(spec, physics, params, model_file, integrator, variant)
     return Task(
-        spec.name, b.step_fn, b.p, observe, reset, n_states, spec.n_actions, len(spec.state_names), b, sense=b.sense
+        spec.name,
+        b.step_fn,
+        b.p,
+        observe,
+        reset,
+        n_states,
+        spec.physics.n_actions,
+        len(spec.physics.state_names),
+        b,
+        sense=b.sense,
     )
 
 
@@ -222,15 +253,19 @@ def backend(spec, physics: str, params, model_file: str | None = None, integrato
     from bqlmj.physics import Backend
 
     spec = get(spec) if isinstance(spec, str) else spec
-    if physics not in spec.physics:
-        raise ValueError(f"unknown physics {physics!r} for the {spec.name}; choose from {', '.join(spec.physics)}")
-    if integrator not in spec.integrators:
-        raise ValueError(f"integrator {integrator!r} is not one of the {spec.name}'s: {', '.join(spec.integrators)}")
+    if physics not in spec.physics.choices:
+        raise ValueError(
+            f"unknown physics {physics!r} for the {spec.name}; choose from {', '.join(spec.physics.choices)}"
+        )
+    if integrator not in spec.physics.integrators:
+        raise ValueError(
+            f"integrator {integrator!r} is not one of the {spec.name}'s: {', '.join(spec.physics.integrators)}"
+        )
     arr = params.constants()
     if variant:  # a name is resolved here; an object is checked against the physics all the same
         variant = variants.check(spec, variant, physics, model_file or "")
     if physics == "equations":
-        return Backend(spec.name, physics, spec.steps[integrator], arr, arr)
+        return Backend(spec.name, physics, spec.physics.steps[integrator], arr, arr)
     return mujoco_backend.make(spec, physics, params, model_file or None, integrator, variant or None)
 
 
@@ -367,7 +402,7 @@ class PhysicsEnv(gym.Env):
         model, data, out = self._scene
         from bqlmj.mujoco_backend import views
 
-        spec.mujoco.set(self.state, 0, self.params.constants(), *views(spec, data))
+        spec.physics.mujoco.set(self.state, 0, self.params.constants(), *views(spec, data))
         mujoco.mj_forward(model, data)  # poses and cameras (a data of its own: the physics' is untouched)
         if self.render_mode == "human":
             out.sync()

@@ -21,7 +21,7 @@ import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
 from bqlmj.settings import Setting
-from bqlmj.tasks import MEANINGS, TaskSpec, valid_action
+from bqlmj.tasks import Defaults, MEANINGS, Physics, Presentation, Protocol, TaskSpec, valid_action
 
 N_COLS, N_ROWS = 12, 5
 N_CELLS = N_COLS * N_ROWS
@@ -254,49 +254,49 @@ def draw_policy(rec, path, Q):
 SPEC = TaskSpec(
     name="cliffwalk",
     title="cliff walking (Example 1)",
-    state_names=("cell", "start"),
-    dt=1.0,
-    n_states=N_CELLS,
-    n_actions=N_ACTIONS,
-    metrics=("LE", "cumulative", "TS", "success", "P_steps", "time_s"),
-    protocol=protocol,
-    meanings={
-        **MEANINGS,
-        "TS": "total steps of the 49 greedy test episodes (a failure counts {test_max_steps})",
-        "success": "share of test episodes reaching the goal",
-        "P_steps": "test steps from the start P (13: the optimal path)",
-    },
-    compiled=compiled,
-    paper=dict(
-        gamma=0.95,
-        alpha_b=0.5,
-        gamma_b=0.95,
-        alpha={"q": 0.9, "sarsa": 0.5, "adaptive-q": 0.9, "sa-q": 0.5, "eql": 0.9, "esl": 0.9},
-    ),
-    defaults=dict(
-        t0=1.0,
-        t_decay=0.98,
-        t_min=0.01,
-        t_low=0.5,
-        t_vlow=0.05,
-        qtilde_high=10.0,
-        dv_width=1.0,
-        alpha_max=0.9,
-        episodes=300,
-        max_steps=100_000,
-        test_max_steps=40,
-    ),
-    train=dict(methods=None, runs=100, record_every=50, physics="equations"),
-    draw_scene=draw_scene,
-    draw_policy=draw_policy,
-    action_label="move (0 north, 1 east, 2 south, 3 west)",
-    settings=(
-        Setting(
-            "learn_starts",
-            "random",
-            'CHOICE: the learning episodes\' "random starting state S": a random cell every episode, or '
-            "per-run: one random cell S for all of a run's episodes (the cliff sends the agent back to it)",
-            choices=("random", "per-run"),
+    physics=Physics(dt=1.0, state_names=("cell", "start"), n_states=N_CELLS, n_actions=N_ACTIONS, compiled=compiled),
+    protocol=Protocol(
+        run=protocol,
+        metrics=("LE", "cumulative", "TS", "success", "P_steps", "time_s"),
+        meanings={
+            **MEANINGS,
+            "TS": "total steps of the 49 greedy test episodes (a failure counts {test_max_steps})",
+            "success": "share of test episodes reaching the goal",
+            "P_steps": "test steps from the start P (13: the optimal path)",
+        },
+        settings=(
+            Setting(
+                "learn_starts",
+                "random",
+                'CHOICE: the learning episodes\' "random starting state S": a random cell every episode, or '
+                "per-run: one random cell S for all of a run's episodes (the cliff sends the agent back to it)",
+                choices=("random", "per-run"),
+            ),
         ),
+    ),
+    presentation=Presentation(
+        action_label="move (0 north, 1 east, 2 south, 3 west)", draw_scene=draw_scene, draw_policy=draw_policy
+    ),
+    defaults=Defaults(
+        paper=dict(
+            gamma=0.95,
+            alpha_b=0.5,
+            gamma_b=0.95,
+            alpha={"q": 0.9, "sarsa": 0.5, "adaptive-q": 0.9, "sa-q": 0.5, "eql": 0.9, "esl": 0.9},
+        ),
+        choices=dict(
+            t0=1.0,
+            t_decay=0.98,
+            t_min=0.01,
+            t_low=0.5,
+            t_vlow=0.05,
+            qtilde_high=10.0,
+            dv_width=1.0,
+            alpha_max=0.9,
+            episodes=300,
+            max_steps=100_000,
+            test_max_steps=40,
+        ),
+        train=dict(methods=None, runs=100, record_every=50, physics="equations"),
     ),
 )

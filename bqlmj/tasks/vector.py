@@ -85,10 +85,10 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         spec = get(self.single.task)
-        if physics not in spec.physics:
-            raise ValueError(f"physics must be one of {', '.join(spec.physics)}, got {physics!r}")
+        if physics not in spec.physics.choices:
+            raise ValueError(f"physics must be one of {', '.join(spec.physics.choices)}, got {physics!r}")
         if integrator == "explicit":  # as the single env: mj_step integrates semi-implicitly
-            integrator = native_integrator(physics, spec.integrators) or integrator
+            integrator = native_integrator(physics, spec.physics.integrators) or integrator
         kw = ({} if integrator == "explicit" else {"integrator": integrator}) | (
             {} if params is None else {"params": params}
         )

@@ -16,7 +16,7 @@ def write_all(check_only: bool = False) -> list[str]:
     stale = []
     for name in tasks.names():
         spec = tasks.get(name)
-        for v in spec.variants.values():
+        for v in spec.physics.variants.values():
             if not v.edits:
                 continue
             path, text = model_path(v.file(name)), model_text(spec, v)
