@@ -35,13 +35,20 @@ shared 2-core machine: compare ratios, not absolute figures.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import math
+import os
+import platform
+import sys
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
 from bqlmj.config import default_config
+from bqlmj.results import atomic_write
 from bqlmj import tasks
 from bqlmj.learner import make_task, run, run_rng
 from bqlmj.tasks.cartpole import FORCES
@@ -487,9 +494,55 @@ def print_live_cost():
         print(f"  streaming the curves: {(b - a) / runs * 1e3:+.2f} ms a run ({b / a:.3f}x the wall time)")
 
 
-def main(argv=None):
+SPEED_DOC = Path(__file__).resolve().parents[2] / "docs" / "speed.md"
+
+
+def markers(mode: str) -> tuple[str, str]:
+    """The comments around a mode's generated block in docs/speed.md."""
+    return f"<!-- bench:{mode}:start -->", f"<!-- bench:{mode}:end -->"
+
+
+class _Tee(io.TextIOBase):
+    def __init__(self, *streams):
+        self.streams = streams
+
+    def write(self, text):
+        for s in self.streams:
+            s.write(text)
+        return len(text)
+
+    def flush(self):
+        for s in self.streams:
+            s.flush()
+
+
+def block(mode: str, argv: list[str], output: str, loads: tuple[float, float], when: str) -> str:
+    """A mode's block of docs/speed.md: the command, its date, the machine's CPUs and load, the
+    versions, and the bench's report as it printed it."""
+    from importlib.metadata import version
+
+    start, end = markers(mode)
+    versions = ", ".join(f"{n} {version(n)}" for n in ("numpy", "numba", "mujoco", "gymnasium"))
+    return (
+        f"{start}\n"
+        f"Written by `python -m analysis.bench {' '.join(argv)}`, {when}, on {os.cpu_count()} CPUs (load "
+        f"average {loads[0]:.2f} at the start, {loads[1]:.2f} at the end); Python {platform.python_version()}, "
+        f"{versions}. Generated: run it again rather than edit it.\n\n"
+        f"```text\n{output.rstrip()}\n```\n{end}"
+    )
+
+
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m analysis.bench", description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=5.0, help="time per measurement")
+    ap.add_argument(
+        "--write",
+        nargs="?",
+        type=Path,
+        const=SPEED_DOC,
+        metavar="PAGE",
+        help="also write the report into PAGE (default: docs/speed.md) between its bench:MODE markers",
+    )
     ap.add_argument(
         "--vector", action="store_true", help="instead: the vector cart-pole against SyncVectorEnv at N = 1024"
     )
@@ -500,7 +553,39 @@ def main(argv=None):
         help="instead: the per-run bookkeeping cost of train at 10^2, 10^3, 10^4 runs (local and Ray)",
     )
     ap.add_argument("--live", action="store_true", help="instead: what streaming the learning curves costs train")
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = ap.parse_args(argv)
+    if not (args.seconds > 0 and math.isfinite(args.seconds)):
+        ap.error(f"--seconds must be a positive number, got {args.seconds}")
+    mode = next((m for m in ("live", "vector", "mujoco", "rows") if getattr(args, m)), "loops")
+    if args.write is None:
+        measure(args)
+        return 0
+    start, end = markers(mode)
+    try:
+        text = args.write.read_text()
+    except OSError as e:
+        print(f"analysis.bench: error: --write {args.write}: {e.strerror or e}", file=sys.stderr)
+        return 2
+    if text.count(start) != 1 or text.count(end) != 1 or text.index(start) > text.index(end):
+        print(f"analysis.bench: error: --write {args.write} has no one {start} ... {end} block", file=sys.stderr)
+        return 2
+    when, load0 = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), os.getloadavg()[0]
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(_Tee(sys.stdout, buf)):
+        measure(args)
+    new = block(mode, argv, buf.getvalue(), (load0, os.getloadavg()[0]), when)
+    old = text[text.index(start) : text.index(end) + len(end)]
+    try:
+        atomic_write(args.write, text.replace(old, new))  # the page as it was, or with the new block: never half
+    except OSError as e:
+        print(f"analysis.bench: error: cannot write {args.write}: {e.strerror or e}", file=sys.stderr)
+        return 1
+    print(f"analysis.bench: wrote the {mode} block of {args.write}", file=sys.stderr)
+    return 0
+
+
+def measure(args) -> None:
     if args.live:
         print_live_cost()
         return
@@ -544,4 +629,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
