@@ -44,3 +44,13 @@ def test_write_refuses_a_page_without_the_block_and_leaves_it_as_it_was(tmp_path
     assert "Traceback" not in r.stderr and page.read_text().endswith("x\n<!-- bench:loops:end -->\n")
     r = bench("--seconds", "-1")
     assert r.returncode == 2 and "--seconds must be a positive number" in r.stderr
+
+
+def test_the_speed_page_holds_one_generated_block_per_mode_each_dated_with_its_load():
+    text = (ROOT / "docs" / "speed.md").read_text()
+    found = blocks(text)
+    assert sorted(found) == sorted(MODES)
+    for mode, body in found.items():
+        assert text.count(f"<!-- bench:{mode}:start -->") == 1
+        assert re.match(r"Written by `python -m analysis\.bench[^`]*--write[^`]*`, \d{4}-\d\d-\d\d \d\d:\d\d UTC", body)
+        assert "load average" in body and "```text\n" in body, mode
