@@ -117,6 +117,15 @@ class Store:
                 raise ValueError(f"{self.journal}: line {i + 1} is not a run's entry (cell, run, row)") from None
         return len(self.results)
 
+    @classmethod
+    def read_only(cls, ctx: Context, folder: Path) -> "Store":
+        """The finished runs of ``folder``'s journals (the compact one and any working one), in a
+        store that writes no journal: another session's results, read and never touched."""
+        store = cls(ctx, journal=folder / "runs.jsonl")
+        store.load()
+        store.journal = None
+        return store
+
     def borrow(self, other: "Store") -> int:
         """Take the runs of another session's store that this one lacks, to read: they are never
         written into this store's journals (that session owns them). Returns how many."""
@@ -281,6 +290,22 @@ def check_executor(args, prog: str) -> bool:
         except ImportError:
             print(f"{prog}: error: --executor ray needs Ray: pip install 'bqlmj[ray]'", file=sys.stderr)
             return False
+    return True
+
+
+def check_stamp(args, made_by: str, prog: str) -> bool:
+    """Whether --resume continues runs made under ``made_by`` (the plan's hash, or what else the
+    runs depend on), by --out's plan.sha256 (else one line on stderr). Nothing to check without
+    --resume."""
+    stamp = args.out / "plan.sha256"
+    if args.resume and (not stamp.exists() or stamp.read_text().strip() != made_by):
+        was = stamp.read_text().strip()[:16] if stamp.exists() else "none"
+        print(
+            f"{prog}: error: --resume: the runs in {args.out} were made under plan {was}, not {made_by[:16]}: "
+            "a changed plan starts anew in another --out",
+            file=sys.stderr,
+        )
+        return False
     return True
 
 

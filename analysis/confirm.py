@@ -34,6 +34,7 @@ from analysis.common import (
     Context,
     atomic,
     check_executor,
+    check_stamp,
     check_out,
     dump_json,
     execution_arguments,
@@ -577,15 +578,8 @@ def _main(argv) -> int:
     stamp = args.out / "plan.sha256"
     # What the runs depend on: the plan's hash fixes the seed, except for the exploratory runs (its seed).
     made_by = plan.sha256 if mode != "exploratory" else f"exploratory-seed-{plan.test['exploratory_seed']}"
-    if args.resume:
-        if not stamp.exists() or stamp.read_text().strip() != made_by:
-            was = stamp.read_text().strip()[:16] if stamp.exists() else "none"
-            print(
-                f"{prog}: error: --resume: the runs in {args.out} were made under plan {was}, not "
-                f"{made_by[:16]}: a changed plan starts anew in another --out",
-                file=sys.stderr,
-            )
-            return 2
+    if not check_stamp(args, made_by, prog):
+        return 2
     ledger = args.ledger or (args.out / "ledger.csv" if mode == "quick" else LEDGER)
     problem = ledger_problem(ledger) or against_problem(args.against)
     if problem:

@@ -31,10 +31,8 @@ EQUATIONS, MUJOCO = REPORT, REPORT / "mujoco-native"
 
 def journal_store(folder: Path, physics: str, plan, quick: bool = False) -> Store:
     """The runs of a confirmatory run's folder (its compact journal and any working one)."""
-    store = Store(Context(physics=physics, quick=quick, out=folder, seed=plan.seed, preset=plan.doc["preset"]))
-    store.journal = folder / "runs.jsonl"
-    store.load()
-    return store
+    ctx = Context(physics=physics, quick=quick, out=folder, seed=plan.seed, preset=plan.doc["preset"])
+    return Store.read_only(ctx, folder)
 
 
 def compare(plan, eq: Store, mj: Store) -> list[dict]:

@@ -40,6 +40,7 @@ from analysis.common import (
     Store,
     atomic,
     check_executor,
+    check_stamp,
     check_out,
     dump_json,
     execution_arguments,
@@ -228,11 +229,7 @@ def needed(study: Study, ctx: Context, quick: bool) -> list[tuple]:
 
 def base_store(study: Study, ctx: Context) -> Store:
     """The base's runs, from its folder's compact journal (read only)."""
-    store = Store(ctx)
-    store.journal = study.base_dir / "runs.jsonl"
-    store.load()
-    store.journal = None  # never written
-    return store
+    return Store.read_only(ctx, study.base_dir)
 
 
 # --- the decision ---------------------------------------------------------------------------------
@@ -790,13 +787,7 @@ def _main(argv) -> int:
             return 2
     stamp = args.out / "plan.sha256"
     made_by = study.sha256 if mode != "design" else f"pilot-seed-{study.test['pilot_seed']}"
-    if args.resume and (not stamp.exists() or stamp.read_text().strip() != made_by):
-        was = stamp.read_text().strip()[:16] if stamp.exists() else "none"
-        print(
-            f"{prog}: error: --resume: the runs in {args.out} were made under plan {was}, not {made_by[:16]}: "
-            "a changed plan starts anew in another --out",
-            file=sys.stderr,
-        )
+    if not check_stamp(args, made_by, prog):
         return 2
     if not (check_executor(args, prog) and check_out(args, prog)):
         return 2
