@@ -16,6 +16,7 @@ import time
 
 import numpy as np
 
+from bqlmj import tasks
 from bqlmj.config import Config
 from bqlmj.kernel import (
     ALL_EPISODES,
@@ -37,14 +38,16 @@ CHUNK = 64  # episodes per compiled call: ~0.2 s of MuJoCo cart-pole at most bet
 
 
 def make_task(cfg: Config) -> Task:
-    """The task's compiled functions under the configuration's physics (``Physics.compiled``)."""
-    extra = (cfg.physics_variant,) if cfg.variant else ()  # a task without physics variants need not take one
-    return cfg.spec.physics.compiled(cfg.physics, cfg.model_file, cfg.angle_unit, cfg.integrator, *extra)
+    """The task's compiled functions under the configuration's settings that the task reads
+    (``tasks.reads``: the cliff walk none, the cart-pole its physics, model file, integrator,
+    variant and angle unit)."""
+    reads = tasks.reads(cfg.spec)
+    return cfg.spec.physics.compiled(**{n: cfg.physics_variant if n == "variant" else getattr(cfg, n) for n in reads})
 
 
 def task_key(cfg: Config) -> tuple:
-    """What ``make_task`` reads of a configuration (runs sharing it share a task)."""
-    return cfg.task, cfg.physics, cfg.model_file, cfg.angle_unit, cfg.integrator, cfg.variant
+    """The task and what ``make_task`` reads of a configuration (runs sharing it share a task)."""
+    return (cfg.task, *(getattr(cfg, n) for n in tasks.reads(cfg.spec)))
 
 
 def run_rng(seed: int, run: int) -> np.random.Generator:

@@ -20,7 +20,7 @@ def protocol(cfg, learner):
     return {"LE": float(learn.steps.mean()), "TS": int(test.steps[0])}, learn
 
 
-def compiled(physics, model_file, angle_unit, integrator):
+def compiled():
     return Task("chain", chain_step, np.zeros(1), chain_observe, chain_reset, N_CHAIN, 2, 1)
 
 

@@ -444,3 +444,14 @@ def test_a_task_spec_is_its_name_title_and_four_documented_parts():
         spec = tasks.get(name)
         for part, cls in parts.items():
             assert type(getattr(spec, part)) is cls and cls.__doc__, (name, part)
+
+
+def test_a_tasks_compiled_functions_take_the_settings_it_reads_and_no_other():
+    """No task accepts a reading that is another's: the angle unit is the cart-pole's alone,
+    and the cliff walk, with one physics, reads nothing."""
+    assert tasks.reads(tasks.get("cliffwalk")) == ()
+    assert tasks.reads(tasks.get("mountaincar")) == ("physics", "model_file", "integrator", "variant")
+    assert tasks.reads(tasks.get("cartpole")) == ("physics", "model_file", "integrator", "variant", "angle_unit")
+    with pytest.raises(ValueError, match="read no 'angle_unit'"):
+        tasks.make("mountaincar", angle_unit="deg")
+    assert tasks.make("cartpole", angle_unit="deg").step is not tasks.make("cartpole").step

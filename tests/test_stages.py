@@ -63,7 +63,7 @@ def _diverge(step, sense, reset, p_a, p_b, s_a, s_b, actions, rng):
 def diverge_at(task, physics, variant, steps):
     spec = tasks.get(task)
     b, c = twins(task, physics, variant)
-    t = spec.physics.compiled("equations", "", "rad", "explicit")  # the task's reset
+    t = spec.physics.compiled()  # the task's reset (its equations)
     rng = np.random.default_rng(SEED)
     s_a = np.zeros(len(spec.physics.state_names))
     t.reset(rng, s_a)

@@ -256,7 +256,7 @@ def test_mountain_car_variants_change_eq_12_as_their_physics_says():
 
 @pytest.mark.slow  # over 3 s (issue 34: the fast tier under 2 min)
 def test_force_and_observation_noise_have_their_stated_sizes_and_are_per_run():
-    task = tasks.make("cartpole", "mujoco-native", "", "rad", "semi-implicit", "force-noise-2")
+    task = tasks.make("cartpole", physics="mujoco-native", integrator="semi-implicit", variant="force-noise-2")
     mine, again, other = task.for_run(0, 3), task.for_run(0, 3), task.for_run(0, 4)
     assert mine.p.extras.rng is not again.p.extras.rng
 
@@ -274,13 +274,13 @@ def test_force_and_observation_noise_have_their_stated_sizes_and_are_per_run():
     assert not np.array_equal(f[:10], forces(other, 10))
     from bqlmj.mujoco_backend import sense
 
-    obs = tasks.make("cartpole", "mujoco-native", "", "rad", "semi-implicit", "obs-noise").for_run(0, 0)
+    obs = tasks.make("cartpole", physics="mujoco-native", integrator="semi-implicit", variant="obs-noise").for_run(0, 0)
     s = np.array([0.1, 0.2, 0.03, 0.4])
     seen = np.array([sense(s, obs.p).copy() for _ in range(4000)])
     np.testing.assert_array_equal(s, [0.1, 0.2, 0.03, 0.4])  # the dynamics keep the true state
     np.testing.assert_allclose(seen.std(axis=0), cp.OBS_SD, rtol=0.05)
     assert np.all(np.abs(seen.mean(axis=0) - s) < 4 * np.array(cp.OBS_SD) / math.sqrt(len(seen)))  # unbiased
-    assert sense(s, tasks.make("cartpole", "mujoco-native", "", "rad", "semi-implicit").p) is s
+    assert sense(s, tasks.make("cartpole", physics="mujoco-native", integrator="semi-implicit").p) is s
 
 
 @pytest.mark.slow
@@ -301,7 +301,9 @@ def test_randomized_variant_draws_each_run_from_its_seed():
     d0, d0b, d1 = variants.draw(v, 0, 0), variants.draw(v, 0, 0), variants.draw(v, 0, 1)
     assert d0 == d0b != d1 and set(d0) == {"pole_mass", "pole_length", "cart_mass"}
     assert all(0.8 <= f <= 1.2 for f in (*d0.values(), *d1.values()))
-    task = tasks.make("cartpole", "mujoco-native", "", "rad", "semi-implicit", "random-0.2").for_run(0, 1)
+    task = tasks.make("cartpole", physics="mujoco-native", integrator="semi-implicit", variant="random-0.2").for_run(
+        0, 1
+    )
     m, d = task.backend.model_data
     q = dataclasses.replace(
         CPP, mass_pole=0.1 * d1["pole_mass"], half_length=0.5 * d1["pole_length"], mass_cart=1.0 * d1["cart_mass"]
@@ -347,7 +349,7 @@ def test_gymnasium_envs_take_a_variant():
 
 def test_task_key_and_config_carry_the_variant():
     cfg = default_config("cartpole", "q", physics="mujoco", variant="friction")
-    assert task_key(cfg)[-1] == "friction" and cfg.to_dict()["variant"] == "friction"
+    assert "friction" in task_key(cfg) and cfg.to_dict()["variant"] == "friction"
     for bad, msg in (
         ({"physics": "equations", "variant": "friction"}, "changes MuJoCo's physics"),
         ({"physics": "mujoco", "variant": "rk4"}, "mujoco-native"),

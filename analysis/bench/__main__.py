@@ -236,7 +236,7 @@ def recording_cost(task="cliffwalk", method="bq-q"):
 
     from bqlmj.record import Recorder, open_recording
 
-    t = tasks.make(task, "equations")
+    t = tasks.make(task)
     cfg = default_config(task, method)
     run(cfg, 0, 0, t)
     plain = min(run(cfg, 0, 0, t)["time_s"] for _ in range(3))

@@ -11,8 +11,9 @@ environment. The rest of the package asks ``get(name)``. Adding a task: its modu
 from __future__ import annotations
 
 import dataclasses
-import os
 import importlib
+import inspect
+import os
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -80,7 +81,7 @@ class Physics:
     state_names: tuple[str, ...]  # the state vector, in order
     n_states: int  # the tabular observation's size (the discretizer's boxes or cells)
     n_actions: int
-    compiled: Callable  # (physics, model_file, angle_unit, integrator[, variant]) -> Task
+    compiled: Callable  # (the settings it reads, by name: physics, model_file, ...) -> Task; see ``reads``
     choices: tuple[str, ...] = ("equations",)  # the physics it runs under (bqlmj.physics.PHYSICS)
     integrators: tuple[str, ...] = ("explicit",)
     steps: dict = field(default_factory=dict)  # integrator -> the equations' step(state, action, p)
@@ -200,21 +201,26 @@ def register(spec: TaskSpec) -> TaskSpec:
     return spec
 
 
-def make(
-    name: str,
-    physics: str = "equations",
-    model_file: str = "",
-    angle_unit: str = "rad",
-    integrator: str = "explicit",
-    variant: str = "",
-) -> Task:
-    """Task ``name``'s compiled functions under one physics (``Physics.compiled``), by names:
-    the registry's edge, for a caller without a configuration (``learner.make_task`` takes one)."""
+def reads(spec: TaskSpec) -> tuple[str, ...]:
+    """The settings a task's ``compiled`` takes, by their names in a configuration (its own
+    signature says which: the cliff walk reads none, the cart-pole also its angle unit)."""
+    return tuple(inspect.signature(spec.physics.compiled).parameters)
+
+
+def make(name: str, **settings) -> Task:
+    """Task ``name``'s compiled functions (``Physics.compiled``) under the ``settings`` it
+    reads (``physics``, ``model_file``, ``integrator``, ``variant`` by name, ...), by names:
+    the registry's edge, for a caller without a configuration (``learner.make_task`` takes
+    one). ValueError for a setting the task does not read."""
     from bqlmj import variants
 
     spec = get(name)
-    extra = (variants.get(spec, variant),) if variant else ()  # a task without physics variants need not take one
-    return spec.physics.compiled(physics, model_file, angle_unit, integrator, *extra)
+    unread = sorted(set(settings) - set(reads(spec)))
+    if unread:
+        raise ValueError(f"the {spec.name}'s compiled functions read no {unread[0]!r}; they read {reads(spec)}")
+    if "variant" in settings:  # a name, or "" for the paper's physics
+        settings["variant"] = variants.get(spec, settings["variant"]) if settings["variant"] else None
+    return spec.physics.compiled(**settings)
 
 
 def own_settings() -> dict[str, tuple[Setting, tuple[str, ...]]]:

@@ -365,7 +365,15 @@ def protocol(cfg, learner):
     return {"trials": int(trials.steps.size), "failed": int(failed), "steps": int(trials.steps.sum())}, trials
 
 
-def compiled(physics: str, model_file: str, angle_unit: str, integrator: str, variant=None):
+def compiled(
+    physics: str = "equations",
+    model_file: str = "",
+    integrator: str = "explicit",
+    variant=None,
+    angle_unit: str = "rad",
+):
+    """The cart-pole's compiled functions under ``physics``, read with ``integrator`` and
+    ``angle_unit`` (degrees: Eqs. 13-16 as printed, equations only)."""
     from bqlmj.discretize import N_BOXES, box162, box162_degrees
     from bqlmj.tasks import Task, physics_task
 

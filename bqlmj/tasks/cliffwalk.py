@@ -216,7 +216,8 @@ def test(cfg, learner) -> dict:
     return {"TS": int(out.steps.sum()), "success": float(out.terminated.mean()), "P_steps": p_steps}
 
 
-def compiled(physics: str, model_file: str, angle_unit: str, integrator: str, variant=None):
+def compiled():
+    """The cliff walk's compiled functions: it has one physics, its grid, and reads no setting."""
     from bqlmj.tasks import Task
 
     return Task("cliffwalk", step, PARAMS, observe, reset, N_CELLS, N_ACTIONS, 2)

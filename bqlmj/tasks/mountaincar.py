@@ -285,7 +285,8 @@ def protocol(cfg, learner):
     }, learn
 
 
-def compiled(physics: str, model_file: str, angle_unit: str, integrator: str, variant=None):
+def compiled(physics: str = "equations", model_file: str = "", integrator: str = "explicit", variant=None):
+    """The mountain car's compiled functions under ``physics`` (and its model file and variant)."""
     from bqlmj.discretize import N_GRID, grid11
     from bqlmj.tasks import physics_task
 
