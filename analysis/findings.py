@@ -15,6 +15,8 @@ import json
 import sys
 from pathlib import Path
 
+from bqlmj.results import atomic_write
+
 ROOT = Path(__file__).resolve().parent.parent
 REPORT = ROOT / "analysis" / "report"
 START, END = "<!-- findings:start -->", "<!-- findings:end -->"
@@ -223,19 +225,27 @@ def readme_block(readme: Path = ROOT / "README.md") -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m analysis.findings", description=__doc__.split("\n\n")[0])
     ap.add_argument("--write", action="store_true", help="replace the README's findings block")
+    ap.add_argument("--readme", type=Path, default=ROOT / "README.md", help=argparse.SUPPRESS)
+    ap.add_argument("--physics-doc", type=Path, default=PHYSICS_DOC, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     new = block()
     if not args.write:
         print(new)
         return 0
-    readme = ROOT / "README.md"
+    readme, doc = args.readme, args.physics_doc
     text = readme.read_text()
     if START not in text or END not in text:
-        print("analysis.findings: error: README.md has no findings markers", file=sys.stderr)
+        print(f"analysis.findings: error: {readme} has no findings markers", file=sys.stderr)
         return 2
-    readme.write_text(text.replace(readme_block(readme), new))
-    if (REPORT / "robustness" / "robustness.csv").exists() and doc_block() is not None:
-        PHYSICS_DOC.write_text(PHYSICS_DOC.read_text().replace(doc_block(), variants_block()))
+    writes = [(readme, text.replace(readme_block(readme), new))]
+    if (REPORT / "robustness" / "robustness.csv").exists() and doc_block(doc) is not None:
+        writes.append((doc, doc.read_text().replace(doc_block(doc), variants_block())))
+    for path, content in writes:  # each page whole, old or new: never half written (a full disk)
+        try:
+            atomic_write(path, content)
+        except OSError as e:
+            print(f"analysis.findings: error: cannot write {path}: {e.strerror or e}", file=sys.stderr)
+            return 1
     return 0
 
 

@@ -533,3 +533,36 @@ def test_an_interrupted_campaign_resumed_from_its_committed_files_is_bit_identic
     total = json.loads((whole / "session.json").read_text())["runs"]
     assert [x["ended"] for x in parts] == ["interrupted", "finished"] and sum(x["runs_made"] for x in parts) == total
     assert "2 part(s) of the campaign (1 interrupted and resumed)" in (fresh / "REPRODUCTION.md").read_text()
+
+
+def test_findings_write_on_a_full_disk_leaves_each_page_whole(tmp_path, monkeypatch, capsys):
+    """A disk that fills while the README's block is written: the page is as it was (no
+    truncated README), no temporary file stays, and the error is one line with exit 1."""
+    import errno
+    import os
+    from pathlib import Path
+
+    from analysis import findings
+
+    readme, doc = tmp_path / "README.md", tmp_path / "physics.md"
+    before = (
+        findings.ROOT.joinpath("README.md")
+        .read_text()
+        .replace(findings.block(), "<!-- findings:start -->\nold\n<!-- findings:end -->")
+    )
+    readme.write_text(before)
+    doc.write_text(findings.PHYSICS_DOC.read_text())
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    def truncate_then_full(self, *a, **k):  # what write_text does on a full disk: the file is cut first
+        open(self, "w").close()
+        full()
+
+    monkeypatch.setattr(os, "fsync", full)
+    monkeypatch.setattr(Path, "write_text", truncate_then_full)
+    assert findings.main(["--write", "--readme", str(readme), "--physics-doc", str(doc)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "No space left on device" in err
+    assert open(readme).read() == before and sorted(p.name for p in tmp_path.iterdir()) == ["README.md", "physics.md"]
