@@ -425,13 +425,51 @@ def rerun_exe():
     return str(binary) if binary.is_file() else shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
 
 
+MESSAGE_HEADER = 16  # bytes before each message's payload in an .rrd stream
+
+
 def received(path):
+    """The entity paths of a viewer's --save file. A viewer stopped while it saves can leave
+    its last message cut at its write buffer's edge (the file a multiple of 8 KiB): that one
+    message is dropped and the whole ones before it are read."""
+    import re
     import warnings
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # a saved stream has no footer
-        reader = RrdReader(str(path))
-        return {ch.entity_path for s in reader.recordings() for ch in reader.stream(store=s)}
+    path, trimmed = Path(path), False
+    while True:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # a saved stream has no footer
+                reader = RrdReader(str(path))
+                return {ch.entity_path for s in reader.recordings() for ch in reader.stream(store=s)}
+        except RuntimeError as e:
+            cut = re.search(r"Message payload \(start (\d+), length \d+\) exceeds file size", str(e))
+            if cut is None or trimmed:
+                raise
+            whole = path.with_name(path.stem + "-whole.rrd")
+            whole.write_bytes(path.read_bytes()[: int(cut.group(1)) - MESSAGE_HEADER])
+            path, trimmed = whole, True
+
+
+def test_a_save_file_cut_in_its_last_message_is_read_up_to_it(tmp_path):
+    import warnings
+
+    import rerun as rr
+
+    rec = rr.RecordingStream("cut", recording_id="cut")
+    rec.save(str(tmp_path / "whole.rrd"))
+    for i in range(3):  # random points: 40 kB a message, which compression cannot shrink
+        rec.log(f"e{i}", rr.Points2D(np.random.default_rng(i).random((5000, 2), dtype=np.float32)))
+    rec.flush()
+    rec.disconnect()
+    data = (tmp_path / "whole.rrd").read_bytes()
+    (tmp_path / "cut.rrd").write_bytes(data[: len(data) - 20_000])  # inside the last points' payload
+    with pytest.raises(RuntimeError, match="exceeds file size"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # no footer
+        reader = RrdReader(str(tmp_path / "cut.rrd"))
+        [ch for s in reader.recordings() for ch in reader.stream(store=s)]
+    got, everything = received(tmp_path / "cut.rrd"), received(tmp_path / "whole.rrd")
+    assert got < everything and len(got & {"/e0", "/e1", "/e2"}) == 2  # all but the cut message's entity
 
 
 @pytest.mark.slow
