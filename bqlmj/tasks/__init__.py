@@ -11,6 +11,7 @@ environment. The rest of the package asks ``get(name)``. Adding a task: its modu
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib
 import inspect
 import os
@@ -204,7 +205,12 @@ def register(spec: TaskSpec) -> TaskSpec:
 def reads(spec: TaskSpec) -> tuple[str, ...]:
     """The settings a task's ``compiled`` takes, by their names in a configuration (its own
     signature says which: the cliff walk reads none, the cart-pole also its angle unit)."""
-    return tuple(inspect.signature(spec.physics.compiled).parameters)
+    return _parameters(spec.physics.compiled)
+
+
+@functools.cache  # every run's task_key asks: a function's signature is read once per process
+def _parameters(fn: Callable) -> tuple[str, ...]:
+    return tuple(inspect.signature(fn).parameters)
 
 
 def make(name: str, **settings) -> Task:
