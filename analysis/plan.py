@@ -106,6 +106,16 @@ class Plan:
         return (p,) if isinstance(p, str) else tuple(p)
 
     @property
+    def sd(self) -> str:
+        """The deciding sd: "delta" (v4: closed forms, no resampling) or "bootstrap" (v1-v3)."""
+        return self.test.get("sd", "bootstrap")
+
+    @property
+    def knife_edge(self) -> float | None:
+        """v4: a decided verdict within knife_edge * z * the sd's relative error of a boundary is flagged."""
+        return self.test.get("knife_edge")
+
+    @property
     def looks(self) -> int:
         """Looks per claim at equal shares of its runs (O'Brien-Fleming repeated intervals)."""
         return int(self.test.get("looks", 1))
@@ -207,6 +217,9 @@ OPTIONAL = {
     ("test", "looks"): ("a whole number in 1..10", _number(1, 10, True, (True, True))),
     ("test", "precision"): ("a positive number", _number(0, math.inf)),
     ("test", "mujoco_budget_cpu_hours"): ("a positive number", _number(0, math.inf)),
+    ("test", "sd"): ('"delta" or "bootstrap"', lambda v: v in ("delta", "bootstrap")),  # v4: "delta"
+    ("test", "knife_edge"): ("a positive number", _number(0, math.inf)),  # v4
+    ("rule", "change_margin"): ("a number in (0, 1]", _number(0, 1, closed=(False, True))),  # v4
 }
 
 

@@ -75,6 +75,49 @@ def boot_sd(a, b, best: float, n: int = N_BOOT, seed: int = 0) -> float:
     return float(np.std(e, ddof=1)) if e.size > 1 else math.nan
 
 
+def delta_sd(a, b, best: float) -> float:
+    """The delta method's sd of ``gap_effect`` (``gap_se`` at each arm's own sd and runs): a closed
+    form, the same for every resampling seed (plan v4's deciding sd)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    gap = float(np.mean(b)) - best
+    if a.size < 2 or b.size < 2 or gap == 0:
+        return math.nan
+    e = gap_effect(a, b, best)
+    return gap_se(float(np.std(a, ddof=1)), float(np.std(b, ddof=1)), gap, e, a.size, b.size)
+
+
+def effect_sd(a, b, best: float, method: str, n_boot: int = N_BOOT, seed: int = 0) -> float:
+    """The sd of e by the plan's ``[test] sd``: "delta" (v4, ``delta_sd``) or "bootstrap" (v1-v3)."""
+    return delta_sd(a, b, best) if method == "delta" else boot_sd(a, b, best, n_boot, seed)
+
+
+def sd_rel_error(n: int, n_boot: int | None = None) -> float:
+    """The relative standard error of an estimated sd: its sampling error at the fewest runs n of a
+    claim (normal theory, 1 / sqrt(2 (n - 1))) and, for a bootstrap of n_boot draws, the Monte Carlo
+    error of the draws' sd (1 / sqrt(2 (n_boot - 1))), in quadrature."""
+    var = 1 / (2 * (n - 1)) if n > 1 else math.inf
+    if n_boot:
+        var += 1 / (2 * (n_boot - 1))
+    return math.sqrt(var)
+
+
+def boundary_distance(decide, limits: dict, sds: dict, thresholds: dict) -> float:
+    """The verdict's distance to its nearest boundary, in units of the sd of the limit that would
+    cross it: over every limit and every threshold it is compared with, |limit - threshold| / sd
+    where moving that limit alone just across the threshold changes ``decide(**limits)``; inf
+    when no single move does. A verdict of NaN limits is at distance NaN."""
+    if not all(np.isfinite(v) for v in limits.values()):
+        return math.nan
+    verdict, best = decide(**limits), math.inf
+    for name, x in limits.items():
+        for t in thresholds.get(name, ()):
+            step = 1e-9 * max(1.0, abs(t))
+            moved = {**limits, name: t - step if x > t else t + step}
+            if decide(**moved) != verdict and sds[name] > 0:
+                best = min(best, abs(x - t) / sds[name])
+    return best
+
+
 def z_of(alpha: float, m: int) -> float:
     """The two-sided Bonferroni critical value for a family of m tests."""
     return float(norm.ppf(1 - alpha / (2 * max(m, 1))))
@@ -120,6 +163,21 @@ def sized_verdict(lo: float, hi: float, d_lo: float, d_hi: float, margin: float)
     return "inconclusive"
 
 
+def sized_distance(lo, hi, d_lo, d_hi, sd: float, sd_d: float, margin: float) -> float:
+    """``boundary_distance`` of ``sized_verdict``: lo and hi against 0 and +-margin (in units of our
+    sd), d_lo and d_hi against 0 (in units of the difference's sd)."""
+    limits = {"lo": lo, "hi": hi}
+    sds = {"lo": sd, "hi": sd, "d_lo": sd_d, "d_hi": sd_d}
+    if np.isfinite(d_lo) and np.isfinite(d_hi):
+        limits |= {"d_lo": d_lo, "d_hi": d_hi}
+
+    def decide(lo, hi, d_lo=math.nan, d_hi=math.nan):
+        return sized_verdict(lo, hi, d_lo, d_hi, margin)
+
+    edges = (0.0, -margin, margin)
+    return boundary_distance(decide, limits, sds, {"lo": edges, "hi": edges, "d_lo": (0.0,), "d_hi": (0.0,)})
+
+
 def decide_shift(
     a,
     b,
@@ -134,11 +192,17 @@ def decide_shift(
     seed: int = 0,
     paper_sd: float = 0.0,
     z: float | None = None,
+    sd_method: str = "bootstrap",
+    knife_edge: float | None = None,
 ) -> dict:
     """The sized comparison of one claim: e, its interval, the interval of its difference from
     the paper's e (whose standard error is ``paper_sd``), the verdict. ``z``: the critical value
     (default 1 - alpha/m's; an interim look's O'Brien-Fleming value). ``bounds``: values the metric
-    cannot pass (its best first); at one of them in >= ``at`` of both samples, not testable here."""
+    cannot pass (its best first); at one of them in >= ``at`` of both samples, not testable here.
+    ``sd_method``: the plan's ``[test] sd`` ("delta" or "bootstrap"). ``distance``: the verdict's
+    distance to its nearest boundary in sd units (``sized_distance``); with ``knife_edge`` (plan v4)
+    a decided verdict nearer than knife_edge * z * ``sd_rel_error`` is flagged ``knife_edge``: an
+    sd estimated within its own error could put it across."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     nan = (int(np.sum(~np.isfinite(a))), int(np.sum(~np.isfinite(b))))
     a, b = a[np.isfinite(a)], b[np.isfinite(b)]
@@ -157,6 +221,8 @@ def decide_shift(
         "z": z,
         "bound": None,
         "mean_diff": float(a.mean() - b.mean()) if a.size and b.size else math.nan,
+        "distance": math.nan,
+        "knife_edge": False,
     }
     if a.size < 2 or b.size < 2:
         return {**out, "verdict": "inconclusive"}
@@ -164,20 +230,34 @@ def decide_shift(
     if bound is not None or np.mean(b) == best:
         return {**out, "bound": best if bound is None else bound, "verdict": "not testable here"}
     e = gap_effect(a, b, best)
-    sd = boot_sd(a, b, best, n_boot, seed)
+    sd = effect_sd(a, b, best, sd_method, n_boot, seed)
     lo, hi = e - z * sd, min(1.0, e + z * sd)
-    d_lo = d_hi = math.nan
+    d_lo = d_hi = sd_d = math.nan
     if has_paper:
-        half = z * math.sqrt(sd**2 + (paper_sd if np.isfinite(paper_sd) else 0.0) ** 2)
-        d_lo, d_hi = e - paper - half, e - paper + half
+        sd_d = math.sqrt(sd**2 + (paper_sd if np.isfinite(paper_sd) else 0.0) ** 2)
+        d_lo, d_hi = e - paper - z * sd_d, e - paper + z * sd_d
+    verdict = sized_verdict(lo, hi, d_lo, d_hi, margin)
+    distance = sized_distance(lo, hi, d_lo, d_hi, sd, sd_d, margin)
+    edge = knife_edge_of(verdict, distance, z, min(a.size, b.size), sd_method, n_boot, knife_edge)
     return {
         **out,
         "effect": e,
         "sd": sd,
         "ci": (lo, hi),
         "diff_ci": (d_lo, d_hi),
-        "verdict": sized_verdict(lo, hi, d_lo, d_hi, margin),
+        "distance": distance,
+        "knife_edge": edge,
+        "verdict": verdict,
     }
+
+
+def knife_edge_of(verdict, distance, z, n, sd_method, n_boot, knife_edge) -> bool:
+    """Whether a decided verdict lies within ``knife_edge`` * z * ``sd_rel_error`` sds of a boundary
+    (False when the plan sets no ``knife_edge``, as v1-v3 did not)."""
+    if knife_edge is None or verdict not in DECIDED + ("unchanged", "weakened", "vanished", "strengthened"):
+        return False
+    rel = sd_rel_error(n, None if sd_method == "delta" else n_boot)
+    return bool(np.isfinite(distance) and distance < knife_edge * z * rel)
 
 
 def clopper_pearson(k: int, n: int, level: float) -> tuple[float, float]:
@@ -297,24 +377,62 @@ def trend_tau(groups: list[list[np.ndarray]]) -> float:
     return float(num / den) if den else math.nan
 
 
+def trend_sd(groups: list[list[np.ndarray]]) -> float:
+    """The sd of ``trend_tau`` in closed form (plan v4): tau's numerator is a sum of two-sample
+    U-statistics of sign(y_j - x_i), and its Hajek projection gives Var = sum over every run x of
+    level k of a stratum, n_k Var(phi_k(x)), where phi_k(x) = sum over the stratum's other levels of
+    (#runs above x - #runs below x) at the higher levels and (#below - #above) at the lower ones."""
+    var = den = 0.0
+    for strata in groups:
+        sorted_ = [np.sort(g) for g in strata]
+        for k, xs in enumerate(strata):
+            phi = np.zeros(xs.size)
+            for j, ys in enumerate(sorted_):
+                if j == k:
+                    continue
+                below = np.searchsorted(ys, xs, side="left")  # runs of level j below x
+                above = ys.size - np.searchsorted(ys, xs, side="right")
+                phi += (above - below) if j > k else (below - above)
+                if j > k:
+                    den += xs.size * ys.size
+            var += xs.size * float(np.var(phi, ddof=1)) if xs.size > 1 else 0.0
+    return math.sqrt(var) / den if den else math.nan
+
+
 def trend_test(
-    groups: list[list[np.ndarray]], alpha: float, m: int, margin: float, n_boot: int = 1000, seed: int = 0
+    groups: list[list[np.ndarray]],
+    alpha: float,
+    m: int,
+    margin: float,
+    n_boot: int = 1000,
+    seed: int = 0,
+    sd_method: str = "bootstrap",
+    knife_edge: float | None = None,
 ) -> dict:
-    """tau, its interval tau +- z sd_boot at 1 - alpha/m (runs resampled within each grid cell),
-    and the sized verdict without a paper's size (the paper gives none for its trends):
-    replicated (lo > 0, the direction), reversed (hi < 0), no effect (inside +-margin), else
-    inconclusive."""
+    """tau, its interval tau +- z sd at 1 - alpha/m (sd: ``trend_sd``'s closed form under plan v4's
+    ``[test] sd = "delta"``; else a bootstrap resampling runs within each grid cell), and the sized
+    verdict without a paper's size (the paper gives none for its trends): replicated (lo > 0, the
+    direction), reversed (hi < 0), no effect (inside +-margin), else inconclusive; with its
+    distance to the nearest boundary and knife-edge flag as ``decide_shift`` has them."""
     groups = [[np.asarray(g, float)[np.isfinite(g)] for g in strata] for strata in groups]
     tau = trend_tau(groups)
-    rng = np.random.default_rng(seed)
-    boots = [
-        trend_tau([[g[rng.integers(0, g.size, g.size)] for g in strata] for strata in groups]) for _ in range(n_boot)
-    ]
-    sd = float(np.std(boots, ddof=1))
+    if sd_method == "delta":
+        sd = trend_sd(groups)
+    else:
+        rng = np.random.default_rng(seed)
+        boots = [
+            trend_tau([[g[rng.integers(0, g.size, g.size)] for g in strata] for strata in groups])
+            for _ in range(n_boot)
+        ]
+        sd = float(np.std(boots, ddof=1))
     z = z_of(alpha, m)
     lo, hi = tau - z * sd, tau + z * sd
     nan = math.nan
-    return {"tau": tau, "sd": sd, "ci": (lo, hi), "z": z, "verdict": sized_verdict(lo, hi, nan, nan, margin)}
+    verdict = sized_verdict(lo, hi, nan, nan, margin)
+    distance = sized_distance(lo, hi, nan, nan, sd, nan, margin)
+    n = min(g.size for strata in groups for g in strata)
+    edge = knife_edge_of(verdict, distance, z, n, sd_method, n_boot, knife_edge)
+    return {"tau": tau, "sd": sd, "ci": (lo, hi), "z": z, "distance": distance, "knife_edge": edge, "verdict": verdict}
 
 
 # --- A physics change, claim by claim: Delta e = e_changed - e_base on paired runs ---
@@ -498,4 +616,169 @@ def change_effect(
         "mde": change_mde(sd, z, target),
         "bound": None,
         "verdict": change_verdict(ci0, ci1, ci, margin),
+    }
+
+
+# --- Plan v4's change rule: closed-form paired sds, a margin relative to the base effect ---------
+
+
+def _paired_var(x0, x1, w0: float, w1: float) -> float:
+    """Var(w1 mean(x1) - w0 mean(x0)) where x1's runs are x0's first x1.size runs (paired: run k
+    of both shares its seed): cov(mean x0, mean x1) = cov(x0_k, x1_k) / x0.size."""
+    n0, n1 = x0.size, x1.size
+    c = float(np.cov(x0[:n1], x1)[0, 1]) if n1 > 1 else 0.0
+    return w1**2 * float(np.var(x1, ddof=1)) / n1 + w0**2 * float(np.var(x0, ddof=1)) / n0 - 2 * w0 * w1 * c / n0
+
+
+def change_sds(a0, b0, a1, b1, best: float) -> tuple[float, float, float]:
+    """The delta method's sds of e on the base (a0, b0), of e on the changed physics (a1, b1; their
+    runs the base's first, paired) and of Delta e = e_changed - e_base, in closed form: with
+    A = mean a - best, B = mean b - best, de = -dA / B + A dB / B^2, so Delta e's variance is arm a's
+    Var(mean a1 / B1 - mean a0 / B0) plus arm b's Var(A1 mean b1 / B1^2 - A0 mean b0 / B0^2)."""
+    a0, b0, a1, b1 = (np.asarray(x, float) for x in (a0, b0, a1, b1))
+    A0, B0, A1, B1 = a0.mean() - best, b0.mean() - best, a1.mean() - best, b1.mean() - best
+    if B0 == 0 or B1 == 0:
+        return math.nan, math.nan, math.nan
+    var = _paired_var(a0, a1, 1 / B0, 1 / B1) + _paired_var(b0, b1, A0 / B0**2, A1 / B1**2)
+    return delta_sd(a0, b0, best), delta_sd(a1, b1, best), math.sqrt(max(var, 0.0))
+
+
+CHANGE_VERDICTS_V4 = (
+    "unchanged",
+    "weakened",
+    "vanished",
+    "reversed",
+    "strengthened",
+    "no base effect",
+    "inconclusive",
+    "not testable here",
+)
+
+
+def relative_verdicts(lo0, lo1, hi1, dlo, dhi, e0, rel: float) -> np.ndarray:
+    """Plan v4's change rule, elementwise, with the margin M = rel * e0 (the base's own effect),
+    first match wins:
+
+        no base effect  the base's lo <= 0: no effect on the base to keep or lose
+        reversed        Delta e's hi < 0 and the changed e's hi < 0
+        vanished        Delta e's hi < 0 and the changed e inside +-M with its lo <= 0
+        unchanged       Delta e inside +-M: less than rel of the base effect lost (or gained)
+        weakened        Delta e's hi < 0
+        strengthened    Delta e's lo > 0
+        inconclusive    otherwise (and wherever a limit is NaN)
+    """
+    lo0, lo1, hi1, dlo, dhi, e0 = np.broadcast_arrays(*(np.asarray(x, float) for x in (lo0, lo1, hi1, dlo, dhi, e0)))
+    M = rel * e0
+    v = np.full(lo0.shape, "inconclusive", dtype=object)
+    with np.errstate(invalid="ignore"):
+        v[dlo > 0] = "strengthened"
+        v[dhi < 0] = "weakened"
+        v[(-M <= dlo) & (dhi <= M)] = "unchanged"
+        v[(dhi < 0) & (-M <= lo1) & (lo1 <= 0) & (hi1 <= M)] = "vanished"
+        v[(dhi < 0) & (hi1 < 0)] = "reversed"
+        v[lo0 <= 0] = "no base effect"
+    finite = np.isfinite(lo0) & np.isfinite(lo1) & np.isfinite(hi1) & np.isfinite(dlo) & np.isfinite(dhi)
+    v[~finite] = "inconclusive"
+    return v
+
+
+def relative_verdict(lo0, lo1, hi1, dlo, dhi, e0, rel: float) -> str:
+    return str(relative_verdicts(lo0, lo1, hi1, dlo, dhi, e0, rel)[()])
+
+
+def relative_distance(lo0, lo1, hi1, dlo, dhi, e0, rel, sds: dict) -> float:
+    """``boundary_distance`` of ``relative_verdict`` (sds: lo0, lo1, hi1, dlo, dhi's own)."""
+    M = rel * e0
+
+    def decide(lo0, lo1, hi1, dlo, dhi):
+        return relative_verdict(lo0, lo1, hi1, dlo, dhi, e0, rel)
+
+    limits = {"lo0": lo0, "lo1": lo1, "hi1": hi1, "dlo": dlo, "dhi": dhi}
+    edges = {"lo0": (0.0,), "lo1": (0.0, -M), "hi1": (0.0, M), "dlo": (0.0, -M), "dhi": (0.0, M)}
+    return boundary_distance(decide, limits, sds, edges)
+
+
+def change_outcomes(e0, sd0, sd1, sd, z, rel, delta, sims: int = 4000, seed: int = 0) -> dict:
+    """The rule's verdicts when the true e on the base is e0 and the true Delta e is ``delta``:
+    the share of each verdict over ``sims`` experiments whose (e_base, e_changed) estimates are
+    normal with the sds sd0, sd1 and the covariance that gives Delta e the sd ``sd`` (the
+    cell's own, as the deciding intervals take them). A fixed seed: the same shares every time."""
+    if not all(np.isfinite(x) for x in (e0, sd0, sd1, sd)):
+        return {}
+    rho = float(np.clip((sd0**2 + sd1**2 - sd**2) / (2 * sd0 * sd1), -1.0, 1.0)) if sd0 * sd1 > 0 else 0.0
+    u, w = np.random.default_rng(seed).standard_normal((2, sims))
+    e0h, e1h = e0 + sd0 * u, e0 + delta + sd1 * (rho * u + math.sqrt(1 - rho**2) * w)
+    dh = e1h - e0h
+    v = relative_verdicts(
+        e0h - z * sd0, e1h - z * sd1, np.minimum(1.0, e1h + z * sd1), dh - z * sd, dh + z * sd, e0h, rel
+    )
+    names, counts = np.unique(v.astype(str), return_counts=True)
+    return {str(k): float(c) / sims for k, c in zip(names, counts)}
+
+
+def change_powers(e0, sd0, sd1, sd, z, rel, sims: int = 4000, seed: int = 0) -> tuple[float, float]:
+    """The power of each verdict for its own event, by simulating the rule (``change_outcomes``):
+    Pr(unchanged) when the effect is kept (Delta e = 0), Pr(vanished or reversed) when it is lost
+    (Delta e = -e0). NaN where the base shows no positive effect."""
+    if not (np.isfinite(e0) and e0 > 0):
+        return math.nan, math.nan
+    kept = change_outcomes(e0, sd0, sd1, sd, z, rel, 0.0, sims, seed)
+    lost = change_outcomes(e0, sd0, sd1, sd, z, rel, -e0, sims, seed)
+    if not kept:
+        return math.nan, math.nan
+    return kept.get("unchanged", 0.0), lost.get("vanished", 0.0) + lost.get("reversed", 0.0)
+
+
+def relative_change(
+    a0, b0, a1, b1, best: float, z: float, rel: float, knife_edge: float | None = None, bounds: tuple = (), at=AT_BOUND
+) -> dict:
+    """Plan v4's change rule for one claim on the base (a0, b0) and a changed physics (a1, b1; run k
+    of both shares run k's seed): e on each and Delta e, with closed-form paired sds (``change_sds``)
+    and intervals at z; ``holds``: the changed e's interval excludes 0 (the claim holds there); the
+    verdict (``relative_verdicts``, margin rel * e_base); each verdict's power under the two
+    alternatives that matter (``change_powers``); the distance to the nearest boundary and the
+    knife-edge flag as ``decide_shift`` has them."""
+    a0, b0, a1, b1 = (np.asarray(x, float) for x in (a0, b0, a1, b1))
+    x1, y1 = a1, b1
+    a0, a1 = _finite_pairs(a0, a1)
+    b0, b1 = _finite_pairs(b0, b1)
+    n = (int(a0.size), int(b0.size), int(a1.size), int(b1.size))
+    nan = math.nan
+    out = {"n": n, "z": z, "rel_margin": rel, "e_base": nan, "e_changed": nan, "delta": nan, "sd": nan}
+    out |= {"base_ci": (nan, nan), "changed_ci": (nan, nan), "ci": (nan, nan), "holds": False}
+    out |= {"power_kept": nan, "power_lost": nan, "mde": nan, "distance": nan, "knife_edge": False, "bound": None}
+    bound = next((v for v in (best, *bounds) if np.mean(x1 == v) >= at and np.mean(y1 == v) >= at), None)
+    if bound is not None:
+        return {**out, "bound": bound, "verdict": "not testable here"}
+    if min(n) < 2:
+        return {**out, "verdict": "inconclusive"}
+    e0, e1 = gap_effect(a0, b0, best), gap_effect(a1, b1, best)
+    sd0, sd1, sd = change_sds(a0, b0, a1, b1, best)
+    if not all(np.isfinite(x) for x in (e0, e1, sd0, sd1, sd)):
+        return {**out, "e_base": e0, "e_changed": e1, "verdict": "inconclusive"}
+    delta = e1 - e0
+    ci0, ci1 = (e0 - z * sd0, min(1.0, e0 + z * sd0)), (e1 - z * sd1, min(1.0, e1 + z * sd1))
+    ci = (delta - z * sd, delta + z * sd)
+    verdict = relative_verdict(ci0[0], ci1[0], ci1[1], ci[0], ci[1], e0, rel)
+    sds = {"lo0": sd0, "lo1": sd1, "hi1": sd1, "dlo": sd, "dhi": sd}
+    distance = relative_distance(ci0[0], ci1[0], ci1[1], ci[0], ci[1], e0, rel, sds)
+    kept, lost = change_powers(e0, sd0, sd1, sd, z, rel)
+    return {
+        **out,
+        "e_base": e0,
+        "e_changed": e1,
+        "delta": delta,
+        "sd": sd,
+        "sd_base": sd0,
+        "sd_changed": sd1,
+        "base_ci": ci0,
+        "changed_ci": ci1,
+        "ci": ci,
+        "holds": bool(ci1[0] > 0),
+        "power_kept": kept,
+        "power_lost": lost,
+        "mde": change_mde(sd, z, 0.8),
+        "distance": distance,
+        "knife_edge": knife_edge_of(verdict, distance, z, min(n), "delta", None, knife_edge),
+        "verdict": verdict,
     }
