@@ -16,6 +16,7 @@ import io
 import json
 import math
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -382,6 +383,7 @@ class Campaign:
         self.parts = json.loads(path.read_text())["parts"] if resume and path.exists() else []
         self.t0, self.before = time.perf_counter(), self.own()
         self.here = {"start": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "ended": CUT}
+        self.here |= {"commit": code_commit(), "resumed": store.resumed}
         self.parts.append(self.here)
         self.end(CUT)
 
@@ -407,6 +409,24 @@ class Campaign:
 
 
 CUT = "running (cut)"  # a part's state until it ends: what a killed part keeps
+
+
+def code_commit() -> str:
+    """The commit of the code a part runs (its workers import this tree), with "+edits" when
+    bqlmj/ or analysis/ differ from it; "" outside a git checkout."""
+    top = Path(__file__).resolve().parent.parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=top, capture_output=True, text=True, check=True)
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--", "bqlmj", "analysis/*.py", "analysis/stats", "models"],
+            cwd=top,
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+    except (OSError, subprocess.CalledProcessError):
+        return ""
+    return head.stdout.strip()[:12] + ("+edits" if dirty.stdout.strip() else "")
 
 
 def flat_row(r: dict) -> dict:

@@ -148,9 +148,10 @@ class Session:
         return look_runs(self.runs(c), self.looks())[look - 1]
 
 
-def decide_claim(s: Session, store, c: Claim, look: int) -> dict:
+def decide_claim(s: Session, store, c: Claim, look: int, boot_seed: int = 0) -> dict:
     """Claim ``c`` decided on its runs at look ``look`` (of ``s.looks()``), with that look's
-    critical value: O'Brien-Fleming's for the family's alpha / m."""
+    critical value: O'Brien-Fleming's for the family's alpha / m. ``boot_seed``: the bootstrap's
+    seed, where the plan's sd is a bootstrap (v1-v3; v4's closed form reads none)."""
     plan, rule, test = s.plan, s.plan.rule, s.plan.test
     n = s.look_n(c, look)
     ca, cb = s.claim_cells(c, n)
@@ -198,6 +199,9 @@ def decide_claim(s: Session, store, c: Claim, look: int) -> dict:
         test["n_boot"],
         paper_sd=se_p if math.isfinite(se_p) else 0.0,
         z=z,
+        seed=boot_seed,
+        sd_method=plan.sd,
+        knife_edge=plan.knife_edge,
     )
     if not c.testable:
         r = {**r, "verdict": "not testable here", "reason": c.reason}
@@ -221,8 +225,8 @@ def decide_claim(s: Session, store, c: Claim, look: int) -> dict:
 
 def decide_claims(s: Session, store, label: str = "runs") -> list[dict]:
     """Every claim of the session, looked at after each equal share of its runs: a claim decided at
-    a look (a verdict in DECIDED) keeps that verdict and draws no more runs; the last look decides
-    the rest. Runs the cells each look needs first."""
+    a look (a verdict in DECIDED, not flagged knife-edge) keeps that verdict and draws no more runs;
+    the last look decides the rest. Runs the cells each look needs first."""
     final: dict[str, dict] = {}
     K = s.looks()
     for look in range(1, K + 1):
@@ -232,7 +236,7 @@ def decide_claims(s: Session, store, label: str = "runs") -> list[dict]:
             if c.kind == "always" and look < K:
                 continue
             row = decide_claim(s, store, c, look)
-            if look == K or row["verdict"] in DECIDED:
+            if look == K or (row["verdict"] in DECIDED and not row.get("knife_edge")):
                 final[c.id] = row
     return [final[c.id] for c in s.claims()]
 
@@ -244,7 +248,15 @@ def decide_trends(s: Session, store) -> list[dict]:
         sign = 1.0 if (t.better == "smaller") == (t.direction == "lower") else -1.0  # metric rises with the axis
         groups = [[sign * store.metric(cell, t.metric) for cell in row] for row in s.trend_cells(t)]
         m = plan.family_size(t.family)
-        r = trend_test(groups, plan.test["alpha"], m, plan.rule["trend_margin"], n_boot=plan.test["n_boot"] // 2)
+        r = trend_test(
+            groups,
+            plan.test["alpha"],
+            m,
+            plan.rule["trend_margin"],
+            n_boot=plan.test["n_boot"] // 2,
+            sd_method=plan.sd,
+            knife_edge=plan.knife_edge,
+        )
         n0 = min(len(g) for row in groups for g in row)
         k = (r["z"] + float(norm.ppf(plan.test["power"]))) * r["sd"] / r["tau"] if r["tau"] > 0 else math.inf
         need = math.ceil(n0 * k**2) if math.isfinite(k) else math.inf
@@ -349,7 +361,8 @@ def _interval(ci) -> str:
     return f"[{fmt(lo, 3)}, {fmt(hi, 3)}]"
 
 
-def table_lines(rows: list[dict], families: dict) -> list[str]:
+def table_lines(rows: list[dict], families: dict, plan: Plan) -> list[str]:
+    alpha = plan.test["alpha"]
     out = []
     for fam, title in families.items():
         mine = [r for r in rows if r["family"] == fam and "tau" not in r]
@@ -359,18 +372,20 @@ def table_lines(rows: list[dict], families: dict) -> list[str]:
         looks = mine[0].get("looks", 1)
         out += [
             f"### Family `{fam}`: {title}\n",
-            f"m = {m} tests; every interval at 1 - 0.05/{m}"
+            f"m = {m} tests; every interval at 1 - {fmt(alpha)}/{m}"
             + (
                 f", repeated at {looks} looks (O'Brien-Fleming z "
-                + ", ".join(fmt(z, 3) for z in obf_bounds(0.05 / m, looks))
+                + ", ".join(fmt(z, 3) for z in obf_bounds(alpha / m, looks))
                 + ")"
                 if looks > 1
-                else f" (z = {fmt(z_of(0.05, m), 3)})"
+                else f" (z = {fmt(z_of(alpha, m), 3)})"
             )
-            + ". † the paper's own e lies inside the no-effect margin.\n",
+            + ". † the paper's own e lies inside the no-effect margin"
+            + ("; ‡ knife-edge (see How to read)" if plan.knife_edge else "")
+            + ".\n",
             "| id | claim | paper: A / B, e ± se | ours: e [interval] | ours - paper [interval] | mean A - B | "
-            "runs (NaN), look | power | MDE | verdict |",
-            "|---|---|---|---|---|---|---|---|---|---|",
+            "runs (NaN), look | power | MDE | distance (sd) | verdict |",
+            "|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for r in mine:
             nan = r.get("nan", (0, 0))
@@ -383,9 +398,11 @@ def table_lines(rows: list[dict], families: dict) -> list[str]:
                 verdict += f" (both at {fmt(r['bound'])})"
             if r.get("paper_small"):
                 verdict += " †"
+            if r.get("knife_edge"):
+                verdict += " ‡ knife-edge"
             paper = f"{fmt(r['paper_a'])} / {fmt(r['paper_b'])}, {fmt(r['paper_e'], 3)}"
             if "control_share" in r:  # "always": a share with its exact interval, Fisher's test against the paper's
-                paper = f"{fmt(r['paper_a'])} / {fmt(r['paper_b'])}, every run of 100"
+                paper = f"{fmt(r['paper_a'])} / {fmt(r['paper_b'])}, every run of {r['n'][1]}"
                 eff = f"share at best {fmt(r['effect'], 3)} {_interval(r['ci'])} (Clopper-Pearson)"
                 diff = f"Fisher p {fmt(r['p'], 3)}"
                 verdict += f"; {r['b']} reaches it in {fmt(r['control_share'])} of its runs"
@@ -397,7 +414,7 @@ def table_lines(rows: list[dict], families: dict) -> list[str]:
                 diff = _interval(r.get("diff_ci", (math.nan, math.nan)))
             out.append(
                 f"| {r['id']} | {r['claim']} | {paper} | {eff} | {diff} | {fmt(r['mean_diff'])} | {runs} | "
-                f"{fmt(r.get('power'), 2)} | {fmt(r.get('mde'), 3)} | **{verdict}** |"
+                f"{fmt(r.get('power'), 2)} | {fmt(r.get('mde'), 3)} | {fmt(r.get('distance'), 2)} | **{verdict}** |"
             )
         out.append(
             "\n\\* the paper prints no Std. for this column: its se takes our runs' spread (the plan's proxy).\n"
@@ -406,12 +423,15 @@ def table_lines(rows: list[dict], families: dict) -> list[str]:
 
 
 def trend_lines(rows: list[dict]) -> list[str]:
-    out = ["| id | claim | tau [interval] | runs per grid cell | verdict |", "|---|---|---|---|---|"]
+    out = [
+        "| id | claim | tau [interval] | runs per grid cell | distance (sd) | verdict |",
+        "|---|---|---|---|---|---|",
+    ]
     for r in rows:
         lo, hi = r["ci"]
         out.append(
             f"| {r['id']} | {r['claim']} | {fmt(r['tau'], 3)} [{fmt(lo, 3)}, {fmt(hi, 3)}] | {r['n']} | "
-            f"**{r['verdict']}** |"
+            f"{fmt(r.get('distance'), 2)} | **{r['verdict']}**{' ‡ knife-edge' if r.get('knife_edge') else ''} |"
         )
     return out + [""]
 
@@ -428,6 +448,11 @@ def bqsa_lines(rows: list[dict]) -> list[str]:
         cell = lambda x: f"{fmt(x['effect'], 3)} [{fmt(x['ci'][0], 3)}, {fmt(x['ci'][1], 3)}], **{x['verdict']}**"  # noqa: E731
         out.append(f"| {primary['claim']} | {cell(primary)} | {cell(r)} |")
     return out + [""]
+
+
+def knife_edges(rows: list[dict]) -> str:
+    edge = [r["id"] for r in rows if r.get("knife_edge")]
+    return f"{len(edge)}" + (f" ({', '.join(edge)})" if edge else "")
 
 
 def counts(rows: list[dict], families=None) -> dict:
@@ -702,55 +727,45 @@ def _uniform(rows: list[dict]) -> list[dict]:
 
 PAPERS_RUNS = "the paper" + chr(8217) + "s (100, 100, 50)"
 TREND_VERDICTS = ("replicated", "reversed", "no effect", "inconclusive")
-EXPLORATORY = Path(__file__).parent / "report" / "exploratory"
 
 
-def against_exploratory(rows: list[dict]) -> list[str]:
-    """Each claim's verdict here beside the exploratory runs' (seed 0, the paper's counts): the
-    earlier report (earlier preset and rule) and the runs that set the plan's counts."""
-    import re
+def against_exploratory(plan: Plan, physics: str, rows: list[dict]) -> list[str]:
+    """Each claim's verdict here beside the exploratory runs that set the plan's counts (the plan's
+    ``exploratory_runs``: seed 0, the paper's counts) and beside the previous plan's confirmatory
+    run on the same physics (the plan's ``previous_run``), each named as it was made."""
 
     def read(path):
-        return list(csv.DictReader(open(path))) if path.exists() else []
+        return {r["id"]: r["verdict"] for r in csv.DictReader(open(path))} if path.is_file() else {}
 
-    old = {}
-    for r in read(EXPLORATORY / "equations" / "claims.csv"):
-        text = re.sub(r" \(alpha_b ([0-9.]+)\)", r", alpha_b \1", r["claim"])
-        if "always learns the optimum path" in text:
-            text = "always"
-        old[text] = r["verdict"]
-    power = {r["id"]: r["verdict"] for r in read(EXPLORATORY / "plan-power" / "claims.csv")}
-    v1 = {r["id"]: r["verdict"] for r in read(EXPLORATORY.parent / "confirmatory-v1" / "claims.csv")}
-    if not old and not power:
+    base = Path(__file__).parent
+    power = read(base / plan.doc["exploratory_runs"] / "claims.csv") if "exploratory_runs" in plan.doc else {}
+    previous = plan.doc.get("previous_run", {}).get(physics)
+    before = read(base / previous / "claims.csv") if previous else {}
+    if not power and not before:
         return []
+    head = ["| id |"]
+    if power:
+        head.append(f" exploratory runs (`{plan.doc['exploratory_runs']}`) |")
+    if before:
+        head.append(f" previous plan's run (`{previous}`) |")
+    head.append(" this run |")
     lines = [
-        "## Against the exploratory runs\n",
-        "The earlier report (`exploratory/REPRODUCTION.md`: seed 0, the earlier preset, the earlier rule: "
-        "Mann-Whitney, Holm over 44 rows) and the exploratory runs that set this plan's counts "
-        "(`exploratory/plan-power/`: seed 0, this preset and rule, the paper's counts), beside this run"
-        + (
-            " and the confirmatory run of plan version 1 (`confirmatory-v1/`: the same claims and rule, "
-            "its own seeds and counts)"
-            if v1
-            else ""
-        )
-        + ".\n",
-        "| id | earlier report | plan's exploratory runs | "
-        + ("plan version 1 | " if v1 else "")
-        + "this run | differs from the earlier report? |",
-        "|---|---|---|" + ("---|" if v1 else "") + "---|---|",
+        "## Against the exploratory runs and the previous plan\n",
+        "The exploratory runs set this plan's run counts (seed "
+        f"{plan.test['exploratory_seed']}, the paper's counts, the previous plan's rule: "
+        f"{plan.doc.get('exploratory_rule', 'see the plan')}); the previous plan's confirmatory run had its own "
+        "seeds, counts and rule. Neither decides anything here: a verdict that differs can differ by seed, by "
+        "count or by rule.\n",
+        "".join(head),
+        "|---|" + "---|" * (len(head) - 1),
     ]
     for r in rows:
         if "tau" in r:
             continue
-        key = "always" if r["id"].endswith("always-optimal") else r["claim"]
-        was = old.get(key, "–") if "eq9" not in r["id"] else "–"
-        lines.append(
-            f"| {r['id']} | {was} | {power.get(r['id'], '–')} | "
-            + (f"{v1.get(r['id'], '–')} | " if v1 else "")
-            + f"{r['verdict']} | "
-            f"{'–' if was == '–' else 'yes' if was != r['verdict'] else 'no'} |"
+        cells = (
+            [r["id"]] + ([power.get(r["id"], "–")] if power else []) + ([before.get(r["id"], "–")] if before else [])
         )
+        lines.append("| " + " | ".join(cells + [r["verdict"]]) + " |")
     return lines + [""]
 
 
@@ -776,6 +791,74 @@ def agreement(rows: list[dict], other: Path) -> str:
         "well as their physics, a verdict can differ by power alone: compare the intervals.\n",
     )
     return "\n".join(lines) + "\n"
+
+
+SD_WORDS = {"delta": "the delta method's sd (closed form)", "bootstrap": "bootstrap sd"}
+
+
+def how_to_read(plan: Plan) -> str:
+    """The report's reading of its tables, every number from the plan."""
+    test, rule = plan.test, plan.rule
+    K = plan.looks
+    looks = (
+        f"A claim is looked at after each of {K} equal shares of its runs, with O'Brien-Fleming's z for that "
+        "look (repeated intervals, the family's error rate kept), and stops drawing runs once decided"
+        + (" (a knife-edge verdict does not stop it)" if plan.knife_edge else "")
+        + ". "
+        if K > 1
+        else ""
+    )
+    edge = (
+        f"Distance: how far the verdict lies from its nearest boundary (the smallest move of one interval "
+        f"limit, in units of that limit's sd, that changes the verdict). ‡ knife-edge: a decided verdict nearer "
+        f"than {fmt(plan.knife_edge)} · z / sqrt(2 (n - 1)) sd, the sd's own sampling error at its fewest runs "
+        "n: another estimate of the sd could put it across; it is reported, never silently decided. "
+        if plan.knife_edge
+        else ""
+    )
+    return (
+        "How to read: e is the share of the baseline's gap to the metric's best value that the backward-Q "
+        "method closes (`[rule]` of the plan; 1 = all of it, < 0 = worse, never above 1); the paper's e comes "
+        "from its own means, with its standard error from its Std. and run counts (the delta method). Our "
+        f"interval is e ± z · {SD_WORDS[plan.sd]} at 1 - {fmt(test['alpha'])}/m; the difference's, (ours - "
+        "paper's) ± z · sqrt(sd² + se²). Replicated: ours excludes 0 and the difference holds it; larger, "
+        f"smaller: the difference excludes 0; no effect: ours inside ±{fmt(rule['margin'])}. {looks}Power: of "
+        "these runs to detect the paper's e at the final level (their own spread); MDE: the least e they "
+        f"detect with power {fmt(test['power'])}. {edge}Rule: `analysis/stats/confirmatory.py`.\n"
+    )
+
+
+def parts_lines(made: dict, store) -> list[str]:
+    """The campaign's parts as they happened (``session.json``): each part's start and end, the commit
+    its code was at, how it ended, the runs it made and those it resumed; and the runs of the journal
+    that no part on record made (an earlier part whose record was lost)."""
+    parts = made["parts"]
+    lines = [
+        f"Runs: {made['runs']} in the journal, made {parts[0]['start']} to {parts[-1]['end']} over "
+        f"{len(parts)} part(s) on record, {made['wall_s']} s wall, on {platform.machine()}, {os.cpu_count()} "
+        f"cores, Python {platform.python_version()}"
+        + (
+            f"; this report regenerated from the journal {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}"
+            if store.resumed
+            else ""
+        )
+        + ":\n",
+        "| part | start | end | commit | ended | runs made | runs resumed | workers | load at its end |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for i, p in enumerate(parts, 1):
+        lines.append(
+            f"| {i} | {p['start']} | {p.get('end', '')} | `{p.get('commit') or 'not recorded'}` | {p['ended']} | "
+            f"{p.get('runs_made', '')} | {p.get('resumed', 'not recorded')} | {p.get('workers', '')} | "
+            f"{p.get('load', '')} |"
+        )
+    lost = made["runs"] - sum(p.get("runs_made", 0) for p in parts)
+    if lost > 0:
+        lines.append(
+            f"\n{lost} of the journal's runs were made by an earlier part that is not on record (a part cut "
+            "before the campaign kept each part from its start)."
+        )
+    return lines + [""]
 
 
 def report(s: Session, store, claims, trends, argv, made, frozen, ledger) -> str:
@@ -806,50 +889,33 @@ def report(s: Session, store, claims, trends, argv, made, frozen, ledger) -> str
         f"`{ctx.physics}` (the cliff walk has no physics: equations); runs per claim: "
         f"{PAPERS_RUNS if s.paper_runs or s.mode == 'exploratory' else 'the plan' + chr(8217) + 's'}.  ",
         f"Command: `python -m analysis.confirm {' '.join(argv)}`  ",
-        f"Runs made {made['parts'][0]['start']} to {made['parts'][-1]['end']}: {made['runs']} runs in "
-        f"{made['wall_s']} s wall over {len(made['parts'])} part(s) of the campaign "
-        f"({sum(p['ended'] == 'interrupted' for p in made['parts'])} interrupted and resumed), on "
-        f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, load average "
-        f"{', '.join(str(p['load']) for p in made['parts'])} at the parts' ends, workers "
-        f"{', '.join(str(p['workers']) for p in made['parts'])}"
-        + (
-            f"; this report regenerated from their journal {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}"
-            if store.resumed
-            else ""
-        )
-        + ".\n",
+        *parts_lines(made, store),
         "## Verdicts\n",
         f"Held-out claims (Tables 2, 4, 6, Eq. (3) reading): {counts(claims, ('table2', 'table4', 'table6'))}.  ",
         f"BQSA read as Eq. (9) (secondary): {counts(claims, ('bqsa-eq9',))}.  ",
         f"Figs. 5 and 13 (trends): {trend_counts}.  ",
-        f"Held-out claims left undecided (inconclusive or not testable): {len(undecided)}.\n",
-        "How to read: e is the share of the baseline's gap to the metric's best value that the backward-Q "
-        "method closes (`[rule]` of the plan; 1 = all of it, < 0 = worse, never above 1); the paper's e comes "
-        "from its own means, with its standard error from its Std. and run counts (the delta method). Our "
-        "interval is e ± z · bootstrap sd at 1 - 0.05/m; the difference's, (ours - paper's) ± z · sqrt(sd² + "
-        "se²). Replicated: ours excludes 0 and the difference holds it; larger, smaller: the difference "
-        "excludes 0; no effect: ours inside ±margin. A claim is looked at after each third of its runs, with "
-        "O'Brien-Fleming's z for that look (repeated intervals, the family's error rate kept), and stops "
-        "drawing runs once decided. Power: of these runs to detect the paper's e at the final level (their "
-        "own spread); MDE: the least e they detect with power 0.9. Rule: `analysis/stats/confirmatory.py`.\n",
+        f"Held-out claims left undecided (inconclusive or not testable): {len(undecided)}.  ",
+        f"Decided but knife-edge (‡, within the sd's own error of a boundary): {knife_edges(claims + trends)}.\n",
+        how_to_read(plan),
     ]
-    lines += table_lines(claims, {f: t for f, t in plan.families.items() if f != "bqsa-eq9"})
+    lines += table_lines(claims, {f: t for f, t in plan.families.items() if f != "bqsa-eq9"}, plan)
     lines += [
         "## BQSA's forward update: Eq. (3) beside Eq. (9)\n",
         f"Algorithm 6 chooses a_(t+1) first, as Sarsa does, but writes its forward update as Eq. (9). The plan's "
         f"primary reading is `{plan.doc['primary_bqsa']}`; the other is the secondary family `bqsa-eq9`.\n",
         *bqsa_lines(claims),
-        *table_lines(claims, {"bqsa-eq9": plan.families["bqsa-eq9"]}),
+        *table_lines(claims, {"bqsa-eq9": plan.families["bqsa-eq9"]}, plan),
     ]
     lines += [
         "## Figs. 5 and 13: do the trends hold?\n",
         "tau: over every pair of runs at two levels of the axis (the other axis held), the share where the "
         "metric is better at the level the paper favours, minus the share where it is worse (ties 0); "
-        "the interval is tau ± z · bootstrap sd at 1 - 0.05/8. The paper gives no size for these trends, "
-        "so replicated means the direction.\n",
+        f"the interval is tau ± z · {SD_WORDS[plan.sd]} at 1 - {fmt(plan.test['alpha'])}/m (m = "
+        f"{plan.family_size('figures')}). The paper gives no size for these trends, so replicated means the "
+        "direction.\n",
         *trend_lines(trends),
     ]
-    lines += against_exploratory(claims)
+    lines += against_exploratory(plan, ctx.physics, claims)
     if ledger:
         lines += ["## Every plan ever run (`analysis/report/ledger.csv`)\n", *ledger_lines(ledger)]
     lines += ["## Tables 1-6 from these runs\n"]

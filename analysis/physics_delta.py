@@ -23,7 +23,7 @@ import numpy as np
 from analysis.common import Context, Store, atomic, fmt, write_csv, flat_row
 from analysis.plan import PLAN
 from analysis.plan import load as load_plan
-from analysis.stats.confirmatory import delta_effect, z_of
+from analysis.stats.confirmatory import CHANGE_VERDICTS_V4, delta_effect, relative_change, z_of
 
 REPORT = Path(__file__).parent / "report"
 EQUATIONS, MUJOCO = REPORT, REPORT / "mujoco-native"
@@ -50,19 +50,61 @@ def compare(plan, eq: Store, mj: Store) -> list[dict]:
         def metric(store, cell):
             return np.array([store.results[cell[:4], k][c.metric] for k in range(n)], dtype=float)
 
-        r = delta_effect(
-            *(metric(eq, x) for x in cells["eq"]),
-            *(metric(mj, x) for x in cells["mj"]),
-            plan.best[c.metric],
-            z,
-            plan.rule["margin"],
-            plan.test["n_boot"],
-        )
+        arms = (*(metric(eq, x) for x in cells["eq"]), *(metric(mj, x) for x in cells["mj"]))
+        if "change_margin" in plan.rule:  # plan v4: the change rule with a margin relative to the base effect
+            bounds = tuple(plan.doc["bounds"].get(c.metric, ()))
+            r = relative_change(
+                *arms,
+                plan.best[c.metric],
+                z,
+                plan.rule["change_margin"],
+                plan.knife_edge,
+                bounds,
+                plan.rule["at_bound"],
+            )
+        else:
+            r = delta_effect(*arms, plan.best[c.metric], z, plan.rule["margin"], plan.test["n_boot"])
         rows.append({"id": c.id, "claim": c.text(), "m": len(claims), **r})
     return rows
 
 
+def relative_report(rows: list[dict], plan, eq_dir: Path, mj_dir: Path) -> str:
+    """Plan v4's table: each claim's change from the equations (the base) to MuJoCo."""
+    rel = plan.rule["change_margin"]
+    counts = {v: sum(r["verdict"] == v for r in rows) for v in CHANGE_VERDICTS_V4}
+    lines = [
+        "# The claims on MuJoCo against the equations\n",
+        f"Plan `{plan.path.name}` sha256 `{plan.sha256}`. e on the equations (`{eq_dir}`, the base) and on MuJoCo's "
+        f"`mujoco-native` (`{mj_dir}`), the same seeds, run k paired with run k; Delta e = e_MuJoCo - e_equations. "
+        f"Every interval at 1 - {fmt(plan.test['alpha'])}/{len(rows)} (Bonferroni over the table's claims, z = "
+        f"{fmt(rows[0]['z'], 3) if rows else 'n/a'}), from the delta method's paired sds (closed form). The rule "
+        f"(`stats.confirmatory.relative_verdicts`, margin M = {fmt(rel)} x the base's e): no base effect (the "
+        "equations' e does not exclude 0), reversed, vanished (Delta e < 0 shown and MuJoCo's e inside ±M), "
+        f"unchanged (Delta e inside ±M: losing {fmt(rel)} of the effect is excluded), weakened (Delta e < 0 shown), "
+        "strengthened, else inconclusive. Holds: MuJoCo's own e excludes 0. Power (simulated by the rule at "
+        "the claim's own sds): of 'unchanged' if the effect is kept (Delta e = 0), of 'vanished or reversed' if "
+        "it is lost (Delta e = -e_base). Distance: to the nearest boundary in sd units; ‡ knife-edge.\n",
+        f"Of {len(rows)} physics-dependent claims: {', '.join(f'{k} {v}' for k, v in counts.items() if v)}; "
+        f"holds on MuJoCo: {sum(bool(r['holds']) for r in rows)}.\n",
+        "| id | claim | runs (A, B) | e, equations [interval] | e, MuJoCo [interval] | holds | Delta e [interval] "
+        "| ±M | power kept, lost | distance | verdict |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        iv = lambda ci: f"[{fmt(ci[0], 3)}, {fmt(ci[1], 3)}]"  # noqa: E731
+        lines.append(
+            f"| {r['id']} | {r['claim']} | {r['n'][2]}, {r['n'][3]} | {fmt(r['e_base'], 3)} {iv(r['base_ci'])} | "
+            f"{fmt(r['e_changed'], 3)} {iv(r['changed_ci'])} | {'yes' if r['holds'] else 'no'} | "
+            f"{fmt(r['delta'], 3)} {iv(r['ci'])} | {fmt(rel * r['e_base'], 2)} | "
+            f"{fmt(r['power_kept'], 2)}, {fmt(r['power_lost'], 2)} | {fmt(r['distance'], 2)} | "
+            f"**{r['verdict']}**{' ‡ knife-edge' if r['knife_edge'] else ''} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def report(rows: list[dict], plan, eq_dir: Path, mj_dir: Path) -> str:
+    if "change_margin" in plan.rule:
+        return relative_report(rows, plan, eq_dir, mj_dir)
     counts = {v: sum(r["verdict"] == v for r in rows) for v in ("physics-invariant", "differs", "inconclusive")}
     lines = [
         "# The claims on MuJoCo against the equations\n",
@@ -81,6 +123,15 @@ def report(rows: list[dict], plan, eq_dir: Path, mj_dir: Path) -> str:
             f"{fmt(r['delta'], 3)} [{fmt(lo, 3)}, {fmt(hi, 3)}] | **{r['verdict']}** |"
         )
     return "\n".join(lines) + "\n"
+
+
+def _shown(folder: Path) -> Path:
+    """A folder as the report names it: relative to the clone where it lies inside it (no machine's
+    absolute path in a committed page)."""
+    try:
+        return folder.resolve().relative_to(REPORT.parent.parent)
+    except ValueError:
+        return folder
 
 
 def main(argv=None) -> int:
@@ -106,7 +157,7 @@ def main(argv=None) -> int:
     rows = compare(plan, eq, mj)
     out = args.out or args.mujoco
     write_csv(out / "physics_delta.csv", [flat_row(r) for r in rows])
-    atomic(out / "physics_delta.md", report(rows, plan, args.equations, args.mujoco))
+    atomic(out / "physics_delta.md", report(rows, plan, _shown(args.equations), _shown(args.mujoco)))
     print(f"physics compared: {out / 'physics_delta.md'}")
     return 0
 
