@@ -266,8 +266,10 @@ def _check(ok: bool, path: Path, cid: str, message: str) -> None:
 
 
 def frozen_in(path: Path) -> str | None:
-    """The newest commit whose copy of ``path`` is byte-equal to the file now (None when the
-    file is uncommitted, edited since, or not in a git checkout)."""
+    """The commit that froze ``path`` as it is now: the oldest of the unbroken run of commits, newest
+    first and following copies and renames (an archived plan names the commit that froze it), whose
+    copy is byte-equal to the file. None when the file is uncommitted, edited since, or not in a git
+    checkout."""
     path = Path(path).resolve()
     try:
         top = subprocess.run(
@@ -275,11 +277,19 @@ def frozen_in(path: Path) -> str | None:
         ).stdout.strip()
         rel = path.relative_to(Path(top).resolve()).as_posix()
         log = subprocess.run(
-            ["git", "log", "--format=%H", "--", rel], cwd=top, capture_output=True, text=True, check=True
-        ).stdout.split()
-        if not log:
-            return None
-        blob = subprocess.run(["git", "show", f"{log[0]}:{rel}"], cwd=top, capture_output=True, check=True).stdout
-    except (OSError, subprocess.CalledProcessError, ValueError):
+            ["git", "log", "--follow", "--format=%x00%H", "--name-only", "--", rel],
+            cwd=top,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+        now, found = path.read_bytes(), None
+        for entry in log.split("\0")[1:]:
+            commit, *names = entry.split()
+            blob = subprocess.run(["git", "show", f"{commit}:{names[-1]}"], cwd=top, capture_output=True).stdout
+            if blob != now:
+                break
+            found = commit
+    except (OSError, subprocess.CalledProcessError, ValueError, IndexError):
         return None
-    return log[0] if blob == path.read_bytes() else None
+    return found

@@ -66,8 +66,11 @@ from bqlmj.executor import Executor
 from bqlmj.tasks import cartpole
 
 HERE = Path(__file__).parent
-PLAN = HERE / "robustness.toml"
-OUT = HERE / "report" / "robustness"
+# The study of plan v3's MuJoCo base (robustness plan v1), archived with that plan byte for byte in a
+# tree that mirrors analysis/, so the paths inside its frozen files hold; a study under the current
+# plan takes these defaults over when it is written.
+PLAN = HERE / "archive" / "plan-v3" / "robustness.toml"
+OUT = HERE / "archive" / "plan-v3" / "report" / "robustness"
 SMOKE = "smoke"  # the verdict of every cell of a --quick run: too few runs to be evidence
 QUICK = {"runs": 3, "claims": ("t4-bq-q-LE", "t6-bq-q-trials"), "variants": 1}  # what --quick runs
 
@@ -738,13 +741,15 @@ def main(argv=None) -> int:
 def _main(argv) -> int:
     prog = "analysis.robustness"
     ap = argparse.ArgumentParser(prog=f"python -m {prog}", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--plan", type=Path, default=PLAN, help="the study's plan (default: analysis/robustness.toml)")
+    ap.add_argument(
+        "--plan", type=Path, default=PLAN, help="the study's plan (default: analysis/archive/plan-v3/robustness.toml)"
+    )
     ap.add_argument(
         "--out",
         type=Path,
         default=None,
-        help="where the report goes (default: analysis/report/robustness; --design: robustness-design/; "
-        "--quick: robustness-quick/)",
+        help="where the report goes (default: analysis/archive/plan-v3/report/robustness; "
+        "--design: robustness-design/; --quick: robustness-quick/)",
     )
     ap.add_argument(
         "--design",

@@ -180,7 +180,8 @@ def test_the_allocator_counts_shared_arms_once():
 
 def test_the_committed_study_names_plan_v3s_claims_and_the_issues_variants():
     s = rob.load()
-    assert s.base_plan.sha256 == (ROOT / "analysis/report/mujoco-native/plan.sha256").read_text().strip()
+    assert s.base_plan.sha256 == (s.base_dir / "plan.sha256").read_text().strip()
+    assert s.base_dir == ROOT / "analysis/archive/plan-v3/report/mujoco-native"  # archived with plan v3
     ids = {c.id for c in s.claims}
     assert {"t6-bq-q-trials", "t6-bq-sarsa-trials", "t6-bq-sa-q-trials"} <= ids
     assert {f"t4-bq-{m}-{x}" for m in ("q", "sarsa", "sa-q") for x in ("LE", "TLE")} <= ids
@@ -207,7 +208,7 @@ def test_a_bad_study_plan_is_a_one_line_error(tmp_path, edit, message):
         text = text[: text.index("[runs]")]
     bad = tmp_path / "robustness.toml"
     bad.write_text(edit(text))
-    (tmp_path / "plan.toml").write_bytes((ROOT / "analysis/plan.toml").read_bytes())
+    (tmp_path / "plan.toml").write_bytes((rob.PLAN.parent / "plan.toml").read_bytes())  # its base plan, v3
     with pytest.raises(ValueError, match=None) as e:
         rob.load(bad)
     assert message in str(e.value) and "\n" not in str(e.value)
