@@ -559,17 +559,39 @@ def csv_row(r: dict) -> dict:
     return flat_row({"id": r["id"], "variant": r["variant"], "base_runs": n[:2], "variant_runs": n[2:], **rest})
 
 
+def shown(folder: Path) -> str:
+    """A folder as a page names it: relative to the clone where it lies inside it."""
+    try:
+        return folder.resolve().relative_to(HERE.parent.resolve()).as_posix()
+    except ValueError:
+        return str(folder)
+
+
 def preset_sha256(name: str) -> str:
     from bqlmj.config import preset_path
 
     return hashlib.sha256(preset_path(name).read_bytes()).hexdigest()
 
 
-def cell_lines(rows: list[dict], study: Study) -> list[str]:
+def limit_of(r: dict, design: dict, margin: float) -> str:
+    """What limits a cell, from the design (``design.json``'s cell: its runs, need and limit) and
+    its base effect: the budget's cut, the base's own runs, a base effect inside the margin."""
+    d = design.get((r["id"], r["variant"]))
+    words = []
+    if d is not None and d["limit"] == "budget":
+        words.append(f"budget: {d['runs']} of the {fmt(d['need'])} runs it needs")
+    elif d is not None and d["limit"] == "base":
+        words.append("the base's runs: no count reaches the power")
+    if np.isfinite(r["e_base"]) and r["e_base"] < margin:
+        words.append(f"base e {fmt(r['e_base'], 2)} inside ±{margin}: unchanged cannot exclude vanished")
+    return "; ".join(words) or "–"
+
+
+def cell_lines(rows: list[dict], study: Study, design: dict) -> list[str]:
     lines = [
         "| claim | variant | runs base, variant (A; B) | e base [interval] | e variant [interval] | "
-        "Delta e [interval] | verdict | power | MDE |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "Delta e [interval] | verdict | power | MDE | limit |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         n = r["n"]
@@ -578,9 +600,31 @@ def cell_lines(rows: list[dict], study: Study) -> list[str]:
             f"[{fmt(r['base_ci'][0], 3)}, {fmt(r['base_ci'][1], 3)}] | {fmt(r['e_changed'], 3)} "
             f"[{fmt(r['changed_ci'][0], 3)}, {fmt(r['changed_ci'][1], 3)}] | {fmt(r['delta'], 3)} "
             f"[{fmt(r['ci'][0], 3)}, {fmt(r['ci'][1], 3)}] | **{r['verdict']}** | {fmt(r['power'], 2)} | "
-            f"{fmt(r['mde'], 3)} |"
+            f"{fmt(r['mde'], 3)} | {limit_of(r, design, study.test['margin'])} |"
         )
     return lines
+
+
+def caveat_lines(rows: list[dict], study: Study, design: dict) -> list[str]:
+    """What this study's rule cannot tell, counted from its own cells."""
+    margin = study.test["margin"]
+    small = [r for r in rows if np.isfinite(r["e_base"]) and 0 < r["e_base"] < margin]
+    blind = [r for r in small if r["verdict"] == "unchanged" and r["ci"][0] <= -r["e_base"]]
+    cut = [r for r in rows if design.get((r["id"], r["variant"]), {}).get("limit") == "budget"]
+    runs = sorted({design[(r["id"], r["variant"])]["runs"] for r in cut})
+    return [
+        "## What this rule cannot tell\n",
+        f"- **Unchanged is an absolute margin** (|Delta e| < {margin}), but {len({r['id'] for r in small})} of the "
+        f"{len({r['id'] for r in rows})} claims have a base effect below it ({len(small)} cells): there an effect "
+        f"that vanished (Delta e = -e_base) can still read unchanged. {len(blind)} of the unchanged intervals "
+        "hold the whole loss of the effect. Plan v4's rule takes a margin relative to the base effect instead.",
+        "- **The power printed** is Pr(Delta e's upper limit < 0) if the effect vanished, Phi(e_base / sd - z): "
+        "the chance of seeing a loss, not of the verdict 'vanished', which also asks the variant's e inside the "
+        "margin.",
+        f"- **The budget cut {len(cut)} cells** to {', '.join(map(str, runs)) or '–'} runs per arm (the "
+        "`limit` column; `design.json` has each cell's need): their power and MDE are those of the runs they got.",
+        "",
+    ]
 
 
 def matrix_lines(rows: list[dict], study: Study) -> list[str]:
@@ -639,7 +683,10 @@ def figure(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
-def report(study: Study, rows: list[dict], drifts: list[dict], made: dict, argv, frozen, quick: bool) -> str:
+def report(
+    study: Study, rows: list[dict], drifts: list[dict], made: dict, argv, frozen, quick: bool, design: dict
+) -> str:
+    """The study's page; ``design``: (claim, variant) -> its cell of ``design.json`` (empty without one)."""
     base = study.base_plan
     test = study.test
     decided = [r for r in rows if r["verdict"] not in ("inconclusive", "not testable here", SMOKE)]
@@ -661,7 +708,7 @@ def report(study: Study, rows: list[dict], drifts: list[dict], made: dict, argv,
         + (f"frozen in commit `{frozen}`." if frozen else "**not committed as it is** (not frozen).")
         + "  ",
         f"Base: plan v3 (`{base.path.name}` sha256 `{base.sha256[:16]}…`), its confirmatory run on "
-        f"`{study.doc['physics']}` (`analysis/{study.doc['base']}/`); preset `{base.doc['preset']}` "
+        f"`{study.doc['physics']}` (`{shown(study.base_dir)}/`); preset `{base.doc['preset']}` "
         f"(sha256 `{preset_sha256(base.doc['preset'])[:16]}…`); seed {base.seed} (plan v3's): run k of every "
         "cell uses SeedSequence(seed, spawn_key=(k,)) on the base and on every variant, so they pair.  ",
         f"Command: `python -m analysis.robustness {' '.join(argv)}`  ",
@@ -688,12 +735,13 @@ def report(study: Study, rows: list[dict], drifts: list[dict], made: dict, argv,
         "inconclusive, **T** not testable here.\n",
         "![e on the base and on each variant](robustness.png)\n",
         "## Every cell\n",
-        *cell_lines(rows, study),
+        *cell_lines(rows, study, design),
         "",
         "Variants: "
         + "; ".join(f"`{v}`: {tasks.get(t).physics.variants[v].title}" for t, vs in study.variants.items() for v in vs)
         + ".\n",
     ]
+    lines += caveat_lines(rows, study, design)
     lines += drift_lines(drifts)
     return "\n".join(lines) + "\n"
 
@@ -845,7 +893,9 @@ def _main(argv) -> int:
     write_csv(args.out / "robustness.csv", [csv_row(r) for r in rows])
     write_csv(args.out / "drift.csv", drifts)
     figure(rows, args.out / "robustness.png")
-    atomic(args.out / "robustness.md", report(study, rows, drifts, made, argv, frozen, mode == "quick"))
+    planned = json.loads((args.out / "design.json").read_text()) if (args.out / "design.json").is_file() else {}
+    cells = {(c["id"], c["variant"]): c for c in planned.get("cells", [])}
+    atomic(args.out / "robustness.md", report(study, rows, drifts, made, argv, frozen, mode == "quick", cells))
     print(f"report: {args.out / 'robustness.md'}")
     return 0
 

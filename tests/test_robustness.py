@@ -281,3 +281,19 @@ def test_a_study_killed_by_sigkill_resumes_to_the_same_table_and_keeps_the_cut_p
             return [{k: v for k, v in row.items() if k != "seconds_per_run"} for row in csv.DictReader(f)]
 
     assert table(cut) == table(whole)
+
+
+def test_the_committed_report_states_each_cells_limit_and_the_margins_caveat():
+    """robustness.md names, per cell, the budget's cut (from design.json) and a base effect inside the
+    margin, and says what its rule cannot tell; its rows are the committed csv's."""
+    import json
+
+    text = (rob.OUT / "robustness.md").read_text()
+    design = {(c["id"], c["variant"]): c for c in json.loads((rob.OUT / "design.json").read_text())["cells"]}
+    rows = [line.split(" | ") for line in text.splitlines() if line.startswith("| t") and line.count(" | ") == 9]
+    assert len(rows) == len(design) == 24
+    for r in rows:
+        cell, limit = design[(r[0][2:], r[1])], r[-1]
+        assert ("budget: " in limit) == (cell["limit"] == "budget"), (r[0], limit)
+        assert ("no count reaches the power" in limit) == (cell["limit"] == "base"), (r[0], limit)
+    assert "## What this rule cannot tell" in text and "7 of the unchanged intervals hold the whole loss" in text
