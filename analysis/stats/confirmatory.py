@@ -511,6 +511,18 @@ def delta_effect(a_eq, b_eq, a_mj, b_mj, best: float, z: float, margin: float, n
 CHANGE_VERDICTS = ("unchanged", "weakened", "vanished", "reversed", "strengthened", "inconclusive", "not testable here")
 
 
+def change_intervals(e0: float, e1: float, sd0: float, sd1: float, sd: float, z: float):
+    """Delta e = e1 - e0 and the three intervals at z: e on the base and on the changed physics
+    (their upper limits capped at e's bound, 1) and Delta e's."""
+    delta = e1 - e0
+    return (
+        delta,
+        (e0 - z * sd0, min(1.0, e0 + z * sd0)),
+        (e1 - z * sd1, min(1.0, e1 + z * sd1)),
+        (delta - z * sd, delta + z * sd),
+    )
+
+
 def change_verdict(ci_base, ci_changed, ci_delta, margin: float) -> str:
     """The verdict of a claim's change (``analysis/robustness.toml``), from the intervals of e on
     the base, of e on the changed physics, and of Delta e, in this order:
@@ -600,9 +612,7 @@ def change_effect(
     if not (np.isfinite(e0) and np.isfinite(e1)):
         return {**out, "bound": None, "verdict": "inconclusive"}
     sd0, sd1, sd = _sd(d0), _sd(d1), _sd(d1 - d0)
-    delta = e1 - e0
-    ci0, ci1 = (e0 - z * sd0, min(1.0, e0 + z * sd0)), (e1 - z * sd1, min(1.0, e1 + z * sd1))
-    ci = (delta - z * sd, delta + z * sd)
+    delta, ci0, ci1, ci = change_intervals(e0, e1, sd0, sd1, sd, z)
     return {
         **out,
         "delta": delta,
@@ -756,9 +766,7 @@ def relative_change(
     sd0, sd1, sd = change_sds(a0, b0, a1, b1, best)
     if not all(np.isfinite(x) for x in (e0, e1, sd0, sd1, sd)):
         return {**out, "e_base": e0, "e_changed": e1, "verdict": "inconclusive"}
-    delta = e1 - e0
-    ci0, ci1 = (e0 - z * sd0, min(1.0, e0 + z * sd0)), (e1 - z * sd1, min(1.0, e1 + z * sd1))
-    ci = (delta - z * sd, delta + z * sd)
+    delta, ci0, ci1, ci = change_intervals(e0, e1, sd0, sd1, sd, z)
     verdict = relative_verdict(ci0[0], ci1[0], ci1[1], ci[0], ci[1], e0, rel)
     sds = {"lo0": sd0, "lo1": sd1, "hi1": sd1, "dlo": sd, "dhi": sd}
     distance = relative_distance(ci0[0], ci1[0], ci1[1], ci[0], ci[1], e0, rel, sds)
