@@ -413,7 +413,7 @@ def test_a_default_train_cartpole_compiles_its_mjcf_once_in_the_parent(tmp_path,
 
     compiled = []
     real = mujoco.MjModel.from_xml_path
-    monkeypatch.setattr(mujoco_backend, "_MODELS", {})
+    monkeypatch.setattr(mujoco_backend.mjcf, "_MODELS", {})
     monkeypatch.setattr(mujoco.MjModel, "from_xml_path", staticmethod(lambda p, *a: compiled.append(p) or real(p, *a)))
     args = [
         "cartpole",

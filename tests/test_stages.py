@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from bqlmj import mujoco_backend as mb
+from bqlmj.mujoco_backend import capi, stages
 from bqlmj import tasks, variants
 from bqlmj.physics import model_path
 
@@ -37,7 +37,7 @@ def twins(task, physics, variant):
         for _ in range(2)
     )
     model, data = c.model_data
-    c.p = c.p._replace(plan=mb._plan(model, data, physics, stages=False))
+    c.p = c.p._replace(plan=stages._plan(model, data, physics, stages=False))
     return b, c
 
 
@@ -80,7 +80,7 @@ def diverge_at(task, physics, variant, steps):
 @pytest.mark.parametrize("task,physics,variant", [c for c in combos() if not c[2]])
 def test_the_stage_plan_steps_the_models_bit_for_bit_as_mujoco_does(task, physics, variant):
     at, b = diverge_at(task, physics, variant, 100_000)
-    assert b.p.plan.calls.shape[0] >= len(mb.STAGES)  # the stages, not the whole call
+    assert b.p.plan.calls.shape[0] >= len(stages.STAGES)  # the stages, not the whole call
     assert at == -1, f"the states differ at step {at}"
 
 
@@ -92,11 +92,11 @@ def test_every_variant_steps_bit_for_bit_as_mujoco_does(task, physics, variant):
 
 
 def _calls(b):
-    names = {v: k for k, v in mb._C.items()}
+    names = {v: k for k, v in stages._C.items()}
     return [names[int(a)] for a in b.p.plan.calls]
 
 
-STAGES = [n for n, _ in mb.STAGES]
+STAGES = [n for n, _ in stages.STAGES]
 
 
 @pytest.mark.parametrize(
@@ -155,8 +155,8 @@ def test_a_model_with_a_stage_the_path_skips_takes_the_whole_call_and_says_so_on
 def test_a_stage_list_that_misses_mujocos_bits_is_refused_at_load(monkeypatch, capsys):
     """The load-time check catches stages that do not reproduce the whole step (here, without
     the actuators' forces), whatever blockers() says."""
-    monkeypatch.setattr(mb, "STAGES", tuple(s for s in mb.STAGES if s[0] != "mj_fwdActuation"))
-    monkeypatch.setattr(mb, "_SAID", set())
+    monkeypatch.setattr(stages, "STAGES", tuple(s for s in stages.STAGES if s[0] != "mj_fwdActuation"))
+    monkeypatch.setattr(stages, "_SAID", set())
     spec = tasks.get("cartpole")
     b = tasks.backend(spec, "mujoco-native", spec.physics.params(), integrator="explicit")
     assert _calls(b) == ["mj_step"]
@@ -168,4 +168,4 @@ def test_mujocos_timer_callback_is_off_while_bqlmj_steps():
 
     spec = tasks.get("mountaincar")
     tasks.backend(spec, "mujoco-native", spec.physics.params())
-    assert ctypes.c_void_p.in_dll(mb._LIB, "mjcb_time").value is None
+    assert ctypes.c_void_p.in_dll(capi._LIB, "mjcb_time").value is None

@@ -1,0 +1,136 @@
+"""The MJCF models a MuJoCo backend steps: loaded and checked against the task's mapping, compiled
+once per process, the files a model reads, a variant's model, and their digests."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from bqlmj.physics import model_path
+
+
+def _spec(spec):
+    """``spec`` (a ``tasks.TaskSpec``: a name is resolved at the edge, by the caller), which
+    must have a MuJoCo model."""
+    if isinstance(spec, str):
+        raise TypeError(f"pass the task's spec (bqlmj.tasks.get({spec!r})), not its name")
+    if spec.physics.mujoco is None:
+        raise ValueError(f"the {spec.name} has no MuJoCo model")
+    return spec
+
+
+BIG_MODEL = 20_000_000  # bytes: a model this large takes seconds to compile, and says so
+
+
+def load_model(
+    task, path: str | os.PathLike | None = None, timestep: float | None = None, text: str | None = None
+) -> mujoco.MjModel:
+    """The task's MJCF model (``task``: a name or a ``TaskSpec``; ``text``: the MJCF itself,
+    instead of a file); ValueError naming the problem if it is missing or unfit
+    (``timestep``: the one the task needs, by default its spec's)."""
+    spec = _spec(task)
+    m = spec.physics.mujoco
+    path = Path(path) if path is not None else model_path(m.model)
+    where = "MJCF model " + ("text" if text is not None else str(path))
+    if text is None and not path.is_file():
+        raise ValueError(f"{where} does not exist")
+    if text is None and path.stat().st_size > BIG_MODEL:
+        print(
+            f"bqlmj: loading {where} ({path.stat().st_size / 1e6:.0f} MB): MuJoCo compiles it in every process "
+            "that steps it",
+            file=sys.stderr,
+            flush=True,
+        )
+    model = _compile(path, text, where)
+    for kind, names in m.required.items():
+        objtype = getattr(mujoco.mjtObj, f"mjOBJ_{kind.upper()}")
+        for n in names:
+            if mujoco.mj_name2id(model, objtype, n) < 0:
+                raise ValueError(f"{where} has no {kind} named {n!r}, which the {spec.name} needs")
+    if model.nq != len(m.required["joint"]) or model.nu != 1:
+        raise ValueError(f"{where} must have exactly the joints {m.required['joint']} and one actuator")
+    timestep = m.timestep if timestep is None else timestep
+    if model.opt.timestep != timestep:
+        raise ValueError(f"{where} has timestep {model.opt.timestep}; the {spec.name} needs {timestep}")
+    return model
+
+
+_MODELS: dict = {}  # what a model was compiled from -> the MjModel: compiled once per process (MjData are per use)
+
+
+def _compile(path: Path, text: str | None, where: str) -> mujoco.MjModel:
+    """The MjModel of an MJCF file (and the files it includes, as they are now) or text, compiled
+    once per process: every backend, recording and digest of a sweep shares it (nothing in
+    bqlmj writes into a model; each makes its own MjData)."""
+    import hashlib
+
+    if text is not None:
+        key = ("text", hashlib.sha256(text.encode()).hexdigest())
+    else:
+        files = [f for f in model_files(path) if f.is_file()]
+        key = ("file", str(path.resolve()), tuple((str(f), f.stat().st_mtime_ns, f.stat().st_size) for f in files))
+    model = _MODELS.get(key)
+    if model is None:
+        try:
+            model = (
+                mujoco.MjModel.from_xml_string(text) if text is not None else mujoco.MjModel.from_xml_path(str(path))
+            )
+        except ValueError as e:
+            raise ValueError(f"{where} does not load: {str(e).splitlines()[0]}") from None
+        _MODELS[key] = model
+    return model
+
+
+def variant_model(task, model_file=None, variant=None) -> Path:
+    """The model file a run reads: ``model_file``, else the physics ``variant``'s (a
+    ``bqlmj.variants.Variant``, or None), else the task's own."""
+    spec = _spec(task)
+    if model_file:
+        return Path(model_file)
+    own = variant.file(spec.name) if variant is not None else None
+    return model_path(own or spec.physics.mujoco.model)
+
+
+def model_files(path: Path) -> list[Path]:
+    """The MJCF file and every file it ``<include>``s, recursively (paths as MuJoCo
+    resolves them: relative to the main file's folder)."""
+    import xml.etree.ElementTree as ET
+
+    root_dir, seen, todo = path.parent, [], [path]
+    while todo:
+        f = todo.pop(0)
+        if f in seen:
+            continue
+        seen.append(f)
+        try:
+            tree = ET.parse(f)
+        except (ET.ParseError, OSError):
+            continue  # MuJoCo has already accepted or rejected the model; hash what can be read
+        todo += [root_dir / inc.get("file") for inc in tree.iter("include") if inc.get("file")]
+    return seen
+
+
+def model_digest(task, path: str | os.PathLike | None = None, variant=None) -> dict:
+    """sha256 of every file the model reads and of the model as MuJoCo compiled it (MJB)."""
+    import hashlib
+
+    spec = _spec(task)
+    path = Path(path) if path is not None else variant_model(spec, None, variant)
+    model = load_model(spec, path, model_timestep(spec, variant))
+    buf = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
+    mujoco.mj_saveModel(model, None, buf)
+    files = [f for f in model_files(path) if f.is_file()]
+    return {
+        "files": {os.path.relpath(f, path.parent): hashlib.sha256(f.read_bytes()).hexdigest() for f in files},
+        "compiled": hashlib.sha256(buf.tobytes()).hexdigest(),
+    }
+
+
+def model_timestep(spec, variant=None, params=None) -> float:
+    """The model timestep a run needs: the control step, over the ``variant``'s sub-steps."""
+    dt = getattr(params, "dt", None) or spec.physics.mujoco.timestep
+    return dt / variant.substeps if variant is not None else dt
