@@ -307,14 +307,16 @@ def test_task_constants_are_read_by_name_in_compiled_code():
 
 
 # Where a name may become an object: the command lines, the configuration (a Config resolves
-# its task, method and variant once), the registries, the envs' constructors, and the reading
-# of a results folder (its task is named in its summary). Below them, code takes the objects.
+# its task, method and variant once), the registries, the envs' constructors and unpickling,
+# and the reading of a results folder (its task is named in its summary). Below them, code takes
+# the objects.
 EDGES = {
     "cli.py": None,
     "__main__.py": None,
     "train.py": None,
     "config.py": None,
-    "tasks/__init__.py": None,
+    "tasks/registry.py": None,
+    "tasks/env.py": {"__init__", "__setstate__"},  # the constructor and the unpickling: names in, objects out
     "methods/__init__.py": None,
     "variants/__init__.py": None,
     "variants/__main__.py": None,
@@ -338,7 +340,7 @@ def name_lookups(package: Path) -> list[str]:
         tree = ast.parse(path.read_text())
         registry_get = any(
             isinstance(n, ast.ImportFrom)
-            and n.module in ("bqlmj.tasks", "bqlmj.methods", "bqlmj.variants")
+            and n.module in ("bqlmj.tasks", "bqlmj.tasks.registry", "bqlmj.methods", "bqlmj.variants")
             and any(a.name == "get" for a in n.names)
             for n in ast.walk(tree)
         )
