@@ -113,9 +113,15 @@ class Store:
                     continue
                 raise ValueError(f"{self.journal}: line {i + 1} is not JSON: the journal is damaged") from None
             try:
-                self.results[key(_cell(entry["cell"]), entry["run"])] = dict(entry["row"])
+                row = dict(entry["row"])
+                self.results[key(_cell(entry["cell"]), entry["run"])] = row
             except (KeyError, TypeError, ValueError):
                 raise ValueError(f"{self.journal}: line {i + 1} is not a run's entry (cell, run, row)") from None
+            if "seed" in row and self.ctx.seed is not None and row["seed"] != self.ctx.seed:
+                raise ValueError(
+                    f"{self.journal}: line {i + 1} is a run of seed {row['seed']}, not this session's "
+                    f"{self.ctx.seed}: another plan's runs"
+                )
         return len(self.results)
 
     @classmethod
@@ -360,11 +366,34 @@ def lock_out(out: Path, prog: str) -> bool:
     return True
 
 
+def read_session(path: Path) -> dict:
+    """A campaign's ``session.json``: a dict with its ``parts`` (a list of dicts) and its ``runs``
+    (a count); ValueError naming the file when it is anything else (garbage, a list, cut)."""
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ValueError(f"{path} is not a campaign's session.json ({e})") from None
+    parts = doc.get("parts") if isinstance(doc, dict) else None
+    runs = doc.get("runs") if isinstance(doc, dict) else None
+    if not (isinstance(parts, list) and all(isinstance(p, dict) for p in parts)) or type(runs) is not int:
+        raise ValueError(f"{path} is not a campaign's session.json (it needs its parts and its runs)")
+    return doc
+
+
 def open_store(ctx: Context, args) -> Store:
-    """The session's store, journaled in --out/runs.jsonl (kept with --resume, else started anew)."""
+    """The session's store, journaled in --out/runs.jsonl (kept with --resume, else started anew).
+    On --resume the journals must hold every run the folder's ``session.json`` says it kept: a
+    journal cut, emptied or replaced is refused, never read as "no runs yet" and run again."""
     store = Store(ctx, journal=args.out / "runs.jsonl")
     if args.resume:
+        session = args.out / "session.json"
+        kept = read_session(session)["runs"] if session.exists() else 0
         store.resumed = store.load()
+        if store.resumed < kept:
+            raise ValueError(
+                f"{compact_path(store.journal)} holds {store.resumed} runs, but {session} records {kept}: the "
+                "journal is damaged or cut (restore it, e.g. git checkout; --force starts anew)"
+            )
         print(f"resuming: {store.resumed} finished runs from {store.journal}(.gz)", file=sys.stderr)
     else:
         store.journal.unlink(missing_ok=True)
@@ -380,7 +409,7 @@ class Campaign:
 
     def __init__(self, path: Path, store: "Store", resume: bool, workers: int):
         self.path, self.store, self.workers = path, store, workers
-        self.parts = json.loads(path.read_text())["parts"] if resume and path.exists() else []
+        self.parts = read_session(path)["parts"] if resume and path.exists() else []
         self.t0, self.before = time.perf_counter(), self.own()
         self.here = {"start": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "ended": CUT}
         self.here |= {"commit": code_commit(), "resumed": store.resumed}

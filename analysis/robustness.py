@@ -231,8 +231,18 @@ def needed(study: Study, ctx: Context, quick: bool) -> list[tuple]:
 
 
 def base_store(study: Study, ctx: Context) -> Store:
-    """The base's runs, from its folder's compact journal (read only)."""
-    return Store.read_only(ctx, study.base_dir)
+    """The base's runs, from its folder's compact journal (read only); ValueError when the folder holds
+    no journal of the base plan (a missing or mistyped base is never read as "no runs yet")."""
+    folder, sha = study.base_dir, study.base_plan.sha256
+    stamp = folder / "plan.sha256"
+    if not (folder / "runs.jsonl.gz").is_file():
+        raise ValueError(f"{folder} holds no compact journal (runs.jsonl.gz) of the base's runs")
+    if not stamp.is_file() or stamp.read_text().strip() != sha:
+        raise ValueError(f"{folder} holds no run of the base plan (sha256 {sha[:16]})")
+    store = Store.read_only(ctx, folder)
+    if not store.results:
+        raise ValueError(f"{folder}/runs.jsonl.gz holds no run")
+    return store
 
 
 # --- the decision ---------------------------------------------------------------------------------

@@ -154,3 +154,77 @@ def test_the_readmes_quick_line_leaves_a_fresh_clone_clean(tmp_path):
     assert (clone / "confirm-quick" / "REPRODUCTION.md").exists()
     status = subprocess.run(["git", "status", "--porcelain"], capture_output=True, text=True, cwd=clone).stdout
     assert status == "", status
+
+
+# --- a campaign never restarts on a damaged journal (hostile round 5) -----------------------------
+
+
+def _resumable(tmp_path, session: str | None = None, journal: bytes | None = None) -> Path:
+    """A quick confirm folder as a clone has it: the plan's stamp, and the given session.json and
+    compact journal."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "plan.sha256").write_text(planmod.load().sha256 + "\n")
+    if session is not None:
+        (out / "session.json").write_text(session)
+    if journal is not None:
+        (out / "runs.jsonl.gz").write_bytes(journal)
+    return out
+
+
+def test_an_emptied_compact_journal_is_refused_not_read_as_no_runs(tmp_path, capsys):
+    """A 0-byte runs.jsonl.gz (and a whole gzip of no runs) in a folder whose session.json kept 758
+    runs: resume stops in one line; it used to say "resuming: 0 finished runs" and start anew."""
+    import gzip
+
+    from analysis.confirm import main
+
+    session = json.dumps({"parts": [{"start": "x", "ended": "interrupted", "runs_made": 758}], "runs": 758})
+    for journal in (b"", gzip.compress(b"")):
+        out = _resumable(tmp_path, session, journal)
+        assert main(["--quick", "--out", str(out), "--resume"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "holds 0 runs, but" in err[0] and "records 758" in err[0], err
+        assert not (out / "runs.jsonl").exists() or not (out / "runs.jsonl").read_text()  # no run was made
+        import shutil
+
+        shutil.rmtree(out)
+
+
+@pytest.mark.parametrize("text", ["garbage{", "[1, 2]", '{"parts": 3, "runs": 1}', '{"parts": []}'])
+def test_a_garbage_session_json_is_one_line_on_resume(tmp_path, capsys, text):
+    from analysis.confirm import main
+
+    out = _resumable(tmp_path, text)
+    assert main(["--quick", "--out", str(out), "--resume"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is not a campaign's session.json" in err[0], err
+
+
+def test_journal_rows_of_another_seed_are_refused_on_resume(tmp_path, capsys):
+    """Another plan's runs under this plan's stamp: their rows carry another seed."""
+    import gzip
+
+    from analysis.confirm import main
+
+    row = {"cell": ["cliffwalk", "q", "equations", []], "run": 0, "row": {"seed": 12345, "LE": 1.0}}
+    out = _resumable(tmp_path, None, gzip.compress((json.dumps(row) + "\n").encode()))
+    assert main(["--quick", "--out", str(out), "--resume"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is a run of seed 12345, not this session's" in err[0], err
+
+
+def test_a_variant_study_whose_base_folder_is_missing_stops_before_any_run(tmp_path, capsys):
+    """robustness with a base folder that does not exist used to read it as a base of no runs and
+    re-run the whole base campaign (1,854 runs before it was stopped)."""
+    from analysis import robustness as rob
+
+    text = rob.PLAN.read_text().replace('base = "report/mujoco-native"', 'base = "report/nowhere"', 1)
+    assert 'base = "report/nowhere"' in text
+    (tmp_path / "robustness.toml").write_text(text)
+    (tmp_path / "plan.toml").write_bytes((rob.PLAN.parent / "plan.toml").read_bytes())
+    out = tmp_path / "out"
+    assert rob.main(["--plan", str(tmp_path / "robustness.toml"), "--out", str(out), "--allow-unfrozen"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "report/nowhere holds no compact journal" in err[0], err
+    assert not (out / "runs.jsonl").exists()
