@@ -246,14 +246,38 @@ def variants_block(folder: Path = VARIANTS) -> str:
     return "\n".join(lines + ["", V_END])
 
 
-def doc_block(doc: Path = PHYSICS_DOC) -> str | None:
+def marked(text: str, start: str, end: str, where) -> tuple[int, int]:
+    """Where the generated block of a page lies: (its first character, one past its end marker).
+    ValueError naming the page when a marker is missing, doubled, or the end comes before the start:
+    a page is never written through markers it does not hold once each, in order."""
+    counts = (text.count(start), text.count(end))
+    if counts != (1, 1):
+        raise ValueError(
+            f"{where} must hold {start} and {end} once each (it holds them {counts[0]} and {counts[1]} times)"
+        )
+    i, j = text.index(start), text.index(end)
+    if j < i:
+        raise ValueError(f"{where}: its {end} comes before its {start}")
+    return i, j + len(end)
+
+
+def doc_block(doc: Path = PHYSICS_DOC) -> str:
     text = doc.read_text()
-    return text[text.index(V_START) : text.index(V_END) + len(V_END)] if V_START in text else None
+    i, j = marked(text, V_START, V_END, doc)
+    return text[i:j]
 
 
 def readme_block(readme: Path = ROOT / "README.md") -> str:
     text = readme.read_text()
-    return text[text.index(START) : text.index(END) + len(END)]
+    i, j = marked(text, START, END, readme)
+    return text[i:j]
+
+
+def rewritten(path: Path, start: str, end: str, block: str) -> str:
+    """The page at ``path`` with its generated block replaced by ``block`` (``marked``'s checks)."""
+    text = path.read_text()
+    i, j = marked(text, start, end, path)
+    return text[:i] + block + text[j:]
 
 
 def main(argv=None) -> int:
@@ -267,13 +291,14 @@ def main(argv=None) -> int:
         print(new)
         return 0
     readme, doc = args.readme, args.physics_doc
-    text = readme.read_text()
-    if START not in text or END not in text:
-        print(f"analysis.findings: error: {readme} has no findings markers", file=sys.stderr)
+    try:  # every page checked before any is written: a bad one leaves them all as they were
+        writes = [(readme, rewritten(readme, START, END, new))]
+        if (VARIANTS / "robustness.csv").exists():
+            writes.append((doc, rewritten(doc, V_START, V_END, variants_block())))
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        what = f"{e.filename}: {e.strerror}" if isinstance(e, OSError) and e.filename else str(e)
+        print(f"analysis.findings: error: {what}", file=sys.stderr)
         return 2
-    writes = [(readme, text.replace(readme_block(readme), new))]
-    if (VARIANTS / "robustness.csv").exists() and doc_block(doc) is not None:
-        writes.append((doc, doc.read_text().replace(doc_block(doc), variants_block())))
     for path, content in writes:  # each page whole, old or new: never half written (a full disk)
         try:
             atomic_write(path, content)

@@ -228,3 +228,43 @@ def test_a_variant_study_whose_base_folder_is_missing_stops_before_any_run(tmp_p
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "report/nowhere holds no compact journal" in err[0], err
     assert not (out / "runs.jsonl").exists()
+
+
+# --- findings --write never writes through a malformed page ----------------------------------------
+
+GOOD_DOC = "# physics\n\n<!-- variants:start -->\nold\n<!-- variants:end -->\n"
+
+
+@pytest.mark.parametrize(
+    "readme, doc, message",
+    [
+        ("# a\n<!-- findings:end -->\n<!-- findings:start -->\n", GOOD_DOC, "comes before its"),
+        ("# a\n<!-- findings:start -->\nx\n", GOOD_DOC, "once each (it holds them 1 and 0 times)"),
+        ("# a\n<!-- findings:start -->\n<!-- findings:end -->\n<!-- findings:end -->\n", GOOD_DOC, "1 and 2 times"),
+        ("# a\n<!-- findings:start -->\n<!-- findings:end -->\n", "# physics, no markers\n", "0 and 0 times"),
+        ("# a\n<!-- findings:start -->\n<!-- findings:end -->\n", "# p\n<!-- variants:start -->\n", "1 and 0 times"),
+    ],
+)
+def test_findings_write_refuses_a_page_whose_markers_are_missing_doubled_or_out_of_order(
+    tmp_path, capsys, readme, doc, message
+):
+    """A 63-byte README whose end marker came before its start became 405,951 bytes (the block
+    written between every character), rc 0; a physics page without its markers was skipped
+    silently, with its start marker only a traceback. Now: one line, exit 2, both pages untouched."""
+    from analysis.findings import main
+
+    pages = {tmp_path / "README.md": readme, tmp_path / "physics.md": doc}
+    for path, text in pages.items():
+        path.write_text(text)
+    code = main(["--write", "--readme", str(tmp_path / "README.md"), "--physics-doc", str(tmp_path / "physics.md")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and message in err[0], err
+    assert {p: p.read_text() for p in pages} == pages
+
+
+@pytest.mark.parametrize("where", ["missing.md", "."])
+def test_findings_write_at_a_missing_or_folder_readme_is_one_line(tmp_path, capsys, where):
+    from analysis.findings import main
+
+    assert main(["--write", "--readme", str(tmp_path / where)]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
