@@ -107,3 +107,9 @@ def report(ctx, store) -> str:
                 )
     write_csv(ctx.out / "cartpole_gap.csv", rows)
     return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    from analysis.common import section_only
+
+    raise SystemExit(section_only("cartpole_gap", __doc__))

@@ -489,6 +489,22 @@ def atomic(path: Path, text: str) -> None:
     atomic_write(path, text)
 
 
+def section_only(name: str, doc: str) -> int:
+    """What ``python -m analysis.<name>`` does for a module that is a section of another tool's
+    report: ``--help`` shows its docstring; anything else says where it runs, in one line (exit 2)."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog=f"python -m analysis.{name}", description=doc.split("\n\n")[0])
+    ap.epilog = "A section of analysis.reproduce's report, not a tool of its own: python -m analysis.reproduce"
+    ap.parse_args()
+    print(
+        f"analysis.{name}: error: a section of analysis.reproduce's report: run python -m analysis.reproduce "
+        f"(--skip leaves sections out)",
+        file=sys.stderr,
+    )
+    return 2
+
+
 def fmt(x, digits=4) -> str:
     if x is None or (isinstance(x, float) and not np.isfinite(x)):
         return "n/a"

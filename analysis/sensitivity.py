@@ -88,3 +88,9 @@ def report(ctx, store) -> str:
                 changed.append(f"{r['claim']}: {base[key]['held_out_verdict']} -> {r['held_out_verdict']}")
         lines.append(f"| {name} | {'; '.join(changed) if changed else 'none'} |")
     return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    from analysis.common import section_only
+
+    raise SystemExit(section_only("sensitivity", __doc__))

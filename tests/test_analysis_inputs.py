@@ -268,3 +268,21 @@ def test_findings_write_at_a_missing_or_folder_readme_is_one_line(tmp_path, caps
 
     assert main(["--write", "--readme", str(tmp_path / where)]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("module", ["analysis.sensitivity", "analysis.cartpole_gap"])
+def test_a_report_section_run_as_a_module_says_where_it_runs(module, monkeypatch, capsys):
+    """python -m analysis.sensitivity --help printed nothing, rc 0, though the map listed it as an
+    entry point: --help now shows what it is, and a bare run points to analysis.reproduce (exit 2)."""
+    import runpy
+
+    for argv, code in (([module, "--help"], 0), ([module], 2)):
+        monkeypatch.setattr(sys, "argv", argv)
+        with pytest.raises(SystemExit) as e:
+            runpy.run_module(module, run_name="__main__")
+        out = capsys.readouterr()
+        assert e.value.code == code
+        if code == 0:
+            assert out.out.startswith(f"usage: python -m {module}") and "analysis.reproduce" in out.out
+        else:
+            assert len(out.err.strip().splitlines()) == 1 and "run python -m analysis.reproduce" in out.err
