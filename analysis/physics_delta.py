@@ -46,6 +46,9 @@ def compare(plan, eq: Store, mj: Store) -> list[dict]:
             ctx = store.ctx
             cells[name] = (ctx.cell(c.task, c.a, runs=0, **c.a_over), ctx.cell(c.task, c.b, runs=0, **c.b_over))
         n = min(s.drawn(cell) for s, pair in ((eq, cells["eq"]), (mj, cells["mj"])) for cell in pair)
+        if n == 0:  # no runs of this claim in one of the folders: nothing to compute (main refuses it)
+            rows.append({"id": c.id, "claim": c.text(), "m": len(claims), "n": (0, 0), "verdict": "inconclusive"})
+            continue
 
         def metric(store, cell):
             return np.array([store.results[cell[:4], k][c.metric] for k in range(n)], dtype=float)
@@ -152,14 +155,42 @@ def main(argv=None) -> int:
         if not stamp.exists() or stamp.read_text().strip() != plan.sha256:
             print(f"analysis.physics_delta: error: {folder} holds no run of plan {plan.sha256[:16]}", file=sys.stderr)
             return 2
-    eq = journal_store(args.equations, "equations", plan, args.quick)
-    mj = journal_store(args.mujoco, "mujoco-native", plan, args.quick)
-    rows = compare(plan, eq, mj)
+    try:
+        rows = _checked_rows(args, plan)
+    except ValueError as e:
+        print(f"analysis.physics_delta: error: {e}", file=sys.stderr)
+        return 2
     out = args.out or args.mujoco
-    write_csv(out / "physics_delta.csv", [flat_row(r) for r in rows])
-    atomic(out / "physics_delta.md", report(rows, plan, _shown(args.equations), _shown(args.mujoco)))
-    print(f"physics compared: {out / 'physics_delta.md'}")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        write_csv(out / "physics_delta.csv", [flat_row(r) for r in rows])
+        atomic(out / "physics_delta.md", report(rows, plan, _shown(args.equations), _shown(args.mujoco)))
+    except OSError as e:  # --out at a file, a read-only folder, a full disk
+        print(f"analysis.physics_delta: error: {e.filename or out}: {e.strerror or e}", file=sys.stderr)
+        return 2 if (e.filename and Path(e.filename).exists() and not Path(e.filename).is_dir()) else 1
+    print(f"physics compared: {_shown(out / 'physics_delta.md')}")
     return 0
+
+
+def _checked_rows(args, plan) -> list[dict]:
+    """The table's rows, after the checks that keep a wrong pair of folders from reading as a table
+    of "inconclusive" with 0 runs: two folders, each a journal of the plan on its own physics, with
+    runs of every claim (a --quick mismatch holds none of the plan's cells)."""
+    if args.equations.resolve() == args.mujoco.resolve():
+        raise ValueError(f"the equations' and MuJoCo's runs are one folder ({args.equations})")
+    stores = []
+    for folder, physics in ((args.equations, "equations"), (args.mujoco, "mujoco-native")):
+        store = journal_store(folder, physics, plan, args.quick)  # ValueError: a cut or damaged journal
+        if not any(cell[2] == physics for cell, _ in store.results):
+            found = sorted({cell[2] for cell, _ in store.results}) or ["no run at all"]
+            raise ValueError(f"{folder} holds no {physics} runs ({', '.join(found)}): are the folders swapped?")
+        stores.append(store)
+    rows = compare(plan, *stores)
+    empty = [r["id"] for r in rows if min(r["n"][2:] if len(r["n"]) == 4 else r["n"]) == 0]
+    if empty:
+        quick = "a --quick run's" if not args.quick else "the plan's full runs, not a --quick run's"
+        raise ValueError(f"no runs of {empty[0]} in both folders: are they {quick}?")
+    return rows
 
 
 if __name__ == "__main__":

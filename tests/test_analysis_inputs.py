@@ -286,3 +286,58 @@ def test_a_report_section_run_as_a_module_says_where_it_runs(module, monkeypatch
             assert out.out.startswith(f"usage: python -m {module}") and "analysis.reproduce" in out.out
         else:
             assert len(out.err.strip().splitlines()) == 1 and "run python -m analysis.reproduce" in out.err
+
+
+# --- physics_delta reads only a true pair of the plan's runs ----------------------------------------
+
+
+def _delta_folder(tmp_path, name, journal: bytes | None) -> Path:
+    folder = tmp_path / name
+    folder.mkdir()
+    (folder / "plan.sha256").write_text(planmod.load().sha256 + "\n")
+    if journal is not None:
+        (folder / "runs.jsonl.gz").write_bytes(journal)
+    return folder
+
+
+def _journal(physics: str) -> bytes:
+    import gzip
+
+    cell = ["mountaincar", "q", physics, [["preset", planmod.load().doc["preset"]]]]
+    row = {"cell": cell, "run": 0, "row": {"seed": planmod.load().seed, "LE": 100.0}}
+    return gzip.compress((json.dumps(row) + "\n").encode())
+
+
+@pytest.mark.parametrize(
+    "case, message",
+    [
+        ("same", "are one folder"),
+        ("swapped", "holds no equations runs (mujoco-native): are the folders swapped?"),
+        ("missing", "holds no equations runs (no run at all)"),
+        ("cut", "is not a whole gzip journal"),
+        ("few", "no runs of t4-bq-q-LE in both folders"),
+        ("out-is-a-file", "File exists"),
+    ],
+)
+def test_physics_delta_refuses_what_is_not_a_pair_of_the_plans_runs(tmp_path, capsys, case, message):
+    """The same folder twice, swapped folders, a missing or cut journal, runs of other cells (a
+    --quick mismatch) each wrote an all-inconclusive table of 0 runs with rc 0, or a traceback;
+    --out at a file, a traceback. Now one line, exit 2, and no table."""
+    from analysis.physics_delta import main
+
+    eq = {"missing": None, "cut": b"\x1f\x8b\x08\x00 cut", "swapped": _journal("mujoco-native")}.get(
+        case, _journal("equations")
+    )
+    eq_dir = _delta_folder(tmp_path, "eq", eq)
+    mj_dir = eq_dir if case == "same" else _delta_folder(tmp_path, "mj", _journal("mujoco-native"))
+    out = tmp_path / "table"
+    if case == "out-is-a-file":
+        out.write_text("a file\n")
+        import shutil  # a pair with a whole table: the committed runs
+
+        shutil.copy(ROOT / "analysis/report/runs.jsonl.gz", eq_dir / "runs.jsonl.gz")
+        shutil.copy(ROOT / "analysis/report/mujoco-native/runs.jsonl.gz", mj_dir / "runs.jsonl.gz")
+    code = main([str(eq_dir), str(mj_dir), "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and message in err[0], err
+    assert not (out.is_dir() and any(out.iterdir()))
