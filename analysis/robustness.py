@@ -129,8 +129,22 @@ def load(path: Path = PLAN) -> Study:
         if not ok:
             raise ValueError(f"plan {path}: {what}")
 
-    for key in ("base_plan", "base_plan_sha256", "base", "claims", "variants", "test"):
+    for key in ("base_plan", "base_plan_sha256", "base", "claims", "variants", "test", "physics"):
         need(key in doc, f"{key} is missing")
+    for key, kind, what in (
+        ("base_plan", str, "a file name"),
+        ("base_plan_sha256", str, "a sha256"),
+        ("base", str, "a folder"),
+        ("claims", list, "an array of claim ids"),
+        ("variants", dict, "a table of task = [variant names]"),
+        ("test", dict, "a table"),
+        ("physics", str, "a MuJoCo physics"),
+    ):
+        need(isinstance(doc[key], kind), f"{key} must be {what}, got {doc[key]!r}")
+    need(
+        doc["physics"] in ("mujoco", "mujoco-native"),
+        f"physics must be mujoco or mujoco-native, got {doc['physics']!r}",
+    )
     base = load_plan(path.parent / doc["base_plan"])
     need(
         base.sha256 == doc["base_plan_sha256"],
@@ -140,6 +154,10 @@ def load(path: Path = PLAN) -> Study:
     for cid in doc["claims"]:
         need(cid in by_id and by_id[cid].kind == "shift", f"claim {cid!r} is not a shift claim of {doc['base_plan']}")
     claims = tuple(by_id[cid] for cid in doc["claims"])
+    need(
+        all(isinstance(vs, list) and all(isinstance(v, str) for v in vs) for vs in doc["variants"].values()),
+        "[variants] must map each task to an array of variant names",
+    )
     variants = {t: tuple(vs) for t, vs in doc["variants"].items()}
     for c in claims:
         need(c.task in variants, f"claim {c.id}: no variants for the {c.task}")
@@ -148,21 +166,21 @@ def load(path: Path = PLAN) -> Study:
         for v in vs:
             need(v in tasks.get(t).physics.variants, f"[variants] the {t} has no variant {v!r}")
     test = doc["test"]
-    for key, lo, hi in (
-        ("alpha", 0, 1),
-        ("margin", 0, 1),
-        ("power", 0, 1),
-        ("safety", 1, 100),
-        ("budget_wall_hours", 0, 1000),
-        ("workers", 1, 1024),
-        ("pilot_runs", 1, 1000),
-        ("n_boot", 100, 10**6),
+    for key, lo, hi, whole in (  # alpha, margin and power strictly inside (0, 1)
+        ("alpha", 0, 1, False),
+        ("margin", 0, 1, False),
+        ("power", 0, 1, False),
+        ("safety", 1, 100, False),
+        ("budget_wall_hours", 0, 1000, False),
+        ("workers", 1, 1024, True),
+        ("pilot_runs", 1, 1000, True),
+        ("n_boot", 100, 10**6, True),
     ):
         v = test.get(key)
-        need(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and lo <= v <= hi,
-            f"[test] {key} must be in [{lo}, {hi}]",
-        )
+        ok = isinstance(v, int if whole else (int, float)) and not isinstance(v, bool) and lo <= v <= hi
+        if key in ("alpha", "margin", "power"):
+            ok = ok and lo < v < hi
+        need(ok, f"[test] {key} must be {'a whole number' if whole else 'a number'} in [{lo}, {hi}], got {v!r}")
     runs = doc.get("runs", {})
     for cid, per in runs.items():
         need(cid in doc["claims"] and isinstance(per, dict), f"[runs] {cid} is not one of the study's claims")

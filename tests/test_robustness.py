@@ -297,3 +297,32 @@ def test_the_committed_report_states_each_cells_limit_and_the_margins_caveat():
         assert ("budget: " in limit) == (cell["limit"] == "budget"), (r[0], limit)
         assert ("no count reaches the power" in limit) == (cell["limit"] == "base"), (r[0], limit)
     assert "## What this rule cannot tell" in text and "7 of the unchanged intervals hold the whole loss" in text
+
+
+def _top(t: str, line: str) -> str:
+    """A key added at the top level of a study's TOML (before its first table)."""
+    return t.replace('physics = "mujoco-native"', f'physics = "mujoco-native"\n{line}', 1)
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda t: t.replace('physics = "mujoco-native"', "", 1), "physics is missing"),
+        (lambda t: t.replace('physics = "mujoco-native"', 'physics = "bullet"', 1), "physics must be mujoco or"),
+        (lambda t: t.replace('physics = "mujoco-native"', 'physics = "equations"', 1), "physics must be mujoco or"),
+        (lambda t: _top(t.replace("[variants]", "[old_variants]"), 'variants = ["rk4"]'), "variants must be a table"),
+        (lambda t: t.replace("mountaincar = [", "mountaincar = 3 #[", 1), "[variants] must map each task to an array"),
+        (lambda t: _top(t.replace("[test]", "[old_test]"), "test = 3"), "test must be a table"),
+        (lambda t: t.replace("n_boot = 2000", "n_boot = 2000.5", 1), "[test] n_boot must be a whole number"),
+        (lambda t: t.replace("power = 0.8 ", "power = 0 ", 1), "[test] power must be a number in [0, 1], got 0"),
+    ],
+)
+def test_a_study_plans_values_are_checked_before_any_run(tmp_path, edit, message):
+    """robustness.toml's physics, variants, [test] and their types and ranges: each a one-line
+    ValueError naming the value (they were tracebacks, and power = 0 was taken)."""
+    bad = tmp_path / "robustness.toml"
+    bad.write_text(edit(rob.PLAN.read_text()))
+    (tmp_path / "plan.toml").write_bytes((rob.PLAN.parent / "plan.toml").read_bytes())
+    with pytest.raises(ValueError) as e:
+        rob.load(bad)
+    assert message in str(e.value) and "\n" not in str(e.value), str(e.value)
