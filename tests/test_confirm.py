@@ -287,7 +287,8 @@ def test_confirm_quick_resume_refusals_and_ledger(tmp_path):
     assert p.returncode == 2 and "--resume it or --force" in p.stderr
     runs = json.loads((out / "session.json").read_text())["runs"]
     p = _confirm(tmp_path, "--quick", "--out", str(out), "--ledger", str(ledger), "--resume")
-    assert p.returncode == 0 and (out / "REPRODUCTION.md").read_text().count(f"{runs} runs") == 1, p.stderr[-500:]
+    text = (out / "REPRODUCTION.md").read_text()
+    assert p.returncode == 0 and text.count(f"Runs: {runs} in the journal") == 1, p.stderr[-500:]
     assert len(list(csv.DictReader(open(ledger)))) == 1  # a report regenerated from a finished journal adds none
     p = _confirm(tmp_path, "--quick", "--out", str(out), "--ledger", str(ledger), "--force")
     assert p.returncode == 0 and len(list(csv.DictReader(open(ledger)))) == 2  # every run appends its row
@@ -532,7 +533,13 @@ def test_an_interrupted_campaign_resumed_from_its_committed_files_is_bit_identic
     parts = json.loads((fresh / "session.json").read_text())["parts"]
     total = json.loads((whole / "session.json").read_text())["runs"]
     assert [x["ended"] for x in parts] == ["interrupted", "finished"] and sum(x["runs_made"] for x in parts) == total
-    assert "2 part(s) of the campaign (1 interrupted and resumed)" in (fresh / "REPRODUCTION.md").read_text()
+    assert parts[1]["resumed"] == kept and parts[1]["commit"]  # the second part took the cut part's runs
+    text = (fresh / "REPRODUCTION.md").read_text()
+    assert f"Runs: {total} in the journal" in text and "over 2 part(s) on record" in text
+    assert (
+        f"| interrupted | {parts[0]['runs_made']} | 0 |" in text
+        and f"| finished | {parts[1]['runs_made']} | {kept} |" in text
+    )
 
 
 def test_findings_write_on_a_full_disk_leaves_each_page_whole(tmp_path, monkeypatch, capsys):
