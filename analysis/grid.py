@@ -148,6 +148,32 @@ def digests(every: int = 1, progress=None) -> dict[str, str]:
     return out
 
 
+def read_grid(path: Path) -> dict[str, str]:
+    """The committed digests: a JSON object of this grid's cell ids (``run:...``, ``trajectory:...``)
+    to sha256 hex digests; ValueError naming the file for anything else (missing, garbage, another
+    shape, another grid's ids)."""
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        raise ValueError(f"{path} cannot be read as digests ({getattr(e, 'strerror', None) or e})") from None
+    hexdigest = set("0123456789abcdef")
+    ok = (
+        isinstance(doc, dict)
+        and doc
+        and all(
+            isinstance(k, str)
+            and k.startswith(("run:", "trajectory:"))
+            and isinstance(v, str)
+            and len(v) == 64
+            and set(v) <= hexdigest
+            for k, v in doc.items()
+        )
+    )
+    if not ok:
+        raise ValueError(f"{path} is not a grid of digests (cell id -> sha256), as --write writes it")
+    return doc
+
+
 def compare(found: dict, committed: dict) -> list[str]:
     """The ids whose digest differs from the committed one, or that the file lacks."""
     return [k for k, v in found.items() if committed.get(k) != v]
@@ -162,6 +188,13 @@ def main(argv=None) -> int:
     if args.cells < 1 or (args.write and args.cells != 1):
         print("analysis.grid: error: --cells must be >= 1, and --write takes every cell", file=sys.stderr)
         return 2
+    committed = None
+    if not args.write:  # the file is read before any cell runs: a bad one costs no minutes
+        try:
+            committed = read_grid(args.grid)
+        except ValueError as e:
+            print(f"analysis.grid: error: {e}", file=sys.stderr)
+            return 2
     found = digests(args.cells, progress=lambda ident: print(ident, file=sys.stderr, flush=True))
     if args.write:
         from analysis.common import atomic
@@ -169,11 +202,6 @@ def main(argv=None) -> int:
         atomic(args.grid, json.dumps(found, indent=1, sort_keys=True) + "\n")
         print(f"wrote {len(found)} digests to {args.grid}")
         return 0
-    try:
-        committed = json.loads(args.grid.read_text())
-    except (OSError, ValueError) as e:
-        print(f"analysis.grid: error: {args.grid} cannot be read as digests ({e})", file=sys.stderr)
-        return 2
     bad = compare(found, committed)
     print(f"{len(found) - len(bad)} of {len(found)} cells bit-identical to {args.grid.name}")
     for k in bad:
