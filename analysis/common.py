@@ -290,7 +290,11 @@ def check_session(args, prog: str) -> bool:
 
 
 def check_executor(args, prog: str) -> bool:
-    """Whether --executor can run here (Ray installed for ray), else one line on stderr."""
+    """Whether --executor can run here (Ray installed for ray; --ray-address only with it), else
+    one line on stderr."""
+    if getattr(args, "ray_address", None) and args.executor != "ray":
+        print(f"{prog}: error: --ray-address goes with --executor ray", file=sys.stderr)
+        return False
     if args.executor == "ray":
         try:
             import ray  # noqa: F401

@@ -845,6 +845,9 @@ def _main(argv) -> int:
     except ValueError as e:
         print(f"{prog}: error: {e}", file=sys.stderr)
         return 2
+    if args.design and args.quick:
+        print(f"{prog}: error: --design and --quick are two modes: run them one at a time", file=sys.stderr)
+        return 2
     mode = "design" if args.design else "quick" if args.quick else "study"
     args.out = args.out or {"design": Path("robustness-design"), "quick": Path("robustness-quick")}.get(mode, OUT)
     if args.workers < 1:

@@ -341,3 +341,25 @@ def test_physics_delta_refuses_what_is_not_a_pair_of_the_plans_runs(tmp_path, ca
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and message in err[0], err
     assert not (out.is_dir() and any(out.iterdir()))
+
+
+@pytest.mark.parametrize(
+    "module, args, message",
+    [
+        ("analysis.robustness", ["--design", "--quick"], "--design and --quick are two modes"),
+        ("analysis.robustness", ["--quick", "--ray-address", "127.0.0.1:1"], "--ray-address goes with --executor ray"),
+        ("analysis.confirm", ["--quick", "--ray-address", "127.0.0.1:1"], "--ray-address goes with --executor ray"),
+        ("analysis.bench", ["--vector", "--mujoco"], "--vector and --mujoco are two modes"),
+    ],
+)
+def test_options_that_cannot_go_together_are_refused_before_anything_runs(tmp_path, capsys, module, args, message):
+    """They were taken silently: --design won over --quick, one bench mode ran, --ray-address was
+    ignored on local processes."""
+    import importlib
+
+    main = importlib.import_module(module if module != "analysis.bench" else "analysis.bench.__main__").main
+    out = [] if module == "analysis.bench" else ["--out", str(tmp_path / "out")]
+    assert main(args + out) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert not (tmp_path / "out").exists()

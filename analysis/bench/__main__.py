@@ -557,7 +557,14 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if not (args.seconds > 0 and math.isfinite(args.seconds)):
         ap.error(f"--seconds must be a positive number, got {args.seconds}")
-    mode = next((m for m in ("live", "vector", "mujoco", "rows") if getattr(args, m)), "loops")
+    asked = [m for m in ("live", "vector", "mujoco", "rows") if getattr(args, m)]
+    if len(asked) > 1:  # one mode a run: two would silently run one of them
+        print(
+            f"analysis.bench: error: --{asked[0]} and --{asked[1]} are two modes: run them one at a time",
+            file=sys.stderr,
+        )
+        return 2
+    mode = asked[0] if asked else "loops"
     if args.write is None:
         measure(args)
         return 0
