@@ -191,6 +191,18 @@ def read_summary(out: Path, who: str | None = None) -> dict:
         raise BadResults(f"{who}: summary.json holds {type(doc).__name__}, not a run's summary")
     if not {"task", "config", "runs", "seed"} <= set(doc):
         raise BadResults(f"{who}: summary.json holds no run's summary (task, config, runs, seed)")
+    for name, ok, what in (  # a hand-edited summary: its values' types, named
+        ("task", isinstance(doc["task"], str), "a task's name"),
+        (
+            "config",
+            isinstance(doc["config"], dict) and all(isinstance(m, str) for m in doc["config"]),
+            "a table of methods",
+        ),
+        ("runs", type(doc["runs"]) is int and doc["runs"] >= 1, "a whole number of runs >= 1"),
+        ("seed", type(doc["seed"]) is int and doc["seed"] >= 0, "a whole number >= 0"),
+    ):
+        if not ok:
+            raise BadResults(f"{who}: summary.json's {name} must be {what}, got {doc[name]!r}")
     return doc
 
 
@@ -302,7 +314,11 @@ def load(folder):
         raise BadResults(f"{who}: runs.csv is missing or empty")
     from bqlmj import tasks
 
-    columns = result_columns(tasks.get(doc["task"]))  # the folder's task, named in its summary: resolved here
+    try:
+        spec = tasks.get(doc["task"])  # the folder's task, named in its summary: resolved here
+    except ValueError:
+        raise BadResults(f"{who}: summary.json names the task {doc['task']!r}, which is not one of bqlmj's") from None
+    columns = result_columns(spec)
     head = path.read_text(errors="replace").split("\n", 1)[0].split(",")
     old = head == columns[len(LABELS) :]  # written before the labels were columns: from summary.json
     methods = {m: i for i, m in enumerate(doc["config"])}

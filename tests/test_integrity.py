@@ -434,3 +434,28 @@ def test_a_pool_worker_dies_with_its_parent_while_it_is_still_importing(tmp_path
     assert len(workers) == 2
     left = wait_gone(workers, 0.5)
     assert not left, f"still running 0.5 s after their parent's kill -9: {left}"
+
+
+@pytest.mark.parametrize(
+    "key, value, fragment",
+    [
+        ("runs", "3", "summary.json's runs must be a whole number"),
+        ("runs", None, "summary.json's runs must be a whole number"),
+        ("config", 5, "summary.json's config must be a table of methods"),
+        ("task", ["cliffwalk"], "summary.json's task must be a task's name"),
+        ("task", "pendulum", "names the task 'pendulum', which is not one of bqlmj's"),
+        ("seed", True, "summary.json's seed must be a whole number"),
+    ],
+)
+def test_load_names_the_file_and_the_value_of_a_hand_edited_summary(finished, key, value, fragment):
+    """load() on a summary.json whose runs is a string or null, config an int, task a list or
+    unknown raised TypeError or ValueError naming no file; now BadResults (a ValueError) in one
+    line naming the folder and the value."""
+    pytest.importorskip("pandas")
+    from bqlmj.results import BadResults, load
+
+    doc = json.loads((finished / "summary.json").read_text())
+    (finished / "summary.json").write_text(json.dumps({**doc, key: value}))
+    with pytest.raises(BadResults) as e:
+        load(finished)
+    assert fragment in str(e.value) and str(finished) in str(e.value) and "\n" not in str(e.value), str(e.value)
