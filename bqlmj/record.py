@@ -457,7 +457,8 @@ def check_recording(path) -> list[str]:
     reader (a file saved by a stopped viewer, without a footer, reads too): every batch of boxes,
     points, lines, arrows and shapes with a per-instance component longer than its primary one
     (``PRIMARY``: Rerun draws that many and drops the rest; 60 box centres with one size is one box),
-    and every view of the blueprint whose origin holds no data. Empty: nothing found."""
+    and every view of the blueprint whose origin holds no data, and a file with no data at all (a
+    header, an empty recording). Empty: nothing found."""
     import warnings
 
     from rerun.chunk import RrdReader
@@ -490,4 +491,6 @@ def check_recording(path) -> list[str]:
                     o = "/" + (origin[0] if origin else "").lstrip("/")
                     if not any(e == o or e.startswith(o.rstrip("/") + "/") for e in entities):
                         problems.append(f"the blueprint's view of {o} shows no data")
+    if not {e for e in entities if not e.startswith("/__")}:  # /__properties and the like: Rerun's own
+        problems.insert(0, f"{path} holds no recorded data (no entity of its own in any recording)")
     return problems

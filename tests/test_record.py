@@ -806,3 +806,25 @@ def test_a_stop_during_the_viewers_wait_leaves_no_temporary_file(tmp_path, how):
         from bqlmj.record import readable
 
         assert readable(out / "episodes.rrd")
+
+
+def test_check_recording_finds_a_file_without_data(tmp_path):
+    """A 16-byte header-only .rrd (and a recording with nothing logged) passed as having no
+    problem: a viewer shows nothing there."""
+    import rerun as rr
+
+    rec = rr.RecordingStream("check", recording_id="empty")
+    rec.save(str(tmp_path / "empty.rrd"))
+    rec.flush()
+    rec.disconnect()
+    whole = tmp_path / "with-data.rrd"
+    rec = rr.RecordingStream("check", recording_id="data")
+    rec.save(str(whole))
+    rec.log("x", rr.Points2D([[0, 0]]), static=True)
+    rec.flush()
+    rec.disconnect()
+    (tmp_path / "header.rrd").write_bytes(whole.read_bytes()[:16])
+    assert check_recording(whole) == []
+    for name in ("empty.rrd", "header.rrd"):
+        problems = check_recording(tmp_path / name)
+        assert len(problems) == 1 and "holds no recorded data" in problems[0], (name, problems)
