@@ -341,14 +341,59 @@ def load(folder):
 
 def load_curves(folder):
     """A results folder's learning curves (curves.csv) as a pandas DataFrame: method, run,
-    episode (from 0) and its steps, sorted by method, run and episode."""
+    episode (from 0) and its steps, sorted by method, run and episode. Checked against the folder's
+    summary.json and runs.csv first: BadResults (one line, naming the file and its first bad line)
+    for a cut or malformed file, a method or run the folder has no row of, steps that are not
+    whole numbers >= 0, and a run whose episodes are not 0, 1, 2, ... once each (two files mixed)."""
     try:
         import pandas as pd
     except ImportError:
         raise ImportError("bqlmj.results.load_curves needs pandas: pip install pandas") from None
-    frame = pd.read_csv(
-        Path(folder) / CURVES, dtype={"method": str, "run": "int64", "episode": "int64", "steps": "int64"}
-    )
+    folder = Path(folder)
+    who = f"bqlmj.results.load_curves({str(folder)!r})"
+    runs = load(folder)  # the folder's own checks, and the runs the curves must belong to
+    path = folder / CURVES
+    if not path.is_file():
+        raise BadResults(f"{who}: {CURVES} is missing")
+    raw = path.read_bytes()
+    columns = ["method", "run", "episode", "steps"]
+    head = raw.split(b"\n", 1)[0].decode(errors="replace")
+    if head.split(",") != columns:
+        raise BadResults(f"{path}: line 1: columns {head[:80]!r}, expected {','.join(columns)!r}")
+    if not raw.endswith(b"\n"):
+        lines = raw.count(b"\n") + 1
+        raise BadResults(f"{path}: the last line is cut off (line {lines})")
+    widths = [line.count(b",") + 1 for line in raw.split(b"\n")[:-1]]  # no field holds a comma
+    wide = next((i for i, n in enumerate(widths) if n != len(columns)), None)
+    if wide is not None:
+        raise BadResults(f"{path}: line {wide + 1}: {widths[wide]} fields, expected {len(columns)}")
+    try:
+        frame = pd.read_csv(path, dtype=str, keep_default_na=False, encoding="utf-8")
+    except (ValueError, pd.errors.ParserError) as e:  # bytes that are no text
+        raise BadResults(f"{path}: {str(e).splitlines()[0]}") from None
+    numbers = {c: pd.to_numeric(frame[c], errors="coerce") for c in ("run", "episode", "steps")}
+    for c, v in numbers.items():
+        bad = v.isna() | (v < 0) | (v != v.round())
+        if bad.any():
+            i = int(bad.to_numpy().nonzero()[0][0])
+            raise BadResults(f"{path}: line {i + 2}: {c} {frame[c].iloc[i]!r} is not a whole number >= 0")
+    frame = frame.assign(**{c: v.astype("int64") for c, v in numbers.items()})
+    own = set(zip(runs["method"], runs["run"]))
+    foreign = ~pd.Series([k in own for k in zip(frame["method"], frame["run"])], dtype=bool)
+    if foreign.any():
+        i = int(foreign.to_numpy().nonzero()[0][0])
+        raise BadResults(
+            f"{path}: line {i + 2}: method {frame['method'].iloc[i]!r} run {frame['run'].iloc[i]} "
+            "has no row in runs.csv"
+        )
+    expected = frame.groupby(["method", "run"], sort=False).cumcount()
+    out_of_order = frame["episode"].to_numpy() != expected.to_numpy()
+    if out_of_order.any():
+        i = int(out_of_order.nonzero()[0][0])
+        raise BadResults(
+            f"{path}: line {i + 2}: episode {frame['episode'].iloc[i]} of {frame['method'].iloc[i]} run "
+            f"{frame['run'].iloc[i]}, expected {int(expected.iloc[i])}: a run's episodes are 0, 1, 2, ... once each"
+        )
     return frame.sort_values(["method", "run", "episode"], kind="stable", ignore_index=True)
 
 

@@ -459,3 +459,42 @@ def test_load_names_the_file_and_the_value_of_a_hand_edited_summary(finished, ke
     with pytest.raises(BadResults) as e:
         load(finished)
     assert fragment in str(e.value) and str(finished) in str(e.value) and "\n" not in str(e.value), str(e.value)
+
+
+def _curves(out, edit):
+    lines = (out / "curves.csv").read_bytes().splitlines(keepends=True)
+    (out / "curves.csv").write_bytes(b"".join(edit(lines)))
+
+
+CURVE_DAMAGE = {
+    "a number cut in the last line": (lambda ls: ls[:-1] + [ls[-1][:-3]], "the last line is cut off"),
+    "two files mixed": (lambda ls: ls + ls[1:], "a run's episodes are 0, 1, 2, ... once each"),
+    "negative steps": (lambda ls: ls[:1] + [b"q,0,0,-5\n"] + ls[2:], "steps '-5' is not a whole number >= 0"),
+    "float steps": (lambda ls: ls[:1] + [b"q,0,0,5.5\n"] + ls[2:], "steps '5.5' is not a whole number >= 0"),
+    "a run out of range": (lambda ls: ls + [b"q,7,0,3\n"], "method 'q' run 7 has no row in runs.csv"),
+    "a method not in runs.csv": (lambda ls: ls + [b"esl,0,0,3\n"], "method 'esl' run 0 has no row in runs.csv"),
+    "empty": (lambda ls: [], "line 1: columns ''"),
+    "garbage": (lambda ls: [b"garbage\n"], "line 1: columns 'garbage'"),
+    "binary": (lambda ls: [b"\x00\xff\xfe\x01\n"], "line 1: columns"),
+    "a wrong header": (lambda ls: [b"method,run,steps\n"] + ls[1:], "line 1: columns 'method,run,steps'"),
+    "an extra column": (lambda ls: ls[:1] + [ls[1].rstrip(b"\n") + b",9\n"] + ls[2:], "line 2: 5 fields, expected 4"),
+}
+
+
+@pytest.mark.parametrize("name", list(CURVE_DAMAGE))
+def test_load_curves_checks_the_file_against_the_folder(finished, name):
+    """load_curves validated nothing: a cut number, two files mixed, negative steps, runs or methods
+    the folder has no row of returned frames, silently wrong; empty, garbage, binary, wrong-header
+    or extra-column files raised pandas' errors naming no file. Now BadResults, one line, naming
+    curves.csv (and its line)."""
+    pytest.importorskip("pandas")
+    from bqlmj.results import BadResults, load_curves
+
+    whole = load_curves(finished)
+    assert len(whole) > 0 and (whole.groupby(["method", "run"]).episode.diff().dropna() == 1).all()
+    edit, fragment = CURVE_DAMAGE[name]
+    _curves(finished, edit)
+    with pytest.raises(BadResults) as e:
+        load_curves(finished)
+    message = str(e.value)
+    assert fragment in message and "curves.csv" in message and "\n" not in message, message
