@@ -523,6 +523,11 @@ def change_intervals(e0: float, e1: float, sd0: float, sd1: float, sd: float, z:
     )
 
 
+def change_fields(delta, sd, sd0, sd1, ci0, ci1, ci) -> dict:
+    """The fields every change rule reports of a cell, by the names its readers take."""
+    return {"delta": delta, "sd": sd, "sd_base": sd0, "sd_changed": sd1, "base_ci": ci0, "changed_ci": ci1, "ci": ci}
+
+
 def change_verdict(ci_base, ci_changed, ci_delta, margin: float) -> str:
     """The verdict of a claim's change (``analysis/robustness.toml``), from the intervals of e on
     the base, of e on the changed physics, and of Delta e, in this order:
@@ -615,13 +620,7 @@ def change_effect(
     delta, ci0, ci1, ci = change_intervals(e0, e1, sd0, sd1, sd, z)
     return {
         **out,
-        "delta": delta,
-        "sd": sd,
-        "sd_base": sd0,
-        "sd_changed": sd1,
-        "base_ci": ci0,
-        "changed_ci": ci1,
-        "ci": ci,
+        **change_fields(delta, sd, sd0, sd1, ci0, ci1, ci),
         "power": change_power(e0, sd, z),
         "mde": change_mde(sd, z, target),
         "bound": None,
@@ -775,13 +774,7 @@ def relative_change(
         **out,
         "e_base": e0,
         "e_changed": e1,
-        "delta": delta,
-        "sd": sd,
-        "sd_base": sd0,
-        "sd_changed": sd1,
-        "base_ci": ci0,
-        "changed_ci": ci1,
-        "ci": ci,
+        **change_fields(delta, sd, sd0, sd1, ci0, ci1, ci),
         "holds": bool(ci1[0] > 0),
         "power_kept": kept,
         "power_lost": lost,
