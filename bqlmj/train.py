@@ -111,6 +111,9 @@ def build_parser(task: str | None = None, chosen: dict | None = None) -> argpars
         return " ".join(ms) if ms else "all"
 
     ap = _Parser(prog="python -m bqlmj.train", description=__doc__.split("\n\n")[0])
+    from bqlmj import __version__
+
+    ap.add_argument("--version", action="version", version=f"bqlmj {__version__}")
     ap.add_argument("task", choices=tasks.names(), help="the paper's task")
     ap.add_argument(
         "--method",

@@ -273,3 +273,30 @@ def test_reset_from_given_state_and_info():
 def test_reset_rejects_invalid_state(env_id, bad):
     with pytest.raises(ValueError, match="state|start"):
         gym.make(env_id).reset(options={"state": bad})
+
+
+@pytest.mark.filterwarnings("ignore:.*precision lowered by casting to float32")  # DtypeObservation's own
+@pytest.mark.parametrize("physics", ["equations", "mujoco", "mujoco-native"])
+def test_the_cartpoles_unbounded_velocities_are_infinite_as_in_gymnasiums_cartpole(physics):
+    """The bounds were +-finfo(float64).max: observation_space.sample() raised OverflowError (single
+    and vector) and DtypeObservation(env, float32) refused the env. Gymnasium's CartPole-v1 bounds
+    its velocities by inf; so does bqlmj's, and both then sample and wrap."""
+    import gymnasium as gym
+    from gymnasium.wrappers import DtypeObservation
+
+    ours, theirs = gym.make("bqlmj/CartPole-v0", physics=physics), gym.make("CartPole-v1")
+    assert np.isinf(ours.observation_space.high[[1, 3]]).all() and np.isinf(theirs.observation_space.high[[1, 3]]).all()
+    assert ours.observation_space.contains(ours.observation_space.sample())
+    obs, _ = DtypeObservation(ours, np.float32).reset(seed=0)
+    assert obs.dtype == np.float32 and np.isfinite(obs).all()
+    vec = gym.make_vec("bqlmj/CartPole-v0", num_envs=3, vectorization_mode="vector_entry_point", physics=physics)
+    assert vec.observation_space.sample().shape == (3, 4)
+
+
+def test_train_has_a_version_as_the_console_script_does(capsys):
+    from bqlmj import __version__
+    from bqlmj.train import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and capsys.readouterr().out.strip() == f"bqlmj {__version__}"

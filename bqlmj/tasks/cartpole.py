@@ -332,8 +332,9 @@ class CartPoleEnv(PhysicsEnv):
             raise ValueError(
                 f"integrator must be one of {', '.join(INTEGRATORS)} (mujoco-native: semi-implicit), got {integrator!r}"
             )
-        big = np.finfo(np.float64).max  # as Gymnasium: twice the failure bounds, velocities unbounded
-        high = np.array([2 * params.x_limit, big, 2 * params.theta_limit, big])
+        # As Gymnasium's CartPole: twice the failure bounds, velocities unbounded (inf, so that sample()
+        # and DtypeObservation(float32) work; finfo(float64).max overflowed both)
+        high = np.array([2 * params.x_limit, np.inf, 2 * params.theta_limit, np.inf])
         super().__init__(
             physics,
             params,
