@@ -277,6 +277,7 @@ def test_a_report_section_run_as_a_module_says_where_it_runs(module, monkeypatch
     import runpy
 
     for argv, code in (([module, "--help"], 0), ([module], 2)):
+        monkeypatch.delitem(sys.modules, module, raising=False)  # run fresh, as python -m does (no runpy warning)
         monkeypatch.setattr(sys, "argv", argv)
         with pytest.raises(SystemExit) as e:
             runpy.run_module(module, run_name="__main__")
