@@ -209,6 +209,8 @@ def test_cliff_shortest_paths():
 IDS = ["bqlmj/CartPole-v0", "bqlmj/MountainCar-v0", "bqlmj/CliffWalk-v0"]
 
 
+@pytest.mark.filterwarnings("ignore:.*Box observation space (minimum|maximum) value is")  # infinite bounds:
+# Gymnasium's own CartPole-v1 draws the same two from check_env
 @pytest.mark.parametrize("env_id", IDS)
 def test_check_env(env_id):
     check_env(gym.make(env_id).unwrapped, skip_render_check=True)
