@@ -493,6 +493,15 @@ def atomic(path: Path, text: str) -> None:
     atomic_write(path, text)
 
 
+def shown(path: Path) -> str:
+    """A path as a committed page names it: relative to the clone where it lies inside it (no
+    machine's absolute path), else as given."""
+    try:
+        return Path(path).resolve().relative_to(Path(__file__).resolve().parent.parent).as_posix()
+    except ValueError:
+        return str(path)
+
+
 def section_only(name: str, doc: str) -> int:
     """What ``python -m analysis.<name>`` does for a module that is a section of another tool's
     report: ``--help`` shows its docstring; anything else says where it runs, in one line (exit 2)."""

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.common import Context, Store, atomic, fmt, write_csv, flat_row
+from analysis.common import Context, Store, atomic, flat_row, fmt, shown, write_csv
 from analysis.plan import PLAN
 from analysis.plan import load as load_plan
 from analysis.stats.confirmatory import CHANGE_VERDICTS_V4, delta_effect, relative_change, z_of
@@ -128,15 +128,6 @@ def report(rows: list[dict], plan, eq_dir: Path, mj_dir: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _shown(folder: Path) -> Path:
-    """A folder as the report names it: relative to the clone where it lies inside it (no machine's
-    absolute path in a committed page)."""
-    try:
-        return folder.resolve().relative_to(REPORT.parent.parent)
-    except ValueError:
-        return folder
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m analysis.physics_delta", description=__doc__.split("\n\n")[0])
     ap.add_argument("equations", nargs="?", type=Path, default=EQUATIONS, help="the equations' run (%(default)s)")
@@ -164,11 +155,11 @@ def main(argv=None) -> int:
     try:
         out.mkdir(parents=True, exist_ok=True)
         write_csv(out / "physics_delta.csv", [flat_row(r) for r in rows])
-        atomic(out / "physics_delta.md", report(rows, plan, _shown(args.equations), _shown(args.mujoco)))
+        atomic(out / "physics_delta.md", report(rows, plan, shown(args.equations), shown(args.mujoco)))
     except OSError as e:  # --out at a file, a read-only folder, a full disk
         print(f"analysis.physics_delta: error: {e.filename or out}: {e.strerror or e}", file=sys.stderr)
         return 2 if (e.filename and Path(e.filename).exists() and not Path(e.filename).is_dir()) else 1
-    print(f"physics compared: {_shown(out / 'physics_delta.md')}")
+    print(f"physics compared: {shown(out / 'physics_delta.md')}")
     return 0
 
 

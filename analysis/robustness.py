@@ -47,6 +47,7 @@ from analysis.common import (
     flat_row,
     fmt,
     open_store,
+    shown,
     write_csv,
 )
 from analysis.plan import Claim, Plan, frozen_in
@@ -585,14 +586,6 @@ def csv_row(r: dict) -> dict:
     n = r["n"]
     rest = {k: v for k, v in r.items() if k != "n"}
     return flat_row({"id": r["id"], "variant": r["variant"], "base_runs": n[:2], "variant_runs": n[2:], **rest})
-
-
-def shown(folder: Path) -> str:
-    """A folder as a page names it: relative to the clone where it lies inside it."""
-    try:
-        return folder.resolve().relative_to(HERE.parent.resolve()).as_posix()
-    except ValueError:
-        return str(folder)
 
 
 def preset_sha256(name: str) -> str:
