@@ -368,7 +368,7 @@ def load_curves(folder):
     if wide is not None:
         raise BadResults(f"{path}: line {wide + 1}: {widths[wide]} fields, expected {len(columns)}")
     try:
-        frame = pd.read_csv(path, dtype=str, keep_default_na=False, encoding="utf-8")
+        frame = pd.read_csv(io.BytesIO(raw), dtype=str, keep_default_na=False, encoding="utf-8")  # read once
     except (ValueError, pd.errors.ParserError) as e:  # bytes that are no text
         raise BadResults(f"{path}: {str(e).splitlines()[0]}") from None
     numbers = {c: pd.to_numeric(frame[c], errors="coerce") for c in ("run", "episode", "steps")}
