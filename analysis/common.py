@@ -117,7 +117,7 @@ class Store:
                 self.results[key(_cell(entry["cell"]), entry["run"])] = row
             except (KeyError, TypeError, ValueError):
                 raise ValueError(f"{self.journal}: line {i + 1} is not a run's entry (cell, run, row)") from None
-            if "seed" in row and self.ctx.seed is not None and row["seed"] != self.ctx.seed:
+            if "seed" in row and row["seed"] != self.ctx.seed:
                 raise ValueError(
                     f"{self.journal}: line {i + 1} is a run of seed {row['seed']}, not this session's "
                     f"{self.ctx.seed}: another plan's runs"
