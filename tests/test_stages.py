@@ -1,6 +1,8 @@
 """MuJoCo's steps by the stages a model needs (bqlmj.mujoco_backend.plan_for), against MuJoCo's
 whole mj_step and mj_forward, bit for bit; and the models that must take the whole call."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from numba import njit
@@ -28,14 +30,15 @@ def combos():
     return out
 
 
-def twins(task, physics, variant):
+def twins(task, physics, variant, model_file=None):
     """Two backends of the same physics on their own model and data (and the same noise stream):
     the first with the plan it loads with, the second with MuJoCo's whole call."""
     spec = tasks.get(task)
-    b, c = (
-        tasks.backend(spec, physics, spec.physics.params(), integrator="explicit", variant=variant).for_run(SEED, 0)
-        for _ in range(2)
-    )
+
+    def make():
+        return tasks.backend(spec, physics, spec.physics.params(), model_file, "explicit", variant).for_run(SEED, 0)
+
+    b, c = make(), make()
     model, data = c.model_data
     c.p = c.p._replace(plan=stages._plan(model, data, physics, stages=False))
     return b, c
@@ -60,9 +63,9 @@ def _diverge(step, sense, reset, p_a, p_b, s_a, s_b, actions, rng):
     return -1
 
 
-def diverge_at(task, physics, variant, steps):
+def diverge_at(task, physics, variant, steps, model_file=None):
     spec = tasks.get(task)
-    b, c = twins(task, physics, variant)
+    b, c = twins(task, physics, variant, model_file)
     t = spec.physics.compiled()  # the task's reset (its equations)
     rng = np.random.default_rng(SEED)
     s_a = np.zeros(len(spec.physics.state_names))
@@ -97,29 +100,33 @@ def _calls(b):
 
 
 STAGES = [n for n, _ in stages.STAGES]
+LIMITED = STAGES[:4] + ["mj_makeConstraint"] + STAGES[4:] + ["mj_fwdConstraint"]  # friction loss, joint limits
 
 
 @pytest.mark.parametrize(
-    "task,physics,variant,calls,euler",
+    "task,physics,variant,calls,then",
     [
-        ("cartpole", "mujoco", "", STAGES, False),
-        ("cartpole", "mujoco-native", "", STAGES, True),  # Euler by hand: slide and hinge, no damping
-        ("mountaincar", "mujoco-native", "", STAGES, True),
-        ("cartpole", "mujoco-native", "force-noise-2", STAGES, True),
-        ("cartpole", "mujoco-native", "substeps-10", STAGES, True),
-        ("mountaincar", "mujoco-native", "rolling-0.001", STAGES + ["mj_fwdConstraint", "mj_Euler"], False),
-        ("mountaincar", "mujoco", "rolling-0.001", STAGES, False),  # damping is a passive force there
-        ("cartpole", "mujoco-native", "friction", ["mj_step"], False),  # friction loss is a constraint
-        ("cartpole", "mujoco", "friction", ["mj_forward"], False),
-        ("cartpole", "mujoco-native", "rk4", ["mj_step"], False),
+        ("cartpole", "mujoco", "", STAGES, ""),
+        ("cartpole", "mujoco-native", "", STAGES, "euler"),  # Euler by hand: slide and hinge, no damping
+        ("mountaincar", "mujoco-native", "", STAGES, "euler"),
+        ("cartpole", "mujoco-native", "force-noise-2", STAGES, "euler"),
+        ("cartpole", "mujoco-native", "substeps-10", STAGES, "euler"),
+        ("mountaincar", "mujoco-native", "rolling-0.001", STAGES + ["mj_fwdConstraint", "mj_Euler"], ""),
+        ("mountaincar", "mujoco", "rolling-0.001", STAGES, ""),  # damping is a passive force there
+        ("cartpole", "mujoco-native", "friction", LIMITED + ["mj_Euler"], ""),  # friction loss is a constraint
+        ("cartpole", "mujoco", "friction", LIMITED, ""),
+        ("cartpole", "mujoco-native", "rk4", STAGES, "rk4"),  # mj_RungeKutta by hand: four passes
     ],
 )
-def test_each_model_gets_the_calls_its_step_needs(task, physics, variant, calls, euler):
+def test_each_model_gets_the_calls_its_step_needs(task, physics, variant, calls, then):
     spec = tasks.get(task)
     b = tasks.backend(spec, physics, spec.physics.params(), integrator="explicit", variant=variant)
-    assert _calls(b) == calls and b.p.plan.euler == euler
+    plan = b.p.plan
+    assert _calls(b) == calls and (plan.euler, plan.rk4) == (then == "euler", then == "rk4")
+    assert plan.smooth == ("mj_fwdConstraint" not in calls)
 
 
+EQUALITY = "<equality><joint joint1='hinge' joint2='slider'/></equality></mujoco>"
 SENSOR = "<sensor><jointpos name='angle' joint='hinge'/></sensor></mujoco>"
 
 
@@ -128,13 +135,7 @@ SENSOR = "<sensor><jointpos name='angle' joint='hinge'/></sensor></mujoco>"
     [
         (lambda x: x.replace("</mujoco>", SENSOR), "sensors"),
         (lambda x: x.replace('<flag contact="disable"/>', "").replace('contype="0" conaffinity="0"', ""), "contacts"),
-        (
-            lambda x: x.replace(
-                '<joint name="hinge" type="hinge" axis="0 1 0"/>',
-                '<joint name="hinge" type="hinge" axis="0 1 0" limited="true" range="-1 1"/>',
-            ),
-            "joint limits",
-        ),
+        (lambda x: x.replace("</mujoco>", EQUALITY), "equality constraints"),
     ],
 )
 @pytest.mark.parametrize("physics,whole", [("mujoco-native", "mj_step"), ("mujoco", "mj_forward")])
@@ -169,3 +170,52 @@ def test_mujocos_timer_callback_is_off_while_bqlmj_steps():
     spec = tasks.get("mountaincar")
     tasks.backend(spec, "mujoco-native", spec.physics.params())
     assert ctypes.c_void_p.in_dll(capi._LIB, "mjcb_time").value is None
+
+
+def edited(tmp_path, name, old, new):
+    """models/cartpole.xml with ``old`` replaced by ``new``, written to ``tmp_path``."""
+    text = model_path("cartpole.xml").read_text()
+    assert old in text
+    path = tmp_path / name
+    path.write_text(text.replace(old, new))
+    return str(path)
+
+
+HINGE = '<joint name="hinge" type="hinge" axis="0 1 0"/>'
+
+
+@pytest.mark.parametrize("physics", ["mujoco", "mujoco-native"])
+def test_a_joint_limit_is_a_constraint_the_stage_plan_solves_bit_for_bit(tmp_path, physics):
+    """A pole stopped at 0.1 rad (inside the task's 12 degrees, so the limit binds on most trials)."""
+    path = edited(tmp_path, "limited.xml", HINGE, HINGE.replace("/>", ' limited="true" range="-0.1 0.1"/>'))
+    at, b = diverge_at("cartpole", physics, "", 100_000, path)
+    assert _calls(b) == LIMITED + (["mj_Euler"] if physics == "mujoco-native" else [])
+    assert at == -1, f"the states differ at step {at}"
+
+
+def test_rk4_with_a_constraint_takes_the_whole_mj_step_and_says_why(tmp_path, capsys):
+    path = edited(tmp_path, "rk4-limited.xml", 'integrator="Euler"', 'integrator="RK4"')
+    text = Path(path).read_text().replace(HINGE, HINGE.replace("/>", ' limited="true" range="-0.1 0.1"/>'))
+    Path(path).write_text(text)
+    spec = tasks.get("cartpole")
+    b = tasks.backend(spec, "mujoco-native", spec.physics.params(), model_file=path, integrator="explicit")
+    assert _calls(b) == ["mj_step"] and not b.p.plan.rk4
+    assert "integrator RK4 with constraints" in capsys.readouterr().err
+
+
+def test_the_island_stages_join_the_plan_only_where_the_lean_plan_differs(monkeypatch):
+    """Where the plan without mj_island and mj_projectConstraint does not reproduce mj_step, the
+    plan with them is checked next, and taken if it does."""
+    tried = []
+
+    def reproduces(model, physics, island):
+        tried.append(island)
+        return island
+
+    monkeypatch.setattr(stages, "_reproduces", reproduces)
+    spec = tasks.get("cartpole")
+    b = tasks.backend(spec, "mujoco-native", spec.physics.params(), integrator="explicit", variant="friction")
+    assert tried == [False, True]
+    assert _calls(b) == STAGES[:4] + ["mj_makeConstraint", "mj_island", "mj_projectConstraint"] + LIMITED[5:] + [
+        "mj_Euler"
+    ]
