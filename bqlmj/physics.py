@@ -63,6 +63,9 @@ class Backend:
     p: Any  # what step_fn takes as its third argument
     params: Any  # the task's constants, its params' ``constants()`` (a NamedTuple read by name)
     model_data: Any = None  # MuJoCo's (model, data) (p owns them too): check() reads the data's warnings
+    drawn: Any = (
+        None  # the MjModel that render() and the recorder draw (MuJoCo physics: model_data's may have no geoms)
+    )
     sense: Callable = true_state  # (state, p) -> what the learner observes
     remake: Callable | None = None  # (seed, run) -> that run's own backend, for a per-run variant
 

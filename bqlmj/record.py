@@ -207,7 +207,7 @@ class Recorder:
         import mujoco
 
         backend = learner.task.backend
-        model = backend.model_data[0] if backend is not None and backend.model_data is not None else None
+        model = backend.drawn if backend is not None else None  # MuJoCo physics: the model it steps, drawn
         if self._kin is None or (model is not None and self._kin[0] is not model):
             if model is None:  # equations physics: the task's own model (model files and variants need MuJoCo)
                 from bqlmj.mujoco_backend import load_model

@@ -2,11 +2,13 @@
 whole mj_step and mj_forward, bit for bit; and the models that must take the whole call."""
 
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 import pytest
 from numba import njit
 
+from bqlmj import mujoco_backend
 from bqlmj.mujoco_backend import capi, stages
 from bqlmj import tasks, variants
 from bqlmj.physics import model_path
@@ -32,15 +34,19 @@ def combos():
 
 def twins(task, physics, variant, model_file=None):
     """Two backends of the same physics on their own model and data (and the same noise stream):
-    the first with the plan it loads with, the second with MuJoCo's whole call."""
+    the first as it loads (the model's physics-only copy, its stage plan), the second on the MJCF
+    model itself, drawn geoms and all, with MuJoCo's whole call."""
     spec = tasks.get(task)
 
     def make():
         return tasks.backend(spec, physics, spec.physics.params(), model_file, "explicit", variant).for_run(SEED, 0)
 
-    b, c = make(), make()
+    b = make()
+    with mock.patch.object(mujoco_backend, "physics_only", lambda *a: None):
+        c = make()
     model, data = c.model_data
     c.p = c.p._replace(plan=stages._plan(model, data, physics, stages=False))
+    assert model is c.drawn and b.model_data[0] is not b.drawn
     return b, c
 
 
@@ -219,3 +225,33 @@ def test_the_island_stages_join_the_plan_only_where_the_lean_plan_differs(monkey
     assert _calls(b) == STAGES[:4] + ["mj_makeConstraint", "mj_island", "mj_projectConstraint"] + LIMITED[5:] + [
         "mj_Euler"
     ]
+
+
+@pytest.mark.parametrize("task", ["cartpole", "mountaincar"])
+def test_the_physics_steps_a_copy_without_what_is_drawn_and_the_model_is_drawn(task):
+    spec = tasks.get(task)
+    b = tasks.backend(spec, "mujoco-native", spec.physics.params())
+    stepped, drawn = b.model_data[0], b.drawn
+    assert (stepped.ngeom, stepped.ncam, stepped.nlight) == (0, 0, 0) and drawn.ngeom >= 6 and drawn.ncam == 1
+    assert stepped.nbody == drawn.nbody and np.array_equal(stepped.body_mass, drawn.body_mass)
+
+
+INERTIAL = '<inertial pos="0 0 0.5" mass="0.1" diaginertia="0.008333333333333333 0.008333333333333333 1e-6"/>'
+
+
+@pytest.mark.parametrize(
+    "old,new",
+    [
+        ('<flag contact="disable"/>', ""),  # the geoms collide (their contype is 0: enabled here)
+        ('inertiafromgeom="false"', 'inertiafromgeom="true"'),  # the pole's mass from its capsule
+    ],
+)
+def test_a_model_whose_physics_reads_its_geoms_steps_itself(tmp_path, old, new):
+    path = edited(tmp_path, "geoms.xml", old, new)
+    if "contact" in old:
+        Path(path).write_text(Path(path).read_text().replace('contype="0" conaffinity="0"', ""))
+    else:
+        Path(path).write_text(Path(path).read_text().replace(INERTIAL, ""))
+    spec = tasks.get("cartpole")
+    b = tasks.backend(spec, "mujoco-native", spec.physics.params(), model_file=path)
+    assert b.model_data[0] is b.drawn and b.drawn.ngeom == 6

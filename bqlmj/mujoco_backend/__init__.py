@@ -38,8 +38,9 @@ The package, one question a module:
 
 - ``capi``: libmujoco's functions by address and the call into them from compiled code, the
   timer callback, MuJoCo's warnings;
-- ``mjcf``: the MJCF models: loaded and checked, compiled once per process, a variant's file,
-  the files a model reads and the digests;
+- ``mjcf``: the MJCF models: loaded and checked, compiled once per process, their physics-only
+  copies (no geoms, cameras or lights: what the steps run on; the model itself is drawn and
+  recorded), a variant's file, the files a model reads and the digests;
 - ``stages``: the stage planner (``STAGES``, ``Plan``, ``advance_data``, ``blockers``, ``plan_for``);
 - ``step``: the compiled step (``views``, ``MjStep``, ``Extras``, ``STEPS``, ``sense``);
 - here: the backend assembled from them (``make``, a per-run variant's ``_for_run``) and its
@@ -54,7 +55,7 @@ import mujoco
 import numpy as np
 
 from bqlmj.mujoco_backend.capi import _WARNINGS, MuJoCoWarning, timer_off
-from bqlmj.mujoco_backend.mjcf import BIG_MODEL, load_model, model_digest, model_timestep, variant_model
+from bqlmj.mujoco_backend.mjcf import BIG_MODEL, load_model, model_digest, model_timestep, physics_only, variant_model
 from bqlmj.mujoco_backend.stages import STAGES, plan_for
 from bqlmj.mujoco_backend.step import STEPS, Extras, MjStep, sense, step_function, views
 from bqlmj.physics import Backend, model_path, true_state
@@ -71,6 +72,7 @@ __all__ = [  # what the rest of bqlmj and its tests read here; the parts' other 
     "model_digest",
     "model_path",
     "model_timestep",
+    "physics_only",
     "plan_for",
     "sense",
     "variant_model",
@@ -140,10 +142,12 @@ def make(
     v = variant
     arr = params.constants()
     timer_off()
-    model = load_model(spec, variant_model(spec, model_file, variant), model_timestep(spec, variant, params), text)
+    path = variant_model(spec, model_file, variant)
+    drawn = load_model(spec, path, model_timestep(spec, variant, params), text)
+    model = physics_only(drawn, path, text) or drawn
     data = mujoco.MjData(model)
     ptr = np.asarray(_Owner(model, data))
-    plan = plan_for(model, data, physics, str(variant_model(spec, model_file, variant)) if text is None else v.name)
+    plan = plan_for(model, data, physics, str(path) if text is None else v.name)
     p = MjStep(arr, *views(spec, data), ptr, plan, _extras(spec, v, rng))
     extras = p.extras
     step = step_function(spec, physics, integrator, variant=extras.force_sd > 0.0 or extras.substeps != 1)
@@ -154,6 +158,7 @@ def make(
         p,
         arr,
         model_data=(model, data),
+        drawn=drawn,
         sense=sense if extras.obs_sd.shape[0] else true_state,
     )
     b.remake = (

@@ -1,5 +1,6 @@
 """The MJCF models a MuJoCo backend steps: loaded and checked against the task's mapping, compiled
-once per process, the files a model reads, a variant's model, and their digests."""
+once per process, their physics-only copies, the files a model reads, a variant's model, and their
+digests."""
 
 from __future__ import annotations
 
@@ -83,6 +84,56 @@ def _compile(path: Path, text: str | None, where: str) -> mujoco.MjModel:
             raise ValueError(f"{where} does not load: {str(e).splitlines()[0]}") from None
         _MODELS[key] = model
     return model
+
+
+# Inertial and joint fields the physics reads from the bodies, which a physics-only copy must carry unchanged.
+INERTIA = ("body_mass", "body_inertia", "body_ipos", "body_iquat", "body_pos", "body_quat", "dof_M0", "dof_invweight0")
+DRAWN = ("geoms", "cameras", "lights")  # what a physics-only copy leaves out of the model's spec
+CHECK_STATES = 64  # random states on which a physics-only copy's mj_step is checked against its model's
+
+
+def physics_only(model: mujoco.MjModel, path: Path | None, text: str | None) -> mujoco.MjModel | None:
+    """A copy of ``model`` (compiled from ``path`` or ``text``) without its geoms, cameras and
+    lights, made through ``mujoco.MjSpec`` once per process, if the physics does not read them: no
+    contact can exist and the bodies' masses and inertias come out the same (``<inertial>``, not
+    the geoms). mj_kinematics then places no geom each step (18% of a learning step's profile).
+    Checked at load: ``CHECK_STATES`` random states' mj_step, bit for bit, against the model's. None
+    where the copy would differ; the model itself then steps. Drawing and recording read the model."""
+    off = model.opt.disableflags
+    contacts = not off & mujoco.mjtDisableBit.mjDSBL_CONTACT and (
+        model.npair or np.any(model.geom_contype | model.geom_conaffinity)
+    )
+    if contacts or model.nsite or model.ntendon or model.nsensor or model.nflex:
+        return None  # geoms the physics may read (contacts, or sites and wraps placed with them)
+    key = ("physics-only", id(model))
+    if key not in _MODELS:
+        spec = mujoco.MjSpec.from_string(text) if text is not None else mujoco.MjSpec.from_file(str(path))
+        for kind in DRAWN:
+            for element in list(getattr(spec, kind)):
+                spec.delete(element)
+        try:
+            copy = spec.compile()
+        except ValueError:  # e.g. a body whose mass came from its geoms has none left
+            copy = None
+        same = copy is not None and all(np.array_equal(getattr(copy, f), getattr(model, f)) for f in INERTIA)
+        _MODELS[key] = (model, copy if same and _same_steps(copy, model) else None)  # model held: its id stays its own
+    return _MODELS[key][1]
+
+
+def _same_steps(a: mujoco.MjModel, b: mujoco.MjModel) -> bool:
+    """Whether mj_step on ``a`` and ``b`` gives the same state bit for bit, from random states."""
+    if (a.nq, a.nv, a.nu) != (b.nq, b.nv, b.nu):
+        return False
+    da, db = mujoco.MjData(a), mujoco.MjData(b)
+    rng = np.random.default_rng(0)
+    for _ in range(CHECK_STATES):
+        q, v, u = rng.uniform(-1, 1, a.nq), rng.uniform(-1, 1, a.nv), rng.uniform(-1, 1, a.nu)
+        for m, d in ((a, da), (b, db)):
+            d.qpos[:], d.qvel[:], d.ctrl[:] = q, v, u
+            mujoco.mj_step(m, d)
+        if any(not np.array_equal(getattr(da, f), getattr(db, f)) for f in ("qpos", "qvel", "qacc", "time")):
+            return False
+    return True
 
 
 def variant_model(task, model_file=None, variant=None) -> Path:

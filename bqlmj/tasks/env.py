@@ -120,8 +120,8 @@ class PhysicsEnv(gym.Env):
         if self._scene is None:
             from bqlmj.mujoco_backend import load_model
 
-            own = self.backend.model_data  # MuJoCo physics: the model it steps (a variant's own)
-            model = own[0] if own is not None else load_model(spec, None, getattr(self.params, "dt", None))
+            own = self.backend.drawn  # MuJoCo physics: the model it steps, drawn (a variant's own)
+            model = own if own is not None else load_model(spec, None, getattr(self.params, "dt", None))
             data = mujoco.MjData(model)
             if self.render_mode == "human":
                 import mujoco.viewer
@@ -164,7 +164,8 @@ class PhysicsEnv(gym.Env):
 
     @property
     def model(self):
-        """The ``mujoco.MjModel`` the physics steps (MuJoCo physics), else None."""
+        """The ``mujoco.MjModel`` the physics steps (MuJoCo physics), else None: the MJCF model's
+        physics-only copy where it has one (no geoms, cameras or lights; ``render`` draws the model)."""
         own = self.backend.model_data
         return own[0] if own is not None else None
 
