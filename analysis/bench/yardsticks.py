@@ -283,3 +283,69 @@ def bare_mj_step(fn, m, d, ctrl, qpos, qvel, forces, n, limit):
                 qpos[:] = 0.0
                 qvel[:] = 0.0
                 break
+
+
+@njit(nogil=True)
+def mujoco_calls(fns, m, d, ctrl, qpos, qvel, forces, n, limit):
+    """n steps of the C calls ``fns`` alone under random ``forces``: MuJoCo integrates (mj_Euler
+    among them, or mj_step itself). The floor of the friction-loss cart-pole: the stages,
+    ``FRICTION_CALLS``' constraint rows and solve, and mj_Euler, whose damping is implicit."""
+    for i in range(n):
+        ctrl[0] = forces[i & 1023]
+        for k in range(fns.shape[0]):
+            _c_call(fns[k], m, d)
+        for j in range(qpos.shape[0]):
+            if abs(qpos[j]) > limit:
+                qpos[:] = 0.0
+                qvel[:] = 0.0
+                break
+
+
+# The friction-loss cart-pole's calls: the floor's stages with the constraint rows after mj_factorM
+# and the solve after mj_fwdAcceleration (mj_fwdPosition's and mj_forwardSkip's places), then mj_Euler.
+FRICTION_CALLS = FLOOR_STAGES[:4] + ("mj_makeConstraint",) + FLOOR_STAGES[4:] + ("mj_fwdConstraint", "mj_Euler")
+
+
+@njit(nogil=True)
+def mujoco_rk4_floor(fns, m, d, ctrl, qpos, qvel, qacc_smooth, h, forces, n, limit, x, f):
+    """n steps of classical RK4 for slide and hinge joints by hand around four passes of the
+    stages ``fns`` (mj_RungeKutta's tableau: k1 at the state, k2 and k3 at half steps, k4 at a
+    whole step, weights 1/6, 1/3, 1/3, 1/6, summed in that order), under random ``forces``.
+    ``x`` (4 x 2 nv) and ``f`` (4 x nv) hold the stages' states and accelerations."""
+    nv = qvel.shape[0]
+    for i in range(n):
+        ctrl[0] = forces[i & 1023]
+        for s in range(4):
+            if s > 0:
+                a = 1.0 if s == 3 else 0.5
+                for j in range(nv):
+                    qpos[j] = x[0, j] + h * (a * x[s - 1, nv + j])
+                    qvel[j] = x[0, nv + j] + (a * f[s - 1, j]) * h
+            for k in range(fns.shape[0]):
+                _c_call(fns[k], m, d)
+            for j in range(nv):
+                if s == 0:
+                    x[0, j] = qpos[j]
+                x[s, nv + j] = qvel[j]
+                f[s, j] = qacc_smooth[j]
+        for j in range(nv):
+            dq = x[0, nv + j] * (1.0 / 6.0) + x[1, nv + j] * (1.0 / 3.0) + x[2, nv + j] * (1.0 / 3.0)
+            dv = f[0, j] * (1.0 / 6.0) + f[1, j] * (1.0 / 3.0) + f[2, j] * (1.0 / 3.0)
+            qvel[j] = x[0, nv + j] + (dv + f[3, j] * (1.0 / 6.0)) * h
+            qpos[j] = x[0, j] + h * (dq + x[3, nv + j] * (1.0 / 6.0))
+        for j in range(qpos.shape[0]):
+            if abs(qpos[j]) > limit:
+                qpos[:] = 0.0
+                qvel[:] = 0.0
+                break
+
+
+def without_geoms(path: str):
+    """The MJCF model at ``path`` compiled without its geoms, cameras and lights (``mujoco.MjSpec``):
+    what a floor steps when the geoms are drawn only (masses from ``<inertial>``, no contacts)."""
+    import mujoco
+
+    spec = mujoco.MjSpec.from_file(path)
+    for element in [*spec.geoms, *spec.cameras, *spec.lights]:
+        spec.delete(element)
+    return spec.compile()
