@@ -205,11 +205,14 @@ def build_parser(task: str | None = None, chosen: dict | None = None) -> argpars
         f"hyperparameters and readings (defaults: the paper's and the {DEFAULT_PRESET} "
         "preset's, per task and method; see README)"
     )
+    owned = tasks.own_settings()
     for s in settings().values():
         if s.name in FIXED:
             continue
         kind = {str: str, bool: _parse_bool}.get(s.kind) or _typed(s.kind)
         help = s.describe()
+        if spec and s.name in owned and spec.name not in owned[s.name][1]:
+            help = argparse.SUPPRESS  # another task's setting: parsed, to be refused by name, never listed
         hyper.add_argument(
             "--" + s.name.replace("_", "-"),
             dest=s.name,
@@ -218,6 +221,8 @@ def build_parser(task: str | None = None, chosen: dict | None = None) -> argpars
             choices=s.choices,
             metavar=None if s.choices else s.name.upper(),
             help=help
+            if help == argparse.SUPPRESS
+            else help
             + ("" if "(default:" in help else f" (default: {_defaults(spec and spec.name, s.name, chosen)})")
             + (f"; the {spec.name}'s: {', '.join(spec.physics.variants)}" if s.name == "variant" and spec else ""),
         )

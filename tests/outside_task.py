@@ -7,7 +7,7 @@ right; leaving the right end pays 1), with its own defaults and a setting of its
 import numpy as np
 
 from bqlmj.settings import Setting
-from bqlmj.tasks import Defaults, Physics, Presentation, Protocol, Task, TaskSpec
+from bqlmj.tasks import TEST_MAX_STEPS, Defaults, Physics, Presentation, Protocol, Task, TaskSpec
 from test_learners import N_CHAIN, chain_observe, chain_reset, chain_step
 
 START = Setting("chain_start", 0, "the cell the test episode starts from", within=f"0..{N_CHAIN - 1}")
@@ -32,7 +32,7 @@ SPEC = TaskSpec(
         run=protocol,
         metrics=("LE", "TS", "time_s"),
         meanings={"LE": "mean steps", "TS": "test steps", "time_s": "s"},
-        settings=(START,),
+        settings=(START, TEST_MAX_STEPS),
     ),
     presentation=Presentation(
         draw_scene=lambda rec, path, indexes, states: None, draw_policy=lambda rec, path, Q: None

@@ -51,7 +51,7 @@ def test_help_documents_options():
         (["cartpole", "--seed", "-1"], "--seed must be in 0..2**63-1"),
         (["cartpole", "--episodes", str(10**30)], "episodes must be an integer in 1..10,000,000"),
         (["cartpole", "--max-steps", str(10**30)], "max_steps must be an integer in 1..10,000,000"),
-        (["cartpole", "--test-max-steps", "-1"], "test_max_steps must be in 0.."),
+        (["cliffwalk", "--test-max-steps", "-1"], "test_max_steps must be in 0.."),
         (["cartpole", "--out", ""], "--out: must name a folder"),
         (["cartpole", "--record-every", "0"], "--record-every must be >= 1"),
         (["cartpole", "--record-every", "-1"], "--record-every must be >= 1"),
@@ -128,6 +128,9 @@ def test_existing_results_are_refused_without_force(tmp_path):
 
 
 def test_help_names_every_option_with_its_real_default():
+    """Every setting the cart-pole reads (the run's, its protocol's, the methods'), with its default;
+    the other tasks' own settings are left out."""
+    from bqlmj import tasks
     from bqlmj.config import default_config, settings
 
     p = train("cartpole", "--help")
@@ -135,8 +138,11 @@ def test_help_names_every_option_with_its_real_default():
     text = " ".join(p.stdout.split())
     assert "(default: None)" not in text
     assert "--runs RUNS runs per method (default: 8)" in text  # what a bare `train cartpole` runs
+    owned = tasks.own_settings()
     for s in settings().values():
-        if s.name not in ("physics", "preset"):
+        if s.name in owned and "cartpole" not in owned[s.name][1]:
+            assert f"--{s.name.replace('_', '-')} " not in text, s.name
+        elif s.name not in ("physics", "preset"):
             assert f"--{s.name.replace('_', '-')}" in text and " ".join(s.describe().split()) in text, s.name
     t0 = default_config("cartpole", "sarsa").t0, default_config("cartpole", "bq-sarsa").t0
     assert f"(default: {t0[0]!r})" in text and t0[0] == t0[1]

@@ -370,6 +370,9 @@ def test_results_load_reads_a_folder_by_the_rules_resume_reads_it(tmp_path):
         (["mountaincar", "--integrator", "explicit"], "integrator is a setting of the cart-pole balancing"),
         (["cartpole", "--test-starts", "rest"], "test_starts is a setting of the mountain car"),
         (["cartpole", "--learn-starts", "per-run"], "learn_starts is a setting of the cliff walking"),
+        (["cartpole", "--test-episodes", "3"], "test_episodes is a setting of the mountain car"),
+        (["cliffwalk", "--test-episodes", "40"], "test_episodes is a setting of the mountain car"),
+        (["cartpole", "--test-max-steps", "40"], "test_max_steps is a setting of the cliff walking"),
     ],
 )
 def test_a_setting_of_another_task_is_refused_even_at_its_default(tmp_path, args, message, capsys):
@@ -378,6 +381,25 @@ def test_a_setting_of_another_task_is_refused_even_at_its_default(tmp_path, args
     assert main([*args, "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "task,listed,unlisted",
+    [
+        (
+            "cartpole",
+            ("--integrator", "--angle-unit"),
+            ("--test-episodes", "--test-max-steps", "--starts", "--learn-starts"),
+        ),
+        ("cliffwalk", ("--test-max-steps", "--learn-starts"), ("--test-episodes", "--integrator", "--test-starts")),
+        ("mountaincar", ("--test-episodes", "--test-max-steps", "--starts"), ("--integrator", "--learn-starts")),
+    ],
+)
+def test_a_tasks_help_lists_its_own_settings_and_no_other_tasks(task, listed, unlisted):
+    from bqlmj.train import build_parser
+
+    text = build_parser(task).format_help()
+    assert all(f"{o} " in text for o in listed) and not any(f"{o} " in text for o in unlisted)
 
 
 @pytest.mark.parametrize(

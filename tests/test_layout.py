@@ -123,7 +123,8 @@ from bqlmj.config import default_config
 from bqlmj.learner import run
 out = {}
 for task in sys.argv[1:]:
-    r = run(default_config(task, "q", physics="mujoco-native", episodes=20, test_episodes=2), 0, 0, curve=True)
+    test = {"test_episodes": 2} if task == "mountaincar" else {}
+    r = run(default_config(task, "q", physics="mujoco-native", episodes=20, **test), 0, 0, curve=True)
     out[task] = r["curve"]
 print(json.dumps(out))
 """

@@ -210,8 +210,11 @@ FIELDS = [n for n in config.settings() if n not in ("physics", "model_file")]
     value=st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10, 10**6), st.booleans()),
 )
 def test_configurations_are_rejected_or_run(task, method, field, value):
+    from bqlmj import tasks
+
+    owned = tasks.own_settings()
     small = dict(episodes=3, max_steps=60, test_max_steps=20, test_episodes=2)
-    small.pop(field, None)
+    small = {k: v for k, v in small.items() if k != field and (k not in owned or task in owned[k][1])}  # its own
     try:
         cfg = default_config(task, method, **{field: value}, **small)
     except (ValueError, TypeError) as e:

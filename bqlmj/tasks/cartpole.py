@@ -595,7 +595,6 @@ SPEC = TaskSpec(
             alpha_max=0.1,
             episodes=5000,
             max_steps=120_000,
-            test_max_steps=0,
         ),
         train=dict(methods=["sarsa", "bq-sarsa"], runs=8, record_every=100, physics="mujoco"),
     ),

@@ -21,7 +21,7 @@ import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
 from bqlmj.settings import Setting
-from bqlmj.tasks import Defaults, MEANINGS, Physics, Presentation, Protocol, TaskSpec, valid_action
+from bqlmj.tasks import TEST_MAX_STEPS, Defaults, MEANINGS, Physics, Presentation, Protocol, TaskSpec, valid_action
 
 N_COLS, N_ROWS = 12, 5
 N_CELLS = N_COLS * N_ROWS
@@ -266,6 +266,7 @@ SPEC = TaskSpec(
             "P_steps": "test steps from the start P (13: the optimal path)",
         },
         settings=(
+            TEST_MAX_STEPS,
             Setting(
                 "learn_starts",
                 "random",

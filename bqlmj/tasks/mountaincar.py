@@ -24,8 +24,10 @@ import numpy as np
 from bqlmj._jit import hot
 from bqlmj.physics import Joint
 from bqlmj.tasks import (
+    MAX_EPISODES,
     Defaults,
     MEANINGS,
+    TEST_MAX_STEPS,
     MuJoCoMap,
     Physics,
     PhysicsEnv,
@@ -345,6 +347,8 @@ def draw_policy(rec, path, Q):
 
 
 SETTINGS = (
+    TEST_MAX_STEPS,
+    Setting("test_episodes", 40, "test starts", within=f"0..{MAX_EPISODES}"),
     Setting("protocol_seed", 2013, "seed of the shared learning and test starts", within="0..9223372036854775807"),
     Setting(
         "test_starts",

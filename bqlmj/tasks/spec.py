@@ -144,9 +144,11 @@ PROTOCOL = (
         "step limit of a learning episode (cart-pole: the success length)",
         within=f"1..{MAX_STEPS}",
     ),
-    Setting("test_max_steps", 40, "step limit of a test episode", within=f"0..{MAX_TEST_STEPS}"),
-    Setting("test_episodes", 40, "mountain car: test starts", within=f"0..{MAX_EPISODES}"),
 )
+# The test phase's step limit, a setting of the tasks that test (their Protocol.settings: the cliff
+# walk's and the mountain car's; the cart-pole has no test phase): one object, so that the tasks
+# that read it declare it once.
+TEST_MAX_STEPS = Setting("test_max_steps", 40, "step limit of a test episode", within=f"0..{MAX_TEST_STEPS}")
 
 
 # What the metrics that several tasks report mean (Protocol.meanings).
