@@ -20,6 +20,7 @@ from bqlmj import sweep, tasks
 from bqlmj.config import DEFAULT_PRESET, PRESETS, Config, default_config, settings
 from bqlmj.executor import EXECUTORS, cpus
 from bqlmj.methods import names as method_names
+from bqlmj.methods import readers as method_readers
 from bqlmj.physics import PHYSICS
 from bqlmj.record import DEFAULT_VIEWER
 from bqlmj.results import summarize
@@ -240,6 +241,10 @@ def resolve(args) -> list[Config]:
     if len(set(methods)) != len(methods):
         raise ValueError("a method is named twice in --method")
     overrides = {n: getattr(args, n) for n in settings() if n not in FIXED and getattr(args, n) is not None}
+    for name in overrides:  # a method's own setting that none of the methods run reads: never stored silently
+        readers = method_readers(name)
+        if readers is not None and not set(readers) & set(methods):
+            raise ValueError(f"{name} is a setting of {', '.join(readers)}; --method runs {', '.join(methods)}")
     physics = args.physics or tasks.get(args.task).defaults.train["physics"]
     return [default_config(args.task, m, preset=args.preset, physics=physics, **overrides) for m in methods]
 

@@ -384,6 +384,30 @@ def test_a_setting_of_another_task_is_refused_even_at_its_default(tmp_path, args
 
 
 @pytest.mark.parametrize(
+    "args,message",
+    [
+        (["--method", "q", "--th-p", "2"], "th_p is a setting of adaptive-q, bq-adaptive-q; --method runs q"),
+        (["--method", "q", "sa-q", "--alpha-b", "0.1"], "alpha_b is a setting of bq-q, bq-sarsa"),
+        (["--method", "sarsa", "--t-low", "0.3"], "t_low is a setting of eql, esl, bq-eql, bq-esl"),
+    ],
+)
+def test_a_methods_setting_that_no_method_run_reads_is_refused(tmp_path, args, message, capsys):
+    """Stored silently before (the configuration kept a value nothing read)."""
+    from bqlmj.train import main
+
+    assert main(["cartpole", *args, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
+
+
+def test_a_methods_setting_is_taken_when_one_method_run_reads_it():
+    from bqlmj.train import build_parser, resolve
+
+    args = build_parser("cartpole").parse_args(["cartpole", "--method", "q", "adaptive-q", "--th-p", "2"])
+    assert [c.th_p for c in resolve(args)] == [2.0, 2.0]
+
+
+@pytest.mark.parametrize(
     "task,listed,unlisted",
     [
         (

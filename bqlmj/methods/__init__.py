@@ -37,7 +37,7 @@ from bqlmj.methods import adaptive_q, backward, eql, esl, q, sa_q, sarsa
 from bqlmj.methods.common import LEARNER, Method
 from bqlmj.settings import Setting, union
 
-__all__ = ["Method", "REGISTRY", "PAPER_METHODS", "register", "names", "get", "settings"]
+__all__ = ["Method", "REGISTRY", "PAPER_METHODS", "register", "names", "get", "settings", "readers"]
 
 REGISTRY: dict[str, Method] = {}
 
@@ -54,6 +54,16 @@ def register(method: Method) -> Method:
 def settings() -> dict[str, Setting]:
     """Every learner's settings, backward Q-learning's, and every registered method's."""
     return union([LEARNER, backward.SETTINGS, *(m.settings for m in REGISTRY.values())])
+
+
+def readers(name: str) -> tuple[str, ...] | None:
+    """The methods that read setting ``name`` (a base method's own setting: it and its bq- form;
+    backward Q-learning's: every bq- method), or None where every method reads it or none owns it
+    (the learner's settings, the task's, the run's)."""
+    if name in {s.name for s in backward.SETTINGS}:
+        return tuple(f"bq-{m}" for m in REGISTRY)
+    own = tuple(m for m, method in REGISTRY.items() if name in {s.name for s in method.settings})
+    return own + tuple(f"bq-{m}" for m in own) if own else None
 
 
 for _m in (q, sarsa, adaptive_q, sa_q, eql, esl):
