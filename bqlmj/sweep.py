@@ -358,7 +358,9 @@ class Live:
         self.tmp = out / f".episodes.rrd.tmp{os.getpid()}"
         connect = opts.connect if opts.connect is None or listening(opts.connect) else None
         if opts.connect and connect is None:  # Rerun would block 5 s connecting, at the start and at the end
-            print(
+            from tqdm import tqdm
+
+            tqdm.write(  # on a line of its own: the progress bar is cleared and drawn again under it
                 f"bqlmj.train: no viewer listens at {opts.connect}; the recording goes to the file only",
                 file=sys.stderr,
             )

@@ -4,6 +4,7 @@ import collections
 import csv
 import json
 import math
+import re
 import shutil
 import subprocess
 import sys
@@ -828,3 +829,31 @@ def test_check_recording_finds_a_file_without_data(tmp_path):
     for name in ("empty.rrd", "header.rrd"):
         problems = check_recording(tmp_path / name)
         assert len(problems) == 1 and "holds no recorded data" in problems[0], (name, problems)
+
+
+def test_the_no_viewer_notice_is_a_line_of_its_own_beside_the_progress_bar(tmp_path):
+    """--connect to a port where no viewer listens: the notice is not written onto the progress
+    bar's line (before: '... 0/1 [00:00<?, ?run/s]bqlmj.train: no viewer listens ...')."""
+    args = [
+        "cliffwalk",
+        "--method",
+        "q",
+        "--runs",
+        "1",
+        "--episodes",
+        "5",
+        "--workers",
+        "1",
+        "--out",
+        str(tmp_path / "r"),
+    ]
+    p = subprocess.run(
+        [sys.executable, "-m", "bqlmj.train", *args, "--connect", f"rerun+http://127.0.0.1:{free_port()}/proxy"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert p.returncode == 0, p.stderr
+    segments = re.split(r"[\r\n]", p.stderr)
+    notice = [s for s in segments if "no viewer listens" in s]
+    assert notice and all(s.startswith("bqlmj.train: no viewer listens") for s in notice), notice
