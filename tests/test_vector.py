@@ -64,10 +64,13 @@ def test_a_step_before_the_first_reset_is_refused_as_the_single_env_refuses_it(e
     envs.step(np.zeros(3, np.int64))
 
 
+@pytest.mark.parametrize("seeded", [False, True])
 @pytest.mark.parametrize("physics", ["equations", pytest.param("mujoco-native", marks=pytest.mark.slow)])
-def test_a_partial_reset_is_gymnasiums_reset_mask(physics):
+def test_a_partial_reset_is_gymnasiums_reset_mask(physics, seeded):
     """reset(options={"reset_mask": m}) against SyncVectorEnv's own partial reset of N single envs:
-    the masked envs start anew from their own streams, the others go on where they were."""
+    the masked envs start anew from their own streams (``seeded``: reseeded, seed + i for env i),
+    the others go on where they were, their streams untouched (before: a seeded partial reset
+    reseeded every env, and an unmasked one diverged at its next autoreset)."""
     n, env_id = 8, "bqlmj/CartPole-v0"
     vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", physics=physics)
     ref = gym.vector.SyncVectorEnv([lambda: gym.make(env_id, physics=physics) for _ in range(n)])
@@ -82,8 +85,9 @@ def test_a_partial_reset_is_gymnasiums_reset_mask(physics):
         if k % 20 == 10:
             mask = rng.random(n) < 0.5
             before = got[0]
-            obs, _ = vec.reset(options={"reset_mask": mask})
-            want_obs, _ = ref.reset(options={"reset_mask": mask})
+            seed = {"seed": 100 + k} if seeded else {}
+            obs, _ = vec.reset(**seed, options={"reset_mask": mask})
+            want_obs, _ = ref.reset(**seed, options={"reset_mask": mask})
             np.testing.assert_array_equal(obs, want_obs)
             np.testing.assert_array_equal(obs[~mask], before[~mask])  # untouched
             assert not np.array_equal(obs[mask], before[mask])

@@ -121,11 +121,11 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed if seed is None or isinstance(seed, int) else int(list(seed)[0]))
+        seeds = None
         if seed is not None:
             seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, int) else list(seed)
             if len(seeds) != self.num_envs:
                 raise ValueError(f"reset(seed=...) takes one int or {self.num_envs} of them, got {len(seeds)}")
-            self.rngs = typed.List([gym.utils.seeding.np_random(s)[0] for s in seeds])
         unknown = set(options or {}) - {"state", "reset_mask"}
         if unknown:
             raise ValueError(
@@ -141,6 +141,9 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
                 )
             if not self._reset_once and not mask.all():
                 raise gym.error.ResetNeeded("the first reset() resets every env: no env has a state yet")
+        if seeds is not None:  # as SyncVectorEnv: env i takes seed i only if it resets; the others keep their streams
+            for i in np.flatnonzero(mask):
+                self.rngs[i] = gym.utils.seeding.np_random(seeds[i])[0]
         if options and "state" in options:  # one start for every env, or a row each
             given = np.asarray(options["state"], dtype=object)
             rows = [given] * self.num_envs if given.ndim == 1 else list(given)
