@@ -29,8 +29,6 @@ import argparse
 import hashlib
 import json
 import math
-import os
-import platform
 import sys
 import time
 import tomllib
@@ -60,12 +58,15 @@ from analysis.plan import Claim, Plan, frozen_in
 from analysis.plan import load as load_plan
 from analysis.stats.confirmatory import (
     CHANGE_VERDICTS_V4,
+    change_draws,
+    change_intervals,
     change_powers,
     delta_sd,
     gap_effect,
     look_runs,
     obf_bounds,
     relative_change,
+    relative_verdict,
 )
 from bqlmj import tasks
 from bqlmj.executor import Executor
@@ -298,7 +299,29 @@ def run_looks(s: Survival, ctxs: dict, store: Store, quick: bool) -> list[dict]:
             d = decide(s, ctxs, store, r, n, look, looks)
             if look == looks or (d["verdict"] in STOPS and not d["knife_edge"]):
                 done[r.id] = {**d, "look": look, "looks": looks, "verdict": SMOKE if quick else d["verdict"]}
+                done[r.id]["rule_verdict"] = d["verdict"]  # the rule's own, also under --quick's smoke
     return [done[r.id] for r in rows]
+
+
+BOOT_SEEDS, BOOT_DRAWS = 20, 2000  # the report's stability check of each verdict (decides nothing)
+
+
+def bootstrap_agreement(s: Survival, ctxs: dict, store: Store, row: Row, r: dict, quick: bool) -> float:
+    """The share of ``BOOT_SEEDS`` paired bootstraps (``change_draws``, ``BOOT_DRAWS`` each) whose sds,
+    in place of the closed-form ones, give the row's verdict at the look it closed at: whether the
+    verdict stands apart from how its sds are estimated. NaN where the row has no finite effect."""
+    c, base = row.claim, s.base
+    n = look_runs(row_runs(s, row, quick), r["looks"])[r["look"] - 1]
+    x = [store.metric(cell, c.metric) for cell in (*arms(ctxs, row, False, n), *arms(ctxs, row, True, n))]
+    z, rel, agree = s.z(row, r["look"], r["looks"]), base.rule["change_margin"], []
+    for seed in range(BOOT_SEEDS):
+        _, e0, e1, d0, d1 = change_draws(*x, base.best[c.metric], BOOT_DRAWS, seed)
+        if not (np.isfinite(e0) and np.isfinite(e1)):
+            return math.nan
+        sds = [float(np.std(v[np.isfinite(v)], ddof=1)) for v in (d0, d1, d1 - d0)]
+        _, ci0, ci1, ci = change_intervals(e0, e1, *sds, z)
+        agree.append(relative_verdict(ci0[0], ci1[0], ci1[1], ci[0], ci[1], e0, rel) == r["rule_verdict"])
+    return float(np.mean(agree))
 
 
 # --- the design -----------------------------------------------------------------------------------
@@ -484,8 +507,8 @@ def row_lines(rows: list[dict], planned: dict) -> list[str]:
     iv = lambda ci: f"[{fmt(ci[0], 3)}, {fmt(ci[1], 3)}]"  # noqa: E731
     lines = [
         "| claim | change | m | runs per arm | look | e base [interval] | e changed [interval] | holds | "
-        "Delta e [interval] | ±M | power kept, lost | distance | verdict | what limits it |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "Delta e [interval] | ±M | power kept, lost | distance | verdict | bootstrap agrees | what limits it |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
@@ -493,7 +516,8 @@ def row_lines(rows: list[dict], planned: dict) -> list[str]:
             f"{fmt(r['e_base'], 3)} {iv(r['base_ci'])} | {fmt(r['e_changed'], 3)} {iv(r['changed_ci'])} | "
             f"{'yes' if r['holds'] else 'no'} | {fmt(r['delta'], 3)} {iv(r['ci'])} | "
             f"{fmt(r['rel_margin'] * r['e_base'], 2)} | {fmt(r['power_kept'], 2)}, {fmt(r['power_lost'], 2)} | "
-            f"{fmt(r['distance'], 2)} | **{r['verdict']}**{' ‡' if r['knife_edge'] else ''} | {limit_of(r, planned)} |"
+            f"{fmt(r['distance'], 2)} | **{r['verdict']}**{' ‡' if r['knife_edge'] else ''} | "
+            f"{fmt(r['bootstrap_agrees'], 2)} | {limit_of(r, planned)} |"
         )
     return lines
 
@@ -563,7 +587,7 @@ def figure(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
-def report(s: Survival, rows: list[dict], made: dict, argv, frozen, quick: bool, planned: dict) -> str:
+def report(s: Survival, rows: list[dict], made: dict, again: list, frozen, quick: bool, planned: dict) -> str:
     base, test = s.base, s.test
     rel, looks = base.rule["change_margin"], looks_of(s, quick)
     tally = {v: sum(r["verdict"] == v for r in rows) for v in (*CHANGE_VERDICTS_V4, SMOKE)}
@@ -596,10 +620,11 @@ def report(s: Survival, rows: list[dict], made: dict, argv, frozen, quick: bool,
         f"preset `{base.doc['preset']}`; seed {base.seed}: run k of every cell uses SeedSequence(seed, "
         "spawn_key=(k,)) on both sides of a row, so they pair. Borrowed, read only: "
         f"`{shown(s.folder('equations'))}/` and `{shown(s.folder(MUJOCO))}/`.  ",
-        f"Command: `python -m analysis.survival {' '.join(argv)}`  ",
+        f"To regenerate this page from the journal, with no new run: `python -m analysis.survival {' '.join(again)}`  ",
         f"Runs made {parts[0]['start']} to {parts[-1]['end']}: {made['runs']} runs in {made['wall_s']} s wall over "
-        f"{len(parts)} part(s) on {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
-        f"commits {', '.join(dict.fromkeys(p.get('commit') or '?' for p in parts))}.\n",
+        f"{len(parts)} part(s), workers {', '.join(str(p.get('workers', '?')) for p in parts)}, load "
+        f"{', '.join(str(p.get('load', '?')) for p in parts)} at the parts' ends; commits "
+        f"{', '.join(dict.fromkeys(p.get('commit') or '?' for p in parts))} (`session.json`).\n",
         "## Verdicts\n",
         f"{len(rows)} rows: " + ", ".join(f"{k} {v}" for k, v in tally.items() if v) + ".\n",
         *(
@@ -620,7 +645,9 @@ def report(s: Survival, rows: list[dict], made: dict, argv, frozen, quick: bool,
         "inconclusive. Holds: the changed e's interval excludes 0. A row closes at the first look whose verdict "
         "is decided and not knife-edge (‡: within the sd's own error of a boundary). Power (simulated by the "
         "rule at the row's own sds): of 'unchanged' if the effect is kept, of 'vanished or reversed' if it is "
-        "lost. Distance: to the nearest boundary, in sd units.\n",
+        f"lost. Distance: to the nearest boundary, in sd units. Bootstrap agrees: the share of {BOOT_SEEDS} paired "
+        f"bootstraps ({BOOT_DRAWS} draws each, seeds 0-{BOOT_SEEDS - 1}) whose sds, in place of the closed form's, "
+        "give the same verdict at the row's closing look (a check of the verdict; it decides nothing).\n",
         *matrix_lines(rows),
         "Codes: **=** unchanged, **-** weakened, **0** vanished, **R** reversed, **+** strengthened, **·** no base "
         "effect, **?** inconclusive, **T** not testable here.\n",
@@ -757,14 +784,29 @@ def _main(argv) -> int:
         )
         return 130
     made = campaign.end("finished")
-    rows = [{**r, "m": s.m(r["family"])} for r in rows]
+    by_id = {r.id: r for r in selected(s, mode == "quick")}
+    rows = [
+        {
+            **r,
+            "m": s.m(r["family"]),
+            "bootstrap_agrees": bootstrap_agreement(
+                s, ctxs, store, by_id[f"{r['id']} @ {r['variant']}"], r, mode == "quick"
+            ),
+        }
+        for r in rows
+    ]
     write_csv(args.out / "survival.csv", [flat_row(r) for r in rows])
     figure(rows, args.out / "survival.png")
     design_file = args.out / "design.json"  # the design the plan's [runs] came from, kept beside the report
     planned = {}
     if design_file.is_file():
         planned = {(c["id"], c["variant"]): c for c in json.loads(design_file.read_text())["cells"]}
-    atomic(args.out / "survival.md", report(s, rows, made, argv, frozen, mode == "quick", planned))
+    again = [
+        *(["--plan", shown(args.plan)] if args.plan != PLAN else []),
+        *(["--out", shown(args.out)] if args.out != OUT else []),
+    ]
+    again += ["--quick"] * (mode == "quick") + ["--resume"]  # what rewrites this page: the same bytes on any machine
+    atomic(args.out / "survival.md", report(s, rows, made, again, frozen, mode == "quick", planned))
     print(f"report: {args.out / 'survival.md'}")
     return 0
 

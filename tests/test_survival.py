@@ -131,12 +131,13 @@ def test_quick_writes_into_scratch_only_and_resumes_with_no_new_run(tmp_path):
     cmd = [sys.executable, "-m", "analysis.survival", "--quick", "--out", str(out), "--workers", "1"]
     p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
-    first = (out / "survival.csv").read_text()
-    assert "smoke" in first and "**smoke**" in (out / "survival.md").read_text()
+    first, page = (out / "survival.csv").read_text(), (out / "survival.md").read_bytes()
+    assert "smoke" in first and b"**smoke**" in page
     again = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     assert again.returncode == 2 and "--resume it or --force" in again.stderr
     p = subprocess.run(cmd + ["--resume"], cwd=ROOT, capture_output=True, text=True)
     assert p.returncode == 0 and (out / "survival.csv").read_text() == first
+    assert (out / "survival.md").read_bytes() == page  # the page from the journal: the same bytes, whatever ran it
     import json
 
     parts = json.loads((out / "session.json").read_text())["parts"]
