@@ -246,6 +246,28 @@ def execution_arguments(ap, seed: bool = True) -> None:
         ap.add_argument("--seed", type=int, default=0, help="base seed of every run (default: %(default)s)")
 
 
+def plan_session_arguments(ap) -> None:
+    """What a session under a frozen plan takes beside --out (robustness, survival): --resume,
+    --force, --allow-unfrozen."""
+    ap.add_argument("--resume", action="store_true", help="keep the runs journaled in --out by an interrupted run")
+    ap.add_argument("--force", action="store_true", help="start anew in an --out that holds a run")
+    ap.add_argument(
+        "--allow-unfrozen", action="store_true", help="run under a plan that is not committed as it is (labelled so)"
+    )
+
+
+def guarded_main(prog: str, body, argv) -> int:
+    """A campaign's command line: ``body(argv)``'s exit status (argv: sys.argv's by default), or 1
+    with one line when a file cannot be written (the journal keeps every finished run)."""
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        return body(argv)
+    except OSError as e:
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"{prog}: error: {where}{e.strerror or e} (the journal keeps every finished run)", file=sys.stderr)
+        return 1
+
+
 def session_arguments(ap, out: str) -> None:
     """The options every analysis session takes: run counts, workers, executor, seed, output
     folder and its journal, preset."""
@@ -530,3 +552,13 @@ def metrics_of(task: str) -> tuple[str, ...]:
 
 def dump_json(path: Path, obj) -> None:
     atomic(path, json.dumps(obj, indent=2, default=float) + "\n")
+
+
+def runs_table(d: dict) -> str:
+    """A design's runs per cell as a plan's [runs] table: one line per claim, its changes inline."""
+    per: dict[str, dict] = {}
+    for cell in d["cells"]:
+        per.setdefault(cell["id"], {})[cell["variant"]] = cell["runs"]
+    return "\n".join(
+        f"{cid} = {{ {', '.join(f'{json.dumps(v)} = {n}' for v, n in vs.items())} }}" for cid, vs in per.items()
+    )

@@ -139,17 +139,23 @@ def file_sha256(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def load(path: Path = PLAN) -> Plan:
-    """The plan at ``path``; ValueError naming the first problem."""
-    path = Path(path)
+def read_toml(path: Path) -> tuple[bytes, dict]:
+    """A plan file's bytes (what its sha256 is of) and its TOML document; ValueError naming the
+    file when it cannot be read or is not TOML."""
     try:
-        raw = path.read_bytes()
+        raw = Path(path).read_bytes()
     except OSError as e:
         raise ValueError(f"plan {path} cannot be read ({e.strerror or e})") from None
     try:
-        doc = tomllib.loads(raw.decode())
+        return raw, tomllib.loads(raw.decode())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise ValueError(f"plan {path} is not valid TOML ({e})") from None
+
+
+def load(path: Path = PLAN) -> Plan:
+    """The plan at ``path``; ValueError naming the first problem."""
+    path = Path(path)
+    raw, doc = read_toml(path)
     for section in ("test", "rule", "best", "families", "calibration"):
         if not isinstance(doc.get(section), dict):
             raise ValueError(f"plan {path}: missing section [{section}]")

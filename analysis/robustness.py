@@ -27,7 +27,6 @@ import math
 import os
 import platform
 import sys
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,11 +45,14 @@ from analysis.common import (
     execution_arguments,
     flat_row,
     fmt,
+    guarded_main,
     open_store,
+    plan_session_arguments,
+    runs_table,
     shown,
     write_csv,
 )
-from analysis.plan import Claim, Plan, frozen_in
+from analysis.plan import Claim, Plan, frozen_in, read_toml
 from analysis.plan import load as load_plan
 from analysis.stats.confirmatory import (
     CHANGE_VERDICTS,
@@ -118,13 +120,7 @@ class Study:
 def load(path: Path = PLAN) -> Study:
     """The study at ``path``; ValueError naming the first problem."""
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-        doc = tomllib.loads(raw.decode())
-    except OSError as e:
-        raise ValueError(f"plan {path} cannot be read ({e.strerror or e})") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise ValueError(f"plan {path} is not valid TOML ({e})") from None
+    raw, doc = read_toml(path)
 
     def need(ok: bool, what: str) -> None:
         if not ok:
@@ -459,16 +455,6 @@ def design(study: Study, base: Store, factors: dict, ctx: Context) -> dict:
     }
 
 
-def runs_table(d: dict) -> str:
-    """The plan's [runs] table for a design."""
-    per: dict[str, dict] = {}
-    for cell in d["cells"]:
-        per.setdefault(cell["id"], {})[cell["variant"]] = cell["runs"]
-    return "\n".join(
-        f"{cid} = {{ {', '.join(f'{json.dumps(v)} = {n}' for v, n in vs.items())} }}" for cid, vs in per.items()
-    )
-
-
 # --- drift of the integrations (cart-pole) ------------------------------------------------------
 
 
@@ -795,16 +781,7 @@ def drift_lines(drifts: list[dict]) -> list[str]:
 def main(argv=None) -> int:
     """The command line: 0 done, 2 for a bad input, 1 if a file cannot be written, 130 when
     interrupted (the journal keeps every finished run)."""
-    argv = sys.argv[1:] if argv is None else argv
-    try:
-        return _main(argv)
-    except OSError as e:
-        where = f"{e.filename}: " if e.filename else ""
-        print(
-            f"analysis.robustness: error: {where}{e.strerror or e} (the journal keeps every finished run)",
-            file=sys.stderr,
-        )
-        return 1
+    return guarded_main("analysis.robustness", _main, argv)
 
 
 def _main(argv) -> int:
@@ -827,11 +804,7 @@ def _main(argv) -> int:
     )
     ap.add_argument("--quick", action="store_true", help="a smoke test: a few cells and runs, into scratch")
     execution_arguments(ap, seed=False)  # plan v3's seed pairs the runs with the base's
-    ap.add_argument("--resume", action="store_true", help="keep the runs journaled in --out by an interrupted run")
-    ap.add_argument("--force", action="store_true", help="start anew in an --out that holds a run")
-    ap.add_argument(
-        "--allow-unfrozen", action="store_true", help="run under a plan that is not committed as it is (labelled so)"
-    )
+    plan_session_arguments(ap)
     args = ap.parse_args(argv)
     try:
         study = load(args.plan)

@@ -31,7 +31,6 @@ import json
 import math
 import sys
 import time
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -50,11 +49,14 @@ from analysis.common import (
     execution_arguments,
     flat_row,
     fmt,
+    guarded_main,
     open_store,
+    plan_session_arguments,
+    runs_table,
     shown,
     write_csv,
 )
-from analysis.plan import Claim, Plan, frozen_in
+from analysis.plan import Claim, Plan, frozen_in, read_toml
 from analysis.plan import load as load_plan
 from analysis.stats.confirmatory import (
     CHANGE_VERDICTS_V4,
@@ -141,13 +143,7 @@ class Survival:
 def load(path: Path = PLAN) -> Survival:
     """The campaign's plan at ``path``; ValueError naming the first problem."""
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-        doc = tomllib.loads(raw.decode())
-    except OSError as e:
-        raise ValueError(f"plan {path} cannot be read ({e.strerror or e})") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise ValueError(f"plan {path} is not valid TOML ({e})") from None
+    raw, doc = read_toml(path)
 
     def need(ok, what: str) -> None:
         if not ok:
@@ -462,16 +458,6 @@ def pilot_of(design_file: Path) -> dict:
         raise ValueError(f"--pilot {design_file}: not a design.json with its pilot ({e})") from None
 
 
-def runs_table(d: dict) -> str:
-    """The plan's [runs] table for a design."""
-    per: dict[str, dict] = {}
-    for cell in d["cells"]:
-        per.setdefault(cell["id"], {})[cell["variant"]] = cell["runs"]
-    return "\n".join(
-        f"{cid} = {{ {', '.join(f'{json.dumps(v)} = {n}' for v, n in vs.items())} }}" for cid, vs in per.items()
-    )
-
-
 # --- the report -----------------------------------------------------------------------------------
 
 CODE = {
@@ -670,16 +656,7 @@ def report(s: Survival, rows: list[dict], made: dict, again: list, frozen, quick
 def main(argv=None) -> int:
     """The command line: 0 done, 2 for a bad input, 1 if a file cannot be written, 130 when
     interrupted (the journal keeps every finished run)."""
-    argv = sys.argv[1:] if argv is None else argv
-    try:
-        return _main(argv)
-    except OSError as e:
-        where = f"{e.filename}: " if e.filename else ""
-        print(
-            f"analysis.survival: error: {where}{e.strerror or e} (the journal keeps every finished run)",
-            file=sys.stderr,
-        )
-        return 1
+    return guarded_main("analysis.survival", _main, argv)
 
 
 def _main(argv) -> int:
@@ -698,9 +675,7 @@ def _main(argv) -> int:
     mode_group.add_argument("--quick", action="store_true", help="a smoke test: two rows, a few runs, into scratch")
     ap.add_argument("--pilot", type=Path, help="with --design: reuse this design.json's pilot instead of running one")
     execution_arguments(ap, seed=False)  # plan v4's seed pairs the runs with the borrowed ones
-    ap.add_argument("--resume", action="store_true", help="keep the runs journaled in --out by an interrupted run")
-    ap.add_argument("--force", action="store_true", help="start anew in an --out that holds a run")
-    ap.add_argument("--allow-unfrozen", action="store_true", help="run under a plan that is not committed as it is")
+    plan_session_arguments(ap)
     args = ap.parse_args(argv)
     try:
         s = load(args.plan)
