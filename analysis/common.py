@@ -168,12 +168,15 @@ class Store:
         """Run every (cell, run) not yet in the store, in parallel; rows come back tagged."""
         from tqdm import tqdm
 
-        jobs, keys = [], []
+        jobs, keys, queued = [], [], set()
         for cell in dict.fromkeys(cells):
             task, method, physics, overrides, runs = cell
             cfg = default_config(task, method, physics=physics, **dict(overrides))
             for k in range(runs):
-                if key(cell, k) not in self.results:
+                if (
+                    key(cell, k) not in self.results and key(cell, k) not in queued
+                ):  # one cell asked at two counts: once
+                    queued.add(key(cell, k))
                     jobs.append((cfg, k, self.ctx.seed, self.curves, len(keys)))
                     keys.append((cell, k))
         if not jobs:

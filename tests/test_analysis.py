@@ -165,3 +165,5 @@ def test_a_cell_asked_for_with_more_runs_reuses_the_runs_it_has():
     store.ensure([ctx.cell("cliffwalk", "q", runs=5)])  # run k depends on seed and k alone
     assert store.executor.ran == [0, 1, 2, 3, 4]
     assert list(store.metric(ctx.cell("cliffwalk", "q", runs=5), "LE")) == [0, 1, 2, 3, 4]
+    store.ensure([ctx.cell("cliffwalk", "q", runs=7), ctx.cell("cliffwalk", "q", runs=9)])  # one call, two counts
+    assert store.executor.ran == list(range(9))  # runs 5 and 6 once (before: twice, as two cells' jobs)
