@@ -11,6 +11,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from bqlmj.mujoco_backend.stages import can_collide, steps_agree
 from bqlmj.physics import model_path
 
 
@@ -89,7 +90,6 @@ def _compile(path: Path, text: str | None, where: str) -> mujoco.MjModel:
 # Inertial and joint fields the physics reads from the bodies, which a physics-only copy must carry unchanged.
 INERTIA = ("body_mass", "body_inertia", "body_ipos", "body_iquat", "body_pos", "body_quat", "dof_M0", "dof_invweight0")
 DRAWN = ("geoms", "cameras", "lights")  # what a physics-only copy leaves out of the model's spec
-CHECK_STATES = 64  # random states on which a physics-only copy's mj_step is checked against its model's
 
 
 def physics_only(model: mujoco.MjModel, path: Path | None, text: str | None) -> mujoco.MjModel | None:
@@ -97,13 +97,9 @@ def physics_only(model: mujoco.MjModel, path: Path | None, text: str | None) -> 
     lights, made through ``mujoco.MjSpec`` once per process, if the physics does not read them: no
     contact can exist and the bodies' masses and inertias come out the same (``<inertial>``, not
     the geoms). mj_kinematics then places no geom each step (18% of a learning step's profile).
-    Checked at load: ``CHECK_STATES`` random states' mj_step, bit for bit, against the model's. None
+    Checked at load: ``VERIFY_STATES`` random states' mj_step, bit for bit, against the model's. None
     where the copy would differ; the model itself then steps. Drawing and recording read the model."""
-    off = model.opt.disableflags
-    contacts = not off & mujoco.mjtDisableBit.mjDSBL_CONTACT and (
-        model.npair or np.any(model.geom_contype | model.geom_conaffinity)
-    )
-    if contacts or model.nsite or model.ntendon or model.nsensor or model.nflex:
+    if can_collide(model) or model.nsite or model.ntendon or model.nsensor or model.nflex:
         return None  # geoms the physics may read (contacts, or sites and wraps placed with them)
     key = ("physics-only", id(model))
     if key not in _MODELS:
@@ -125,15 +121,8 @@ def _same_steps(a: mujoco.MjModel, b: mujoco.MjModel) -> bool:
     if (a.nq, a.nv, a.nu) != (b.nq, b.nv, b.nu):
         return False
     da, db = mujoco.MjData(a), mujoco.MjData(b)
-    rng = np.random.default_rng(0)
-    for _ in range(CHECK_STATES):
-        q, v, u = rng.uniform(-1, 1, a.nq), rng.uniform(-1, 1, a.nv), rng.uniform(-1, 1, a.nu)
-        for m, d in ((a, da), (b, db)):
-            d.qpos[:], d.qvel[:], d.ctrl[:] = q, v, u
-            mujoco.mj_step(m, d)
-        if any(not np.array_equal(getattr(da, f), getattr(db, f)) for f in ("qpos", "qvel", "qacc", "time")):
-            return False
-    return True
+    fields = ("qpos", "qvel", "qacc", "time")
+    return steps_agree((da, lambda: mujoco.mj_step(a, da)), (db, lambda: mujoco.mj_step(b, db)), fields)
 
 
 def variant_model(task, model_file=None, variant=None) -> Path:

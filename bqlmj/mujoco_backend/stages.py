@@ -51,7 +51,7 @@ ISLAND = (
 # mj_RungeKutta's tableau for N = 4 (engine_forward.c: RK4_A, RK4_B; C = the rows' sums).
 RK4_A = np.array([[0.5, 0.0, 0.0], [0.0, 0.5, 0.0], [0.0, 0.0, 1.0]])
 RK4_B = np.array([1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0])
-RK4_C = np.array([0.5, 0.5, 1.0])
+RK4_C = RK4_A.sum(axis=1)  # mj_RungeKutta's C: each stage's time offset, in steps
 
 _C = addresses(("mj_forward", "mj_step", "mj_Euler", *(n for n, _ in STAGES + CONSTRAINT + ISLAND)))
 
@@ -167,6 +167,12 @@ def constrained(model: mujoco.MjModel) -> bool:
     return bool(friction or (not off & D.mjDSBL_LIMIT and np.any(model.jnt_limited)))
 
 
+def can_collide(model: mujoco.MjModel) -> bool:
+    """Whether contacts are on and a pair or a geom of ``model`` can collide."""
+    off = model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
+    return bool(not off and (model.npair or np.any(model.geom_contype | model.geom_conaffinity)))
+
+
 def blockers(model: mujoco.MjModel, physics: str) -> list[str]:
     """What in ``model`` needs more than ``STAGES`` and ``CONSTRAINT`` (a stage they leave out, or
     an integrator other than Euler and RK4 for ``mujoco-native``): empty when a stage plan can
@@ -174,7 +180,7 @@ def blockers(model: mujoco.MjModel, physics: str) -> list[str]:
     off, on, D = model.opt.disableflags, model.opt.enableflags, mujoco.mjtDisableBit
     found = []
     if not off & D.mjDSBL_CONSTRAINT:
-        if not off & D.mjDSBL_CONTACT and (model.npair or np.any(model.geom_contype | model.geom_conaffinity)):
+        if can_collide(model):
             found.append("contacts")
         if model.neq:
             found.append("equality constraints")
@@ -302,18 +308,28 @@ def plan_for(model: mujoco.MjModel, data: mujoco.MjData, physics: str, where: st
     return _plan(model, data, physics, stages=not found, island=island)
 
 
+def steps_agree(a: tuple, b: tuple, fields: tuple, states: int = VERIFY_STATES) -> bool:
+    """Whether two sides, each ``(data, step)`` (``step()`` advances its data once), agree bit for bit
+    on ``fields`` after a step from each of ``states`` random states (qpos, qvel, ctrl in [-1, 1],
+    seed 0), both sides set alike before every step."""
+    (da, step_a), (db, step_b) = a, b
+    rng = np.random.default_rng(0)
+    for _ in range(states):
+        q, v, u = rng.uniform(-1, 1, da.qpos.size), rng.uniform(-1, 1, da.qvel.size), rng.uniform(-1, 1, da.ctrl.size)
+        for d in (da, db):
+            d.qpos[:], d.qvel[:], d.ctrl[:] = q, v, u
+        step_a(), step_b()
+        if any(not np.array_equal(getattr(da, f), getattr(db, f)) for f in fields):
+            return False
+    return True
+
+
 def _reproduces(model, physics: str, island: bool) -> bool:
     """Whether the stage plan's step equals the whole call's, bit for bit, on random states."""
     ours, whole = mujoco.MjData(model), mujoco.MjData(model)
     mine, full = _plan(model, ours, physics, True, island), _plan(model, whole, physics, False)
-    rng = np.random.default_rng(0)
-    for _ in range(VERIFY_STATES):
-        q, v, u = rng.uniform(-1, 1, model.nq), rng.uniform(-1, 1, model.nv), rng.uniform(-1, 1, model.nu)
-        for d in (ours, whole):
-            d.qpos[:], d.qvel[:], d.ctrl[:] = q, v, u
-        advance_data(mine, np.array([model._address, ours._address], np.uint64))
-        advance_data(full, np.array([model._address, whole._address], np.uint64))
-        fields = ("qacc",) if physics == "mujoco" else ("qpos", "qvel", "qacc", "time")
-        if any(not np.array_equal(getattr(ours, f), getattr(whole, f)) for f in fields):
-            return False
-    return True
+    ptrs = [np.array([model._address, d._address], np.uint64) for d in (ours, whole)]
+    fields = ("qacc",) if physics == "mujoco" else ("qpos", "qvel", "qacc", "time")
+    return steps_agree(
+        (ours, lambda: advance_data(mine, ptrs[0])), (whole, lambda: advance_data(full, ptrs[1])), fields
+    )
