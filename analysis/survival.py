@@ -64,6 +64,7 @@ from analysis.stats.confirmatory import (
     change_intervals,
     change_powers,
     delta_sd,
+    finite_sd,
     gap_effect,
     look_runs,
     obf_bounds,
@@ -314,8 +315,7 @@ def bootstrap_agreement(s: Survival, ctxs: dict, store: Store, row: Row, r: dict
         _, e0, e1, d0, d1 = change_draws(*x, base.best[c.metric], BOOT_DRAWS, seed)
         if not (np.isfinite(e0) and np.isfinite(e1)):
             return math.nan
-        sds = [float(np.std(v[np.isfinite(v)], ddof=1)) for v in (d0, d1, d1 - d0)]
-        _, ci0, ci1, ci = change_intervals(e0, e1, *sds, z)
+        _, ci0, ci1, ci = change_intervals(e0, e1, finite_sd(d0), finite_sd(d1), finite_sd(d1 - d0), z)
         agree.append(relative_verdict(ci0[0], ci1[0], ci1[1], ci[0], ci[1], e0, rel) == r["rule_verdict"])
     return float(np.mean(agree))
 
@@ -364,8 +364,8 @@ def cost_per_run(cell: tuple, base_cell: tuple, pilots: dict, journal_steps: flo
 
 
 def spread(store: Store, cell: tuple, metric: str) -> np.ndarray:
-    n = store.drawn(cell)
-    return np.array([store.results[cell[:4], k][metric] for k in range(n)], dtype=float)
+    """``metric`` of every run the store holds of ``cell`` (its runs 0, 1, ... as drawn)."""
+    return store.metric(cell[:4] + (store.drawn(cell),), metric)
 
 
 def row_powers(s: Survival, row: Row, e0: float, sd0: float, sd1: float, n_now: int, n: int) -> tuple[float, float]:

@@ -478,7 +478,8 @@ def change_draws(a0, b0, a1, b1, best: float, n_boot: int = N_BOOT, seed: int = 
     return n, gap_effect(a0, b0, best), gap_effect(a1, b1, best), d0, d1
 
 
-def _sd(x) -> float:
+def finite_sd(x) -> float:
+    """The sd (ddof 1) of the finite values of ``x``; NaN with fewer than two."""
     x = x[np.isfinite(x)]
     return float(np.std(x, ddof=1)) if x.size > 1 else math.nan
 
@@ -494,7 +495,7 @@ def delta_effect(a_eq, b_eq, a_mj, b_mj, best: float, z: float, margin: float, n
     if not np.isfinite(e_eq):
         nan = math.nan
         return {**out, "e_eq": nan, "e_mj": nan, "delta": nan, "ci": (nan, nan), "verdict": "inconclusive"}
-    sd = _sd(d_mj - d_eq)
+    sd = finite_sd(d_mj - d_eq)
     delta = e_mj - e_eq
     lo, hi = delta - z * sd, delta + z * sd
     if not (np.isfinite(lo) and np.isfinite(hi)):
@@ -616,7 +617,7 @@ def change_effect(
         return {**out, "bound": bound, "verdict": "not testable here"}
     if not (np.isfinite(e0) and np.isfinite(e1)):
         return {**out, "bound": None, "verdict": "inconclusive"}
-    sd0, sd1, sd = _sd(d0), _sd(d1), _sd(d1 - d0)
+    sd0, sd1, sd = finite_sd(d0), finite_sd(d1), finite_sd(d1 - d0)
     delta, ci0, ci1, ci = change_intervals(e0, e1, sd0, sd1, sd, z)
     return {
         **out,
