@@ -59,7 +59,10 @@ class Recorder:
     # --- the protocol's hooks --------------------------------------------------------
     def wants(self, kind: str, n: int) -> list[int]:
         if kind == "test":
-            return list(range(min(self.tests, n)))
+            featured = self.spec.presentation.featured_test
+            return sorted(
+                set(range(min(self.tests, n))) | ({featured} if featured is not None and featured < n else set())
+            )
         eps = set(range(0, n, self.every))
         if self.last is not None and self.last < n:
             eps.add(self.last)
@@ -99,6 +102,8 @@ class Recorder:
         self.rec.set_time("step", sequence=first_step)  # what a scene logs once an episode: at its start
         self.rec.set_time("episode", sequence=episode)
         self.log_scene(f"{path}/scene", indexes, learner.task.to_si(trace[:, :dim]), learner)
+        if kind == "test" and episode == self.spec.presentation.featured_test:  # drawn with the policy
+            self.log_scene(f"{self.prefix}/policy/featured", indexes, learner.task.to_si(trace[:, :dim]), learner)
         if kind == "learn":
             self.rec.set_time("episode", sequence=episode)
             self.rec.log(f"{self.prefix}/q_table", rr.Tensor(learner.Q, dim_names=("state", "action")))
@@ -437,8 +442,8 @@ def blueprint(spec, paths: list[str], prefixes: list[str], methods=()):
         tabs.append(rrb.Tabs(*phases, run_view, name=method))
     if methods:
         tabs.append(curves_view(methods))
-    # Open on the `step` timeline, paused at its end, so the series show the recorded episodes.
-    return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline="step", play_state="paused"), collapse_panels=True)
+    # Open on the `step` timeline following its end: the last recorded episode and the policy are drawn.
+    return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline="step", play_state="following"), collapse_panels=True)
 
 
 # Each batch's primary component: Rerun draws as many instances as it has entries, repeats a

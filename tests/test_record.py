@@ -166,6 +166,14 @@ def test_cliff_and_mountaincar_recordings(tmp_path):
     np.testing.assert_array_equal(xy[:, 0] + 12 * xy[:, 1], cells)
     assert f"{p}/scene/grid" in data and "/sarsa/run_0/policy" in data
     assert 0 in data["/sarsa/run_0/test/state/cell"]["episode"]
+    # Figs. 6-11's drawing: the test episode from P traced and drawn over the policy's arrows
+    from bqlmj.tasks.cliffwalk import BOTTOM_LEFT, START_CELLS
+
+    featured = START_CELLS.index(BOTTOM_LEFT)
+    from_p = ep_scalars(data, "/sarsa/run_0/test/state/cell", featured)
+    assert from_p[0] == BOTTOM_LEFT
+    (strip,) = data["/sarsa/run_0/policy/featured/path"]["LineStrips2D:strips"][0]
+    np.testing.assert_array_equal([x + 12 * y for x, y in strip], from_p)
     train(
         tmp_path / "m",
         "mountaincar",

@@ -277,7 +277,10 @@ SPEC = TaskSpec(
         ),
     ),
     presentation=Presentation(
-        action_label="move (0 north, 1 east, 2 south, 3 west)", draw_scene=draw_scene, draw_policy=draw_policy
+        action_label="move (0 north, 1 east, 2 south, 3 west)",
+        draw_scene=draw_scene,
+        draw_policy=draw_policy,
+        featured_test=START_CELLS.index(BOTTOM_LEFT),  # the test episode from P: Figs. 6-11's path
     ),
     defaults=Defaults(
         paper=dict(

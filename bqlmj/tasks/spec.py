@@ -102,6 +102,9 @@ class Presentation:
     action_label: str = "action (index)"  # that series' name, with its unit
     draw_scene: Callable | None = None  # (rec, path, indexes, states); None: the MJCF model posed by MuJoCo
     draw_policy: Callable | None = None  # (rec, path, Q)
+    # A test episode every recording traces and draws over the policy (its scene at policy/featured):
+    # the cliff walk's from the start P, the path of the paper's Figs. 6-11. None: no such episode.
+    featured_test: int | None = None
 
 
 @dataclass(frozen=True)
