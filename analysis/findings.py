@@ -3,7 +3,9 @@
 Reads ``analysis/report/claims.csv`` and ``trends.csv`` (written by ``analysis.confirm``)
 and prints the findings block; ``--write`` puts it into README.md between the markers
 ``<!-- findings:start -->`` and ``<!-- findings:end -->``, and the variant study's findings into
-docs/physics.md between ``<!-- variants:start -->`` and ``<!-- variants:end -->``. A test fails
+docs/physics.md between ``<!-- variants:start -->`` and ``<!-- variants:end -->``, and draws the
+findings as figures (``analysis.findings_figures``) into ``analysis/report/findings/`` beside the
+README it writes. A test fails
 when either block is not what the committed reports give, so no finding is written by hand.
 """
 
@@ -106,6 +108,7 @@ def block(report: Path = REPORT) -> str:
                 )
             )
     lines += ['- **Figs. 5 and 13** ("better when alpha_b is smaller and gamma_b bigger") — ' + ". ".join(parts) + "."]
+    lines += _figure("claims-equations.png", "the held-out claims on the equations")
     mujoco = report / "mujoco-native"
     if (mujoco / "claims.csv").exists():
         mj = list(csv.DictReader(open(mujoco / "claims.csv")))
@@ -120,6 +123,7 @@ def block(report: Path = REPORT) -> str:
             mine = [r for r in mj if r["family"] == fam]
             if mine:
                 lines.append(f"- **{title}** — {_verdicts(mine)}")
+        lines += _figure("claims-mujoco-native.png", "the held-out claims on MuJoCo")
     else:
         parts = json.loads((mujoco / "session.json").read_text()) if (mujoco / "session.json").exists() else None
         if parts:
@@ -132,7 +136,10 @@ def block(report: Path = REPORT) -> str:
     delta = mujoco / "physics_delta.csv"
     if delta.exists():
         lines += ["", _physics_compared(list(csv.DictReader(open(delta))), plan)]
+        lines += _figure("physics-delta.png", "Delta e from the equations to MuJoCo per claim")
     lines += _variants(VARIANTS)
+    if (VARIANTS / "robustness.csv").exists():
+        lines += _figure("variants.png", "Delta e per claim and physics variant")
     lines += [
         "",
         f"† the paper's own e lies inside the no-effect margin (|e| < {plan.rule['margin']}): by the plan's scale "
@@ -150,6 +157,14 @@ def block(report: Path = REPORT) -> str:
         END,
     ]
     return "\n".join(lines)
+
+
+FIGURES = Path("analysis") / "report" / "findings"  # the figures, where the README's links point
+
+
+def _figure(name: str, alt: str) -> list[str]:
+    """A figure of ``analysis.findings_figures`` in the block (written beside it by --write)."""
+    return ["", f"![{alt}]({(FIGURES / name).as_posix()})"]
 
 
 def _physics_compared(rows: list[dict], plan) -> str:
@@ -243,6 +258,7 @@ def variants_block(folder: Path = VARIANTS) -> str:
             f"- **{cid}** (base e {_num(first['e_base'])} [{_num(first['base_ci_lo'])}, {_num(first['base_ci_hi'])}], "
             f"{first['base_runs_a']} runs): {cells}."
         )
+    lines += ["", f"![Delta e per claim and physics variant](../{(FIGURES / 'variants.png').as_posix()})"]
     return "\n".join(lines + ["", V_END])
 
 
@@ -304,6 +320,15 @@ def main(argv=None) -> int:
             atomic_write(path, content)
         except OSError as e:
             print(f"analysis.findings: error: cannot write {path}: {e.strerror or e}", file=sys.stderr)
+            return 1
+    from analysis import findings_figures
+
+    folder = readme.parent / FIGURES  # beside the page whose links name them
+    for name, (fig, _) in findings_figures.figures(REPORT, VARIANTS, load_plan()).items():
+        try:
+            findings_figures.save(fig, folder / name)
+        except OSError as e:
+            print(f"analysis.findings: error: cannot write {folder / name}: {e.strerror or e}", file=sys.stderr)
             return 1
     return 0
 
