@@ -3,9 +3,8 @@ runs, each method with and without backward Q-learning, per task (the runs of Ta
 
 from __future__ import annotations
 
-import numpy as np
-
 from analysis.paper_table import T1, T3, T5
+from bqlmj.results import curve_band
 
 
 def cells(ctx):
@@ -24,17 +23,9 @@ def report(ctx, store) -> str:
         fig, axes = plt.subplots(1, len(bases), figsize=(3.2 * len(bases), 3), sharey=True, squeeze=False)
         for ax, base in zip(axes[0], bases):
             for m, color in ((base, "tab:blue"), (f"bq-{base}", "tab:red")):
-                curves = [r["curve"] for r in store.rows(ctx.cell(table.task, m))]
-                n = max(len(c) for c in curves)
-                a = np.full((len(curves), n), np.nan)
-                for i, c in enumerate(curves):
-                    a[i, : len(c)] = c
-                going = np.isfinite(a).sum(axis=0)  # runs still learning at each episode
-                keep = going >= max(3, 0.1 * len(curves))
-                a = a[:, keep]
-                x = np.arange(1, n + 1)[keep]
-                ax.plot(x, np.nanmean(a, axis=0), color=color, lw=1, label=m)
-                lo, hi = np.nanpercentile(a, [25, 75], axis=0)
+                episode, mean, lo, hi = curve_band([r["curve"] for r in store.rows(ctx.cell(table.task, m))], least=3)
+                x = episode + 1
+                ax.plot(x, mean, color=color, lw=1, label=m)
                 ax.fill_between(x, lo, hi, color=color, alpha=0.2, lw=0)
             ax.set_yscale("log")
             ax.set_title(base, fontsize=9)

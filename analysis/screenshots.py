@@ -60,12 +60,20 @@ def coloured(png: bytes, box: tuple[int, int, int, int]) -> int:
     return int(((img.max(axis=2) - img.min(axis=2)) > 60).sum())
 
 
-def shoot(browser, url: str, path: Path, box: tuple[int, int, int, int], wait: float, least: int = 2000) -> None:
+def shoot(
+    browser, url: str, path: Path, box: tuple[int, int, int, int], wait: float, least: int = 2000, click=None
+) -> None:
     """Open ``url``, and save a screenshot once ``box`` holds ``least`` coloured pixels (the data
-    is drawn), or after ``wait`` seconds; says which, and when."""
+    is drawn), or after ``wait`` seconds; says which, and when. ``click``: (x, y) of a tab to open
+    first, once the page has drawn anything (the viewer is a canvas: no element to find)."""
     page = browser.new_page(viewport=SIZE)
     page.goto(url)
     t0 = time.monotonic()
+    while click is not None:
+        time.sleep(2.0)
+        if coloured(page.screenshot(), (0, 60, SIZE["width"], 760)) > least or time.monotonic() - t0 > wait:
+            page.mouse.click(*click)
+            break
     while True:
         time.sleep(2.0)  # real time: the viewer's wasm loads, connects, takes in the data and draws
         png = page.screenshot()
@@ -78,8 +86,9 @@ def shoot(browser, url: str, path: Path, box: tuple[int, int, int, int], wait: f
 
 
 PLOT = (200, 60, 1290, 740)  # the live blueprint's time series (the panels beside it left out)
+METHOD_TAB = (175, 50)  # the recording opens on its learning curves; its second tab is the method's ("sarsa")
 SCENE = (0, 100, 800, 760)  # the recording's first tab: its scene (the cliff grid's red and green)
-SERIES = (800, 420, 1600, 760)  # and its action, reward and TD series (there once the episodes are in)
+SERIES = (200, 60, 1600, 760)  # the recording's first tab: its learning curves, mean and band
 
 
 def main(argv=None) -> int:
@@ -123,7 +132,7 @@ def main(argv=None) -> int:
         proc, url = serve(["cliffwalk", "--method", "sarsa", "--runs", "4"], Path(tmp) / "cw", serve_for=600)
         while not (Path(tmp) / "cw" / "episodes.rrd").exists():
             time.sleep(0.5)
-        shoot(browser, url, args.out / "cliffwalk-scene.png", SCENE, args.after_wait, least=5000)
+        shoot(browser, url, args.out / "cliffwalk-scene.png", SCENE, args.after_wait, least=5000, click=METHOD_TAB)
         proc.terminate()
         proc.wait()
         browser.close()

@@ -38,6 +38,7 @@ from bqlmj.kernel import TR_ACTION, TR_DELTA, TR_INDEX, TR_REWARD, TR_TEMP
 
 
 # Series colours, far apart in hue and lightness (Tableau 10): no two series of a view alike.
+MEAN_COLOURS = {False: (31, 119, 180), True: (214, 39, 40)}  # a base method blue, its backward one red
 PALETTE = (
     (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
     (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
@@ -381,18 +382,52 @@ def readable(path: Path) -> bool:
     return True
 
 
+def pairs(methods) -> dict:
+    """The methods by their base method, each with its backward one: {"q": ["q", "bq-q"], ...}."""
+    out: dict = {}
+    for m in methods:
+        out.setdefault(m.removeprefix("bq-"), []).append(m)
+    return out
+
+
+def mean_path(method: str, version: int) -> str:
+    return f"curves/mean/{method.removeprefix('bq-')}/{method}/v{version:03d}"
+
+
+def log_mean(rec, method: str, version: int, runs: int, band) -> None:
+    """The mean learning curve of ``runs`` finished runs of a method and its 25-75% band (three
+    lines; ``band``: ``results.curve_band``'s) as version ``version`` of
+    ``curves/mean/<base>/<method>``, beside its base or backward method; the version before it
+    hidden. A time series cannot be overwritten (the viewer averages the values logged at one
+    episode), so each update is an entity of its own and the earlier one is hidden by its style."""
+    import rerun as rr
+
+    episode, mean, lo, hi = band
+    colour = MEAN_COLOURS[method.startswith("bq-")]
+    if version:
+        hidden = rr.SeriesLines(names=["superseded"] * 3, visible_series=[False] * 3)
+        rec.log(mean_path(method, version - 1), hidden, static=True)
+    path = mean_path(method, version)
+    names = [f"{method}: mean of {runs} runs", f"{method}: 25%", f"{method}: 75%"]
+    rec.log(path, rr.SeriesLines(names=names, colors=[colour, colour + (110,), colour + (110,)], widths=[2.5, 1, 1]),
+            static=True)  # fmt: skip
+    rec.send_columns(
+        path, [rr.TimeColumn("episode", sequence=episode)], rr.Scalars.columns(scalars=np.c_[mean, lo, hi])
+    )
+
+
 def curves_view(methods):
-    """One time series per method of every run's learning curve (``curves/<method>``), on the
-    ``episode`` timeline."""
+    """The learning curves on the ``episode`` timeline: first, per base method, the mean and band
+    of it and its backward method on one plot (``curves/mean/<base>``); then one tab per method
+    of every run's own curve (``curves/<method>``)."""
     import rerun.blueprint as rrb
 
-    return rrb.Tabs(
-        *(
-            rrb.TimeSeriesView(origin=f"curves/{m}", name=f"{m}: steps per episode, every run's learning curve")
-            for m in methods
-        ),
-        name="learning curves",
-    )
+    means = [
+        rrb.TimeSeriesView(origin=f"curves/mean/{base}", name=f"{' and '.join(ms)}: steps per episode, mean and 25-75%")
+        for base, ms in pairs(methods).items()
+    ]
+    runs = [rrb.TimeSeriesView(origin=f"curves/{m}", name=f"{m}: steps per episode, every run") for m in methods]
+    return rrb.Tabs(rrb.Grid(*means, name="mean and band"), *runs, name="learning curves")
 
 
 def live_blueprint(methods):
@@ -403,7 +438,8 @@ def live_blueprint(methods):
 
 
 def blueprint(spec, paths: list[str], prefixes: list[str], methods=()):
-    """One tab per recorded method, each with a tab per recorded phase of its first recorded
+    """The learning curves first (``curves_view``, when ``methods`` are given), then one tab per
+    recorded method, each with a tab per recorded phase of its first recorded
     run (the scene, state series and action, reward and TD error of its recorded episodes,
     one after another on the ``step`` timeline) and one with the run's per-episode metrics,
     Q-table and greedy policy; every tab names its method. ``paths``: the recorded episodes
@@ -427,7 +463,7 @@ def blueprint(spec, paths: list[str], prefixes: list[str], methods=()):
                         name=f"{method} action, reward, TD",
                     ),
                 ),
-                name=f"{method} {k} episodes",
+                name=f"{method} {k} episodes (step timeline)",
             )
             for k in kinds
         ]
@@ -441,9 +477,14 @@ def blueprint(spec, paths: list[str], prefixes: list[str], methods=()):
         )
         tabs.append(rrb.Tabs(*phases, run_view, name=method))
     if methods:
-        tabs.append(curves_view(methods))
-    # Open on the `step` timeline following its end: the last recorded episode and the policy are drawn.
-    return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline="step", play_state="following"), collapse_panels=True)
+        tabs.insert(0, curves_view(methods))
+    # Open on the learning curves and the `episode` timeline, following its end: the per-episode views
+    # (curves, metrics), the policy and each recorded episode's last state are drawn; a recorded
+    # episode's steps play on the `step` timeline.
+    timeline = "episode" if methods else "step"
+    return rrb.Blueprint(
+        rrb.Tabs(*tabs), rrb.TimePanel(timeline=timeline, play_state="following"), collapse_panels=True
+    )
 
 
 # Each batch's primary component: Rerun draws as many instances as it has entries, repeats a

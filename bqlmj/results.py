@@ -397,6 +397,22 @@ def load_curves(folder):
     return frame.sort_values(["method", "run", "episode"], kind="stable", ignore_index=True)
 
 
+def curve_band(curves, least: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Learning curves of many runs (each a sequence of episode lengths, of its own length) as
+    (episode from 0, mean, 25th, 75th percentile) across the runs still learning at each episode,
+    kept while at least ``least`` runs and a tenth of them are: past that, a mean of a few runs
+    reads as a trend of them all."""
+    curves = [np.asarray(c, dtype=np.float64) for c in curves]
+    a = np.full((len(curves), max(len(c) for c in curves)), np.nan)
+    for i, c in enumerate(curves):
+        a[i, : len(c)] = c
+    going = np.isfinite(a).sum(axis=0)
+    keep = going >= max(least, 0.1 * len(curves))
+    a = a[:, keep]
+    lo, hi = np.nanpercentile(a, [25, 75], axis=0)
+    return np.flatnonzero(keep), np.nanmean(a, axis=0), lo, hi
+
+
 def result_columns(spec) -> list[str]:
     """runs.csv's columns for task ``spec`` (a ``tasks.TaskSpec``)."""
     return [*LABELS, "method", "run", "seed", *spec.protocol.metrics]

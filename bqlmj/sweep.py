@@ -270,7 +270,9 @@ def _sweep(opts: Options, out: Path, doc: dict, done: list[dict], folder: Result
     folder.labels = labels(doc)
     runs = doc["runs"]
     finished = {(r["method"], r["run"]) for r in done}
-    jobs = ((cfg, k, opts.seed, True) for cfg in opts.configs for k in range(runs) if (cfg.method, k) not in finished)
+    # Run k of every method before run k + 1 of any: the live means of a method and its backward one
+    # grow side by side (results do not depend on the order: a run is its seed and index alone).
+    jobs = ((cfg, k, opts.seed, True) for k in range(runs) for cfg in opts.configs if (cfg.method, k) not in finished)
     t0 = time.perf_counter()
     status, message = 0, None
     bar = tqdm(total=len(opts.configs) * runs, initial=len(done), desc=f"{opts.task} runs", unit="run", file=sys.stderr)
@@ -344,6 +346,13 @@ def listening(url: str, timeout: float = 1.0) -> bool:
         return False
 
 
+def mean_due(n: int, runs: int) -> bool:
+    """Whether a method's mean curve is logged again after its n-th finished run (of ``runs``):
+    at 1, 2, 4, 8, ... runs, every tenth of them and the last; at most about 17 versions, so the
+    viewer takes in little more than the runs' own curves."""
+    return n & (n - 1) == 0 or n % max(1, -(-runs // 10)) == 0 or n == runs
+
+
 class Live:
     """The run's recording (episodes.rrd, and a --connect or --serve viewer), open from the start
     of the sweep: every finished run's learning curve as it arrives (``curve``), then the first
@@ -371,12 +380,23 @@ class Live:
             self.rec.viewer.send_blueprint(live_blueprint(self.methods))
         self.paths: list[str] = []
         self.prefixes: list[str] = []
+        self.curves: dict[str, list] = {}  # method -> the curves of its runs finished in this session
+        self.versions: dict[str, int] = {}  # method -> how many means it has logged
 
     def curve(self, row: dict) -> None:
-        from bqlmj.record import log_curve
+        """A finished run's curve, and at a checkpoint (``mean_due``) its method's mean and band."""
+        from bqlmj.record import log_curve, log_mean
+        from bqlmj.results import curve_band
 
-        if row.get("curve") is not None:
-            log_curve(self.rec, row["method"], row["run"], row["curve"])
+        if row.get("curve") is None:
+            return
+        log_curve(self.rec, row["method"], row["run"], row["curve"])
+        curves = self.curves.setdefault(row["method"], [])
+        curves.append(row["curve"])
+        if mean_due(len(curves), self.opts.runs):
+            version = self.versions.get(row["method"], 0)
+            log_mean(self.rec, row["method"], version, len(curves), curve_band(curves))
+            self.versions[row["method"]] = version + 1
 
     def record_runs(self, rows: list[dict]) -> None:
         """Re-run the first --record-runs runs of each method with a recorder. Runs are

@@ -390,16 +390,73 @@ def test_one_blueprint_with_a_labelled_tab_per_method(tmp_path):
     items = blueprint_items(tmp_path / "episodes.rrd")
     containers = sorted(n for k, n, _ in items if k == "ContainerBlueprint")
     expected = sorted(
-        f"{m} {tab}" for m in ("sarsa", "bq-sarsa") for tab in ("learn episodes", "test episodes", "run_0")
-    ) + ["bq-sarsa", "learning curves", "sarsa"]
+        f"{m} {tab}"
+        for m in ("sarsa", "bq-sarsa")
+        for tab in ("learn episodes (step timeline)", "test episodes (step timeline)", "run_0")
+    ) + ["bq-sarsa", "learning curves", "mean and band", "sarsa"]
     assert containers == sorted(expected)  # one blueprint: every tab once, each named by its method
     views = [(n, o) for k, n, o in items if k == "ViewBlueprint"]
-    curves = [(n, o) for n, o in views if n.endswith("learning curve")]
+    curves = [(n, o) for n, o in views if n.endswith("every run")]
     assert sorted(o.lstrip("/") for _, o in curves) == ["curves/bq-sarsa", "curves/sarsa"]
     assert all(o.lstrip("/") == f"curves/{n.split(':')[0]}" for n, o in curves)
+    means = [(n, o) for n, o in views if n.endswith("mean and 25-75%")]
+    assert means == [("sarsa and bq-sarsa: steps per episode, mean and 25-75%", "curves/mean/sarsa")]  # one plot
     assert views and all(
-        o.lstrip("/").startswith(f"{n.split()[0]}/run_0") for n, o in views if (n, o) not in curves
+        o.lstrip("/").startswith(f"{n.split()[0]}/run_0") for n, o in views if (n, o) not in curves + means
     )  # no method shows another's data
+
+
+def test_curve_band_by_hand():
+    from bqlmj.results import curve_band
+
+    episode, mean, lo, hi = curve_band([[1, 2, 3], [3, 4], [5]])
+    np.testing.assert_array_equal(episode, [0, 1, 2])
+    np.testing.assert_allclose(mean, [3, 3, 3])
+    np.testing.assert_allclose(lo, [2, 2.5, 3])  # numpy's linear percentile: [1, 3, 5] -> 2, [2, 4] -> 2.5
+    np.testing.assert_allclose(hi, [4, 3.5, 3])
+    episode, mean, _, _ = curve_band([[1, 2, 3], [3, 4], [5]], least=2)  # only while 2 runs still learn
+    np.testing.assert_array_equal(episode, [0, 1])
+    episode, _, _, _ = curve_band([[1] * 20] + [[1] * 5] * 19)  # 1 of 20 learning: under a tenth
+    np.testing.assert_array_equal(episode, range(5))
+
+
+def test_mean_checkpoints():
+    from bqlmj.sweep import mean_due
+
+    assert [n for n in range(1, 101) if mean_due(n, 100)] == [1, 2, 4, 8, 10, 16, 20, 30, 32, 40, 50, 60, 64, 70,
+                                                              80, 90, 100]  # fmt: skip
+    assert [n for n in range(1, 4) if mean_due(n, 3)] == [1, 2, 3]
+
+
+@pytest.mark.slow
+def test_the_live_mean_is_the_finished_runs_band(tmp_path):
+    """Per method, the mean and 25-75% band of its finished runs, logged at each checkpoint as an
+    entity of its own: the last one over every run equals curve_band of curves.csv, and every
+    earlier one is hidden, so one mean per method is drawn."""
+    from bqlmj.results import curve_band, load_curves
+    from bqlmj.sweep import mean_due
+
+    p = subprocess.run(
+        [sys.executable, "-m", "bqlmj.train", "cliffwalk", "--method", "q", "bq-q", "--episodes", "20", "--runs", "6",
+         "--workers", "1", "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    _, data = read(tmp_path / "episodes.rrd")
+    frame = load_curves(tmp_path)
+    first = {e: data[e]["rerun.controls.RowId"][0] for e in data if e.startswith("/curves/mean/")}  # time-ordered
+    assert first["/curves/mean/q/bq-q/v000"] < first["/curves/mean/q/q/v001"]  # run 0 of each before any run 1
+    for m in ("q", "bq-q"):
+        versions = sorted(e for e in data if e.startswith(f"/curves/mean/q/{m}/v"))
+        assert len(versions) == sum(mean_due(n, 6) for n in range(1, 7)) == 6  # every run of 6
+        for e in versions[:-1]:
+            assert data[e]["SeriesLines:visible_series"] == [[False, False, False]]
+        last = data[versions[-1]]
+        assert last["SeriesLines:names"][0][0] == f"{m}: mean of 6 runs" and "SeriesLines:visible_series" not in last
+        curves = [g["steps"].to_numpy() for _, g in frame[frame["method"] == m].groupby("run")]
+        episode, mean, lo, hi = curve_band(curves)
+        np.testing.assert_array_equal(last["episode"], episode)
+        np.testing.assert_allclose(np.array(last["Scalars:scalars"]), np.c_[mean, lo, hi], rtol=0, atol=0)
 
 
 def free_port():
