@@ -14,6 +14,7 @@ import math
 import os
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from bqlmj import sweep, tasks
@@ -350,6 +351,79 @@ def main(argv: list[str] | None = None) -> int:
     status = _say(text, outcome.out)
     sweep.hold(opts)
     return status
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """What ``run`` made: the results folder and its runs (``rows``, sorted as runs.csv);
+    ``frame`` and ``curves`` read them as pandas DataFrames (``bqlmj.results.load``,
+    ``load_curves``; pandas needed only for these)."""
+
+    out: Path
+    rows: list[dict]
+
+    @property
+    def frame(self):
+        from bqlmj.results import load
+
+        return load(self.out)
+
+    @property
+    def curves(self):
+        from bqlmj.results import load_curves
+
+        return load_curves(self.out)
+
+
+def run(
+    task: str,
+    *,
+    methods: list[str] | tuple[str, ...] | None = None,
+    runs: int | None = None,
+    out: str | Path | None = None,
+    seed: int = 0,
+    physics: str | None = None,
+    preset: str | None = None,
+    workers: int = 1,
+    record: bool = False,
+    **settings: object,
+) -> Sweep:
+    """Run what ``python -m bqlmj.train`` runs and return its results, from Python::
+
+        from bqlmj.train import run
+        sweep = run("cliffwalk", methods=["q", "bq-q"], runs=10, out="runs/cliff", episodes=100)
+        sweep.frame.groupby("method")["LE"].mean()
+
+    Every keyword is the command line's option of that name (``t_decay=0.99`` is ``--t-decay
+    0.99``), read by the same parser and checks: bad input raises ValueError with the line
+    ``train`` prints. ``record`` writes episodes.rrd (off by default here: a notebook seldom wants
+    it). Ctrl-C or SIGTERM stops the sweep: RuntimeError naming the folder, whose finished runs
+    are kept (``resume=out`` continues it)."""
+    argv = [task]
+    if methods is not None:
+        argv += ["--method", *([methods] if isinstance(methods, str) else methods)]
+    for name, value in (("runs", runs), ("out", out), ("physics", physics), ("preset", preset)):
+        if value is not None:
+            argv += [f"--{name}", str(value)]
+    argv += ["--seed", str(seed), "--workers", str(workers)] + ([] if record else ["--no-record"])
+    parser = build_parser()
+    for name, value in settings.items():
+        flag = f"--{name.replace('_', '-')}"
+        action = parser._option_string_actions.get(flag)
+        if action is not None and action.nargs == 0:  # a switch: force=True is --force
+            if not isinstance(value, bool):
+                raise ValueError(f"{name} takes True or False, got {value!r}")
+            argv += [flag] if value else []
+        else:
+            argv += [flag, str(value).lower() if isinstance(value, bool) else str(value)]
+    try:
+        opts = options(parser.parse_args(argv), argv)
+        outcome = sweep.run(opts)
+    except UsageError as e:
+        raise ValueError(str(e)) from None
+    if outcome.status:
+        raise RuntimeError(f"{outcome.message}; {len(outcome.rows)} of {outcome.total} runs finished in {outcome.out}")
+    return Sweep(outcome.out, outcome.rows)
 
 
 def _say(text: str, out) -> int:

@@ -198,3 +198,31 @@ def test_the_readme_shows_the_line_ci_runs():
     readme = (root / "README.md").read_text().split("```")[1].strip().splitlines()
     assert readme[1] == ci and readme[0].endswith("python -m bqlmj.train cartpole")
     assert "test.sh" in (root / ".ci" / "run").read_text()
+
+
+def test_the_python_call_runs_what_train_runs(tmp_path):
+    """bqlmj.train.run: the same runs as the command line with the same options (every metric but
+    the wall time), its bad input the command line's line as a ValueError, nothing written."""
+    from bqlmj.train import run
+
+    sweep = run("cliffwalk", methods=["q", "bq-q"], runs=3, out=tmp_path / "api", episodes=20, t_decay=0.97)
+    p = subprocess.run(
+        [sys.executable, "-m", "bqlmj.train", "cliffwalk", "--method", "q", "bq-q", "--runs", "3", "--episodes", "20",
+         "--t-decay", "0.97", "--no-record", "--out", str(tmp_path / "cli")],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    from bqlmj.results import load, load_curves
+
+    api, cli = sweep.frame.drop(columns="time_s"), load(tmp_path / "cli").drop(columns="time_s")
+    assert api.equals(cli) and len(api) == 6
+    assert [r["run"] for r in sweep.rows] == [0, 1, 2, 0, 1, 2] and not (tmp_path / "api" / "episodes.rrd").exists()
+    assert sweep.curves.equals(load_curves(tmp_path / "cli"))
+    for kwargs, line in (
+        (dict(runs=0), "--runs must be in 1.."),
+        (dict(bogus=1), "unrecognized arguments: --bogus 1"),
+        (dict(force="yes"), "force takes True or False"),
+    ):
+        with pytest.raises(ValueError, match=line):
+            run("cliffwalk", out=tmp_path / "bad", **kwargs)
+    assert not (tmp_path / "bad").exists()
