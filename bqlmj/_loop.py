@@ -38,7 +38,7 @@ from bqlmj.methods.common import greedy
 STEP = OBSERVE = SENSE = RESET = TEMPERATURE = SELECT = UPDATE = ON_POLICY = BACKWARD = DIM = JIT = None  # BINDINGS
 
 
-@JIT
+@JIT  # type: ignore[misc]  # bound by the kernel builder (BINDINGS)
 def run_episode(run, rng, p, ph, T, t, trace):
     """Run one episode from ``run.state`` (changed in place), drawing from ``rng``; returns
     (steps, return, terminated).
@@ -114,7 +114,7 @@ def run_episode(run, rng, p, ph, T, t, trace):
     return n, ret, terminal
 
 
-@JIT
+@JIT  # type: ignore[misc]  # bound by the kernel builder (BINDINGS)
 def run_phase(run, rng, p, ph, starts, ep0, ep1, count, out, trace):
     """Episodes ep0 .. ep1-1 of a learning or test phase ``ph`` (a ``kernel.PhaseSpec``).
 

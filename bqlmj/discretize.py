@@ -16,6 +16,7 @@ and a Gymnasium observation wrapper for use with any agent.
 from __future__ import annotations
 
 import math
+from typing import Any, Callable
 
 import gymnasium as gym
 import numpy as np
@@ -94,14 +95,14 @@ def grid11(state):
     return GRID_N * ix + iv
 
 
-class _Quantize(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
+class _Quantize(gym.ObservationWrapper[Any, Any, Any], gym.utils.RecordConstructorArgs):
     """The tabular index of a state; only on an env whose observations are that task's
     state vector (``dim`` numbers: bqlmj's env under any physics, or Gymnasium's own)."""
 
     task: str
     dim: int
 
-    def __init__(self, env, fn, n):
+    def __init__(self, env: gym.Env[Any, Any], fn: Callable[[np.ndarray], int], n: int) -> None:
         gym.utils.RecordConstructorArgs.__init__(self)
         gym.ObservationWrapper.__init__(self, env)
         if not isinstance(env.observation_space, gym.spaces.Box) or env.observation_space.shape != (self.dim,):
@@ -112,7 +113,7 @@ class _Quantize(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
         self._fn = fn
         self.observation_space = gym.spaces.Discrete(n)
 
-    def observation(self, observation):
+    def observation(self, observation: Any) -> int:
         return int(self._fn(np.asarray(observation, dtype=np.float64)))
 
 
@@ -121,7 +122,7 @@ class BoxDiscretizer(_Quantize):
 
     task, dim = "cartpole", 4
 
-    def __init__(self, env):
+    def __init__(self, env: gym.Env[Any, Any]) -> None:
         super().__init__(env, box162, N_BOXES)
 
 
@@ -130,5 +131,5 @@ class GridDiscretizer(_Quantize):
 
     task, dim = "mountaincar", 2
 
-    def __init__(self, env):
+    def __init__(self, env: gym.Env[Any, Any]) -> None:
         super().__init__(env, grid11, N_GRID)

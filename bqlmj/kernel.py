@@ -179,7 +179,7 @@ def build(task, method, backward: bool):
     if missing:
         raise ValueError(f"a kernel binds {missing[0]!r}, which has no source file to key its cache on")
     digest = hashlib.sha256(
-        text.encode() + sources_digest(files) + numba.__version__.encode() + str(numba.config.BOUNDSCHECK).encode()
+        text.encode() + sources_digest(files) + numba.__version__.encode() + str(numba.config.BOUNDSCHECK).encode()  # type: ignore[attr-defined]
     )
     name = f"k{digest.hexdigest()[:24]}"
     if name not in _LOADED:
@@ -244,6 +244,7 @@ def _load(name: str, text: str):
     except OSError:  # an unwritable cache folder: a private one, for this process only
         path = _write(Path(tempfile.mkdtemp(prefix="bqlmj-kernels-")), name, text)
     spec = importlib.util.spec_from_file_location(f"bqlmj_kernels.{name}", path)
+    assert spec is not None and spec.loader is not None  # a .py file always has a spec and a loader
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module
     spec.loader.exec_module(module)

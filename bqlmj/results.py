@@ -23,6 +23,10 @@ import math
 import os
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 import numpy as np
 
@@ -145,7 +149,8 @@ def read_rows(
     header = lines[0].split(",")
     if header != columns:
         raise BadResults(f"{path}: line 1: columns {lines[0]!r}, expected {','.join(columns)!r}")
-    rows, seen = [], set()
+    rows: list[dict] = []
+    seen: set = set()
     for n, line in enumerate(lines[1:], start=2):
         cells = next(csv.reader([line]))
         where = f"{path}: line {n}"
@@ -212,8 +217,9 @@ class ResultsFolder:
     def __init__(self, out: Path, columns: list[str], order: dict, labels: dict | None = None):
         self.out, self.columns, self.order, self.labels = out, columns, order, labels or {}
         self.rows: list[dict] = []
-        self._fd = None
-        self._fh = self._curves = None
+        self._fd: int | None = None
+        self._fh: Any = None  # runs.csv and curves.csv, open for appending while runs finish
+        self._curves: Any = None
         self._synced = 0.0
 
     def lock(self) -> "ResultsFolder":
@@ -298,7 +304,7 @@ class ResultsFolder:
             self._fd = None
 
 
-def load(folder):
+def load(folder: str | os.PathLike[str]) -> pd.DataFrame:
     """A results folder's runs as a pandas DataFrame: runs.csv's columns, the run's task,
     physics, preset and variant (LABELS) first and empty cells NaN. (A folder written before
     the labels were columns takes them from its summary.json.)"""
@@ -339,7 +345,7 @@ def load(folder):
     return frame
 
 
-def load_curves(folder):
+def load_curves(folder: str | os.PathLike[str]) -> pd.DataFrame:
     """A results folder's learning curves (curves.csv) as a pandas DataFrame: method, run,
     episode (from 0) and its steps, sorted by method, run and episode. Checked against the folder's
     summary.json and runs.csv first: BadResults (one line, naming the file and its first bad line)
@@ -419,7 +425,7 @@ def result_columns(spec) -> list[str]:
 
 
 def summarize(rows: list[dict], metrics: tuple[str, ...]) -> dict:
-    out = {}
+    out: dict[str, dict[str, Any]] = {}
     for method in dict.fromkeys(r["method"] for r in rows):
         sel = [r for r in rows if r["method"] == method]
         out[method] = {"runs": len(sel)}

@@ -69,9 +69,9 @@ def _interval(within: str) -> tuple[Callable[[Any], bool], str]:
         words = f"{'an integer in' if low >= 1 else 'in'} {low:,}..{high:,}"
         return (lambda v: low <= v <= high), words
     left, right = (x.strip() for x in within[1:-1].split(","))
-    low, high = float(left), float(right)
-    above = (lambda v: v > low) if within[0] == "(" else (lambda v: v >= low)
-    below = (lambda v: v < high) if within[-1] == ")" else (lambda v: v <= high)
+    lo, hi = float(left), float(right)
+    above = (lambda v: v > lo) if within[0] == "(" else (lambda v: v >= lo)
+    below = (lambda v: v < hi) if within[-1] == ")" else (lambda v: v <= hi)
     words = f"{'>' if within[0] == '(' else '>='} {left} and finite" if right == "inf" else f"in {within}"
     return (lambda v: math.isfinite(v) and above(v) and below(v)), words
 

@@ -178,7 +178,7 @@ def versions() -> dict:
     from importlib.metadata import version
 
     names = ("bqlmj", "numpy", "numba", "gymnasium", "mujoco", "rerun-sdk")
-    out = {"python": platform.python_version()}
+    out: dict[str, str | None] = {"python": platform.python_version()}
     for n in names:
         try:
             out[n] = version(n)
@@ -195,7 +195,7 @@ def variant_document(cfg: Config) -> dict | None:
     return {
         "name": v.name,
         "title": v.title,
-        "model": cfg.model_file or v.file(cfg.task) or cfg.spec.physics.mujoco.model,
+        "model": cfg.model_file or v.file(cfg.task) or cfg.spec.physics.mujoco.model,  # type: ignore[union-attr]
         "substeps": v.substeps,
         "force_sd": v.force_sd,
         "obs_sd": list(v.obs_sd),
@@ -204,7 +204,7 @@ def variant_document(cfg: Config) -> dict | None:
     }
 
 
-def model_hashes(configs: list[Config]) -> dict:
+def model_hashes(configs: tuple[Config, ...] | list[Config]) -> dict:
     """sha256 of every MJCF file the runs read (includes too) and of the compiled model."""
     mujoco = [c for c in configs if c.physics != "equations"]
     if not mujoco:  # no MuJoCo to import
@@ -217,7 +217,7 @@ def model_hashes(configs: list[Config]) -> dict:
     }
 
 
-def chunk_size(configs: list[Config], runs: int, workers: int) -> int:
+def chunk_size(configs: tuple[Config, ...] | list[Config], runs: int, workers: int) -> int:
     """Runs per message to a worker: the cliff walk's and mountain car's runs take
     milliseconds, so they travel in chunks (a few per worker and method); cart-pole runs
     (seconds) go one by one."""

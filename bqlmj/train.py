@@ -16,6 +16,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Callable
 
 from bqlmj import sweep, tasks
 from bqlmj.config import DEFAULT_PRESET, PRESETS, Config, default_config, settings
@@ -211,7 +212,7 @@ def build_parser(task: str | None = None, chosen: dict | None = None) -> argpars
     for s in settings().values():
         if s.name in FIXED:
             continue
-        kind = {str: str, bool: _parse_bool}.get(s.kind) or _typed(s.kind)
+        kind: Callable[[str], Any] = _parse_bool if s.kind is bool else str if s.kind is str else _typed(s.kind)
         help = s.describe()
         if spec and s.name in owned and spec.name not in owned[s.name][1]:
             help = argparse.SUPPRESS  # another task's setting: parsed, to be refused by name, never listed
@@ -225,7 +226,7 @@ def build_parser(task: str | None = None, chosen: dict | None = None) -> argpars
             help=help
             if help == argparse.SUPPRESS
             else help
-            + ("" if "(default:" in help else f" (default: {_defaults(spec and spec.name, s.name, chosen)})")
+            + ("" if "(default:" in help else f" (default: {_defaults(spec.name if spec else None, s.name, chosen)})")
             + (f"; the {spec.name}'s: {', '.join(spec.physics.variants)}" if s.name == "variant" and spec else ""),
         )
     return ap
@@ -402,9 +403,9 @@ def run(
     argv = [task]
     if methods is not None:
         argv += ["--method", *([methods] if isinstance(methods, str) else methods)]
-    for name, value in (("runs", runs), ("out", out), ("physics", physics), ("preset", preset)):
-        if value is not None:
-            argv += [f"--{name}", str(value)]
+    for name, given in (("runs", runs), ("out", out), ("physics", physics), ("preset", preset)):
+        if given is not None:
+            argv += [f"--{name}", str(given)]
     argv += ["--seed", str(seed), "--workers", str(workers)] + ([] if record else ["--no-record"])
     parser = build_parser()
     for name, value in settings.items():

@@ -120,7 +120,7 @@ MAX_ACTIONS = 5  # the most actions Eq. (2)'s draw takes (the tasks have 2 to 5)
 _TOO_MANY_ACTIONS = f"Eq. (2)'s draw takes at most {MAX_ACTIONS} actions"
 
 
-@njit(inline="always", _nrt=False)
+@njit(inline="always", _nrt=False)  # type: ignore[call-overload]  # _nrt: numba's own, untyped
 def _boltzmann(q, T, rng, n):
     # The weights are five locals, written out, not an array or a helper's tuples: so the
     # compiler keeps them in registers, and with n a constant the guards fold away (a scratch

@@ -148,7 +148,7 @@ def make(
     data = mujoco.MjData(model)
     ptr = np.asarray(_Owner(model, data))
     plan = plan_for(model, data, physics, str(path) if text is None else v.name)
-    p = MjStep(arr, *views(spec, data), ptr, plan, _extras(spec, v, rng))
+    p = MjStep(arr, *views(spec, data), ptr, plan, _extras(spec, v, rng))  # type: ignore[call-arg]
     extras = p.extras
     step = step_function(spec, physics, integrator, variant=extras.force_sd > 0.0 or extras.substeps != 1)
     b = MuJoCoBackend(

@@ -37,7 +37,7 @@ def addresses(names) -> dict:
     return {name: ctypes.cast(getattr(_LIB, name), ctypes.c_void_p).value for name in names}
 
 
-if numba.config.DISABLE_JIT:  # plain Python: through ctypes
+if numba.config.DISABLE_JIT:  # type: ignore[attr-defined]  # plain Python: through ctypes
 
     def _call(fn, model, data):
         """Call the C function ``void fn(const mjModel*, mjData*)`` at address ``fn``."""

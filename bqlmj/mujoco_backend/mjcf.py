@@ -70,6 +70,7 @@ def _compile(path: Path, text: str | None, where: str) -> mujoco.MjModel:
     bqlmj writes into a model; each makes its own MjData)."""
     import hashlib
 
+    key: tuple
     if text is not None:
         key = ("text", hashlib.sha256(text.encode()).hexdigest())
     else:
@@ -150,7 +151,7 @@ def model_files(path: Path) -> list[Path]:
             tree = ET.parse(f)
         except (ET.ParseError, OSError):
             continue  # MuJoCo has already accepted or rejected the model; hash what can be read
-        todo += [root_dir / inc.get("file") for inc in tree.iter("include") if inc.get("file")]
+        todo += [root_dir / inc.attrib["file"] for inc in tree.iter("include") if inc.get("file")]
     return seen
 
 

@@ -74,7 +74,7 @@ class Plan(NamedTuple):
     dX: np.ndarray  # ... the tableau's sum of (qvel, qacc), 2 nv
 
 
-@njit(inline="always", _nrt=False)
+@njit(inline="always", _nrt=False)  # type: ignore[call-overload]
 def _forward(plan, ptr):
     """mj_forward's work by the plan: its C calls, then (``smooth``) qacc from qacc_smooth."""
     for k in range(plan.calls.shape[0]):
@@ -84,7 +84,7 @@ def _forward(plan, ptr):
             plan.qacc[i] = plan.qacc_smooth[i]
 
 
-@njit(inline="always", _nrt=False)
+@njit(inline="always", _nrt=False)  # type: ignore[call-overload]
 def _tableau_sum(plan, weights, n):
     """dX = sum over the first ``n`` stages j of weights[j] (qvel_j, qacc_j), in mju_addToScl's order."""
     X, F, dX, nq, nv = plan.X, plan.F, plan.dX, plan.qpos.shape[0], plan.qvel.shape[0]
@@ -97,7 +97,7 @@ def _tableau_sum(plan, weights, n):
             dX[nv + k] += F[j, k] * weights[j]
 
 
-@njit(inline="always", _nrt=False)
+@njit(inline="always", _nrt=False)  # type: ignore[call-overload]
 def _runge_kutta(plan, ptr):
     """mj_RungeKutta(m, d, 4) after mj_forward for slide and hinge joints (qpos advances as qvel
     does) without activations or constraints, in its order and arithmetic: stage i starts at
@@ -218,7 +218,7 @@ def _by_hand(model: mujoco.MjModel) -> bool:
     """Whether mj_Euler's step is qvel += h qacc, qpos += h qvel: slide and hinge joints only, no
     activations, no damping (which mj_Euler integrates implicitly), no constraints (whose solver
     starts from the qacc that mj_Euler keeps)."""
-    return (
+    return bool(
         _slide_hinge(model)
         and not constrained(model)
         and not np.any(model.dof_damping)
@@ -240,11 +240,10 @@ def time_slot(data: mujoco.MjData) -> np.ndarray | None:
     if not words:
         return None
     view = np.ctypeslib.as_array((ctypes.c_double * words).from_address(data._address))
-    saved, hits = data.time, None
+    saved, hits = data.time, set(range(words))
     for sentinel in (1.2345678901234567e89, -2.5e-71):
         data.time = sentinel
-        found = set(np.flatnonzero(view == sentinel))
-        hits = found if hits is None else hits & found
+        hits &= set(np.flatnonzero(view == sentinel).tolist())
     data.time = saved
     return view[min(hits) : min(hits) + 1] if len(hits) == 1 else None
 

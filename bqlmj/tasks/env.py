@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -217,7 +218,8 @@ class PhysicsEnv(gym.Env):
     def bounded_start(self, options: dict) -> np.ndarray:
         """A start drawn as Gymnasium's classic-control envs draw it from ``options["low"]`` and
         ``["high"]``: the ``bounded`` entries uniform in [low, high], the others 0."""
-        low, high = options.get("low"), options.get("high")
+        low: Any = options.get("low")
+        high: Any = options.get("high")
         ok = all(
             isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) and np.isfinite(v)
             for v in (low, high)
@@ -226,7 +228,7 @@ class PhysicsEnv(gym.Env):
             raise ValueError(
                 f"reset options low and high must be finite numbers with low <= high, got {low!r}, {high!r}"
             )
-        state = np.zeros(self.observation_space.shape)
+        state = np.zeros(self.observation_space.shape or ())
         state[list(self.bounded)] = self.np_random.uniform(low, high, size=len(self.bounded))
         return state
 

@@ -31,7 +31,9 @@ class Task:
     def for_run(self, seed: int, run: int) -> "Task":
         """The task run ``run`` of seed ``seed`` learns on: this one, or (a physics variant
         whose physics differs per run) one on that run's own backend."""
-        b = self.backend.for_run(seed, run) if self.backend is not None else None
+        if self.backend is None:
+            return self
+        b = self.backend.for_run(seed, run)
         return self if b is self.backend else dataclasses.replace(self, step=b.step_fn, p=b.p, backend=b)
 
 
@@ -45,8 +47,8 @@ class MuJoCoMap:
     ``j.slider.qpos[0]``, never an index into qpos."""
 
     model: str  # file name under models/
-    joints: type  # NamedTuple: joint name -> Joint
-    actuators: type  # NamedTuple: actuator name -> its ctrl (a view of length 1)
+    joints: Any  # NamedTuple class: joint name -> Joint
+    actuators: Any  # NamedTuple class: actuator name -> its ctrl (a view of length 1)
     bodies: tuple  # the bodies the recorder poses
     timestep: float  # the model's timestep the task needs, s
     set: Callable  # (state, action, params, joints, actuators): write the state and action into MuJoCo

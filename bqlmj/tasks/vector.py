@@ -14,6 +14,8 @@ its sub-envs, so a vector env equals N single envs step for step. ``reset(option
 
 from __future__ import annotations
 
+from typing import Any
+
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector.utils import batch_space
@@ -71,7 +73,7 @@ def compiled(step, reset):
 
 class PhysicsVectorEnv(gym.vector.VectorEnv):
     metadata = {"autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"]}
-    single: type  # the single env this vectorizes
+    single: Any  # the single env class this vectorizes
 
     def __init__(
         self,

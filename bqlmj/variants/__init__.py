@@ -66,7 +66,7 @@ def _find(root: ET.Element, path: str) -> ET.Element:
 
 
 def _numbers(el: ET.Element, attr: str) -> list[float]:
-    return [float(v) for v in el.get(attr).split()]
+    return [float(v) for v in el.get(attr, "").split()]
 
 
 def _write_numbers(el: ET.Element, attr: str, values) -> None:
