@@ -16,7 +16,7 @@ import json
 from pathlib import Path
 
 from bqlmj import methods, tasks
-from bqlmj.physics import PHYSICS, native_integrator
+from bqlmj.physics import PHYSICS, Engine, engine
 from bqlmj.settings import Setting, union
 
 RUN = (
@@ -107,6 +107,11 @@ class Config:
     @property
     def base_method(self) -> str:
         return self.algorithm.name
+
+    @property
+    def engine(self) -> Engine:
+        """The physics (``bqlmj.physics.Engine``): what it does, not its name."""
+        return engine(self.physics)
 
     @property
     def physics_variant(self):
@@ -246,7 +251,7 @@ def default_config(task: str, method: str, preset: str = DEFAULT_PRESET, **overr
     for name in overrides:  # given, even at the default value: another task's setting is refused
         _check_owner(name, task, "")
     fields = preset_overrides(preset, task, method)
-    forced = native_integrator(overrides.get("physics", declared["physics"].default), spec.physics.integrators)
+    forced = engine(overrides.get("physics", declared["physics"].default)).integrator(spec.physics.integrators)
     if forced and "integrator" not in overrides:
         fields["integrator"] = forced  # mj_step integrates; the preset's reading cannot apply
     values = {
@@ -302,7 +307,7 @@ def validate(cfg: Config) -> None:
             name in mine or getattr(cfg, name) == s.default,
             f"{name} is a setting of the {', '.join(tasks.get(o).title for o in owners)}, not of the {spec.title}",
         )
-    _check(not cfg.model_file or cfg.physics != "equations", "--model-file needs --physics mujoco or mujoco-native")
+    _check(not cfg.model_file or cfg.engine.mujoco, "--model-file needs --physics mujoco or mujoco-native")
     if cfg.variant:
         from bqlmj import variants
 

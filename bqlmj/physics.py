@@ -27,16 +27,38 @@ from numba import njit
 
 from bqlmj._jit import cached
 
-PHYSICS = ("equations", "mujoco", "mujoco-native")
+
+@dataclass(frozen=True)
+class Engine:
+    """A physics choice by what it does, so that no code compares its name: ``mujoco``, MuJoCo
+    computes the dynamics from a model (a model is loaded; model files and variants apply);
+    ``native``, MuJoCo's own mj_step advances the state with the model's integrator (else the
+    state advances in the paper's order from MuJoCo's accelerations, or by the equations)."""
+
+    name: str
+    mujoco: bool
+    native: bool
+
+    def integrator(self, integrators: tuple[str, ...]) -> str | None:
+        """The integrator a task must read under this physics, if it fixes it: mj_step
+        integrates semi-implicitly (velocities first), so natively a task that offers that
+        reading (the cart-pole) reads it. None: the configuration's own choice."""
+        return "semi-implicit" if self.native and "semi-implicit" in integrators else None
 
 
-def native_integrator(physics: str, integrators: tuple[str, ...]) -> str | None:
-    """The integrator a task must read under ``physics``, if that physics fixes it: mj_step
-    integrates semi-implicitly (velocities first), so under ``mujoco-native`` a task that
-    offers that reading (the cart-pole) reads it. None: the configuration's own choice."""
-    if physics == "mujoco-native" and "semi-implicit" in integrators:
-        return "semi-implicit"
-    return None
+ENGINES = {
+    e.name: e
+    for e in (Engine("equations", False, False), Engine("mujoco", True, False), Engine("mujoco-native", True, True))
+}
+PHYSICS = tuple(ENGINES)
+
+
+def engine(name: str) -> Engine:
+    """The physics named ``name``; ValueError naming the choices."""
+    try:
+        return ENGINES[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown physics {name!r}; choose from {', '.join(PHYSICS)}") from None
 
 
 @cached
@@ -58,7 +80,7 @@ class Joint(NamedTuple):
 @dataclass
 class Backend:
     task: str
-    physics: str
+    engine: Engine
     step_fn: Callable  # numba dispatcher: (state, action, p) -> (reward, terminated)
     p: Any  # what step_fn takes as its third argument
     params: Any  # the task's constants, its params' ``constants()`` (a NamedTuple read by name)

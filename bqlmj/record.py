@@ -382,20 +382,21 @@ def readable(path: Path) -> bool:
     return True
 
 
-def pairs(methods) -> dict:
-    """The methods by their base method, each with its backward one: {"q": ["q", "bq-q"], ...}."""
+def pairs(configs) -> dict:
+    """The sweep's methods by their base method (``Config.base_method``), each with its backward
+    one: {"q": ["q", "bq-q"], ...}."""
     out: dict = {}
-    for m in methods:
-        out.setdefault(m.removeprefix("bq-"), []).append(m)
+    for c in configs:
+        out.setdefault(c.base_method, []).append(c.method)
     return out
 
 
-def mean_path(method: str, version: int) -> str:
-    return f"curves/mean/{method.removeprefix('bq-')}/{method}/v{version:03d}"
+def mean_path(cfg, version: int) -> str:
+    return f"curves/mean/{cfg.base_method}/{cfg.method}/v{version:03d}"
 
 
-def log_mean(rec, method: str, version: int, runs: int, band) -> None:
-    """The mean learning curve of ``runs`` finished runs of a method and its 25-75% band (three
+def log_mean(rec, cfg, version: int, runs: int, band) -> None:
+    """The mean learning curve of ``runs`` finished runs of a method (its ``Config``) and its 25-75% band (three
     lines; ``band``: ``results.curve_band``'s) as version ``version`` of
     ``curves/mean/<base>/<method>``, beside its base or backward method; the version before it
     hidden. A time series cannot be overwritten (the viewer averages the values logged at one
@@ -403,11 +404,11 @@ def log_mean(rec, method: str, version: int, runs: int, band) -> None:
     import rerun as rr
 
     episode, mean, lo, hi = band
-    colour = MEAN_COLOURS[method.startswith("bq-")]
+    method, colour = cfg.method, MEAN_COLOURS[cfg.backward]
     if version:
         hidden = rr.SeriesLines(names=["superseded"] * 3, visible_series=[False] * 3)
-        rec.log(mean_path(method, version - 1), hidden, static=True)
-    path = mean_path(method, version)
+        rec.log(mean_path(cfg, version - 1), hidden, static=True)
+    path = mean_path(cfg, version)
     names = [f"{method}: mean of {runs} runs", f"{method}: 25%", f"{method}: 75%"]
     rec.log(path, rr.SeriesLines(names=names, colors=[colour, colour + (110,), colour + (110,)], widths=[2.5, 1, 1]),
             static=True)  # fmt: skip
@@ -416,7 +417,7 @@ def log_mean(rec, method: str, version: int, runs: int, band) -> None:
     )
 
 
-def curves_view(methods):
+def curves_view(configs):
     """The learning curves on the ``episode`` timeline: first, per base method, the mean and band
     of it and its backward method on one plot (``curves/mean/<base>``); then one tab per method
     of every run's own curve (``curves/<method>``)."""
@@ -424,21 +425,24 @@ def curves_view(methods):
 
     means = [
         rrb.TimeSeriesView(origin=f"curves/mean/{base}", name=f"{' and '.join(ms)}: steps per episode, mean and 25-75%")
-        for base, ms in pairs(methods).items()
+        for base, ms in pairs(configs).items()
     ]
-    runs = [rrb.TimeSeriesView(origin=f"curves/{m}", name=f"{m}: steps per episode, every run") for m in methods]
+    runs = [
+        rrb.TimeSeriesView(origin=f"curves/{c.method}", name=f"{c.method}: steps per episode, every run")
+        for c in configs
+    ]
     return rrb.Tabs(rrb.Grid(*means, name="mean and band"), *runs, name="learning curves")
 
 
-def live_blueprint(methods):
+def live_blueprint(configs):
     """What the viewer shows while the runs learn: the learning curves, on ``episode``, followed."""
     import rerun.blueprint as rrb
 
-    return rrb.Blueprint(curves_view(methods), rrb.TimePanel(timeline="episode", play_state="following"))
+    return rrb.Blueprint(curves_view(configs), rrb.TimePanel(timeline="episode", play_state="following"))
 
 
-def blueprint(spec, paths: list[str], prefixes: list[str], methods=()):
-    """The learning curves first (``curves_view``, when ``methods`` are given), then one tab per
+def blueprint(spec, paths: list[str], prefixes: list[str], configs=()):
+    """The learning curves first (``curves_view``, when the sweep's ``configs`` are given), then one tab per
     recorded method, each with a tab per recorded phase of its first recorded
     run (the scene, state series and action, reward and TD error of its recorded episodes,
     one after another on the ``step`` timeline) and one with the run's per-episode metrics,
@@ -476,12 +480,12 @@ def blueprint(spec, paths: list[str], prefixes: list[str], methods=()):
             name=f"{method} {run.split('/')[1]}",
         )
         tabs.append(rrb.Tabs(*phases, run_view, name=method))
-    if methods:
-        tabs.insert(0, curves_view(methods))
+    if configs:
+        tabs.insert(0, curves_view(configs))
     # Open on the learning curves and the `episode` timeline, following its end: the per-episode views
     # (curves, metrics), the policy and each recorded episode's last state are drawn; a recorded
     # episode's steps play on the `step` timeline.
-    timeline = "episode" if methods else "step"
+    timeline = "episode" if configs else "step"
     return rrb.Blueprint(
         rrb.Tabs(*tabs), rrb.TimePanel(timeline=timeline, play_state="following"), collapse_panels=True
     )

@@ -206,7 +206,7 @@ def variant_document(cfg: Config) -> dict | None:
 
 def model_hashes(configs: tuple[Config, ...] | list[Config]) -> dict:
     """sha256 of every MJCF file the runs read (includes too) and of the compiled model."""
-    mujoco = [c for c in configs if c.physics != "equations"]
+    mujoco = [c for c in configs if c.engine.mujoco]
     if not mujoco:  # no MuJoCo to import
         return {}
     from bqlmj.mujoco_backend import model_digest
@@ -375,9 +375,9 @@ class Live:
             )
         self.rec = open_recording(self.tmp, connect, _SERVED[0] if _SERVED else None)
         properties(self.rec, doc)  # summary.json's document: what made the recording
-        self.methods = [c.method for c in opts.configs]
+        self.configs = {c.method: c for c in opts.configs}
         if self.rec.viewer is not None:  # what a viewer shows while the runs learn (the file gets the last)
-            self.rec.viewer.send_blueprint(live_blueprint(self.methods))
+            self.rec.viewer.send_blueprint(live_blueprint(opts.configs))
         self.paths: list[str] = []
         self.prefixes: list[str] = []
         self.curves: dict[str, list] = {}  # method -> the curves of its runs finished in this session
@@ -395,7 +395,7 @@ class Live:
         curves.append(row["curve"])
         if mean_due(len(curves), self.opts.runs):
             version = self.versions.get(row["method"], 0)
-            log_mean(self.rec, row["method"], version, len(curves), curve_band(curves))
+            log_mean(self.rec, self.configs[row["method"]], version, len(curves), curve_band(curves))
             self.versions[row["method"]] = version + 1
 
     def record_runs(self, rows: list[dict]) -> None:
@@ -412,7 +412,7 @@ class Live:
 
         rec = self.rec
         try:
-            rec.send_blueprint(blueprint(self.opts.spec, self.paths, self.prefixes, self.methods))
+            rec.send_blueprint(blueprint(self.opts.spec, self.paths, self.prefixes, self.opts.configs))
             if rec.viewer is not None and not flush(rec.viewer, FLUSH_TIMEOUT, stopped):
                 print(
                     f"bqlmj.train: the viewer did not take the recording within {FLUSH_TIMEOUT:.0f} s "

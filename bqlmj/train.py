@@ -256,7 +256,7 @@ def options(args, argv: list[str]) -> sweep.Options:
     configs = resolve(args)
     runs = args.runs if args.runs is not None else tasks.get(args.task).defaults.train["runs"]
     check_options(args, configs, runs)
-    if configs[0].physics != "equations":
+    if configs[0].engine.mujoco:
         from bqlmj.mujoco_backend import load_model, model_timestep, variant_model
 
         c = configs[0]

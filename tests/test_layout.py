@@ -15,6 +15,7 @@ import pytest
 import outside_method
 import outside_task
 from bqlmj import methods, tasks
+from bqlmj.physics import PHYSICS
 from bqlmj.config import default_config
 from bqlmj.kernel import UNTIL_TERMINATIONS
 from bqlmj.methods import Method
@@ -323,13 +324,14 @@ EDGES = {
     "variants/__main__.py": None,
     "tasks/vector.py": {"__init__"},
     "results.py": {"load"},
+    "tasks/cliffwalk.py": {"__init__"},  # the env's constructor refuses any physics but the equations
 }
 
 
 def name_lookups(package: Path) -> list[str]:
     """Every place below the edges that looks a task, method or variant up by its name:
     ``tasks.get(...)``, a ``get`` imported from a registry, ``tasks.make(...)``,
-    ``x.variants[...]``, or a reading of the ``"bq-"`` prefix."""
+    ``x.variants[...]``, a reading of the ``"bq-"`` prefix, or a physics compared by its name."""
     import ast
 
     found = []
@@ -369,10 +371,28 @@ def name_lookups(package: Path) -> list[str]:
                     return f'the "bq-" prefix read ({f.attr})'
             if isinstance(n, ast.Subscript) and isinstance(n.value, ast.Attribute) and n.value.attr == "variants":
                 return "a variant looked up by name"
+            if isinstance(n, ast.Compare) and (
+                any(physics_name(c) for c in (n.left, *n.comparators))
+                or (
+                    any(isinstance(op, (ast.Eq, ast.NotEq)) for op in n.ops)
+                    and any(isinstance(c, ast.Constant) and c.value in PHYSICS for c in (n.left, *n.comparators))
+                )
+            ):
+                return "a physics compared by its name (bqlmj.physics.Engine says what it does)"
             return None
 
         visit(tree, None)
     return found
+
+
+def physics_name(n) -> bool:
+    """A physics' name as a comparison's operand: the string, or a literal tuple, list or set of them
+    (``"mujoco" in sys.modules`` compares no physics)."""
+    import ast
+
+    if isinstance(n, (ast.Tuple, ast.List, ast.Set)):
+        return bool(n.elts) and all(isinstance(e, ast.Constant) and e.value in PHYSICS for e in n.elts)
+    return False
 
 
 def test_no_task_method_or_variant_is_looked_up_by_name_below_the_edges():
@@ -391,10 +411,12 @@ def test_the_name_lookup_check_finds_each_kind_of_lookup(tmp_path):
         "    b = get(cfg.task)\n"
         "    c = spec.physics.variants[cfg.variant]\n"
         "    d = cfg.method.removeprefix('bq-')\n"
+        "    e = cfg.physics == 'mujoco-native'\n"
+        "    g = cfg.physics in ('mujoco', 'mujoco-native') or 'mujoco' in sys.modules\n"
         "    return tasks.make('cliffwalk')\n"
     )
     (tmp_path / "results.py").write_text("from bqlmj import tasks\ndef load(doc):\n    return tasks.get(doc)\n")
-    assert [f.split(": ", 1)[0] for f in name_lookups(tmp_path)] == [f"below.py:{n}" for n in (4, 5, 6, 7, 8)]
+    assert [f.split(": ", 1)[0] for f in name_lookups(tmp_path)] == [f"below.py:{n}" for n in (4, 5, 6, 7, 8, 9, 10)]
 
 
 def test_mujoco_steps_live_in_their_declared_table_not_in_module_globals():
@@ -458,3 +480,20 @@ def test_a_tasks_compiled_functions_take_the_settings_it_reads_and_no_other():
     with pytest.raises(ValueError, match="read no 'angle_unit'"):
         tasks.make("mountaincar", angle_unit="deg")
     assert tasks.make("cartpole", angle_unit="deg").step is not tasks.make("cartpole").step
+
+
+def test_each_physics_is_an_engine_of_what_it_does():
+    """The three physics by what they do (MuJoCo computes the dynamics; mj_step advances the
+    state), the integrator mj_step forces, and the configuration's engine."""
+    from bqlmj.physics import ENGINES, engine
+
+    assert [(e.name, e.mujoco, e.native) for e in ENGINES.values()] == [
+        ("equations", False, False), ("mujoco", True, False), ("mujoco-native", True, True),
+    ]  # fmt: skip
+    both = ("explicit", "semi-implicit")
+    assert [engine(n).integrator(both) for n in PHYSICS] == [None, None, "semi-implicit"]
+    assert engine("mujoco-native").integrator(("explicit",)) is None  # a task without that reading
+    with pytest.raises(ValueError, match="unknown physics 'mj'; choose from equations, mujoco, mujoco-native"):
+        engine("mj")
+    assert default_config("cartpole", "q", physics="mujoco-native").engine is ENGINES["mujoco-native"]
+    assert default_config("cartpole", "q", physics="mujoco-native").integrator == "semi-implicit"

@@ -11,7 +11,7 @@ from numba import njit
 from bqlmj import mujoco_backend
 from bqlmj.mujoco_backend import capi, stages
 from bqlmj import tasks, variants
-from bqlmj.physics import model_path
+from bqlmj.physics import engine, model_path
 
 SEED = 7
 
@@ -45,7 +45,7 @@ def twins(task, physics, variant, model_file=None):
     with mock.patch.object(mujoco_backend, "physics_only", lambda *a: None):
         c = make()
     model, data = c.model_data
-    c.p = c.p._replace(plan=stages._plan(model, data, physics, stages=False))
+    c.p = c.p._replace(plan=stages._plan(model, data, engine(physics), stages=False))
     assert model is c.drawn and b.model_data[0] is not b.drawn
     return b, c
 

@@ -58,7 +58,7 @@ from bqlmj.mujoco_backend.capi import _WARNINGS, MuJoCoWarning, timer_off
 from bqlmj.mujoco_backend.mjcf import BIG_MODEL, load_model, model_digest, model_timestep, physics_only, variant_model
 from bqlmj.mujoco_backend.stages import STAGES, plan_for
 from bqlmj.mujoco_backend.step import STEPS, Extras, MjStep, sense, step_function, views
-from bqlmj.physics import Backend, model_path, true_state
+from bqlmj.physics import Backend, Engine, model_path, true_state
 
 __all__ = [  # what the rest of bqlmj and its tests read here; the parts' other names live in their modules
     "BIG_MODEL",
@@ -128,7 +128,7 @@ def _extras(spec, v, rng=None) -> Extras:
 
 def make(
     spec,
-    physics: str,
+    physics: Engine,
     params,
     model_file=None,
     integrator: str = "explicit",
@@ -136,7 +136,7 @@ def make(
     text: str | None = None,
     rng=None,
 ) -> MuJoCoBackend:
-    """The backend of ``spec`` under ``physics``, on ``model_file`` or the physics
+    """The backend of ``spec`` under the ``physics`` engine, on ``model_file`` or the physics
     ``variant``'s model (a ``bqlmj.variants.Variant`` or None; ``text``: the MJCF itself, a
     randomized variant's draw); the variant has been checked against them by ``tasks.backend``."""
     v = variant

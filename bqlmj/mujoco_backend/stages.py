@@ -16,6 +16,7 @@ from numba import njit
 
 from bqlmj._jit import hot
 from bqlmj.mujoco_backend.capi import DATA, MODEL, _call, addresses
+from bqlmj.physics import Engine
 
 # The stages of mj_forward that a step of a model without constraints, tendons, flexes, sensors
 # or plugins needs, in MuJoCo's order (mj_forwardSkip), and why each is needed. What they leave
@@ -173,7 +174,7 @@ def can_collide(model: mujoco.MjModel) -> bool:
     return bool(not off and (model.npair or np.any(model.geom_contype | model.geom_conaffinity)))
 
 
-def blockers(model: mujoco.MjModel, physics: str) -> list[str]:
+def blockers(model: mujoco.MjModel, physics: Engine) -> list[str]:
     """What in ``model`` needs more than ``STAGES`` and ``CONSTRAINT`` (a stage they leave out, or
     an integrator other than Euler and RK4 for ``mujoco-native``): empty when a stage plan can
     give the whole call's step."""
@@ -198,12 +199,10 @@ def blockers(model: mujoco.MjModel, physics: str) -> list[str]:
     integrator = Integ(model.opt.integrator)
     name = integrator.name.removeprefix("mjINT_")
     if integrator == Integ.mjINT_DISCRETE or (
-        physics == "mujoco-native" and integrator not in (Integ.mjINT_EULER, Integ.mjINT_RK4)
+        physics.native and integrator not in (Integ.mjINT_EULER, Integ.mjINT_RK4)
     ):
         found.append(f"integrator {name}")
-    elif (
-        physics == "mujoco-native" and integrator == Integ.mjINT_RK4 and (constrained(model) or not _slide_hinge(model))
-    ):
+    elif physics.native and integrator == Integ.mjINT_RK4 and (constrained(model) or not _slide_hinge(model)):
         found.append(f"integrator {name} with constraints, activations or ball and free joints")
     return found
 
@@ -248,12 +247,12 @@ def time_slot(data: mujoco.MjData) -> np.ndarray | None:
     return view[min(hits) : min(hits) + 1] if len(hits) == 1 else None
 
 
-def _plan(model, data, physics: str, stages: bool, island: bool = False) -> Plan:
+def _plan(model, data, physics: Engine, stages: bool, island: bool = False) -> Plan:
     """The stage plan of ``model`` (with ``ISLAND``'s stages where ``island``), or with ``stages``
     false the whole mj_forward or mj_step."""
-    full = "mj_forward" if physics == "mujoco" else "mj_step"
+    full = "mj_step" if physics.native else "mj_forward"
     names = [full]
-    native = stages and physics == "mujoco-native"
+    native = stages and physics.native
     rk4 = native and model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
     time = time_slot(data) if native else None
     if stages:
@@ -283,7 +282,7 @@ VERIFY_STATES = 64  # random states each stage plan is checked on against MuJoCo
 _SAID: set = set()  # (model, reason) already said in this process
 
 
-def plan_for(model: mujoco.MjModel, data: mujoco.MjData, physics: str, where: str = "the model") -> Plan:
+def plan_for(model: mujoco.MjModel, data: mujoco.MjData, physics: Engine, where: str = "the model") -> Plan:
     """How ``data`` advances under ``physics``: the ``STAGES`` (with ``CONSTRAINT``'s for a model
     with friction loss or joint limits, and ``ISLAND``'s too if the plan without them differs) and,
     for ``mujoco-native``, mj_Euler's step by hand where ``_by_hand``, mj_RungeKutta's by hand for
@@ -297,12 +296,13 @@ def plan_for(model: mujoco.MjModel, data: mujoco.MjData, physics: str, where: st
         if not island or not _reproduces(model, physics, island):
             found = [f"a MuJoCo ({mujoco.__version__}) whose stages differ from its whole step"]
     if found:
-        key = (where, physics, tuple(found))
+        key = (where, physics.name, tuple(found))
         if key not in _SAID:
             _SAID.add(key)
-            full = "mj_forward" if physics == "mujoco" else "mj_step"
+            full = "mj_step" if physics.native else "mj_forward"
             print(
-                f"bqlmj: {where} has {', '.join(found)}: physics {physics} calls MuJoCo's whole {full}", file=sys.stderr
+                f"bqlmj: {where} has {', '.join(found)}: physics {physics.name} calls MuJoCo's whole {full}",
+                file=sys.stderr,
             )
     return _plan(model, data, physics, stages=not found, island=island)
 
@@ -323,12 +323,12 @@ def steps_agree(a: tuple, b: tuple, fields: tuple, states: int = VERIFY_STATES) 
     return True
 
 
-def _reproduces(model, physics: str, island: bool) -> bool:
+def _reproduces(model, physics: Engine, island: bool) -> bool:
     """Whether the stage plan's step equals the whole call's, bit for bit, on random states."""
     ours, whole = mujoco.MjData(model), mujoco.MjData(model)
     mine, full = _plan(model, ours, physics, True, island), _plan(model, whole, physics, False)
     ptrs = [np.array([model._address, d._address], np.uint64) for d in (ours, whole)]
-    fields = ("qacc",) if physics == "mujoco" else ("qpos", "qvel", "qacc", "time")
+    fields = ("qpos", "qvel", "qacc", "time") if physics.native else ("qacc",)
     return steps_agree(
         (ours, lambda: advance_data(mine, ptrs[0])), (whole, lambda: advance_data(full, ptrs[1])), fields
     )

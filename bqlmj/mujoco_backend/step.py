@@ -13,7 +13,7 @@ from numba import njit
 from bqlmj._jit import cached
 from bqlmj.mujoco_backend.mjcf import _spec
 from bqlmj.mujoco_backend.stages import Plan, advance_data
-from bqlmj.physics import Joint
+from bqlmj.physics import Engine, Joint
 
 
 def views(spec, data: mujoco.MjData) -> tuple:
@@ -95,12 +95,12 @@ def sense(state, p):
 STEPS: dict = {}  # step name -> compiled MuJoCo step: the table a kernel binds its step from (kernel.build)
 
 
-def step_function(spec, physics: str, integrator: str, variant: bool = False):
+def step_function(spec, physics: Engine, integrator: str, variant: bool = False):
     """The compiled step of ``spec`` under ``physics``, made once per process and kept in
     ``STEPS`` under its name (so that a kernel can bind it by name); with ``variant``, the step
     that adds a variant's force noise and sub-steps (``Extras``)."""
     m = _spec(spec).physics.mujoco
-    name = "_".join(("step", spec.name, physics, integrator) + (("variant",) if variant else ())).replace("-", "_")
+    name = "_".join(("step", spec.name, physics.name, integrator) + (("variant",) if variant else ())).replace("-", "_")
     if name not in STEPS:
-        STEPS[name] = _mujoco_step(name, m.set, m.advance[integrator] if physics == "mujoco" else m.read)
+        STEPS[name] = _mujoco_step(name, m.set, m.read if physics.native else m.advance[integrator])
     return STEPS[name]

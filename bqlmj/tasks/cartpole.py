@@ -25,7 +25,7 @@ from typing import NamedTuple
 import gymnasium as gym
 import numpy as np
 from bqlmj._jit import hot
-from bqlmj.physics import Joint, native_integrator
+from bqlmj.physics import Joint, engine
 from bqlmj.tasks import (
     Defaults,
     MEANINGS,
@@ -326,7 +326,7 @@ class CartPoleEnv(PhysicsEnv):
         camera: int | str | None = None,
     ):
         params = as_params(params, CartPoleParams)
-        forced = native_integrator(physics, INTEGRATORS)
+        forced = engine(physics).integrator(INTEGRATORS)
         integrator = integrator or forced or "explicit"
         if integrator not in INTEGRATORS or forced not in (None, integrator):
             raise ValueError(
@@ -520,9 +520,9 @@ ANGLE_UNIT = Setting(
 def check(cfg) -> None:
     """The readings that go together: degrees only inside the equations as written, and
     mj_step's own (semi-implicit) integration."""
-    if cfg.angle_unit == "deg" and cfg.physics != "equations":
+    if cfg.angle_unit == "deg" and cfg.engine.mujoco:
         raise ValueError("angle_unit deg is a reading of Eqs. (13)-(16): cart-pole with --physics equations only")
-    if native_integrator(cfg.physics, INTEGRATORS) not in (None, cfg.integrator):
+    if cfg.engine.integrator(INTEGRATORS) not in (None, cfg.integrator):
         raise ValueError(
             "mujoco-native integrates with mj_step (semi-implicit): use --physics mujoco for --integrator explicit"
         )

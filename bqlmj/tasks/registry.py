@@ -106,7 +106,7 @@ def backend(spec, physics: str, params, model_file: str | None = None, integrato
     name) under ``physics`` and physics ``variant`` (a ``bqlmj.variants.Variant``, its name, or
     ""/None for the paper's physics): the registry's edge, where names become objects."""
     from bqlmj import mujoco_backend, variants
-    from bqlmj.physics import Backend
+    from bqlmj.physics import Backend, engine
 
     spec = get(spec) if isinstance(spec, str) else spec
     if physics not in spec.physics.choices:
@@ -120,6 +120,7 @@ def backend(spec, physics: str, params, model_file: str | None = None, integrato
     arr = params.constants()
     if variant:  # a name is resolved here; an object is checked against the physics all the same
         variant = variants.check(spec, variant, physics, model_file or "")
-    if physics == "equations":
-        return Backend(spec.name, physics, spec.physics.steps[integrator], arr, arr)
-    return mujoco_backend.make(spec, physics, params, model_file or None, integrator, variant or None)
+    eng = engine(physics)
+    if not eng.mujoco:
+        return Backend(spec.name, eng, spec.physics.steps[integrator], arr, arr)
+    return mujoco_backend.make(spec, eng, params, model_file or None, integrator, variant or None)

@@ -21,7 +21,7 @@ import numpy as np
 from gymnasium.vector.utils import batch_space
 from numba import njit, typed
 
-from bqlmj.physics import native_integrator
+from bqlmj.physics import engine
 from bqlmj.tasks import get
 from bqlmj.tasks.cartpole import CartPoleEnv, CartPoleParams
 from bqlmj.tasks.mountaincar import MountainCarEnv, MountainCarParams
@@ -90,7 +90,7 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
         if physics not in spec.physics.choices:
             raise ValueError(f"physics must be one of {', '.join(spec.physics.choices)}, got {physics!r}")
         if integrator == "explicit":  # as the single env: mj_step integrates semi-implicitly
-            integrator = native_integrator(physics, spec.physics.integrators) or integrator
+            integrator = engine(physics).integrator(spec.physics.integrators) or integrator
         kw = ({} if integrator == "explicit" else {"integrator": integrator}) | (
             {} if params is None else {"params": params}
         )
@@ -99,7 +99,7 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
         self.physics, self.num_envs, self.max_episode_steps = physics, num_envs, max_episode_steps
         self._one = one  # draws the frames (its own MjData: no env's physics is touched)
         self._warnings, self._maxval = None, np.inf
-        if physics != "equations":
+        if engine(physics).mujoco:
             import mujoco
 
             from bqlmj import mujoco_backend

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bqlmj.physics import model_path
+from bqlmj.physics import engine, model_path
 
 NOISE, RANDOMIZE = 1, 2  # the second spawn_key entry of a run's noise and randomization streams
 FOLDER = "variants"  # under models/
@@ -131,10 +131,10 @@ def check(spec, variant: "str | Variant", physics: str, model_file: str = "") ->
     """The variant (or the task's variant of that name), after checking that it can run under
     ``physics`` (and ``model_file``)."""
     v = variant if isinstance(variant, Variant) else get(spec, variant)
-    name = v.name
-    if physics not in ("mujoco", "mujoco-native"):
+    name, eng = v.name, engine(physics)
+    if not eng.mujoco:
         raise ValueError(f"variant {name!r} changes MuJoCo's physics: use --physics mujoco or mujoco-native")
-    if v.native_only and physics != "mujoco-native":
+    if v.native_only and not eng.native:
         raise ValueError(f"variant {name!r} is an mj_step integration: use --physics mujoco-native")
     if model_file and v.edits:
         raise ValueError(f"variant {name!r} has its own model ({v.file(spec.name)}); leave out --model-file")
