@@ -158,3 +158,35 @@ def test_the_design_from_the_committed_pilot_gives_the_plans_runs(tmp_path, plan
     assert made == committed
     p = subprocess.run(cmd[:3] + ["--quick", "--pilot", str(design)], cwd=ROOT, capture_output=True, text=True)
     assert p.returncode == 2 and "--pilot is for --design" in p.stderr
+
+
+@pytest.mark.slow
+def test_a_kill_9_mid_look_resumes_to_the_uninterrupted_report(tmp_path):
+    """kill -9 while runs are being journaled (the last line may be cut), then --resume: the same
+    csv as a session never interrupted; a second session on the folder meanwhile is refused."""
+    import os
+    import signal
+    import time
+
+    from analysis.common import lock_out
+
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    cmd = [sys.executable, "-m", "analysis.survival", "--quick", "--workers", "1", "--out"]
+    p = subprocess.run(cmd + [str(whole)], cwd=ROOT, capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    proc = subprocess.Popen(cmd + [str(cut)], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    journal = cut / "runs.jsonl"
+    t0 = time.monotonic()
+    while not (journal.exists() and journal.read_text().count("\n") >= 3) and time.monotonic() - t0 < 300:
+        assert proc.poll() is None, "the session ended before it was killed"
+        time.sleep(0.05)
+    busy = subprocess.run(cmd + [str(cut), "--resume"], cwd=ROOT, capture_output=True, text=True)
+    assert busy.returncode == 2 and "being written by another process" in busy.stderr, busy.stderr  # held
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    kept = journal.read_text().count("\n")
+    p = subprocess.run(cmd + [str(cut), "--resume"], cwd=ROOT, capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert "resuming: " in p.stderr and kept >= 3
+    assert (cut / "survival.csv").read_text() == (whole / "survival.csv").read_text()
+    assert lock_out(cut, "test")  # the killed and the resumed sessions hold it no more
