@@ -102,9 +102,13 @@ class Recorder:
             self.series(f"{path}/q/a{a}", f"Q(s, a{a})", indexes, q[:, a], end)
         self.rec.set_time("step", sequence=first_step)  # what a scene logs once an episode: at its start
         self.rec.set_time("episode", sequence=episode)
-        self.log_scene(f"{path}/scene", indexes, learner.task.to_si(trace[:, :dim]), learner)
+        states = learner.task.to_si(trace[:, :dim])
+        # The state after the last step (the goal reached, the pole fallen), where the trace holds the
+        # whole episode: the traced episode ran alone, so the run's state is its last.
+        last = learner.task.to_si(learner.run.state[None, :dim])[0] if n < self.max_rows else None
+        self.log_scene(f"{path}/scene", indexes, states, learner, last)
         if kind == "test" and episode == self.spec.presentation.featured_test:  # drawn with the policy
-            self.log_scene(f"{self.prefix}/policy/featured", indexes, learner.task.to_si(trace[:, :dim]), learner)
+            self.log_scene(f"{self.prefix}/policy/featured", indexes, states, learner, last)
         if kind == "learn":
             self.rec.set_time("episode", sequence=episode)
             self.rec.log(f"{self.prefix}/q_table", rr.Tensor(learner.Q, dim_names=("state", "action")))
@@ -139,12 +143,13 @@ class Recorder:
         self.spec.presentation.draw_policy(self.rec, f"{self.prefix}/policy", learner.Q)
 
     # --- the scene ------------------------------------------------------------------------
-    def log_scene(self, path, indexes, states, learner):
+    def log_scene(self, path, indexes, states, learner, last=None):
         """The task's own drawing, or the run's MJCF model (the one its MuJoCo physics steps,
         a physics variant's or ``--model-file``; else the task's own) posed per step by
-        MuJoCo's kinematics from the task's state mapping; ``states`` in SI units."""
+        MuJoCo's kinematics from the task's state mapping; ``states`` in SI units, ``last`` the
+        state after the last step (None where the trace was cut), for a drawing's path."""
         if self.spec.presentation.draw_scene is not None:
-            self.spec.presentation.draw_scene(self.rec, path, indexes, states)
+            self.spec.presentation.draw_scene(self.rec, path, indexes, states, last)
             return
         import mujoco
         import rerun as rr

@@ -173,7 +173,10 @@ def test_cliff_and_mountaincar_recordings(tmp_path):
     from_p = ep_scalars(data, "/sarsa/run_0/test/state/cell", featured)
     assert from_p[0] == BOTTOM_LEFT
     (strip,) = data["/sarsa/run_0/policy/featured/path"]["LineStrips2D:strips"][0]
-    np.testing.assert_array_equal([x + 12 * y for x, y in strip], from_p)
+    cells = [x + 12 * y for x, y in strip]  # the cells before each step, then the one after the last
+    np.testing.assert_array_equal(cells[:-1], from_p)
+    if ep_scalars(data, "/sarsa/run_0/test/reward", featured)[-1] == 10.0:  # arrived: the path ends at G
+        assert cells[-1] == 59
     train(
         tmp_path / "m",
         "mountaincar",

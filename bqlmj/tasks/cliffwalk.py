@@ -226,9 +226,9 @@ def compiled():
 ARROWS = np.array([[0, -1], [1, 0], [0, 1], [-1, 0]], dtype=np.float32)  # N E S W, image y down
 
 
-def draw_scene(rec, path, indexes, states):
-    """The grid (cliff red, goal green), the agent per step and the episode's path (logged at the
-    recorder's current time: the episode's first step)."""
+def draw_scene(rec, path, indexes, states, last=None):
+    """The grid (cliff red, goal green), the agent per step and the episode's path to the cell it
+    ends in (``last``; logged at the recorder's current time: the episode's first step)."""
     import rerun as rr
 
     cells = np.arange(N_CELLS)
@@ -240,7 +240,11 @@ def draw_scene(rec, path, indexes, states):
     )
     xy = np.c_[states[:, 0] % N_COLS, states[:, 0] // N_COLS].astype(np.float32)
     rec.send_columns(f"{path}/agent", indexes, rr.Points2D.columns(positions=xy, radii=[0.3] * len(xy)))
-    rec.log(f"{path}/path", rr.LineStrips2D([xy], colors=[(30, 80, 200)]))  # at the episode's start
+    if last is not None:
+        xy_path = np.vstack([xy, [[last[0] % N_COLS, last[0] // N_COLS]]]).astype(np.float32)
+    else:
+        xy_path = xy
+    rec.log(f"{path}/path", rr.LineStrips2D([xy_path], colors=[(30, 80, 200)]))  # at the episode's start
 
 
 def draw_policy(rec, path, Q):

@@ -102,7 +102,9 @@ class Presentation:
     episode_name: str = "episodes"  # what the task calls a learning episode (the cart-pole: trials)
     action_values: tuple = ()  # what each action is in the task's units (the recording's action series)
     action_label: str = "action (index)"  # that series' name, with its unit
-    draw_scene: Callable | None = None  # (rec, path, indexes, states); None: the MJCF model posed by MuJoCo
+    # (rec, path, indexes, states, last): the states before each step and the one after the last (or
+    # None: the trace was cut); None: the MJCF model posed by MuJoCo
+    draw_scene: Callable | None = None
     draw_policy: Callable | None = None  # (rec, path, Q)
     # A test episode every recording traces and draws over the policy (its scene at policy/featured):
     # the cliff walk's from the start P, the path of the paper's Figs. 6-11. None: no such episode.
