@@ -19,8 +19,6 @@ Writes ``paths.csv`` (one row per run: method, run, P_steps, the path's cells), 
 from __future__ import annotations
 
 import argparse
-import csv
-import os
 import sys
 import tempfile
 from collections import Counter
@@ -28,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.common import Context, Store, key, shown, write_csv
+from analysis.common import Context, Store, key, save_png, shown, write_csv
 from analysis.plan import load as load_plan
 from bqlmj.config import default_config
 from bqlmj.learner import run as run_one
@@ -180,17 +178,7 @@ def draw(summaries: list[dict], tables: dict, visited: dict, path: Path) -> None
     fig.text(0.5, 0.005, "blue: the share of runs whose path from P passes through a cell; arrows: the drawn "
              "run's greedy action; line: its path", ha="center", fontsize=8)  # fmt: skip
     fig.tight_layout(rect=(0, 0.03, 1, 1))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:  # atomic: a full disk or a kill leaves the earlier figure
-        with os.fdopen(fd, "wb") as f:
-            fig.savefig(f, format="png", dpi=100, metadata={"Software": None})
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    finally:
-        plt.close(fig)
+    save_png(fig, path)
 
 
 def main(argv=None) -> int:
@@ -240,11 +228,6 @@ def main(argv=None) -> int:
         return 1
     print(f"Figs. 6-11: {shown(out / 'cliff-paths.png')}")
     return 0
-
-
-def read_figures(folder: Path = OUT) -> list[dict]:
-    with open(folder / "figures.csv", newline="") as f:
-        return list(csv.DictReader(f))
 
 
 if __name__ == "__main__":

@@ -518,6 +518,24 @@ def atomic(path: Path, text: str) -> None:
     atomic_write(path, text)
 
 
+def save_png(fig, path: Path, dpi: int = 100) -> None:
+    """A matplotlib figure as a PNG at ``path``, atomically (a kill or a full disk leaves the earlier
+    one), with no software stamp in it; the figure is closed."""
+    import matplotlib.pyplot as plt
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            fig.savefig(f, format="png", dpi=dpi, metadata={"Software": None})
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    finally:
+        plt.close(fig)
+
+
 def shown(path: Path) -> str:
     """A path as a committed page names it: relative to the clone where it lies inside it (no
     machine's absolute path), else as given."""

@@ -322,11 +322,12 @@ def main(argv=None) -> int:
             print(f"analysis.findings: error: cannot write {path}: {e.strerror or e}", file=sys.stderr)
             return 1
     from analysis import findings_figures
+    from analysis.common import save_png
 
     folder = readme.parent / FIGURES  # beside the page whose links name them
     for name, (fig, _) in findings_figures.figures(REPORT, VARIANTS, load_plan()).items():
         try:
-            findings_figures.save(fig, folder / name)
+            save_png(fig, folder / name)
         except OSError as e:
             print(f"analysis.findings: error: cannot write {folder / name}: {e.strerror or e}", file=sys.stderr)
             return 1

@@ -18,8 +18,6 @@ from __future__ import annotations
 
 import csv
 import math
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -185,23 +183,6 @@ def variants_figure(rows: list[dict], margin: float):
     )
     fig.tight_layout(rect=(0, 0, 0.8, 1))
     return fig, {"variants": drawn}
-
-
-def save(fig, path: Path) -> None:
-    """The figure as a PNG, atomically (a kill or a full disk leaves the earlier one)."""
-    import matplotlib.pyplot as plt
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            fig.savefig(f, format="png", dpi=100, metadata={"Software": None})
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    finally:
-        plt.close(fig)
 
 
 def figures(report: Path, variants: Path, plan) -> dict:
