@@ -141,48 +141,39 @@ def claims_figure(claims: list[dict], trends: list[dict], margin: float, trend_m
     return fig, panels
 
 
-def delta_figure(rows: list[dict], change_margin: float):
-    """Delta e per claim, each row's margin (change_margin x |the equations' e|) as its bar."""
+def _delta_panel(name: str, drawn: list[Row], xlabel: str, title: str, width: float, **panel):
+    """One panel of Delta e rows (``_panel``'s ``panel`` options: the margin as a band or bars, the
+    words at the right); ``width``: the share of the figure the plot takes, the rest for the words."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    fig, ax = plt.subplots(figsize=(8.5, 0.2 * len(drawn) + 1.4))
+    _panel(ax, drawn, **panel)
+    ax.set_xlabel(xlabel, fontsize=7.5)
+    ax.set_title(title, fontsize=9, loc="left")
+    fig.tight_layout(rect=(0, 0, width, 1))
+    return fig, {name: drawn}
+
+
+def delta_figure(rows: list[dict], change_margin: float):
+    """Delta e per claim, each row's margin (change_margin x |the equations' e|) as its bar."""
     drawn = [Row(r["id"], _f(r["delta"]), _f(r["ci_lo"]), _f(r["ci_hi"]), r["verdict"]) for r in rows]
     bars = [abs(_f(r["e_base"]) or 0.0) * change_margin if r["verdict"] != "no base effect" else None for r in rows]
-    fig, ax = plt.subplots(figsize=(8.5, 0.2 * len(rows) + 1.4))
-    _panel(ax, drawn, bars=bars)
-    ax.set_xlabel("Delta e = e_MuJoCo - e_equations (paired runs)", fontsize=7.5)
-    ax.set_title(
-        f"From the equations to MuJoCo (plan v4: unchanged inside ±{change_margin:g} x the equations' e, grey)",
-        fontsize=9,
-        loc="left",
-    )
-    fig.tight_layout(rect=(0, 0, 0.88, 1))
-    return fig, {"physics": drawn}
+    title = f"From the equations to MuJoCo (plan v4: unchanged inside ±{change_margin:g} x the equations' e, grey)"
+    return _delta_panel("physics", drawn, "Delta e = e_MuJoCo - e_equations (paired runs)", title, 0.88, bars=bars)
 
 
 def variants_figure(rows: list[dict], margin: float):
     """Delta e per claim and variant, the study's absolute margin as a band, each cell's power."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     drawn = [
         Row(f"{r['id']} · {r['variant']}", _f(r["delta"]), _f(r["ci_lo"]), _f(r["ci_hi"]), r["verdict"]) for r in rows
     ]
     words = [f"{r['verdict']}, power {_f(r['power']) or 0:.2f}" for r in rows]
-    fig, ax = plt.subplots(figsize=(8.5, 0.2 * len(rows) + 1.4))
-    _panel(ax, drawn, band=margin, right=words)
-    ax.set_xlabel("Delta e = e_variant - e_base (paired runs)", fontsize=7.5)
-    ax.set_title(
-        f"On MuJoCo's physics variants (robustness plan v1, archived: unchanged inside ±{margin:g}, grey)",
-        fontsize=9,
-        loc="left",
-    )
-    fig.tight_layout(rect=(0, 0, 0.8, 1))
-    return fig, {"variants": drawn}
+    title = f"On MuJoCo's physics variants (robustness plan v1, archived: unchanged inside ±{margin:g}, grey)"
+    xlabel = "Delta e = e_variant - e_base (paired runs)"
+    return _delta_panel("variants", drawn, xlabel, title, 0.8, band=margin, right=words)
 
 
 def figures(report: Path, variants: Path, plan) -> dict:
