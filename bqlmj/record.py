@@ -38,11 +38,11 @@ from bqlmj.kernel import TR_ACTION, TR_DELTA, TR_INDEX, TR_REWARD, TR_TEMP
 
 
 # Series colours, far apart in hue and lightness (Tableau 10): no two series of a view alike.
-MEAN_COLOURS = {False: (31, 119, 180), True: (214, 39, 40)}  # a base method blue, its backward one red
 PALETTE = (
     (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
     (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
 )  # fmt: skip
+MEAN_COLOURS = {False: PALETTE[0], True: PALETTE[3]}  # the live means: a base method blue, its backward one red
 
 
 class Recorder:
