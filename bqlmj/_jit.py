@@ -30,6 +30,7 @@ import ast
 import functools
 import hashlib
 from pathlib import Path
+from typing import Iterator
 
 from numba import njit
 from numba.core.caching import CompileResultCacheImpl, FunctionCache, InTreeCacheLocator, UserWideCacheLocator
@@ -49,10 +50,23 @@ def module_file(name: str) -> Path | None:
     return None
 
 
-def _statements(node):
-    """Every statement under ``node``, nested ones too (imports are statements: no expression is
-    visited, a tenth of ast.walk's nodes)."""
+def _type_checking(node: ast.AST) -> bool:
+    """Whether ``node`` is ``if TYPE_CHECKING:`` (or ``typing.TYPE_CHECKING``): imports for types
+    only, which no compiled code runs."""
+    test = getattr(node, "test", None) if isinstance(node, ast.If) else None
+    return (
+        isinstance(test, ast.Name)
+        and test.id == "TYPE_CHECKING"
+        or (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+    )
+
+
+def _statements(node: ast.AST) -> Iterator[ast.AST]:
+    """Every statement under ``node``, nested ones too, but not the body of ``if TYPE_CHECKING:``
+    (imports are statements: no expression is visited, a tenth of ast.walk's nodes)."""
     for field in ("body", "orelse", "finalbody", "handlers", "cases"):
+        if field == "body" and _type_checking(node):
+            continue
         for child in getattr(node, field, None) or ():
             yield child
             yield from _statements(child)

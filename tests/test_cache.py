@@ -18,7 +18,9 @@ def test_a_method_and_its_imports_are_its_closure_and_the_cli_is_not():
     assert {"methods/q.py", "methods/common.py", "_jit.py"} <= names
     made_of = {str(p.relative_to(ROOT)) for p in closure([kernel.TEMPLATE, ROOT / "tasks" / "cliffwalk.py"])}
     assert {"_loop.py", "kernel.py", "methods/backward.py", "tasks/cliffwalk.py"} <= made_of
+    # not even the imports for types only (``if TYPE_CHECKING:``: a task's protocol takes a Config)
     assert not made_of & {"train.py", "sweep.py", "record.py", "results.py", "cli.py", "config.py", "executor.py"}
+    assert not made_of & {"learner.py"}
 
 
 def _compiled(folders):
