@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 from bqlmj import methods, tasks
 from bqlmj.physics import PHYSICS, Engine, engine
@@ -44,7 +45,7 @@ def settings() -> dict[str, Setting]:
     return union([RUN, tasks.PROTOCOL, *own, methods.settings().values()])
 
 
-def _rebuild(values: dict) -> "Config":
+def _rebuild(values: dict[str, Any]) -> "Config":
     return Config(**values)
 
 
@@ -55,12 +56,12 @@ class Config:
 
     __slots__ = ("_values", "_objects", "_variant")
 
-    def __init__(self, task: str, method: str, **values):
+    def __init__(self, task: str, method: str, **values: Any) -> None:
         object.__setattr__(self, "_values", {"task": task, "method": method, **values})
         object.__setattr__(self, "_objects", None)
         object.__setattr__(self, "_variant", None)
 
-    def __getattr__(self, name: str):
+    def __getattr__(self, name: str) -> Any:
         if name.startswith("_"):
             raise AttributeError(name)
         try:
@@ -72,10 +73,10 @@ class Config:
             raise AttributeError(f"a configuration has no setting {name!r}")
         return declared.default
 
-    def __setattr__(self, name, value):
+    def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError("a Config is immutable: use cfg.replace(...)")
 
-    def replace(self, **changes) -> "Config":
+    def replace(self, **changes: Any) -> "Config":
         """This configuration with ``changes``; ValueError naming an unknown setting."""
         unknown = set(changes) - {"task", "method", *settings()}
         if unknown:
@@ -84,7 +85,7 @@ class Config:
 
     # The names resolved, once per configuration: the code below the command line and the
     # analysis takes these objects and looks nothing up by name.
-    def _resolved(self) -> tuple:
+    def _resolved(self) -> tuple[Any, ...]:
         if self._objects is None:
             object.__setattr__(self, "_objects", (tasks.get(self.task), *methods.get(self.method)))
         return self._objects
@@ -114,7 +115,7 @@ class Config:
         return engine(self.physics)
 
     @property
-    def physics_variant(self):
+    def physics_variant(self) -> Any:
         """The physics variant (``bqlmj.variants.Variant``), or None for the paper's physics."""
         if self._variant is None and self.variant:
             from bqlmj import variants
@@ -122,20 +123,20 @@ class Config:
             object.__setattr__(self, "_variant", variants.get(self.spec, self.variant))
         return self._variant
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """task, method and every setting's value (as summary.json holds them)."""
         return {"task": self.task, "method": self.method, **{n: getattr(self, n) for n in settings()}}
 
-    def __eq__(self, other):
+    def __eq__(self, other: object) -> bool:
         return isinstance(other, Config) and self.to_dict() == other.to_dict()
 
-    def __hash__(self):
+    def __hash__(self) -> int:
         return hash(tuple(self.to_dict().items()))
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return "Config(" + ", ".join(f"{k}={v!r}" for k, v in self.to_dict().items()) + ")"
 
-    def __reduce__(self):
+    def __reduce__(self) -> tuple[Any, tuple[dict[str, Any]]]:
         return _rebuild, (self._values,)
 
 
@@ -157,7 +158,7 @@ def preset_path(name: str) -> Path:
     return PRESET_DIR / f"{name}.json"
 
 
-def load_preset(name: str) -> dict:
+def load_preset(name: str) -> dict[str, Any]:
     """The preset's document; ValueError naming the problem if it is missing or malformed."""
     if not isinstance(name, str):
         raise ValueError(f"preset must be a name or a .json file, got {name!r}")
@@ -180,7 +181,7 @@ def load_preset(name: str) -> dict:
     return doc
 
 
-def _known(what: str, key, allowed, where: str) -> None:
+def _known(what: str, key: Any, allowed: Any, where: str) -> None:
     """ValueError naming an unknown key and the nearest allowed one."""
     import difflib
 
@@ -192,7 +193,7 @@ def _known(what: str, key, allowed, where: str) -> None:
         )
 
 
-def check_preset(doc: dict, where: str) -> None:
+def check_preset(doc: dict[str, Any], where: str) -> None:
     """Every key of a preset document known: its top level (name, description, tasks), the tasks,
     each task's "all" and "methods", the base methods and every field (a declared setting, not
     physics or preset)."""
@@ -218,14 +219,14 @@ def check_preset(doc: dict, where: str) -> None:
                 _check_owner(key, task, f"{where}: tasks.{task}.{label}: ")
 
 
-def preset_overrides(name: str, task: str, method: str) -> dict:
+def preset_overrides(name: str, task: str, method: str) -> dict[str, Any]:
     """The fields preset ``name`` sets for ``method`` on ``task``."""
     entry = load_preset(name).get("tasks", {}).get(task, {})
     base = methods.get(method)[0].name
     return {**entry.get("all", {}), **entry.get("methods", {}).get(base, {})}  # keys checked by load_preset
 
 
-def paper_values(spec, method: str) -> dict:
+def paper_values(spec: tasks.TaskSpec, method: str) -> dict[str, Any]:
     """The paper's values for ``method`` on the task (``Defaults.paper``): a setting's value,
     or per base method (its Tables' alpha)."""
     base = methods.get(method)[0].name
@@ -238,7 +239,7 @@ def paper_values(spec, method: str) -> dict:
     return out
 
 
-def default_config(task: str, method: str, preset: str = DEFAULT_PRESET, **overrides) -> Config:
+def default_config(task: str, method: str, preset: str = DEFAULT_PRESET, **overrides: Any) -> Config:
     """The paper's configuration of ``method`` on ``task`` under the named ``preset`` of the
     open choices, with ``overrides`` applied last."""
     spec = tasks.get(task)
@@ -279,7 +280,7 @@ def _check_owner(name: str, task: str, where: str) -> None:
         raise ValueError(f"{where}{name} is a setting of the {owners}, not of the {tasks.get(task).title}")
 
 
-def _check(ok: bool, message: str):
+def _check(ok: bool, message: str) -> None:
     if not ok:
         raise ValueError(message)
 

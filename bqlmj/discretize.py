@@ -20,6 +20,7 @@ from typing import Any, Callable
 
 import gymnasium as gym
 import numpy as np
+
 from bqlmj._jit import hot
 
 ONE_DEG, SIX_DEG, FIFTY_DEG = math.radians(1.0), math.radians(6.0), math.radians(50.0)
@@ -27,19 +28,19 @@ N_BOXES = 162
 
 
 @hot
-def box162(state):
+def box162(state: np.ndarray) -> int:
     """Barto's box of the cart-pole state (x, x_dot, theta, theta_dot) in SI units."""
     return box_index(state[0], state[1], state[2], state[3])
 
 
 @hot
-def box162_degrees(state):
+def box162_degrees(state: np.ndarray) -> int:
     """The box of a state whose theta, theta_dot are in degrees (the "degrees" reading)."""
     return box_index(state[0], state[1], math.radians(state[2]), math.radians(state[3]))
 
 
 @hot
-def box_index(x, x_dot, theta, theta_dot):
+def box_index(x: float, x_dot: float, theta: float, theta_dot: float) -> int:
     """pole.c's get_box: ix + 3 ixdot + 9 itheta + 54 ithetadot, angles in radians."""
     if x < -0.8:
         box = 0
@@ -81,14 +82,14 @@ N_GRID = GRID_N * GRID_N
 
 
 @hot
-def grid_bin(value, lo, hi, n):
+def grid_bin(value: float, lo: float, hi: float, n: int) -> int:
     """Bin of ``value`` among n equal bins of [lo, hi]; both end points included."""
     i = int(math.floor((value - lo) / (hi - lo) * n))
     return min(n - 1, max(0, i))
 
 
 @hot
-def grid11(state):
+def grid11(state: np.ndarray) -> int:
     """The 11 x 11 cell of the mountain-car state (x, v)."""
     ix = grid_bin(state[0], GRID_LO[0], GRID_HI[0], GRID_N)
     iv = grid_bin(state[1], GRID_LO[1], GRID_HI[1], GRID_N)
@@ -120,7 +121,8 @@ class _Quantize(gym.ObservationWrapper[Any, Any, Any], gym.utils.RecordConstruct
 class BoxDiscretizer(_Quantize):
     """Observation wrapper: the cart-pole state becomes its box in ``Discrete(162)``."""
 
-    task, dim = "cartpole", 4
+    task: str = "cartpole"
+    dim: int = 4
 
     def __init__(self, env: gym.Env[Any, Any]) -> None:
         super().__init__(env, box162, N_BOXES)
@@ -129,7 +131,8 @@ class BoxDiscretizer(_Quantize):
 class GridDiscretizer(_Quantize):
     """Observation wrapper: the mountain-car state becomes its cell in ``Discrete(121)``."""
 
-    task, dim = "mountaincar", 2
+    task: str = "mountaincar"
+    dim: int = 2
 
     def __init__(self, env: gym.Env[Any, Any]) -> None:
         super().__init__(env, grid11, N_GRID)

@@ -36,6 +36,7 @@ import threading
 import time
 from multiprocessing import TimeoutError as PoolTimeout
 from multiprocessing import get_context
+from typing import Any, Callable, Iterable, Iterator, Literal
 
 from bqlmj.config import Config
 
@@ -46,14 +47,14 @@ REMOTE = {"ray": "bqlmj.ray_executor:RayRunner"}
 EXECUTORS = ("local", *REMOTE)
 POLL_S = 0.1
 SOLO_S = 1.0  # s of runs in this process before local workers are started for the rest
-_TASKS: dict = {}
+_TASKS: dict[Any, Any] = {}
 _END = object()
-_WARM: set = set()
+_WARM: set[Any] = set()
 _PR_SET_PDEATHSIG = 1
 # Learning episodes done so far by the run each worker is executing, one slot per worker
 # (shared memory for a pool; a list for the in-process runner): the progress bar's
 # "running" count, updated by the protocol after each compiled chunk.
-_PROGRESS: list = [0]
+_PROGRESS: list[Any] = [0]
 _SLOT = 0
 
 
@@ -61,10 +62,11 @@ def _report(episodes: int) -> None:
     _PROGRESS[_SLOT] = episodes
 
 
-def run_one(cfg: Config, run: int, seed: int, curve: bool = False, tag=None) -> dict:
+def run_one(cfg: Config, run: int, seed: int, curve: bool = False, tag: Any = None) -> dict[str, Any]:
     """One run with the process's cached task; the row of runs.csv (with the learning
     curve if asked, and ``tag`` if given: the caller's name for the job)."""
-    from bqlmj.learner import make_task, run as run_protocol, task_key
+    from bqlmj.learner import make_task, task_key
+    from bqlmj.learner import run as run_protocol
 
     key = task_key(cfg)
     if key not in _TASKS:
@@ -82,11 +84,11 @@ def run_one(cfg: Config, run: int, seed: int, curve: bool = False, tag=None) -> 
     return row
 
 
-def _run_job(job) -> dict:
+def _run_job(job) -> dict[str, Any]:
     return run_one(*job)
 
 
-def _run_chunk(jobs: list) -> list[dict]:
+def _run_chunk(jobs: list[Any]) -> list[dict[str, Any]]:
     return [run_one(*job) for job in jobs]
 
 
@@ -150,16 +152,21 @@ class Executor:
     Leaving the block (normally, or by Ctrl-C / SIGTERM / an error) stops every worker.
     """
 
-    def __init__(self, workers: int = 1, kind: str = "local", ray_address: str | None = None, chunksize: int = 1):
+    def __init__(
+        self, workers: int = 1, kind: str = "local", ray_address: str | None = None, chunksize: int = 1
+    ) -> None:
         if kind not in EXECUTORS:
             raise ValueError(f"unknown executor {kind!r}; choose from {', '.join(EXECUTORS)}")
-        self.workers, self.kind, self.ray_address, self.chunksize = workers, kind, ray_address, max(1, chunksize)
-        self.pool = None
-        self.ray = None
-        self.window = None
-        self.thread = None
+        self.workers: int = workers
+        self.kind: str = kind
+        self.ray_address: str | None = ray_address
+        self.chunksize: int = max(1, chunksize)
+        self.pool: Any = None  # the process pool (local, workers > 1)
+        self.ray: Any = None  # the remote executor (bqlmj.ray_executor)
+        self.window: Any = None
+        self.thread: threading.Thread | None = None  # the one worker thread (local, workers = 1)
 
-    def __enter__(self):
+    def __enter__(self) -> Executor:
         if self.kind in REMOTE:
             module, name = REMOTE[self.kind].split(":")
             self.ray = getattr(importlib.import_module(module), name)(self.workers, self.ray_address)
@@ -167,7 +174,7 @@ class Executor:
 
     def _start_pool(self):
         ctx = get_context("spawn")
-        self.progress_slots = ctx.Array("q", self.workers, lock=False)  # shared memory, no lock to leak
+        self.progress_slots: Any = ctx.Array("q", self.workers, lock=False)  # shared memory, no lock to leak
         # the workers ask for their death signal at their first import (bqlmj/__init__.py), not
         # seconds later in the initializer: the variable names this process to them only
         os.environ["BQLMJ_POOL_PARENT"] = str(os.getpid())
@@ -182,7 +189,7 @@ class Executor:
             return 0
         return int(sum(self.progress_slots)) if self.pool is not None else int(_PROGRESS[0])
 
-    def imap(self, jobs, idle: bool = False):
+    def imap(self, jobs: Iterable[Any], idle: bool = False) -> Iterator[dict[str, Any] | None]:
         """Rows as runs finish; with ``idle``, ``None`` whenever none came for POLL_S seconds."""
         if self.ray is not None:
             rows = self.ray.imap(jobs, window=4 * self.workers)
@@ -262,7 +269,7 @@ class Executor:
                 raise value
             yield value
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> Literal[False]:
         """Stop every worker (idempotent)."""
         old = signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not break the clean-up
         try:
@@ -284,7 +291,7 @@ class Executor:
 _STALE: list[threading.Thread] = []  # stopped threads still compiling (they stop at their first poll)
 
 
-def _stop_thread(thread: threading.Thread, owner=None, wait: float = 0.2) -> None:
+def _stop_thread(thread: threading.Thread, owner: Any = None, wait: float = 0.2) -> None:
     """Stop the runs of ``thread``: a compiled loop ends at its next poll (milliseconds);
     a thread still compiling (numba cannot be interrupted) is left to stop at its first
     poll, and the stop flag stays up until then."""
@@ -309,10 +316,10 @@ def _clear_stop() -> None:
     STOP[0] = 0
 
 
-def run_in_thread(fn, check, *args):
+def run_in_thread(fn: Callable[..., Any], check: Callable[[], None], *args: Any) -> Any:
     """``fn(*args)`` in a thread, while this (main) thread calls ``check()`` every POLL_S
     seconds; if ``check`` raises, the thread's runs are stopped and the exception goes on."""
-    result: dict = {}
+    result: dict[str, Any] = {}
 
     def work():
         try:

@@ -22,21 +22,25 @@ kernel a process loads prunes the rest (``prune``), except any used in the last 
 from __future__ import annotations
 
 import hashlib
-import math
 import importlib
 import importlib.util
+import math
 import os
 import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numba
 import numpy as np
 
 from bqlmj._jit import hot, sources_digest
 from bqlmj.methods.backward import Memory, Replay
+
+if TYPE_CHECKING:
+    from bqlmj.methods.common import Method
+    from bqlmj.tasks.spec import Task
 
 # Columns of a trace row after the state's own columns.
 TR_ACTION, TR_REWARD, TR_TEMP, TR_DELTA, TR_INDEX = range(5)
@@ -91,7 +95,7 @@ class Phase(NamedTuple):
 
 
 @hot
-def phase_over(ph, count, terminated):
+def phase_over(ph: PhaseSpec, count: int, terminated: bool) -> bool:
     """The stopping rule: ``target`` terminated episodes (the cliff's 300 goal arrivals), or
     the first episode that was not terminated (the cart-pole's balanced trial)."""
     if ph.rule == UNTIL_TERMINATIONS:
@@ -102,7 +106,7 @@ def phase_over(ph, count, terminated):
 
 
 @hot
-def finite_state(state, r, dim):
+def finite_state(state: np.ndarray, r: float, dim: int) -> bool:
     """Whether r and state[:dim] are finite."""
     ok = math.isfinite(r)
     for i in range(dim):
@@ -111,7 +115,7 @@ def finite_state(state, r, dim):
 
 
 @hot
-def fault(status, code, n):
+def fault(status: np.ndarray, code: int, n: int) -> None:
     """Record a numerical fault at step n; the episode and its phase stop."""
     status[FAULT] = code
     status[FAULT_STEP] = n
@@ -146,7 +150,7 @@ def _where(obj) -> tuple[str, str]:
     raise ValueError(f"{fn.__qualname__} is not a global of module {fn.__module__}: a kernel cannot bind it")
 
 
-def build(task, method, backward: bool):
+def build(task: Task, method: Method, backward: bool) -> Any:
     """The loop compiled for one task (a ``tasks.Task``: its step, observe, reset and sense, on
     states of its ``state_dim`` entries), method and backward flag: a module with
     ``run_phase`` and ``run_episode``. Built once per process for the same bindings (every

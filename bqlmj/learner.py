@@ -13,6 +13,7 @@ value that differs between repetitions.
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
@@ -34,6 +35,10 @@ from bqlmj.kernel import (
 from bqlmj.methods.backward import memory, replay_params
 from bqlmj.tasks import Task
 
+if TYPE_CHECKING:
+    from bqlmj.methods import Method
+    from bqlmj.record import Recorder
+
 CHUNK = 64  # episodes per compiled call: ~0.2 s of MuJoCo cart-pole at most between checks
 
 
@@ -45,7 +50,7 @@ def make_task(cfg: Config) -> Task:
     return cfg.spec.physics.compiled(**{n: cfg.physics_variant if n == "variant" else getattr(cfg, n) for n in reads})
 
 
-def task_key(cfg: Config) -> tuple:
+def task_key(cfg: Config) -> tuple[Any, ...]:
     """The task and what ``make_task`` reads of a configuration (runs sharing it share a task)."""
     return (cfg.task, *(getattr(cfg, n) for n in tasks.reads(cfg.spec)))
 
@@ -57,7 +62,26 @@ def run_rng(seed: int, run: int) -> np.random.Generator:
 class Learner:
     """A method's tables and scratch memory for one run; runs its phases."""
 
-    def __init__(self, cfg: Config, task: Task, rng: np.random.Generator, recorder=None, progress=None):
+    cfg: Config
+    task: Task
+    rng: np.random.Generator  # the run's own stream
+    recorder: Recorder | None
+    progress: Callable[[int], None] | None  # hears the learning episodes done so far
+    method: Method
+    run: Run  # the run's tables, parameters and scratch memory, as the compiled loop takes them
+    kernel: Any  # the compiled loop of this task, method and backward choice (kernel.build)
+    backward: bool
+    no_trace: np.ndarray
+    learned: int  # learning episodes run so far: the test phase acts at the last one's T
+
+    def __init__(
+        self,
+        cfg: Config,
+        task: Task,
+        rng: np.random.Generator,
+        recorder: Recorder | None = None,
+        progress: Callable[[int], None] | None = None,
+    ) -> None:
         self.cfg, self.task, self.rng, self.recorder, self.progress = cfg, task, rng, recorder, progress
         self.method, backward = cfg.algorithm, cfg.backward
         hp = self.method.params(cfg)
@@ -74,13 +98,22 @@ class Learner:
         self.kernel = build(task, self.method, backward)
         self.backward = backward
         self.no_trace = np.zeros((0, task.state_dim + TRACE_EXTRA))
-        self.learned = 0  # learning episodes run so far: the test phase acts at the last one's T
+        self.learned = 0
 
     @property
     def Q(self) -> np.ndarray:
         return self.run.Q
 
-    def phase(self, kind: str, n: int, starts=None, learn=True, max_steps=None, rule=ALL_EPISODES, target=0) -> Phase:
+    def phase(
+        self,
+        kind: str,
+        n: int,
+        starts: np.ndarray | None = None,
+        learn: bool = True,
+        max_steps: int | None = None,
+        rule: int = ALL_EPISODES,
+        target: int = 0,
+    ) -> Phase:
         """Up to n episodes (see ``_loop.run_phase``), compiled in chunks of at most CHUNK
         episodes so that Python (Ctrl-C, SIGTERM) gets control back often; recorded episodes
         are traced one at a time. Raises NumericalFault, Stopped or the physics' fault."""
@@ -89,16 +122,17 @@ class Learner:
             self.run = self.run._replace(M=memory(max_steps))
         starts = self.no_trace[:, : t.state_dim] if starts is None else starts
         out = Phase(np.zeros(n, np.int64), np.zeros(n), np.zeros(n, np.bool_))
-        wanted = sorted(e for e in set(self.recorder.wants(kind, n)) if e < n) if self.recorder else []
+        rec = self.recorder
+        wanted = sorted(e for e in set(rec.wants(kind, n)) if e < n) if rec is not None else []
         explore = learn or self.cfg.test_policy == "boltzmann"
         ph = PhaseSpec(
             learn, explore, max_steps, rule, target, self.method.temperature(self.run.hp, max(self.learned - 1, 0))
         )
         k, count, over = 0, 0, False
         while k < n and not over:
-            traced = bool(wanted) and wanted[0] == k
+            traced = rec is not None and bool(wanted) and wanted[0] == k
             end = k + 1 if traced else min(n, k + CHUNK, wanted[0] if wanted else n)
-            trace = np.zeros((self.recorder.rows(max_steps), t.state_dim + TRACE_EXTRA)) if traced else self.no_trace
+            trace = np.zeros((rec.rows(max_steps), t.state_dim + TRACE_EXTRA)) if traced and rec else self.no_trace
             start = k
             k, count, over = self.kernel.run_phase(self.run, self.rng, t.p, ph, starts, k, end, count, out, trace)
             status = self.run.status
@@ -112,9 +146,9 @@ class Learner:
                 t.backend.check()
             if learn and self.progress is not None:
                 self.progress(self.learned + k)
-            if traced:
+            if traced and rec is not None:
                 wanted.pop(0)
-                self.recorder.episode(
+                rec.episode(
                     kind, start, trace[: min(out.steps[start], trace.shape[0])], self, int(out.steps[:start].sum())
                 )
         result = Phase(out.steps[:k], out.returns[:k], out.terminated[:k])
@@ -134,8 +168,14 @@ class Stopped(Exception):
 
 
 def run(
-    cfg: Config, run_index: int, seed: int, task: Task | None = None, recorder=None, curve=False, progress=None
-) -> dict:
+    cfg: Config,
+    run_index: int,
+    seed: int,
+    task: Task | None = None,
+    recorder: Recorder | None = None,
+    curve: bool = False,
+    progress: Callable[[int], None] | None = None,
+) -> dict[str, Any]:
     """One run of ``cfg`` under its task's protocol; returns the task's metrics.
 
     With ``curve`` the result also holds ``curve``: the length of every learning episode

@@ -63,7 +63,7 @@ def engine(name: str) -> Engine:
 
 @cached
 @njit
-def true_state(state, p):
+def true_state(state: np.ndarray, p: Any) -> np.ndarray:
     """What the learner observes without observation noise: the state itself."""
     return state
 
@@ -81,21 +81,21 @@ class Joint(NamedTuple):
 class Backend:
     task: str
     engine: Engine
-    step_fn: Callable  # numba dispatcher: (state, action, p) -> (reward, terminated)
+    step_fn: Callable[..., Any]  # numba dispatcher: (state, action, p) -> (reward, terminated)
     p: Any  # what step_fn takes as its third argument
     params: Any  # the task's constants, its params' ``constants()`` (a NamedTuple read by name)
     model_data: Any = None  # MuJoCo's (model, data) (p owns them too): check() reads the data's warnings
     drawn: Any = (
         None  # the MjModel that render() and the recorder draw (MuJoCo physics: model_data's may have no geoms)
     )
-    sense: Callable = true_state  # (state, p) -> what the learner observes
-    remake: Callable | None = None  # (seed, run) -> that run's own backend, for a per-run variant
+    sense: Callable[..., Any] = true_state  # (state, p) -> what the learner observes
+    remake: Callable[[int, int], Backend] | None = None  # (seed, run) -> that run's own backend, for a per-run variant
 
     def for_run(self, seed: int, run: int) -> "Backend":
         """The backend run ``run`` of seed ``seed`` steps on: this one, or a per-run variant's own."""
         return self if self.remake is None else self.remake(seed, run)
 
-    def step(self, state: np.ndarray, action: int):
+    def step(self, state: np.ndarray, action: int) -> tuple[float, bool]:
         out = self.step_fn(state, action, self.p)
         self.check()
         return out

@@ -17,10 +17,10 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-from typing import Iterator
+from typing import Any, Iterable, Iterator
 
 
-def require():
+def require() -> Any:
     """Import Ray or raise ValueError saying how to install it."""
     try:
         import ray
@@ -43,9 +43,9 @@ def _remote_run():
 
 
 class RayRunner:
-    def __init__(self, workers: int, address: str | None = None):
-        self.ray = require()
-        self.started = not self.ray.is_initialized()
+    def __init__(self, workers: int, address: str | None = None) -> None:
+        self.ray: Any = require()  # the ray module
+        self.started: bool = not self.ray.is_initialized()  # this process started Ray (and stops it)
         if self.started:
             if address:
                 _probe(address)
@@ -57,15 +57,15 @@ class RayRunner:
             except (ConnectionError, RuntimeError, ValueError, TimeoutError) as e:
                 where = f"the Ray cluster at {address}" if address else "a local Ray instance"
                 raise ValueError(f"cannot start or join {where}: {str(e).splitlines()[0] if str(e) else e}") from None
-        self.pending: list = []
+        self.pending: list[Any] = []
         self.watchdog = _watchdog() if self.started and not address else None
 
-    def imap(self, jobs, window: int) -> Iterator[dict | None]:
+    def imap(self, jobs: Iterable[Any], window: int) -> Iterator[dict[str, Any] | None]:
         """Rows as tasks finish, at most ``window`` tasks submitted ahead; ``None`` when
         none finished for 0.1 s (so that the caller's loop stays responsive)."""
         remote = _remote_run()
         jobs = iter(jobs)
-        refs: dict = {}
+        refs: dict[str, Any] = {}
         exhausted = False
         while True:
             while not exhausted and len(refs) < window:
@@ -95,7 +95,7 @@ class RayRunner:
                     ) from None
                 yield row
 
-    def close(self):
+    def close(self) -> None:
         # A local instance of ours goes down with its workers at shutdown. Cancelling first
         # races Ray's own bookkeeping of a task that finishes meanwhile, which aborts the
         # driver ("Check failed: ... Tried to complete task that was not pending", ray-project/ray

@@ -31,10 +31,24 @@ one simulated minute).
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Sequence
 
 import numpy as np
 
 from bqlmj.kernel import TR_ACTION, TR_DELTA, TR_INDEX, TR_REWARD, TR_TEMP
+
+if TYPE_CHECKING:
+    from typing import TypeAlias
+
+    import rerun as rr
+    import rerun.blueprint as rrb
+
+    from bqlmj.config import Config
+    from bqlmj.kernel import Phase
+    from bqlmj.learner import Learner
+    from bqlmj.tasks.spec import TaskSpec
+
+    Stream: TypeAlias = "rr.RecordingStream | Recording"  # where a recording's calls go
 
 
 # Series colours, far apart in hue and lightness (Tableau 10): no two series of a view alike.
@@ -48,14 +62,29 @@ MEAN_COLOURS = {False: PALETTE[0], True: PALETTE[3]}  # the live means: a base m
 class Recorder:
     """Collects traces of chosen episodes of one run and logs them to a RecordingStream."""
 
+    rec: Stream
+    spec: TaskSpec  # the task's
+    prefix: str  # the entity path of the run's episodes (<method>/run_<k>)
+    every: int  # a learning episode every ``every`` is traced
+    last: int | None  # and this one
+    tests: int  # the first ``tests`` test episodes are traced
+    max_rows: int  # a trace's most steps
+
     def __init__(
-        self, rec, spec, prefix: str, every: int = 50, last: int | None = None, tests: int = 3, max_rows: int = 3000
-    ):
-        self.rec, self.spec, self.prefix = rec, spec, prefix  # spec: the task's (tasks.TaskSpec)
+        self,
+        rec: Stream,
+        spec: TaskSpec,
+        prefix: str,
+        every: int = 50,
+        last: int | None = None,
+        tests: int = 3,
+        max_rows: int = 3000,
+    ) -> None:
+        self.rec, self.spec, self.prefix = rec, spec, prefix
         self.every, self.last, self.tests, self.max_rows = every, last, tests, max_rows
         self.logged: list[str] = []  # the recorded episodes, as P/{learn|test}/ep_NNNNN
         self._static: set[str] = set()  # entities whose static parts (series names, geoms) are logged
-        self._kin = None
+        self._kin: tuple[Any, Any, list[int]] | None = None  # (model, its own data, the posed bodies)
 
     # --- the protocol's hooks --------------------------------------------------------
     def wants(self, kind: str, n: int) -> list[int]:
@@ -72,7 +101,7 @@ class Recorder:
     def rows(self, max_steps: int) -> int:
         return min(self.max_rows, max_steps)
 
-    def episode(self, kind: str, episode: int, trace: np.ndarray, learner, first_step: int = 0) -> None:
+    def episode(self, kind: str, episode: int, trace: np.ndarray, learner: Learner, first_step: int = 0) -> None:
         """Episode ``episode`` of phase ``kind``, whose first step is the phase's ``first_step``-th."""
         import rerun as rr
 
@@ -114,7 +143,14 @@ class Recorder:
             self.rec.log(f"{self.prefix}/q_table", rr.Tensor(learner.Q, dim_names=("state", "action")))
         self.logged.append(f"{path}/ep_{episode:05d}")  # a name of the episode, not an entity
 
-    def series(self, path, name, indexes, values, end=None) -> None:
+    def series(
+        self,
+        path: str,
+        name: str,
+        indexes: Sequence[rr.TimeColumn],
+        values: np.ndarray,
+        end: tuple[int, int] | None = None,
+    ) -> None:
         """A scalar series named ``name`` (with its unit) in the viewer's legend, in a colour of its
         own (PALETTE, by the order series first appear); with ``end`` = (step, episode), the line
         breaks there (a Clear), so no line is drawn across to the next recorded episode."""
@@ -130,7 +166,7 @@ class Recorder:
             self.rec.set_time("episode", sequence=end[1])
             self.rec.log(path, rr.Clear(recursive=False))
 
-    def phase(self, kind: str, phase, learner) -> None:
+    def phase(self, kind: str, phase: Phase, learner: Learner) -> None:
         import rerun as rr
 
         idx = [rr.TimeColumn("episode", sequence=np.arange(phase.steps.size))]
@@ -140,10 +176,18 @@ class Recorder:
             ("return", f"{kind} {unit}: return", phase.returns),
         ):
             self.series(f"{self.prefix}/metrics/{kind}/{name}", label, idx, values.astype(np.float64))
-        self.spec.presentation.draw_policy(self.rec, f"{self.prefix}/policy", learner.Q)
+        if self.spec.presentation.draw_policy is not None:
+            self.spec.presentation.draw_policy(self.rec, f"{self.prefix}/policy", learner.Q)
 
     # --- the scene ------------------------------------------------------------------------
-    def log_scene(self, path, indexes, states, learner, last=None):
+    def log_scene(
+        self,
+        path: str,
+        indexes: Sequence[rr.TimeColumn],
+        states: np.ndarray,
+        learner: Learner,
+        last: np.ndarray | None = None,
+    ) -> None:
         """The task's own drawing, or the run's MJCF model (the one its MuJoCo physics steps,
         a physics variant's or ``--model-file``; else the task's own) posed per step by
         MuJoCo's kinematics from the task's state mapping; ``states`` in SI units, ``last`` the
@@ -160,13 +204,15 @@ class Recorder:
                 if model.geom_bodyid[g] == b and model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE:  # (the floor)
                     self.log_geom(f"{path}/{'world' if b == 0 else model.body(b).name}/{model.geom(g).name}", model, g)
         self._static.add(path)
-        poses = {b: ([], []) for b in bodies}
+        poses: dict[int, tuple[list[Any], list[Any]]] = {b: ([], []) for b in bodies}
         from bqlmj.mujoco_backend import views
 
         params = self.spec.physics.params().constants()
         joints, actuators = views(self.spec, data)
+        mj = self.spec.physics.mujoco
+        assert mj is not None  # no draw_scene: the task is drawn from its MJCF model
         for s in states:
-            self.spec.physics.mujoco.set(s, 0, params, joints, actuators)
+            mj.set(s, 0, params, joints, actuators)
             mujoco.mj_kinematics(model, data)
             for b in bodies:
                 poses[b][0].append(data.xpos[b].copy())
@@ -179,7 +225,7 @@ class Recorder:
                 rr.Transform3D.columns(translation=np.array(pos), quaternion=np.array(quat)),
             )
 
-    def log_geom(self, path, model, g):
+    def log_geom(self, path: str, model: Any, g: int) -> None:
         import mujoco
         import rerun as rr
 
@@ -194,7 +240,11 @@ class Recorder:
                 f"(it draws {', '.join(sorted(drawn.values()))})"
             )
         w, x, y, z = model.geom_quat[g]
-        self.rec.log(path, rr.Transform3D(translation=model.geom_pos[g], quaternion=(x, y, z, w)), static=True)
+        self.rec.log(
+            path,
+            rr.Transform3D(translation=model.geom_pos[g], quaternion=rr.Quaternion(xyzw=(x, y, z, w))),
+            static=True,
+        )
         if kind == int(G.mjGEOM_BOX):
             self.rec.log(path, rr.Boxes3D(half_sizes=[size], colors=[rgba], fill_mode="solid"), static=True)
         elif kind == int(G.mjGEOM_CAPSULE):
@@ -214,7 +264,7 @@ class Recorder:
             half = [size[0]] * 3 if kind == int(G.mjGEOM_SPHERE) else size
             self.rec.log(path, rr.Ellipsoids3D(half_sizes=[half], colors=[rgba], fill_mode="solid"), static=True)
 
-    def kinematics(self, learner):
+    def kinematics(self, learner: Learner) -> tuple[Any, Any, list[int]]:
         import mujoco
 
         backend = learner.task.backend
@@ -228,7 +278,7 @@ class Recorder:
         return self._kin
 
 
-def log_curve(rec, method: str, run: int, curve) -> None:
+def log_curve(rec: Stream, method: str, run: int, curve: Sequence[float] | np.ndarray) -> None:
     """A finished run's learning curve, its episodes' lengths in steps, one point per learning
     episode (the cart-pole: per trial) on the ``episode`` timeline, under
     ``curves/<method>/run_<k>``: logged as each run finishes, so a viewer watches the curves grow
@@ -242,7 +292,7 @@ def log_curve(rec, method: str, run: int, curve) -> None:
     )
 
 
-def drawn_geoms() -> dict:
+def drawn_geoms() -> dict[int, str]:
     """The MuJoCo geom types a recording draws, by name (planes, the floor, are left out)."""
     import mujoco
 
@@ -256,7 +306,7 @@ def drawn_geoms() -> dict:
     }
 
 
-def properties(rec, doc: dict) -> None:
+def properties(rec: Stream, doc: dict[str, Any]) -> None:
     """The recording's properties, shown by the viewer: what made it (task, physics, preset,
     variant, methods, runs, seed, the command, bqlmj's version and commit)."""
     import rerun as rr
@@ -295,14 +345,14 @@ class Recording:
     only, and ``close_viewer`` ends the viewer's without waiting on a viewer that never answers
     (Rerun's disconnect then blocks for good): the file never depends on the viewer."""
 
-    def __init__(self, file, viewer=None):
+    def __init__(self, file: rr.RecordingStream, viewer: rr.RecordingStream | None = None) -> None:
         self.file, self.viewer = file, viewer
         self._streams = (file,) if viewer is None else (file, viewer)
 
-    def __getattr__(self, name):
+    def __getattr__(self, name: str) -> Callable[..., Any]:
         calls = [getattr(s, name) for s in self._streams]
 
-        def both(*args, **kwargs):
+        def both(*args: Any, **kwargs: Any) -> Any:
             out = [c(*args, **kwargs) for c in calls]
             return out[0]
 
@@ -387,20 +437,22 @@ def readable(path: Path) -> bool:
     return True
 
 
-def pairs(configs) -> dict:
+def pairs(configs: Iterable[Config]) -> dict[str, list[str]]:
     """The sweep's methods by their base method (``Config.base_method``), each with its backward
     one: {"q": ["q", "bq-q"], ...}."""
-    out: dict = {}
+    out: dict[str, list[str]] = {}
     for c in configs:
         out.setdefault(c.base_method, []).append(c.method)
     return out
 
 
-def mean_path(cfg, version: int) -> str:
+def mean_path(cfg: Config, version: int) -> str:
     return f"curves/mean/{cfg.base_method}/{cfg.method}/v{version:03d}"
 
 
-def log_mean(rec, cfg, version: int, runs: int, band) -> None:
+def log_mean(
+    rec: Stream, cfg: Config, version: int, runs: int, band: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+) -> None:
     """The mean learning curve of ``runs`` finished runs of a method (its ``Config``) and its 25-75% band (three
     lines; ``band``: ``results.curve_band``'s) as version ``version`` of
     ``curves/mean/<base>/<method>``, beside its base or backward method; the version before it
@@ -422,7 +474,7 @@ def log_mean(rec, cfg, version: int, runs: int, band) -> None:
     )
 
 
-def curves_view(configs):
+def curves_view(configs: Sequence[Config]) -> rrb.Tabs:
     """The learning curves on the ``episode`` timeline: first, per base method, the mean and band
     of it and its backward method on one plot (``curves/mean/<base>``); then one tab per method
     of every run's own curve (``curves/<method>``)."""
@@ -439,14 +491,14 @@ def curves_view(configs):
     return rrb.Tabs(rrb.Grid(*means, name="mean and band"), *runs, name="learning curves")
 
 
-def live_blueprint(configs):
+def live_blueprint(configs: Sequence[Config]) -> rrb.Blueprint:
     """What the viewer shows while the runs learn: the learning curves, on ``episode``, followed."""
     import rerun.blueprint as rrb
 
     return rrb.Blueprint(curves_view(configs), rrb.TimePanel(timeline="episode", play_state="following"))
 
 
-def blueprint(spec, paths: list[str], prefixes: list[str], configs=()):
+def blueprint(spec: TaskSpec, paths: list[str], prefixes: list[str], configs: Sequence[Config] = ()) -> rrb.Blueprint:
     """The learning curves first (``curves_view``, when the sweep's ``configs`` are given), then one tab per
     recorded method, each with a tab per recorded phase of its first recorded
     run (the scene, state series and action, reward and TD error of its recorded episodes,
@@ -507,7 +559,7 @@ PRIMARY = {
 PER_BATCH = {"draw_order", "fill_mode", "show_labels"}
 
 
-def check_recording(path) -> list[str]:
+def check_recording(path: str | Path) -> list[str]:
     """What a viewer would draw wrong in the recording at ``path``, read back with Rerun's own
     reader (a file saved by a stopped viewer, without a footer, reads too): every batch of boxes,
     points, lines, arrows and shapes with a per-instance component longer than its primary one

@@ -23,10 +23,12 @@ import math
 import os
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Iterable, Sequence
 
 if TYPE_CHECKING:
     import pandas as pd
+
+    from bqlmj.tasks.spec import TaskSpec
 
 import numpy as np
 
@@ -70,7 +72,7 @@ def check_writable(folder: Path) -> None:
         probe.unlink(missing_ok=True)
 
 
-def csv_line(row: dict, columns: list[str]) -> str:
+def csv_line(row: dict[str, Any], columns: list[str]) -> str:
     buf = io.StringIO()
     csv.DictWriter(buf, columns, lineterminator="\n").writerow(
         {k: ("" if math.isnan(v) else repr(v)) if isinstance(v, float) else v for k, v in row.items()}
@@ -78,7 +80,7 @@ def csv_line(row: dict, columns: list[str]) -> str:
     return buf.getvalue()
 
 
-def csv_text(rows: list[dict], columns: list[str], labels: dict | None = None) -> str:
+def csv_text(rows: list[dict[str, Any]], columns: list[str], labels: dict[str, Any] | None = None) -> str:
     return ",".join(columns) + "\n" + "".join(csv_line({**(labels or {}), **r}, columns) for r in rows)
 
 
@@ -87,7 +89,7 @@ CURVES = "curves.csv"
 CURVE_HEADER = "method,run,episode,steps\n"
 
 
-def _curve_key(line: str):
+def _curve_key(line: str) -> tuple[str, int | str]:
     method, run, _ = line.split(",", 2)
     return method, int(run) if run.isdigit() else run
 
@@ -98,7 +100,7 @@ LABELS = ("task", "physics", "preset", "variant")
 TEXT_COLUMNS = frozenset(LABELS) | {"method"}
 
 
-def labels(doc: dict) -> dict:
+def labels(doc: dict[str, Any]) -> dict[str, Any]:
     """The LABELS of a run described by summary.json's ``doc`` (empty where it has none)."""
     variant = doc.get("variant") or ""
     if isinstance(variant, dict):
@@ -111,7 +113,7 @@ def labels(doc: dict) -> dict:
     }
 
 
-def _number(text: str):
+def _number(text: str) -> int | float:
     """A cell's number: an int, a float, or NaN for an empty cell (a metric a run does not have,
     such as the mountain car's TLE with no successful test episode; older files wrote 'nan')."""
     if text == "":
@@ -122,15 +124,15 @@ def _number(text: str):
         return float(text)
 
 
-def parse_rows(path: Path) -> list[dict]:
+def parse_rows(path: Path) -> list[dict[str, Any]]:
     """Rows of a runs.csv, with the numbers they were written with (no validation)."""
     with open(path) as fh:
         return [{k: (v if k in TEXT_COLUMNS else _number(v)) for k, v in r.items()} for r in csv.DictReader(fh)]
 
 
 def read_rows(
-    path: Path, columns: list[str], methods: dict, runs: int, seed: int, labels: dict | None = None
-) -> list[dict]:
+    path: Path, columns: list[str], methods: dict[str, Any], runs: int, seed: int, labels: dict[str, Any] | None = None
+) -> list[dict[str, Any]]:
     """The rows of ``path``, each validated; BadResults naming the file and line otherwise.
 
     ``methods`` maps each method to its position (its configuration's order); the rows' LABELS
@@ -149,14 +151,14 @@ def read_rows(
     header = lines[0].split(",")
     if header != columns:
         raise BadResults(f"{path}: line 1: columns {lines[0]!r}, expected {','.join(columns)!r}")
-    rows: list[dict] = []
-    seen: set = set()
+    rows: list[dict[str, Any]] = []
+    seen: set[Any] = set()
     for n, line in enumerate(lines[1:], start=2):
         cells = next(csv.reader([line]))
         where = f"{path}: line {n}"
         if len(cells) != len(columns):
             raise BadResults(f"{where}: {len(cells)} fields, expected {len(columns)}")
-        row = dict(zip(columns, cells))
+        row: dict[str, Any] = dict(zip(columns, cells))
         wrong = [k for k, v in labels.items() if row.pop(k) != v]
         if wrong:
             raise BadResults(
@@ -181,7 +183,7 @@ def read_rows(
     return rows
 
 
-def read_summary(out: Path, who: str | None = None) -> dict:
+def read_summary(out: Path, who: str | None = None) -> dict[str, Any]:
     """The folder's summary.json; BadResults, its message starting with ``who`` (the caller: by
     default ``--resume OUT``), if it is missing or is not a run's summary."""
     who = who or f"--resume {out}"
@@ -214,9 +216,10 @@ def read_summary(out: Path, who: str | None = None) -> dict:
 class ResultsFolder:
     """The open results folder of one run: locked, appended to, finished atomically."""
 
-    def __init__(self, out: Path, columns: list[str], order: dict, labels: dict | None = None):
-        self.out, self.columns, self.order, self.labels = out, columns, order, labels or {}
-        self.rows: list[dict] = []
+    def __init__(self, out: Path, columns: list[str], order: dict[str, Any], labels: dict[str, Any] | None = None):
+        self.out, self.columns, self.order = out, columns, order
+        self.labels: dict[str, Any] = labels or {}
+        self.rows: list[dict[str, Any]] = []
         self._fd: int | None = None
         self._fh: Any = None  # runs.csv and curves.csv, open for appending while runs finish
         self._curves: Any = None
@@ -237,7 +240,7 @@ class ResultsFolder:
             stale.unlink(missing_ok=True)
         return self
 
-    def start(self, kept: list[dict]) -> None:
+    def start(self, kept: list[dict[str, Any]]) -> None:
         """Begin runs.csv with the rows kept from an interrupted run, and curves.csv with their
         curves (a curve whose run did not reach runs.csv is dropped)."""
         self.rows = list(kept)
@@ -252,7 +255,7 @@ class ResultsFolder:
         self._fh = open(self.out / "runs.csv", "a")
         self._curves = open(old, "a")
 
-    def append(self, row: dict) -> None:
+    def append(self, row: dict[str, Any]) -> None:
         """Add a finished run: its curve (``row["curve"]``, if any) to curves.csv, then its row
         to runs.csv, each one write, flushed; a failed write leaves both files as they were."""
         curve = row.pop("curve", None)
@@ -289,7 +292,7 @@ class ResultsFolder:
                 fh.truncate(at)
         self._fh, self._curves = open(self.out / "runs.csv", "a"), open(self.out / CURVES, "a")
 
-    def sorted(self) -> list[dict]:
+    def sorted(self) -> list[dict[str, Any]]:
         return sorted(self.rows, key=lambda r: (self.order[r["method"]], r["run"]))
 
     def finish(self) -> None:
@@ -403,7 +406,9 @@ def load_curves(folder: str | os.PathLike[str]) -> pd.DataFrame:
     return frame.sort_values(["method", "run", "episode"], kind="stable", ignore_index=True)
 
 
-def curve_band(curves, least: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def curve_band(
+    curves: Iterable[Sequence[float] | np.ndarray], least: int = 1
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Learning curves of many runs (each a sequence of episode lengths, of its own length) as
     (episode from 0, mean, 25th, 75th percentile) across the runs still learning at each episode,
     kept while at least ``least`` runs and a tenth of them are: past that, a mean of a few runs
@@ -419,12 +424,12 @@ def curve_band(curves, least: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return np.flatnonzero(keep), np.nanmean(a, axis=0), lo, hi
 
 
-def result_columns(spec) -> list[str]:
+def result_columns(spec: TaskSpec) -> list[str]:
     """runs.csv's columns for task ``spec`` (a ``tasks.TaskSpec``)."""
     return [*LABELS, "method", "run", "seed", *spec.protocol.metrics]
 
 
-def summarize(rows: list[dict], metrics: tuple[str, ...]) -> dict:
+def summarize(rows: list[dict[str, Any]], metrics: tuple[str, ...]) -> dict[str, Any]:
     out: dict[str, dict[str, Any]] = {}
     for method in dict.fromkeys(r["method"] for r in rows):
         sel = [r for r in rows if r["method"] == method]
@@ -439,7 +444,9 @@ def summarize(rows: list[dict], metrics: tuple[str, ...]) -> dict:
     return out
 
 
-def write_summary(out: Path, doc: dict, rows: list[dict], metrics, partial: bool, wall: float) -> None:
+def write_summary(
+    out: Path, doc: dict[str, Any], rows: list[dict[str, Any]], metrics: tuple[str, ...], partial: bool, wall: float
+) -> None:
     full = {
         **doc,
         "partial": partial,
@@ -450,7 +457,7 @@ def write_summary(out: Path, doc: dict, rows: list[dict], metrics, partial: bool
     atomic_write(out / "summary.json", json.dumps(full, indent=2) + "\n")
 
 
-def same_metrics(a: dict, b: dict) -> bool:
+def same_metrics(a: dict[str, Any], b: dict[str, Any]) -> bool:
     """Equal metrics apart from time_s, NaN equal to NaN (a TLE with no successful test)."""
     keys = [k for k in a if k != "time_s"]
     return all(a[k] == b[k] or (isinstance(a[k], float) and math.isnan(a[k]) and math.isnan(b[k])) for k in keys)
@@ -459,7 +466,7 @@ def same_metrics(a: dict, b: dict) -> bool:
 COMPARED = ("task", "runs", "seed", "physics", "preset", "config", "models")
 
 
-def resumed_rows(out: Path, doc: dict, spec) -> list[dict]:
+def resumed_rows(out: Path, doc: dict[str, Any], spec: TaskSpec) -> list[dict[str, Any]]:
     """The finished rows of an interrupted run of task ``spec`` in ``out``, each validated;
     ValueError unless its configuration is ``doc``'s and every row is one of its runs."""
     old = read_summary(out)

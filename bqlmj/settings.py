@@ -12,7 +12,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, Iterable
 
 KINDS = {bool: "a boolean", int: "an integer", float: "a number", str: "a string"}
 
@@ -28,7 +28,7 @@ class Setting:
     default: Any
     help: str
     equation: str = ""
-    choices: tuple | None = None
+    choices: tuple[Any, ...] | None = None
     within: str = ""
 
     @property
@@ -39,7 +39,7 @@ class Setting:
         """The help line as ``train --help`` prints it."""
         return self.help + (f" ({self.equation})" if self.equation else "")
 
-    def check(self, value) -> None:
+    def check(self, value: Any) -> None:
         """ValueError naming the setting unless ``value`` is of its kind and range."""
         kind = self.kind
         ok = isinstance(value, bool) if kind is bool else isinstance(value, (int, float) if kind is float else kind)
@@ -76,7 +76,7 @@ def _interval(within: str) -> tuple[Callable[[Any], bool], str]:
     return (lambda v: math.isfinite(v) and above(v) and below(v)), words
 
 
-def union(groups, where: str = "") -> dict[str, Setting]:
+def union(groups: Iterable[Iterable[Setting]], where: str = "") -> dict[str, Setting]:
     """One ``name -> Setting`` from groups of declarations, in order; a name declared twice must
     be declared alike (one setting read by two units)."""
     out: dict[str, Setting] = {}

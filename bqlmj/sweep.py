@@ -17,10 +17,15 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable
 
 from bqlmj.config import Config
 from bqlmj.executor import Executor, cpus, run_in_thread
 from bqlmj.results import ResultsFolder, labels, open_folder, result_columns, resumed_rows, same_metrics, write_summary
+
+if TYPE_CHECKING:
+    from bqlmj.record import Recording
+    from bqlmj.tasks import TaskSpec
 
 EXIT_FAULT, EXIT_SIGINT, EXIT_SIGTERM = 1, 130, 143
 
@@ -50,13 +55,13 @@ class Options:
     serve_for: float | None = None  # after the run, keep serving this long (None: until Ctrl-C)
     command: tuple[str, ...] = ()  # argv, for the summary
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         shared = {(c.task, c.physics, c.variant, c.preset) for c in self.configs}
         if len(shared) != 1:
             raise ValueError("a sweep's configurations must share one task, physics, variant and preset")
 
     @property
-    def spec(self):
+    def spec(self) -> TaskSpec:
         """The task's spec (``tasks.TaskSpec``)."""
         return self.configs[0].spec
 
@@ -74,7 +79,7 @@ class Outcome:
     status: int  # 0, EXIT_FAULT, EXIT_SIGINT or EXIT_SIGTERM
     message: str | None
     out: Path
-    rows: list[dict]
+    rows: list[dict[str, Any]]
     total: int
     metrics: tuple[str, ...]
 
@@ -137,7 +142,7 @@ def hold(opts: Options) -> None:
         pass
 
 
-def base_document(opts: Options) -> dict:
+def base_document(opts: Options) -> dict[str, Any]:
     return {
         "task": opts.task,
         "runs": opts.runs,
@@ -174,7 +179,7 @@ def commit() -> str | None:
     return head.stdout.strip() + ("+dirty" if dirty else "")
 
 
-def versions() -> dict:
+def versions() -> dict[str, Any]:
     from importlib.metadata import version
 
     names = ("bqlmj", "numpy", "numba", "gymnasium", "mujoco", "rerun-sdk")
@@ -187,7 +192,7 @@ def versions() -> dict:
     return out
 
 
-def variant_document(cfg: Config) -> dict | None:
+def variant_document(cfg: Config) -> dict[str, Any] | None:
     """The physics variant of the runs (bqlmj.variants): its name, what it changes, its model."""
     if not cfg.variant:
         return None
@@ -204,7 +209,7 @@ def variant_document(cfg: Config) -> dict | None:
     }
 
 
-def model_hashes(configs: tuple[Config, ...] | list[Config]) -> dict:
+def model_hashes(configs: tuple[Config, ...] | list[Config]) -> dict[str, Any]:
     """sha256 of every MJCF file the runs read (includes too) and of the compiled model."""
     mujoco = [c for c in configs if c.engine.mujoco]
     if not mujoco:  # no MuJoCo to import
@@ -254,7 +259,9 @@ class _Signals:
         return False
 
 
-def _sweep(opts: Options, out: Path, doc: dict, done: list[dict], folder: ResultsFolder, ex: Executor) -> Outcome:
+def _sweep(
+    opts: Options, out: Path, doc: dict[str, Any], done: list[dict[str, Any]], folder: ResultsFolder, ex: Executor
+) -> Outcome:
     """Run every (method, run) not in ``done``.
 
     Each finished run is appended to runs.csv (rewritten sorted once at the end),
@@ -360,7 +367,13 @@ class Live:
     the blueprint, the viewer's bounded wait, and the file renamed into place whole (or deleted:
     no temporary file survives, however the sweep ends)."""
 
-    def __init__(self, opts: Options, out: Path, doc: dict):
+    opts: Options
+    path: Path  # the recording, once whole
+    tmp: Path  # the recording while it is written
+    rec: Recording
+    configs: dict[str, Config]  # method -> its configuration
+
+    def __init__(self, opts: Options, out: Path, doc: dict[str, Any]) -> None:
         from bqlmj.record import live_blueprint, open_recording, properties
 
         self.opts, self.path = opts, out / "episodes.rrd"
@@ -380,10 +393,10 @@ class Live:
             self.rec.viewer.send_blueprint(live_blueprint(opts.configs))
         self.paths: list[str] = []
         self.prefixes: list[str] = []
-        self.curves: dict[str, list] = {}  # method -> the curves of its runs finished in this session
+        self.curves: dict[str, list[Any]] = {}  # method -> the curves of its runs finished in this session
         self.versions: dict[str, int] = {}  # method -> how many means it has logged
 
-    def curve(self, row: dict) -> None:
+    def curve(self, row: dict[str, Any]) -> None:
         """A finished run's curve, and at a checkpoint (``mean_due``) its method's mean and band."""
         from bqlmj.record import log_curve, log_mean
         from bqlmj.results import curve_band
@@ -398,14 +411,14 @@ class Live:
             log_mean(self.rec, self.configs[row["method"]], version, len(curves), curve_band(curves))
             self.versions[row["method"]] = version + 1
 
-    def record_runs(self, rows: list[dict]) -> None:
+    def record_runs(self, rows: list[dict[str, Any]]) -> None:
         """Re-run the first --record-runs runs of each method with a recorder. Runs are
         deterministic, so the recorded run is the run of runs.csv (its metrics are checked
         against the row); knowing the row first lets the recorder pick the last learning
         episode (the cart-pole's successful trial) in advance."""
         _record_runs(self.opts, rows, self.rec, self.paths, self.prefixes)
 
-    def close(self, stopped=lambda: False) -> None:
+    def close(self, stopped: Callable[[], bool] = lambda: False) -> None:
         """End the recording: the blueprint; the viewer's stream flushed for up to FLUSH_TIMEOUT s
         (less if ``stopped()``: a Ctrl-C or SIGTERM came) and let go; the file's footer written."""
         from bqlmj.record import blueprint, readable
@@ -435,7 +448,7 @@ class Live:
 FLUSH_SLICE = 0.25  # s: a flush waits in slices, so that a stop (Ctrl-C, SIGTERM) ends it within one
 
 
-def flush(stream, timeout: float, stopped=lambda: False) -> bool:
+def flush(stream: Any, timeout: float, stopped: Callable[[], bool] = lambda: False) -> bool:
     """Wait up to ``timeout`` s for a stream's sinks (a viewer that may never answer), in slices,
     and stop waiting at once when ``stopped()`` (a Ctrl-C or SIGTERM). Whether all was taken."""
     end = time.monotonic() + timeout
@@ -448,11 +461,14 @@ def flush(stream, timeout: float, stopped=lambda: False) -> bool:
                 return False
 
 
-def _record_runs(opts: Options, rows: list[dict], rec, paths: list[str], prefixes: list[str]) -> None:
+def _record_runs(
+    opts: Options, rows: list[dict[str, Any]], rec: Recording, paths: list[str], prefixes: list[str]
+) -> None:
     """Record the runs, adding the episodes' entity paths and the runs' prefixes to the lists."""
     from tqdm import tqdm
 
-    from bqlmj.learner import make_task, run as run_protocol
+    from bqlmj.learner import make_task
+    from bqlmj.learner import run as run_protocol
     from bqlmj.record import Recorder
 
     spec = opts.spec

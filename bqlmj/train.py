@@ -68,7 +68,7 @@ def _folder(text: str) -> Path:
     return Path(text)
 
 
-def _defaults(task: str | None, name: str, chosen: dict | None = None) -> str:
+def _defaults(task: str | None, name: str, chosen: dict[str, Any] | None = None) -> str:
     """A hyperparameter's default as ``train TASK`` would resolve it, for --help: for the
     methods, preset and physics named on the command line (``chosen``), else the task's."""
     if task is None:
@@ -91,7 +91,7 @@ def _defaults(task: str | None, name: str, chosen: dict | None = None) -> str:
     return ", ".join(f"{m} {v!r}" for m, v in values.items())
 
 
-def _chosen(argv: list[str]) -> dict:
+def _chosen(argv: list[str]) -> dict[str, Any]:
     """--method, --preset and --physics as named on the command line (for --help's defaults)."""
     pre = argparse.ArgumentParser(add_help=False)
     pre.add_argument("--method", nargs="+")
@@ -100,7 +100,7 @@ def _chosen(argv: list[str]) -> dict:
     return vars(pre.parse_known_args(argv)[0])
 
 
-def build_parser(task: str | None = None, chosen: dict | None = None) -> argparse.ArgumentParser:
+def build_parser(task: str | None = None, chosen: dict[str, Any] | None = None) -> argparse.ArgumentParser:
     """The parser; with ``task`` (the first argument, if it names one) --help shows that
     task's defaults, resolved for the methods, preset and physics in ``chosen``."""
     spec = tasks.get(task) if task in tasks.names() else None
@@ -361,7 +361,7 @@ class Sweep:
     ``load_curves``; pandas needed only for these)."""
 
     out: Path
-    rows: list[dict]
+    rows: list[dict[str, Any]]
 
     @property
     def frame(self):
@@ -508,7 +508,7 @@ def check_options(args, configs: list[Config], runs: int) -> None:
         raise ValueError("--resume DIR names the folder: it goes with neither --out nor --force")
 
 
-def format_table(summary: dict, metrics: tuple[str, ...]) -> str:
+def format_table(summary: dict[str, Any], metrics: tuple[str, ...]) -> str:
     head = f"{'method':<15}" + "".join(f"{m:>22}" for m in metrics)
     lines = [head, "-" * len(head)]
     for method, s in summary.items():

@@ -1,8 +1,12 @@
-"""Types a user's checker accepts: mypy on the package, and --strict on a user's script."""
+"""Types a user's checker accepts: mypy on the package, --strict on a user's script, pyright's verifytypes."""
 
+import json
+import os
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -25,3 +29,29 @@ def test_mypy_strict_accepts_the_readmes_snippets():
     installed package is read (its own errors are not the user's). It failed with 4 untyped calls."""
     p = mypy("--strict", "--follow-imports=silent", "tests/user_script.py")
     assert p.returncode == 0, p.stdout[-3000:]
+
+
+@pytest.mark.slow  # a pip install of the package (~7 s)
+def test_pyright_finds_at_least_90_percent_of_the_public_api_typed(tmp_path):
+    """``pyright --verifytypes bqlmj``, as a user's pyright reads the installed package (a wheel's
+    copy, not the editable source): at least 90% of the exported symbols have known types. It
+    was 60.8% (373 of 1,114 unknown) before the tasks, envs, methods and recorder were annotated."""
+    installed = tmp_path / "site"
+    subprocess.run(
+        [sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", installed, ROOT],
+        check=True,
+        timeout=300,
+        capture_output=True,
+    )
+    p = subprocess.run(
+        [sys.executable, "-m", "pyright", "--pythonpath", sys.executable, "--verifytypes", "bqlmj", "--ignoreexternal"]
+        + ["--outputjson"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=tmp_path,
+        env={**os.environ, "PYTHONPATH": str(installed)},  # before site-packages, where the suite's editable bqlmj is
+    )
+    report = json.loads(p.stdout)["typeCompleteness"]
+    assert report["packageRootDirectory"].startswith(str(installed)), report["packageRootDirectory"]
+    assert report["completenessScore"] >= 0.90, report["exportedSymbolCounts"]

@@ -4,7 +4,7 @@ Eq. (1) with alpha, gamma that adapt when max Q(s') leaves the window
 CHOICE: TH_P, TH_N, C, beta, k (the paper gives none)."""
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -23,7 +23,7 @@ SETTINGS = (
 )
 
 
-def check(cfg) -> None:
+def check(cfg: Any) -> None:
     if not cfg.th_n < cfg.th_p:
         raise ValueError(f"th_n must be below th_p, got {cfg.th_n!r} >= {cfg.th_p!r}")
 
@@ -42,7 +42,7 @@ class State(NamedTuple):
     gamma: np.ndarray  # [gamma_{t-1}]
 
 
-def params(cfg) -> Params:
+def params(cfg: Any) -> Params:
     return Params(cfg.alpha, cfg.gamma, cfg.th_p, cfg.th_n, cfg.beta, cfg.k, cfg.adaptive_c)
 
 
@@ -51,13 +51,15 @@ def new_state(hp: Params, n_states: int) -> State:
 
 
 @hot
-def temperature(hp, episode):
+def temperature(hp: Params, episode: int) -> float:
     """Algorithm 3's T = C / t, with t = episode + 1 the trial number."""
     return hp.adaptive_c / (episode + 1)
 
 
 @hot
-def update(hp, Q, s, a, r, s2, a2, terminal, t, ms):
+def update(
+    hp: Params, Q: np.ndarray, s: int, a: int, r: float, s2: int, a2: int, terminal: bool, t: int, ms: State
+) -> float:
     """Algorithm 3's update at episode (trial) t from 1; returns the TD error."""
     nxt = 0.0 if terminal else row_max(Q, s2)
     if hp.th_n - hp.k * t < nxt < hp.th_p + hp.k * t:

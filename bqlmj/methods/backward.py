@@ -9,7 +9,7 @@ with ``backward`` and calls ``replay`` at the episode's end."""
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -50,12 +50,12 @@ class Replay(NamedTuple):
     cutoff: bool  # CHOICE: also replay an episode cut off by its step limit
 
 
-def replay_params(cfg) -> Replay:
+def replay_params(cfg: Any) -> Replay:
     return Replay(cfg.alpha_b, cfg.gamma_b, cfg.replay_cutoff)
 
 
 @hot
-def replay(rp, Q, M, n, terminated):
+def replay(rp: Replay, Q: np.ndarray, M: Memory, n: int, terminated: bool) -> None:
     """Eq. (11) over the episode's n transitions, last to first; with ``terminated`` the
     last one reached a terminal state (its max_a Q(s_{j+1}, a) is 0)."""
     for j in range(n - 1, -1, -1):

@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, NamedTuple
+from typing import Any, Callable, NamedTuple
 
+import numpy as np
 from numba import njit
 
 from bqlmj._jit import hot
@@ -21,13 +22,13 @@ class Method:
     name: str
     title: str
     on_policy: bool
-    params: Callable  # Config -> the method's parameters (a NamedTuple)
-    new_state: Callable  # (params, n_states) -> the method's per-run state (a NamedTuple)
-    temperature: Callable
-    select: Callable
-    update: Callable
-    settings: tuple = ()  # the Settings its params read (bqlmj.settings), beyond every learner's
-    check: Callable | None = None  # (cfg) -> None: ValueError if its settings do not go together
+    params: Callable[[Any], Any]  # Config -> the method's parameters (a NamedTuple)
+    new_state: Callable[[Any, int], Any]  # (params, n_states) -> the method's per-run state (a NamedTuple)
+    temperature: Callable[..., float]
+    select: Callable[..., tuple[int, float]]
+    update: Callable[..., float]
+    settings: tuple[Setting, ...] = ()  # the Settings its params read (bqlmj.settings), beyond every learner's
+    check: Callable[[Any], None] | None = None  # (cfg) -> None: ValueError if its settings do not go together
 
 
 # What every learner reads (the table's start, how a test phase acts), and the settings the
@@ -62,7 +63,7 @@ class NoState(NamedTuple):
     """The per-run state of a method that keeps none besides Q."""
 
 
-def no_state(hp, n_states: int) -> NoState:
+def no_state(hp: Any, n_states: int) -> NoState:
     return NoState()
 
 
@@ -78,18 +79,18 @@ class Scheduled(NamedTuple):
     t_min: float
 
 
-def scheduled_params(cfg) -> Scheduled:
+def scheduled_params(cfg: Any) -> Scheduled:
     return Scheduled(cfg.alpha, cfg.gamma, cfg.t0, cfg.t_decay, cfg.t_min)
 
 
 @hot
-def scheduled_temperature(hp, episode):
+def scheduled_temperature(hp: Scheduled, episode: int) -> float:
     """T of episode ``episode`` (from 0): max(t_min, t0 * t_decay**episode)."""
     return max(hp.t_min, hp.t0 * hp.t_decay**episode)
 
 
 @hot
-def greedy(q):
+def greedy(q: np.ndarray) -> int:
     """argmax_a q[a], ties to the lowest index."""
     best = 0
     for i in range(1, q.shape[0]):
@@ -99,7 +100,7 @@ def greedy(q):
 
 
 @hot
-def row_max(Q, s):
+def row_max(Q: np.ndarray, s: int) -> float:
     """max_a Q[s, a]."""
     best = Q[s, 0]
     for i in range(1, Q.shape[1]):
@@ -108,7 +109,7 @@ def row_max(Q, s):
 
 
 @hot
-def row_min(Q, s):
+def row_min(Q: np.ndarray, s: int) -> float:
     """min_a Q[s, a]."""
     low = Q[s, 0]
     for i in range(1, Q.shape[1]):
@@ -169,7 +170,7 @@ def _boltzmann(q, T, rng, n):
 
 
 @hot
-def boltzmann(q, T, rng):
+def boltzmann(q: np.ndarray, T: float, rng: np.random.Generator) -> int:
     """Draw an action with Pr(a) = exp(Q(s,a)/T) / sum_k exp(Q(s,k)/T), Eq. (2), for up to
     ``MAX_ACTIONS`` actions.
 
@@ -190,6 +191,8 @@ def boltzmann(q, T, rng):
 
 
 @hot
-def boltzmann_select(hp, Q, s, s_prev, T, ms, rng):
+def boltzmann_select(
+    hp: Any, Q: np.ndarray, s: int, s_prev: int, T: float, ms: Any, rng: np.random.Generator
+) -> tuple[int, float]:
     """Eq. (2) at the episode's temperature T: (action, T)."""
     return boltzmann(Q[s], T, rng), T

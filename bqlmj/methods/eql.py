@@ -3,7 +3,7 @@
 updated every step; update Eq. (1) at alpha_t = min(c / VN(s_t), alpha_max), Eq. (4)."""
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -27,7 +27,7 @@ SETTINGS = (
 )
 
 
-def check(cfg) -> None:
+def check(cfg: Any) -> None:
     if not cfg.t_vlow < cfg.t_low:
         raise ValueError(f"t_vlow must be below t_low, got {cfg.t_vlow!r} >= {cfg.t_low!r}")
 
@@ -51,7 +51,7 @@ class State(NamedTuple):
     visits: np.ndarray  # VN(s), Eq. (4)
 
 
-def params(cfg) -> Params:
+def params(cfg: Any) -> Params:
     return Params(
         cfg.alpha_max,
         cfg.gamma,
@@ -76,7 +76,7 @@ E, LOG_T = 0, 1  # slots of State.balancer
 
 
 @hot
-def fuzzy_log_t(qtilde, dv, e, hp):
+def fuzzy_log_t(qtilde: float, dv: float, e: float, hp: Params) -> float:
     """The fuzzy balancer's log T (Eq. 8) from Q~ (Eq. 5), Delta V (Eq. 6) and E (Eq. 7).
 
     Memberships are linear ramps (bqlmj's choice; the paper does not give them):
@@ -102,7 +102,9 @@ def fuzzy_log_t(qtilde, dv, e, hp):
 
 
 @hot
-def select(hp, Q, s, s_prev, T, ms, rng):
+def select(
+    hp: Params, Q: np.ndarray, s: int, s_prev: int, T: float, ms: State, rng: np.random.Generator
+) -> tuple[int, float]:
     """Eq. (2) at the fuzzy balancer's T for state s (s_prev: the state before it);
     advances E (Eq. 7) and log T. The episode's T is not used."""
     b = ms.balancer
@@ -118,7 +120,7 @@ def select(hp, Q, s, s_prev, T, ms, rng):
 
 
 @hot
-def update_toward(hp, Q, s, a, r, nxt, ms):
+def update_toward(hp: Params, Q: np.ndarray, s: int, a: int, r: float, nxt: float, ms: State) -> float:
     """Q(s, a) toward r + gamma nxt at Eq. (4)'s alpha_t = min(c / VN(s), alpha_max), after
     counting this visit of s; returns the TD error."""
     ms.visits[s] += 1.0
@@ -129,7 +131,9 @@ def update_toward(hp, Q, s, a, r, nxt, ms):
 
 
 @hot
-def update(hp, Q, s, a, r, s2, a2, terminal, t, ms):
+def update(
+    hp: Params, Q: np.ndarray, s: int, a: int, r: float, s2: int, a2: int, terminal: bool, t: int, ms: State
+) -> float:
     """Eq. (1) at Eq. (4)'s alpha."""
     return update_toward(hp, Q, s, a, r, 0.0 if terminal else row_max(Q, s2), ms)
 

@@ -4,12 +4,16 @@
 
 off-policy: Q is updated before the next action is chosen (Algorithm 1)."""
 
+import numpy as np
+
 from bqlmj._jit import hot
 from bqlmj.methods.common import (
     ALPHA,
     GAMMA,
     SCHEDULE,
     Method,
+    NoState,
+    Scheduled,
     boltzmann_select,
     no_state,
     row_max,
@@ -19,7 +23,9 @@ from bqlmj.methods.common import (
 
 
 @hot
-def update(hp, Q, s, a, r, s2, a2, terminal, t, ms):
+def update(
+    hp: Scheduled, Q: np.ndarray, s: int, a: int, r: float, s2: int, a2: int, terminal: bool, t: int, ms: NoState
+) -> float:
     """Eq. (1); the value of a terminal state is 0. Returns the TD error."""
     nxt = 0.0 if terminal else row_max(Q, s2)
     delta = r + hp.gamma * nxt - Q[s, a]

@@ -3,12 +3,16 @@ random and the greedy action at the scheduled temperature; update Eq. (1)."""
 
 import math
 
+import numpy as np
+
 from bqlmj._jit import hot
 from bqlmj.methods.common import (
     ALPHA,
     GAMMA,
     SCHEDULE,
     Method,
+    NoState,
+    Scheduled,
     greedy,
     no_state,
     scheduled_params,
@@ -18,7 +22,9 @@ from bqlmj.methods.q import update
 
 
 @hot
-def select(hp, Q, s, s_prev, T, ms, rng):
+def select(
+    hp: Scheduled, Q: np.ndarray, s: int, s_prev: int, T: float, ms: NoState, rng: np.random.Generator
+) -> tuple[int, float]:
     """Algorithm 4: a_r uniform, a_p greedy; a_r if U < exp((Q(s,a_r) - Q(s,a_p)) / T)."""
     a_r = int(rng.random() * Q.shape[1])
     a_p = greedy(Q[s])

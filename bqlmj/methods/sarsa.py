@@ -9,7 +9,9 @@ Algorithm 6 (BQSA) chooses a_{t+1} first, as Sarsa does, but writes its forward 
 "eq3" (the default, Sarsa's Eq. 3) or "eq9" (max_a' Q(s', a') in place of Q(s', a'), a'
 still chosen before the update); "eq9" is accepted for bq-sarsa only."""
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
+
+import numpy as np
 
 from bqlmj._jit import hot
 from bqlmj.methods.common import (
@@ -17,6 +19,7 @@ from bqlmj.methods.common import (
     GAMMA,
     SCHEDULE,
     Method,
+    NoState,
     boltzmann_select,
     no_state,
     row_max,
@@ -45,17 +48,19 @@ class Params(NamedTuple):
     forward_max: bool
 
 
-def params(cfg) -> Params:
+def params(cfg: Any) -> Params:
     return Params(cfg.alpha, cfg.gamma, cfg.t0, cfg.t_decay, cfg.t_min, cfg.sarsa_forward == "eq9")
 
 
-def check(cfg) -> None:
+def check(cfg: Any) -> None:
     if cfg.sarsa_forward == "eq9" and not cfg.backward:
         raise ValueError("sarsa_forward eq9 is a reading of Algorithm 6: method bq-sarsa only")
 
 
 @hot
-def update(hp, Q, s, a, r, s2, a2, terminal, t, ms):
+def update(
+    hp: Params, Q: np.ndarray, s: int, a: int, r: float, s2: int, a2: int, terminal: bool, t: int, ms: NoState
+) -> float:
     """Eq. (3) (or Eq. (9)'s max with ``forward_max``); the value of a terminal state is 0.
     Returns the TD error."""
     nxt = 0.0 if terminal else (row_max(Q, s2) if hp.forward_max else Q[s2, a2])

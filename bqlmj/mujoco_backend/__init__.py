@@ -50,6 +50,7 @@ The package, one question a module:
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
@@ -59,6 +60,10 @@ from bqlmj.mujoco_backend.mjcf import BIG_MODEL, load_model, model_digest, model
 from bqlmj.mujoco_backend.stages import STAGES, plan_for
 from bqlmj.mujoco_backend.step import STEPS, Extras, MjStep, sense, step_function, views
 from bqlmj.physics import Backend, Engine, model_path, true_state
+
+if TYPE_CHECKING:
+    from bqlmj.tasks.spec import TaskSpec
+    from bqlmj.variants import Variant
 
 __all__ = [  # what the rest of bqlmj and its tests read here; the parts' other names live in their modules
     "BIG_MODEL",
@@ -127,14 +132,14 @@ def _extras(spec, v, rng=None) -> Extras:
 
 
 def make(
-    spec,
+    spec: TaskSpec,
     physics: Engine,
-    params,
-    model_file=None,
+    params: Any,
+    model_file: str | None = None,
     integrator: str = "explicit",
-    variant=None,
+    variant: Variant | None = None,
     text: str | None = None,
-    rng=None,
+    rng: np.random.Generator | None = None,
 ) -> MuJoCoBackend:
     """The backend of ``spec`` under the ``physics`` engine, on ``model_file`` or the physics
     ``variant``'s model (a ``bqlmj.variants.Variant`` or None; ``text``: the MJCF itself, a
@@ -147,7 +152,7 @@ def make(
     model = physics_only(drawn, path, text) or drawn
     data = mujoco.MjData(model)
     ptr = np.asarray(_Owner(model, data))
-    plan = plan_for(model, data, physics, str(path) if text is None else v.name)
+    plan = plan_for(model, data, physics, str(path) if text is None or v is None else v.name)
     p = MjStep(arr, *views(spec, data), ptr, plan, _extras(spec, v, rng))  # type: ignore[call-arg]
     extras = p.extras
     step = step_function(spec, physics, integrator, variant=extras.force_sd > 0.0 or extras.substeps != 1)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import ctypes
 import glob
 import os
+from typing import Any
 
 import mujoco
 import numba
@@ -32,7 +33,7 @@ def timer_off() -> None:
     _TIMER.value = None
 
 
-def addresses(names) -> dict:
+def addresses(names) -> dict[str, Any]:
     """The addresses of libmujoco's functions ``void f(const mjModel*, mjData*)`` named ``names``."""
     return {name: ctypes.cast(getattr(_LIB, name), ctypes.c_void_p).value for name in names}
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
@@ -14,28 +15,31 @@ import numpy as np
 from bqlmj.mujoco_backend.stages import can_collide, steps_agree
 from bqlmj.physics import model_path
 
+if TYPE_CHECKING:
+    from bqlmj.tasks.spec import MuJoCoMap, TaskSpec
+    from bqlmj.variants import Variant
 
-def _spec(spec):
-    """``spec`` (a ``tasks.TaskSpec``: a name is resolved at the edge, by the caller), which
-    must have a MuJoCo model."""
+
+def _mujoco(spec: TaskSpec) -> MuJoCoMap:
+    """The MuJoCo mapping of ``spec`` (a ``tasks.TaskSpec``: a name is resolved at the edge, by
+    the caller), which must have one."""
     if isinstance(spec, str):
         raise TypeError(f"pass the task's spec (bqlmj.tasks.get({spec!r})), not its name")
     if spec.physics.mujoco is None:
         raise ValueError(f"the {spec.name} has no MuJoCo model")
-    return spec
+    return spec.physics.mujoco
 
 
 BIG_MODEL = 20_000_000  # bytes: a model this large takes seconds to compile, and says so
 
 
 def load_model(
-    task, path: str | os.PathLike | None = None, timestep: float | None = None, text: str | None = None
+    task: TaskSpec, path: str | os.PathLike | None = None, timestep: float | None = None, text: str | None = None
 ) -> mujoco.MjModel:
     """The task's MJCF model (``task``: a name or a ``TaskSpec``; ``text``: the MJCF itself,
     instead of a file); ValueError naming the problem if it is missing or unfit
     (``timestep``: the one the task needs, by default its spec's)."""
-    spec = _spec(task)
-    m = spec.physics.mujoco
+    spec, m = task, _mujoco(task)
     path = Path(path) if path is not None else model_path(m.model)
     where = "MJCF model " + ("text" if text is not None else str(path))
     if text is None and not path.is_file():
@@ -61,7 +65,9 @@ def load_model(
     return model
 
 
-_MODELS: dict = {}  # what a model was compiled from -> the MjModel: compiled once per process (MjData are per use)
+_MODELS: dict[
+    Any, Any
+] = {}  # what a model was compiled from -> the MjModel: compiled once per process (MjData are per use)
 
 
 def _compile(path: Path, text: str | None, where: str) -> mujoco.MjModel:
@@ -70,7 +76,7 @@ def _compile(path: Path, text: str | None, where: str) -> mujoco.MjModel:
     bqlmj writes into a model; each makes its own MjData)."""
     import hashlib
 
-    key: tuple
+    key: tuple[Any, ...]
     if text is not None:
         key = ("text", hashlib.sha256(text.encode()).hexdigest())
     else:
@@ -126,14 +132,14 @@ def _same_steps(a: mujoco.MjModel, b: mujoco.MjModel) -> bool:
     return steps_agree((da, lambda: mujoco.mj_step(a, da)), (db, lambda: mujoco.mj_step(b, db)), fields)
 
 
-def variant_model(task, model_file=None, variant=None) -> Path:
+def variant_model(task: TaskSpec, model_file: str | None = None, variant: Variant | None = None) -> Path:
     """The model file a run reads: ``model_file``, else the physics ``variant``'s (a
     ``bqlmj.variants.Variant``, or None), else the task's own."""
-    spec = _spec(task)
+    spec, m = task, _mujoco(task)
     if model_file:
         return Path(model_file)
     own = variant.file(spec.name) if variant is not None else None
-    return model_path(own or spec.physics.mujoco.model)
+    return model_path(own or m.model)
 
 
 def model_files(path: Path) -> list[Path]:
@@ -155,11 +161,14 @@ def model_files(path: Path) -> list[Path]:
     return seen
 
 
-def model_digest(task, path: str | os.PathLike | None = None, variant=None) -> dict:
+def model_digest(
+    task: TaskSpec, path: str | os.PathLike[str] | None = None, variant: Variant | None = None
+) -> dict[str, Any]:
     """sha256 of every file the model reads and of the model as MuJoCo compiled it (MJB)."""
     import hashlib
 
-    spec = _spec(task)
+    spec = task
+    _mujoco(spec)
     path = Path(path) if path is not None else variant_model(spec, None, variant)
     model = load_model(spec, path, model_timestep(spec, variant))
     buf = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
@@ -171,7 +180,7 @@ def model_digest(task, path: str | os.PathLike | None = None, variant=None) -> d
     }
 
 
-def model_timestep(spec, variant=None, params=None) -> float:
+def model_timestep(spec: TaskSpec, variant: Variant | None = None, params: Any = None) -> float:
     """The model timestep a run needs: the control step, over the ``variant``'s sub-steps."""
-    dt = getattr(params, "dt", None) or spec.physics.mujoco.timestep
+    dt = getattr(params, "dt", None) or _mujoco(spec).timestep
     return dt / variant.substeps if variant is not None else dt

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import ctypes
 import sys
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -279,7 +279,7 @@ def _plan(model, data, physics: Engine, stages: bool, island: bool = False) -> P
 
 
 VERIFY_STATES = 64  # random states each stage plan is checked on against MuJoCo's whole step, at load
-_SAID: set = set()  # (model, reason) already said in this process
+_SAID: set[Any] = set()  # (model, reason) already said in this process
 
 
 def plan_for(model: mujoco.MjModel, data: mujoco.MjData, physics: Engine, where: str = "the model") -> Plan:
@@ -307,7 +307,7 @@ def plan_for(model: mujoco.MjModel, data: mujoco.MjData, physics: Engine, where:
     return _plan(model, data, physics, stages=not found, island=island)
 
 
-def steps_agree(a: tuple, b: tuple, fields: tuple, states: int = VERIFY_STATES) -> bool:
+def steps_agree(a: tuple[Any, ...], b: tuple[Any, ...], fields: tuple[Any, ...], states: int = VERIFY_STATES) -> bool:
     """Whether two sides, each ``(data, step)`` (``step()`` advances its data once), agree bit for bit
     on ``fields`` after a step from each of ``states`` random states (qpos, qvel, ctrl in [-1, 1],
     seed 0), both sides set alike before every step."""

@@ -4,22 +4,25 @@ the table a kernel binds its step from, and the noisy observation of a variant (
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, Callable, NamedTuple
 
 import mujoco
 import numpy as np
 from numba import njit
 
 from bqlmj._jit import cached
-from bqlmj.mujoco_backend.mjcf import _spec
+from bqlmj.mujoco_backend.mjcf import _mujoco
 from bqlmj.mujoco_backend.stages import Plan, advance_data
 from bqlmj.physics import Engine, Joint
 
+if TYPE_CHECKING:
+    from bqlmj.tasks.spec import TaskSpec
 
-def views(spec, data: mujoco.MjData) -> tuple:
+
+def views(spec: TaskSpec, data: mujoco.MjData) -> tuple[Any, ...]:
     """The task's joints and actuators in ``data``, by name (``MuJoCoMap.joints`` and
     ``.actuators`` filled with views of their slots), whatever order the model declares them in."""
-    m = spec.physics.mujoco
+    m = _mujoco(spec)
     slots = (data.joint(n) for n in m.joints._fields)
     joints = m.joints(*(Joint(j.qpos, j.qvel, j.qacc) for j in slots))
     return joints, m.actuators(*(data.actuator(n).ctrl for n in m.actuators._fields))
@@ -39,14 +42,14 @@ class MjStep(NamedTuple):
     """What a compiled MuJoCo step carries (a MuJoCo backend's ``p``)."""
 
     params: Any  # the task's constants (its params' ``constants()``, a NamedTuple)
-    joints: tuple  # the task's MuJoCoMap.joints, filled by ``views``
-    actuators: tuple  # the task's MuJoCoMap.actuators, filled by ``views``
+    joints: tuple[Any, ...]  # the task's MuJoCoMap.joints, filled by ``views``
+    actuators: tuple[Any, ...]  # the task's MuJoCoMap.actuators, filled by ``views``
     ptr: np.ndarray  # the model's and the data's addresses (MODEL, DATA)
     plan: Plan  # how the data advances: mj_forward's or mj_step's work (``plan_for``)
     extras: Extras
 
 
-def _mujoco_step(name, set_state, finish):
+def _mujoco_step(name: str, set_state: Callable[..., None], finish: Callable[..., tuple[float, bool]]) -> Any:
     """A step named ``name``: the state and action into MuJoCo (and a variant's force noise into
     the first actuator), the plan's physics step (``advance_data``: mj_forward's work for physics
     ``mujoco``; mj_step's, ``substeps`` times, for ``mujoco-native``), then the task's
@@ -76,12 +79,12 @@ def _mujoco_step(name, set_state, finish):
 
     fn = step if name.endswith("_variant") else plain
     fn.__name__ = fn.__qualname__ = name
-    return njit(_nrt=False)(fn)  # no reference counts on p's arrays each call (see _jit.hot)
+    return njit(_nrt=False)(fn)  # type: ignore[call-overload]  # no reference counts on p's arrays each call (_jit.hot)
 
 
 @cached
 @njit
-def sense(state, p):
+def sense(state: np.ndarray, p: MjStep) -> np.ndarray:
     """What the learner observes of ``state``: the state itself, or with a variant's
     observation noise (``Extras.obs_sd``) added; the state is not changed."""
     extras = p.extras
@@ -92,14 +95,14 @@ def sense(state, p):
     return extras.obs
 
 
-STEPS: dict = {}  # step name -> compiled MuJoCo step: the table a kernel binds its step from (kernel.build)
+STEPS: dict[str, Any] = {}  # step name -> compiled MuJoCo step: the table a kernel binds its step from (kernel.build)
 
 
-def step_function(spec, physics: Engine, integrator: str, variant: bool = False):
+def step_function(spec: TaskSpec, physics: Engine, integrator: str, variant: bool = False) -> Any:
     """The compiled step of ``spec`` under ``physics``, made once per process and kept in
     ``STEPS`` under its name (so that a kernel can bind it by name); with ``variant``, the step
     that adds a variant's force noise and sub-steps (``Extras``)."""
-    m = _spec(spec).physics.mujoco
+    m = _mujoco(spec)
     name = "_".join(("step", spec.name, physics.name, integrator) + (("variant",) if variant else ())).replace("-", "_")
     if name not in STEPS:
         STEPS[name] = _mujoco_step(name, m.set, m.read if physics.native else m.advance[integrator])

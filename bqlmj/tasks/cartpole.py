@@ -20,15 +20,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import gymnasium as gym
 import numpy as np
+
 from bqlmj._jit import hot
 from bqlmj.physics import Joint, engine
+from bqlmj.settings import Setting
 from bqlmj.tasks import (
-    Defaults,
     MEANINGS,
+    Defaults,
     MuJoCoMap,
     Physics,
     PhysicsEnv,
@@ -38,8 +40,16 @@ from bqlmj.tasks import (
     as_params,
     real_vector,
 )
-from bqlmj.settings import Setting
 from bqlmj.variants import Variant, scale_attr, set_attr
+
+if TYPE_CHECKING:  # the floors above that call the task's protocol (types only)
+    from xml.etree.ElementTree import Element
+
+    import rerun as rr
+
+    from bqlmj.config import Config
+    from bqlmj.learner import Learner, Phase
+    from bqlmj.tasks import Task
 
 FORCES = (-10.0, -5.0, 0.0, 5.0, 10.0)  # N, action i applies FORCES[i] to the cart
 
@@ -96,14 +106,14 @@ class Constants(NamedTuple):
     theta_limit: float  # rad (degrees in the "degrees" reading)
     reward_failure: float
     reward_step: float
-    forces: tuple  # N, per action
+    forces: tuple[float, ...]  # N, per action
 
 
 N_ACTIONS = len(FORCES)
 
 
 @hot
-def accelerations(theta, theta_dot, force, p):
+def accelerations(theta: float, theta_dot: float, force: float, p: Constants) -> tuple[float, float]:
     """(x_acc, theta_acc) in m/s^2 and rad/s^2 from Eqs. (16) and (14)."""
     g, m_p, l = p.gravity, p.mass_pole, p.half_length  # noqa: E741 (the paper's l)
     m = p.mass_cart + m_p
@@ -116,7 +126,7 @@ def accelerations(theta, theta_dot, force, p):
 
 
 @hot
-def explicit_euler(state, x_acc, theta_acc, dt):
+def explicit_euler(state: np.ndarray, x_acc: float, theta_acc: float, dt: float) -> None:
     """Eqs. (13) and (15): positions advance with the old velocities, in place."""
     state[0] += dt * state[1]
     state[1] += dt * x_acc
@@ -125,7 +135,7 @@ def explicit_euler(state, x_acc, theta_acc, dt):
 
 
 @hot
-def semi_implicit_euler(state, x_acc, theta_acc, dt):
+def semi_implicit_euler(state: np.ndarray, x_acc: float, theta_acc: float, dt: float) -> None:
     """MuJoCo's ``Euler`` order (a reading of Eqs. 13-16, not what they write): velocities
     first, then positions with the new velocities, in place."""
     state[1] += dt * x_acc
@@ -138,7 +148,7 @@ INTEGRATORS = ("explicit", "semi-implicit")  # explicit: Eqs. (13), (15) as writ
 
 
 @hot
-def failure_code(state, p):
+def failure_code(state: np.ndarray, p: Constants) -> int:
     """0 while balancing; bit 1 set when |x| > 2.4 m, bit 2 when |theta| > 12 deg."""
     code = 0
     if state[0] < -p.x_limit or state[0] > p.x_limit:
@@ -149,7 +159,7 @@ def failure_code(state, p):
 
 
 @hot
-def reward_of(code, p):
+def reward_of(code: int, p: Constants) -> tuple[float, bool]:
     """(reward, terminated) after a step whose failure code is ``code``."""
     if code != 0:
         return p.reward_failure, True
@@ -157,35 +167,35 @@ def reward_of(code, p):
 
 
 @hot
-def advance_explicit(state, x_acc, theta_acc, p):
+def advance_explicit(state: np.ndarray, x_acc: float, theta_acc: float, p: Constants) -> tuple[float, bool]:
     """Eqs. (13), (15) from the accelerations, then the failure bounds: (reward, terminated)."""
     explicit_euler(state, x_acc, theta_acc, p.dt)
     return reward_of(failure_code(state, p), p)
 
 
 @hot
-def advance_semi_implicit(state, x_acc, theta_acc, p):
+def advance_semi_implicit(state: np.ndarray, x_acc: float, theta_acc: float, p: Constants) -> tuple[float, bool]:
     """``semi_implicit_euler`` from the accelerations, then the failure bounds."""
     semi_implicit_euler(state, x_acc, theta_acc, p.dt)
     return reward_of(failure_code(state, p), p)
 
 
 @hot
-def step(state, action, p):
+def step(state: np.ndarray, action: int, p: Constants) -> tuple[float, bool]:
     """One step of Eqs. (13)-(16) in place; returns (reward, terminated)."""
     x_acc, theta_acc = accelerations(state[2], state[3], p.forces[action], p)
     return advance_explicit(state, x_acc, theta_acc, p)
 
 
 @hot
-def step_semi_implicit(state, action, p):
+def step_semi_implicit(state: np.ndarray, action: int, p: Constants) -> tuple[float, bool]:
     """One step of Eqs. (14), (16) integrated semi-implicitly (``semi_implicit_euler``)."""
     x_acc, theta_acc = accelerations(state[2], state[3], p.forces[action], p)
     return advance_semi_implicit(state, x_acc, theta_acc, p)
 
 
 @hot
-def reset(rng, state):
+def reset(rng: np.random.Generator, state: np.ndarray) -> None:
     """A trial's start, in place: x ~ U(-0.5, 0.5) m, theta ~ U(-4, 4) deg, velocities 0."""
     state[0] = -0.5 + rng.random()
     state[1] = 0.0
@@ -197,14 +207,14 @@ def reset(rng, state):
 # and theta_dot in degrees and deg/s, as the paper writes; only sin/cos convert, so
 # Eq. (14)'s theta_dot^2 terms and its result are taken in degrees as they stand.
 @hot
-def step_degrees(state, action, p):
+def step_degrees(state: np.ndarray, action: int, p: Constants) -> tuple[float, bool]:
     """Eqs. (13)-(16) with the angle in degrees except inside sin/cos; p from constants("deg")."""
     x_acc, theta_acc = accelerations(math.radians(state[2]), state[3], p.forces[action], p)
     return advance_explicit(state, x_acc, theta_acc, p)
 
 
 @hot
-def reset_degrees(rng, state):
+def reset_degrees(rng: np.random.Generator, state: np.ndarray) -> None:
     """``reset`` with theta in degrees."""
     reset(rng, state)
     state[2] = math.degrees(state[2])
@@ -230,7 +240,7 @@ class Actuators(NamedTuple):
 
 
 @hot
-def mj_set(state, action, p, j, u):
+def mj_set(state: np.ndarray, action: int, p: Constants, j: Joints, u: Actuators) -> None:
     """Write (x, x_dot, theta, theta_dot) into the slider and the hinge, the action's force
     into the actuator."""
     j.slider.qpos[0], j.slider.qvel[0], u.force[0] = state[0], state[1], p.forces[action]
@@ -238,17 +248,17 @@ def mj_set(state, action, p, j, u):
 
 
 @hot
-def mj_advance_explicit(state, j, p):
+def mj_advance_explicit(state: np.ndarray, j: Joints, p: Constants) -> tuple[float, bool]:
     return advance_explicit(state, j.slider.qacc[0], j.hinge.qacc[0], p)
 
 
 @hot
-def mj_advance_semi_implicit(state, j, p):
+def mj_advance_semi_implicit(state: np.ndarray, j: Joints, p: Constants) -> tuple[float, bool]:
     return advance_semi_implicit(state, j.slider.qacc[0], j.hinge.qacc[0], p)
 
 
 @hot
-def mj_read(state, j, p):
+def mj_read(state: np.ndarray, j: Joints, p: Constants) -> tuple[float, bool]:
     """The state after ``mj_step``, then the failure bounds."""
     state[0], state[1] = j.slider.qpos[0], j.slider.qvel[0]
     state[2], state[3] = j.hinge.qpos[0], j.hinge.qvel[0]
@@ -259,7 +269,7 @@ def failure_name(code: int) -> str | None:
     return {0: None, 1: "x", 2: "theta", 3: "x,theta"}[int(code)]
 
 
-def check_state(state, params: CartPoleParams) -> np.ndarray:
+def check_state(state: Any, params: CartPoleParams) -> np.ndarray:
     s = real_vector(state, 4, "cart-pole state (x, x_dot, theta, theta_dot)")
     if failure_code(s, params.constants()):
         raise ValueError(
@@ -307,12 +317,14 @@ class CartPoleEnv(PhysicsEnv):
     seeded reset, and whose observation noise is in the observations returned.
     """
 
-    task, n_actions = "cartpole", N_ACTIONS
+    task: str = "cartpole"
+    n_actions: int = N_ACTIONS
     check_state = staticmethod(check_state)
     reset_state = staticmethod(reset)
-    bounded = (0, 1, 2, 3)  # as CartPole-v1: every entry
+    bounded: tuple[int, ...] = (0, 1, 2, 3)  # as CartPole-v1: every entry
 
-    params_type, render_fps = CartPoleParams, 50.0  # one frame a step of 0.02 s
+    params_type: type = CartPoleParams
+    render_fps: float = 50.0  # one frame a step of 0.02 s
 
     def __init__(
         self,
@@ -324,7 +336,7 @@ class CartPoleEnv(PhysicsEnv):
         width: int = 640,
         height: int = 480,
         camera: int | str | None = None,
-    ):
+    ) -> None:
         params = as_params(params, CartPoleParams)
         forced = engine(physics).integrator(INTEGRATORS)
         integrator = integrator or forced or "explicit"
@@ -347,7 +359,7 @@ class CartPoleEnv(PhysicsEnv):
             camera,
         )
 
-    def info(self, action: int) -> dict:
+    def info(self, action: int) -> dict[str, Any]:
         code = failure_code(self.state, self.backend.params)
         return {"failed": code != 0, "failure": failure_name(code), "force": FORCES[action]}
 
@@ -355,7 +367,7 @@ class CartPoleEnv(PhysicsEnv):
 # --- the task: Example 3's protocol and everything the package asks of it --------------------
 
 
-def protocol(cfg, learner):
+def protocol(cfg: Config, learner: Learner) -> tuple[dict[str, int], Phase]:
     """Up to ``episodes`` (5000) trials from random starts; the run succeeds on the first
     trial that balances ``max_steps`` (120,000). Metrics: trials (up to and including the
     successful one; 5000 for a failed run), failed, steps (all steps of the run)."""
@@ -370,9 +382,9 @@ def compiled(
     physics: str = "equations",
     model_file: str = "",
     integrator: str = "explicit",
-    variant=None,
+    variant: Variant | None = None,
     angle_unit: str = "rad",
-):
+) -> Task:
     """The cart-pole's compiled functions under ``physics``, read with ``integrator`` and
     ``angle_unit`` (degrees: Eqs. 13-16 as printed, equations only)."""
     from bqlmj.discretize import N_BOXES, box162, box162_degrees
@@ -399,13 +411,13 @@ POLE, CART = ".//body[@name='pole']/inertial", ".//body[@name='cart']/inertial"
 BARTO_FRICTION = (0.0005, 0.000002)  # mu_c (N) and mu_p (N m s) of Barto, Sutton & Anderson (1983)
 
 
-def pole_mass(root, f):
+def pole_mass(root: Element, f: float) -> None:
     """m_p x f: the pole's mass and its inertia about its centre (m_p l^2 / 3)."""
     scale_attr(root, POLE, "mass", f)
     scale_attr(root, POLE, "diaginertia", (f, f, 1.0))
 
 
-def pole_length(root, f):
+def pole_length(root: Element, f: float) -> None:
     """l x f: the centre of mass moves out f times, the inertia about it (m_p l^2 / 3) grows
     f^2 times; the drawn pole too."""
     scale_attr(root, POLE, "pos", (1.0, 1.0, f))
@@ -413,12 +425,12 @@ def pole_length(root, f):
     scale_attr(root, ".//geom[@name='pole']", "fromto", (1.0, 1.0, 1.0, 1.0, 1.0, f))
 
 
-def cart_mass(root, f):
+def cart_mass(root: Element, f: float) -> None:
     """m_c x f."""
     scale_attr(root, CART, "mass", f)
 
 
-def friction(root, mu):
+def friction(root: Element, mu: tuple[float, float]) -> None:
     """Barto et al.'s friction: Coulomb mu_c on the cart (the slider's ``frictionloss``, which
     MuJoCo solves as a constraint) and viscous mu_p at the pivot (the hinge's ``damping``:
     torque -mu_p theta_dot, integrated implicitly by mj_step's Euler unless ``eulerdamp`` is
@@ -427,11 +439,11 @@ def friction(root, mu):
     set_attr(root, ".//joint[@name='hinge']", "damping", mu[1])
 
 
-def timestep(root, dt):
+def timestep(root: Element, dt: float) -> None:
     set_attr(root, "option", "timestep", dt)
 
 
-def integrator(root, name):
+def integrator(root: Element, name: str) -> None:
     set_attr(root, "option", "integrator", name)
 
 
@@ -496,7 +508,7 @@ VARIANTS = (
 )
 
 
-def draw_policy(rec, path, Q):
+def draw_policy(rec: rr.RecordingStream, path: str, Q: np.ndarray) -> None:
     import rerun as rr
 
     rec.log(path, rr.Tensor(Q.argmax(axis=1).reshape(1, -1), dim_names=("_", "box")))
@@ -517,7 +529,7 @@ ANGLE_UNIT = Setting(
 )
 
 
-def check(cfg) -> None:
+def check(cfg: Config) -> None:
     """The readings that go together: degrees only inside the equations as written, and
     mj_step's own (semi-implicit) integration."""
     if cfg.angle_unit == "deg" and cfg.engine.mujoco:

@@ -15,13 +15,21 @@ state because the cliff sends the agent back to it.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, Sequence
 
 import gymnasium as gym
 import numpy as np
+
 from bqlmj._jit import hot
 from bqlmj.settings import Setting
-from bqlmj.tasks import TEST_MAX_STEPS, Defaults, MEANINGS, Physics, Presentation, Protocol, TaskSpec, valid_action
+from bqlmj.tasks import MEANINGS, TEST_MAX_STEPS, Defaults, Physics, Presentation, Protocol, TaskSpec, valid_action
+
+if TYPE_CHECKING:  # the floors above that call the task's protocol (types only)
+    import rerun as rr
+
+    from bqlmj.config import Config
+    from bqlmj.learner import Learner, Phase
+    from bqlmj.tasks import Task
 
 N_COLS, N_ROWS = 12, 5
 N_CELLS = N_COLS * N_ROWS
@@ -47,12 +55,12 @@ PARAMS = Constants(REWARD_GOAL, REWARD_CLIFF, REWARD_STEP)
 
 
 @hot
-def is_cliff(cell):
+def is_cliff(cell: int) -> bool:
     return cell // N_COLS == N_ROWS - 1 and 0 < cell % N_COLS < N_COLS - 1
 
 
 @hot
-def step(state, action, p):
+def step(state: np.ndarray, action: int, p: Constants) -> tuple[float, bool]:
     """One move in place on state = (cell, start cell); returns (reward, terminated)."""
     cell = int(state[0])
     row = min(N_ROWS - 1, max(0, cell // N_COLS + MOVES[action, 0]))
@@ -69,7 +77,7 @@ def step(state, action, p):
 
 
 @hot
-def observe(state):
+def observe(state: np.ndarray) -> int:
     """The tabular state is the cell itself."""
     return int(state[0])
 
@@ -78,7 +86,7 @@ START_ARRAY = np.array(START_CELLS, dtype=np.float64)
 
 
 @hot
-def reset(rng, state):
+def reset(rng: np.random.Generator, state: np.ndarray) -> None:
     """A uniformly random start among the 49 cells that are neither cliff nor goal, in place."""
     cell = START_ARRAY[int(rng.random() * START_ARRAY.shape[0])]
     state[0] = cell
@@ -105,7 +113,7 @@ def shortest_path_length(cell: int) -> int:
     raise ValueError(f"no path from {cell}")
 
 
-class CliffWalkEnv(gym.Env):
+class CliffWalkEnv(gym.Env[int, np.int64]):
     """Cliff walking of Wang, Li & Lin (2013), Example 1.
 
     ## Description
@@ -134,10 +142,14 @@ class CliffWalkEnv(gym.Env):
     envs take the same arguments); ``render_mode``: ``"rgb_array"`` (a numpy image).
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 4}
+    render_mode: str | None
+    action_space: gym.spaces.Discrete
+    observation_space: gym.spaces.Discrete  # type: ignore[assignment]  # its samples are np.int64, the env returns int
+    state: np.ndarray  # (cell, the episode's start cell)
     CELL = 32  # pixels per grid cell in rgb_array frames
 
-    def __init__(self, physics: str = "equations", render_mode: str | None = None):
+    def __init__(self, physics: str = "equations", render_mode: str | None = None) -> None:
         from bqlmj.tasks import check_render_mode
 
         if physics != "equations":
@@ -148,7 +160,7 @@ class CliffWalkEnv(gym.Env):
         self.observation_space = gym.spaces.Discrete(N_CELLS)
         self.state = np.zeros(2)
 
-    def reset(self, *, seed=None, options=None):
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[int, dict[str, Any]]:
         super().reset(seed=seed)
         self.state = np.zeros(2)
         if options and "state" in options:
@@ -162,7 +174,7 @@ class CliffWalkEnv(gym.Env):
             reset(self.np_random, self.state)
         return int(self.state[0]), {}
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
         """The grid as an RGB array, one CELL-pixel square per cell: cliff red, goal green,
         the start of the episode pale blue, the agent dark blue."""
         if self.render_mode is None:
@@ -176,7 +188,7 @@ class CliffWalkEnv(gym.Env):
         frame[:: self.CELL], frame[:, :: self.CELL] = 120, 120  # grid lines
         return frame
 
-    def step(self, action):
+    def step(self, action: Any) -> tuple[int, float, bool, bool, dict[str, Any]]:
         action = valid_action(action, N_ACTIONS)
         before = int(self.state[0])
         reward, terminated = step(self.state, action, PARAMS)
@@ -187,7 +199,7 @@ class CliffWalkEnv(gym.Env):
 # --- the task: Example 1's protocol and everything the package asks of it --------------------
 
 
-def protocol(cfg, learner):
+def protocol(cfg: Config, learner: Learner) -> tuple[dict[str, float], Phase]:
     """Learn until ``episodes`` (300) arrivals at the goal, each episode from a random start
     cell (``learn_starts`` "per-run": every episode from one cell S drawn for the run) (an
     episode cut off by ``max_steps`` is not an arrival; at most 10x as many episodes as arrivals
@@ -205,7 +217,7 @@ def protocol(cfg, learner):
     return {"LE": float(learn.steps.mean()), "cumulative": float(learn.returns.mean()), **test(cfg, learner)}, learn
 
 
-def test(cfg, learner) -> dict:
+def test(cfg: Config, learner: Learner) -> dict[str, float]:
     """One test episode from each of the 49 cells on the learner's current Q, cut at
     ``test_max_steps`` (40). TS: total test steps (failed episodes count 40); success:
     share reaching the goal; P_steps: steps from the paper's start P, the bottom-left
@@ -216,7 +228,7 @@ def test(cfg, learner) -> dict:
     return {"TS": int(out.steps.sum()), "success": float(out.terminated.mean()), "P_steps": p_steps}
 
 
-def compiled():
+def compiled() -> Task:
     """The cliff walk's compiled functions: it has one physics, its grid, and reads no setting."""
     from bqlmj.tasks import Task
 
@@ -226,7 +238,13 @@ def compiled():
 ARROWS = np.array([[0, -1], [1, 0], [0, 1], [-1, 0]], dtype=np.float32)  # N E S W, image y down
 
 
-def draw_scene(rec, path, indexes, states, last=None):
+def draw_scene(
+    rec: rr.RecordingStream,
+    path: str,
+    indexes: Sequence[rr.TimeColumn],
+    states: np.ndarray,
+    last: np.ndarray | None = None,
+) -> None:
     """The grid (cliff red, goal green), the agent per step and the episode's path to the cell it
     ends in (``last``; logged at the recorder's current time: the episode's first step)."""
     import rerun as rr
@@ -247,7 +265,7 @@ def draw_scene(rec, path, indexes, states, last=None):
     rec.log(f"{path}/path", rr.LineStrips2D([xy_path], colors=[(30, 80, 200)]))  # at the episode's start
 
 
-def draw_policy(rec, path, Q):
+def draw_policy(rec: rr.RecordingStream, path: str, Q: np.ndarray) -> None:
     """The greedy action of each start cell as an arrow."""
     import rerun as rr
 

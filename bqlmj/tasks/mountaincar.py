@@ -17,17 +17,19 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, fields
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, Callable, NamedTuple
 
 import gymnasium as gym
 import numpy as np
+
 from bqlmj._jit import hot
 from bqlmj.physics import Joint
+from bqlmj.settings import Setting
 from bqlmj.tasks import (
     MAX_EPISODES,
-    Defaults,
     MEANINGS,
     TEST_MAX_STEPS,
+    Defaults,
     MuJoCoMap,
     Physics,
     PhysicsEnv,
@@ -37,8 +39,16 @@ from bqlmj.tasks import (
     as_params,
     real_vector,
 )
-from bqlmj.settings import Setting
 from bqlmj.variants import Variant, scale_attr, set_attr
+
+if TYPE_CHECKING:  # the floors above that call the task's protocol (types only)
+    from xml.etree.ElementTree import Element
+
+    import rerun as rr
+
+    from bqlmj.config import Config
+    from bqlmj.learner import Learner, Phase
+    from bqlmj.tasks import Task
 
 
 @dataclass(frozen=True)
@@ -76,18 +86,18 @@ N_ACTIONS = 3  # action i applies F = i - 1
 
 
 @hot
-def hill_acceleration(x, action, p):
+def hill_acceleration(x: float, action: int, p: Constants) -> float:
     """Velocity change per step of Eq. (12) before the clip: 0.001 F - 0.0025 cos(3x)."""
     return p.engine * (action - 1) - p.gravity * math.cos(p.hill_frequency * x)
 
 
 @hot
-def clip_velocity(v, p):
+def clip_velocity(v: float, p: Constants) -> float:
     return min(p.v_max, max(-p.v_max, v))
 
 
 @hot
-def finish(state, p):
+def finish(state: np.ndarray, p: Constants) -> tuple[float, bool]:
     """Eq. (12)'s position clip, the left wall (v = 0 at x = -1.2) and the goal, in place.
 
     Returns (reward, terminated). Every physics backend ends its step here.
@@ -102,7 +112,7 @@ def finish(state, p):
 
 
 @hot
-def advance(state, dv, p):
+def advance(state: np.ndarray, dv: float, p: Constants) -> tuple[float, bool]:
     """Eq. (12) given the velocity change ``dv``: clip v_{t+1}, then x_{t+1} = x_t + v_{t+1}."""
     state[1] = clip_velocity(state[1] + dv, p)
     state[0] += state[1]
@@ -110,13 +120,13 @@ def advance(state, dv, p):
 
 
 @hot
-def step(state, action, p):
+def step(state: np.ndarray, action: int, p: Constants) -> tuple[float, bool]:
     """One step of Eq. (12) in place; returns (reward, terminated)."""
     return advance(state, hill_acceleration(state[0], action, p), p)
 
 
 @hot
-def reset(rng, state):
+def reset(rng: np.random.Generator, state: np.ndarray) -> None:
     """A random start, in place: x ~ U(-1.2, 0.5), v ~ U(-0.07, 0.07) (CHOICE: the paper
     draws "random values" without a range; this is the whole state space)."""
     state[0] = -1.2 + 1.7 * rng.random()
@@ -124,17 +134,20 @@ def reset(rng, state):
 
 
 @hot
-def reset_valley(rng, state):
+def reset_valley(rng: np.random.Generator, state: np.ndarray) -> None:
     """The other reading of the random starts, in place: x ~ U(-0.6, -0.4), v = 0, near
     the valley's bottom at rest (Gymnasium's MountainCar-v0 start)."""
     state[0] = -0.6 + 0.2 * rng.random()
     state[1] = 0.0
 
 
-STARTS = {"full": reset, "valley": reset_valley}  # the protocol's readings of "random values"
+STARTS: dict[str, Callable[[np.random.Generator, np.ndarray], None]] = {
+    "full": reset,
+    "valley": reset_valley,
+}  # the protocol's readings of "random values"
 
 
-def check_state(state, params: MountainCarParams) -> np.ndarray:
+def check_state(state: Any, params: MountainCarParams) -> np.ndarray:
     s = real_vector(state, 2, "mountain-car state (x, v)")
     if not (params.x_min <= s[0] < params.x_goal and -params.v_max <= s[1] <= params.v_max):
         raise ValueError(f"mountain-car state {s.tolist()} is outside x in [-1.2, 0.5), v in [-0.07, 0.07]")
@@ -171,14 +184,16 @@ class MountainCarEnv(PhysicsEnv):
     variant (``bqlmj.variants``), as the cart-pole's.
     """
 
-    task, n_actions = "mountaincar", N_ACTIONS
+    task: str = "mountaincar"
+    n_actions: int = N_ACTIONS
     check_state = staticmethod(check_state)
     reset_state = staticmethod(reset)
-    bounded = (0,)  # as MountainCar-v0: the position, at rest
+    bounded: tuple[int, ...] = (0,)  # as MountainCar-v0: the position, at rest
 
     # CHOICE: a step is one time unit of Eq. (12), not a time in seconds; videos play 30 steps
     # a second (Gymnasium's MountainCar-v0 does too).
-    params_type, render_fps = MountainCarParams, 30.0
+    params_type: type = MountainCarParams
+    render_fps: float = 30.0
 
     def __init__(
         self,
@@ -189,7 +204,7 @@ class MountainCarEnv(PhysicsEnv):
         width: int = 640,
         height: int = 480,
         camera: int | str | None = None,
-    ):
+    ) -> None:
         params = as_params(params, MountainCarParams)
         super().__init__(
             physics,
@@ -204,7 +219,7 @@ class MountainCarEnv(PhysicsEnv):
             camera=camera,
         )
 
-    def info(self, action: int) -> dict:
+    def info(self, action: int) -> dict[str, Any]:
         return {"force": action - 1}
 
 
@@ -214,7 +229,7 @@ class MountainCarEnv(PhysicsEnv):
 
 
 @hot
-def hinge_angle(x, k):
+def hinge_angle(x: float, k: float) -> float:
     """The mountain car's hinge angle from the bottom, phi = k x + pi/2 (k = 3 = 1/R)."""
     return k * x + 0.5 * math.pi
 
@@ -228,19 +243,19 @@ class Actuators(NamedTuple):
 
 
 @hot
-def mj_set(state, action, p, j, u):
+def mj_set(state: np.ndarray, action: int, p: Constants, j: Joints, u: Actuators) -> None:
     k = p.hill_frequency
     j.hinge.qpos[0], j.hinge.qvel[0], u.engine[0] = hinge_angle(state[0], k), k * state[1], action - 1.0
 
 
 @hot
-def mj_advance(state, j, p):
+def mj_advance(state: np.ndarray, j: Joints, p: Constants) -> tuple[float, bool]:
     """Eq. (12) with MuJoCo's acceleration: timestep 1, so dv = x'' = phi'' / k."""
     return advance(state, j.hinge.qacc[0] / p.hill_frequency, p)
 
 
 @hot
-def mj_read(state, j, p):
+def mj_read(state: np.ndarray, j: Joints, p: Constants) -> tuple[float, bool]:
     """The state after ``mj_step`` (position already moved), then Eq. (12)'s clip and rules."""
     k = p.hill_frequency
     state[0] = (j.hinge.qpos[0] - 0.5 * math.pi) / k
@@ -251,13 +266,15 @@ def mj_read(state, j, p):
 # --- the task: Example 2's protocol and everything the package asks of it --------------------
 
 
-def starts(cfg) -> tuple[np.ndarray, np.ndarray]:
+def starts(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     """The shared learning and test starts, drawn once from ``protocol_seed`` (read-only arrays)."""
     return _starts(cfg.protocol_seed, cfg.episodes, cfg.test_episodes, cfg.starts, cfg.test_starts)
 
 
 @functools.lru_cache(maxsize=16)  # every run of a sweep shares them: drawn once per process
-def _starts(seed: int, episodes: int, test_episodes: int, reading: str, test_reading: str):
+def _starts(
+    seed: int, episodes: int, test_episodes: int, reading: str, test_reading: str
+) -> tuple[np.ndarray, np.ndarray]:
     rng = np.random.default_rng(seed)
     out = np.zeros((episodes + test_episodes, 2))
     draw = STARTS[reading]
@@ -270,7 +287,7 @@ def _starts(seed: int, episodes: int, test_episodes: int, reading: str, test_rea
     return out[:episodes], test
 
 
-def protocol(cfg, learner):
+def protocol(cfg: Config, learner: Learner) -> tuple[dict[str, float], Phase]:
     """300 learning and 40 test starts drawn once from ``protocol_seed`` and shared by every
     method and run; episodes cut at 2500 steps. Metrics: LE, cumulative, TLE (mean length
     of the test episodes that reach the goal: CHOICE, the paper's values are only
@@ -287,7 +304,9 @@ def protocol(cfg, learner):
     }, learn
 
 
-def compiled(physics: str = "equations", model_file: str = "", integrator: str = "explicit", variant=None):
+def compiled(
+    physics: str = "equations", model_file: str = "", integrator: str = "explicit", variant: Variant | None = None
+) -> Task:
     """The mountain car's compiled functions under ``physics`` (and its model file and variant)."""
     from bqlmj.discretize import N_GRID, grid11
     from bqlmj.tasks import physics_task
@@ -301,14 +320,16 @@ HINGE, CAR = ".//joint[@name='hinge']", ".//body[@name='arm']/inertial"
 RADIUS = 1.0 / 3.0  # the arm, models/mountain_car.xml
 
 
-def rolling(root, c):
+def rolling(root: Element, c: float) -> None:
     """Rolling resistance: the hinge's damping b = c m R^2, so that x'' gains -c x' (the
     velocity loses the share c per step); mj_step's Euler integrates it implicitly."""
-    mass = float(root.find(CAR).get("mass"))
+    car = root.find(CAR)
+    assert car is not None and "mass" in car.attrib, "models/mountain_car.xml: the arm has a mass"
+    mass = float(car.attrib["mass"])
     set_attr(root, HINGE, "damping", c * mass * RADIUS**2)
 
 
-def car_mass(root, f):
+def car_mass(root: Element, f: float) -> None:
     """A car f times heavier: gravity's pull along the track is unchanged, the engine's
     acceleration (a fixed torque) is 1/f of Eq. (12)'s."""
     scale_attr(root, CAR, "mass", f)
@@ -338,7 +359,7 @@ VARIANTS = (
 )
 
 
-def draw_policy(rec, path, Q):
+def draw_policy(rec: rr.RecordingStream, path: str, Q: np.ndarray) -> None:
     """The greedy action on the 11 x 11 grid: rows are velocity bins from -0.07 (top) to
     0.07, columns position bins from -1.2 to 0.5."""
     import rerun as rr

@@ -7,10 +7,16 @@ from __future__ import annotations
 import functools
 import importlib
 import inspect
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from bqlmj.settings import Setting
 from bqlmj.tasks.spec import Task, TaskSpec
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from bqlmj.physics import Backend
+    from bqlmj.variants import Variant
 
 
 REGISTRY: dict[str, Any] = {
@@ -53,11 +59,11 @@ def reads(spec: TaskSpec) -> tuple[str, ...]:
 
 
 @functools.cache  # every run's task_key asks: a function's signature is read once per process
-def _parameters(fn: Callable) -> tuple[str, ...]:
+def _parameters(fn: Callable[..., Any]) -> tuple[str, ...]:
     return tuple(inspect.signature(fn).parameters)
 
 
-def make(name: str, **settings) -> Task:
+def make(name: str, **settings: Any) -> Task:
     """Task ``name``'s compiled functions (``Physics.compiled``) under the ``settings`` it
     reads (``physics``, ``model_file``, ``integrator``, ``variant`` by name, ...), by names:
     the registry's edge, for a caller without a configuration (``learner.make_task`` takes
@@ -75,7 +81,7 @@ def make(name: str, **settings) -> Task:
 
 def own_settings() -> dict[str, tuple[Setting, tuple[str, ...]]]:
     """Every registered task's own setting -> (the setting, the tasks that declare it)."""
-    out: dict = {}
+    out: dict[str, tuple[Setting, tuple[str, ...]]] = {}
     for name in names():
         for s in get(name).protocol.settings:
             out[s.name] = (s, out.get(s.name, (s, ()))[1] + (name,))
@@ -83,7 +89,15 @@ def own_settings() -> dict[str, tuple[Setting, tuple[str, ...]]]:
 
 
 def physics_task(
-    spec: TaskSpec, params, physics: str, model_file: str, integrator: str, observe, reset, n_states: int, variant=None
+    spec: TaskSpec,
+    params: Any,
+    physics: str,
+    model_file: str,
+    integrator: str,
+    observe: Callable[[np.ndarray], int],
+    reset: Callable[[np.random.Generator, np.ndarray], None],
+    n_states: int,
+    variant: Variant | None = None,
 ) -> Task:
     """The compiled bundle of a task with physics backends (``bqlmj.physics``)."""
     b = backend(spec, physics, params, model_file, integrator, variant)
@@ -101,7 +115,14 @@ def physics_task(
     )
 
 
-def backend(spec, physics: str, params, model_file: str | None = None, integrator: str = "explicit", variant=None):
+def backend(
+    spec: TaskSpec | str,
+    physics: str,
+    params: Any,
+    model_file: str | None = None,
+    integrator: str = "explicit",
+    variant: Variant | str | None = None,
+) -> Backend:
     """The physics backend (``bqlmj.physics.Backend``) of task ``spec`` (a ``TaskSpec`` or its
     name) under ``physics`` and physics ``variant`` (a ``bqlmj.variants.Variant``, its name, or
     ""/None for the paper's physics): the registry's edge, where names become objects."""

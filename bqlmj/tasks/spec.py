@@ -17,16 +17,16 @@ class Task:
     """What the compiled loop needs of a task under one physics."""
 
     name: str
-    step: Callable  # (state, action, p) -> (reward, terminated)
+    step: Callable[..., Any]  # (state, action, p) -> (reward, terminated)
     p: Any
-    observe: Callable  # state -> tabular index
-    reset: Callable  # (rng, state) -> None, a random start in place
+    observe: Callable[..., Any]  # state -> tabular index
+    reset: Callable[..., Any]  # (rng, state) -> None, a random start in place
     n_states: int
     n_actions: int
     state_dim: int
     backend: Any = None  # the physics backend p came from (its faults are checked after each chunk)
-    to_si: Callable = staticmethod(lambda states: states)  # trace states -> SI units (the recorder's poses)
-    sense: Callable = true_state  # (state, p) -> what the learner observes (a physics variant may add noise)
+    to_si: Callable[[Any], Any] = staticmethod(lambda states: states)  # trace states -> SI units (the recorder's poses)
+    sense: Callable[..., Any] = true_state  # (state, p) -> what the learner observes (a physics variant may add noise)
 
     def for_run(self, seed: int, run: int) -> "Task":
         """The task run ``run`` of seed ``seed`` learns on: this one, or (a physics variant
@@ -49,15 +49,15 @@ class MuJoCoMap:
     model: str  # file name under models/
     joints: Any  # NamedTuple class: joint name -> Joint
     actuators: Any  # NamedTuple class: actuator name -> its ctrl (a view of length 1)
-    bodies: tuple  # the bodies the recorder poses
+    bodies: tuple[str, ...]  # the bodies the recorder poses
     timestep: float  # the model's timestep the task needs, s
-    set: Callable  # (state, action, params, joints, actuators): write the state and action into MuJoCo
+    set: Callable[..., Any]  # (state, action, params, joints, actuators): write the state and action into MuJoCo
     # Both take (state, joints, params) and return (reward, terminated):
-    advance: dict  # integrator -> the state advanced from the joints' qacc (physics "mujoco")
-    read: Callable  # the state read back after mj_step (physics "mujoco-native")
+    advance: dict[str, Callable[..., Any]]  # integrator -> the state advanced from the joints' qacc (physics "mujoco")
+    read: Callable[..., Any]  # the state read back after mj_step (physics "mujoco-native")
 
     @property
-    def required(self) -> dict:
+    def required(self) -> dict[str, tuple[str, ...]]:
         """kind -> the names the task reads ("joint", "actuator", "body")."""
         return {"joint": self.joints._fields, "actuator": self.actuators._fields, "body": self.bodies}
 
@@ -71,13 +71,15 @@ class Physics:
     state_names: tuple[str, ...]  # the state vector, in order
     n_states: int  # the tabular observation's size (the discretizer's boxes or cells)
     n_actions: int
-    compiled: Callable  # (the settings it reads, by name: physics, model_file, ...) -> Task; see ``reads``
+    compiled: Callable[..., Task]  # (the settings it reads, by name: physics, model_file, ...) -> Task; see ``reads``
     choices: tuple[str, ...] = ("equations",)  # the physics it runs under (bqlmj.physics.PHYSICS)
     integrators: tuple[str, ...] = ("explicit",)
-    steps: dict = field(default_factory=dict)  # integrator -> the equations' step(state, action, p)
+    steps: dict[str, Callable[..., Any]] = field(
+        default_factory=dict
+    )  # integrator -> the equations' step(state, action, p)
     params: Any = None  # the dataclass of the task's constants (``constants()`` is p)
     mujoco: MuJoCoMap | None = None
-    variants: dict = field(default_factory=dict)  # name -> bqlmj.variants.Variant (MuJoCo physics variants)
+    variants: dict[str, Any] = field(default_factory=dict)  # name -> bqlmj.variants.Variant (MuJoCo physics variants)
 
 
 @dataclass(frozen=True)
@@ -85,12 +87,14 @@ class Protocol:
     """The paper's experiment on a task (Section 4): one learner's run, what it reports, and
     the task's own settings."""
 
-    run: Callable  # (cfg, learner) -> (metrics dict, learning Phase)
+    run: Callable[..., Any]  # (cfg, learner) -> (metrics dict, learning Phase)
     metrics: tuple[str, ...]  # what a run reports (time_s last)
-    meanings: dict  # metric -> what it means, in a few words (train's summary legend)
-    learn_episodes: Callable = field(default=lambda cfg, row: cfg.episodes)  # learning episodes of a finished run
-    settings: tuple = ()  # the task's own Settings (bqlmj.settings), beyond PROTOCOL
-    check: Callable | None = None  # (cfg) -> None: ValueError if its settings do not go together
+    meanings: dict[str, str]  # metric -> what it means, in a few words (train's summary legend)
+    learn_episodes: Callable[[Any, Any], int] = field(
+        default=lambda cfg, row: cfg.episodes
+    )  # learning episodes of a finished run
+    settings: tuple[Setting, ...] = ()  # the task's own Settings (bqlmj.settings), beyond PROTOCOL
+    check: Callable[[Any], None] | None = None  # (cfg) -> None: ValueError if its settings do not go together
 
 
 @dataclass(frozen=True)
@@ -100,12 +104,12 @@ class Presentation:
     state_units: tuple[str, ...] = ()  # the unit of each state variable ("" for none), for plots
     time_unit: str = "steps"  # "s" where a step is a span of simulated time (dt seconds)
     episode_name: str = "episodes"  # what the task calls a learning episode (the cart-pole: trials)
-    action_values: tuple = ()  # what each action is in the task's units (the recording's action series)
+    action_values: tuple[Any, ...] = ()  # what each action is in the task's units (the recording's action series)
     action_label: str = "action (index)"  # that series' name, with its unit
     # (rec, path, indexes, states, last): the states before each step and the one after the last (or
     # None: the trace was cut); None: the MJCF model posed by MuJoCo
-    draw_scene: Callable | None = None
-    draw_policy: Callable | None = None  # (rec, path, Q)
+    draw_scene: Callable[..., None] | None = None
+    draw_policy: Callable[..., None] | None = None  # (rec, path, Q)
     # A test episode every recording traces and draws over the policy (its scene at policy/featured):
     # the cliff walk's from the start P, the path of the paper's Figs. 6-11. None: no such episode.
     featured_test: int | None = None
@@ -116,9 +120,9 @@ class Defaults:
     """Where a task's settings come from, before a preset and the command line: the paper's
     values and bqlmj's choices where the paper is silent."""
 
-    paper: dict  # setting -> the paper's value, or method -> value (its Tables: alpha per method)
-    choices: dict  # setting -> bqlmj's CHOICE for the task
-    train: dict  # train's defaults: methods, runs, record_every, physics
+    paper: dict[str, Any]  # setting -> the paper's value, or method -> value (its Tables: alpha per method)
+    choices: dict[str, Any]  # setting -> bqlmj's CHOICE for the task
+    train: dict[str, Any]  # train's defaults: methods, runs, record_every, physics
 
 
 @dataclass(frozen=True)
@@ -159,7 +163,7 @@ TEST_MAX_STEPS = Setting("test_max_steps", 40, "step limit of a test episode", w
 
 
 # What the metrics that several tasks report mean (Protocol.meanings).
-MEANINGS = {
+MEANINGS: dict[str, str] = {
     "LE": "mean steps per learning episode",
     "cumulative": "mean return per learning episode",
     "time_s": "wall time of one run, s",

@@ -14,7 +14,7 @@ its sub-envs, so a vector env equals N single envs step for step. ``reset(option
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable, Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -26,11 +26,10 @@ from bqlmj.tasks import get
 from bqlmj.tasks.cartpole import CartPoleEnv, CartPoleParams
 from bqlmj.tasks.mountaincar import MountainCarEnv, MountainCarParams
 
+_COMPILED: dict[tuple[Any, Any], tuple[Any, Any]] = {}
 
-_COMPILED: dict = {}
 
-
-def compiled(step, reset):
+def compiled(step: Callable[..., Any], reset: Callable[..., Any]) -> tuple[Any, Any]:
     """(step_all, reset_all) for one task's step and reset, compiled once per process with
     both bound as direct calls (a function passed as an argument is an indirect call and
     costs numba a type check on every call)."""
@@ -71,19 +70,34 @@ def compiled(step, reset):
     return step_all, reset_all
 
 
-class PhysicsVectorEnv(gym.vector.VectorEnv):
-    metadata = {"autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"]}
+class PhysicsVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
+    """``num_envs`` copies of a physics env (``single``) stepped together by one compiled call."""
+
+    metadata: dict[str, Any] = {"autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"]}
     single: Any  # the single env class this vectorizes
+    params: Any  # the task's constants, one for every env
+    render_mode: str | None
+    physics: str
+    num_envs: int
+    max_episode_steps: int | None
+    single_observation_space: gym.spaces.Box
+    single_action_space: gym.spaces.Discrete
+    observation_space: gym.spaces.Space[Any]  # the single env's, batched
+    action_space: gym.spaces.Space[Any]
+    states: np.ndarray  # (num_envs, state size)
+    rngs: Any  # a numba typed list: env i's np.random.Generator
+    elapsed: np.ndarray  # steps since each env's reset
+    resetting: np.ndarray  # the envs that start anew on the next step (next-step autoreset)
 
     def __init__(
         self,
         num_envs: int,
         physics: str = "equations",
-        params=None,
+        params: Any = None,
         max_episode_steps: int | None = None,
         integrator: str = "explicit",
         render_mode: str | None = None,
-    ):
+    ) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         spec = get(self.single.task)
@@ -121,7 +135,9 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
         self.resetting = np.zeros(num_envs, np.bool_)
         self._reset_once = False  # step() before the first reset() is refused, as gym.make's envs refuse it
 
-    def reset(self, *, seed=None, options=None):
+    def reset(
+        self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed if seed is None or isinstance(seed, int) else int(list(seed)[0]))
         seeds = None
         if seed is not None:
@@ -144,8 +160,8 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
             if not self._reset_once and not mask.all():
                 raise gym.error.ResetNeeded("the first reset() resets every env: no env has a state yet")
         if seeds is not None:  # as SyncVectorEnv: env i takes seed i only if it resets; the others keep their streams
-            for i in np.flatnonzero(mask):
-                self.rngs[i] = gym.utils.seeding.np_random(seeds[i])[0]
+            for k in np.flatnonzero(mask):
+                self.rngs[k] = gym.utils.seeding.np_random(seeds[k])[0]
         if options and "state" in options:  # one start for every env, or a row each
             given = np.asarray(options["state"], dtype=object)
             rows = [given] * self.num_envs if given.ndim == 1 else list(given)
@@ -161,7 +177,7 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
         self._reset_once = True
         return self.states.copy(), {}
 
-    def step(self, actions):
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """A step of every env. On MuJoCo, the single env's check (MuJoCo's warnings, bad qpos,
         qvel, qacc) runs on every env only when a cheap one sees a fault: a warning came (MuJoCo
         reports the first of each kind to ``mujoco_backend._WARNINGS``, and the check clears the
@@ -193,7 +209,7 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
             self._backend.check()  # the single env's check, where the cheap one saw a fault
         return self.states.copy(), rewards, ended[0], ended[1], {}
 
-    def render(self):
+    def render(self) -> tuple[Any, ...] | None:
         """A frame of every env (``rgb_array``), drawn by one env's renderer from each state."""
         if self.render_mode is None:
             gym.logger.warn("render() without a render_mode: pass render_mode='rgb_array' to gym.make_vec")
@@ -204,7 +220,7 @@ class PhysicsVectorEnv(gym.vector.VectorEnv):
             frames.append(self._one.render())
         return tuple(frames)
 
-    def close_extras(self, **kwargs):
+    def close_extras(self, **kwargs: Any) -> None:
         self._one.close()
 
 
@@ -221,7 +237,7 @@ class CartPoleVectorEnv(PhysicsVectorEnv):
         max_episode_steps: int | None = None,
         integrator: str = "explicit",
         render_mode: str | None = None,
-    ):
+    ) -> None:
         super().__init__(num_envs, physics, params, max_episode_steps, integrator, render_mode)
 
 
@@ -237,5 +253,5 @@ class MountainCarVectorEnv(PhysicsVectorEnv):
         params: MountainCarParams | None = None,
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
-    ):
+    ) -> None:
         super().__init__(num_envs, physics, params, max_episode_steps, render_mode=render_mode)

@@ -28,7 +28,7 @@ def write_all(check_only: bool = False) -> list[str]:
     return stale
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bqlmj.variants", description=(write_all.__doc__ or "").split("\n")[0])
     ap.add_argument("--check", action="store_true", help="only list the files that are stale; exit 1 if any")
     args = ap.parse_args(argv)
