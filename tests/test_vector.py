@@ -7,6 +7,15 @@ import pytest
 import bqlmj  # noqa: F401
 
 
+def assert_same_info(got, want):
+    """The info dicts hold the same names, each an array of the same dtype and values (the
+    cart-pole's failure names are objects: None or a string)."""
+    assert sorted(got) == sorted(want)
+    for name in want:
+        assert got[name].dtype == want[name].dtype, name
+        assert got[name].tolist() == want[name].tolist(), name
+
+
 @pytest.mark.parametrize(
     "env_id,limit,kw",
     [
@@ -34,8 +43,30 @@ def test_vector_env_equals_n_single_envs(env_id, limit, kw):
         got, want = vec.step(a), ref.step(a)
         for g, w in zip(got[:4], want[:4]):
             np.testing.assert_allclose(g, w, rtol=0, atol=1e-12)
+        assert_same_info(got[4], want[4])
         ends += int((got[2] | got[3]).sum())
     assert ends > n  # episodes ended (by failure or the time limit) and restarted along the way
+
+
+@pytest.mark.parametrize("env_id", ["bqlmj/CartPole-v0", "bqlmj/MountainCar-v0"])
+def test_the_info_of_a_step_where_every_env_starts_anew_is_empty_as_syncvectorenvs(env_id):
+    """With a one-step time limit every env ends on each odd step and starts anew on the next:
+    SyncVectorEnv's info is then a reset's, {} (the vector env's info was always {} before);
+    info=False gives {} always."""
+    n = 4
+    vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=1)
+    ref = gym.vector.SyncVectorEnv([lambda: gym.make(env_id, max_episode_steps=1) for _ in range(n)])
+    vec.reset(seed=0)
+    ref.reset(seed=0)
+    for k in range(4):
+        got, want = vec.step(np.ones(n, np.int64)), ref.step(np.ones(n, np.int64))
+        assert_same_info(got[4], want[4])
+        assert (got[4] == {}) == (k % 2 == 1)
+    bare = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", info=False)
+    bare.reset(seed=0)
+    assert bare.step(np.ones(n, np.int64))[4] == {}
+    with pytest.raises(ValueError, match="info must be True or False"):
+        gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", info="no")
 
 
 def test_vector_env_refuses_what_it_cannot_do():

@@ -364,9 +364,11 @@ def vector_rates(n: int = 1024, seconds: float = 3.0) -> dict[str, float]:
     envs = {
         "gymnasium CartPoleVectorEnv": (make("CartPole-v1"), 2),
         "bqlmj vector cart-pole": (make("bqlmj/CartPole-v0"), 5),
+        "bqlmj vector cart-pole, info=False": (make("bqlmj/CartPole-v0", info=False), 5),
         "SyncVectorEnv of bqlmj cart-poles": (sync, 5),
         "numpy mountain cars (bench)": (NumpyMountainCars(n), 3),
         "bqlmj vector mountain car": (make("bqlmj/MountainCar-v0"), 3),
+        "bqlmj vector mountain car, info=False": (make("bqlmj/MountainCar-v0", info=False), 3),
         "bqlmj vector cart-pole, mujoco-native": (make("bqlmj/CartPole-v0", physics="mujoco-native"), 5),
         "SyncVectorEnv of mujoco-native cart-poles": (sync_mj, 5),
         "mujoco.batch mj_step, 1 thread (floor)": (BatchFloor(n), 5),
@@ -418,17 +420,22 @@ def print_vector(seconds):
     print("N = 1024 envs, random actions, env steps/s (best of 3 alternating)")
     for name, rate in r.items():
         print(f"  {name:<40}{rate / 1e6:>8.2f} M")
-    cp, mc = r["bqlmj vector cart-pole"], r["bqlmj vector mountain car"]
-    print(
-        f"  cart-pole: {cp / r['gymnasium CartPoleVectorEnv']:.2f}x Gymnasium's CartPoleVectorEnv, "
-        f"{cp / r['SyncVectorEnv of bqlmj cart-poles']:.0f}x SyncVectorEnv (target >= 2x Gymnasium's)"
+    cp, mc = r["bqlmj vector cart-pole, info=False"], r["bqlmj vector mountain car, info=False"]
+    gym_cp = r["gymnasium CartPoleVectorEnv"]
+    print(  # like for like: Gymnasium's CartPoleVectorEnv and the numpy mountain cars give info {}
+        f"  cart-pole, info=False: {cp / gym_cp:.2f}x Gymnasium's CartPoleVectorEnv (whose info is {{}}; "
+        f"target >= 2x); with SyncVectorEnv's info (the default) {r['bqlmj vector cart-pole'] / gym_cp:.2f}x; "
+        f"{r['bqlmj vector cart-pole'] / r['SyncVectorEnv of bqlmj cart-poles']:.0f}x SyncVectorEnv"
     )
-    print(f"  mountain car: {mc / r['numpy mountain cars (bench)']:.2f}x the numpy vectorization (target >= 2x)")
+    print(
+        f"  mountain car, info=False: {mc / r['numpy mountain cars (bench)']:.2f}x the numpy vectorization "
+        f"(target >= 2x); with its info {r['bqlmj vector mountain car'] / r['numpy mountain cars (bench)']:.2f}x"
+    )
     mj = r["bqlmj vector cart-pole, mujoco-native"]
     print(
         f"  mujoco-native cart-pole: {mj / r['mujoco.batch mj_step, 1 thread (floor)']:.2f}x mujoco.batch's bare "
         f"mj_step, {mj / r['SyncVectorEnv of mujoco-native cart-poles']:.0f}x SyncVectorEnv, "
-        f"{cp / mj:.0f}x slower than the equations' vector env"
+        f"{r['bqlmj vector cart-pole'] / mj:.0f}x slower than the equations' vector env"
     )
     print("cos(3 x) over 1024 arguments at a time, ns each (best of 3 alternating):")
     for name, ns in cos_costs().items():

@@ -265,8 +265,15 @@ def mj_read(state: np.ndarray, j: Joints, p: Constants) -> tuple[float, bool]:
     return reward_of(failure_code(state, p), p)
 
 
-def failure_name(code: int) -> str | None:
-    return {0: None, 1: "x", 2: "theta", 3: "x,theta"}[int(code)]
+FAILURES = np.array([None, "x", "theta", "x,theta"], dtype=object)  # failure code -> the bounds crossed
+FORCE_VALUES = np.array(FORCES)
+
+
+@hot
+def failure_codes(states: np.ndarray, p: Constants, out: np.ndarray) -> None:
+    """``failure_code`` of every row of ``states``, into ``out``."""
+    for i in range(states.shape[0]):
+        out[i] = failure_code(states[i], p)
 
 
 def check_state(state: Any, params: CartPoleParams) -> np.ndarray:
@@ -360,8 +367,21 @@ class CartPoleEnv(PhysicsEnv):
         )
 
     def info(self, action: int) -> dict[str, Any]:
+        """Whether the step failed, the bounds it crossed (None, "x", "theta" or "x,theta") and
+        the force applied, N."""
         code = failure_code(self.state, self.backend.params)
-        return {"failed": code != 0, "failure": failure_name(code), "force": FORCES[action]}
+        return {"failed": code != 0, "failure": FAILURES[code], "force": FORCES[action]}
+
+    @staticmethod
+    def infos(states: np.ndarray, actions: np.ndarray, terminated: np.ndarray, p: Constants) -> dict[str, np.ndarray]:
+        """``info`` of many envs after a step: a step fails exactly when it terminates."""
+        failure = np.full(states.shape[0], None, dtype=object)
+        failed = np.flatnonzero(terminated)
+        if failed.size:
+            codes = np.empty(failed.size, np.int64)
+            failure_codes(states[failed], p, codes)
+            failure[failed] = FAILURES[codes]
+        return {"failed": terminated.copy(), "failure": failure, "force": FORCE_VALUES[actions]}
 
 
 # --- the task: Example 3's protocol and everything the package asks of it --------------------

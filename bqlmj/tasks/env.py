@@ -255,6 +255,14 @@ class PhysicsEnv(gym.Env[np.ndarray, np.int64]):
         return state
 
     def info(self, action: int) -> dict[str, Any]:
+        """The step's info, after it."""
+        return {}
+
+    @staticmethod
+    def infos(states: np.ndarray, actions: np.ndarray, terminated: np.ndarray, p: Any) -> dict[str, np.ndarray]:
+        """``info`` of many envs after a step (the vector env's): name -> a new array of one entry
+        per row of ``states``, ``actions`` and ``terminated``; tests/test_vector.py holds the two
+        equal, as ``SyncVectorEnv`` gathers ``info``."""
         return {}
 
     def observation(self) -> np.ndarray:

@@ -220,7 +220,13 @@ class MountainCarEnv(PhysicsEnv):
         )
 
     def info(self, action: int) -> dict[str, Any]:
+        """The engine's F in {-1, 0, 1}."""
         return {"force": action - 1}
+
+    @staticmethod
+    def infos(states: np.ndarray, actions: np.ndarray, terminated: np.ndarray, p: Constants) -> dict[str, np.ndarray]:
+        """``info`` of many envs after a step."""
+        return {"force": actions - 1}
 
 
 # --- the MuJoCo mapping (models/mountain_car.xml): the track is a circle of radius R = 1/3 ------

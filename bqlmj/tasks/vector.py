@@ -9,6 +9,7 @@ same steps as N single envs by construction.
 Env i draws its starts from ``np_random`` seeded ``seed + i``, as ``SyncVectorEnv`` seeds
 its sub-envs, so a vector env equals N single envs step for step. ``reset(options=
 {"reset_mask": mask})`` resets only the envs where ``mask`` is True (Gymnasium's partial reset);
+a step's ``info`` is the single env's, gathered as ``SyncVectorEnv`` gathers it (``infos``);
 ``render_mode="rgb_array"`` renders a frame per env (``render()``: a tuple, as SyncVectorEnv's).
 """
 
@@ -88,6 +89,7 @@ class PhysicsVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarray])
     rngs: Any  # a numba typed list: env i's np.random.Generator
     elapsed: np.ndarray  # steps since each env's reset
     resetting: np.ndarray  # the envs that start anew on the next step (next-step autoreset)
+    with_info: bool  # a step's info as SyncVectorEnv's (else {})
 
     def __init__(
         self,
@@ -97,6 +99,7 @@ class PhysicsVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarray])
         max_episode_steps: int | None = None,
         integrator: str = "explicit",
         render_mode: str | None = None,
+        info: bool = True,
     ) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
@@ -110,6 +113,11 @@ class PhysicsVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarray])
         )
         one = self.single(physics, render_mode=render_mode, **kw)  # checks params, integrator, mode
         self.params, self.render_mode = one.params, render_mode
+        # CHOICE: a step's info as SyncVectorEnv gathers the single envs' (info=False: {}, as
+        # Gymnasium's own CartPoleVectorEnv gives it, for speed: bench --vector measures both)
+        if not isinstance(info, bool):
+            raise ValueError(f"info must be True or False, got {info!r}")
+        self.with_info = info
         self.physics, self.num_envs, self.max_episode_steps = physics, num_envs, max_episode_steps
         self._one = one  # draws the frames (its own MjData: no env's physics is touched)
         self._warnings, self._maxval = None, np.inf
@@ -189,6 +197,7 @@ class PhysicsVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarray])
         if actions.shape != (self.num_envs,) or actions.dtype.kind not in "iu":
             raise ValueError(f"actions must be {self.num_envs} integers in [0, {n}), got {actions!r}")
         rewards, ended = np.empty(self.num_envs), np.empty((2, self.num_envs), np.bool_)
+        stepped = ~self.resetting if self.with_info else None  # the others start anew: a reset's info, {}
         bad = self._step_all(
             self.rngs,
             self.states,
@@ -207,7 +216,20 @@ class PhysicsVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarray])
             )
         if self._warnings is not None and (self._warnings or not np.all(np.abs(self.states) <= self._maxval)):
             self._backend.check()  # the single env's check, where the cheap one saw a fault
-        return self.states.copy(), rewards, ended[0], ended[1], {}
+        info = {} if stepped is None else self._info(actions.astype(np.int64), ended[0], stepped)
+        return self.states.copy(), rewards, ended[0], ended[1], info
+
+    def _info(self, actions: np.ndarray, terminated: np.ndarray, stepped: np.ndarray) -> dict[str, np.ndarray]:
+        """The single env's info of every env that stepped, as ``SyncVectorEnv`` gathers it: per
+        name an array (0, False or None where an env did not step) and ``_name``, the mask."""
+        if not stepped.any():
+            return {}
+        out, every = {}, stepped.all()
+        for name, values in self.single.infos(self.states, actions, terminated, self._backend.params).items():
+            if not every:
+                values[~stepped] = None if values.dtype == object else 0
+            out[name], out[f"_{name}"] = values, stepped.copy()
+        return out
 
     def render(self) -> tuple[Any, ...] | None:
         """A frame of every env (``rgb_array``), drawn by one env's renderer from each state."""
@@ -237,8 +259,9 @@ class CartPoleVectorEnv(PhysicsVectorEnv):
         max_episode_steps: int | None = None,
         integrator: str = "explicit",
         render_mode: str | None = None,
+        info: bool = True,
     ) -> None:
-        super().__init__(num_envs, physics, params, max_episode_steps, integrator, render_mode)
+        super().__init__(num_envs, physics, params, max_episode_steps, integrator, render_mode, info)
 
 
 class MountainCarVectorEnv(PhysicsVectorEnv):
@@ -253,5 +276,6 @@ class MountainCarVectorEnv(PhysicsVectorEnv):
         params: MountainCarParams | None = None,
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
+        info: bool = True,
     ) -> None:
-        super().__init__(num_envs, physics, params, max_episode_steps, render_mode=render_mode)
+        super().__init__(num_envs, physics, params, max_episode_steps, render_mode=render_mode, info=info)
