@@ -19,7 +19,8 @@ def test_a_method_and_its_imports_are_its_closure_and_the_cli_is_not():
     made_of = {str(p.relative_to(ROOT)) for p in closure([kernel.TEMPLATE, ROOT / "tasks" / "cliffwalk.py"])}
     assert {"_loop.py", "kernel.py", "methods/backward.py", "tasks/cliffwalk.py"} <= made_of
     # not even the imports for types only (``if TYPE_CHECKING:``: a task's protocol takes a Config)
-    assert not made_of & {"train.py", "sweep.py", "record.py", "results.py", "cli.py", "config.py", "executor.py"}
+    assert not made_of & {"train.py", "sweep.py", "record/__init__.py", "record/recorder.py", "results.py", "cli.py"}
+    assert not made_of & {"config.py", "executor.py"}
     assert not made_of & {"learner.py"}
 
 
