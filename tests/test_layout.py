@@ -308,20 +308,28 @@ def test_task_constants_are_read_by_name_in_compiled_code():
     assert not found, found
 
 
-# Where a name may become an object: the command lines, the configuration (a Config resolves
-# its task, method and variant once), the registries, the envs' constructors and unpickling,
-# and the reading of a results folder (its task is named in its summary). Below them, code takes
-# the objects.
+# Where a name may become an object, function by function: the command line (train's parser and
+# its resolution of the options), the configuration (a Config resolves its task, method and
+# variant once, and the presets and checks that read them by name), the registries' own get and
+# make, the envs' constructors and unpickling, the variants' command line, and the reading of a
+# results folder (its task is named in its summary). Below them, code takes the objects.
 EDGES = {
-    "cli.py": None,
-    "__main__.py": None,
-    "train.py": None,
-    "config.py": None,
-    "tasks/registry.py": None,
+    "train.py": {"_defaults", "build_parser", "options", "per_task", "resolve"},
+    "config.py": {
+        "settings",
+        "_resolved",
+        "physics_variant",
+        "preset_overrides",
+        "paper_values",
+        "default_config",
+        "_check_owner",
+        "validate",
+    },
+    "tasks/registry.py": {"make"},
     "tasks/env.py": {"__init__", "__setstate__"},  # the constructor and the unpickling: names in, objects out
-    "methods/__init__.py": None,
-    "variants/__init__.py": None,
-    "variants/__main__.py": None,
+    "methods/__init__.py": {"register", "get"},  # a bq- method is its base method, backward
+    "variants/__init__.py": {"get"},
+    "variants/__main__.py": {"write_all"},
     "tasks/vector.py": {"__init__"},
     "results.py": {"load"},
     "tasks/cliffwalk.py": {"__init__"},  # the env's constructor refuses any physics but the equations
@@ -337,9 +345,7 @@ def name_lookups(package: Path) -> list[str]:
     found = []
     for path in sorted(package.rglob("*.py")):
         rel = path.relative_to(package).as_posix()
-        allowed = EDGES.get(rel, set())
-        if allowed is None:
-            continue
+        allowed = EDGES.get(rel, set())  # the functions of the file that are edges (no file is one whole)
         tree = ast.parse(path.read_text())
         registry_get = any(
             isinstance(n, ast.ImportFrom)
