@@ -60,7 +60,7 @@ class Context:
 
     def cell(self, task: str, method: str, runs: int | None = None, **overrides) -> tuple:
         budget = QUICK_BUDGET[task] if self.quick else {}
-        physics = "equations" if task == "cliffwalk" else self.physics
+        physics = self.physics if has_physics(task) else "equations"
         variant = {"variant": self.variant} if self.variant in tasks.get(task).physics.variants else {}
         return (
             task,
@@ -69,6 +69,12 @@ class Context:
             tuple(sorted({**budget, "preset": self.preset, **variant, **overrides}.items())),
             runs if runs is not None else self.runs(task),
         )
+
+
+def has_physics(task: str) -> bool:
+    """Whether the physics of ``task`` can change: it has a MuJoCo model (the cliff walk has none,
+    and runs under the equations only)."""
+    return tasks.get(task).physics.mujoco is not None
 
 
 COMPACT_S = 300.0  # s between rewrites of the compact journal while runs are made

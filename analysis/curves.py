@@ -4,6 +4,7 @@ runs, each method with and without backward Q-learning, per task (the runs of Ta
 from __future__ import annotations
 
 from analysis.paper_table import T1, T3, T5
+from bqlmj import tasks
 from bqlmj.results import curve_band
 
 
@@ -29,7 +30,7 @@ def report(ctx, store) -> str:
                 ax.fill_between(x, lo, hi, color=color, alpha=0.2, lw=0)
             ax.set_yscale("log")
             ax.set_title(base, fontsize=9)
-            ax.set_xlabel("trial" if table.task == "cartpole" else "episode")
+            ax.set_xlabel(tasks.get(table.task).presentation.episode_name.removesuffix("s"))  # trial, episode
             ax.legend(fontsize=7)
         axes[0][0].set_ylabel("steps (log)")
         fig.suptitle(

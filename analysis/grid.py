@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.common import has_physics
+
 GRID = Path(__file__).with_name("grid.json")
 SEED = 20131
 RUNS = 2
@@ -77,7 +79,7 @@ def cells() -> list[tuple]:
 
 def trajectories() -> list[tuple[str, str, str]]:
     """(task, physics, variant) of every backend with dynamics (the cliff walk has none)."""
-    return sorted({(t, p, v) for t, _, p, v in cells() if t != "cliffwalk" and isinstance(v, str)})
+    return sorted({(t, p, v) for t, _, p, v in cells() if has_physics(t) and isinstance(v, str)})
 
 
 def cell_id(cell) -> str:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.common import Context, Store, atomic, flat_row, fmt, shown, write_csv
+from analysis.common import Context, Store, atomic, flat_row, fmt, has_physics, shown, write_csv
 from analysis.plan import PLAN
 from analysis.plan import load as load_plan
 from analysis.stats.confirmatory import CHANGE_VERDICTS_V4, delta_effect, relative_change, z_of
@@ -37,7 +37,7 @@ def journal_store(folder: Path, physics: str, plan, quick: bool = False) -> Stor
 
 def compare(plan, eq: Store, mj: Store) -> list[dict]:
     """One row per physics-dependent shift claim: e on each physics and Delta e with its verdict."""
-    claims = [c for c in plan.claims if c.task != "cliffwalk" and c.kind == "shift" and c.testable]
+    claims = [c for c in plan.claims if has_physics(c.task) and c.kind == "shift" and c.testable]
     z = z_of(plan.test["alpha"], len(claims))
     rows = []
     for c in claims:
