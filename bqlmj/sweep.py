@@ -472,7 +472,7 @@ def _record_runs(
     from bqlmj.record import Recorder
 
     spec = opts.spec
-    every = opts.record_every or spec.defaults.train["record_every"]
+    every = opts.record_every or spec.defaults.train.record_every
     chosen = {c.method: [r for r in rows if r["method"] == c.method][: max(0, opts.record_runs)] for c in opts.configs}
     bar = tqdm(total=sum(map(len, chosen.values())), desc="recording", unit="run", file=sys.stderr)
     for cfg in opts.configs:

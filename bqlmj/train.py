@@ -74,7 +74,7 @@ def _defaults(task: str | None, name: str, chosen: dict[str, Any] | None = None)
     if task is None:
         return "per task and method: see python -m bqlmj.train TASK --help"
     chosen = chosen or {}
-    methods = chosen.get("method") or tasks.get(task).defaults.train["methods"] or list(method_names())
+    methods = chosen.get("method") or tasks.get(task).defaults.train.methods or list(method_names())
     methods = list(method_names()) if "all" in methods else methods
     kw = {"physics": chosen["physics"]} if chosen.get("physics") else {}
     try:
@@ -107,8 +107,8 @@ def build_parser(task: str | None = None, chosen: dict[str, Any] | None = None) 
 
     def per_task(key, show=str):
         if spec:
-            return show(spec.defaults.train[key])
-        return "; ".join(f"{t} {show(tasks.get(t).defaults.train[key])}" for t in tasks.names())
+            return show(getattr(spec.defaults.train, key))
+        return "; ".join(f"{t} {show(getattr(tasks.get(t).defaults.train, key))}" for t in tasks.names())
 
     def methods(ms):
         return " ".join(ms) if ms else "all"
@@ -234,7 +234,7 @@ def build_parser(task: str | None = None, chosen: dict[str, Any] | None = None) 
 
 def resolve(args) -> list[Config]:
     """The configurations of the chosen methods, with overrides; ValueError if invalid."""
-    methods = args.method or tasks.get(args.task).defaults.train["methods"] or list(method_names())
+    methods = args.method or tasks.get(args.task).defaults.train.methods or list(method_names())
     if "all" in methods:
         methods = list(method_names())
     unknown = [m for m in methods if m not in method_names()]
@@ -247,14 +247,14 @@ def resolve(args) -> list[Config]:
         readers = method_readers(name)
         if readers is not None and not set(readers) & set(methods):
             raise ValueError(f"{name} is a setting of {', '.join(readers)}; --method runs {', '.join(methods)}")
-    physics = args.physics or tasks.get(args.task).defaults.train["physics"]
+    physics = args.physics or tasks.get(args.task).defaults.train.physics
     return [default_config(args.task, m, preset=args.preset, physics=physics, **overrides) for m in methods]
 
 
 def options(args, argv: list[str]) -> sweep.Options:
     """The sweep the command line asks for; ValueError naming the first bad option."""
     configs = resolve(args)
-    runs = args.runs if args.runs is not None else tasks.get(args.task).defaults.train["runs"]
+    runs = args.runs if args.runs is not None else tasks.get(args.task).defaults.train.runs
     check_options(args, configs, runs)
     if configs[0].engine.mujoco:
         from bqlmj.mujoco_backend import load_model, model_timestep, variant_model

@@ -7,7 +7,7 @@ right; leaving the right end pays 1), with its own defaults and a setting of its
 import numpy as np
 
 from bqlmj.settings import Setting
-from bqlmj.tasks import TEST_MAX_STEPS, Defaults, Physics, Presentation, Protocol, Task, TaskSpec
+from bqlmj.tasks import TEST_MAX_STEPS, Defaults, Physics, Presentation, Protocol, Task, TaskSpec, TrainDefaults
 from test_learners import N_CHAIN, chain_observe, chain_reset, chain_step
 
 START = Setting("chain_start", 0, "the cell the test episode starts from", within=f"0..{N_CHAIN - 1}")
@@ -40,6 +40,6 @@ SPEC = TaskSpec(
     defaults=Defaults(
         paper=dict(gamma=0.9, alpha_b=0.5, gamma_b=0.9, alpha={}),
         choices=dict(episodes=200, max_steps=100, test_max_steps=20, t0=0.5, t_decay=1.0),
-        train=dict(methods=["q", "bq-q"], runs=3, record_every=50, physics="equations"),
+        train=TrainDefaults(methods=("q", "bq-q"), runs=3, record_every=50, physics="equations"),
     ),
 )

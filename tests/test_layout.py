@@ -475,6 +475,16 @@ def test_a_task_spec_is_its_name_title_and_four_documented_parts():
         spec = tasks.get(name)
         for part, cls in parts.items():
             assert type(getattr(spec, part)) is cls and cls.__doc__, (name, part)
+        assert type(spec.defaults.train) is tasks.TrainDefaults, name  # typed: read by attribute
+
+
+def test_a_tasks_train_defaults_given_as_a_dict_become_typed():
+    """A task written before TrainDefaults (its train defaults a dict of the four) still
+    registers: the dict becomes a TrainDefaults, its methods a tuple."""
+    d = tasks.Defaults(paper={}, choices={}, train=dict(methods=["q"], runs=3, record_every=5, physics="equations"))
+    assert d.train == tasks.TrainDefaults(methods=("q",), runs=3, record_every=5, physics="equations")
+    with pytest.raises(TypeError):
+        tasks.Defaults(paper={}, choices={}, train=dict(methods=None, runs=3))
 
 
 def test_a_tasks_compiled_functions_take_the_settings_it_reads_and_no_other():

@@ -30,6 +30,7 @@ from bqlmj.tasks.spec import (
     Protocol,
     Task,
     TaskSpec,
+    TrainDefaults,
 )
 
 __all__ = [  # the package's face: the spec types (spec.py), the registry (registry.py), the env (env.py)
@@ -48,6 +49,7 @@ __all__ = [  # the package's face: the spec types (spec.py), the registry (regis
     "Protocol",
     "Task",
     "TaskSpec",
+    "TrainDefaults",
     "as_params",
     "backend",
     "check_render_mode",

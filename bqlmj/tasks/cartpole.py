@@ -31,6 +31,7 @@ from bqlmj.settings import Setting
 from bqlmj.tasks import (
     MEANINGS,
     Defaults,
+    TrainDefaults,
     MuJoCoMap,
     Physics,
     PhysicsEnv,
@@ -628,6 +629,6 @@ SPEC = TaskSpec(
             episodes=5000,
             max_steps=120_000,
         ),
-        train=dict(methods=["sarsa", "bq-sarsa"], runs=8, record_every=100, physics="mujoco"),
+        train=TrainDefaults(methods=("sarsa", "bq-sarsa"), runs=8, record_every=100, physics="mujoco"),
     ),
 )

@@ -22,7 +22,17 @@ import numpy as np
 
 from bqlmj._jit import hot
 from bqlmj.settings import Setting
-from bqlmj.tasks import MEANINGS, TEST_MAX_STEPS, Defaults, Physics, Presentation, Protocol, TaskSpec, valid_action
+from bqlmj.tasks import (
+    MEANINGS,
+    TEST_MAX_STEPS,
+    Defaults,
+    Physics,
+    Presentation,
+    Protocol,
+    TaskSpec,
+    TrainDefaults,
+    valid_action,
+)
 
 if TYPE_CHECKING:  # the floors above that call the task's protocol (types only)
     import rerun as rr
@@ -324,6 +334,6 @@ SPEC = TaskSpec(
             max_steps=100_000,
             test_max_steps=40,
         ),
-        train=dict(methods=None, runs=100, record_every=50, physics="equations"),
+        train=TrainDefaults(methods=None, runs=100, record_every=50, physics="equations"),
     ),
 )

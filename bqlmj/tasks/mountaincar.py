@@ -30,6 +30,7 @@ from bqlmj.tasks import (
     MEANINGS,
     TEST_MAX_STEPS,
     Defaults,
+    TrainDefaults,
     MuJoCoMap,
     Physics,
     PhysicsEnv,
@@ -453,6 +454,6 @@ SPEC = TaskSpec(
             test_max_steps=2500,
             test_episodes=40,
         ),
-        train=dict(methods=None, runs=100, record_every=50, physics="mujoco"),
+        train=TrainDefaults(methods=None, runs=100, record_every=50, physics="mujoco"),
     ),
 )

@@ -116,13 +116,29 @@ class Presentation:
 
 
 @dataclass(frozen=True)
+class TrainDefaults:
+    """What ``python -m bqlmj.train <task>`` runs when its options are left out."""
+
+    methods: tuple[str, ...] | None  # None: every method
+    runs: int  # per method
+    record_every: int  # a recorded run traces every record_every-th learning episode
+    physics: str
+
+
+@dataclass(frozen=True)
 class Defaults:
     """Where a task's settings come from, before a preset and the command line: the paper's
-    values and bqlmj's choices where the paper is silent."""
+    values and bqlmj's choices where the paper is silent; and what train runs by default."""
 
     paper: dict[str, Any]  # setting -> the paper's value, or method -> value (its Tables: alpha per method)
     choices: dict[str, Any]  # setting -> bqlmj's CHOICE for the task
-    train: dict[str, Any]  # train's defaults: methods, runs, record_every, physics
+    train: TrainDefaults
+
+    def __post_init__(self) -> None:
+        if isinstance(self.train, dict):  # a task written before TrainDefaults: its dict of the four
+            methods = self.train.get("methods")
+            train = TrainDefaults(**{**self.train, "methods": tuple(methods) if methods else None})
+            object.__setattr__(self, "train", train)
 
 
 @dataclass(frozen=True)
