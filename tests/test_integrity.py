@@ -498,3 +498,46 @@ def test_load_curves_checks_the_file_against_the_folder(finished, name):
         load_curves(finished)
     message = str(e.value)
     assert fragment in message and "curves.csv" in message and "\n" not in message, message
+
+
+ORPHANING_DRIVER = """
+import os, subprocess, sys, time
+watchdog = subprocess.Popen(
+    [sys.executable, "-m", "bqlmj._watchdog", str(os.getpid())], stdin=subprocess.PIPE, text=True,
+    start_new_session=True,
+)
+# A opens a process group of its own and starts B in it, then exits: B lives on, reparented out of
+# the driver's tree, as Ray's agents do when the raylet goes first
+a = subprocess.Popen(
+    [sys.executable, "-c", "import os, subprocess, sys, time; os.setpgid(0, 0); "
+     "b = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(600)']); "
+     "print(b.pid, flush=True); time.sleep(1.5)"],
+    stdout=subprocess.PIPE, text=True,
+)
+print(a.stdout.readline().strip(), flush=True)
+a.wait()
+print("orphaned", flush=True)
+time.sleep(600)
+"""
+
+
+def test_the_watchdog_kills_a_descendant_orphaned_before_the_driver_dies():
+    """The watchdog kills every descendant it saw (the same process still: its start time) and
+    their process groups, not just the last look's: a process reparented out of the driver's
+    tree before the kill (Ray's DashboardAgent and RuntimeEnvAgent, whose raylet went first,
+    outlived a kill -9 by 80-90 s at load 6-8) is gone too. It survived before."""
+    driver = subprocess.Popen([sys.executable, "-c", ORPHANING_DRIVER], stdout=subprocess.PIPE, text=True)
+    try:
+        b = int(driver.stdout.readline())
+        assert driver.stdout.readline().strip() == "orphaned"
+        assert b not in descendants(driver.pid)  # out of the tree, still running
+        assert wait_gone({b}, 0.1) == {b}
+        driver.kill()
+        driver.wait(timeout=10)
+        assert not wait_gone({b}, 10.0), "the orphaned descendant outlived the driver's kill -9"
+    finally:
+        driver.kill()
+        try:
+            os.kill(b, signal.SIGKILL)
+        except (NameError, ProcessLookupError):
+            pass
