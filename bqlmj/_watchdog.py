@@ -50,15 +50,7 @@ def _stat(pid: int) -> tuple[str, int, str] | None:
 
 def running(pids) -> set[int]:
     """Those of ``pids`` that are still running (not gone, not zombies)."""
-    out = set()
-    for p in pids:
-        try:
-            with open(f"/proc/{p}/stat") as fh:
-                if fh.read().rsplit(")", 1)[1].split()[0] != "Z":
-                    out.add(p)
-        except (OSError, IndexError):
-            pass
-    return out
+    return {p for p in pids if (st := _stat(p)) is not None and st[0] != "Z"}
 
 
 def wait_gone(pids, seconds: float) -> set[int]:
@@ -82,7 +74,7 @@ def main(pid: int) -> int:
         return 0
     seen: dict[int, str] = {}  # every descendant seen while the driver lived -> its start time
     while True:
-        for p in descendants(pid) - {me}:
+        for p in descendants(pid) - {me} - seen.keys():  # each process's start time read once
             st = _stat(p)
             if st is not None:
                 seen.setdefault(p, st[2])

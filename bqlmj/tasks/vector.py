@@ -197,11 +197,12 @@ class PhysicsVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarray])
         if actions.shape != (self.num_envs,) or actions.dtype.kind not in "iu":
             raise ValueError(f"actions must be {self.num_envs} integers in [0, {n}), got {actions!r}")
         rewards, ended = np.empty(self.num_envs), np.empty((2, self.num_envs), np.bool_)
+        acts = actions.astype(np.int64, copy=False)  # one conversion, for the step and the info
         stepped = ~self.resetting if self.with_info else None  # the others start anew: a reset's info, {}
         bad = self._step_all(
             self.rngs,
             self.states,
-            actions.astype(np.int64, copy=False),
+            acts,
             int(n),
             self._backend.p,
             self.max_episode_steps or 0,
@@ -216,7 +217,7 @@ class PhysicsVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarray])
             )
         if self._warnings is not None and (self._warnings or not np.all(np.abs(self.states) <= self._maxval)):
             self._backend.check()  # the single env's check, where the cheap one saw a fault
-        info = {} if stepped is None else self._info(actions.astype(np.int64), ended[0], stepped)
+        info = {} if stepped is None else self._info(acts, ended[0], stepped)
         return self.states.copy(), rewards, ended[0], ended[1], info
 
     def _info(self, actions: np.ndarray, terminated: np.ndarray, stepped: np.ndarray) -> dict[str, np.ndarray]:
