@@ -462,14 +462,6 @@ def test_the_live_mean_is_the_finished_runs_band(tmp_path):
         np.testing.assert_allclose(np.array(last["Scalars:scalars"]), np.c_[mean, lo, hi], rtol=0, atol=0)
 
 
-def free_port():
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def wait_listening(port, proc, seconds=60):
     import socket
     import time
@@ -542,7 +534,7 @@ def test_a_save_file_cut_in_its_last_message_is_read_up_to_it(tmp_path):
 
 
 @pytest.mark.slow
-def test_connect_streams_to_a_running_viewer(tmp_path):
+def test_connect_streams_to_a_running_viewer(tmp_path, free_port):
     import signal
 
     port = free_port()
@@ -575,7 +567,7 @@ def test_connect_streams_to_a_running_viewer(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_viewer_sees_the_learning_curves_while_the_runs_still_learn(tmp_path):
+def test_a_viewer_sees_the_learning_curves_while_the_runs_still_learn(tmp_path, free_port):
     """Issue 33: the curves stream as each run finishes, not after the sweep. The viewer is
     stopped (and saves what it got) while train has many runs to go."""
     import signal
@@ -615,7 +607,7 @@ def test_a_viewer_sees_the_learning_curves_while_the_runs_still_learn(tmp_path):
 
 
 @pytest.mark.slow
-def test_serve_hosts_a_grpc_server_and_a_web_viewer(tmp_path):
+def test_serve_hosts_a_grpc_server_and_a_web_viewer(tmp_path, free_port):
     import signal
     import time
     import urllib.request
@@ -726,7 +718,7 @@ def test_every_geom_type_is_drawn_or_refused_by_name():
 
 
 @pytest.mark.slow
-def test_serve_is_up_from_the_start_and_for_serve_for_after_the_run(tmp_path):
+def test_serve_is_up_from_the_start_and_for_serve_for_after_the_run(tmp_path, free_port):
     import time
     import urllib.parse
     import urllib.request
@@ -804,14 +796,6 @@ def test_a_busy_serve_port_is_refused_before_any_run(tmp_path):
         )
     assert p.returncode == 2 and f"--grpc-port {port} is in use" in p.stderr, p.stderr
     assert len(p.stderr.strip().splitlines()) == 1 and not (tmp_path / "r" / "runs.csv").exists()
-
-
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.mark.slow
@@ -899,7 +883,7 @@ def test_check_recording_finds_a_file_without_data(tmp_path):
         assert len(problems) == 1 and "holds no recorded data" in problems[0], (name, problems)
 
 
-def test_the_no_viewer_notice_is_a_line_of_its_own_beside_the_progress_bar(tmp_path):
+def test_the_no_viewer_notice_is_a_line_of_its_own_beside_the_progress_bar(tmp_path, free_port):
     """--connect to a port where no viewer listens: the notice is not written onto the progress
     bar's line (before: '... 0/1 [00:00<?, ?run/s]bqlmj.train: no viewer listens ...')."""
     args = [
