@@ -471,6 +471,20 @@ class Campaign:
         dump_json(self.path, doc)
         return doc
 
+    def stop(self, prog: str, e: BaseException) -> int:
+        """Close this part after Ctrl-C or SIGTERM (exit 130) or a run that failed (exit 1: an
+        error in the run, or on Ray a run failed twice, its node lost both times), saying in one
+        line what stopped it and how to go on; the journal keeps the finished runs."""
+        interrupted = isinstance(e, KeyboardInterrupt)
+        self.end("interrupted" if interrupted else "stopped: a run failed")
+        what = "interrupted" if interrupted else f"stopped: {str(e).splitlines()[0] if str(e) else type(e).__name__}"
+        print(
+            f"{prog}: {what}; {self.own()} finished runs are in {self.store.journal}(.gz); continue with the "
+            "same options and --resume",
+            file=sys.stderr,
+        )
+        return 130 if interrupted else 1
+
 
 CUT = "running (cut)"  # a part's state until it ends: what a killed part keeps
 

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import norm
 
+from bqlmj.executor import RUN_FAULTS
 from analysis.common import (
     Campaign,
     PAPER_RUNS,
@@ -637,14 +638,8 @@ def _main(argv) -> int:
     try:
         with Executor(args.workers, args.executor, args.ray_address) as store.executor:
             claims = decide_claims(session, store, label=f"{mode} runs")
-    except KeyboardInterrupt:
-        campaign.end("interrupted")
-        print(
-            f"{prog}: interrupted; {len(store.results)} finished runs are in {store.journal}(.gz); continue with "
-            "the same options and --resume",
-            file=sys.stderr,
-        )
-        return 130
+    except (KeyboardInterrupt, *RUN_FAULTS) as e:
+        return campaign.stop(prog, e)
     ran = store.resumed < len(store.results)
     made = campaign.end("finished")
     wall = campaign.here["wall_s"]

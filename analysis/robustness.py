@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
+from bqlmj.executor import RUN_FAULTS
 from analysis.common import (
     Campaign,
     Context,
@@ -865,14 +866,8 @@ def _main(argv) -> int:
     try:
         with Executor(args.workers, args.executor, args.ray_address) as store.executor:
             store.ensure(cells, label=f"{mode} runs")
-    except KeyboardInterrupt:
-        campaign.end("interrupted")
-        print(
-            f"{prog}: interrupted; {len(store.results) - len(store.borrowed)} finished runs are in "
-            f"{store.journal}(.gz); continue with the same options and --resume",
-            file=sys.stderr,
-        )
-        return 130
+    except (KeyboardInterrupt, *RUN_FAULTS) as e:
+        return campaign.stop(prog, e)
     made = campaign.end("finished")
     if mode == "design":
         d = design(study, base, pilot_factors(study, store, ctx), context(study))

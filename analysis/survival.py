@@ -37,6 +37,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from bqlmj.executor import RUN_FAULTS
 from analysis.common import (
     Campaign,
     Context,
@@ -750,14 +751,8 @@ def _main(argv) -> int:
     try:
         with Executor(args.workers, args.executor, args.ray_address) as store.executor:
             rows = run_looks(s, ctxs, store, mode == "quick")
-    except KeyboardInterrupt:
-        campaign.end("interrupted")
-        print(
-            f"{prog}: interrupted; {campaign.own()} finished runs are in {store.journal}(.gz); continue with the "
-            "same options and --resume",
-            file=sys.stderr,
-        )
-        return 130
+    except (KeyboardInterrupt, *RUN_FAULTS) as e:
+        return campaign.stop(prog, e)
     made = campaign.end("finished")
     by_id = {r.id: r for r in selected(s, mode == "quick")}
     rows = [

@@ -45,6 +45,10 @@ from bqlmj.config import Config
 # this module's ``run_one``, never the other way.
 REMOTE = {"ray": "bqlmj.ray_executor:RayRunner"}
 EXECUTORS = ("local", *REMOTE)
+# What a run that failed raises through ``imap``: an error of its own (a non-finite temperature),
+# or on Ray a run that failed twice (``RuntimeError`` naming its method, index and seed). A sweep
+# or campaign stops on these with one line; its finished runs are kept for --resume.
+RUN_FAULTS = (ArithmeticError, RuntimeError)
 POLL_S = 0.1
 SOLO_S = 1.0  # s of runs in this process before local workers are started for the rest
 _TASKS: dict[Any, Any] = {}

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
 from bqlmj.config import Config
-from bqlmj.executor import Executor, cpus, run_in_thread
+from bqlmj.executor import RUN_FAULTS, Executor, cpus, run_in_thread
 from bqlmj.results import ResultsFolder, labels, open_folder, result_columns, resumed_rows, same_metrics, write_summary
 
 if TYPE_CHECKING:
@@ -312,7 +312,7 @@ def _sweep(
             status, message = EXIT_SIGTERM, "terminated (SIGTERM)"
         except OSError as e:
             status, message = EXIT_FAULT, f"error: cannot write the results in {out}: {e.strerror or e}"
-        except (ArithmeticError, RuntimeError) as e:
+        except RUN_FAULTS as e:
             status, message = EXIT_FAULT, f"error: {e}"
         finally:
             bar.close()
