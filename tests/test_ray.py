@@ -5,6 +5,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -13,6 +14,7 @@ pytest.importorskip("ray")
 from bqlmj.results import parse_rows
 from bqlmj.train import main  # noqa: E402
 
+ROOT = Path(__file__).resolve().parent.parent
 SWEEP = ["cliffwalk", "--method", "q", "bq-esl", "--runs", "4", "--episodes", "40", "--no-record", "--workers", "2"]
 
 
@@ -153,3 +155,107 @@ def test_kill_9_tears_down_the_local_ray_instance(tmp_path):
     proc.wait(timeout=10)
     left = wait_gone(ray_processes, 15.0)  # a loaded machine takes its time to tear down Ray's processes
     assert not left, f"still running 15 s after kill -9: {left}"
+
+
+def _running(pids, title: str) -> bool:
+    """Whether one of ``pids`` runs under the title ``title`` (Ray names a worker process by the
+    task it runs: ``ray::run_one``, ``ray::IDLE``)."""
+    for pid in pids:
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as f:
+                if f.read().startswith(title.encode()):
+                    return True
+        except OSError:
+            continue
+    return False
+
+
+@pytest.mark.slow
+def test_a_campaign_survives_losing_a_node_of_a_two_node_cluster(tmp_path, free_port):
+    """A head and a second node (``ray start --address``), one CPU each; the second is killed
+    (kill -9 of every process it started) while a run is in flight on it. The campaign finishes
+    on the head, and its journal and table are those of local processes."""
+    import json
+    import os
+    import shutil
+    import tempfile
+
+    from bqlmj._watchdog import descendants
+
+    ray_cli = [sys.executable, "-c", "import sys; from ray.scripts.scripts import main; sys.exit(main())"]
+    port = free_port()
+    address = f"127.0.0.1:{port}"
+    temp = tempfile.mkdtemp(prefix="r", dir="/tmp")  # short: Ray's socket paths must fit 107 bytes
+    nodes = []
+
+    def start(*args):
+        nodes.append(
+            subprocess.Popen(
+                [*ray_cli, "start", *args, "--num-cpus", "1", "--block"],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                start_new_session=True,
+            )
+        )
+        return nodes[-1]
+
+    def campaign(out, *extra):
+        return [sys.executable, "-m", "analysis.robustness", "--quick", "--out", str(out), "--workers", "2", *extra]
+
+    try:
+        start("--head", "--port", str(port), "--include-dashboard", "false", "--temp-dir", temp)
+        count = "import ray; ray.init(address=%r, log_to_driver=False); print(sum(n['Alive'] for n in ray.nodes()))"
+        t0 = time.time()
+        while (
+            subprocess.run([sys.executable, "-c", count % address], capture_output=True, text=True).stdout.strip()
+            != "1"
+        ):
+            assert time.time() - t0 < 120, "the head did not come up"
+            time.sleep(1)
+        second = start("--address", address)
+        while (
+            subprocess.run([sys.executable, "-c", count % address], capture_output=True, text=True).stdout.strip()
+            != "2"
+        ):
+            assert time.time() - t0 < 180 and second.poll() is None, "the second node did not join"
+            time.sleep(1)
+        out = tmp_path / "ray"
+        p = subprocess.Popen(
+            campaign(out, "--executor", "ray", "--ray-address", address),
+            cwd=ROOT,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        while not _running(machine := descendants(second.pid), "ray::run_one"):  # a run in flight there
+            assert p.poll() is None and time.time() - t0 < 600, "no run reached the second node"
+            time.sleep(0.01)
+        for pid in [second.pid, *machine]:  # the machine goes down: its workers are in groups of their own
+            os.kill(pid, signal.SIGKILL)
+        second.wait(timeout=30)
+        journal = out / "runs.jsonl"
+        cut = len(journal.read_text().splitlines()) if journal.exists() else 0
+        assert p.wait(timeout=600) == 0, p.stderr.read()[-2000:]
+    finally:
+        for n in nodes:
+            for pid in [n.pid, *descendants(n.pid)]:
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+            n.wait(timeout=30)
+        shutil.rmtree(temp, ignore_errors=True)
+    assert cut < 24, "the node died after the campaign's last run"
+    local = tmp_path / "local"
+    assert subprocess.run(campaign(local), cwd=ROOT, capture_output=True, timeout=900).returncode == 0
+
+    def runs(folder):
+        rows = [json.loads(line) for line in (folder / "runs.jsonl").read_text().splitlines()]
+        return sorted(
+            json.dumps([r["cell"], r["run"], {k: v for k, v in r["row"].items() if k != "time_s"}]) for r in rows
+        )
+
+    def table(folder):
+        return [line.rsplit(",", 1)[0] for line in (folder / "robustness.csv").read_text().splitlines()]
+
+    assert len(runs(out)) == 24 and runs(out) == runs(local) and table(out) == table(local)
