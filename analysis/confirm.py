@@ -27,7 +27,6 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import norm
 
-from bqlmj.executor import RUN_FAULTS
 from analysis.common import (
     Campaign,
     PAPER_RUNS,
@@ -64,7 +63,7 @@ from analysis.stats.confirmatory import (
 )
 from analysis.paper_table import T1, T2, T3, T4, T5, T6
 from bqlmj import tasks
-from bqlmj.executor import Executor
+from bqlmj.executor import RUN_FAULTS, Executor
 
 TABLES = (T1, T2, T3, T4, T5, T6)
 GRIDS = {5: FIG5, 13: FIG13}

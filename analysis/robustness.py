@@ -33,7 +33,6 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from bqlmj.executor import RUN_FAULTS
 from analysis.common import (
     Campaign,
     Context,
@@ -66,7 +65,7 @@ from analysis.stats.confirmatory import (
     z_of,
 )
 from bqlmj import tasks
-from bqlmj.executor import Executor
+from bqlmj.executor import RUN_FAULTS, Executor
 from bqlmj.tasks import cartpole
 
 HERE = Path(__file__).parent

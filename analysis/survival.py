@@ -37,7 +37,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from bqlmj.executor import RUN_FAULTS
 from analysis.common import (
     Campaign,
     Context,
@@ -73,7 +72,7 @@ from analysis.stats.confirmatory import (
     relative_verdict,
 )
 from bqlmj import tasks
-from bqlmj.executor import Executor
+from bqlmj.executor import RUN_FAULTS, Executor
 
 HERE = Path(__file__).parent
 PLAN = HERE / "survival.toml"
