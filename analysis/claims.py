@@ -28,6 +28,7 @@ from analysis.common import flat_row, fmt, write_csv
 from analysis.stats.exploratory import adjust, bootstrap_ci, compare
 from analysis.paper import COLUMN
 from analysis.paper_table import T1, T2, T3, T4, T5, T6
+from bqlmj import methods
 from bqlmj.tasks.cliffwalk import BOTTOM_LEFT, shortest_path_length
 
 OPTIMAL_P = shortest_path_length(BOTTOM_LEFT)  # 13
@@ -37,10 +38,10 @@ FITTED_PRESETS = ("paper-calibrated", "literal")
 
 
 def paper_value(method, metric):
+    base, backward = methods.get(method)
     for t in (T1, T2, T3, T4, T5, T6):
-        base = method.removeprefix("bq-")
-        if base in t.paper and method.startswith("bq-") == t.backward:
-            yield t.task, t.paper[base].get(COLUMN[metric])
+        if base.name in t.paper and backward == t.backward:
+            yield t.task, t.paper[base.name].get(COLUMN[metric])
 
 
 @dataclass
@@ -59,7 +60,7 @@ class Claim:
 
     @property
     def baseline_only(self) -> bool:
-        return not self.a.startswith("bq-")
+        return not methods.get(self.a)[1]  # a is no backward method
 
 
 P_CLAIMS = {"bq-q": ("q", 0.9), "bq-sarsa": ("sarsa", 0.9), "bq-esl": ("esl", 0.3)}  # the alpha_b of the text

@@ -28,6 +28,7 @@ import numpy as np
 from scipy.stats import norm
 
 from analysis.common import (
+    has_physics,
     Campaign,
     PAPER_RUNS,
     QUICK_RUNS,
@@ -63,6 +64,7 @@ from analysis.stats.confirmatory import (
 )
 from analysis.paper_table import T1, T2, T3, T4, T5, T6
 from bqlmj import tasks
+from bqlmj.physics import engine
 from bqlmj.executor import RUN_FAULTS, Executor
 
 TABLES = (T1, T2, T3, T4, T5, T6)
@@ -323,9 +325,9 @@ def allocate(s: Session, claims: list[dict], trends: list[dict], workers: int) -
         total = 0.0
         for cell, ids in uses.items():
             task = cell[0]
-            if physics == "mujoco-native" and task == "cliffwalk":
+            if engine(physics).mujoco and not has_physics(task):  # the cliff walk runs on the equations only
                 continue
-            total += max(got[i] for i in ids) * cost[cell] * (factor.get(task, 1.0) if physics != "equations" else 1.0)
+            total += max(got[i] for i in ids) * cost[cell] * (factor.get(task, 1.0) if engine(physics).mujoco else 1.0)
         return total
 
     budget_eq = test["budget_minutes"] * 60 * 0.6 * workers

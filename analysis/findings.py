@@ -19,6 +19,7 @@ from pathlib import Path
 
 from analysis.plan import load as load_plan
 from analysis.robustness import OUT as VARIANTS
+from bqlmj.physics import engine
 from bqlmj.results import atomic_write
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -69,7 +70,7 @@ def block(report: Path = REPORT) -> str:
     trends = list(csv.DictReader(open(report / "trends.csv")))
     ledger = list(csv.DictReader(open(report / "ledger.csv")))
     claims_sha = open(report / "REPRODUCTION.md").read().split("sha256 `")[1].split("`")[0]
-    last = next(r for r in reversed(ledger) if r["plan_sha256"] == claims_sha and r["physics"] == "equations")
+    last = next(r for r in reversed(ledger) if r["plan_sha256"] == claims_sha and not engine(r["physics"]).mujoco)
     held = [r for r in claims if r["family"] in ("table2", "table4", "table6")]
     plan = load_plan()
     version = plan.doc.get("version", "?") if plan.sha256 == claims_sha else "?"

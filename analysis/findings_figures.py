@@ -180,10 +180,13 @@ def figures(report: Path, variants: Path, plan) -> dict:
     """Every figure the committed reports give: file name -> (figure, drawn rows)."""
     out = {}
     margin, trend = plan.rule["margin"], plan.rule["trend_margin"]
-    for physics, folder in (("equations", report), ("mujoco-native", report / "mujoco-native")):
+    for physics, folder, on in (
+        ("equations", report, "the paper's equations"),
+        ("mujoco-native", report / "mujoco-native", "MuJoCo"),
+    ):
         if (folder / "claims.csv").exists():
             trends = read(folder / "trends.csv") if (folder / "trends.csv").exists() else []
-            title = "The held-out claims on " + ("the paper's equations" if physics == "equations" else "MuJoCo")
+            title = "The held-out claims on " + on
             out[f"claims-{physics}.png"] = claims_figure(read(folder / "claims.csv"), trends, margin, trend, title)
     if (report / "mujoco-native" / "physics_delta.csv").exists():
         delta = read(report / "mujoco-native" / "physics_delta.csv")

@@ -65,6 +65,7 @@ from analysis.stats.confirmatory import (
     z_of,
 )
 from bqlmj import tasks
+from bqlmj.physics import PHYSICS, engine
 from bqlmj.executor import RUN_FAULTS, Executor
 from bqlmj.tasks import cartpole
 
@@ -139,7 +140,7 @@ def load(path: Path = PLAN) -> Study:
     ):
         need(isinstance(doc[key], kind), f"{key} must be {what}, got {doc[key]!r}")
     need(
-        doc["physics"] in ("mujoco", "mujoco-native"),
+        doc["physics"] in PHYSICS and engine(doc["physics"]).mujoco,
         f"physics must be mujoco or mujoco-native, got {doc['physics']!r}",
     )
     base = load_plan(path.parent / doc["base_plan"])

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from analysis import claims as C
+from bqlmj import methods
 
 ALL = ("q", "sarsa", "adaptive-q", "sa-q", "eql", "esl")
 SCHEDULED = ("q", "sarsa", "sa-q")
@@ -51,7 +52,7 @@ ALTERNATIVES = [  # (name, overrides per task, the base methods it concerns)
 def _cell_for(ctx, overrides, concerned):
     def cell_for(task, method, **over):
         o = overrides.get(task, {})
-        if o and method.removeprefix("bq-") in concerned:
+        if o and methods.get(method)[0].name in concerned:
             return ctx.cell(task, method, **{**o, **over})
         return ctx.cell(task, method, **over)
 

@@ -72,6 +72,7 @@ from analysis.stats.confirmatory import (
     relative_verdict,
 )
 from bqlmj import tasks
+from bqlmj.physics import engine
 from bqlmj.executor import RUN_FAULTS, Executor
 
 HERE = Path(__file__).parent
@@ -129,7 +130,7 @@ class Survival:
 
     def folder(self, physics: str) -> Path:
         """Plan v4's confirmatory run on ``physics``, whose journal the campaign borrows."""
-        return self.path.parent / self.doc["equations" if physics == "equations" else "mujoco"]
+        return self.path.parent / self.doc["mujoco" if engine(physics).mujoco else "equations"]
 
     def m(self, family: str) -> int:
         return sum(r.family == family for r in self.rows)

@@ -408,6 +408,18 @@ def test_no_task_method_or_variant_is_looked_up_by_name_below_the_edges():
     assert not found, "\n".join(found)
 
 
+def test_analysis_reads_no_rule_from_a_name():
+    """analysis/'s data are names (a plan's claims, a journal's cells, a ledger's rows), resolved
+    through the registries where they are read; what it may not do is read a rule from a name: a
+    method's backward form from its "bq-" prefix (``methods.get`` says it), or a physics compared
+    by its name (its ``Engine`` says what it does)."""
+    rules = ('the "bq-" prefix', "a physics compared")
+    found = [
+        f for f in name_lookups(Path(__file__).resolve().parent.parent / "analysis") if rules[0] in f or rules[1] in f
+    ]
+    assert not found, "\n".join(found)
+
+
 def test_the_name_lookup_check_finds_each_kind_of_lookup(tmp_path):
     (tmp_path / "below.py").write_text(
         "from bqlmj import tasks\n"
