@@ -28,7 +28,7 @@ per control step, force noise added to the first actuator and observation noise 
 the run's own noise stream (``for_run``).
 
 Either plan gives MuJoCo's bits: a stage plan is checked against the whole call when the model
-loads (and over 10^5-step trajectories in tests/test_stages.py). The compiled code holds no
+loads (and over 10^5-step trajectories in tests/physics/test_stages.py). The compiled code holds no
 address: the model's, the data's and libmujoco's functions' are in ``p`` at run time, so the
 learning loops that call these steps are cached on disk like the others. MuJoCo's warnings (and
 its silent reset of a bad state), and a bad value in the data after a stage plan's step, are raised

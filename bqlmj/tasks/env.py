@@ -261,7 +261,7 @@ class PhysicsEnv(gym.Env[np.ndarray, np.int64]):
     @staticmethod
     def infos(states: np.ndarray, actions: np.ndarray, terminated: np.ndarray, p: Any) -> dict[str, np.ndarray]:
         """``info`` of many envs after a step (the vector env's): name -> a new array of one entry
-        per row of ``states``, ``actions`` and ``terminated``; tests/test_vector.py holds the two
+        per row of ``states``, ``actions`` and ``terminated``; tests/tasks/test_vector.py holds the two
         equal, as ``SyncVectorEnv`` gathers ``info``."""
         return {}
 

@@ -130,7 +130,7 @@ class PhysicsVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarray])
         # One physics for all: the equations' constants, or one MuJoCo backend (its MjData). A MuJoCo
         # step keeps nothing in MjData from one step to the next (the task writes the whole state
         # and the force in before mj_step's work and reads the state back after), so N envs share
-        # one MjData, hot in the cache: the same steps as N single envs (tests/test_vector.py),
+        # one MjData, hot in the cache: the same steps as N single envs (tests/tasks/test_vector.py),
         # about 5x faster than an MjData each (bench --vector, N = 1024, load 2.9: 0.54 against 0.11 M).
         self._backend = one.backend
         self._step_all, self._reset_all = compiled(one.backend.step_fn, self.single.reset_state)

@@ -125,7 +125,7 @@ def test_a_partial_reset_is_gymnasiums_reset_mask(physics, seeded):
 
 
 def test_render_gives_a_frame_per_env_as_the_single_env_draws_it():
-    from test_render import renderable
+    from tests.recording.test_render import renderable
 
     if not renderable():
         pytest.skip("no OpenGL context")

@@ -12,15 +12,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import outside_method
-import outside_task
+from tests.architecture import outside_method
+from tests.architecture import outside_task
 from bqlmj import methods, tasks
 from bqlmj.physics import PHYSICS
 from bqlmj.config import default_config
 from bqlmj.kernel import UNTIL_TERMINATIONS
 from bqlmj.methods import Method
 from bqlmj.learner import Learner, Task, run
-from test_learners import N_CHAIN, chain_observe, chain_reset, chain_step, q_star
+from tests import ROOT
+from tests.learning.test_learners import N_CHAIN, chain_observe, chain_reset, chain_step, q_star
 
 # --- a method with a hyperparameter of its own, registered from outside (outside_method.py) ------
 
@@ -293,7 +294,7 @@ def test_task_constants_are_read_by_name_in_compiled_code():
     function reads its task's constants ``p`` by position: ``p.gravity``, not ``p[G]``."""
     import ast
 
-    folder = Path(__file__).resolve().parent.parent / "bqlmj" / "tasks"
+    folder = ROOT / "bqlmj" / "tasks"
     found = []
     for path in sorted(folder.glob("*.py")):
         tree = ast.parse(path.read_text())
@@ -404,7 +405,7 @@ def physics_name(n) -> bool:
 def test_no_task_method_or_variant_is_looked_up_by_name_below_the_edges():
     """A run's names are resolved once, at the edges, into the objects that flow down
     (``Config.spec``, ``.algorithm``, ``.backward``, ``.physics_variant``)."""
-    found = name_lookups(Path(__file__).resolve().parent.parent / "bqlmj")
+    found = name_lookups(ROOT / "bqlmj")
     assert not found, "\n".join(found)
 
 
@@ -414,9 +415,7 @@ def test_analysis_reads_no_rule_from_a_name():
     method's backward form from its "bq-" prefix (``methods.get`` says it), or a physics compared
     by its name (its ``Engine`` says what it does)."""
     rules = ('the "bq-" prefix', "a physics compared")
-    found = [
-        f for f in name_lookups(Path(__file__).resolve().parent.parent / "analysis") if rules[0] in f or rules[1] in f
-    ]
+    found = [f for f in name_lookups(ROOT / "analysis") if rules[0] in f or rules[1] in f]
     assert not found, "\n".join(found)
 
 

@@ -5,14 +5,12 @@ re-decided (no unflagged decided verdict moves with a bootstrap's seed)."""
 import csv
 import dataclasses
 import subprocess
-from pathlib import Path
 
 import pytest
 
 from analysis import plan as planmod
 from analysis.stats.confirmatory import obf_bounds
-
-ROOT = Path(__file__).resolve().parent.parent
+from tests import ROOT
 
 
 # --- the reports read their numbers from the plan -----------------------------------------------------

@@ -3,9 +3,8 @@
 import re
 import subprocess
 import sys
-from pathlib import Path
+from tests import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 MODES = ("loops", "vector", "live", "rows", "mujoco")
 
 

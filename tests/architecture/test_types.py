@@ -4,11 +4,9 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
-
-ROOT = Path(__file__).resolve().parent.parent
+from tests import ROOT
 
 
 def mypy(*args):
@@ -24,10 +22,10 @@ def test_mypy_passes_on_the_package():
 
 
 def test_mypy_strict_accepts_the_readmes_snippets():
-    """tests/user_script.py calls what the README shows (gym.make, the discretizers, results.load,
+    """tests/architecture/user_script.py calls what the README shows (gym.make, the discretizers, results.load,
     load_curves, train.run) as a user's script would; --follow-imports=silent reads bqlmj as an
     installed package is read (its own errors are not the user's). It failed with 4 untyped calls."""
-    p = mypy("--strict", "--follow-imports=silent", "tests/user_script.py")
+    p = mypy("--strict", "--follow-imports=silent", "tests/architecture/user_script.py")
     assert p.returncode == 0, p.stdout[-3000:]
 
 

@@ -2,13 +2,13 @@
 
 import csv
 import json
-from pathlib import Path
 import subprocess
 import sys
 
 import pytest
 
 from bqlmj.train import main
+from tests import ROOT
 
 
 def train(*args, cwd=None):
@@ -193,7 +193,7 @@ def test_the_legend_says_the_runs_own_counts(tmp_path):
 
 
 def test_the_readme_shows_the_line_ci_runs():
-    root = Path(__file__).resolve().parents[1]
+    root = ROOT
     ci = (root / ".ci" / "test.sh").read_text().strip()
     readme = (root / "README.md").read_text().split("```")[1].strip().splitlines()
     assert readme[1] == ci and readme[0].endswith("python -m bqlmj.train cartpole")

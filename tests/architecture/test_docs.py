@@ -2,11 +2,10 @@
 a file or folder of the repository."""
 
 import re
-from pathlib import Path
 
 import pytest
+from tests import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 PAGES = sorted([ROOT / "README.md", ROOT / "CONTRIBUTING.md", *ROOT.glob("docs/*.md"), ROOT / "analysis/README.md"])
 LINK = re.compile(r"\]\(([^)\s]+)\)")
 

@@ -20,6 +20,7 @@ import bqlmj  # noqa: F401
 from bqlmj import tasks
 from bqlmj.record import check_recording
 from bqlmj.tasks.cartpole import FORCES
+from tests import ROOT
 
 
 def train(out, *args):
@@ -292,7 +293,7 @@ def test_recording_interrupted_by_ctrl_c_is_a_valid_file(tmp_path):
 @pytest.mark.slow
 def test_the_scene_is_the_runs_own_model(tmp_path):
     """--model-file is what the recorder draws, not the packaged model."""
-    xml = (Path(__file__).parents[1] / "models" / "cartpole.xml").read_text()
+    xml = (ROOT / "models" / "cartpole.xml").read_text()
     marked = xml.replace(
         '<geom name="cart" type="box"',
         '<geom name="marker" type="box" size="0.05 0.05 0.05" '

@@ -15,8 +15,7 @@ from pathlib import Path
 import pytest
 
 import bqlmj
-
-ROOT = Path(__file__).resolve().parents[1]
+from tests import ROOT
 
 
 def test_the_version_has_one_source_and_the_citation_agrees():

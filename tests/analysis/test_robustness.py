@@ -7,7 +7,6 @@ import os
 import math
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,8 +14,8 @@ import pytest
 from analysis import robustness as rob
 from analysis.common import Context, Store
 from analysis.stats.confirmatory import change_effect, change_power, change_se, change_verdict, runs_for_change, z_of
+from tests import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 M = 0.1  # the margin
 OK = (0.2, 0.4)  # a base interval that shows an effect
 BASE = (0.2, 0.4)

@@ -3,7 +3,7 @@ with a hyperparameter of its own (``epsilon``).
 
 ``methods.register(METHOD)`` is all it takes: the configuration, ``train``'s options and
 ``--help``, the presets and ``summary.json`` then know ``eps-q``, ``bq-eps-q`` and
-``--epsilon`` (tests/test_layout.py)."""
+``--epsilon`` (tests/architecture/test_layout.py)."""
 
 from typing import NamedTuple
 

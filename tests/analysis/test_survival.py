@@ -5,7 +5,6 @@ the rule's simulated power, and the command line."""
 import math
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,8 +12,7 @@ import pytest
 from analysis import survival as sv
 from analysis.common import Store
 from analysis.stats.confirmatory import look_runs
-
-ROOT = Path(__file__).resolve().parent.parent
+from tests import ROOT
 
 
 @pytest.fixture(scope="module")

@@ -25,8 +25,7 @@ from analysis.stats.confirmatory import (
     trend_test,
 )
 from bqlmj.config import default_config
-
-ROOT = Path(__file__).resolve().parent.parent
+from tests import ROOT
 
 
 # --- the verdict rule ------------------------------------------------------------------------
@@ -547,7 +546,6 @@ def test_findings_write_on_a_full_disk_leaves_each_page_whole(tmp_path, monkeypa
     truncated README), no temporary file stays, and the error is one line with exit 1."""
     import errno
     import os
-    from pathlib import Path
 
     from analysis import findings
 

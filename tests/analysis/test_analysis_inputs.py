@@ -10,8 +10,7 @@ from pathlib import Path
 import pytest
 
 from analysis import plan as planmod
-
-ROOT = Path(__file__).resolve().parent.parent
+from tests import ROOT
 
 
 def _edited(tmp_path, old, new, count=1) -> Path:

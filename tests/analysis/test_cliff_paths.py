@@ -3,7 +3,6 @@
 import csv
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,8 +11,8 @@ from analysis import cliff_paths as cp
 from analysis.common import Context, Store, key
 from analysis.plan import load as load_plan
 from bqlmj.tasks import cliffwalk as cw
+from tests import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 COMMITTED = ROOT / "analysis" / "report" / "cliff-paths"
 
 

@@ -2,13 +2,13 @@
 right; leaving the right end pays 1), with its own defaults and a setting of its own
 (``chain_start``, the cell its test episode starts from).
 
-``tasks.register(SPEC)`` is all it takes for ``train chain`` to run it (tests/test_layout.py)."""
+``tasks.register(SPEC)`` is all it takes for ``train chain`` to run it (tests/architecture/test_layout.py)."""
 
 import numpy as np
 
 from bqlmj.settings import Setting
 from bqlmj.tasks import TEST_MAX_STEPS, Defaults, Physics, Presentation, Protocol, Task, TaskSpec, TrainDefaults
-from test_learners import N_CHAIN, chain_observe, chain_reset, chain_step
+from tests.learning.test_learners import N_CHAIN, chain_observe, chain_reset, chain_step
 
 START = Setting("chain_start", 0, "the cell the test episode starts from", within=f"0..{N_CHAIN - 1}")
 

@@ -5,14 +5,12 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
 from bqlmj import tasks
 from bqlmj.config import load_preset
-
-ROOT = Path(__file__).resolve().parent.parent
+from tests import ROOT
 
 
 @pytest.mark.parametrize(
@@ -280,7 +278,7 @@ def test_a_deleted_working_folder_is_one_line(tmp_path):
 def test_analysis_without_its_extra_says_what_to_install(tmp_path, tool):
     (tmp_path / "scipy").mkdir()  # a scipy that is not there
     (tmp_path / "scipy" / "__init__.py").write_text("raise ImportError(\"No module named 'scipy'\", name='scipy')\n")
-    root = Path(__file__).resolve().parents[1]
+    root = ROOT
     p = subprocess.run(
         [sys.executable, "-m", f"analysis.{tool}", "--help"],
         capture_output=True,

@@ -5,7 +5,6 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
@@ -13,8 +12,8 @@ pytest.importorskip("ray")
 
 from bqlmj.results import parse_rows
 from bqlmj.train import main  # noqa: E402
+from tests import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 SWEEP = ["cliffwalk", "--method", "q", "bq-esl", "--runs", "4", "--episodes", "40", "--no-record", "--workers", "2"]
 
 
