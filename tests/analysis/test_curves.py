@@ -1,19 +1,12 @@
 """Learning curves in curves.csv: one line per learning episode, consistent with runs.csv,
 and whole after a resume."""
 
-import subprocess
-import sys
-
 import pytest
 
 from bqlmj.results import load, load_curves
+from tests.cli import train_ok as train
 
 ARGS = ["cartpole", "--method", "q", "bq-q", "--runs", "3", "--episodes", "40", "--no-record", "--workers", "2"]
-
-
-def train(*args):
-    p = subprocess.run([sys.executable, "-m", "bqlmj.train", *args], capture_output=True, text=True, timeout=600)
-    assert p.returncode == 0, p.stderr[-2000:]
 
 
 @pytest.mark.slow

@@ -21,17 +21,11 @@ from bqlmj import tasks
 from bqlmj.record import check_recording
 from bqlmj.tasks.cartpole import FORCES
 from tests import ROOT
+from tests.cli import train_ok
 
 
 def train(out, *args):
-    p = subprocess.run(
-        [sys.executable, "-m", "bqlmj.train", *args, "--runs", "2", "--workers", "1", "--out", str(out)],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert p.returncode == 0, p.stderr
-    return p
+    return train_ok(*args, "--runs", "2", "--workers", "1", "--out", str(out))
 
 
 def read(path):

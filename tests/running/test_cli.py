@@ -9,12 +9,7 @@ import pytest
 
 from bqlmj.train import main
 from tests import ROOT
-
-
-def train(*args, cwd=None):
-    return subprocess.run(
-        [sys.executable, "-m", "bqlmj.train", *args], capture_output=True, text=True, timeout=600, cwd=cwd
-    )
+from tests.cli import train
 
 
 def test_help_documents_options():

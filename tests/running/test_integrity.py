@@ -14,18 +14,7 @@ from bqlmj._watchdog import descendants, wait_gone
 from bqlmj.results import read_rows
 from bqlmj.results import parse_rows
 from bqlmj.train import main
-
-
-def train(*args, **kw):
-    return subprocess.run(
-        [sys.executable, "-m", "bqlmj.train", *args], capture_output=True, text=True, timeout=600, **kw
-    )
-
-
-def start(*args):
-    return subprocess.Popen(
-        [sys.executable, "-m", "bqlmj.train", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
+from tests.cli import start, train
 
 
 def wait_until(predicate, proc, limit=120.0, what="the condition"):

@@ -20,16 +20,11 @@ from bqlmj.methods import names
 from bqlmj.learner import Learner, NumericalFault, Task, run, run_rng
 from bqlmj.results import parse_rows
 from bqlmj.train import main
+from tests.cli import train
 
 METHODS = names()
 
 TIMING = {"time_s", "wall_time_s"}
-
-
-def train(*args, **kw):
-    return subprocess.run(
-        [sys.executable, "-m", "bqlmj.train", *args], capture_output=True, text=True, timeout=600, **kw
-    )
 
 
 def strip_timings(obj):
