@@ -472,18 +472,22 @@ class Campaign:
         return doc
 
     def stop(self, prog: str, e: BaseException) -> int:
-        """Close this part after Ctrl-C or SIGTERM (exit 130) or a run that failed (exit 1: an
-        error in the run, or on Ray a run failed twice, its node lost both times), saying in one
-        line what stopped it and how to go on; the journal keeps the finished runs."""
-        interrupted = isinstance(e, KeyboardInterrupt)
-        self.end("interrupted" if interrupted else "stopped: a run failed")
-        what = "interrupted" if interrupted else f"stopped: {str(e).splitlines()[0] if str(e) else type(e).__name__}"
-        print(
-            f"{prog}: {what}; {self.own()} finished runs are in {self.store.journal}(.gz); continue with the "
-            "same options and --resume",
-            file=sys.stderr,
-        )
-        return 130 if interrupted else 1
+        """Close this part after Ctrl-C or SIGTERM or a run that failed, and say so (``stopped``)."""
+        self.end("interrupted" if isinstance(e, KeyboardInterrupt) else "stopped: a run failed")
+        return stopped(prog, e, self.own(), f"{self.store.journal}(.gz)" if self.store.compact else self.store.journal)
+
+
+def stopped(prog: str, e: BaseException, finished: int, journal: Path | str) -> int:
+    """The one line that ends a session stopped by Ctrl-C or SIGTERM (exit 130) or by a run that
+    failed (exit 1: an error in the run, or on Ray a run that failed twice, its node lost both
+    times): what stopped it, where the finished runs are kept, and how to go on."""
+    interrupted = isinstance(e, KeyboardInterrupt)
+    what = "interrupted" if interrupted else f"stopped: {str(e).splitlines()[0] if str(e) else type(e).__name__}"
+    print(
+        f"{prog}: {what}; {finished} finished runs are in {journal}; continue with the same options and --resume",
+        file=sys.stderr,
+    )
+    return 130 if interrupted else 1
 
 
 CUT = "running (cut)"  # a part's state until it ends: what a killed part keeps

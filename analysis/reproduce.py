@@ -21,11 +21,11 @@ import time
 from dataclasses import replace
 
 from analysis import cartpole_gap, claims, curves, sensitivity
-from analysis.common import Context, atomic, check_session, dump_json, open_store, session_arguments
+from analysis.common import Context, atomic, check_session, dump_json, open_store, session_arguments, stopped
 from analysis.grid_figure import FIG5, FIG13
 from analysis.paper_table import T1, T2, T3, T4, T5, T6
 from bqlmj.config import PRESETS
-from bqlmj.executor import Executor
+from bqlmj.executor import RUN_FAULTS, Executor
 from bqlmj.physics import PHYSICS
 
 TABLES = (T1, T2, T3, T4, T5, T6)
@@ -96,13 +96,8 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     try:
         return _run(args, argv, base, store, physics, t0)
-    except KeyboardInterrupt:
-        print(
-            f"analysis.reproduce: interrupted; {len(store.results)} finished runs are in {store.journal}; "
-            "continue with the same options and --resume",
-            file=sys.stderr,
-        )
-        return 130
+    except (KeyboardInterrupt, *RUN_FAULTS) as e:
+        return stopped("analysis.reproduce", e, len(store.results), store.journal)
 
 
 def _run(args, argv, base, store, physics, t0) -> int:

@@ -366,7 +366,7 @@ def test_options_that_cannot_go_together_are_refused_before_anything_runs(tmp_pa
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("tool", ["robustness", "confirm", "survival"])
+@pytest.mark.parametrize("tool", ["robustness", "confirm", "survival", "reproduce"])
 def test_a_failed_run_stops_a_campaign_in_one_line_and_resume_finishes_it(tmp_path, capsys, monkeypatch, tool):
     """A run that fails (on Ray: twice, its node lost both times) ends the part "stopped", exit 1,
     one line naming the run and --resume; the journal keeps the runs before it, and --resume
@@ -388,9 +388,12 @@ def test_a_failed_run_stops_a_campaign_in_one_line_and_resume_finishes_it(tmp_pa
     assert main(argv) == 1
     err = [line for line in capsys.readouterr().err.splitlines() if line.startswith(f"analysis.{tool}")]
     assert len(err) == 1 and "stopped: q run 2 (seed 7) failed twice on Ray" in err[0] and "--resume" in err[0], err
-    parts = json.loads((out / "session.json").read_text())["parts"]
-    assert [(p["ended"], p["runs_made"]) for p in parts] == [("stopped: a run failed", 2)]
+    assert "2 finished runs are in" in err[0]
+    if tool != "reproduce":  # the campaigns keep their parts on record
+        parts = json.loads((out / "session.json").read_text())["parts"]
+        assert [(p["ended"], p["runs_made"]) for p in parts] == [("stopped: a run failed", 2)]
     monkeypatch.setattr(executor, "run_one", real)
     assert main([*argv, "--resume"]) == 0
-    parts = json.loads((out / "session.json").read_text())["parts"]
-    assert [p["ended"] for p in parts] == ["stopped: a run failed", "finished"] and parts[1]["resumed"] == 2
+    if tool != "reproduce":
+        parts = json.loads((out / "session.json").read_text())["parts"]
+        assert [p["ended"] for p in parts] == ["stopped: a run failed", "finished"] and parts[1]["resumed"] == 2
