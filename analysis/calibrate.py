@@ -51,13 +51,13 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.common import PAPER_RUNS, Context, Store, atomic, execution_arguments, fmt
+from analysis.common import PAPER_RUNS, Context, Store, atomic, execution_arguments, fmt, stop_reason
 from analysis.plan import PLAN
 from analysis.plan import load as load_plan
 from analysis.paper import COLUMN
 from analysis.paper_table import T1, T3, T5
 from bqlmj.config import PRESET_DIR
-from bqlmj.executor import Executor
+from bqlmj.executor import RUN_FAULTS, Executor
 from bqlmj.results import check_writable
 
 BASELINES = {"cliffwalk": T1.paper, "mountaincar": T3.paper, "cartpole": T5.paper}
@@ -433,9 +433,10 @@ def main(argv=None) -> int:
         with Executor(args.workers, args.executor, args.ray_address) as store.executor:
             cal.run_stage(1)
             cal.run_stage(2)
-    except KeyboardInterrupt:
-        print("analysis.calibrate: interrupted; nothing written", file=sys.stderr)
-        return 130
+    except (KeyboardInterrupt, *RUN_FAULTS) as e:
+        what, code = stop_reason(e)
+        print(f"analysis.calibrate: {what}; nothing written", file=sys.stderr)
+        return code
     presets = {
         "paper-calibrated": {
             "name": "paper-calibrated",

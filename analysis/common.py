@@ -481,13 +481,20 @@ def stopped(prog: str, e: BaseException, finished: int, journal: Path | str) -> 
     """The one line that ends a session stopped by Ctrl-C or SIGTERM (exit 130) or by a run that
     failed (exit 1: an error in the run, or on Ray a run that failed twice, its node lost both
     times): what stopped it, where the finished runs are kept, and how to go on."""
-    interrupted = isinstance(e, KeyboardInterrupt)
-    what = "interrupted" if interrupted else f"stopped: {str(e).splitlines()[0] if str(e) else type(e).__name__}"
+    what, code = stop_reason(e)
     print(
         f"{prog}: {what}; {finished} finished runs are in {journal}; continue with the same options and --resume",
         file=sys.stderr,
     )
-    return 130 if interrupted else 1
+    return code
+
+
+def stop_reason(e: BaseException) -> tuple[str, int]:
+    """What stopped a session, and its exit status: "interrupted" (Ctrl-C, SIGTERM: 130), or
+    "stopped: " and the failed run's first line (1)."""
+    if isinstance(e, KeyboardInterrupt):
+        return "interrupted", 130
+    return f"stopped: {str(e).splitlines()[0] if str(e) else type(e).__name__}", 1
 
 
 CUT = "running (cut)"  # a part's state until it ends: what a killed part keeps

@@ -397,3 +397,22 @@ def test_a_failed_run_stops_a_campaign_in_one_line_and_resume_finishes_it(tmp_pa
     if tool != "reproduce":
         parts = json.loads((out / "session.json").read_text())["parts"]
         assert [p["ended"] for p in parts] == ["stopped: a run failed", "finished"] and parts[1]["resumed"] == 2
+
+
+def test_a_failed_run_stops_calibrate_in_one_line_with_nothing_written(tmp_path, capsys, monkeypatch):
+    """calibrate keeps no journal: a failed run is one line, exit 1, and no report or preset
+    (before, a traceback)."""
+    from analysis import calibrate
+    from bqlmj import executor
+
+    def failing(*job):
+        raise RuntimeError("q run 0 (seed 7) failed twice on Ray: the node it ran on died")
+
+    monkeypatch.setattr(executor, "run_one", failing)
+    out, presets = tmp_path / "out", tmp_path / "presets"
+    assert calibrate.main(["--quick", "--out", str(out), "--presets", str(presets), "--workers", "1"]) == 1
+    err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("analysis.calibrate")]
+    assert err == [
+        "analysis.calibrate: stopped: q run 0 (seed 7) failed twice on Ray: the node it ran on died; nothing written"
+    ]
+    assert not any(p.is_file() for p in tmp_path.rglob("*"))
