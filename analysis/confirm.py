@@ -28,7 +28,6 @@ import numpy as np
 from scipy.stats import norm
 
 from analysis.common import (
-    has_physics,
     Campaign,
     PAPER_RUNS,
     QUICK_RUNS,
@@ -41,6 +40,7 @@ from analysis.common import (
     execution_arguments,
     flat_row,
     fmt,
+    has_physics,
     open_store,
     write_csv,
 )
@@ -322,12 +322,12 @@ def allocate(s: Session, claims: list[dict], trends: list[dict], workers: int) -
 
     def seconds(cap, physics):
         got = runs(cap)
-        total = 0.0
+        total, mujoco = 0.0, engine(physics).mujoco
         for cell, ids in uses.items():
             task = cell[0]
-            if engine(physics).mujoco and not has_physics(task):  # the cliff walk runs on the equations only
+            if mujoco and not has_physics(task):  # the cliff walk runs on the equations only
                 continue
-            total += max(got[i] for i in ids) * cost[cell] * (factor.get(task, 1.0) if engine(physics).mujoco else 1.0)
+            total += max(got[i] for i in ids) * cost[cell] * (factor.get(task, 1.0) if mujoco else 1.0)
         return total
 
     budget_eq = test["budget_minutes"] * 60 * 0.6 * workers
