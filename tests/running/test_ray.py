@@ -185,7 +185,7 @@ def test_a_campaign_survives_losing_a_node_of_a_two_node_cluster(tmp_path, free_
     port = free_port()
     address = f"127.0.0.1:{port}"
     temp = tempfile.mkdtemp(prefix="r", dir="/tmp")  # short: Ray's socket paths must fit 107 bytes
-    nodes = []
+    nodes, t0 = [], time.time()
 
     def start(*args):
         nodes.append(
@@ -198,26 +198,28 @@ def test_a_campaign_survives_losing_a_node_of_a_two_node_cluster(tmp_path, free_
         )
         return nodes[-1]
 
+    def alive(n, seconds, why, proc=None):  # wait until the cluster has n live nodes
+        count = f"import ray; ray.init(address={address!r}, log_to_driver=False); "
+        count += "print(sum(x['Alive'] for x in ray.nodes()))"
+        while subprocess.run([sys.executable, "-c", count], capture_output=True, text=True).stdout.strip() != str(n):
+            assert time.time() - t0 < seconds and (proc is None or proc.poll() is None), why
+            time.sleep(1)
+
+    def kill_tree(root):  # a machine going down: its workers are in process groups of their own
+        for pid in [root, *descendants(root)]:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
     def campaign(out, *extra):
         return [sys.executable, "-m", "analysis.robustness", "--quick", "--out", str(out), "--workers", "2", *extra]
 
     try:
         start("--head", "--port", str(port), "--include-dashboard", "false", "--temp-dir", temp)
-        count = "import ray; ray.init(address=%r, log_to_driver=False); print(sum(n['Alive'] for n in ray.nodes()))"
-        t0 = time.time()
-        while (
-            subprocess.run([sys.executable, "-c", count % address], capture_output=True, text=True).stdout.strip()
-            != "1"
-        ):
-            assert time.time() - t0 < 120, "the head did not come up"
-            time.sleep(1)
+        alive(1, 120, "the head did not come up")
         second = start("--address", address)
-        while (
-            subprocess.run([sys.executable, "-c", count % address], capture_output=True, text=True).stdout.strip()
-            != "2"
-        ):
-            assert time.time() - t0 < 180 and second.poll() is None, "the second node did not join"
-            time.sleep(1)
+        alive(2, 180, "the second node did not join", second)
         out = tmp_path / "ray"
         p = subprocess.Popen(
             campaign(out, "--executor", "ray", "--ray-address", address),
@@ -226,22 +228,17 @@ def test_a_campaign_survives_losing_a_node_of_a_two_node_cluster(tmp_path, free_
             stderr=subprocess.PIPE,
             text=True,
         )
-        while not _running(machine := descendants(second.pid), "ray::run_one"):  # a run in flight there
+        while not _running(descendants(second.pid), "ray::run_one"):  # a run in flight there
             assert p.poll() is None and time.time() - t0 < 600, "no run reached the second node"
             time.sleep(0.01)
-        for pid in [second.pid, *machine]:  # the machine goes down: its workers are in groups of their own
-            os.kill(pid, signal.SIGKILL)
+        kill_tree(second.pid)
         second.wait(timeout=30)
         journal = out / "runs.jsonl"
         cut = len(journal.read_text().splitlines()) if journal.exists() else 0
         assert p.wait(timeout=600) == 0, p.stderr.read()[-2000:]
     finally:
         for n in nodes:
-            for pid in [n.pid, *descendants(n.pid)]:
-                try:
-                    os.kill(pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
+            kill_tree(n.pid)
             n.wait(timeout=30)
         shutil.rmtree(temp, ignore_errors=True)
     assert cut < 24, "the node died after the campaign's last run"
