@@ -20,5 +20,7 @@ def train_ok(*args: str, **kw) -> subprocess.CompletedProcess:
 
 
 def start(*args: str, **kw) -> subprocess.Popen:
-    """Start train in the background, its stdout and stderr piped (text)."""
-    return subprocess.Popen([*TRAIN, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+    """Start train in the background, its stdout and stderr piped (text) unless ``kw`` redirects them."""
+    return subprocess.Popen(
+        [*TRAIN, *args], **{"stdout": subprocess.PIPE, "stderr": subprocess.PIPE, "text": True, **kw}
+    )

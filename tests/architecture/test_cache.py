@@ -11,6 +11,7 @@ import pytest
 
 from bqlmj import kernel
 from bqlmj._jit import ROOT, closure
+from tests.cli import train_ok
 
 
 def test_a_method_and_its_imports_are_its_closure_and_the_cli_is_not():
@@ -38,27 +39,10 @@ def test_an_edit_to_train_compiles_nothing_and_an_edit_to_a_dependency_compiles_
     shutil.copytree(ROOT, tmp_path / "bqlmj", ignore=shutil.ignore_patterns("__pycache__"))
     cache = tmp_path / "kernels"
     env = dict(os.environ, PYTHONPATH=str(tmp_path), BQLMJ_CACHE_DIR=str(cache))
-    cmd = [
-        sys.executable,
-        "-m",
-        "bqlmj.train",
-        "cliffwalk",
-        "--method",
-        "q",
-        "--runs",
-        "1",
-        "--episodes",
-        "20",
-        "--workers",
-        "1",
-        "--no-record",
-    ]
+    args = ["cliffwalk", "--method", "q", "--runs", "1", "--episodes", "20", "--workers", "1", "--no-record"]
 
     def train(n):
-        out = subprocess.run(
-            cmd + ["--out", str(tmp_path / f"r{n}")], env=env, cwd=tmp_path, capture_output=True, text=True, timeout=600
-        )
-        assert out.returncode == 0, out.stderr[-2000:]
+        train_ok(*args, "--out", str(tmp_path / f"r{n}"), env=env, cwd=tmp_path)
         return _compiled([cache, tmp_path / "bqlmj"]), {p.name for p in cache.glob("k*.py")}
 
     first, kernels = train(0)

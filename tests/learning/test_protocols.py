@@ -9,6 +9,7 @@ from bqlmj.methods import names
 from bqlmj.learner import Learner, run, run_rng
 from bqlmj.tasks import cliffwalk
 from bqlmj.tasks.mountaincar import starts as mountaincar_starts
+from tests.cli import train
 
 METHODS = names()
 
@@ -112,43 +113,32 @@ def test_a_run_reports_its_learning_episodes_as_it_goes():
 
 @pytest.mark.slow
 def test_the_progress_bar_shows_the_running_runs_trials(tmp_path):
-    import subprocess
-    import sys
-
-    p = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "bqlmj.train",
-            "cartpole",
-            "--method",
-            "q",
-            "--runs",
-            "2",
-            "--workers",
-            "2",
-            "--physics",
-            "equations",
-            "--integrator",
-            "explicit",
-            # T = 1 throughout: nearly random actions, so no trial balances and each run lasts
-            # its 300,000 trials (~2 s), well past the bar's 0.5 s refresh, however fast the
-            # loop (3,000 trials of the default T became too fast to be seen running).
-            "--episodes",
-            "300000",
-            "--t0",
-            "1",
-            "--t-min",
-            "1",
-            "--t-decay",
-            "1",
-            "--no-record",
-            "--out",
-            str(tmp_path),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=600,
+    # T = 1 throughout: nearly random actions, so no trial balances and each run lasts
+    # its 300,000 trials (~2 s), well past the bar's 0.5 s refresh, however fast the
+    # loop (3,000 trials of the default T became too fast to be seen running).
+    p = train(
+        "cartpole",
+        "--method",
+        "q",
+        "--runs",
+        "2",
+        "--workers",
+        "2",
+        "--physics",
+        "equations",
+        "--integrator",
+        "explicit",
+        "--episodes",
+        "300000",
+        "--t0",
+        "1",
+        "--t-min",
+        "1",
+        "--t-decay",
+        "1",
+        "--no-record",
+        "--out",
+        str(tmp_path),
     )
     assert p.returncode == 0, p.stderr
     assert "trials so far" in p.stderr

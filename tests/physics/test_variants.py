@@ -23,6 +23,7 @@ from bqlmj.tasks import backend
 from bqlmj.learner import run, task_key
 from bqlmj.tasks import cartpole as cp
 from bqlmj.tasks import mountaincar as mc
+from tests.cli import train, train_ok
 
 CPP = cp.CartPoleParams()
 MU_C, MU_P = cp.BARTO_FRICTION
@@ -363,10 +364,7 @@ def test_task_key_and_config_carry_the_variant():
 @pytest.mark.slow
 def test_train_runs_a_variant_and_its_summary_records_it(tmp_path):
     out = tmp_path / "r"
-    cmd = [
-        sys.executable,
-        "-m",
-        "bqlmj.train",
+    train_ok(
         "cartpole",
         "--physics",
         "mujoco-native",
@@ -383,8 +381,7 @@ def test_train_runs_a_variant_and_its_summary_records_it(tmp_path):
         "1",
         "--out",
         str(out),
-    ]
-    subprocess.run(cmd, check=True, capture_output=True)
+    )
     doc = json.loads((out / "summary.json").read_text())
     assert doc["variant"]["name"] == "pole-length-1.2" and doc["config"]["q"]["variant"] == "pole-length-1.2"
     f = model_path("variants/cartpole-pole-length-1.2.xml")
@@ -393,22 +390,7 @@ def test_train_runs_a_variant_and_its_summary_records_it(tmp_path):
         (["--variant", "nope"], "no physics variant"),
         (["--physics", "equations", "--variant", "friction"], "changes MuJoCo's physics"),
     ):
-        r = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "bqlmj.train",
-                "cartpole",
-                *args,
-                "--runs",
-                "1",
-                "--no-record",
-                "--out",
-                str(tmp_path / "bad"),
-            ],
-            capture_output=True,
-            text=True,
-        )
+        r = train("cartpole", *args, "--runs", "1", "--no-record", "--out", str(tmp_path / "bad"))
         assert r.returncode == 2 and msg in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 

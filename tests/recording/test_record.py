@@ -21,10 +21,10 @@ from bqlmj import tasks
 from bqlmj.record import check_recording
 from bqlmj.tasks.cartpole import FORCES
 from tests import ROOT
-from tests.cli import train_ok
+from tests.cli import start, train, train_ok
 
 
-def train(out, *args):
+def train_in(out, *args):
     return train_ok(*args, "--runs", "2", "--workers", "1", "--out", str(out))
 
 
@@ -67,7 +67,7 @@ def ep_scalars(data, entity, e):
 @pytest.fixture(scope="module")
 def cartpole_rrd(tmp_path_factory):
     out = tmp_path_factory.mktemp("cp")
-    train(
+    train_in(
         out,
         "cartpole",
         "--method",
@@ -153,7 +153,7 @@ def test_rerun_verify_accepts_the_file(cartpole_rrd):
 
 @pytest.mark.slow
 def test_cliff_and_mountaincar_recordings(tmp_path):
-    train(tmp_path / "c", "cliffwalk", "--method", "sarsa", "--episodes", "20")
+    train_in(tmp_path / "c", "cliffwalk", "--method", "sarsa", "--episodes", "20")
     _, data = read(tmp_path / "c" / "episodes.rrd")
     p = "/sarsa/run_0/learn"
     cells = ep_scalars(data, f"{p}/state/cell", 0)
@@ -172,7 +172,7 @@ def test_cliff_and_mountaincar_recordings(tmp_path):
     np.testing.assert_array_equal(cells[:-1], from_p)
     if ep_scalars(data, "/sarsa/run_0/test/reward", featured)[-1] == 10.0:  # arrived: the path ends at G
         assert cells[-1] == 59
-    train(
+    train_in(
         tmp_path / "m",
         "mountaincar",
         "--method",
@@ -224,7 +224,7 @@ def test_check_recording_finds_what_a_viewer_would_drop(tmp_path):
 
 
 def test_no_record(tmp_path):
-    train(tmp_path, "cliffwalk", "--method", "q", "--episodes", "10", "--no-record")
+    train_in(tmp_path, "cliffwalk", "--method", "q", "--episodes", "10", "--no-record")
     assert not (tmp_path / "episodes.rrd").exists()
 
 
@@ -234,29 +234,21 @@ def test_recording_interrupted_by_ctrl_c_is_a_valid_file(tmp_path):
     import time
 
     out = tmp_path / "r"
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "bqlmj.train",
-            "cliffwalk",
-            "--method",
-            "q",
-            "sarsa",
-            "--runs",
-            "60",
-            "--record-runs",
-            "60",
-            "--record-every",
-            "5",
-            "--workers",
-            "1",
-            "--out",
-            str(out),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+    proc = start(
+        "cliffwalk",
+        "--method",
+        "q",
+        "sarsa",
+        "--runs",
+        "60",
+        "--record-runs",
+        "60",
+        "--record-every",
+        "5",
+        "--workers",
+        "1",
+        "--out",
+        str(out),
     )
     rrd = out / "episodes.rrd"
     t0 = time.time()
@@ -270,8 +262,8 @@ def test_recording_interrupted_by_ctrl_c_is_a_valid_file(tmp_path):
     while not (out.exists() and trained()):
         assert proc.poll() is None and time.time() - t0 < 300, proc.stderr.read() if proc.poll() is not None else "slow"
         time.sleep(0.05)
-    start = size()
-    while size() < start + 200_000:  # the recording pass has logged a while
+    before = size()
+    while size() < before + 200_000:  # the recording pass has logged a while
         assert proc.poll() is None and time.time() - t0 < 300, proc.stderr.read() if proc.poll() is not None else "slow"
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
@@ -296,7 +288,7 @@ def test_the_scene_is_the_runs_own_model(tmp_path):
     )
     assert marked != xml
     (tmp_path / "marked.xml").write_text(marked)
-    train(
+    train_in(
         tmp_path / "r",
         "cartpole",
         "--method",
@@ -320,7 +312,7 @@ def test_a_physics_variant_is_drawn_as_its_own_model(tmp_path):
     lengths = {}
     for variant in ("", "pole-length-1.2"):
         out = tmp_path / (variant or "base")
-        train(
+        train_in(
             out,
             "cartpole",
             "--method",
@@ -342,7 +334,7 @@ def test_a_physics_variant_is_drawn_as_its_own_model(tmp_path):
 
 @pytest.mark.slow
 def test_the_degrees_reading_is_posed_in_radians(tmp_path):
-    train(
+    train_in(
         tmp_path,
         "cartpole",
         "--method",
@@ -383,7 +375,7 @@ def blueprint_items(path):
 
 @pytest.mark.slow
 def test_one_blueprint_with_a_labelled_tab_per_method(tmp_path):
-    p = train(tmp_path, "cliffwalk", "--method", "sarsa", "bq-sarsa", "--episodes", "20")
+    p = train_in(tmp_path, "cliffwalk", "--method", "sarsa", "bq-sarsa", "--episodes", "20")
     assert "recording: 100%" in p.stderr and "2/2" in p.stderr  # the recording pass has its own progress bar
     items = blueprint_items(tmp_path / "episodes.rrd")
     containers = sorted(n for k, n, _ in items if k == "ContainerBlueprint")
@@ -434,11 +426,20 @@ def test_the_live_mean_is_the_finished_runs_band(tmp_path):
     from bqlmj.results import curve_band, load_curves
     from bqlmj.sweep import mean_due
 
-    p = subprocess.run(
-        [sys.executable, "-m", "bqlmj.train", "cliffwalk", "--method", "q", "bq-q", "--episodes", "20", "--runs", "6",
-         "--workers", "1", "--out", str(tmp_path)],
-        capture_output=True, text=True, timeout=600,
-    )  # fmt: skip
+    p = train(
+        "cliffwalk",
+        "--method",
+        "q",
+        "bq-q",
+        "--episodes",
+        "20",
+        "--runs",
+        "6",
+        "--workers",
+        "1",
+        "--out",
+        str(tmp_path),
+    )
     assert p.returncode == 0, p.stderr
     _, data = read(tmp_path / "episodes.rrd")
     frame = load_curves(tmp_path)
@@ -543,7 +544,7 @@ def test_connect_streams_to_a_running_viewer(tmp_path, free_port):
     )
     try:
         wait_listening(port, server)
-        train(
+        train_in(
             tmp_path / "r",
             "cliffwalk",
             "--method",
@@ -577,12 +578,8 @@ def test_a_viewer_sees_the_learning_curves_while_the_runs_still_learn(tmp_path, 
     )
     wait_listening(port, viewer)
     args = ["cartpole", "--method", "q", "--runs", "400", "--physics", "equations", "--workers", "1"]
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "bqlmj.train", *args, "--connect", f"rerun+http://127.0.0.1:{port}/proxy"]
-        + ["--out", str(out)],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
+    proc = start(
+        *args, "--connect", f"rerun+http://127.0.0.1:{port}/proxy", "--out", str(out), stdout=subprocess.DEVNULL
     )
     try:
         t0 = time.time()
@@ -608,33 +605,26 @@ def test_serve_hosts_a_grpc_server_and_a_web_viewer(tmp_path, free_port):
     import urllib.request
 
     grpc, web = free_port(), free_port()
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "bqlmj.train",
-            "cliffwalk",
-            "--method",
-            "q",
-            "--runs",
-            "60",
-            "--record-runs",
-            "60",
-            "--record-every",
-            "5",
-            "--workers",
-            "1",
-            "--serve",
-            "--grpc-port",
-            str(grpc),
-            "--web-port",
-            str(web),
-            "--out",
-            str(tmp_path / "r"),
-        ],
-        stdout=subprocess.PIPE,
+    proc = start(
+        "cliffwalk",
+        "--method",
+        "q",
+        "--runs",
+        "60",
+        "--record-runs",
+        "60",
+        "--record-every",
+        "5",
+        "--workers",
+        "1",
+        "--serve",
+        "--grpc-port",
+        str(grpc),
+        "--web-port",
+        str(web),
+        "--out",
+        str(tmp_path / "r"),
         stderr=subprocess.DEVNULL,
-        text=True,
     )
     try:
         line = proc.stdout.readline()
@@ -681,7 +671,7 @@ def test_series_are_named_with_units_and_the_recording_says_what_made_it(cartpol
     assert "bqlmj.train cartpole" in run["command"] and "commit" in run
     assert "sim_time" in data["/bq-q/run_0/learn/state/x"]  # the cart-pole's steps are 0.02 s
     out = tmp_path / "mc"
-    train(out, "mountaincar", "--method", "q", "--episodes", "3", "--test-episodes", "1")
+    train_in(out, "mountaincar", "--method", "q", "--episodes", "3", "--test-episodes", "1")
     _, mc = read(out / "episodes.rrd")
     assert "step" in mc["/q/run_0/learn/state/x"] and "sim_time" not in mc["/q/run_0/learn/state/x"]
 
@@ -720,31 +710,24 @@ def test_serve_is_up_from_the_start_and_for_serve_for_after_the_run(tmp_path, fr
 
     grpc, web = free_port(), free_port()
     out = tmp_path / "r"
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "bqlmj.train",
-            "cliffwalk",
-            "--method",
-            "q",
-            "--runs",
-            "2",
-            "--workers",
-            "1",
-            "--serve",
-            "--serve-for",
-            "6",
-            "--grpc-port",
-            str(grpc),
-            "--web-port",
-            str(web),
-            "--out",
-            str(out),
-        ],
-        stdout=subprocess.PIPE,
+    proc = start(
+        "cliffwalk",
+        "--method",
+        "q",
+        "--runs",
+        "2",
+        "--workers",
+        "1",
+        "--serve",
+        "--serve-for",
+        "6",
+        "--grpc-port",
+        str(grpc),
+        "--web-port",
+        str(web),
+        "--out",
+        str(out),
         stderr=subprocess.DEVNULL,
-        text=True,
     )
     line = proc.stdout.readline()
     assert "watch at" in line, line
@@ -769,24 +752,17 @@ def test_a_busy_serve_port_is_refused_before_any_run(tmp_path):
         s.bind(("0.0.0.0", 0))
         s.listen()
         port = s.getsockname()[1]
-        p = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "bqlmj.train",
-                "cliffwalk",
-                "--method",
-                "q",
-                "--runs",
-                "2",
-                "--serve",
-                "--grpc-port",
-                str(port),
-                "--out",
-                str(tmp_path / "r"),
-            ],
-            capture_output=True,
-            text=True,
+        p = train(
+            "cliffwalk",
+            "--method",
+            "q",
+            "--runs",
+            "2",
+            "--serve",
+            "--grpc-port",
+            str(port),
+            "--out",
+            str(tmp_path / "r"),
             timeout=300,
         )
     assert p.returncode == 2 and f"--grpc-port {port} is in use" in p.stderr, p.stderr
@@ -810,26 +786,18 @@ def test_a_stop_during_the_viewers_wait_leaves_no_temporary_file(tmp_path, how):
     mute.bind(("127.0.0.1", 0))
     mute.listen(8)
     url = f"rerun+http://127.0.0.1:{mute.getsockname()[1]}/proxy"
-    p = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "bqlmj.train",
-            "cliffwalk",
-            "--method",
-            "q",
-            "--runs",
-            "2",
-            "--episodes",
-            "20",
-            "--connect",
-            url,
-            "--out",
-            str(out),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+    p = start(
+        "cliffwalk",
+        "--method",
+        "q",
+        "--runs",
+        "2",
+        "--episodes",
+        "20",
+        "--connect",
+        url,
+        "--out",
+        str(out),
         start_new_session=True,
     )
     deadline = time.monotonic() + 120
@@ -894,12 +862,7 @@ def test_the_no_viewer_notice_is_a_line_of_its_own_beside_the_progress_bar(tmp_p
         "--out",
         str(tmp_path / "r"),
     ]
-    p = subprocess.run(
-        [sys.executable, "-m", "bqlmj.train", *args, "--connect", f"rerun+http://127.0.0.1:{free_port()}/proxy"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    p = train(*args, "--connect", f"rerun+http://127.0.0.1:{free_port()}/proxy", timeout=300)
     assert p.returncode == 0, p.stderr
     segments = re.split(r"[\r\n]", p.stderr)
     notice = [s for s in segments if "no viewer listens" in s]

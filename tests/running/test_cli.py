@@ -2,8 +2,6 @@
 
 import csv
 import json
-import subprocess
-import sys
 
 import pytest
 
@@ -201,11 +199,21 @@ def test_the_python_call_runs_what_train_runs(tmp_path):
     from bqlmj.train import run
 
     sweep = run("cliffwalk", methods=["q", "bq-q"], runs=3, out=tmp_path / "api", episodes=20, t_decay=0.97)
-    p = subprocess.run(
-        [sys.executable, "-m", "bqlmj.train", "cliffwalk", "--method", "q", "bq-q", "--runs", "3", "--episodes", "20",
-         "--t-decay", "0.97", "--no-record", "--out", str(tmp_path / "cli")],
-        capture_output=True, text=True, timeout=600,
-    )  # fmt: skip
+    p = train(
+        "cliffwalk",
+        "--method",
+        "q",
+        "bq-q",
+        "--runs",
+        "3",
+        "--episodes",
+        "20",
+        "--t-decay",
+        "0.97",
+        "--no-record",
+        "--out",
+        str(tmp_path / "cli"),
+    )
     assert p.returncode == 0, p.stderr
     from bqlmj.results import load, load_curves
 

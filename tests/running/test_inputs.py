@@ -11,6 +11,7 @@ import pytest
 from bqlmj import tasks
 from bqlmj.config import load_preset
 from tests import ROOT
+from tests.cli import start, train
 
 
 @pytest.mark.parametrize(
@@ -44,23 +45,7 @@ def test_a_deeply_nested_preset_is_an_error_not_a_traceback(tmp_path):
 def test_train_refuses_a_misspelt_preset_in_one_line(tmp_path):
     path = tmp_path / "p.json"
     path.write_text(json.dumps({"name": "x", "tasks": {"cliffwalk": {"methods": {"q": {"t_0": 1.0}}}}}))
-    p = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "bqlmj.train",
-            "cliffwalk",
-            "--preset",
-            str(path),
-            "--no-record",
-            "--out",
-            str(tmp_path / "out"),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        cwd=ROOT,
-    )
+    p = train("cliffwalk", "--preset", str(path), "--no-record", "--out", str(tmp_path / "out"), timeout=300, cwd=ROOT)
     assert p.returncode == 2 and "unknown field 't_0' (did you mean 't0'?)" in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
 
@@ -171,23 +156,16 @@ def test_connect_with_no_viewer_listening_ends_and_keeps_the_file(tmp_path):
     import time
 
     t0 = time.time()
-    p = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "bqlmj.train",
-            "cliffwalk",
-            "--method",
-            "q",
-            "--runs",
-            "1",
-            "--connect",
-            "rerun+http://127.0.0.1:9/proxy",
-            "--out",
-            str(tmp_path / "o"),
-        ],
-        capture_output=True,
-        text=True,
+    p = train(
+        "cliffwalk",
+        "--method",
+        "q",
+        "--runs",
+        "1",
+        "--connect",
+        "rerun+http://127.0.0.1:9/proxy",
+        "--out",
+        str(tmp_path / "o"),
         timeout=240,
         cwd=ROOT,
     )
@@ -201,13 +179,7 @@ def test_help_shows_the_values_of_the_methods_and_preset_named():
     from bqlmj.config import default_config
 
     def help_of(*args):
-        return subprocess.run(
-            [sys.executable, "-m", "bqlmj.train", "cartpole", *args, "--help"],
-            capture_output=True,
-            text=True,
-            timeout=120,
-            cwd=ROOT,
-        ).stdout
+        return train("cartpole", *args, "--help", timeout=120, cwd=ROOT).stdout
 
     def t0_line(text):
         return " ".join(text.split("\n  --t0 T0", 1)[1].split("--t-decay", 1)[0].split())
@@ -230,28 +202,21 @@ def test_a_results_folder_loads_as_a_frame_with_empty_cells_for_missing_metrics(
     from bqlmj import results
 
     out = tmp_path / "o"
-    p = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "bqlmj.train",
-            "mountaincar",
-            "--method",
-            "q",
-            "--runs",
-            "2",
-            "--episodes",
-            "3",
-            "--test-episodes",
-            "2",
-            "--test-max-steps",
-            "5",
-            "--no-record",
-            "--out",
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
+    p = train(
+        "mountaincar",
+        "--method",
+        "q",
+        "--runs",
+        "2",
+        "--episodes",
+        "3",
+        "--test-episodes",
+        "2",
+        "--test-max-steps",
+        "5",
+        "--no-record",
+        "--out",
+        str(out),
         timeout=300,
         cwd=ROOT,
     )
@@ -294,11 +259,7 @@ def test_analysis_without_its_extra_says_what_to_install(tmp_path, tool):
 
 @pytest.mark.slow
 def test_two_sweeps_started_in_the_same_second_get_a_default_folder_each(tmp_path):
-    args = [sys.executable, "-m", "bqlmj.train", "cliffwalk", "--method", "q", "--runs", "2", "--no-record"]
-    procs = [
-        subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        for _ in range(3)
-    ]
+    procs = [start("cliffwalk", "--method", "q", "--runs", "2", "--no-record", cwd=tmp_path) for _ in range(3)]
     assert [p.wait(timeout=300) for p in procs] == [0, 0, 0], [p.stderr.read()[-500:] for p in procs]
     folders = sorted((tmp_path / "runs").iterdir())
     assert len(folders) == 3 and all((f / "runs.csv").is_file() for f in folders)
@@ -319,31 +280,12 @@ def test_a_large_model_says_it_is_loading(tmp_path, capsys):
 def test_results_load_reads_a_folder_by_the_rules_resume_reads_it(tmp_path):
     """bqlmj.results.load returned a cut last line as data, and an empty frame for an empty or
     headless runs.csv; it now refuses each as --resume does, naming itself, not --resume."""
-    import subprocess
-    import sys
 
     from bqlmj.results import BadResults, load
 
     out = tmp_path / "run"
-    p = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "bqlmj.train",
-            "cliffwalk",
-            "--method",
-            "q",
-            "--runs",
-            "2",
-            "--episodes",
-            "5",
-            "--no-record",
-            "--out",
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
+    p = train(
+        "cliffwalk", "--method", "q", "--runs", "2", "--episodes", "5", "--no-record", "--out", str(out), timeout=300
     )
     assert p.returncode == 0, p.stderr[-500:]
     frame = load(out)

@@ -329,31 +329,23 @@ def test_ctrl_c_ends_a_never_ending_episode_within_a_second(tmp_path):
     # numba cannot be interrupted while it compiles: wait until the loop's machine code is
     # saved (a cache folder of its own, so it is compiled here), then for the loop to run.
     out, cache = tmp_path / "run", tmp_path / "kernels"
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "bqlmj.train",
-            "cliffwalk",
-            "--method",
-            "q",
-            "--runs",
-            "1",
-            "--episodes",
-            "1",
-            "--max-steps",
-            "2",
-            "--test-max-steps",
-            str(10**12),
-            "--workers",
-            "1",
-            "--no-record",
-            "--out",
-            str(out),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+    proc = start(
+        "cliffwalk",
+        "--method",
+        "q",
+        "--runs",
+        "1",
+        "--episodes",
+        "1",
+        "--max-steps",
+        "2",
+        "--test-max-steps",
+        str(10**12),
+        "--workers",
+        "1",
+        "--no-record",
+        "--out",
+        str(out),
         env=dict(os.environ, BQLMJ_CACHE_DIR=str(cache)),
     )
     wait_until(lambda: list(cache.glob("__pycache__/*.run_phase-*.nbc")), proc, limit=300, what="the compiled loop")

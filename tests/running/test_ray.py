@@ -13,6 +13,7 @@ pytest.importorskip("ray")
 from bqlmj.results import parse_rows
 from bqlmj.train import main  # noqa: E402
 from tests import ROOT
+from tests.cli import start
 
 SWEEP = ["cliffwalk", "--method", "q", "bq-esl", "--runs", "4", "--episodes", "40", "--no-record", "--workers", "2"]
 
@@ -78,12 +79,7 @@ def test_ray_sigint_keeps_finished_runs_and_resume_completes(tmp_path):
         "--no-record",
     ]
     out = tmp_path / "run"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "bqlmj.train", *args, "--out", str(out)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    proc = start(*args, "--out", str(out))
     t0 = time.time()
     while not ((out / "runs.csv").exists() and len((out / "runs.csv").read_text().splitlines()) > 2):
         assert proc.poll() is None and time.time() - t0 < 300, proc.stderr.read() if proc.poll() else "slow"
@@ -135,9 +131,7 @@ def test_kill_9_tears_down_the_local_ray_instance(tmp_path):
         "--out",
         str(tmp_path / "run"),
     ]
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "bqlmj.train", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
+    proc = start(*args)
     t0 = time.time()
     while not (tmp_path / "run" / "summary.json").exists():
         assert proc.poll() is None and time.time() - t0 < 300, proc.stderr.read() if proc.poll() else "slow"

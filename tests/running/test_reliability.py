@@ -3,8 +3,6 @@
 import json
 import math
 import signal
-import subprocess
-import sys
 import time
 
 import gymnasium as gym
@@ -20,7 +18,7 @@ from bqlmj.methods import names
 from bqlmj.learner import Learner, NumericalFault, Task, run, run_rng
 from bqlmj.results import parse_rows
 from bqlmj.train import main
-from tests.cli import train
+from tests.cli import start, train
 
 METHODS = names()
 
@@ -114,12 +112,7 @@ def wait_for_rows(out, n, proc, limit=240):
 @pytest.mark.parametrize("sig,code,workers", [(signal.SIGINT, 130, "2"), (signal.SIGTERM, 143, "1")])
 def test_interrupt_keeps_finished_runs_and_resume_completes_them(tmp_path, sig, code, workers):
     out = tmp_path / "run"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "bqlmj.train", *SLOW, "--workers", workers, "--out", str(out)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    proc = start(*SLOW, "--workers", workers, "--out", str(out))
     wait_for_rows(out, 2, proc)
     t0 = time.time()
     proc.send_signal(sig)
