@@ -116,13 +116,13 @@ def test_a_damaged_compact_journal_is_refused_on_resume(tmp_path, capsys):
 
 
 def test_a_full_disk_is_one_line_and_exit_1(tmp_path, capsys, monkeypatch):
-    from analysis import confirm
+    from analysis.confirm import cli
 
     def full(path, text):
         raise OSError(errno.ENOSPC, "No space left on device", str(path))
 
-    monkeypatch.setattr(confirm, "atomic", full)
-    assert confirm.main(["--quick", "--out", str(tmp_path / "out")]) == 1
+    monkeypatch.setattr(cli, "atomic", full)
+    assert cli.main(["--quick", "--out", str(tmp_path / "out")]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "No space left on device" in err[0] and "plan.sha256" in err[0]
 

@@ -32,7 +32,8 @@ def test_the_report_prints_the_plans_alpha_and_looks(tmp_path):
     plan = _scratch_plan(tmp_path, alpha=0.1, looks=2)
     text = how_to_read(plan)
     assert "1 - 0.1/m" in text and "each of 2 equal shares" in text and "0.05" not in text
-    row = {"id": "x", "family": "table6", "claim": "c", "b": "q", "m": 3, "looks": 2, "look": 1, "n": (10, 10)}
+    cid = next(c.id for c in plan.claims if c.family == "table6" and c.kind == "shift")
+    row = {"id": cid, "family": "table6", "claim": "c", "b": "q", "m": 3, "looks": 2, "look": 1, "n": (10, 10)}
     row |= {"paper_a": 1.0, "paper_b": 2.0, "paper_e": 0.5, "effect": 0.4, "ci": (0.1, 0.7), "verdict": "replicated"}
     row |= {"mean_diff": -1.0, "distance": 0.1, "knife_edge": True}
     table = "\n".join(table_lines([row], {"table6": "t"}, plan))
