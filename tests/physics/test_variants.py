@@ -214,7 +214,7 @@ def test_damping_is_explicit_in_mj_forward_and_implicit_in_mj_step_unless_eulerd
 
 
 def test_finer_integrations_come_closer_to_the_ode():
-    from analysis.robustness import ode_step
+    from analysis.drift import ode_step
 
     p = CPP.constants()
     b = {
