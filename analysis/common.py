@@ -401,6 +401,36 @@ def lock_out(out: Path, prog: str) -> bool:
     return True
 
 
+def refused_unfrozen(args, frozen: str | None, prog: str) -> bool:
+    """Whether a session that decides is refused its plan ``args.plan``: not committed as it is
+    (``frozen`` None) and no --allow-unfrozen; then one line on stderr."""
+    if frozen or args.allow_unfrozen:
+        return False
+    print(
+        f"{prog}: error: {args.plan} is not committed as it is: freeze it in a commit first (or --allow-unfrozen)",
+        file=sys.stderr,
+    )
+    return True
+
+
+def stamped_store(args, ctx: Context, made_by: str, prog: str) -> Store | None:
+    """A campaign's folder made ready for its first run, in one order: --resume's stamp, the
+    executor and --out checked; --out stamped with ``made_by`` (what its runs depend on: the
+    plan's sha256, or a pilot's seed); its store opened (on --resume, the journal read and
+    checked against session.json), compact and without curves, as the campaigns commit it.
+    None after one line on stderr."""
+    if not (check_stamp(args, made_by, prog) and check_executor(args, prog) and check_out(args, prog)):
+        return None
+    atomic(args.out / "plan.sha256", made_by + "\n")
+    try:
+        store = open_store(ctx, args)
+    except ValueError as e:
+        print(f"{prog}: error: --resume: {e}", file=sys.stderr)
+        return None
+    store.curves, store.compact = False, True
+    return store
+
+
 def read_session(path: Path) -> dict:
     """A campaign's ``session.json``: a dict with its ``parts`` (a list of dicts) and its ``runs``
     (a count); ValueError naming the file when it is anything else (garbage, a list, cut)."""

@@ -38,19 +38,17 @@ from analysis.common import (
     Context,
     Store,
     atomic,
-    check_executor,
-    check_stamp,
-    check_out,
     dump_json,
     execution_arguments,
     flat_row,
     fmt,
     guarded_main,
-    open_store,
     plan_session_arguments,
     runs_table,
     shown,
     write_csv,
+    refused_unfrozen,
+    stamped_store,
 )
 from analysis.plan import Claim, Plan, frozen_in, read_toml
 from analysis.plan import load as load_plan
@@ -708,29 +706,15 @@ def _main(argv) -> int:
         ):
             print(f"{prog}: error: {args.plan} has no [runs] for every cell: run --design first", file=sys.stderr)
             return 2
-        if not frozen and not args.allow_unfrozen:
-            print(
-                f"{prog}: error: {args.plan} is not committed as it is: freeze it in a commit first "
-                "(or --allow-unfrozen)",
-                file=sys.stderr,
-            )
+        if refused_unfrozen(args, frozen, prog):
             return 2
-    stamp = args.out / "plan.sha256"
     made_by = study.sha256 if mode != "design" else f"pilot-seed-{study.test['pilot_seed']}"
-    if not check_stamp(args, made_by, prog):
-        return 2
-    if not (check_executor(args, prog) and check_out(args, prog)):
-        return 2
-    atomic(stamp, made_by + "\n")
     seed = study.test["pilot_seed"] if mode == "design" else None
     ctx = context(study, quick=mode == "quick", seed=seed, workers=args.workers)
     ctx.out = args.out
-    try:
-        store = open_store(ctx, args)
-    except ValueError as e:
-        print(f"{prog}: error: --resume: {e}", file=sys.stderr)
+    store = stamped_store(args, ctx, made_by, prog)
+    if store is None:
         return 2
-    store.curves, store.compact = False, True
     base = None
     if mode != "quick":
         try:

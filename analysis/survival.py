@@ -42,19 +42,17 @@ from analysis.common import (
     Context,
     Store,
     atomic,
-    check_executor,
-    check_out,
-    check_stamp,
     dump_json,
     execution_arguments,
     flat_row,
     fmt,
     guarded_main,
-    open_store,
     plan_session_arguments,
     runs_table,
     shown,
     write_csv,
+    refused_unfrozen,
+    stamped_store,
 )
 from analysis.plan import Claim, Plan, frozen_in, read_toml
 from analysis.plan import load as load_plan
@@ -697,26 +695,15 @@ def _main(argv) -> int:
         if missing:
             print(f"{prog}: error: {args.plan} has no [runs] for {missing[0]}: run --design first", file=sys.stderr)
             return 2
-        if not frozen and not args.allow_unfrozen:
-            print(
-                f"{prog}: error: {args.plan} is not committed as it is: freeze it in a commit first "
-                "(or --allow-unfrozen)",
-                file=sys.stderr,
-            )
+        if refused_unfrozen(args, frozen, prog):
             return 2
     made_by = s.sha256 if mode != "design" else f"pilot-seed-{s.test['pilot_seed']}"
-    if not (check_stamp(args, made_by, prog) and check_executor(args, prog) and check_out(args, prog)):
-        return 2
-    atomic(args.out / "plan.sha256", made_by + "\n")
     ctxs = contexts(s, quick=mode == "quick", workers=args.workers)
     for ctx in ctxs.values():
         ctx.out = args.out
-    try:
-        store = open_store(ctxs[MUJOCO], args)
-    except ValueError as e:
-        print(f"{prog}: error: --resume: {e}", file=sys.stderr)
+    store = stamped_store(args, ctxs[MUJOCO], made_by, prog)
+    if store is None:
         return 2
-    store.curves, store.compact = False, True
     if mode != "quick":
         for physics, ctx in ctxs.items():
             folder, sha = s.folder(physics), s.base.sha256

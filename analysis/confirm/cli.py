@@ -12,14 +12,12 @@ from analysis.common import (
     Campaign,
     Context,
     atomic,
-    check_executor,
-    check_out,
-    check_stamp,
     dump_json,
     execution_arguments,
     flat_row,
-    open_store,
     write_csv,
+    refused_unfrozen,
+    stamped_store,
 )
 from analysis.confirm.allocate import allocate
 from analysis.confirm.kinds import counts, decide_claims, decide_trends
@@ -107,26 +105,15 @@ def _main(argv) -> int:
         print(f"{prog}: error: --physics must be one of {', '.join(PHYSICS)} and --workers >= 1", file=sys.stderr)
         return 2
     frozen = plan.frozen_in()
-    if mode == "confirmatory" and not frozen and not args.allow_unfrozen:
-        print(
-            f"{prog}: error: {args.plan} is not committed as it is: freeze the plan in a commit first "
-            "(or --allow-unfrozen)",
-            file=sys.stderr,
-        )
-        return 2
-    stamp = args.out / "plan.sha256"
-    # What the runs depend on: the plan's hash fixes the seed, except for the exploratory runs (its seed).
-    made_by = plan.sha256 if mode != "exploratory" else f"exploratory-seed-{plan.test['exploratory_seed']}"
-    if not check_stamp(args, made_by, prog):
+    if mode == "confirmatory" and refused_unfrozen(args, frozen, prog):
         return 2
     ledger = args.ledger or (args.out / "ledger.csv" if mode == "quick" else LEDGER)
     problem = ledger_problem(ledger) or against_problem(args.against)
     if problem:
         print(f"{prog}: error: {problem}", file=sys.stderr)
         return 2
-    if not (check_executor(args, prog) and check_out(args, prog)):
-        return 2
-    atomic(stamp, made_by + "\n")
+    # What the runs depend on: the plan's hash fixes the seed, except for the exploratory runs (its seed).
+    made_by = plan.sha256 if mode != "exploratory" else f"exploratory-seed-{plan.test['exploratory_seed']}"
     seed = plan.test["exploratory_seed"] if mode == "exploratory" else plan.seed
     ctx = Context(
         physics=physics,
@@ -139,12 +126,9 @@ def _main(argv) -> int:
         preset=plan.doc["preset"],
     )
     session = Session(plan, ctx, mode, args.paper_runs)
-    try:
-        store = open_store(ctx, args)
-    except ValueError as e:
-        print(f"{prog}: error: --resume: {e}", file=sys.stderr)
+    store = stamped_store(args, ctx, made_by, prog)
+    if store is None:
         return 2
-    store.curves, store.compact = False, True  # the claims read no curve; the compact journal is committed
 
     campaign = Campaign(args.out / "session.json", store, args.resume, args.workers)  # every part, on record
 

@@ -116,13 +116,14 @@ def test_a_damaged_compact_journal_is_refused_on_resume(tmp_path, capsys):
 
 
 def test_a_full_disk_is_one_line_and_exit_1(tmp_path, capsys, monkeypatch):
-    from analysis.confirm import cli
+    from analysis import common
+    from analysis.confirm import main
 
     def full(path, text):
         raise OSError(errno.ENOSPC, "No space left on device", str(path))
 
-    monkeypatch.setattr(cli, "atomic", full)
-    assert cli.main(["--quick", "--out", str(tmp_path / "out")]) == 1
+    monkeypatch.setattr(common, "atomic_write", full)  # every atomic write, wherever it is called from
+    assert main(["--quick", "--out", str(tmp_path / "out")]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "No space left on device" in err[0] and "plan.sha256" in err[0]
 
@@ -416,3 +417,24 @@ def test_a_failed_run_stops_calibrate_in_one_line_with_nothing_written(tmp_path,
         "analysis.calibrate: stopped: q run 0 (seed 7) failed twice on Ray: the node it ran on died; nothing written"
     ]
     assert not any(p.is_file() for p in tmp_path.rglob("*"))
+
+
+@pytest.mark.parametrize(
+    "tool, folder", [("confirm", "analysis"), ("robustness", "analysis/archive/plan-v3"), ("survival", "analysis")]
+)
+def test_a_deciding_session_under_a_plan_not_committed_as_it_is_is_refused(tmp_path, capsys, tool, folder):
+    """The three campaigns share one refusal (common.refused_unfrozen): a copy of the committed plan
+    (and of the base plan it names) outside git is not frozen; one line, exit 2, --out untouched."""
+    import importlib
+
+    own = "plan.toml" if tool == "confirm" else f"{tool}.toml"
+    (tmp_path / "p.toml").write_bytes((ROOT / folder / own).read_bytes())
+    (tmp_path / "plan.toml").write_bytes((ROOT / folder / "plan.toml").read_bytes())
+    main = importlib.import_module(f"analysis.{tool}").main
+    assert main(["--plan", str(tmp_path / "p.toml"), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        f"analysis.{tool}: error: {tmp_path / 'p.toml'} is not committed as it is: freeze it in a commit first "
+        "(or --allow-unfrozen)"
+    ]
+    assert not (tmp_path / "out").exists()
