@@ -51,7 +51,9 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.common import PAPER_RUNS, Context, Store, atomic, execution_arguments, fmt, stop_reason
+from analysis.store import PAPER_RUNS, Context, Store
+from analysis.common import atomic, fmt
+from analysis.campaign import execution_arguments, stop_reason
 from analysis.plan import PLAN
 from analysis.plan import load as load_plan
 from analysis.paper import COLUMN

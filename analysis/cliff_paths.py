@@ -26,7 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.common import Context, Store, key, save_png, shown, write_csv
+from analysis.store import Context, Store, key
+from analysis.common import save_png, shown, write_csv
 from analysis.plan import load as load_plan
 from bqlmj.config import default_config
 from bqlmj.learner import run as run_one

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.common import has_physics
+from analysis.store import has_physics
 
 GRID = Path(__file__).with_name("grid.json")
 SEED = 20131

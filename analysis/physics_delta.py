@@ -20,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.common import Context, Store, atomic, flat_row, fmt, has_physics, shown, write_csv
+from analysis.store import Context, Store, has_physics
+from analysis.common import atomic, flat_row, fmt, shown, write_csv
 from analysis.plan import PLAN
 from analysis.plan import load as load_plan
 from analysis.stats.confirmatory import CHANGE_VERDICTS_V4, delta_effect, relative_change, z_of

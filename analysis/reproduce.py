@@ -21,7 +21,9 @@ import time
 from dataclasses import replace
 
 from analysis import cartpole_gap, claims, curves, sensitivity
-from analysis.common import Context, atomic, check_session, dump_json, open_store, session_arguments, stopped
+from analysis.store import Context
+from analysis.common import atomic, dump_json
+from analysis.campaign import check_session, open_store, session_arguments, stopped
 from analysis.grid_figure import FIG5, FIG13
 from analysis.paper_table import T1, T2, T3, T4, T5, T6
 from bqlmj.config import PRESETS

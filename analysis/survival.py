@@ -37,23 +37,16 @@ from typing import NamedTuple
 
 import numpy as np
 
-from analysis.common import (
+from analysis.campaign import (
     Campaign,
-    Context,
-    Store,
-    atomic,
-    dump_json,
     execution_arguments,
-    flat_row,
-    fmt,
     guarded_main,
     plan_session_arguments,
-    runs_table,
-    shown,
-    write_csv,
     refused_unfrozen,
     stamped_store,
 )
+from analysis.store import Context, Store
+from analysis.common import atomic, dump_json, flat_row, fmt, runs_table, shown, write_csv
 from analysis.plan import Claim, Plan, frozen_in, read_toml
 from analysis.plan import load as load_plan
 from analysis.stats.confirmatory import (

@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from analysis.common import PAPER_RUNS, has_physics
+from analysis.store import PAPER_RUNS, has_physics
 from analysis.confirm.kinds import TREND, kind
 from bqlmj.physics import engine
 

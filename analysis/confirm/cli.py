@@ -8,17 +8,9 @@ import sys
 from pathlib import Path
 
 import analysis.confirm
-from analysis.common import (
-    Campaign,
-    Context,
-    atomic,
-    dump_json,
-    execution_arguments,
-    flat_row,
-    write_csv,
-    refused_unfrozen,
-    stamped_store,
-)
+from analysis.campaign import Campaign, execution_arguments, refused_unfrozen, stamped_store
+from analysis.store import Context
+from analysis.common import atomic, dump_json, flat_row, write_csv
 from analysis.confirm.allocate import allocate
 from analysis.confirm.kinds import counts, decide_claims, decide_trends
 from analysis.confirm.ledger import LEDGER, append_ledger, ledger_problem, read_ledger

@@ -15,7 +15,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.stats import norm
 
-from analysis.common import PAPER_RUNS, fmt
+from analysis.store import PAPER_RUNS
+from analysis.common import fmt
 from analysis.grid_figure import FIG5, FIG13
 from analysis.plan import Claim, Plan, Trend
 from analysis.stats.confirmatory import (

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from analysis.common import PAPER_RUNS, QUICK_RUNS, Context
+from analysis.store import PAPER_RUNS, QUICK_RUNS, Context
 from analysis.confirm.kinds import TREND, kind
 from analysis.paper_table import T1, T2, T3, T4, T5, T6
 from analysis.plan import Claim, Plan, Trend

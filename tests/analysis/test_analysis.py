@@ -148,7 +148,7 @@ def test_reproduce_interrupt_and_resume(tmp_path):
 
 
 def test_a_cell_asked_for_with_more_runs_reuses_the_runs_it_has():
-    from analysis.common import Context, Store
+    from analysis.store import Context, Store
 
     class Counting:
         def __init__(self):

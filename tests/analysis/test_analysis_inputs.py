@@ -76,7 +76,7 @@ def test_against_a_folder_without_claims_is_refused(tmp_path, capsys):
 
 def test_two_sessions_cannot_share_an_out(tmp_path):
     """While one process holds --out (as a running analysis.confirm does), another is refused."""
-    from analysis.common import lock_out
+    from analysis.campaign import lock_out
 
     out = tmp_path / "out"
     out.mkdir()
@@ -423,7 +423,7 @@ def test_a_failed_run_stops_calibrate_in_one_line_with_nothing_written(tmp_path,
     "tool, folder", [("confirm", "analysis"), ("robustness", "analysis/archive/plan-v3"), ("survival", "analysis")]
 )
 def test_a_deciding_session_under_a_plan_not_committed_as_it_is_is_refused(tmp_path, capsys, tool, folder):
-    """The three campaigns share one refusal (common.refused_unfrozen): a copy of the committed plan
+    """The three campaigns share one refusal (campaign.refused_unfrozen): a copy of the committed plan
     (and of the base plan it names) outside git is not frozen; one line, exit 2, --out untouched."""
     import importlib
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from analysis import cliff_paths as cp
-from analysis.common import Context, Store, key
+from analysis.store import Context, Store, key
 from analysis.plan import load as load_plan
 from bqlmj.tasks import cliffwalk as cw
 from tests import ROOT

@@ -458,7 +458,7 @@ class _SyntheticStore:
 
 @pytest.mark.slow  # over 5 s (issue 34: the fast tier under 2 min)
 def test_a_claim_decided_at_an_interim_look_draws_no_more_runs(tmp_path):
-    from analysis.common import Context
+    from analysis.store import Context
     from analysis.confirm import Session, decide_claims
     from analysis.stats.confirmatory import look_runs
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from analysis import robustness as rob
-from analysis.common import Context, Store
+from analysis.store import Context, Store
 from analysis.stats.confirmatory import change_effect, change_power, change_se, change_verdict, runs_for_change, z_of
 from tests import ROOT
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from analysis import survival as sv
-from analysis.common import Store
+from analysis.store import Store
 from analysis.stats.confirmatory import look_runs
 from tests import ROOT
 
@@ -166,7 +166,7 @@ def test_a_kill_9_mid_look_resumes_to_the_uninterrupted_report(tmp_path):
     import signal
     import time
 
-    from analysis.common import lock_out
+    from analysis.campaign import lock_out
 
     whole, cut = tmp_path / "whole", tmp_path / "cut"
     cmd = [sys.executable, "-m", "analysis.survival", "--quick", "--workers", "1", "--out"]

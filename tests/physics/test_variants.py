@@ -395,7 +395,7 @@ def test_train_runs_a_variant_and_its_summary_records_it(tmp_path):
 
 
 def test_reproduce_takes_a_variant_for_the_tasks_that_have_it(tmp_path):
-    from analysis.common import Context
+    from analysis.store import Context
     from analysis.reproduce import main
 
     ctx = Context(physics="mujoco", variant="friction")

@@ -72,7 +72,7 @@ def test_reproduce_refuses_bad_options_in_one_line(tmp_path, args, message):
 
 
 def test_a_tiny_runs_fraction_still_gives_every_cell_three_runs():
-    from analysis.common import Context
+    from analysis.store import Context
 
     ctx = Context(runs_fraction=0.02)
     assert [ctx.runs(t) for t in ("cliffwalk", "mountaincar", "cartpole")] == [3, 3, 3]
