@@ -72,20 +72,33 @@ class Trend:
 
 
 @dataclass(frozen=True)
-class Plan:
+class Frozen:
+    """What every plan fixed before the runs that decide is: its file, the file's sha256 (the
+    stamp of its runs' folder; the confirmatory plan's seed) and its TOML, with its ``[test]``;
+    ``frozen_in()`` names the commit that holds it as it is. The confirmatory plan (``Plan``),
+    the variant study (``robustness.Study``) and the survival campaign (``survival.Survival``)
+    are each one."""
+
     path: Path
     sha256: str
     doc: dict
+
+    @property
+    def test(self) -> dict:
+        return self.doc["test"]
+
+    def frozen_in(self) -> str | None:
+        return frozen_in(self.path)
+
+
+@dataclass(frozen=True)
+class Plan(Frozen):
     claims: tuple[Claim, ...]
     trends: tuple[Trend, ...]
 
     @property
     def seed(self) -> int:
         return seed_of(self.sha256)
-
-    @property
-    def test(self) -> dict:
-        return self.doc["test"]
 
     @property
     def rule(self) -> dict:
@@ -125,9 +138,6 @@ class Plan:
         return sum(c.family == family and c.testable for c in self.claims) + sum(
             t.family == family for t in self.trends
         )
-
-    def frozen_in(self) -> str | None:
-        return frozen_in(self.path)
 
 
 def seed_of(sha256: str) -> int:

@@ -43,7 +43,7 @@ from analysis.campaign import (
 )
 from analysis.store import Context, Store
 from analysis.common import atomic, dump_json, flat_row, fmt, runs_table, shown, write_csv
-from analysis.plan import Claim, Plan, frozen_in, read_toml
+from analysis.plan import Claim, Frozen, Plan, read_toml
 from analysis.plan import load as load_plan
 from analysis.stats.confirmatory import (
     CHANGE_VERDICTS,
@@ -73,21 +73,14 @@ QUICK = {"runs": 3, "claims": ("t4-bq-q-LE", "t6-bq-q-trials"), "variants": 1}  
 
 
 @dataclass(frozen=True)
-class Study:
+class Study(Frozen):
     """The variant study of ``analysis/robustness.toml``: its claims (plan v3's), variants per task,
     test, and runs per arm on each variant per claim (``runs[claim id][variant]``)."""
 
-    path: Path
-    sha256: str
-    doc: dict
     base_plan: Plan
     claims: tuple[Claim, ...]
     variants: dict  # task -> (variant names)
     runs: dict  # claim id -> variant -> runs per arm (empty before --design)
-
-    @property
-    def test(self) -> dict:
-        return self.doc["test"]
 
     @property
     def base_dir(self) -> Path:
@@ -103,9 +96,6 @@ class Study:
 
     def z(self, task: str) -> float:
         return z_of(self.test["alpha"], self.m(task))
-
-    def frozen_in(self) -> str | None:
-        return frozen_in(self.path)
 
 
 def load(path: Path = PLAN) -> Study:

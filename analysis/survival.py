@@ -47,7 +47,7 @@ from analysis.campaign import (
 )
 from analysis.store import Context, Store
 from analysis.common import atomic, dump_json, flat_row, fmt, runs_table, shown, write_csv
-from analysis.plan import Claim, Plan, frozen_in, read_toml
+from analysis.plan import Claim, Frozen, Plan, read_toml
 from analysis.plan import load as load_plan
 from analysis.stats.confirmatory import (
     CHANGE_VERDICTS_V4,
@@ -105,19 +105,12 @@ class Row(NamedTuple):
 
 
 @dataclass(frozen=True)
-class Survival:
+class Survival(Frozen):
     """The campaign of ``analysis/survival.toml``: its rows in their order, test and runs per row."""
 
-    path: Path
-    sha256: str
-    doc: dict
     base: Plan  # plan v4: the claims, seed, preset and rule
     rows: tuple[Row, ...]
     runs: dict  # row id -> runs per arm at the last look (empty before --design)
-
-    @property
-    def test(self) -> dict:
-        return self.doc["test"]
 
     def folder(self, physics: str) -> Path:
         """Plan v4's confirmatory run on ``physics``, whose journal the campaign borrows."""
@@ -128,9 +121,6 @@ class Survival:
 
     def z(self, row: Row, look: int, looks: int) -> float:
         return obf_bounds(self.test["alpha"] / self.m(row.family), looks)[look - 1]
-
-    def frozen_in(self) -> str | None:
-        return frozen_in(self.path)
 
 
 def load(path: Path = PLAN) -> Survival:
