@@ -61,7 +61,7 @@ def main(argv=None) -> int:
         default="",
         metavar="NAME",
         help="a MuJoCo physics variant (bqlmj.variants) for every task that has one of that name, "
-        "under --physics mujoco or mujoco-native (analysis/robustness.py runs them all)",
+        "under --physics mujoco or mujoco-native (python -m analysis.robustness runs them all)",
     )
     ap.add_argument(
         "--skip", nargs="*", default=[], choices=("sensitivity", "gap", "figures", "presets"), help="leave parts out"

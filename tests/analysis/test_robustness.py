@@ -1,4 +1,4 @@
-"""The variant study (analysis/robustness.py, analysis/robustness.toml): the Delta e rule on
+"""The variant study (analysis/robustness/, analysis/archive/plan-v3/robustness.toml): the Delta e rule on
 synthetic paired runs at each verdict's boundary, its power against a simulation of the rule, the
 allocator within its budget, the plan's checks, and the command line."""
 
