@@ -1,4 +1,4 @@
-"""The survival campaign (analysis/survival.py, analysis/survival.toml): the plan's checks, the
+"""The survival campaign (analysis/survival/, analysis/survival.toml): the plan's checks, the
 sequential looks (a decided row draws no more runs), the cost model, the design's run counts against
 the rule's simulated power, and the command line."""
 
@@ -78,7 +78,9 @@ def test_a_row_decided_at_a_look_draws_no_more_runs_and_an_open_one_goes_on(plan
     changed runs too noisy to tell (inconclusive at every look): the first closes at look 1 with
     its first look's runs, the second runs to the last look."""
     rows = [plan.rows[0], plan.rows[4]]  # a physics row and the first cart-pole variant cell
-    monkeypatch.setattr(sv, "selected", lambda s, quick: rows)
+    from analysis.survival import decide
+
+    monkeypatch.setattr(decide, "selected", lambda s, quick: rows)  # run_looks reads it there
     runs = {r.id: 800 for r in plan.rows}
     s = sv.Survival(plan.path, plan.sha256, plan.doc, plan.base, plan.rows, runs)
     ctxs = sv.contexts(s)

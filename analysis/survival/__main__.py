@@ -1,0 +1,7 @@
+"""``python -m analysis.survival``: see ``analysis.survival.cli``."""
+
+import sys
+
+from analysis.survival.cli import main
+
+sys.exit(main())
