@@ -49,22 +49,39 @@ def atomic(path: Path, text: str) -> None:
     atomic_write(path, text)
 
 
-def save_png(fig, path: Path, dpi: int = 100) -> None:
+def save_png(fig, path: Path, dpi: int = 100, stamp: bool = False) -> None:
     """A matplotlib figure as a PNG at ``path``, atomically (a kill or a full disk leaves the earlier
-    one), with no software stamp in it; the figure is closed."""
+    one), with no software stamp in it (``stamp``: matplotlib's, as the figures committed with one
+    have it); the figure is closed."""
     import matplotlib.pyplot as plt
 
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
-            fig.savefig(f, format="png", dpi=dpi, metadata={"Software": None})
+            fig.savefig(f, format="png", dpi=dpi, metadata=None if stamp else {"Software": None})
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     finally:
         plt.close(fig)
+
+
+def panel_grid(n: int, cols: int, size: tuple[float, float]):
+    """A figure of ``n`` panels, at most ``cols`` to a row, each ``size`` inches (width, height), the
+    spare ones of the last row hidden: (figure, panels as rows of axes)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cols = min(cols, n)
+    rows = -(-n // cols)
+    fig, panels = plt.subplots(rows, cols, figsize=(size[0] * cols, size[1] * rows), squeeze=False)
+    for ax in panels.flat[n:]:
+        ax.set_visible(False)
+    return fig, panels
 
 
 def shown(path: Path) -> str:

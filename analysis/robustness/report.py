@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.common import flat_row, fmt, shown
+from analysis.common import flat_row, fmt, panel_grid, save_png, shown
 from analysis.drift import drift_lines
 from analysis.robustness.plan import SMOKE, QUICK, Study
 from analysis.stats.confirmatory import CHANGE_VERDICTS
@@ -115,17 +115,8 @@ def matrix_lines(rows: list[dict], study: Study) -> list[str]:
 def figure(rows: list[dict], path: Path) -> None:
     """Per claim, e with its interval on the base and on each variant: a claim whose effect survives
     keeps its bars above 0 and level with the base's."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     ids = list(dict.fromkeys(r["id"] for r in rows))
-    cols = min(3, len(ids))
-    nrow = -(-len(ids) // cols)
-    fig, panels = plt.subplots(nrow, cols, figsize=(3.6 * cols, 2.9 * nrow), squeeze=False)
-    for ax in panels.flat[len(ids) :]:
-        ax.set_visible(False)
+    fig, panels = panel_grid(len(ids), 3, (3.6, 2.9))
     for ax, cid in zip(panels.flat, ids):
         mine = [r for r in rows if r["id"] == cid]
         names = ["base", *(r["variant"] for r in mine)]
@@ -146,9 +137,7 @@ def figure(rows: list[dict], path: Path) -> None:
         row[0].set_ylabel("e (share of the gap closed)", fontsize=8)
     fig.suptitle("e on the base and on each variant [interval at 1 - 0.05/m]; red: not unchanged", fontsize=9)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_png(fig, path, dpi=110, stamp=True)
 
 
 def report(

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.common import fmt, shown
+from analysis.common import fmt, panel_grid, save_png, shown
 from analysis.stats.confirmatory import CHANGE_VERDICTS_V4
 from analysis.survival.cells import looks_of
 from analysis.survival.decide import BOOT_SEEDS, BOOT_DRAWS
@@ -85,17 +85,8 @@ def figure(rows: list[dict], path: Path) -> None:
     (a physics row's two sides; else a variant cell's base, the one with the most runs) and each
     variant; a change's point is coloured by its row's verdict (blue unchanged, red weakened,
     vanished or reversed, green strengthened, black undecided)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     ids = list(dict.fromkeys(r["id"] for r in rows))
-    cols = min(4, len(ids))
-    nrow = -(-len(ids) // cols)
-    fig, panels = plt.subplots(nrow, cols, figsize=(3.4 * cols, 2.8 * nrow), squeeze=False)
-    for ax in panels.flat[len(ids) :]:
-        ax.set_visible(False)
+    fig, panels = panel_grid(len(ids), 4, (3.4, 2.8))
     for ax, cid in zip(panels.flat, ids):
         mine = [r for r in rows if r["id"] == cid]
         phys = next((r for r in mine if r["variant"] == MUJOCO), None)
@@ -122,9 +113,7 @@ def figure(rows: list[dict], path: Path) -> None:
         row[0].set_ylabel("e (share of the gap closed)", fontsize=8)
     fig.suptitle("e on each physics [interval at its row's z]; blue unchanged, red lost, black undecided", fontsize=9)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_png(fig, path, dpi=110, stamp=True)
 
 
 def report(s: Survival, rows: list[dict], made: dict, again: list, frozen, quick: bool, planned: dict) -> str:

@@ -438,3 +438,27 @@ def test_a_deciding_session_under_a_plan_not_committed_as_it_is_is_refused(tmp_p
         "(or --allow-unfrozen)"
     ]
     assert not (tmp_path / "out").exists()
+
+
+def test_a_figure_cut_while_it_is_written_leaves_the_earlier_one(tmp_path, monkeypatch):
+    """The variant study's figure was written by savefig(path) in place: a kill or a full disk in the
+    middle left a cut PNG where the last good one had been. It is now written beside and renamed."""
+    from matplotlib.figure import Figure
+
+    from analysis.robustness.report import figure
+
+    path = tmp_path / "robustness.png"
+    path.write_bytes(b"the earlier figure")
+
+    def cut(self, target, **kw):
+        if isinstance(target, (str, Path)):
+            target = open(target, "wb")
+        target.write(b"\x89PNG half")
+        target.flush()
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(Figure, "savefig", cut)
+    row = {"id": "c", "variant": "rk4", "e_base": 0.5, "e_changed": 0.4, "base_ci": (0.3, 0.7)}
+    with pytest.raises(OSError):
+        figure([{**row, "changed_ci": (0.2, 0.6), "verdict": "unchanged"}], path)
+    assert path.read_bytes() == b"the earlier figure" and [p.name for p in tmp_path.iterdir()] == [path.name]
