@@ -3,6 +3,7 @@ runs, each method with and without backward Q-learning, per task (the runs of Ta
 
 from __future__ import annotations
 
+from analysis.common import save_png
 from analysis.paper_table import T1, T3, T5
 from bqlmj import tasks
 from bqlmj.results import curve_band
@@ -40,7 +41,6 @@ def report(ctx, store) -> str:
         )
         fig.tight_layout()
         path = ctx.out / f"curves_{table.task}.png"
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
+        save_png(fig, path, dpi=100, stamp=True)
         out.append(f"![{table.task}]({ctx.out.name}/curves_{table.task}.png)\n")  # relative to REPRODUCTION.md
     return "\n".join(out)

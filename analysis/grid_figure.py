@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analysis.common import fmt, write_csv
+from analysis.common import fmt, save_png, write_csv
 from analysis.paper import FIGURES as GRIDS
 
 
@@ -58,8 +58,7 @@ class Grid:
             fig.colorbar(im, ax=ax, shrink=0.8)
         fig.tight_layout()
         path = ctx.out / f"fig{self.figure}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        save_png(fig, path, dpi=110, stamp=True)
         best = {}
         for m in self.metrics:
             grid = -means[m] if m == "success" else means[m]
