@@ -59,7 +59,8 @@ def _arms(s: Session, store, c: Claim, look: int) -> tuple[dict, np.ndarray, np.
     return row, a, b, secs
 
 
-def _interval(ci) -> str:
+def interval(ci) -> str:
+    """An interval as the report's tables print it: [lo, hi] to 3 significant digits."""
     lo, hi = ci
     return f"[{fmt(lo, 3)}, {fmt(hi, 3)}]"
 
@@ -152,8 +153,8 @@ class Shift:
         """The row's paper, ours and difference columns in the report's table, and its verdict."""
         paper = f"{fmt(r['paper_a'])} / {fmt(r['paper_b'])}, {fmt(r['paper_e'], 3)}"
         paper += f" ± {fmt(r.get('paper_sd'), 2)}" + ("" if r.get("paper_sd_source", "").startswith("the") else "*")
-        eff = f"{fmt(r['effect'], 3)} {_interval(r['ci'])}"
-        return paper, eff, _interval(r.get("diff_ci", (math.nan, math.nan))), verdict
+        eff = f"{fmt(r['effect'], 3)} {interval(r['ci'])}"
+        return paper, eff, interval(r.get("diff_ci", (math.nan, math.nan))), verdict
 
 
 class Always(Shift):
@@ -179,7 +180,7 @@ class Always(Shift):
 
     def cells(self, r: dict, verdict: str) -> tuple[str, str, str, str]:
         paper = f"{fmt(r['paper_a'])} / {fmt(r['paper_b'])}, every run of {r['n'][1]}"
-        eff = f"share at best {fmt(r['effect'], 3)} {_interval(r['ci'])} (Clopper-Pearson)"
+        eff = f"share at best {fmt(r['effect'], 3)} {interval(r['ci'])} (Clopper-Pearson)"
         verdict += f"; {r['b']} reaches it in {fmt(r['control_share'])} of its runs"
         return paper, eff, f"Fisher p {fmt(r['p'], 3)}", verdict
 
@@ -214,7 +215,8 @@ class TrendKind:
     def decide(self, s: Session, store, t: Trend) -> dict:
         plan = s.plan
         sign = 1.0 if (t.better == "smaller") == (t.direction == "lower") else -1.0  # metric rises with the axis
-        groups = [[sign * store.metric(cell, t.metric) for cell in row] for row in self.cells(s, t)]
+        cells = self.cells(s, t)
+        groups = [[sign * store.metric(cell, t.metric) for cell in row] for row in cells]
         m = plan.family_size(t.family)
         r = trend_test(
             groups,
@@ -228,7 +230,7 @@ class TrendKind:
         n0 = min(len(g) for row in groups for g in row)
         k = (r["z"] + float(norm.ppf(plan.test["power"]))) * r["sd"] / r["tau"] if r["tau"] > 0 else math.inf
         need = math.ceil(n0 * k**2) if math.isfinite(k) else math.inf
-        secs = [x.get("time_s", 0.0) for row in self.cells(s, t) for cell in row for x in store.rows(cell)]
+        secs = [x.get("time_s", 0.0) for row in cells for cell in row for x in store.rows(cell)]
         return {
             "id": t.id,
             "family": t.family,
@@ -246,9 +248,8 @@ class TrendKind:
         return max(r["runs_needed"], for_precision(r["z"] * r["sd"], r["n"], plan.test))
 
     def row(self, r: dict) -> str:
-        lo, hi = r["ci"]
         return (
-            f"| {r['id']} | {r['claim']} | {fmt(r['tau'], 3)} [{fmt(lo, 3)}, {fmt(hi, 3)}] | {r['n']} | "
+            f"| {r['id']} | {r['claim']} | {fmt(r['tau'], 3)} {interval(r['ci'])} | {r['n']} | "
             f"{fmt(r.get('distance'), 2)} | **{r['verdict']}**{' ‡ knife-edge' if r.get('knife_edge') else ''} |"
         )
 

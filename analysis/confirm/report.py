@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from analysis.common import fmt
-from analysis.confirm.kinds import TREND, counts, kind
+from analysis.confirm.kinds import TREND, counts, interval, kind
 from analysis.confirm.ledger import ledger_lines
 from analysis.plan import Plan
 from analysis.stats.confirmatory import DECIDED, obf_bounds, z_of
@@ -92,7 +92,7 @@ def bqsa_lines(rows: list[dict]) -> list[str]:
         primary = by.get(r["id"].replace("-eq9", ""))
         if primary is None:
             continue
-        cell = lambda x: f"{fmt(x['effect'], 3)} [{fmt(x['ci'][0], 3)}, {fmt(x['ci'][1], 3)}], **{x['verdict']}**"  # noqa: E731
+        cell = lambda x: f"{fmt(x['effect'], 3)} {interval(x['ci'])}, **{x['verdict']}**"  # noqa: E731
         out.append(f"| {primary['claim']} | {cell(primary)} | {cell(r)} |")
     return out + [""]
 
