@@ -48,15 +48,17 @@ def plan_session_arguments(ap) -> None:
     )
 
 
-def guarded_main(prog: str, body, argv) -> int:
-    """A campaign's command line: ``body(argv)``'s exit status (argv: sys.argv's by default), or 1
-    with one line when a file cannot be written (the journal keeps every finished run)."""
+def guarded_main(prog: str, body, argv, journal: bool = True) -> int:
+    """An analysis tool's command line: ``body(argv)``'s exit status (argv: sys.argv's by default),
+    or 1 with one line when a file cannot be written (a campaign's adds that its journal keeps
+    every finished run; ``journal=False`` for a tool that keeps none)."""
     argv = sys.argv[1:] if argv is None else argv
     try:
         return body(argv)
-    except OSError as e:
+    except OSError as e:  # a full disk, a folder made read-only under the run: one line, as train says it
         where = f"{e.filename}: " if e.filename else ""
-        print(f"{prog}: error: {where}{e.strerror or e} (the journal keeps every finished run)", file=sys.stderr)
+        kept = " (the journal keeps every finished run)" if journal else ""
+        print(f"{prog}: error: {where}{e.strerror or e}{kept}", file=sys.stderr)
         return 1
 
 

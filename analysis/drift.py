@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
+from analysis.campaign import guarded_main
 from analysis.common import fmt, write_csv
 from bqlmj.tasks import cartpole
 
@@ -142,19 +143,23 @@ def drift_lines(drifts: list[dict]) -> list[str]:
 
 
 def main(argv=None) -> int:
-    """The command line: the table on stdout (and ``--out``'s drift.csv); 0 done."""
+    """The command line: the table on stdout (and ``--out``'s drift.csv); 0 done, 2 for a bad
+    input, 1 if drift.csv cannot be written."""
+    return guarded_main("analysis.drift", _main, argv, journal=False)
+
+
+def _main(argv) -> int:
     ap = argparse.ArgumentParser(prog="python -m analysis.drift", description=(__doc__ or "").split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="200 states and 20 trials (a smoke test)")
     ap.add_argument("--seed", type=int, default=0, help="the states', actions' and trials' seed (default: 0)")
     ap.add_argument("--out", type=Path, default=None, help="a folder for drift.csv (default: none, stdout only)")
-    args = ap.parse_args(sys.argv[1:] if argv is None else argv)
+    args = ap.parse_args(argv)
     if not 0 <= args.seed < 2**63:
         print(f"analysis.drift: error: --seed must be in 0..2**63-1, got {args.seed}", file=sys.stderr)
         return 2
     rows = drift(args.quick, args.seed)
     if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
-        write_csv(args.out / "drift.csv", rows)
+        write_csv(args.out / "drift.csv", rows)  # atomically, its folder made
     print("\n".join(drift_lines(rows)))
     return 0
 

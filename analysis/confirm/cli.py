@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 import analysis.confirm
-from analysis.campaign import Campaign, execution_arguments, refused_unfrozen, stamped_store
+from analysis.campaign import Campaign, execution_arguments, guarded_main, refused_unfrozen, stamped_store
 from analysis.store import Context
 from analysis.common import atomic, dump_json, flat_row, write_csv
 from analysis.confirm.allocate import allocate
@@ -24,15 +24,7 @@ from bqlmj.executor import RUN_FAULTS, Executor
 def main(argv=None) -> int:
     """The command line (see ``--help``): 0 done, 2 for a bad input, 1 if a file cannot be
     written (a full disk), 130 when interrupted (the journal keeps every finished run)."""
-    argv = sys.argv[1:] if argv is None else argv
-    try:
-        return _main(argv)
-    except OSError as e:  # a full disk, a folder made read-only under the run: one line, as train says it
-        where = f"{e.filename}: " if e.filename else ""
-        print(
-            f"analysis.confirm: error: {where}{e.strerror or e} (the journal keeps every finished run)", file=sys.stderr
-        )
-        return 1
+    return guarded_main("analysis.confirm", _main, argv)
 
 
 def _main(argv) -> int:

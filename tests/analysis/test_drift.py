@@ -24,3 +24,12 @@ def test_a_bad_seed_is_one_line_and_exit_2(tmp_path, capsys):
     assert main(["--quick", "--seed", "-1", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["analysis.drift: error: --seed must be in 0..2**63-1, got -1"] and not (tmp_path / "o").exists()
+
+
+def test_an_out_that_cannot_be_written_is_one_line_and_exit_1(tmp_path, capsys):
+    """--out naming a file gave FileExistsError's traceback; the drift goes through the campaigns'
+    guarded_main like every analysis tool: one line, exit 1."""
+    (tmp_path / "a-file").write_text("")
+    assert main(["--quick", "--out", str(tmp_path / "a-file")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("analysis.drift: error: ") and "a-file" in err[0], err
