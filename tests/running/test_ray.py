@@ -181,7 +181,7 @@ def test_a_campaign_survives_losing_a_node_of_a_two_node_cluster(tmp_path, free_
     temp = tempfile.mkdtemp(prefix="r", dir="/tmp")  # short: Ray's socket paths must fit 107 bytes
     nodes, t0 = [], time.time()
 
-    def start(*args):
+    def node(*args):  # a Ray node: the head or one joining it
         nodes.append(
             subprocess.Popen(
                 [*ray_cli, "start", *args, "--num-cpus", "1", "--block"],
@@ -210,9 +210,9 @@ def test_a_campaign_survives_losing_a_node_of_a_two_node_cluster(tmp_path, free_
         return [sys.executable, "-m", "analysis.robustness", "--quick", "--out", str(out), "--workers", "2", *extra]
 
     try:
-        start("--head", "--port", str(port), "--include-dashboard", "false", "--temp-dir", temp)
+        node("--head", "--port", str(port), "--include-dashboard", "false", "--temp-dir", temp)
         alive(1, 120, "the head did not come up")
-        second = start("--address", address)
+        second = node("--address", address)
         alive(2, 180, "the second node did not join", second)
         out = tmp_path / "ray"
         p = subprocess.Popen(
