@@ -53,7 +53,7 @@ class Table:
             cell = ctx.cell(self.task, m)
             cfg = default_config(self.task, m, preset=ctx.preset)
             alpha = "ada." if base in ("eql", "esl") else fmt(cfg.alpha)
-            row = {"table": self.number, "method": m, "alpha": alpha, "gamma": cfg.gamma, "runs": cell[4]}
+            row = {"table": self.number, "method": m, "alpha": alpha, "gamma": cfg.gamma, "runs": cell.runs}
             cells = [NAMES[base], alpha, fmt(cfg.gamma)]
             if self.backward:
                 row.update(alpha_b=cfg.alpha_b, gamma_b=cfg.gamma_b)

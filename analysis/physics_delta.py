@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.store import Context, Store, has_physics
+from analysis.store import Context, Store, has_physics, key
 from analysis.common import atomic, flat_row, fmt, shown, write_csv
 from analysis.plan import PLAN
 from analysis.plan import load as load_plan
@@ -52,7 +52,7 @@ def compare(plan, eq: Store, mj: Store) -> list[dict]:
             continue
 
         def metric(store, cell):
-            return np.array([store.results[cell[:4], k][c.metric] for k in range(n)], dtype=float)
+            return np.array([store.results[key(cell, k)][c.metric] for k in range(n)], dtype=float)
 
         arms = (*(metric(eq, x) for x in cells["eq"]), *(metric(mj, x) for x in cells["mj"]))
         if "change_margin" in plan.rule:  # plan v4: the change rule with a margin relative to the base effect
@@ -173,8 +173,8 @@ def _checked_rows(args, plan) -> list[dict]:
     stores = []
     for folder, physics in ((args.equations, "equations"), (args.mujoco, "mujoco-native")):
         store = journal_store(folder, physics, plan, args.quick)  # ValueError: a cut or damaged journal
-        if not any(cell[2] == physics for cell, _ in store.results):
-            found = sorted({cell[2] for cell, _ in store.results}) or ["no run at all"]
+        if not any(cell.physics == physics for cell, _ in store.results):
+            found = sorted({cell.physics for cell, _ in store.results}) or ["no run at all"]
             raise ValueError(f"{folder} holds no {physics} runs ({', '.join(found)}): are the folders swapped?")
         stores.append(store)
     rows = compare(plan, *stores)

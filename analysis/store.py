@@ -19,6 +19,7 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -40,6 +41,34 @@ QUICK_BUDGET = {
 }
 
 
+class Key(NamedTuple):
+    """A cell without its run count: where its runs are kept (run k depends on the seed and k
+    alone, not on how many runs the cell has)."""
+
+    task: str
+    method: str
+    physics: str
+    overrides: tuple  # sorted (name, value) pairs: the config's fields that differ from the task's
+
+    def cell(self, runs: int) -> "Cell":
+        return Cell(*self, runs)
+
+
+class Cell(NamedTuple):
+    """One configuration of the paper's experiments and how many runs of it are asked for. It
+    dumps to JSON as the list it was before it had names; ``repr(tuple(cell))`` is its old text."""
+
+    task: str
+    method: str
+    physics: str
+    overrides: tuple
+    runs: int
+
+    @property
+    def key(self) -> Key:
+        return Key(*self[:4])
+
+
 @dataclass
 class Context:
     physics: str = "equations"
@@ -59,11 +88,11 @@ class Context:
             return QUICK_RUNS[task]
         return dict(self.task_runs).get(task) or max(3, int(round(PAPER_RUNS[task] * self.runs_fraction)))
 
-    def cell(self, task: str, method: str, runs: int | None = None, **overrides) -> tuple:
+    def cell(self, task: str, method: str, runs: int | None = None, **overrides) -> Cell:
         budget = QUICK_BUDGET[task] if self.quick else {}
         physics = self.physics if has_physics(task) else "equations"
         variant = {"variant": self.variant} if self.variant in tasks.get(task).physics.variants else {}
-        return (
+        return Cell(
             task,
             method,
             physics,
@@ -216,20 +245,20 @@ class Store:
         return n
 
     def rows(self, cell) -> list[dict]:
-        return [self.results[key(cell, k)] for k in range(cell[4])]
+        return [self.results[key(cell, k)] for k in range(cell.runs)]
 
     def metric(self, cell, name) -> np.ndarray:
         return np.array([r[name] for r in self.rows(cell)], dtype=float)
 
 
-def key(cell, k: int) -> tuple:
+def key(cell: Cell | Key, k: int) -> tuple[Key, int]:
     """Where run k of a cell is kept: run k depends on the seed and k alone, not on how many
     runs the cell has, so a cell asked for with more runs reuses the ones it has."""
-    return cell[:4], k
+    return Key(*cell[:4]), k
 
 
-def _cell(obj) -> tuple:
+def _cell(obj) -> Cell:
     """A cell read back from JSON (with its run count, or without it: a compact journal's): lists
     become the tuples it was made of."""
     task, method, physics, overrides, *runs = obj
-    return task, method, physics, tuple(tuple(kv) for kv in overrides), (runs[0] if runs else 0)
+    return Cell(task, method, physics, tuple(tuple(kv) for kv in overrides), (runs[0] if runs else 0))

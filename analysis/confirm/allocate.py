@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from analysis.store import PAPER_RUNS, has_physics
+from analysis.store import PAPER_RUNS, Key, has_physics
 from analysis.confirm.kinds import TREND, kind
 from bqlmj.physics import engine
 
@@ -28,21 +28,21 @@ def allocate(s: Session, claims: list[dict], trends: list[dict], workers: int) -
     test = plan.test
     by_id = {c.id: c for c in plan.claims}
     need: dict[str, tuple[int, int]] = {}  # id -> (the paper's runs, runs needed)
-    cost: dict[tuple, float] = {}  # cell -> seconds of one run on the equations
-    uses: dict[tuple, list[str]] = {}  # cell -> the claims and trends that ask for it
+    cost: dict[Key, float] = {}  # cell -> seconds of one run on the equations
+    uses: dict[Key, list[str]] = {}  # cell -> the claims and trends that ask for it
     for r in claims:
         c = by_id[r["id"]]
         need[r["id"]] = (PAPER_RUNS[c.task], math.ceil(test["safety"] * kind(c).needed(plan, c, r)))
         for cell in s.claim_cells(c, 0):
-            cost[cell[:4]] = r["seconds_per_run"]
-            uses.setdefault(cell[:4], []).append(r["id"])
+            cost[cell.key] = r["seconds_per_run"]
+            uses.setdefault(cell.key, []).append(r["id"])
     by_trend = {t.id: t for t in plan.trends}
     for r in trends:
         need[r["id"]] = (100, math.ceil(test["safety"] * TREND.needed(plan, r)))
         for row in TREND.cells(s, by_trend[r["id"]]):
             for cell in row:
-                cost[cell[:4]] = r["seconds_per_run"]
-                uses.setdefault(cell[:4], []).append(r["id"])
+                cost[cell.key] = r["seconds_per_run"]
+                uses.setdefault(cell.key, []).append(r["id"])
     factor = test.get("mujoco_cost", {})
 
     def runs(cap):
@@ -52,7 +52,7 @@ def allocate(s: Session, claims: list[dict], trends: list[dict], workers: int) -
         got = runs(cap)
         total, mujoco = 0.0, engine(physics).mujoco
         for cell, ids in uses.items():
-            task = cell[0]
+            task = cell.task
             if mujoco and not has_physics(task):  # the cliff walk runs on the equations only
                 continue
             total += max(got[i] for i in ids) * cost[cell] * (factor.get(task, 1.0) if mujoco else 1.0)

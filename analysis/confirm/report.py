@@ -113,9 +113,14 @@ def digest(store) -> dict:
     """sha256 per cell of its runs' rows in run order, times left out: two runs of the plan give
     equal digests exactly when their results are bit-identical (the journal itself is too large
     to commit)."""
+
+    def text(run):  # a (Key, run) as the plain tuples it was: a Key's repr names its fields
+        cell, k = run
+        return repr((tuple(cell), k))
+
     cells: dict = {}
-    for (cell, k), row in sorted(store.results.items(), key=lambda kv: repr(kv[0])):
-        cells.setdefault(repr(cell), []).append((k, {n: v for n, v in row.items() if n != "time_s"}))
+    for (cell, k), row in sorted(store.results.items(), key=lambda kv: text(kv[0])):
+        cells.setdefault(repr(tuple(cell)), []).append((k, {n: v for n, v in row.items() if n != "time_s"}))
     return {c: {"runs": len(rows), "sha256": rows_sha256(rows)} for c, rows in cells.items()}
 
 

@@ -10,7 +10,7 @@ from analysis.robustness.cells import arms
 from analysis.robustness.plan import Study
 from analysis.robustness.plan import base_runs
 from analysis.stats.confirmatory import change_mde, change_power, change_se, gap_effect, runs_for_change
-from analysis.store import Context, Store
+from analysis.store import Cell, Context, Key, Store, key
 
 
 def allocate(cells: list[dict], budget: float) -> dict:
@@ -101,7 +101,7 @@ def pilot_factors(study: Study, store: Store, ctx: Context) -> dict:
     return out
 
 
-def pilot_cells(study: Study, ctx: Context) -> list[tuple]:
+def pilot_cells(study: Study, ctx: Context) -> list[Cell]:
     n = study.test["pilot_runs"]
     return [x for c in study.claims for v in ("", *study.variants[c.task]) for x in arms(ctx, c, v, n)]
 
@@ -112,14 +112,14 @@ def design(study: Study, base: Store, factors: dict, ctx: Context) -> dict:
     rest of the budget."""
     test = study.test
     budget = test["budget_wall_hours"] * 3600 * test["workers"]
-    target: dict[tuple, int] = {}  # base cell -> its runs
+    target: dict[Key, int] = {}  # base cell -> its runs
     spread, cells = {}, []
     for c in study.claims:
         a, b = arms(ctx, c, "", base_runs(study.base_plan, c))
         n = min(base.drawn(a), base.drawn(b))
-        xa, xb = (np.array([base.results[cell[:4], k][c.metric] for k in range(n)], float) for cell in (a, b))
+        xa, xb = (np.array([base.results[key(cell, k)][c.metric] for k in range(n)], float) for cell in (a, b))
         best = study.base_plan.best[c.metric]
-        secs = {cell[:4]: float(np.mean([base.results[cell[:4], k]["time_s"] for k in range(n)])) for cell in (a, b)}
+        secs = {cell.key: float(np.mean([base.results[key(cell, k)]["time_s"] for k in range(n)])) for cell in (a, b)}
         spread[c.id] = {
             "n_drawn": n,
             "sd_a": float(np.std(xa, ddof=1)),
@@ -129,7 +129,7 @@ def design(study: Study, base: Store, factors: dict, ctx: Context) -> dict:
             "seconds": secs,
         }
         for cell in (a, b):
-            target[cell[:4]] = max(target.get(cell[:4], 0), base_runs(study.base_plan, c))
+            target[cell.key] = max(target.get(cell.key, 0), base_runs(study.base_plan, c))
     base_cost = 0.0
     for cell, want in target.items():
         have = base.drawn(cell)
@@ -137,7 +137,7 @@ def design(study: Study, base: Store, factors: dict, ctx: Context) -> dict:
         base_cost += max(0, want - have) * mean
     for c, v in study.cells():
         s, z = spread[c.id], study.z(c.task)
-        a, b = (cell[:4] for cell in arms(ctx, c, "", 0))
+        a, b = (cell.key for cell in arms(ctx, c, "", 0))
         n0 = base_runs(study.base_plan, c)
         need = runs_for_change(s["e_base"], s["sd_a"], s["sd_b"], s["gap_b"], n0, z, test["power"])
         cells.append(

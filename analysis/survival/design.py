@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from analysis.stats.confirmatory import change_powers, delta_sd, gap_effect
-from analysis.store import Store
+from analysis.store import Cell, Key, Store
 from analysis.survival.cells import arms
 from analysis.survival.plan import Row, Survival
 from bqlmj import tasks
@@ -24,7 +24,7 @@ def pilot(s: Survival, ctxs: dict) -> dict:
     from bqlmj.learner import make_task, run
 
     n, seed = s.test["pilot_runs"], s.test["pilot_seed"]
-    cells = dict.fromkeys(x[:4] for r in s.rows for side in (False, True) for x in arms(ctxs, r, side, n))
+    cells = dict.fromkeys(x.key for r in s.rows for side in (False, True) for x in arms(ctxs, r, side, n))
     out = {}
     for cell in cells:
         task, method, physics, overrides = cell
@@ -45,7 +45,7 @@ def pilot(s: Survival, ctxs: dict) -> dict:
     return out
 
 
-def cost_per_run(cell: tuple, base_cell: tuple, pilots: dict, journal_steps: float | None) -> float:
+def cost_per_run(cell: Key, base_cell: Key, pilots: dict, journal_steps: float | None) -> float:
     """A run's thread-CPU seconds: the pilot's CPU per step times the steps a run of ``cell`` takes,
     the base's mean over its journal times the paired pilot runs' ratio (cell over base); where a
     task's runs count no steps, the pilot's CPU per run."""
@@ -57,9 +57,9 @@ def cost_per_run(cell: tuple, base_cell: tuple, pilots: dict, journal_steps: flo
     return per_step * journal_steps * ratio
 
 
-def spread(store: Store, cell: tuple, metric: str) -> np.ndarray:
+def spread(store: Store, cell: Cell, metric: str) -> np.ndarray:
     """``metric`` of every run the store holds of ``cell`` (its runs 0, 1, ... as drawn)."""
-    return store.metric(cell[:4] + (store.drawn(cell),), metric)
+    return store.metric(cell._replace(runs=store.drawn(cell)), metric)
 
 
 def row_powers(s: Survival, row: Row, e0: float, sd0: float, sd1: float, n_now: int, n: int) -> tuple[float, float]:
@@ -95,12 +95,12 @@ def design(s: Survival, store: Store, pilots: dict, ctxs: dict) -> dict:
         for arm_cells in (base_arms, changed_arms):
             for cell, base_cell in zip(arm_cells, base_arms):
                 steps = float(spread(store, base_cell, "steps").mean()) if counted else None
-                costs[cell[:4]] = cost_per_run(cell[:4], base_cell[:4], pilots, steps)
+                costs[cell.key] = cost_per_run(cell.key, base_cell.key, pilots, steps)
         info.append({"row": row, "e0": e0, "sd0": sd0, "sd1": sd1, "n_now": n_now, "need": need, "costs": costs})
     budget, spent, have, runs = test["budget_cpu_hours"] * 3600, 0.0, {}, {}
 
     def extra(i: dict, n: int) -> float:
-        return sum(max(0, n - max(have.get(k, 0), store.drawn(k + (0,)))) * v for k, v in i["costs"].items())
+        return sum(max(0, n - max(have.get(k, 0), store.drawn(k))) * v for k, v in i["costs"].items())
 
     pending = list(info)
     while pending:
@@ -132,7 +132,9 @@ def design(s: Survival, store: Store, pilots: dict, ctxs: dict) -> dict:
                 "spread_runs": i["n_now"],
                 "power_kept": kept,
                 "power_lost": lost,
-                "cpu_s_per_run": {f"{k[1]} {dict(k[3]).get('variant', k[2])}": v for k, v in i["costs"].items()},
+                "cpu_s_per_run": {
+                    f"{k.method} {dict(k.overrides).get('variant', k.physics)}": v for k, v in i["costs"].items()
+                },
             }
         )
     pilot = {json.dumps(list(k)): v for k, v in pilots.items()}
@@ -145,8 +147,8 @@ def pilot_of(design_file: Path) -> dict:
     try:
         raw = json.loads(Path(design_file).read_text())["pilot"]
         return {
-            (k[0], k[1], k[2], tuple(tuple(kv) for kv in k[3])): [tuple(g) for g in v]
-            for k, v in ((json.loads(k), v) for k, v in raw.items())
+            Key(t, m, p, tuple(tuple(kv) for kv in o)): [tuple(g) for g in v]
+            for (t, m, p, o), v in ((json.loads(k), v) for k, v in raw.items())
         }
     except (OSError, ValueError, KeyError, TypeError, IndexError) as e:
         raise ValueError(f"--pilot {design_file}: not a design.json with its pilot ({e})") from None

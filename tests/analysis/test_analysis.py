@@ -167,3 +167,29 @@ def test_a_cell_asked_for_with_more_runs_reuses_the_runs_it_has():
     assert list(store.metric(ctx.cell("cliffwalk", "q", runs=5), "LE")) == [0, 1, 2, 3, 4]
     store.ensure([ctx.cell("cliffwalk", "q", runs=7), ctx.cell("cliffwalk", "q", runs=9)])  # one call, two counts
     assert store.executor.ran == list(range(9))  # runs 5 and 6 once (before: twice, as two cells' jobs)
+
+
+def test_a_cells_names_change_neither_its_journal_line_nor_its_digest_key(tmp_path):
+    """Cells and keys are NamedTuples: read back from a journal they have their names again, and
+    what is written from them (the journal's JSON, digest.json's keys) is the plain tuples' text."""
+    import json
+
+    from analysis.confirm.report import digest
+    from analysis.store import Cell, Context, Key, Store
+
+    class One:
+        def imap(self, jobs):
+            for cfg, k, seed, curve, tag in jobs:
+                yield {"LE": float(k), "tag": tag}
+
+    ctx = Context(quick=True)
+    cell = ctx.cell("cliffwalk", "q", runs=2)
+    assert isinstance(cell, Cell) and cell.key == cell[:4] and cell.runs == 2
+    Store(ctx, executor=One(), journal=tmp_path / "runs.jsonl").ensure([cell])
+    line = json.loads((tmp_path / "runs.jsonl").read_text().splitlines()[0])
+    assert line["cell"] == ["cliffwalk", "q", "equations", [list(kv) for kv in cell.overrides], 2]
+    again = Store(ctx, journal=tmp_path / "runs.jsonl")
+    assert again.load() == 2
+    (kept, k), *_ = again.results
+    assert isinstance(kept, Key) and (kept.task, kept.method, kept.physics) == ("cliffwalk", "q", "equations")
+    assert list(digest(again)) == [repr(tuple(cell.key))]  # "('cliffwalk', ...", never "Key(task=..."

@@ -442,7 +442,7 @@ class _SyntheticStore:
 
     def ensure(self, cells, label=""):
         for cell in cells:
-            self.asked[cell[:4]] = max(self.asked.get(cell[:4], 0), cell[4])
+            self.asked[cell.key] = max(self.asked.get(cell.key, 0), cell.runs)
 
     def metric(self, cell, name):
         task, method, *_ = cell
@@ -450,10 +450,10 @@ class _SyntheticStore:
         gap = 1.0 if method.startswith("bq-") else 10.0
         rng = np.random.default_rng(abs(hash((task, method, name))) % 2**32)
         side = -1.0 if name == "success" else 1.0
-        return best + side * (gap + rng.normal(0, 0.1, cell[4]) ** 2)
+        return best + side * (gap + rng.normal(0, 0.1, cell.runs) ** 2)
 
     def rows(self, cell):
-        return [{"time_s": 0.0}] * cell[4]
+        return [{"time_s": 0.0}] * cell.runs
 
 
 @pytest.mark.slow  # over 5 s (issue 34: the fast tier under 2 min)
@@ -477,15 +477,12 @@ def test_a_claim_decided_at_an_interim_look_draws_no_more_runs(tmp_path):
         row = next(r for r in rows if r["id"] == c.id)
         assert row["look"] == 1 and row["verdict"] in ("replicated", "larger", "smaller"), row
         for cell in s.claim_cells(c):
-            assert (
-                store.asked[cell[:4]] == look_runs(c.runs, 3)[0]
-                or any(  # no more than the first look's share,
-                    o is not c and cell[:4] in {x[:4] for x in s.claim_cells(o)}
-                    for o in s.claims()  # or a sharing claim's
-                )
+            assert store.asked[cell.key] == look_runs(c.runs, 3)[0] or any(  # no more than the first look's share,
+                o is not c and cell.key in {x.key for x in s.claim_cells(o)}
+                for o in s.claims()  # or a sharing claim's
             )
     biggest = max(s.claims(), key=lambda c: c.runs)
-    drawn = max(store.asked[cell[:4]] for c in s.claims() for cell in s.claim_cells(c))
+    drawn = max(store.asked[cell.key] for c in s.claims() for cell in s.claim_cells(c))
     assert drawn == look_runs(biggest.runs, 3)[0] < biggest.runs  # the trends' grid cells aside
 
 

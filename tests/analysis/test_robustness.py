@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from analysis import robustness as rob
-from analysis.store import Context, Store
+from analysis.store import Context, Key, Store
 from analysis.stats.confirmatory import change_effect, change_power, change_se, change_verdict, runs_for_change, z_of
 from tests import ROOT
 
@@ -228,9 +228,9 @@ def test_a_bad_study_plan_is_a_one_line_error(tmp_path, edit, message):
 def test_borrowed_runs_are_read_but_never_written_into_the_borrowers_journal(tmp_path):
     ctx = Context(quick=True)
     other = Store(ctx)
-    other.results[(("cliffwalk", "q", "equations", ()), 0)] = {"LE": 1.0}
+    other.results[Key("cliffwalk", "q", "equations", ()), 0] = {"LE": 1.0}
     mine = Store(ctx, journal=tmp_path / "runs.jsonl", compact=True)
-    mine.results[(("cliffwalk", "sarsa", "equations", ()), 0)] = {"LE": 2.0}
+    mine.results[Key("cliffwalk", "sarsa", "equations", ()), 0] = {"LE": 2.0}
     assert mine.borrow(other) == 1 and len(mine.results) == 2
     mine.write_compact()
     text = gzip.decompress((tmp_path / "runs.jsonl.gz").read_bytes()).decode()

@@ -69,7 +69,7 @@ def test_a_bad_plan_is_a_one_line_error_with_exit_2(tmp_path, edit, message):
 
 def _fill(store, cell, values):
     for k, v in enumerate(values):
-        store.results[cell[:4], k] = {"trials": float(v), "seed": store.ctx.seed}
+        store.results[cell.key, k] = {"trials": float(v), "seed": store.ctx.seed}
 
 
 def test_a_row_decided_at_a_look_draws_no_more_runs_and_an_open_one_goes_on(plan, monkeypatch):
