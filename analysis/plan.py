@@ -218,6 +218,15 @@ def _number(lo, hi, integer=False, closed=(False, False)):
     return ok
 
 
+def check_numbers(table: dict, bounds, need) -> None:
+    """Each (key, lo, hi, integer, closed) of ``bounds`` against ``table`` (a study's [test]):
+    need(False, message) for the first value that is missing or outside its interval."""
+    for key, lo, hi, integer, closed in bounds:
+        v = table.get(key)
+        what = f"{'a whole number' if integer else 'a number'} in {'(['[closed[0]]}{lo}, {hi}{')]'[closed[1]]}"
+        need(_number(lo, hi, integer, closed)(v), f"[test] {key} must be {what}, got {v!r}")
+
+
 SCHEMA = {
     ("test", "alpha"): ("a number in (0, 1)", _number(0, 1)),
     ("test", "n_boot"): ("a whole number >= 100", _number(100, math.inf, True, (True, False))),

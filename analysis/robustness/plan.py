@@ -6,7 +6,7 @@ import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 
-from analysis.plan import Claim, Frozen, Plan, read_toml
+from analysis.plan import Claim, Frozen, Plan, check_numbers, read_toml
 from analysis.plan import load as load_plan
 from analysis.stats.confirmatory import z_of
 from bqlmj import tasks
@@ -94,22 +94,21 @@ def load(path: Path = PLAN) -> Study:
         need(t in tasks.names(), f"[variants] {t} is not a task")
         for v in vs:
             need(v in tasks.get(t).physics.variants, f"[variants] the {t} has no variant {v!r}")
-    test = doc["test"]
-    for key, lo, hi, whole in (  # alpha, margin and power strictly inside (0, 1)
-        ("alpha", 0, 1, False),
-        ("margin", 0, 1, False),
-        ("power", 0, 1, False),
-        ("safety", 1, 100, False),
-        ("budget_wall_hours", 0, 1000, False),
-        ("workers", 1, 1024, True),
-        ("pilot_runs", 1, 1000, True),
-        ("n_boot", 100, 10**6, True),
-    ):
-        v = test.get(key)
-        ok = isinstance(v, int if whole else (int, float)) and not isinstance(v, bool) and lo <= v <= hi
-        if key in ("alpha", "margin", "power"):
-            ok = ok and lo < v < hi
-        need(ok, f"[test] {key} must be {'a whole number' if whole else 'a number'} in [{lo}, {hi}], got {v!r}")
+    inside, both = (False, False), (True, True)  # alpha, margin and power strictly inside (0, 1)
+    check_numbers(
+        doc["test"],
+        (
+            ("alpha", 0, 1, False, inside),
+            ("margin", 0, 1, False, inside),
+            ("power", 0, 1, False, inside),
+            ("safety", 1, 100, False, both),
+            ("budget_wall_hours", 0, 1000, False, both),
+            ("workers", 1, 1024, True, both),
+            ("pilot_runs", 1, 1000, True, both),
+            ("n_boot", 100, 10**6, True, both),
+        ),
+        need,
+    )
     runs = doc.get("runs", {})
     for cid, per in runs.items():
         need(cid in doc["claims"] and isinstance(per, dict), f"[runs] {cid} is not one of the study's claims")

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
-from analysis.plan import Claim, Frozen, Plan, read_toml
+from analysis.plan import Claim, Frozen, Plan, check_numbers, read_toml
 from analysis.plan import load as load_plan
 from analysis.stats.confirmatory import obf_bounds
 from bqlmj import tasks
@@ -120,21 +120,20 @@ def load(path: Path = PLAN) -> Survival:
         rows += [Row(c, v) for v in vs for c in mine]
     need(rows, "no rows")
     test = doc["test"]
-    for key, lo, hi, whole in (
-        ("alpha", 0, 1, False),
-        ("power", 0, 1, False),
-        ("looks", 1, 10, True),
-        ("max_runs", 3, 100_000, True),
-        ("budget_cpu_hours", 0, 10_000, False),
-        ("pilot_runs", 1, 100, True),
-        ("pilot_seed", 0, 2**63, True),
-    ):
-        v = test.get(key)
-        ok = isinstance(v, int if whole else (int, float)) and not isinstance(v, bool) and lo <= v <= hi
-        need(
-            ok and (whole or lo < v),
-            f"[test] {key} must be {'a whole number' if whole else 'a number'} in [{lo}, {hi}], got {v!r}",
-        )
+    above, both = (False, True), (True, True)  # every real number strictly above its lower bound
+    check_numbers(
+        test,
+        (
+            ("alpha", 0, 1, False, above),
+            ("power", 0, 1, False, above),
+            ("looks", 1, 10, True, both),
+            ("max_runs", 3, 100_000, True, both),
+            ("budget_cpu_hours", 0, 10_000, False, above),
+            ("pilot_runs", 1, 100, True, both),
+            ("pilot_seed", 0, 2**63, True, both),
+        ),
+        need,
+    )
     runs = doc.get("runs", {})
     need(isinstance(runs, dict), "[runs] must be a table")
     ids = {r.id for r in rows}

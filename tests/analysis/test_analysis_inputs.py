@@ -41,6 +41,30 @@ def test_the_plans_values_are_checked_before_any_run(tmp_path, old, new, message
         planmod.load(path)
 
 
+@pytest.mark.parametrize(
+    "v, closed, integer, ok",
+    [
+        (0, (True, True), False, True),
+        (0, (False, True), False, False),  # open below: the bound itself is out
+        (1, (False, True), False, True),
+        (1, (False, False), False, False),
+        (0.5, (True, True), True, False),  # a whole number asked
+        (True, (True, True), True, False),  # a bool is no number
+        (None, (True, True), False, False),  # missing
+        (2, (True, True), False, False),
+    ],
+)
+def test_a_studys_test_numbers_are_checked_at_each_bound_as_declared(v, closed, integer, ok):
+    """The one check of the variant study's and the survival campaign's [test] numbers, at both
+    bounds of [0, 1] open or closed; its message shows the interval with its brackets."""
+    seen = []
+    planmod.check_numbers({"x": v}, [("x", 0, 1, integer, closed)], lambda good, what: seen.append((good, what)))
+    ((good, what),) = seen
+    assert good == ok
+    brackets = "[("[not closed[0]] + "0, 1" + "])"[not closed[1]]
+    assert what == f"[test] x must be {'a whole number' if integer else 'a number'} in {brackets}, got {v!r}"
+
+
 @pytest.mark.parametrize("tool", ["analysis.confirm", "analysis.calibrate"])
 def test_a_bad_plan_is_one_line_and_exit_2_for_every_tool(tmp_path, tool):
     path = _edited(tmp_path, 'task = "cliffwalk"\nrows = ["eql"', 'task = "pendulum"\nrows = ["eql"')

@@ -313,7 +313,7 @@ def _top(t: str, line: str) -> str:
         (lambda t: t.replace("mountaincar = [", "mountaincar = 3 #[", 1), "[variants] must map each task to an array"),
         (lambda t: _top(t.replace("[test]", "[old_test]"), "test = 3"), "test must be a table"),
         (lambda t: t.replace("n_boot = 2000", "n_boot = 2000.5", 1), "[test] n_boot must be a whole number"),
-        (lambda t: t.replace("power = 0.8 ", "power = 0 ", 1), "[test] power must be a number in [0, 1], got 0"),
+        (lambda t: t.replace("power = 0.8 ", "power = 0 ", 1), "[test] power must be a number in (0, 1), got 0"),
     ],
 )
 def test_a_study_plans_values_are_checked_before_any_run(tmp_path, edit, message):
