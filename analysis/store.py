@@ -48,10 +48,7 @@ class Key(NamedTuple):
     task: str
     method: str
     physics: str
-    overrides: tuple  # sorted (name, value) pairs: the config's fields that differ from the task's
-
-    def cell(self, runs: int) -> "Cell":
-        return Cell(*self, runs)
+    overrides: tuple  # sorted (name, value) pairs for default_config: preset, variant, budget, settings
 
 
 class Cell(NamedTuple):
