@@ -19,6 +19,7 @@ from pathlib import Path
 
 from analysis.plan import load as load_plan
 from analysis.robustness import OUT as VARIANTS
+from analysis.survival import OUT as SURVIVAL
 from bqlmj.physics import engine
 from bqlmj.results import atomic_write
 
@@ -138,6 +139,10 @@ def block(report: Path = REPORT) -> str:
     if delta.exists():
         lines += ["", _physics_compared(list(csv.DictReader(open(delta))), plan)]
         lines += _figure("physics-delta.png", "Delta e from the equations to MuJoCo per claim")
+    lines += _survival(SURVIVAL)
+    if (SURVIVAL / "survival.csv").exists():
+        figure = (SURVIVAL / "survival.png").relative_to(ROOT).as_posix()
+        lines += ["", f"![e on the base and on each change]({figure})"]
     lines += _variants(VARIANTS)
     if (VARIANTS / "robustness.csv").exists():
         lines += _figure("variants.png", "Delta e per claim and physics variant")
@@ -193,6 +198,43 @@ def _physics_compared(rows: list[dict], plan) -> str:
         f"of {len(rows)}; of the {len(cart)} cart-pole rows, the task whose physics MuJoCo changes, {len(decided)} "
         "are decided."
     )
+
+
+def _survival(folder: Path) -> list[str]:
+    """The survival campaign's line (``analysis.survival``, plan v4's change rule), when its report
+    is committed: its verdicts, and on the cart-pole how many rows hold and what limits the rest."""
+    if not (folder / "survival.csv").exists():
+        return []
+    rows = list(csv.DictReader(open(folder / "survival.csv")))
+    parts = []
+    for v in CHANGE_ORDER:
+        named = [r for r in rows if r["verdict"] == v]
+        if named and v in ("no base effect", "inconclusive"):
+            parts.append(f"*{v}* {len(named)}")
+        elif named:
+            items = "; ".join(f"{r['id']} on {r['variant']} Delta e {_num(r['delta'])}" for r in named)
+            parts.append(f"*{v}* {len(named)} ({items})")
+    cart = [r for r in rows if r["task"] == "cartpole"]
+    open_ = [r for r in cart if r["verdict"] == "inconclusive"]
+    mde = sorted(float(r["mde"]) for r in open_)
+    margin = sorted(float(r["rel_margin"]) * abs(float(r["e_base"])) for r in open_)
+    link = (folder / "survival.md").relative_to(ROOT).as_posix()
+    limit = (
+        f"; the {len(open_)} undecided have an MDE of {mde[0]:.2f}-{mde[-1]:.2f} at their runs (at most "
+        f"{max(int(r['n'].split(';')[0]) for r in open_)} per arm) against margins of {margin[0]:.2f}-{margin[-1]:.2f}"
+        if open_
+        else ""
+    )
+    return [
+        "",
+        f"**Where the physics matters** (survival plan v1, plan v4's change rule: unchanged when Delta e = "
+        f"e_changed - e_base on paired runs stays within {float(rows[0]['rel_margin']):g} x the base's e; "
+        f"{len(rows)} rows, the equations to `mujoco-native` and `mujoco-native` to each variant, "
+        f"{rows[0]['looks']} looks; "
+        f"[report]({link})): " + ", ".join(parts) + ". On the cart-pole, backward Q-learning's effect holds on the "
+        f"changed physics (its e's interval excludes 0) in {sum(r['holds'] == 'True' for r in cart)} of {len(cart)} "
+        f"rows, and {len(cart) - len(open_)} of them are decided{limit}.",
+    ]
 
 
 VARIANT_ORDER = ("unchanged", "weakened", "vanished", "reversed", "strengthened", "inconclusive", "not testable here")

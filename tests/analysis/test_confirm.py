@@ -369,6 +369,35 @@ def test_the_readme_findings_are_what_the_committed_reports_give():
     assert readme_block() == block(), "run python -m analysis.findings --write after a new confirmatory run"
 
 
+def test_the_survival_line_counts_the_campaigns_verdicts_and_what_limits_the_open_rows(tmp_path, monkeypatch):
+    """The findings' survival line from a made-up survival.csv: its counts per verdict, the
+    cart-pole rows that hold, and the undecided ones' MDE, runs and margins (0.5 x |e base|)."""
+    import csv as csvmod
+
+    from analysis import findings
+
+    rows = [
+        dict(id="a", variant="rk4", task="cartpole", verdict="unchanged", holds="True", mde="0.05", n="800; 800"),
+        dict(id="b", variant="friction", task="cartpole", verdict="inconclusive", holds="True", mde="0.08", n="900"),
+        dict(id="c", variant="friction", task="cartpole", verdict="inconclusive", holds="False", mde="0.06", n="700"),
+        dict(id="d", variant="rolling", task="mountaincar", verdict="weakened", holds="True", mde="0.01", n="50"),
+    ]
+    for r, e in zip(rows, ("0.1", "0.12", "-0.2", "0.3")):
+        r.update(e_base=e, delta="-0.04", rel_margin="0.5", looks="4")
+    (tmp_path / "s").mkdir()
+    with open(tmp_path / "s" / "survival.csv", "w", newline="") as f:
+        w = csvmod.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    monkeypatch.setattr(findings, "ROOT", tmp_path)
+    (line,) = [x for x in findings._survival(tmp_path / "s") if x]
+    assert "*unchanged* 1 (a on rk4 Delta e -0.04)" in line and "*weakened* 1 (d on rolling" in line
+    assert "*inconclusive* 2" in line and "4 rows" in line and "4 looks" in line
+    assert "in 2 of 3 rows, and 1 of them are decided" in line  # the mountain car's row is not the cart-pole's
+    assert "MDE of 0.06-0.08 at their runs (at most 900 per arm) against margins of 0.06-0.10" in line
+    assert findings._survival(tmp_path / "none") == []
+
+
 def test_the_physics_pages_variant_findings_are_what_the_committed_study_gives():
     from analysis.findings import doc_block, variants_block
 
