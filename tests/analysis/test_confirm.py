@@ -369,6 +369,12 @@ def test_the_readme_findings_are_what_the_committed_reports_give():
     assert readme_block() == block(), "run python -m analysis.findings --write after a new confirmatory run"
 
 
+def test_the_physics_pages_survival_findings_are_what_the_committed_campaign_gives():
+    from analysis.findings import S_END, S_START, doc_block, survival_block
+
+    assert doc_block(start=S_START, end=S_END) == survival_block(), "run python -m analysis.findings --write"
+
+
 def test_the_survival_line_counts_the_campaigns_verdicts_and_what_limits_the_open_rows(tmp_path, monkeypatch):
     """The findings' survival line from a made-up survival.csv: its counts per verdict, the
     cart-pole rows that hold, and the undecided ones' MDE, runs and margins (0.5 x |e base|)."""
