@@ -140,9 +140,6 @@ def block(report: Path = REPORT) -> str:
         lines += ["", _physics_compared(list(csv.DictReader(open(delta))), plan)]
         lines += _figure("physics-delta.png", "Delta e from the equations to MuJoCo per claim")
     lines += _survival(SURVIVAL)
-    if (SURVIVAL / "survival.csv").exists():
-        figure = (SURVIVAL / "survival.png").relative_to(ROOT).as_posix()
-        lines += ["", f"![e on the base and on each change]({figure})"]
     lines += _variants(VARIANTS)
     if (VARIANTS / "robustness.csv").exists():
         lines += _figure("variants.png", "Delta e per claim and physics variant")
@@ -200,20 +197,27 @@ def _physics_compared(rows: list[dict], plan) -> str:
     )
 
 
-def _survival(folder: Path) -> list[str]:
-    """The survival campaign's line (``analysis.survival``, plan v4's change rule), when its report
-    is committed: its verdicts, and on the cart-pole how many rows hold and what limits the rest."""
-    if not (folder / "survival.csv").exists():
-        return []
-    rows = list(csv.DictReader(open(folder / "survival.csv")))
+def _change_parts(rows: list[dict], order: tuple, counted: tuple) -> list[str]:
+    """Per verdict in ``order`` that some row has, "*verdict* n", with its rows named (id, change,
+    Delta e) unless the verdict is one of ``counted``."""
     parts = []
-    for v in CHANGE_ORDER:
+    for v in order:
         named = [r for r in rows if r["verdict"] == v]
-        if named and v in ("no base effect", "inconclusive"):
+        if named and v in counted:
             parts.append(f"*{v}* {len(named)}")
         elif named:
             items = "; ".join(f"{r['id']} on {r['variant']} Delta e {_num(r['delta'])}" for r in named)
             parts.append(f"*{v}* {len(named)} ({items})")
+    return parts
+
+
+def _survival(folder: Path) -> list[str]:
+    """The survival campaign's line (``analysis.survival``, plan v4's change rule) and its figure, when
+    its report is committed: its verdicts, and on the cart-pole how many rows hold and what limits the rest."""
+    if not (folder / "survival.csv").exists():
+        return []
+    rows = list(csv.DictReader(open(folder / "survival.csv")))
+    parts = _change_parts(rows, CHANGE_ORDER, counted=("no base effect", "inconclusive"))
     cart = [r for r in rows if r["task"] == "cartpole"]
     open_ = [r for r in cart if r["verdict"] == "inconclusive"]
     mde = sorted(float(r["mde"]) for r in open_)
@@ -234,6 +238,8 @@ def _survival(folder: Path) -> list[str]:
         f"[report]({link})): " + ", ".join(parts) + ". On the cart-pole, backward Q-learning's effect holds on the "
         f"changed physics (its e's interval excludes 0) in {sum(r['holds'] == 'True' for r in cart)} of {len(cart)} "
         f"rows, and {len(cart) - len(open_)} of them are decided{limit}.",
+        "",
+        f"![e on the base and on each change]({(folder / 'survival.png').relative_to(ROOT).as_posix()})",
     ]
 
 
@@ -246,14 +252,7 @@ def _variants(folder: Path) -> list[str]:
         return []
     rows = list(csv.DictReader(open(folder / "robustness.csv")))
     powered = [r for r in rows if r["power"] and float(r["power"]) >= 0.8]
-    parts = []
-    for v in VARIANT_ORDER:
-        named = [r for r in rows if r["verdict"] == v]
-        if named and v in ("unchanged", "inconclusive"):
-            parts.append(f"*{v}* {len(named)}")
-        elif named:
-            items = "; ".join(f"{r['id']} on {r['variant']} Delta e {_num(r['delta'])}" for r in named)
-            parts.append(f"*{v}* {len(named)} ({items})")
+    parts = _change_parts(rows, VARIANT_ORDER, counted=("unchanged", "inconclusive"))
     shown = [r for r in rows if r["changed_ci_lo"] and float(r["changed_ci_lo"]) > 0]
     below = sorted({(float(r["e_base"]), r["id"]) for r in rows if float(r["e_base"]) < 0.1})
     small = f"{len({i for _, i in below})} claims, base e {below[0][0]:.2f}-{below[-1][0]:.2f}" if below else "none"

@@ -396,7 +396,8 @@ def test_the_survival_line_counts_the_campaigns_verdicts_and_what_limits_the_ope
         w.writeheader()
         w.writerows(rows)
     monkeypatch.setattr(findings, "ROOT", tmp_path)
-    (line,) = [x for x in findings._survival(tmp_path / "s") if x]
+    line, figure = [x for x in findings._survival(tmp_path / "s") if x]
+    assert figure == "![e on the base and on each change](s/survival.png)"
     assert "*unchanged* 1 (a on rk4 Delta e -0.04)" in line and "*weakened* 1 (d on rolling" in line
     assert "*inconclusive* 2" in line and "4 rows" in line and "4 looks" in line
     assert "in 2 of 3 rows, and 1 of them are decided" in line  # the mountain car's row is not the cart-pole's
